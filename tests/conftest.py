@@ -1,0 +1,24 @@
+import pytest
+
+from tsdtm_drake.mechanism import Mechanism, RingSpec
+from tsdtm_drake.plant import load_plant
+
+
+@pytest.fixture(scope="session")
+def unit_mech() -> Mechanism:
+    return Mechanism(RingSpec(units=1))
+
+
+@pytest.fixture(scope="session")
+def ring_mech() -> Mechanism:
+    return Mechanism(RingSpec())
+
+
+@pytest.fixture(scope="session")
+def ring_plant(ring_mech):
+    return load_plant(ring_mech, "constraint")
+
+
+@pytest.fixture(scope="session")
+def unit_plant(unit_mech):
+    return load_plant(unit_mech, "constraint")

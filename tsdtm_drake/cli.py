@@ -1,0 +1,167 @@
+"""The `tsdtm` command line: geometry, sdf, mobility, animate, report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+
+from .data import load_defaults
+from .errors import InputError, SolveError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, no usage dump
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _finite_float(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: '{text}'") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"must be finite, got '{text}'")
+    return x
+
+
+def _model_options(p: argparse.ArgumentParser, units_help: str = "number of units N (>= 3), or 1 for a single unit") -> None:
+    d = load_defaults()
+    p.add_argument("--aperture", type=_finite_float, default=d["aperture_m"], help="deployed ring diameter D, m (default %(default)s)")
+    p.add_argument("--units", type=int, default=d["units"], help=f"{units_help} (default %(default)s)")
+    p.add_argument("--variant", default=d["variant"], help="with-links | without-links (default %(default)s)")
+    p.add_argument("--material", default=d["material"], help="material name from models/materials.csv (default %(default)s)")
+    p.add_argument("--section", default=d["section"], help="tube section from models/sections.json (default %(default)s)")
+    p.add_argument("--deployed-angle", type=_finite_float, default=d["deployed_angle_deg"],
+                   help="deployed angle between L1 and the horizontal links, deg (default %(default)s)")
+    p.add_argument("--stowed-angle", type=_finite_float, default=d["stowed_angle_deg"],
+                   help="stowed angle between L1 and the horizontal links, deg (default %(default)s)")
+
+
+def _spec(args):
+    from .mechanism import RingSpec
+
+    if args.aperture <= 0:
+        raise InputError("--aperture", f"must be > 0, got {args.aperture:g}")
+    if args.units < 3 and args.units != 1:
+        raise InputError("--units", f"must be 1 or >= 3, got {args.units}")
+    if args.stowed_angle >= args.deployed_angle:
+        raise InputError("--stowed-angle", f"must be smaller than --deployed-angle ({args.stowed_angle:g} >= {args.deployed_angle:g})")
+    spec = RingSpec(aperture=args.aperture, units=args.units, variant=args.variant, material=args.material,
+                    section=args.section, deployed_angle_deg=args.deployed_angle, stowed_angle_deg=args.stowed_angle)
+    from .data import load_topology, material, section
+
+    material(spec.material)
+    section(spec.section)
+    if spec.variant not in load_topology(spec.topology)["variants"]:
+        raise InputError("--variant", f"unknown variant '{spec.variant}' (known: {', '.join(load_topology(spec.topology)['variants'])})")
+    return spec
+
+
+def cmd_geometry(args) -> None:
+    from .envelope import storage
+
+    s = storage(_spec(args))
+    d = s.as_dict()
+    if args.json:
+        print(json.dumps(d))
+        return
+    print(f"link lengths (m): " + ", ".join(f"{k}={v:.4f}" for k, v in d.pop("link_lengths_m").items()))
+    for k, v in d.items():
+        print(f"{k:>26}: {v:.6g}")
+
+
+def cmd_sdf(args) -> None:
+    from .io import write_text
+    from .mechanism import Mechanism
+    from .sdf import generate_sdf
+
+    text = generate_sdf(Mechanism(_spec(args)), args.closure)
+    path = write_text(args.output, text, "-o/--output")
+    print(f"wrote {path} ({len(text)} bytes, closure={args.closure})")
+
+
+def cmd_mobility(args) -> None:
+    from .mechanism import Mechanism
+    from .mobility import mobility
+    from .plant import load_plant
+
+    rep = mobility(load_plant(Mechanism(_spec(args))), args.at)
+    if args.json:
+        d = rep.as_dict()
+        print(json.dumps({k: d[k] for k in ("bodies", "joints", "closures", "grubler", "numerical")} | d))
+        return
+    for k, v in rep.as_dict().items():
+        print(f"{k:>26}: {v}")
+
+
+def cmd_animate(args) -> None:
+    from .animate import record_sweep
+    from .mechanism import Mechanism
+
+    info = record_sweep(Mechanism(_spec(args)), args.output)
+    print(f"wrote {info['path']} ({info['bytes']} bytes, {info['frames']} frames)")
+
+
+def cmd_report(args) -> None:
+    from .report import run_report
+
+    index = run_report(args.output, progress=not args.quiet)
+    print(f"report: {index}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="tsdtm", description="Triple-Scissor Deployable Truss Mechanism: parameters -> linkage -> SDF -> Drake plant.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    g = sub.add_parser("geometry", help="link lengths, envelope and storage ratios")
+    _model_options(g)
+    g.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    g.set_defaults(func=cmd_geometry)
+
+    s = sub.add_parser("sdf", help="write the SDFormat model")
+    _model_options(s)
+    s.add_argument("--closure", default="constraint", choices=["constraint", "bushing"],
+                   help="loop closures as drake:ball_constraint pairs (discrete SAP) or drake:linear_bushing_rpy (continuous)")
+    s.add_argument("-o", "--output", required=True, help="output .sdf file")
+    s.set_defaults(func=cmd_sdf)
+
+    m = sub.add_parser("mobility", help="Gruebler count beside the numerical mobility of the plant")
+    _model_options(m)
+    m.add_argument("--at", type=_finite_float, default=0.37, help="deployment fraction (0 stowed, 1 deployed) to evaluate at (default %(default)s)")
+    m.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    m.set_defaults(func=cmd_mobility)
+
+    a = sub.add_parser("animate", help="headless Meshcat kinematic sweep stowed -> deployed -> stowed, saved as HTML")
+    _model_options(a)
+    a.add_argument("-o", "--output", required=True, help="output .html file")
+    a.set_defaults(func=cmd_animate)
+
+    r = sub.add_parser("report", help="run everything on the default ring and write tables, figures, recordings")
+    r.add_argument("-o", "--output", default="out", help="output directory (default %(default)s)")
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.set_defaults(func=cmd_report)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if getattr(args, "at", 0.5) is not None and not 0 <= getattr(args, "at", 0.5) <= 1:
+            raise InputError("--at", "must lie in [0, 1]")
+        args.func(args)
+    except InputError as e:
+        param = e.parameter if e.parameter.startswith("-") else f"--{e.parameter}"
+        msg = str(e).split(": ", 1)[1]
+        print(f"tsdtm: error: {param}: {msg}", file=sys.stderr)
+        return 2
+    except SolveError as e:
+        print(f"tsdtm: error: solve failed: {e}", file=sys.stderr)
+        return 3
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,118 @@
+"""Readers for the plain data files under models/ (topologies, materials, sections, defaults)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from .errors import InputError
+
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+
+
+@dataclass(frozen=True)
+class Material:
+    name: str
+    youngs_modulus: float  # Pa
+    density: float  # kg/m^3
+    poisson_ratio: float
+    cte: float  # 1/K
+    tensile_strength: float  # Pa
+    max_temperature_c: float
+
+    @property
+    def shear_modulus(self) -> float:
+        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+
+@dataclass(frozen=True)
+class TubeSection:
+    name: str
+    outer_diameter: float  # m
+    wall: float  # m
+
+    def __post_init__(self) -> None:
+        if not (self.outer_diameter > 0 and 0 < self.wall <= self.outer_diameter / 2):
+            raise InputError("section", f"{self.name}: need 0 < wall <= OD/2 and OD > 0")
+
+    @property
+    def inner_diameter(self) -> float:
+        return self.outer_diameter - 2 * self.wall
+
+    @property
+    def area(self) -> float:
+        import math
+
+        return math.pi / 4 * (self.outer_diameter**2 - self.inner_diameter**2)
+
+    @property
+    def second_moment(self) -> float:
+        import math
+
+        return math.pi / 64 * (self.outer_diameter**4 - self.inner_diameter**4)
+
+    @property
+    def polar_moment(self) -> float:
+        return 2.0 * self.second_moment
+
+
+def _models_dir(models_dir: Path | None) -> Path:
+    return MODELS_DIR if models_dir is None else Path(models_dir)
+
+
+@lru_cache(maxsize=None)
+def _read_json(path: Path) -> dict:
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def load_defaults(models_dir: Path | None = None) -> dict:
+    return dict(_read_json(_models_dir(models_dir) / "defaults.json"))
+
+
+def load_topology(name: str, models_dir: Path | None = None) -> dict:
+    path = _models_dir(models_dir) / "units" / f"{name}.json"
+    if not path.is_file():
+        known = sorted(p.stem for p in path.parent.glob("*.json"))
+        raise InputError("unit", f"unknown unit topology '{name}' (known: {', '.join(known)})")
+    return _read_json(path)
+
+
+def materials(models_dir: Path | None = None) -> dict[str, Material]:
+    out = {}
+    with open(_models_dir(models_dir) / "materials.csv", encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            out[row["name"]] = Material(
+                name=row["name"],
+                youngs_modulus=float(row["youngs_modulus_Pa"]),
+                density=float(row["density_kg_m3"]),
+                poisson_ratio=float(row["poisson_ratio"]),
+                cte=float(row["cte_per_K"]),
+                tensile_strength=float(row["tensile_strength_Pa"]),
+                max_temperature_c=float(row["max_temperature_C"]),
+            )
+    return out
+
+
+def material(name: str, models_dir: Path | None = None) -> Material:
+    table = materials(models_dir)
+    for key, value in table.items():
+        if key.lower() == name.lower():
+            return value
+    raise InputError("material", f"unknown material '{name}' (known: {', '.join(table)})")
+
+
+def section(name: str, models_dir: Path | None = None) -> TubeSection:
+    table = _read_json(_models_dir(models_dir) / "sections.json")
+    if name not in table:
+        raise InputError("section", f"unknown section '{name}' (known: {', '.join(table)})")
+    s = table[name]
+    return TubeSection(name=name, outer_diameter=float(s["outer_diameter_m"]), wall=float(s["wall_thickness_m"]))
+
+
+def paper_values(models_dir: Path | None = None) -> dict:
+    """The paper's printed numbers, kept as data so outputs can show them beside ours."""
+    return _read_json(_models_dir(models_dir) / "reference" / "paper_values.json")

@@ -1,0 +1,240 @@
+"""Planar unit linkage: design from parameters and loop-closure solve.
+
+A unit lives in its own vertical plane with 2D coordinates (x along the chord,
+y up) and origin at the central pivot. Every link is a rigid body with pose
+(x, y, psi); a configuration is found by Gauss-Newton on the pin equations,
+not by interpolation, to a residual below 1e-9 m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .data import load_topology
+from .errors import InputError, SolveError
+
+CLOSURE_TOL = 1e-11  # m; well under the 1e-9 m promised to users
+
+
+@dataclass(frozen=True)
+class UnitSpec:
+    """Geometric parameters of one unit (SI units, angles in radians)."""
+
+    chord: float  # deployed distance between the two post axes, m
+    deployed_angle: float  # angle between L1 and the horizontal links when deployed
+    stowed_angle: float  # same angle on the folded branch when stowed
+    topology: str = "tsdtm"
+    variant: str = "with-links"
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.chord) and self.chord > 0):
+            raise InputError("aperture", "must be a finite number > 0")
+        if not (0 < self.deployed_angle < math.pi / 2):
+            raise InputError("deployed-angle", "must lie strictly between 0 and 90 deg")
+        if not (0 < self.stowed_angle < self.deployed_angle):
+            raise InputError("stowed-angle", "must be > 0 and smaller than the deployed angle")
+
+
+@dataclass
+class UnitConfig:
+    """A solved configuration: link poses and node positions in the unit plane."""
+
+    theta: float  # scissor angle L1-L2 at the driver node, rad
+    poses: dict[str, np.ndarray]  # link -> (x, y, psi)
+    nodes: dict[str, np.ndarray]  # node -> (x, y)
+    residual: float  # max pin mismatch, m
+
+
+def _rot(psi: float) -> np.ndarray:
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s], [s, c]])
+
+
+@dataclass
+class UnitLinkage:
+    """A unit topology instantiated at a size: link lengths, local node coordinates, solver."""
+
+    spec: UnitSpec
+    topo: dict = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.topo = load_topology(self.spec.topology)
+        if self.spec.variant not in self.topo["variants"]:
+            known = ", ".join(self.topo["variants"])
+            raise InputError("variant", f"unknown variant '{self.spec.variant}' (known: {known})")
+
+    # ---- design -------------------------------------------------------
+    @cached_property
+    def active_links(self) -> dict[str, dict]:
+        removed = set(self.topo["variants"][self.spec.variant]["remove_groups"])
+        return {k: v for k, v in self.topo["links"].items() if v.get("group") not in removed}
+
+    @cached_property
+    def active_nodes(self) -> list[str]:
+        used = {n for link in self.active_links.values() for n in link["nodes"]}
+        return [n for n in self.topo["nodes"] if n in used]
+
+    @cached_property
+    def post_offset(self) -> float:
+        return self.topo["posts"]["offset_ratio"] * self.spec.chord
+
+    def _lattice_positions(self, phi: float, a: float) -> dict[str, np.ndarray]:
+        u = 0.5 * a * np.array([math.cos(phi), math.sin(phi)])
+        v = 0.5 * a * np.array([-math.cos(phi), math.sin(phi)])
+        return {n: i * u + j * v for n, (i, j) in ((n, d["lattice"]) for n, d in self.topo["nodes"].items())}
+
+    @cached_property
+    def scale(self) -> float:
+        """Lattice parameter a (= L1/2 for the TSDTM) that makes the post-to-post chord exact."""
+        unit = self._lattice_positions(self.spec.deployed_angle, 1.0)
+        posts = self.topo["posts"]
+        width = unit[posts["right"]["pin"]][0] - unit[posts["left"]["pin"]][0]
+        span = self.spec.chord - 2 * self.post_offset
+        if span <= 0:
+            raise InputError("aperture", "post offset leaves no room for the linkage")
+        return span / width
+
+    @cached_property
+    def deployed_nodes(self) -> dict[str, np.ndarray]:
+        return self._lattice_positions(self.spec.deployed_angle, self.scale)
+
+    @cached_property
+    def local_nodes(self) -> dict[str, dict[str, np.ndarray]]:
+        """Node coordinates in each link's frame (origin first node, x toward last node)."""
+        out = {}
+        p = self.deployed_nodes
+        for name, link in self.topo["links"].items():
+            p0, p1 = p[link["nodes"][0]], p[link["nodes"][-1]]
+            psi = math.atan2(*(p1 - p0)[::-1])
+            rt = _rot(psi).T
+            out[name] = {n: rt @ (p[n] - p0) for n in link["nodes"]}
+        return out
+
+    @cached_property
+    def link_lengths(self) -> dict[str, float]:
+        return {k: float(np.linalg.norm(self.local_nodes[k][v["nodes"][-1]])) for k, v in self.topo["links"].items()}
+
+    @cached_property
+    def deployed_theta(self) -> float:
+        return math.pi - 2 * self.spec.deployed_angle
+
+    # ---- closure solve ------------------------------------------------
+    def _pins(self, links: dict[str, dict]) -> list[tuple[str, list[str]]]:
+        at: dict[str, list[str]] = {}
+        for name, link in links.items():
+            for n in link["nodes"]:
+                at.setdefault(n, []).append(name)
+        return [(n, ls) for n, ls in at.items() if len(ls) > 1]
+
+    def solve(self, theta: float, links: dict[str, dict] | None = None) -> UnitConfig:
+        """Solve the loop closures at scissor angle theta (rad)."""
+        links = self.active_links if links is None else links
+        names = list(links)
+        idx = {k: i for i, k in enumerate(names)}
+        pins = self._pins(links)
+        drv = self.topo["driver"]
+        la, lb = drv["links"]
+        origin = drv["node"]
+        psi_a = math.pi / 2 - theta / 2
+        psi_b = math.pi / 2 + theta / 2
+        local = self.local_nodes
+
+        # Initial guess: the lattice at the current scissor angle, nodes with a fold hint pushed out.
+        guess = self._lattice_positions(psi_a, self.scale)
+        if abs(theta - self.deployed_theta) > 1e-12:
+            for n, d in self.topo["nodes"].items():
+                if "fold_hint" in d:
+                    guess[n] = guess[n] + 0.5 * self.scale * np.asarray(d["fold_hint"], float)
+        z = np.zeros(3 * len(names))
+        for k in names:
+            p0, p1 = guess[links[k]["nodes"][0]], guess[links[k]["nodes"][-1]]
+            z[3 * idx[k] : 3 * idx[k] + 2] = p0
+            z[3 * idx[k] + 2] = math.atan2(p1[1] - p0[1], p1[0] - p0[0])
+
+        def point(zz, k, n):
+            i = 3 * idx[k]
+            return zz[i : i + 2] + _rot(zz[i + 2]) @ local[k][n]
+
+        nrow = 2 * sum(len(ls) - 1 for _, ls in pins) + 4
+        for _ in range(60):
+            r = np.zeros(nrow)
+            jac = np.zeros((nrow, z.size))
+            row = 0
+
+            def add_point(sign, k, n, row):
+                i = 3 * idx[k]
+                r[row : row + 2] += sign * point(z, k, n)
+                jac[row : row + 2, i : i + 2] += sign * np.eye(2)
+                d = _rot(z[i + 2] + math.pi / 2) @ local[k][n]
+                jac[row : row + 2, i + 2] += sign * d
+
+            for n, ls in pins:
+                for other in ls[1:]:
+                    add_point(1.0, ls[0], n, row)
+                    add_point(-1.0, other, n, row)
+                    row += 2
+            add_point(1.0, la, origin, row)
+            row += 2
+            r[row] = z[3 * idx[la] + 2] - psi_a
+            jac[row, 3 * idx[la] + 2] = 1.0
+            r[row + 1] = z[3 * idx[lb] + 2] - psi_b
+            jac[row + 1, 3 * idx[lb] + 2] = 1.0
+            if np.max(np.abs(r)) < CLOSURE_TOL:
+                break
+            step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+            z = z + step
+        else:
+            raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
+                             f"(residual {np.max(np.abs(r)):.3e} m)")
+        poses = {k: z[3 * idx[k] : 3 * idx[k] + 3].copy() for k in names}
+        nodes = {}
+        for k in names:
+            for n in links[k]["nodes"]:
+                nodes.setdefault(n, point(z, k, n))
+        resid = max((np.linalg.norm(point(z, ls[0], n) - point(z, o, n)) for n, ls in pins for o in ls[1:]), default=0.0)
+        return UnitConfig(theta=theta, poses=poses, nodes=nodes, residual=float(resid))
+
+    # ---- deployment range -------------------------------------------------
+    def fold_angle(self, cfg: UnitConfig) -> float:
+        """Interior angle at the fold node between the two fold-angle links (rad, 0..pi)."""
+        fa = self.topo["fold_angle"]
+        n = fa["node"]
+        vecs = []
+        for k in fa["links"]:
+            others = [m for m in self.topo["links"][k]["nodes"] if m != n]
+            far = others[-1] if self.topo["links"][k]["nodes"][0] == n else others[0]
+            vecs.append(cfg.nodes[far] - cfg.nodes[n])
+        c = np.dot(vecs[0], vecs[1]) / (np.linalg.norm(vecs[0]) * np.linalg.norm(vecs[1]))
+        return math.acos(max(-1.0, min(1.0, c)))
+
+    @cached_property
+    def stowed_theta(self) -> float:
+        """Scissor angle at which the fold angle reaches the stowed value on the folded branch.
+
+        Always measured on the full topology so that every variant shares one scissor stroke.
+        """
+        full = self.topo["links"]
+        target = math.pi - self.spec.stowed_angle
+
+        def f(th: float) -> float:
+            return self.fold_angle(self.solve(th, full)) - target
+
+        hi = self.deployed_theta
+        lo = 1e-4
+        if f(lo) < 0:
+            raise InputError("stowed-angle", "too small: the chords cannot fold that far")
+        return brentq(f, lo, hi - 1e-9, xtol=1e-13)
+
+    def theta_at(self, s: float) -> float:
+        """Scissor angle at deployment fraction s (0 = stowed, 1 = deployed), linear in theta."""
+        if not 0.0 <= s <= 1.0:
+            raise InputError("deployment", "fraction must lie in [0, 1]")
+        return self.stowed_theta + s * (self.deployed_theta - self.stowed_theta)
+
+    def config(self, s: float) -> UnitConfig:
+        return self.solve(self.theta_at(s))

@@ -1,0 +1,102 @@
+"""Load generated SDF into a MultibodyPlant and map geometry to plant coordinates."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation, MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
+
+from .mechanism import Mechanism
+from .sdf import ClosureStiffness, generate_sdf
+from .topology_graph import SpanningTree, spanning_tree
+
+DEFAULT_TIME_STEP = 1e-3  # s, discrete SAP plant
+
+
+@dataclass
+class RingPlant:
+    """A finalized plant plus the bookkeeping that ties it to the mechanism."""
+
+    mech: Mechanism
+    closure: str
+    plant: MultibodyPlant
+    tree: SpanningTree
+    sdf: str
+    scene_graph: object = None
+    builder: DiagramBuilder | None = None
+    model_instance: object = None
+    _joint_index: dict = field(default_factory=dict)
+
+    def body(self, name: str):
+        return self.plant.GetBodyByName(name, self.model_instance)
+
+    def q_from_geometry(self, s: float) -> np.ndarray:
+        """Plant positions for deployment fraction s, from the closure solve."""
+        poses = self.mech.poses(s, anchor="base")
+        ref = self.mech.poses(1.0, anchor="base")
+        q = np.zeros(self.plant.num_positions())
+        for j in self.tree.joints:
+            joint = self.plant.GetJointByName(f"j_{j.child}", self.model_instance)
+            if j.pin.kind == "revolute":
+                val = poses[j.child].psi - poses[j.parent].psi
+            else:
+                axis = j.pin.axis
+                val = float(axis @ (poses[j.child].p - poses[j.parent].p) - axis @ (ref[j.child].p - ref[j.parent].p))
+            q[joint.position_start()] = val
+        return q
+
+    def closure_points(self, context) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World positions, from the plant, of both sides of each closing pin (two points along the axis)."""
+        plant = self.plant
+        out = []
+        half = self.mech.pin_length / 2
+        ref = self.mech.poses(1.0)
+        for c in self.tree.closures:
+            pa, pb = self.mech.local_point(c.pin, c.body_a), self.mech.local_point(c.pin, c.body_b)
+            na, nb = ref[c.body_a].R.T @ c.pin.axis, ref[c.body_b].R.T @ c.pin.axis
+            Xa = plant.EvalBodyPoseInWorld(context, self.body(c.body_a))
+            Xb = plant.EvalBodyPoseInWorld(context, self.body(c.body_b))
+            for sgn in (-1.0, 1.0):
+                out.append((Xa.multiply(pa + sgn * half * na), Xb.multiply(pb + sgn * half * nb)))
+        return out
+
+    def closure_residual(self, context) -> float:
+        pts = self.closure_points(context)
+        return max((float(np.linalg.norm(a - b)) for a, b in pts), default=0.0)
+
+
+def load_plant(
+    mech: Mechanism,
+    closure: str = "constraint",
+    time_step: float | None = None,
+    stiffness: ClosureStiffness | None = None,
+    with_scene_graph: bool = False,
+    gravity: bool = False,
+    sdf_text: str | None = None,
+) -> RingPlant:
+    """Parse the mechanism's SDF into a finalized plant.
+
+    ``constraint`` closures need a discrete SAP plant (default step 1 ms);
+    ``bushing`` closures give a continuous-time plant unless a step is given.
+    """
+    tree = spanning_tree(mech)
+    sdf = generate_sdf(mech, closure, stiffness, tree) if sdf_text is None else sdf_text
+    if time_step is None:
+        time_step = DEFAULT_TIME_STEP if closure == "constraint" else 0.0
+    builder = None
+    scene_graph = None
+    if with_scene_graph:
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
+    else:
+        plant = MultibodyPlant(time_step)
+    if time_step > 0:
+        plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
+    (instance,) = Parser(plant).AddModelsFromString(sdf, "sdf")
+    if not gravity:
+        plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    plant.Finalize()
+    return RingPlant(mech, closure, plant, tree, sdf, scene_graph, builder, instance)

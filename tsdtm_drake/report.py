@@ -1,0 +1,177 @@
+"""`tsdtm report`: every capability run on the default ring, written as tables, figures and recordings.
+
+Each section is a function (out_dir) -> Section; later capabilities append theirs to SECTIONS.
+"""
+
+from __future__ import annotations
+
+import html
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import compare
+from .io import ensure_dir, write_csv, write_json, write_text
+from .mechanism import Mechanism, RingSpec
+
+
+@dataclass
+class Section:
+    title: str
+    summary: str = ""  # Markdown-ish text shown above the artefacts
+    tables: list[Path] = field(default_factory=list)  # Markdown tables, shown inline
+    files: list[Path] = field(default_factory=list)  # CSV/JSON/SDF, linked
+    images: list[Path] = field(default_factory=list)  # PNG, shown
+    recordings: list[Path] = field(default_factory=list)  # HTML, linked
+
+
+def section_geometry(out: Path) -> Section:
+    from .envelope import storage
+
+    d = ensure_dir(out / "geometry")
+    sec = Section("Geometry and storage (paper Tables 1, 2, 5, 6)")
+    s = storage(RingSpec())
+    sec.files.append(write_json(d / "geometry_25m_12u.json", s.as_dict()))
+    for stem, title, rows in [
+        ("table1_link_lengths", "Table 1 - link lengths, 25 m / 12 units", compare.table1()),
+        ("table2_units", "Table 2 - 25 m aperture, 12/18/24 units", compare.table2()),
+        ("table5_with_links", "Table 5 - with links, 12 units", compare.table5()),
+        ("table6_without_links", "Table 6 - without links, 12 units", compare.table6()),
+    ]:
+        sec.files.append(write_csv(d / f"{stem}.csv", [r.as_dict() for r in rows]))
+        sec.tables.append(write_text(d / f"{stem}.md", compare.markdown(rows, title)))
+    sec.summary = (
+        f"Default ring: stretched length {s.stretched_length_m:.3f} m, deployed height {s.deployed_height_m:.3f} m, "
+        f"stowed height {s.stowed_height_m:.3f} m, stowed diameter {s.stowed_diameter_m:.3f} m, "
+        f"storage ratios D {s.storage_ratio_diameter:.3f}, H {s.storage_ratio_height:.3f}, V {s.storage_ratio_volume:.2f}; "
+        f"ring mass {s.total_mass_kg:.1f} kg. Ours are measured on the solved linkage (tube surfaces included); "
+        "see docs/geometry.md for why each deviation arises."
+    )
+    return sec
+
+
+def section_mobility(out: Path) -> Section:
+    from .mobility import mobility
+    from .plant import load_plant
+
+    d = ensure_dir(out / "mobility")
+    rows = []
+    for units in (1, 12):
+        for variant in ("with-links", "without-links"):
+            rp = load_plant(Mechanism(RingSpec(units=units, variant=variant)))
+            for s in (0.37, 1.0):
+                r = mobility(rp, s)
+                rows.append({"units": units, "variant": variant, "deployment_fraction": s, "bodies": r.bodies,
+                             "joints": r.joints, "closures": r.closures, "grubler": r.grubler,
+                             "numerical": r.numerical, "redundant_constraints": r.redundant_constraints})
+    md = ["### Mobility", "", "| units | variant | s | bodies | joints | closures | Gruebler | numerical |",
+          "|---:|---|---:|---:|---:|---:|---:|---:|"]
+    md += [f"| {r['units']} | {r['variant']} | {r['deployment_fraction']} | {r['bodies']} | {r['joints']} | "
+           f"{r['closures']} | {r['grubler']} | {r['numerical']} |" for r in rows]
+    sec = Section("Mobility", "Numerical mobility = nullity of the loop-closure Jacobian of the plant (tolerance 1e-9 "
+                  "relative). s = 1 is the locked, singular deployed state. Paper: 3(18-1) - 2*26 printed as 1 (it is -1).")
+    sec.files.append(write_csv(d / "mobility.csv", rows))
+    sec.tables.append(write_text(d / "mobility.md", "\n".join(md) + "\n"))
+    return sec
+
+
+def section_models(out: Path) -> Section:
+    from .sdf import generate_sdf, model_name
+
+    d = ensure_dir(out / "models")
+    sec = Section("SDF models", "Generated SDFormat of the default ring (both closure flavours).")
+    for variant in ("with-links", "without-links"):
+        mech = Mechanism(RingSpec(variant=variant))
+        for closure in ("constraint", "bushing"):
+            sec.files.append(write_text(d / f"{model_name(mech)}_{closure}.sdf", generate_sdf(mech, closure)))
+    return sec
+
+
+def section_figures(out: Path) -> Section:
+    from .figures import geometry_figures
+
+    sec = Section("Figures")
+    sec.images.extend(geometry_figures(ensure_dir(out / "figures")))
+    return sec
+
+
+def section_recording(out: Path) -> Section:
+    from .animate import record_sweep
+
+    d = ensure_dir(out / "recordings")
+    info = record_sweep(Mechanism(RingSpec()), d / "kinematic_sweep_25m_12u.html")
+    return Section("Recordings", f"Kinematic sweep stowed -> deployed -> stowed ({info['frames']} frames, "
+                   "positions from the closure solve, no dynamics). Open the HTML and press play in the Animations menu.",
+                   recordings=[Path(info["path"])])
+
+
+SECTIONS: list[Callable[[Path], Section]] = [
+    section_geometry, section_mobility, section_models, section_figures, section_recording,
+]
+
+
+def _index_html(out: Path, sections: list[Section], timings: dict[str, float]) -> str:
+    def rel(p: Path) -> str:
+        return html.escape(str(Path(p).resolve().relative_to(out.resolve())))
+
+    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>tsdtm-drake report</title>",
+             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
+             "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;padding:2px 6px;font-size:90%}"
+             "img{max-width:100%;border:1px solid #ddd;margin:.3em 0}</style></head><body>",
+             "<h1>tsdtm-drake report: 25 m / 12-unit TSDTM ring</h1>",
+             "<p>Paper values are shown beside ours, never in place of them.</p>"]
+    for sec in sections:
+        parts.append(f"<h2>{html.escape(sec.title)}</h2><p>{html.escape(sec.summary)}</p>")
+        for t in sec.tables:
+            parts.append(_md_table_to_html(Path(t).read_text()))
+        for img in sec.images:
+            parts.append(f"<div><img src='{rel(img)}' alt='{rel(img)}'></div>")
+        for r in sec.recordings:
+            parts.append(f"<p>Recording: <a href='{rel(r)}'>{rel(r)}</a></p>")
+        if sec.files:
+            parts.append("<p>Files: " + ", ".join(f"<a href='{rel(f)}'>{rel(f)}</a>" for f in sec.files) + "</p>")
+    parts.append("<h2>Timings</h2><ul>" + "".join(f"<li>{html.escape(k)}: {v:.1f} s</li>" for k, v in timings.items()) + "</ul>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def _md_table_to_html(md: str) -> str:
+    out, in_table = [], False
+    for line in md.splitlines():
+        if line.startswith("### "):
+            out.append(f"<h3>{html.escape(line[4:])}</h3>")
+        elif line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if set("".join(cells)) <= set("-: "):
+                continue
+            tag = "th" if not in_table else "td"
+            if not in_table:
+                out.append("<table>")
+                in_table = True
+            out.append("<tr>" + "".join(f"<{tag}>{html.escape(c)}</{tag}>" for c in cells) + "</tr>")
+        elif in_table:
+            out.append("</table>")
+            in_table = False
+    if in_table:
+        out.append("</table>")
+    return "\n".join(out)
+
+
+def run_report(out_dir: str | Path = "out", progress: bool = True) -> Path:
+    out = ensure_dir(out_dir, "-o/--output")
+    sections, timings = [], {}
+    for i, fn in enumerate(SECTIONS, 1):
+        name = fn.__name__.removeprefix("section_")
+        if progress:
+            print(f"[{i}/{len(SECTIONS)}] {name} ...", flush=True)
+        t0 = time.perf_counter()
+        sections.append(fn(out))
+        timings[name] = time.perf_counter() - t0
+    write_json(out / "timings.json", timings)
+    index = write_text(out / "index.html", _index_html(out, sections, timings))
+    md = ["# tsdtm-drake report", ""]
+    for sec in sections:
+        md += [f"## {sec.title}", "", sec.summary, ""] + [Path(t).read_text() for t in sec.tables]
+    write_text(out / "report.md", "\n".join(md))
+    return index

@@ -68,7 +68,7 @@ def cmd_geometry(args) -> None:
     if args.json:
         print(json.dumps(d))
         return
-    print(f"link lengths (m): " + ", ".join(f"{k}={v:.4f}" for k, v in d.pop("link_lengths_m").items()))
+    print("link lengths (m): " + ", ".join(f"{k}={v:.4f}" for k, v in d.pop("link_lengths_m").items()))
     for k, v in d.items():
         print(f"{k:>26}: {v:.6g}")
 

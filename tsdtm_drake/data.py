@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import json
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 from .errors import InputError
@@ -63,7 +63,7 @@ def _models_dir(models_dir: Path | None) -> Path:
     return MODELS_DIR if models_dir is None else Path(models_dir)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _read_json(path: Path) -> dict:
     with open(path, encoding="utf-8") as f:
         return json.load(f)

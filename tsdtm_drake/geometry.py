@@ -30,8 +30,11 @@ class UnitSpec:
     stowed_angle: float  # same angle on the folded branch when stowed
     topology: str = "tsdtm"
     variant: str = "with-links"
+    post_offset_ratio: float | None = None  # None = the topology file's value
 
     def __post_init__(self) -> None:
+        if self.post_offset_ratio is not None and not (0 <= self.post_offset_ratio < 0.5):
+            raise InputError("post-offset-ratio", "must lie in [0, 0.5)")
         if not (math.isfinite(self.chord) and self.chord > 0):
             raise InputError("aperture", "must be a finite number > 0")
         if not (0 < self.deployed_angle < math.pi / 2):
@@ -81,7 +84,8 @@ class UnitLinkage:
 
     @cached_property
     def post_offset(self) -> float:
-        return self.topo["posts"]["offset_ratio"] * self.spec.chord
+        ratio = self.spec.post_offset_ratio
+        return (self.topo["posts"]["offset_ratio"] if ratio is None else ratio) * self.spec.chord
 
     def _lattice_positions(self, phi: float, a: float) -> dict[str, np.ndarray]:
         u = 0.5 * a * np.array([math.cos(phi), math.sin(phi)])
@@ -165,20 +169,12 @@ class UnitLinkage:
             r = np.zeros(nrow)
             jac = np.zeros((nrow, z.size))
             row = 0
-
-            def add_point(sign, k, n, row):
-                i = 3 * idx[k]
-                r[row : row + 2] += sign * point(z, k, n)
-                jac[row : row + 2, i : i + 2] += sign * np.eye(2)
-                d = _rot(z[i + 2] + math.pi / 2) @ local[k][n]
-                jac[row : row + 2, i + 2] += sign * d
-
             for n, ls in pins:
                 for other in ls[1:]:
-                    add_point(1.0, ls[0], n, row)
-                    add_point(-1.0, other, n, row)
+                    self._add_point(r, jac, z, idx[ls[0]], local[ls[0]][n], row, 1.0)
+                    self._add_point(r, jac, z, idx[other], local[other][n], row, -1.0)
                     row += 2
-            add_point(1.0, la, origin, row)
+            self._add_point(r, jac, z, idx[la], local[la][origin], row, 1.0)
             row += 2
             r[row] = z[3 * idx[la] + 2] - psi_a
             jac[row, 3 * idx[la] + 2] = 1.0
@@ -198,6 +194,14 @@ class UnitLinkage:
                 nodes.setdefault(n, point(z, k, n))
         resid = max((np.linalg.norm(point(z, ls[0], n) - point(z, o, n)) for n, ls in pins for o in ls[1:]), default=0.0)
         return UnitConfig(theta=theta, poses=poses, nodes=nodes, residual=float(resid))
+
+    @staticmethod
+    def _add_point(r: np.ndarray, jac: np.ndarray, z: np.ndarray, i: int, p_local: np.ndarray, row: int, sign: float) -> None:
+        """Add sign * (world position of a link-local point) and its Jacobian to rows row, row + 1."""
+        k = 3 * i
+        r[row : row + 2] += sign * (z[k : k + 2] + _rot(z[k + 2]) @ p_local)
+        jac[row : row + 2, k : k + 2] += sign * np.eye(2)
+        jac[row : row + 2, k + 2] += sign * (_rot(z[k + 2] + math.pi / 2) @ p_local)
 
     # ---- deployment range -------------------------------------------------
     def fold_angle(self, cfg: UnitConfig) -> float:

@@ -16,8 +16,8 @@ def ensure_dir(path: str | Path, parameter: str = "output") -> Path:
     p = Path(path)
     try:
         p.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(parameter, f"cannot create directory '{p}': {e.strerror or e}") from None
+    except (OSError, ValueError) as e:
+        raise InputError(parameter, f"cannot create directory '{p}': {getattr(e, 'strerror', None) or e}") from None
     if not os.access(p, os.W_OK):
         raise InputError(parameter, f"directory '{p}' is not writable")
     return p
@@ -33,8 +33,8 @@ def write_bytes(path: str | Path, data: bytes, parameter: str = "output") -> Pat
         with os.fdopen(fd, "wb") as f:
             f.write(data)
         os.replace(tmp, p)
-    except OSError as e:
-        raise InputError(parameter, f"cannot write '{p}': {e.strerror or e}") from None
+    except (OSError, ValueError) as e:
+        raise InputError(parameter, f"cannot write '{p}': {getattr(e, 'strerror', None) or e}") from None
     return p
 
 

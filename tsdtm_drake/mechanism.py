@@ -33,6 +33,7 @@ class RingSpec:
     topology: str = "tsdtm"
     hinge_mass: float | None = None  # kg per hinge node; None = models/defaults.json
     collar_mass: float | None = None
+    post_offset_ratio: float | None = None  # lug offset / chord; None = the topology file's value
 
     def __post_init__(self) -> None:
         if not (isinstance(self.aperture, (int, float)) and math.isfinite(self.aperture) and self.aperture > 0):
@@ -114,6 +115,7 @@ class Mechanism:
                 stowed_angle=math.radians(self.spec.stowed_angle_deg),
                 topology=self.spec.topology,
                 variant=self.spec.variant,
+                post_offset_ratio=self.spec.post_offset_ratio,
             )
         )
         self.ref = self.unit.config(1.0)

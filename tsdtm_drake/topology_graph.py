@@ -28,6 +28,12 @@ class SpanningTree:
     closures: list[Closure]
 
 
+def _find(group: dict[str, str], b: str) -> str:
+    while group[b] != b:
+        b = group[b]
+    return b
+
+
 def spanning_tree(mech: Mechanism) -> SpanningTree:
     """Breadth-first tree from the base post; a collar is only ever reached by its slide."""
     edges: dict[str, list[tuple[Pin, str]]] = {}
@@ -60,16 +66,10 @@ def spanning_tree(mech: Mechanism) -> SpanningTree:
         in_tree.setdefault(j.pin.name, []).append(j)
     for pin in mech.pins:
         group = {b: b for b in pin.bodies}
-
-        def find(b: str) -> str:
-            while group[b] != b:
-                b = group[b]
-            return b
-
         for j in in_tree.get(pin.name, []):
-            group[find(j.parent)] = find(j.child)
+            group[_find(group, j.parent)] = _find(group, j.child)
         for b in pin.bodies[1:]:
-            ra, rb = find(pin.bodies[0]), find(b)
+            ra, rb = _find(group, pin.bodies[0]), _find(group, b)
             if ra != rb:
                 if pin.kind != "revolute":
                     raise ValueError(f"cannot close a {pin.kind} loop at {pin.name}")

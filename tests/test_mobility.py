@@ -35,3 +35,10 @@ def test_lock_is_singular(unit_plant):
 def test_rank_tolerance_matters_only_beyond_the_gap(unit_plant):
     assert mobility(unit_plant, 0.37, tol=1e-6).numerical == 1
     assert mobility(unit_plant, 0.37, tol=1e-13).numerical == 1
+
+
+@pytest.mark.parametrize("units", [4, 6])
+def test_independent_collars_leave_n_minus_2(units):
+    """With one collar per unit side the units move independently; ring closure removes two in-plane DoF."""
+    rp = load_plant(Mechanism(RingSpec(units=units, collars="per-unit")))
+    assert mobility(rp, 0.37).numerical == units - 2

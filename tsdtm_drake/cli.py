@@ -34,6 +34,7 @@ def _model_options(p: argparse.ArgumentParser, units_help: str = "number of unit
     p.add_argument("--variant", default=d["variant"], help="with-links | without-links (default %(default)s)")
     p.add_argument("--material", default=d["material"], help="material name from models/materials.csv (default %(default)s)")
     p.add_argument("--section", default=d["section"], help="tube section from models/sections.json (default %(default)s)")
+    p.add_argument("--collars", default="shared", help="shared (one collar per post, synchronises neighbours) | per-unit (default %(default)s)")
     p.add_argument("--deployed-angle", type=_finite_float, default=d["deployed_angle_deg"],
                    help="deployed angle between L1 and the horizontal links, deg (default %(default)s)")
     p.add_argument("--stowed-angle", type=_finite_float, default=d["stowed_angle_deg"],
@@ -50,7 +51,7 @@ def _spec(args):
     if args.stowed_angle >= args.deployed_angle:
         raise InputError("--stowed-angle", f"must be smaller than --deployed-angle ({args.stowed_angle:g} >= {args.deployed_angle:g})")
     spec = RingSpec(aperture=args.aperture, units=args.units, variant=args.variant, material=args.material,
-                    section=args.section, deployed_angle_deg=args.deployed_angle, stowed_angle_deg=args.stowed_angle)
+                    section=args.section, collars=args.collars, deployed_angle_deg=args.deployed_angle, stowed_angle_deg=args.stowed_angle)
     from .data import load_topology, material, section
 
     material(spec.material)
@@ -99,8 +100,10 @@ def cmd_mobility(args) -> None:
 
 def cmd_animate(args) -> None:
     from .animate import record_sweep
+    from .io import check_writable_file
     from .mechanism import Mechanism
 
+    check_writable_file(args.output, "-o/--output")
     info = record_sweep(Mechanism(_spec(args)), args.output)
     print(f"wrote {info['path']} ({info['bytes']} bytes, {info['frames']} frames)")
 

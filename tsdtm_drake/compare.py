@@ -23,6 +23,27 @@ QUANTITIES = [
 ]
 
 
+# Why ours differs, per quantity (docs/geometry.md has the numbers behind each sentence).
+NOTES = {
+    "stretched_length_m": "chord D sin(pi/N) by construction",
+    "deployed_height_m": "centre-line height 2(L1/2) sin 50 plus one tube diameter; the paper prints 5.09 and 5.122 for the same ring",
+    "stowed_height_m": "chords fold out to 12.54 deg; hinge fittings (not modelled) would add the rest",
+    "deployed_diameter_m": "post-axis circle D plus the post tube",
+    "stowed_diameter_m": "hinge lugs (2 x 31.7 mm per unit at 25 m) and the post do not fold; paper's value is below even a bare lattice",
+    "deployed_volume_m3": "N-gon prism of our height and diameter",
+    "stowed_volume_m3": "follows stowed diameter squared times height",
+    "storage_ratio_diameter": "follows stowed diameter",
+    "storage_ratio_height": "follows the two heights",
+    "storage_ratio_volume": "follows the volumes",
+}
+TABLE_NOTES = {
+    ("Table 2", "stowed_diameter_m"): "fixed aperture: N stowed chords make one circumference, so the stowed diameter cannot fall with N",
+    ("Table 2", "deployed_volume_m3"): "paper's 18/24-unit volumes are far below a 25 m prism of their own heights",
+    ("Table 2", "storage_ratio_diameter"): "paper's 11.5/15.3 follow its N-dependent stowed diameter",
+    ("Table 1", "link"): "L1 = 5.09/sin 50 (Eq. 2) and the lattice ratios 1 : 1/2 : 1/4; L3 = L1/2 cos 50",
+}
+
+
 @dataclass
 class Row:
     table: str
@@ -30,6 +51,7 @@ class Row:
     quantity: str
     paper: float
     ours: float
+    key: str = ""
 
     @property
     def deviation(self) -> float:
@@ -37,13 +59,17 @@ class Row:
 
     def as_dict(self) -> dict:
         return {"table": self.table, "case": self.case, "quantity": self.quantity, "paper": self.paper,
-                "ours": round(self.ours, 6), "deviation_pct": round(100 * self.deviation, 2)}
+                "ours": round(self.ours, 6), "deviation_pct": round(100 * self.deviation, 2), "why": self.note}
+
+    @property
+    def note(self) -> str:
+        return TABLE_NOTES.get((self.table, self.key), NOTES.get(self.key, ""))
 
 
 def table1() -> list[Row]:
     s = storage(RingSpec())
     ref = paper_values()["table1_link_lengths_m"]
-    return [Row("Table 1", "25 m, 12 units", k, v, s.link_lengths_m[k]) for k, v in ref.items()]
+    return [Row("Table 1", "25 m, 12 units", k, v, s.link_lengths_m[k], "link") for k, v in ref.items()]
 
 
 def _storage_rows(table: str, cases: dict[str, dict], spec_of) -> list[Row]:
@@ -51,7 +77,7 @@ def _storage_rows(table: str, cases: dict[str, dict], spec_of) -> list[Row]:
     for case, paper in cases.items():
         s = storage(spec_of(case)).as_dict()
         for key, label in QUANTITIES:
-            rows.append(Row(table, case, label, float(paper[key]), float(s[key])))
+            rows.append(Row(table, case, label, float(paper[key]), float(s[key]), key))
     return rows
 
 
@@ -74,7 +100,7 @@ def table6() -> list[Row]:
 
 
 def markdown(rows: list[Row], title: str) -> str:
-    out = [f"### {title}", "", "| case | quantity | paper | ours | deviation |", "|---|---|---:|---:|---:|"]
+    out = [f"### {title}", "", "| case | quantity | paper | ours | deviation | why |", "|---|---|---:|---:|---:|---|"]
     for r in rows:
-        out.append(f"| {r.case} | {r.quantity} | {r.paper:g} | {r.ours:.4g} | {100 * r.deviation:+.2f} % |")
+        out.append(f"| {r.case} | {r.quantity} | {r.paper:g} | {r.ours:.4g} | {100 * r.deviation:+.2f} % | {r.note} |")
     return "\n".join(out) + "\n"

@@ -11,6 +11,9 @@ from pathlib import Path
 
 from .errors import InputError
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
 
 def ensure_dir(path: str | Path, parameter: str = "output") -> Path:
     p = Path(path)
@@ -32,9 +35,19 @@ def write_bytes(path: str | Path, data: bytes, parameter: str = "output") -> Pat
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=parent)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the mode a plain open() would
         os.replace(tmp, p)
     except (OSError, ValueError) as e:
         raise InputError(parameter, f"cannot write '{p}': {getattr(e, 'strerror', None) or e}") from None
+    return p
+
+
+def check_writable_file(path: str | Path, parameter: str = "output") -> Path:
+    """Fail early, before a long computation, if a file could not be written at path."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(parameter, f"'{p}' is a directory, not a file")
+    ensure_dir(p.parent if str(p.parent) else ".", parameter)
     return p
 
 

@@ -34,6 +34,7 @@ class RingSpec:
     hinge_mass: float | None = None  # kg per hinge node; None = models/defaults.json
     collar_mass: float | None = None
     post_offset_ratio: float | None = None  # lug offset / chord; None = the topology file's value
+    collars: str = "shared"  # "shared": one collar per post carries both neighbours; "per-unit": one each
 
     def __post_init__(self) -> None:
         if not (isinstance(self.aperture, (int, float)) and math.isfinite(self.aperture) and self.aperture > 0):
@@ -44,6 +45,8 @@ class RingSpec:
             raise InputError("deployed-angle", f"must lie strictly between 0 and 90 deg, got {self.deployed_angle_deg}")
         if not (0 < self.stowed_angle_deg < self.deployed_angle_deg):
             raise InputError("stowed-angle", f"must be > 0 and smaller than the deployed angle, got {self.stowed_angle_deg}")
+        if self.collars not in ("shared", "per-unit"):
+            raise InputError("collars", f"must be 'shared' or 'per-unit', got '{self.collars}'")
 
     @property
     def ring_units(self) -> int:
@@ -146,6 +149,18 @@ class Mechanism:
         R, _ = self.unit_frame(i, self.spec.chord)
         return np.cross(R[:, 0], R[:, 2])
 
+    def collar_of(self, i: int, side: str) -> str:
+        """The collar that unit i's outer bottom hinge on that side rides."""
+        j = self.post_of(i, side)
+        if self.spec.collars == "shared" or self.n_units == 1:
+            return f"collar{j:02d}"
+        return f"collar{j:02d}{'a' if side == 'right' else 'b'}"
+
+    def collars_on(self, j: int) -> list[str]:
+        if self.spec.collars == "shared" or self.n_units == 1:
+            return [f"collar{j:02d}"]
+        return [f"collar{j:02d}a", f"collar{j:02d}b"]
+
     def post_of(self, i: int, side: str) -> int:
         if self.n_units == 1:
             return 0 if side == "left" else 1
@@ -186,9 +201,11 @@ class Mechanism:
             com = np.array([0, 0, self.post_margin - plen / 2])
             out[f"post{j:02d}"] = Body(f"post{j:02d}", "post", None, None, plen, m_p, com, Ip, ro)
             rc, hc = 1.5 * ro, 0.06
-            mc = self.collar_mass
+            names = self.collars_on(j)
+            mc = self.collar_mass / len(names)
             Ic = np.diag([mc * (3 * rc**2 + hc**2) / 12] * 2 + [0.5 * mc * rc**2])
-            out[f"collar{j:02d}"] = Body(f"collar{j:02d}", "collar", None, None, hc, mc, np.zeros(3), Ic, rc)
+            for c in names:
+                out[c] = Body(c, "collar", None, None, hc, mc, np.zeros(3), Ic, rc)
         return out
 
     @staticmethod
@@ -225,11 +242,12 @@ class Mechanism:
                     if n == posts[side]["pin"]:
                         bodies.append(f"post{j:02d}")
                     elif n == posts[side]["collar"]:
-                        bodies.append(f"collar{j:02d}")
+                        bodies.append(self.collar_of(i, side))
                 if len(bodies) > 1:
                     out.append(Pin(f"u{i:02d}_{n}", "revolute", tuple(bodies), i, n, axis))
         for j in range(self.n_posts):
-            out.append(Pin(f"slide{j:02d}", "prismatic", (f"post{j:02d}", f"collar{j:02d}"), None, None, np.array([0.0, 0, 1])))
+            for c in self.collars_on(j):
+                out.append(Pin(f"slide_{c}", "prismatic", (f"post{j:02d}", c), None, None, np.array([0.0, 0, 1])))
         return out
 
     @property
@@ -277,14 +295,12 @@ class Mechanism:
                 dpsi = psi - self.ref.poses[k][2]
                 out[self.link_body(i, k)] = Pose(Rb, o + x * R[:, 0] + y * R[:, 2], dpsi)
             for side, sgn in (("left", -1.0), ("right", 1.0)):
-                if side == "right" and self.n_units >= 3:
-                    continue  # the next unit places it as its left post
                 j = self.post_of(i, side)
                 pin = cfg.nodes[posts[side]["pin"]]
                 col = cfg.nodes[posts[side]["collar"]]
                 axis_xy = o + (pin[0] + sgn * e) * R[:, 0]
                 out[f"post{j:02d}"] = Pose(np.eye(3), axis_xy + pin[1] * R[:, 2])
-                out[f"collar{j:02d}"] = Pose(np.eye(3), axis_xy + col[1] * R[:, 2])
+                out[self.collar_of(i, side)] = Pose(np.eye(3), axis_xy + col[1] * R[:, 2])
         return out
 
     def pin_point(self, pin: Pin, poses: dict[str, Pose]) -> np.ndarray:

@@ -116,3 +116,8 @@ def section(name: str, models_dir: Path | None = None) -> TubeSection:
 def paper_values(models_dir: Path | None = None) -> dict:
     """The paper's printed numbers, kept as data so outputs can show them beside ours."""
     return _read_json(_models_dir(models_dir) / "reference" / "paper_values.json")
+
+
+def load_deployment(models_dir: Path | None = None) -> dict:
+    """Deployment hardware and simulation defaults (cable, winch, springs, latch)."""
+    return dict(_read_json(_models_dir(models_dir) / "deployment.json"))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from pydrake.multibody.parsing import Parser
@@ -29,6 +30,7 @@ class RingPlant:
     builder: DiagramBuilder | None = None
     model_instance: object = None
     _joint_index: dict = field(default_factory=dict)
+    extra: object = None  # whatever the pre_finalize hook returned
 
     def body(self, name: str):
         return self.plant.GetBodyByName(name, self.model_instance)
@@ -48,19 +50,26 @@ class RingPlant:
             q[joint.position_start()] = val
         return q
 
-    def closure_points(self, context) -> list[tuple[np.ndarray, np.ndarray]]:
-        """World positions, from the plant, of both sides of each closing pin (two points along the axis)."""
-        plant = self.plant
-        out = []
+    @cached_property
+    def _closure_local(self) -> list[tuple[int, np.ndarray, int, np.ndarray]]:
+        """(body A index, 3x2 points in A, body B index, 3x2 points in B) for each closing hinge."""
         half = self.mech.pin_length / 2
         ref = self.mech.poses(1.0)
+        out = []
         for c in self.tree.closures:
             pa, pb = self.mech.local_point(c.pin, c.body_a), self.mech.local_point(c.pin, c.body_b)
             na, nb = ref[c.body_a].R.T @ c.pin.axis, ref[c.body_b].R.T @ c.pin.axis
-            Xa = plant.EvalBodyPoseInWorld(context, self.body(c.body_a))
-            Xb = plant.EvalBodyPoseInWorld(context, self.body(c.body_b))
-            for sgn in (-1.0, 1.0):
-                out.append((Xa.multiply(pa + sgn * half * na), Xb.multiply(pb + sgn * half * nb)))
+            out.append((int(self.body(c.body_a).index()), np.column_stack([pa - half * na, pa + half * na]),
+                        int(self.body(c.body_b).index()), np.column_stack([pb - half * nb, pb + half * nb])))
+        return out
+
+    def closure_points(self, context) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World positions, from the plant, of both sides of each closing pin (two points along the axis)."""
+        poses = self.plant.get_body_poses_output_port().Eval(context)
+        out = []
+        for ia, pa, ib, pb in self._closure_local:
+            wa, wb = poses[ia].multiply(pa), poses[ib].multiply(pb)
+            out.extend([(wa[:, 0], wb[:, 0]), (wa[:, 1], wb[:, 1])])
         return out
 
     def closure_residual(self, context) -> float:
@@ -76,6 +85,7 @@ def load_plant(
     with_scene_graph: bool = False,
     gravity: bool = False,
     sdf_text: str | None = None,
+    pre_finalize=None,
 ) -> RingPlant:
     """Parse the mechanism's SDF into a finalized plant.
 
@@ -95,8 +105,13 @@ def load_plant(
         plant = MultibodyPlant(time_step)
     if time_step > 0:
         plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
+        # live output ports: a sampled port would feed cable and latch logic kinematics one step old
+        plant.SetUseSampledOutputPorts(False)
     (instance,) = Parser(plant).AddModelsFromString(sdf, "sdf")
     if not gravity:
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    extra = pre_finalize(plant, instance) if pre_finalize is not None else None
     plant.Finalize()
-    return RingPlant(mech, closure, plant, tree, sdf, scene_graph, builder, instance)
+    rp = RingPlant(mech, closure, plant, tree, sdf, scene_graph, builder, instance)
+    rp.extra = extra
+    return rp

@@ -1,0 +1,122 @@
+"""Chord-hinge torsion springs and latches, added to the plant before Finalize.
+
+A hinge spring acts between the two chord links at a chord hinge (E, F) about the
+unit normal. Its fold angle delta is 0 when the chord is straight (lock) and positive
+towards the outward fold. The spring pushes towards positive delta with torque
+k (delta_free - delta), i.e. potential 1/2 k (delta_free - delta)^2, delta_free < pi so
+it still pushes when stowed. It is a drake LinearBushingRollPitchYaw with yaw stiffness
+only, its C frame turned by delta_free so that the bushing's yaw is delta - delta_free:
+a C++ force element, cheap in the SAP loop and valid in continuous AutoDiff plants.
+
+The latch is a SAP weld constraint between the same two links, built straight (the
+deployed reference) and switched on by the deployment driver at lock-up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.tree import FixedOffsetFrame, LinearBushingRollPitchYaw
+
+from .errors import InputError
+from .mechanism import Mechanism
+
+
+@dataclass(frozen=True)
+class Hinge:
+    """A chord hinge of one unit: its two links, the node, and the outward-fold sign about the axis."""
+
+    unit: int
+    node: str
+    body_a: str
+    body_b: str
+    far_a: np.ndarray  # direction from the hinge along A, in A's frame
+    far_b: np.ndarray
+    axis: np.ndarray  # world
+    sign: float
+
+
+def hinge_links(mech: Mechanism, node: str) -> tuple[str, str, str, str]:
+    links = [k for k, v in mech.unit.active_links.items() if node in v["nodes"]]
+    if len(links) != 2:
+        raise InputError("variant", f"chord hinge {node} needs exactly two links; "
+                         f"'{mech.spec.variant}' cannot be deployed by the chord cable")
+    far = [next(m for m in (mech.unit.active_links[k]["nodes"][0], mech.unit.active_links[k]["nodes"][-1]) if m != node)
+           for k in links]
+    return links[0], links[1], far[0], far[1]
+
+
+def _fold(R_a: np.ndarray, R_b: np.ndarray, h: Hinge) -> float:
+    da, mb = R_a @ h.far_a, -(R_b @ h.far_b)
+    return h.sign * math.atan2(float(h.axis @ np.cross(mb, da)), float(mb @ da))
+
+
+def hinges(mech: Mechanism, nodes: list[str]) -> list[Hinge]:
+    stowed = mech.poses(0.0)
+    out = []
+    loc = mech.unit.local_nodes
+    for i in range(mech.n_units):
+        for node in nodes:
+            la, lb, fa, fb = hinge_links(mech, node)
+            da = np.r_[loc[la][fa] - loc[la][node], 0.0]
+            db = np.r_[loc[lb][fb] - loc[lb][node], 0.0]
+            h = Hinge(i, node, mech.link_body(i, la), mech.link_body(i, lb), da / np.linalg.norm(da), db / np.linalg.norm(db),
+                      mech.unit_normal(i), 1.0)
+            sign = 1.0 if _fold(stowed[h.body_a].R, stowed[h.body_b].R, h) > 0 else -1.0
+            out.append(Hinge(h.unit, h.node, h.body_a, h.body_b, h.far_a, h.far_b, h.axis, sign))
+    return out
+
+
+def fold_angles(poses, body_index: dict[str, int], hs: list[Hinge]) -> np.ndarray:
+    """Fold angles (rad) of the hinges from the plant's body poses."""
+    return np.array([_fold(poses[body_index[h.body_a]].rotation().matrix(), poses[body_index[h.body_b]].rotation().matrix(), h)
+                     for h in hs])
+
+
+def fold_angles_from_geometry(mech: Mechanism, poses, hs: list[Hinge]) -> np.ndarray:
+    return np.array([_fold(poses[h.body_a].R, poses[h.body_b].R, h) for h in hs])
+
+
+def _hinge_frame(mech: Mechanism, h: Hinge, body: str) -> RigidTransform:
+    """Frame at the hinge point in `body` with z along the hinge axis and x along A's direction (reference)."""
+    ref = mech.poses(1.0)
+    link = body.split("_", 1)[1]
+    p = np.r_[mech.unit.local_nodes[link][h.node], 0.0]
+    za = ref[h.body_a].R.T @ h.axis
+    xa = h.far_a
+    R_AF = np.column_stack([xa, np.cross(za, xa), za])
+    R_BF = ref[body].R.T @ ref[h.body_a].R @ R_AF
+    return RigidTransform(RotationMatrix(R_BF), p)
+
+
+def add_hinge_springs(plant, instance, mech: Mechanism, hs: list[Hinge], stiffness: float, free_angle: float,
+                      damping: float = 0.0) -> list:
+    """Yaw-only bushings (spring + viscous hinge friction) at the chord hinges; returns the force elements."""
+    if not (stiffness >= 0 and 0 < free_angle < math.pi):
+        raise InputError("springs", "need stiffness >= 0 and 0 < free angle < 180 deg")
+    out = []
+    for h in hs:
+        A = plant.GetBodyByName(h.body_a, instance)
+        B = plant.GetBodyByName(h.body_b, instance)
+        X_AF = _hinge_frame(mech, h, h.body_a)
+        X_BF = _hinge_frame(mech, h, h.body_b)
+        # C turned so the bushing's yaw (C relative to A about z) is delta - delta_free
+        X_BC = X_BF.multiply(RigidTransform(RotationMatrix.MakeZRotation(h.sign * free_angle)))
+        fa = plant.AddFrame(FixedOffsetFrame(f"spring_{h.body_a}_{h.node}_A", A.body_frame(), X_AF))
+        fc = plant.AddFrame(FixedOffsetFrame(f"spring_{h.body_b}_{h.node}_C", B.body_frame(), X_BC))
+        out.append(plant.AddForceElement(LinearBushingRollPitchYaw(fa, fc, [0, 0, stiffness], [0, 0, damping], [0, 0, 0], [0, 0, 0])))
+    return out
+
+
+def add_latch_welds(plant, instance, mech: Mechanism, hs: list[Hinge]) -> list:
+    """Weld constraints that lock each chord hinge straight; the driver activates them at lock-up."""
+    ids = []
+    for h in hs:
+        X_AP = _hinge_frame(mech, h, h.body_a)
+        X_BQ = _hinge_frame(mech, h, h.body_b)
+        ids.append(plant.AddWeldConstraint(plant.GetBodyByName(h.body_a, instance), X_AP,
+                                           plant.GetBodyByName(h.body_b, instance), X_BQ))
+    return ids

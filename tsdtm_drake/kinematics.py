@@ -1,0 +1,133 @@
+"""Kinematics of one unit through deployment (the paper's Fig. 7), from the simulation and from the geometry.
+
+Velocities are taken relative to the central pivot O (the paper's fixed point), in the unit plane.
+The simulation side uses the plant's body poses and spatial velocities along the logged motion; the
+geometry side differentiates the closed-loop solve along the same motion:
+v_n = dp_n/dtheta * theta_dot, with theta and theta_dot (scissor angle L1-L2 and its rate) read from
+the simulation, and a_n = d2p_n/dtheta2 * theta_dot^2 + dp_n/dtheta * theta_ddot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mechanism import Mechanism
+from .plant import RingPlant
+
+
+@dataclass
+class UnitKinematics:
+    time: np.ndarray
+    theta: np.ndarray  # scissor angle, rad
+    theta_dot: np.ndarray
+    nodes: list[str]
+    links: list[str]
+    v_sim: np.ndarray  # (t, node, 2) in-plane velocity relative to O, m/s
+    v_geo: np.ndarray
+    a_sim: np.ndarray  # m/s^2, central differences of v_sim
+    a_geo: np.ndarray
+    w_sim: np.ndarray  # (t, link) angular velocity about the unit normal, rad/s
+    w_geo: np.ndarray
+    alpha_sim: np.ndarray
+    alpha_geo: np.ndarray
+
+    def velocity_agreement(self, floor: float = 0.05) -> float:
+        """Largest relative velocity error over samples whose speed exceeds floor * the peak speed."""
+        s = np.linalg.norm(self.v_sim, axis=2)
+        e = np.linalg.norm(self.v_sim - self.v_geo, axis=2)
+        mask = s > floor * s.max()
+        ws, we = np.abs(self.w_sim), np.abs(self.w_sim - self.w_geo)
+        wmask = ws > floor * ws.max()
+        return float(max(np.max(e[mask] / s[mask]), np.max(we[wmask] / ws[wmask])))
+
+    def acceleration_agreement(self, floor: float = 0.05) -> float:
+        s = np.linalg.norm(self.a_sim, axis=2)
+        e = np.linalg.norm(self.a_sim - self.a_geo, axis=2)
+        mask = s > floor * s.max()
+        return float(np.max(e[mask] / s[mask])) if mask.any() else float("nan")
+
+    def rows(self) -> list[dict]:
+        out = []
+        for k, t in enumerate(self.time):
+            row = {"time_s": t, "theta_deg": np.degrees(self.theta[k]), "theta_dot_rad_s": self.theta_dot[k]}
+            for j, n in enumerate(self.nodes):
+                row[f"v_{n}_m_s"] = float(np.linalg.norm(self.v_sim[k, j]))
+                row[f"v_{n}_geom_m_s"] = float(np.linalg.norm(self.v_geo[k, j]))
+                row[f"a_{n}_m_s2"] = float(np.linalg.norm(self.a_sim[k, j]))
+            for j, link in enumerate(self.links):
+                row[f"w_{link}_rad_s"] = float(self.w_sim[k, j])
+                row[f"w_{link}_geom_rad_s"] = float(self.w_geo[k, j])
+                row[f"alpha_{link}_rad_s2"] = float(self.alpha_sim[k, j])
+            out.append(row)
+        return out
+
+
+def _node_bodies(mech: Mechanism, unit: int = 0) -> dict[str, tuple[str, np.ndarray]]:
+    out = {}
+    for n in mech.unit.active_nodes:
+        link = next(k for k, v in mech.unit.active_links.items() if n in v["nodes"])
+        out[n] = (mech.link_body(unit, link), np.r_[mech.unit.local_nodes[link][n], 0.0])
+    return out
+
+
+def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: int = 0) -> UnitKinematics:
+    """Kinematics of `unit` along logged plant states (rows of [q, v])."""
+    mech, plant = rp.mech, rp.plant
+    ctx = plant.CreateDefaultContext()
+    R_U, _ = mech.unit_frame(unit, mech.spec.chord)
+    e1, e3 = R_U[:, 0], R_U[:, 2]
+    normal = mech.unit_normal(unit)
+    nodes = _node_bodies(mech, unit)
+    names = [n for n in nodes if n != "O"]
+    links = list(mech.unit.active_links)
+    drv = mech.unit.topo["driver"]["links"]
+    la, lb = (mech.link_body(unit, k) for k in drv)
+    o_body, o_p = nodes["O"]
+    v_sim = np.zeros((len(time), len(names), 2))
+    w_sim = np.zeros((len(time), len(links)))
+    theta, theta_dot = np.zeros(len(time)), np.zeros(len(time))
+    for k, x in enumerate(states):
+        plant.SetPositionsAndVelocities(ctx, x)
+        poses = plant.get_body_poses_output_port().Eval(ctx)
+        vels = plant.get_body_spatial_velocities_output_port().Eval(ctx)
+
+        def point_velocity(body: str, p: np.ndarray) -> np.ndarray:
+            i = int(rp.body(body).index())
+            r = poses[i].rotation().matrix() @ p
+            return vels[i].translational() + np.cross(vels[i].rotational(), r)
+
+        vo = point_velocity(o_body, o_p)
+        for j, n in enumerate(names):
+            dv = point_velocity(*nodes[n]) - vo
+            v_sim[k, j] = [dv @ e1, dv @ e3]
+        for j, link in enumerate(links):
+            w_sim[k, j] = vels[int(rp.body(mech.link_body(unit, link)).index())].rotational() @ normal
+        da = poses[int(rp.body(la).index())].rotation().matrix()[:, 0]
+        db = poses[int(rp.body(lb).index())].rotation().matrix()[:, 0]
+        theta[k] = np.arctan2(normal @ np.cross(da, db), da @ db)
+        theta_dot[k] = (vels[int(rp.body(lb).index())].rotational() - vels[int(rp.body(la).index())].rotational()) @ normal
+
+    # geometry: derivatives of the closure solve in theta
+    h = 1e-5
+    v_geo = np.zeros_like(v_sim)
+    a_geo = np.zeros_like(v_sim)
+    w_geo = np.zeros_like(w_sim)
+    alpha_geo = np.zeros_like(w_sim)
+    theta_ddot = np.gradient(theta_dot, time)
+    for k, th in enumerate(theta):
+        cm, c0, cp = (mech.unit.solve(th + d) for d in (-h, 0.0, h))
+        for j, n in enumerate(names):
+            d1 = (cp.nodes[n] - cp.nodes["O"] - cm.nodes[n] + cm.nodes["O"]) / (2 * h)
+            d2 = (cp.nodes[n] - 2 * c0.nodes[n] + cm.nodes[n] - (cp.nodes["O"] - 2 * c0.nodes["O"] + cm.nodes["O"])) / h**2
+            v_geo[k, j] = d1 * theta_dot[k]
+            a_geo[k, j] = d2 * theta_dot[k] ** 2 + d1 * theta_ddot[k]
+        for j, link in enumerate(links):
+            d1 = (cp.poses[link][2] - cm.poses[link][2]) / (2 * h)
+            d2 = (cp.poses[link][2] - 2 * c0.poses[link][2] + cm.poses[link][2]) / h**2
+            w_geo[k, j] = d1 * theta_dot[k]
+            alpha_geo[k, j] = d2 * theta_dot[k] ** 2 + d1 * theta_ddot[k]
+    a_sim = np.gradient(v_sim, time, axis=0)
+    alpha_sim = np.gradient(w_sim, time, axis=0)
+    return UnitKinematics(time, theta, theta_dot, names, links, v_sim, v_geo, a_sim, a_geo, w_sim, w_geo, alpha_sim, alpha_geo)

@@ -27,7 +27,8 @@ def _shared_meshcat() -> Meshcat:
 
 def _set_camera(meshcat: Meshcat, mech: Mechanism) -> None:
     """Look down obliquely at the ring centre from far enough to frame the deployed diameter."""
-    pts = np.array([p.p for s in (0.0, 1.0) for p in mech.poses(s, anchor="base").values()])
+    pts = np.array([x for s in (0.0, 0.5, 1.0) for name, p in mech.poses(s, anchor="base").items()
+                    for x in (p.p, p.p + p.R[:, 0] * mech.bodies[name].length)])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     centre = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 1.0)
@@ -36,6 +37,18 @@ def _set_camera(meshcat: Meshcat, mech: Mechanism) -> None:
     meshcat.SetCameraPose(eye, centre)
     meshcat.SetProperty("/Background/<object>", "top_color", [0.93, 0.95, 0.98])
     meshcat.SetProperty("/Background/<object>", "bottom_color", [0.62, 0.68, 0.76])
+
+
+def prepare_meshcat(mech: Mechanism) -> Meshcat:
+    """The shared headless Meshcat, cleared, without grid and axes, camera framing this ring."""
+    meshcat = _shared_meshcat()
+    # The server outlives each call: clear the previous scene and animation so recordings never mix.
+    meshcat.Delete()
+    meshcat.DeleteRecording()
+    meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetProperty("/Axes", "visible", False)
+    _set_camera(meshcat, mech)
+    return meshcat
 
 
 def record_sweep(mech: Mechanism, path: str | Path, frames: int = 60, duration: float = 12.0) -> dict:
@@ -52,13 +65,7 @@ def record_sweep(mech: Mechanism, path: str | Path, frames: int = 60, duration: 
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise InputError("duration", f"must be a finite number > 0, got {duration}")
 
-    meshcat = _shared_meshcat()
-    # The server outlives each call: clear the previous scene and animation so recordings never mix.
-    meshcat.Delete()
-    meshcat.DeleteRecording()
-    meshcat.SetProperty("/Grid", "visible", False)
-    meshcat.SetProperty("/Axes", "visible", False)
-    _set_camera(meshcat, mech)
+    meshcat = prepare_meshcat(mech)
 
     rp = load_plant(mech, closure="constraint", with_scene_graph=True)
     params = MeshcatVisualizerParams(default_color=Rgba(0.7, 0.7, 0.7, 1.0))

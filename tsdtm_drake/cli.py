@@ -108,6 +108,26 @@ def cmd_animate(args) -> None:
     print(f"wrote {info['path']} ({info['bytes']} bytes, {info['frames']} frames)")
 
 
+def cmd_deploy(args) -> None:
+    from .deploy import build_deployment, run_deployment
+    from .deploy_outputs import write_outputs
+    from .io import ensure_dir
+    from .mechanism import Mechanism
+
+    if not (args.speed > 0):
+        raise InputError("--speed", f"must be > 0, got {args.speed:g}")
+    spec = _spec(args)
+    ensure_dir(args.output, "-o/--output")
+    dep = build_deployment(Mechanism(spec), speed=args.speed, gravity=args.gravity, record=not args.no_recording)
+    res = run_deployment(dep, cycle=args.cycle)
+    files = write_outputs(dep, res, args.output, recording=not args.no_recording)
+    s = res.summary
+    print(f"lock-up {s['deploy_time_s']:.2f} s, intermediate {s['intermediate_time_s']:.2f} s, cycle {s['cycle_time_s']:.2f} s; "
+          f"peak tension {s['peak_tension_N']:.1f} N, peak joint force {s['peak_joint_force_N']:.1f} N; "
+          f"{s['realtime_factor']:.2f}x real time")
+    print(f"wrote {files['summary']}")
+
+
 def cmd_report(args) -> None:
     from .report import run_report
 
@@ -141,6 +161,15 @@ def build_parser() -> argparse.ArgumentParser:
     _model_options(a)
     a.add_argument("-o", "--output", required=True, help="output .html file")
     a.set_defaults(func=cmd_animate)
+
+    d = sub.add_parser("deploy", help="rope-driven deployment simulation (SAP plant, winch, latches)")
+    _model_options(d)
+    d.add_argument("--speed", type=_finite_float, default=0.1, help="winch reel speed, m/s (default %(default)s)")
+    d.add_argument("--cycle", action="store_true", help="also stow again after lock-up (full cycle)")
+    d.add_argument("--gravity", action="store_true", help="1 g ground test (default: orbit, no gravity)")
+    d.add_argument("--no-recording", action="store_true", help="skip the Meshcat HTML recording")
+    d.add_argument("-o", "--output", required=True, help="output directory")
+    d.set_defaults(func=cmd_deploy)
 
     r = sub.add_parser("report", help="run everything on the default ring and write tables, figures, recordings")
     r.add_argument("-o", "--output", default="out", help="output directory (default %(default)s)")

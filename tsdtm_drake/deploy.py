@@ -46,6 +46,8 @@ class Deployment:
     spring_free_angle: float
     body_index: dict[str, int]
     meshcat: object = None
+    visualizer: object = None
+    last_root: object = None
 
     def spring_energy(self, fold: np.ndarray) -> float:
         return float(np.sum(0.5 * self.spring_stiffness * (self.spring_free_angle - fold) ** 2))
@@ -155,21 +157,21 @@ def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool 
         builder.Connect(port, log.get_input_port())
         loggers[name] = log
 
-    meshcat = None
+    meshcat = visualizer = None
     if record:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
-        from .animate import _shared_meshcat
+        from pydrake.geometry import Rgba
 
-        meshcat = _shared_meshcat()
-        meshcat.Delete()
-        meshcat.DeleteRecording()
-        MeshcatVisualizer.AddToBuilder(builder, rp.scene_graph, meshcat,
-                                       MeshcatVisualizerParams(publish_period=float(sim["recording_period_s"])))
+        from .animate import prepare_meshcat
+
+        meshcat = prepare_meshcat(mech)
+        vis_params = MeshcatVisualizerParams(publish_period=float(sim["recording_period_s"]), default_color=Rgba(0.7, 0.7, 0.7, 1))
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, rp.scene_graph, meshcat, vis_params)
     diagram = builder.Build()
     body_index = {name: int(rp.body(name).index()) for name in mech.bodies}
     return Deployment(mech, rp, diagram, rope, latch_hs, command, rp.extra, loggers, params, speed, l_stowed, l_deployed,
-                      k_spring, free, body_index, meshcat)
+                      k_spring, free, body_index, meshcat, visualizer)
 
 
 @dataclass
@@ -207,8 +209,9 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         plant.SetConstraintActiveStatus(pctx, cid, False)
     cmd_ctx = dep.command.GetMyContextFromRoot(root)
     rope_ctx = dep.rope.GetMyContextFromRoot(root)
-    if dep.meshcat is not None:
-        dep.meshcat.StartRecording(set_visualizations_while_recording=False)
+    dep.command.get_mutable_source_value(cmd_ctx).SetFromVector([0.0])
+    if dep.visualizer is not None:
+        dep.visualizer.StartRecording(set_transforms_while_recording=False)
     simulator.Initialize()
 
     ramp = float(sim_p["ramp_s"])
@@ -225,7 +228,8 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         return float(dep.command.get_mutable_source_value(cmd_ctx).get_value()[0])
 
     def apply_ramp() -> None:
-        a = min(1.0, (root.get_time() - target["since"]) / ramp) if ramp > 0 else 1.0
+        x = min(1.0, (root.get_time() - target["since"]) / ramp) if ramp > 0 else 1.0
+        a = x * x * (3.0 - 2.0 * x)  # S-curve: no step in acceleration, so the slow cable mode is barely excited
         dep.command.get_mutable_source_value(cmd_ctx).SetFromVector([target["from"] + a * (target["v"] - target["from"])])
 
     engage = math.radians(latch_p["engage_angle_deg"])
@@ -233,13 +237,13 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     events: dict[str, float] = {}
     peak_joint, peak_tension, shock, residual = 0.0, 0.0, 0.0, 0.0
     pre_lock_f = None
+    joint_trace: list[tuple[float, float]] = []
     reaction_port = plant.get_reaction_forces_output_port()
     residual_every = max(1, int(round(sim_p["log_period_s"] / dt)))
     phase, slack_from, hold_until, hold_ref = "deploy", None, None, None
     hold_drift = 0.0
     half = 0.5 * (dep.stowed_length + dep.deployed_length)
     t_lock_eq = equilibrium_tension(mech, params, 1.0)
-    dep.command.get_mutable_source_value(cmd_ctx).SetFromVector([0.0])
     set_cmd(dep.speed)
     wall0, step = time.perf_counter(), 0
     total_guess = expected * (2 if cycle else 1) + sim_p["hold_s"]
@@ -265,6 +269,7 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         joint_f = np.array([f.translational() for f in reaction_port.Eval(pctx)])
         fmax = float(np.max(np.linalg.norm(joint_f, axis=1)))
         peak_joint = max(peak_joint, fmax)
+        joint_trace.append((t, fmax))
         if "lockup" in events and t - events["lockup"] < 1.0:
             shock = max(shock, float(np.max(np.linalg.norm(joint_f - pre_lock_f, axis=1))))
         elif phase == "deploy":
@@ -317,10 +322,13 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     wall = time.perf_counter() - wall0
     if progress:
         sys.stderr.write("\n")
-    if dep.meshcat is not None:
-        dep.meshcat.StopRecording()
-        dep.meshcat.PublishRecording()
+    if dep.visualizer is not None:
+        dep.visualizer.StopRecording()
+        dep.visualizer.PublishRecording()
+    dep.last_root = root  # kept so a failed run can still be inspected
     series = _series(dep, root)
+    series["joint_force_time"] = np.array([x[0] for x in joint_trace])
+    series["max_joint_force"] = np.array([x[1] for x in joint_trace])
     if "lockup" not in events:
         folds = np.abs(fold_angles(plant.get_body_poses_output_port().Eval(pctx), dep.body_index, dep.hinges))
         raise SolveError(f"the ring did not reach lock-up within {max_time:.0f} s of simulated time "

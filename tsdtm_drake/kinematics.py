@@ -72,6 +72,12 @@ def _node_bodies(mech: Mechanism, unit: int = 0) -> dict[str, tuple[str, np.ndar
     return out
 
 
+def _point_velocity(rp: RingPlant, poses, vels, body: str, p: np.ndarray) -> np.ndarray:
+    i = int(rp.body(body).index())
+    r = poses[i].rotation().matrix() @ p
+    return vels[i].translational() + np.cross(vels[i].rotational(), r)
+
+
 def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: int = 0) -> UnitKinematics:
     """Kinematics of `unit` along logged plant states (rows of [q, v])."""
     mech, plant = rp.mech, rp.plant
@@ -93,14 +99,9 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
         poses = plant.get_body_poses_output_port().Eval(ctx)
         vels = plant.get_body_spatial_velocities_output_port().Eval(ctx)
 
-        def point_velocity(body: str, p: np.ndarray) -> np.ndarray:
-            i = int(rp.body(body).index())
-            r = poses[i].rotation().matrix() @ p
-            return vels[i].translational() + np.cross(vels[i].rotational(), r)
-
-        vo = point_velocity(o_body, o_p)
+        vo = _point_velocity(rp, poses, vels, o_body, o_p)
         for j, n in enumerate(names):
-            dv = point_velocity(*nodes[n]) - vo
+            dv = _point_velocity(rp, poses, vels, *nodes[n]) - vo
             v_sim[k, j] = [dv @ e1, dv @ e3]
         for j, link in enumerate(links):
             w_sim[k, j] = vels[int(rp.body(mech.link_body(unit, link)).index())].rotational() @ normal
@@ -109,23 +110,27 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
         theta[k] = np.arctan2(normal @ np.cross(da, db), da @ db)
         theta_dot[k] = (vels[int(rp.body(lb).index())].rotational() - vels[int(rp.body(la).index())].rotational()) @ normal
 
-    # geometry: derivatives of the closure solve in theta
-    h = 1e-5
+    # geometry: derivatives of the closure solve in theta. Near lock-up dp/dtheta has a square-root singularity
+    # (the chord's dead centre), so the difference step shrinks with the distance to the deployed angle.
+    theta_d = mech.unit.deployed_theta
     v_geo = np.zeros_like(v_sim)
     a_geo = np.zeros_like(v_sim)
     w_geo = np.zeros_like(w_sim)
     alpha_geo = np.zeros_like(w_sim)
     theta_ddot = np.gradient(theta_dot, time)
     for k, th in enumerate(theta):
+        h = min(1e-5, 1e-3 * abs(theta_d - th))
         cm, c0, cp = (mech.unit.solve(th + d) for d in (-h, 0.0, h))
+        h2 = min(1e-3, 0.1 * abs(theta_d - th))
+        c2m, c2p = (mech.unit.solve(th + d) for d in (-h2, h2))
         for j, n in enumerate(names):
             d1 = (cp.nodes[n] - cp.nodes["O"] - cm.nodes[n] + cm.nodes["O"]) / (2 * h)
-            d2 = (cp.nodes[n] - 2 * c0.nodes[n] + cm.nodes[n] - (cp.nodes["O"] - 2 * c0.nodes["O"] + cm.nodes["O"])) / h**2
+            d2 = (c2p.nodes[n] - 2 * c0.nodes[n] + c2m.nodes[n] - (c2p.nodes["O"] - 2 * c0.nodes["O"] + c2m.nodes["O"])) / h2**2
             v_geo[k, j] = d1 * theta_dot[k]
             a_geo[k, j] = d2 * theta_dot[k] ** 2 + d1 * theta_ddot[k]
         for j, link in enumerate(links):
             d1 = (cp.poses[link][2] - cm.poses[link][2]) / (2 * h)
-            d2 = (cp.poses[link][2] - 2 * c0.poses[link][2] + cm.poses[link][2]) / h**2
+            d2 = (c2p.poses[link][2] - 2 * c0.poses[link][2] + c2m.poses[link][2]) / h2**2
             w_geo[k, j] = d1 * theta_dot[k]
             alpha_geo[k, j] = d2 * theta_dot[k] ** 2 + d1 * theta_ddot[k]
     a_sim = np.gradient(v_sim, time, axis=0)

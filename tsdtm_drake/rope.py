@@ -84,9 +84,11 @@ def RopeActuator_(T):
             self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform_[T]()]))
             self._vels = self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity_[T]()]))
             self._cmd = self.DeclareVectorInputPort("speed_command", 1)
-            # state: drum surface position p, surface speed w, and the work W the cables have done on the structure
+            # state: drum surface position p, surface speed w, and the work W the cables have done on the structure;
+            # the discrete version also keeps last step's lengths and tensions, so W is the work of the force it
+            # actually applied (held over the step) along the displacement the plant actually made
             if self.time_step > 0:
-                self._state = self.DeclareDiscreteState(3)
+                self._state = self.DeclareDiscreteState(3 + 2 * n)
                 self.DeclarePeriodicDiscreteUpdateEvent(self.time_step, 0.0, self._update)
             else:
                 self._state = self.DeclareContinuousState(3)
@@ -133,8 +135,9 @@ def RopeActuator_(T):
             return out
 
         def _winch_state(self, context):
+            """(p, w, W)."""
             if self.time_step > 0:
-                return context.get_discrete_state(self._state).get_value()
+                return context.get_discrete_state(self._state).get_value()[:3]
             return context.get_continuous_state_vector().CopyToVector()
 
         def _lengths_and_units(self, context):
@@ -187,8 +190,12 @@ def RopeActuator_(T):
             derivatives.get_mutable_vector().SetFromVector(np.array([w, wdot, power]))
 
         def _update(self, context, discrete_state):
-            p, w, work = self._winch_state(context)
-            tensions, _, _, power = self._compute_tensions(context)
+            x = context.get_discrete_state(self._state).get_value()
+            n = len(self.routes)
+            p, w, work = x[0], x[1], x[2]
+            l_prev, t_prev = x[3 : 3 + n], x[3 + n :]
+            tensions, lengths, _, _ = self._tensions(context)
+            work = work - sum(tp * (lk - lp) for tp, lk, lp in zip(t_prev, lengths, l_prev, strict=True))
             r, J, h = self.winch.reel_radius, self.winch.inertia, self.time_step
             m = J / r**2
             cmd = _clip(self._cmd.Eval(context)[0], -r * self.winch.speed_limit, r * self.winch.speed_limit)
@@ -199,7 +206,7 @@ def RopeActuator_(T):
             if tau > self.winch.torque_limit or tau < -self.winch.torque_limit:
                 tau = _clip(tau, -self.winch.torque_limit, self.winch.torque_limit)
                 w_new = w + h * (tau / r - sum(tensions)) / m
-            discrete_state.get_mutable_vector(self._state).SetFromVector(np.array([p + h * w_new, w_new, work + h * power]))
+            discrete_state.get_mutable_vector(self._state).SetFromVector(np.array([p + h * w_new, w_new, work, *lengths, *tensions]))
 
         # ---- outputs -------------------------------------------------------
         def _calc_forces(self, context, output):

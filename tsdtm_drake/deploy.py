@@ -40,6 +40,7 @@ class Deployment:
     loggers: dict[str, VectorLogSink]
     params: dict
     speed: float
+    profile: tuple[np.ndarray, np.ndarray]  # (cable length, reel-speed cap) from the geometry, ascending length
     stowed_length: float  # per-unit cable path length stowed, m
     deployed_length: float
     spring_stiffness: float
@@ -48,6 +49,10 @@ class Deployment:
     meshcat: object = None
     visualizer: object = None
     last_root: object = None
+
+    def speed_cap(self, length: float) -> float:
+        """Reel speed allowed at this cable length by the post-speed limit (m/s)."""
+        return float(np.interp(length, *self.profile))
 
     def spring_energy(self, fold: np.ndarray) -> float:
         return float(np.sum(0.5 * self.spring_stiffness * (self.spring_free_angle - fold) ** 2))
@@ -96,6 +101,24 @@ def equilibrium_tension(mech: Mechanism, params: dict, s: float = 0.0) -> float:
     h = 1e-5 if s < 1 else -1e-5
     (e0, l0), (e1, l1) = pe_and_len(th), pe_and_len(th + h)
     return -(e1 - e0) / (l1 - l0)
+
+
+def speed_profile(mech: Mechanism, params: dict, speed: float, samples: int = 81) -> tuple[np.ndarray, np.ndarray]:
+    """Reel-speed cap along the stroke: speed, limited so no post moves faster than max_post_speed."""
+    path = params["cable"]["path"]
+    vmax = float(params["simulation"]["max_post_speed_m_s"])
+    posts = [name for name, b in mech.bodies.items() if b.kind == "post"]
+    s = np.linspace(0.0, 1.0, samples)
+    lengths = np.array([_unit_cable_length(mech, mech.unit.config(x), path) for x in s])
+    poses = [mech.poses(x) for x in s]
+    cap = []
+    for k in range(samples):
+        a, b = (k - 1, k) if k else (0, 1)  # backward difference (forward at the stowed end)
+        dl = abs(lengths[b] - lengths[a])
+        dp = max(float(np.linalg.norm(poses[b][p].p - poses[a][p].p)) for p in posts)
+        cap.append(min(speed, vmax * dl / dp) if dp > 0 else speed)
+    order = np.argsort(lengths)
+    return lengths[order], np.array(cap)[order]
 
 
 def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool = False, time_step: float | None = None,
@@ -159,9 +182,7 @@ def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool 
 
     meshcat = visualizer = None
     if record:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
-
-        from pydrake.geometry import Rgba
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba
 
         from .animate import prepare_meshcat
 
@@ -170,7 +191,8 @@ def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool 
         visualizer = MeshcatVisualizer.AddToBuilder(builder, rp.scene_graph, meshcat, vis_params)
     diagram = builder.Build()
     body_index = {name: int(rp.body(name).index()) for name in mech.bodies}
-    return Deployment(mech, rp, diagram, rope, latch_hs, command, rp.extra, loggers, params, speed, l_stowed, l_deployed,
+    profile = speed_profile(mech, params, speed)
+    return Deployment(mech, rp, diagram, rope, latch_hs, command, rp.extra, loggers, params, speed, profile, l_stowed, l_deployed,
                       k_spring, free, body_index, meshcat, visualizer)
 
 
@@ -197,7 +219,8 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     sim_p, latch_p = params["simulation"], params["latch"]
     dt = plant.time_step()
     stroke = dep.stowed_length - dep.deployed_length
-    expected = stroke / dep.speed
+    lp, vp = dep.profile
+    expected = float(np.sum(np.diff(lp) / (0.5 * (vp[1:] + vp[:-1]))))  # stroke time along the profile
     max_time = 3.0 * expected + 60.0 if max_time is None else max_time
 
     simulator = Simulator(dep.diagram)
@@ -227,10 +250,13 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     def current_cmd() -> float:
         return float(dep.command.get_mutable_source_value(cmd_ctx).get_value()[0])
 
-    def apply_ramp() -> None:
+    def apply_ramp(length: float) -> None:
         x = min(1.0, (root.get_time() - target["since"]) / ramp) if ramp > 0 else 1.0
         a = x * x * (3.0 - 2.0 * x)  # S-curve: no step in acceleration, so the slow cable mode is barely excited
-        dep.command.get_mutable_source_value(cmd_ctx).SetFromVector([target["from"] + a * (target["v"] - target["from"])])
+        v = target["from"] + a * (target["v"] - target["from"])
+        if phase in ("deploy", "stow"):  # motion profile: cap by the post-speed limit at this stroke position
+            v = math.copysign(min(abs(v), dep.speed_cap(length)), v)
+        dep.command.get_mutable_source_value(cmd_ctx).SetFromVector([v])
 
     engage = math.radians(latch_p["engage_angle_deg"])
     latched = [False] * len(latch_ids)
@@ -250,6 +276,7 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     stride = max(1, int(round(sim_p["log_period_s"] / dt)))  # steps per check when nothing is about to happen
     near = math.radians(2.0)
     folds = np.full(len(dep.hinges), math.pi)
+    lengths = np.full(mech.n_units, dep.stowed_length)
     while True:
         t = root.get_time()
         if t > max_time:
@@ -258,7 +285,7 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         busy = phase in ("stop", "slack", "hold", "retension") or ramping or float(np.max(folds)) < near or (
             "lockup" in events and t - events["lockup"] < 1.0)
         n = 1 if busy else stride
-        apply_ramp()
+        apply_ramp(float(np.mean(lengths)))
         simulator.AdvanceTo(t + n * dt)
         step += n
         t = root.get_time()
@@ -347,6 +374,8 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         "min_tension_N": float(np.min(series["tension"])),
         "speed_m_s": dep.speed,
         "cable_stroke_m": stroke,
+        "profile_stroke_time_s": expected,
+        "constant_speed_stroke_time_s": stroke / dep.speed,
         "units": mech.n_units,
         "simulated_s": root.get_time(),
         "wall_s": wall,

@@ -106,8 +106,39 @@ def section_recording(out: Path) -> Section:
                    recordings=[Path(info["path"])])
 
 
+def section_deployment(out: Path) -> Section:
+    """Rope-driven full cycle of the default ring (several minutes: the SAP ring runs at about 0.5x real time)."""
+    from .deploy import build_deployment, run_deployment
+    from .deploy_outputs import comparison_rows, write_outputs
+
+    d = ensure_dir(out / "deployment")
+    dep = build_deployment(Mechanism(RingSpec()), record=True)
+    res = run_deployment(dep, cycle=True)
+    files = write_outputs(dep, res, d)
+    rows = comparison_rows(res.summary)
+    md = ["### Deployment times (paper Table 3)", "", "| quantity | paper (SolidWorks) | ours | deviation |", "|---|---:|---:|---:|"]
+    md += [f"| {r['quantity']} | {r['paper_table3']:g} | {r['ours']:.1f} | {r['deviation_pct']:+.1f} % |" for r in rows]
+    s = res.summary
+    md += ["", "### Loads", "", "| quantity | value |", "|---|---:|",
+           f"| peak cable tension (N) | {s['peak_tension_N']:.1f} |", f"| peak joint reaction (N) | {s['peak_joint_force_N']:.1f} |",
+           f"| lock-up shock: largest change of a joint reaction within 1 s of latching (N) | {s['lockup_shock_N']:.1f} |",
+           f"| largest closure residual (m) | {s['max_closure_residual_m']:.2e} |",
+           f"| drift while held by the latches, motor stopped (rad) | {s['hold_drift_rad']:.1e} |",
+           f"| kinematic cross-check, velocities (sim vs geometry) | {100 * s['kinematic_velocity_agreement']:.2f} % |"]
+    sec = Section("Rope-driven deployment (25 m / 12 units, full cycle)",
+                  f"Winch at {s['speed_m_s']:g} m/s, capped so no post moves faster than "
+                  f"{dep.params['simulation']['max_post_speed_m_s']:g} m/s; {s['realtime_factor']:.2f}x real time. "
+                  "Paper values are SolidWorks kinematic timings, quoted; see docs/deployment.md for the assumptions.")
+    sec.tables.append(write_text(d / "deployment.md", "\n".join(md) + "\n"))
+    sec.images += [files["history_png"], files["kinematics_png"], files["energy_png"]]
+    sec.files += [files["summary"], files["timeseries"], files["kinematics"]]
+    if "recording" in files:
+        sec.recordings.append(files["recording"])
+    return sec
+
+
 SECTIONS: list[Callable[[Path], Section]] = [
-    section_geometry, section_mobility, section_models, section_figures, section_recording,
+    section_geometry, section_mobility, section_models, section_figures, section_recording, section_deployment,
 ]
 
 

@@ -1,0 +1,32 @@
+"""Paper Table 3: deployment and cycle times of the 25 m / 12-unit ring beside the paper's, plus a speed sweep.
+
+    python analyses/deployment_times.py [--out out/deployment_times] [--units 12] [--speeds 0.05 0.1 0.2]
+
+Each run is a full dynamic cycle (several minutes for the 12-unit ring); use --units 1 for a quick look.
+"""
+
+import argparse
+
+from tsdtm_drake.deploy import build_deployment, run_deployment
+from tsdtm_drake.deploy_outputs import PAPER_TABLE3
+from tsdtm_drake.io import ensure_dir, write_csv
+from tsdtm_drake.mechanism import Mechanism, RingSpec
+
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--out", default="out/deployment_times")
+parser.add_argument("--units", type=int, default=12)
+parser.add_argument("--speeds", type=float, nargs="+", default=[0.05, 0.1, 0.2])
+args = parser.parse_args()
+out = ensure_dir(args.out)
+
+rows = []
+for v in args.speeds:
+    dep = build_deployment(Mechanism(RingSpec(units=args.units)), speed=v)
+    s = run_deployment(dep, cycle=True).summary
+    rows.append({"speed_m_s": v, "intermediate_s": s["intermediate_time_s"], "deploy_s": s["deploy_time_s"], "cycle_s": s["cycle_time_s"],
+                 "constant_speed_stroke_s": s["constant_speed_stroke_time_s"], "profile_stroke_s": s["profile_stroke_time_s"],
+                 "peak_tension_N": s["peak_tension_N"], "peak_joint_force_N": s["peak_joint_force_N"]})
+    print(f"{v:5.2f} m/s: intermediate {s['intermediate_time_s']:6.1f} s, lock-up {s['deploy_time_s']:6.1f} s, cycle {s['cycle_time_s']:6.1f} s"
+          f"  (paper at 0.1 m/s: {PAPER_TABLE3['intermediate_time_s']:g} / {PAPER_TABLE3['deploy_time_s']:g} / {PAPER_TABLE3['cycle_time_s']:g} s)")
+write_csv(out / "deployment_times.csv", rows)
+print(f"wrote {out}/deployment_times.csv")

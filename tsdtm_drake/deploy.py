@@ -46,6 +46,8 @@ class Deployment:
     spring_stiffness: float
     spring_free_angle: float
     body_index: dict[str, int]
+    start_ramp: float  # s, soft-start duration from stowed
+    stowed_effective_mass: float  # kg per cable
     meshcat: object = None
     visualizer: object = None
     last_root: object = None
@@ -121,6 +123,17 @@ def speed_profile(mech: Mechanism, params: dict, speed: float, samples: int = 81
     return lengths[order], np.array(cap)[order]
 
 
+def effective_mass(mech: Mechanism, rp: RingPlant, params: dict, s: float = 0.0) -> float:
+    """Mass of the structure seen by one cable at deployment fraction s: dq/dl^T M dq/dl / units."""
+    path = params["cable"]["path"]
+    h = 1e-5 if s < 1 else -1e-5
+    dq = (rp.q_from_geometry(s + h) - rp.q_from_geometry(s)) / h
+    dl = (_unit_cable_length(mech, mech.unit.config(s + h), path) - _unit_cable_length(mech, mech.unit.config(s), path)) / h
+    ctx = rp.plant.CreateDefaultContext()
+    rp.plant.SetPositions(ctx, rp.q_from_geometry(s))
+    return float(dq @ rp.plant.CalcMassMatrix(ctx) @ dq) / dl**2 / mech.n_units
+
+
 def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool = False, time_step: float | None = None,
                      record: bool = False, cable_damping: float | None = None, hinge_damping: float | None = None) -> Deployment:
     """Assemble the deployment Diagram for a mechanism, starting stowed."""
@@ -192,8 +205,12 @@ def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool 
     diagram = builder.Build()
     body_index = {name: int(rp.body(name).index()) for name in mech.bodies}
     profile = speed_profile(mech, params, speed)
+    m_eff = effective_mass(mech, rp, params, 0.0)
+    v0 = float(np.interp(l_stowed, *profile))
+    # S-curve peak acceleration is 1.5 v / ramp; keep m_eff * a below a fraction of the pretension
+    start_ramp = max(float(sim["ramp_s"]), 1.5 * v0 * m_eff / (float(sim["ramp_force_fraction"]) * t0))
     return Deployment(mech, rp, diagram, rope, latch_hs, command, rp.extra, loggers, params, speed, profile, l_stowed, l_deployed,
-                      k_spring, free, body_index, meshcat, visualizer)
+                      k_spring, free, body_index, start_ramp, m_eff, meshcat, visualizer)
 
 
 @dataclass
@@ -238,12 +255,13 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     simulator.Initialize()
 
     ramp = float(sim_p["ramp_s"])
-    target = {"v": dep.speed, "since": 0.0, "from": 0.0}
+    target = {"v": dep.speed, "since": 0.0, "from": 0.0, "ramp": ramp}
 
-    def set_cmd(v: float, immediate: bool = False) -> None:
-        """Command a new reel-in speed, reached linearly over the ramp time (soft start) or at once (limit switch)."""
+    def set_cmd(v: float, immediate: bool = False, duration: float | None = None) -> None:
+        """Command a new reel-in speed, reached along an S-curve over the ramp time (soft start) or at once (limit switch)."""
         start = v if immediate else current_cmd()
-        target.update(v=v, since=root.get_time() - (ramp if immediate else 0.0), **{"from": start})
+        target.update(v=v, since=root.get_time() - (1e9 if immediate else 0.0), ramp=ramp if duration is None else duration,
+                      **{"from": start})
         if immediate:
             dep.command.get_mutable_source_value(cmd_ctx).SetFromVector([v])
 
@@ -251,12 +269,12 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         return float(dep.command.get_mutable_source_value(cmd_ctx).get_value()[0])
 
     def apply_ramp(length: float) -> None:
-        x = min(1.0, (root.get_time() - target["since"]) / ramp) if ramp > 0 else 1.0
+        x = min(1.0, (root.get_time() - target["since"]) / target["ramp"]) if target["ramp"] > 0 else 1.0
         a = x * x * (3.0 - 2.0 * x)  # S-curve: no step in acceleration, so the slow cable mode is barely excited
-        v = target["from"] + a * (target["v"] - target["from"])
-        if phase in ("deploy", "stow"):  # motion profile: cap by the post-speed limit at this stroke position
-            v = math.copysign(min(abs(v), dep.speed_cap(length)), v)
-        dep.command.get_mutable_source_value(cmd_ctx).SetFromVector([v])
+        goal = target["v"]
+        if phase in ("deploy", "stow"):  # motion profile: the post-speed cap at this stroke position, ramped itself
+            goal = math.copysign(min(abs(goal), dep.speed_cap(length)), goal)
+        dep.command.get_mutable_source_value(cmd_ctx).SetFromVector([target["from"] + a * (goal - target["from"])])
 
     engage = math.radians(latch_p["engage_angle_deg"])
     latched = [False] * len(latch_ids)
@@ -270,7 +288,7 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     hold_drift = 0.0
     half = 0.5 * (dep.stowed_length + dep.deployed_length)
     t_lock_eq = equilibrium_tension(mech, params, 1.0)
-    set_cmd(dep.speed)
+    set_cmd(dep.speed, duration=dep.start_ramp)
     wall0, step = time.perf_counter(), 0
     total_guess = expected * (2 if cycle else 1) + sim_p["hold_s"]
     stride = max(1, int(round(sim_p["log_period_s"] / dt)))  # steps per check when nothing is about to happen
@@ -281,7 +299,7 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         t = root.get_time()
         if t > max_time:
             break
-        ramping = t - target["since"] < ramp
+        ramping = t - target["since"] < target["ramp"]
         busy = phase in ("stop", "slack", "hold", "retension") or ramping or float(np.max(folds)) < near or (
             "lockup" in events and t - events["lockup"] < 1.0)
         n = 1 if busy else stride
@@ -381,6 +399,8 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         "wall_s": wall,
         "realtime_factor": root.get_time() / wall,
         "equilibrium_tension_stowed_N": equilibrium_tension(mech, params, 0.0),
+        "start_ramp_s": dep.start_ramp,
+        "stowed_effective_mass_per_cable_kg": dep.stowed_effective_mass,
     }
     return DeploymentResult(summary, series, events)
 

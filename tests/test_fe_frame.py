@@ -1,0 +1,53 @@
+"""PyNite frame model of the deployed ring: beam benchmark, mass bookkeeping, rotation invariance."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("Pynite")
+
+from tsdtm_drake import fe_frame  # noqa: E402
+from tsdtm_drake.fe_frame import FrameBuilder, build_frame, solve_modes  # noqa: E402
+
+
+def test_cantilever_tube_matches_euler_bernoulli(unit_mech):
+    mat, sec = unit_mech.mat, unit_mech.sec
+    length = 3.0
+    fb = FrameBuilder()
+    fb.tube_properties(mat, sec)
+    fb.node("root", np.zeros(3))
+    fb.node("tip", np.array([length, 0.0, 0.0]))
+    fb.chain("tube", "root", "tip", 10)
+    fb.finish_mass()
+    fb.model.def_support("root", True, True, True, True, True, True)
+    out = solve_modes(fb.model, {"boundary": "cantilever", "supported_nodes": ["root"]}, n_modes=2)
+    f_eb = 1.875104**2 * math.sqrt(mat.youngs_modulus * sec.second_moment / (mat.density * sec.area * length**4)) / (2 * math.pi)
+    # Round tube: the two bending planes give the same frequency.
+    assert out["frequencies_hz"][0] == pytest.approx(f_eb, rel=1e-2)
+    assert out["frequencies_hz"][1] == pytest.approx(f_eb, rel=1e-2)
+    assert out["total_mass_kg"] == pytest.approx(mat.density * sec.area * length, rel=1e-9)
+
+
+@pytest.mark.parametrize("hinge_stiffness", [1e4, None])
+def test_unit_fe_mass_equals_mechanism_mass(unit_mech, hinge_stiffness):
+    model, info = build_frame(unit_mech, hinge_stiffness=hinge_stiffness)
+    out = solve_modes(model, info, n_modes=3)
+    assert out["total_mass_kg"] == pytest.approx(unit_mech.total_mass, rel=1e-2)
+    assert abs(out["mass_error"]) < 1e-9  # the bookkeeping is in fact exact
+    assert all(f > 0 for f in out["frequencies_hz"])
+
+
+def test_frequencies_invariant_under_rotation_about_z(unit_mech, monkeypatch):
+    # The penalty connectors leave ~1e-6 of LU round-off at the default RIGID_RATIO (1e4); the
+    # formulation is what is tested here, so use milder connectors (round-off ~1e-7).
+    monkeypatch.setattr(fe_frame, "RIGID_RATIO", 1e3)
+    base = solve_modes(*build_frame(unit_mech), n_modes=6)["frequencies_hz"]
+    rotated = solve_modes(*build_frame(unit_mech, rotate_z=0.7), n_modes=6)["frequencies_hz"]
+    assert np.allclose(rotated, base, rtol=1e-6, atol=0)
+
+
+def test_free_unit_has_six_rigid_body_modes(unit_mech):
+    out = solve_modes(*build_frame(unit_mech, boundary="free"), n_modes=3)
+    assert len(out["rigid_body_hz"]) == 6
+    assert max(abs(f) for f in out["rigid_body_hz"]) < 1e-2 * out["frequencies_hz"][0]

@@ -142,9 +142,9 @@ def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, r
     files["kinematics_png"] = kinematics_figure(kin, out / "kinematics_unit0.png")
     files["history_png"] = history_figure(res, out / "deployment_history.png")
     files["energy_png"] = energy_figure(res, out / "energy.png")
+    res.summary["kinematic_velocity_agreement"] = kin.velocity_agreement()
+    res.summary["kinematic_acceleration_agreement"] = kin.acceleration_agreement()
     summary = dict(res.summary)
-    summary["kinematic_velocity_agreement"] = kin.velocity_agreement()
-    summary["kinematic_acceleration_agreement"] = kin.acceleration_agreement()
     summary["events_s"] = res.events
     summary["paper_table3"] = {"values_quoted_not_computed": PAPER_TABLE3, "single_ring_truss_deploy_s": 140.0,
                                "double_ring_truss_deploy_s": 102.0}

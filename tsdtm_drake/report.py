@@ -106,13 +106,13 @@ def section_recording(out: Path) -> Section:
                    recordings=[Path(info["path"])])
 
 
-def section_deployment(out: Path) -> Section:
+def section_deployment(out: Path, spec: RingSpec | None = None) -> Section:
     """Rope-driven full cycle of the default ring (several minutes: the SAP ring runs at about 0.5x real time)."""
     from .deploy import build_deployment, run_deployment
     from .deploy_outputs import comparison_rows, write_outputs
 
     d = ensure_dir(out / "deployment")
-    dep = build_deployment(Mechanism(RingSpec()), record=True)
+    dep = build_deployment(Mechanism(RingSpec() if spec is None else spec), record=True)
     res = run_deployment(dep, cycle=True)
     files = write_outputs(dep, res, d)
     rows = comparison_rows(res.summary)
@@ -125,7 +125,7 @@ def section_deployment(out: Path) -> Section:
            f"| largest closure residual (m) | {s['max_closure_residual_m']:.2e} |",
            f"| drift while held by the latches, motor stopped (rad) | {s['hold_drift_rad']:.1e} |",
            f"| kinematic cross-check, velocities (sim vs geometry) | {100 * s['kinematic_velocity_agreement']:.2f} % |"]
-    sec = Section("Rope-driven deployment (25 m / 12 units, full cycle)",
+    sec = Section(f"Rope-driven deployment ({dep.mech.spec.aperture:g} m / {dep.mech.n_units} unit(s), full cycle)",
                   f"Winch at {s['speed_m_s']:g} m/s, capped so no post moves faster than "
                   f"{dep.params['simulation']['max_post_speed_m_s']:g} m/s; {s['realtime_factor']:.2f}x real time. "
                   "Paper values are SolidWorks kinematic timings, quoted; see docs/deployment.md for the assumptions.")

@@ -188,7 +188,7 @@ def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool 
     for name, port in (("tension", rope.GetOutputPort("tension")), ("cable_length", rope.GetOutputPort("cable_length")),
                        ("paid_out", rope.GetOutputPort("paid_out_length")), ("winch", rope.GetOutputPort("winch_state")),
                        ("motor_torque", rope.GetOutputPort("motor_torque")), ("cable_work", rope.GetOutputPort("cable_work")),
-                       ("state", plant.get_state_output_port())):
+                       ("state", plant.get_state_output_port()), ("vdot", plant.get_generalized_acceleration_output_port())):
         log = builder.AddNamedSystem(f"log_{name}", VectorLogSink(port.size(), period))
         builder.Connect(port, log.get_input_port())
         loggers[name] = log
@@ -299,8 +299,7 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         t = root.get_time()
         if t > max_time:
             break
-        ramping = t - target["since"] < target["ramp"]
-        busy = phase in ("stop", "slack", "hold", "retension") or ramping or float(np.max(folds)) < near or (
+        busy = phase in ("stop", "slack", "hold", "retension") or float(np.max(folds)) < near or (
             "lockup" in events and t - events["lockup"] < 1.0)
         n = 1 if busy else stride
         apply_ramp(float(np.mean(lengths)))

@@ -99,12 +99,14 @@ def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"))
         j = k.nodes.index(n)
         line, = ax[0, 0].plot(k.time, np.linalg.norm(k.v_sim[:, j], axis=1), label=f"{n} (simulation)")
         ax[0, 0].plot(k.time, np.linalg.norm(k.v_geo[:, j], axis=1), "--", color=line.get_color(), label=f"{n} (geometry)")
-        ax[1, 0].plot(k.time, np.linalg.norm(k.a_sim[:, j], axis=1), color=line.get_color(), label=n)
+        ax[1, 0].plot(k.time, np.linalg.norm(k.a_sim[:, j], axis=1), color=line.get_color(), label=f"{n} (simulation)")
+        ax[1, 0].plot(k.time, np.linalg.norm(k.a_geo[:, j], axis=1), "--", color=line.get_color(), label=f"{n} (geometry)")
     for link in links:
         j = k.links.index(link)
         line, = ax[0, 1].plot(k.time, k.w_sim[:, j], label=f"{link} (simulation)")
         ax[0, 1].plot(k.time, k.w_geo[:, j], "--", color=line.get_color(), label=f"{link} (geometry)")
-        ax[1, 1].plot(k.time, k.alpha_sim[:, j], color=line.get_color(), label=link)
+        ax[1, 1].plot(k.time, k.alpha_sim[:, j], color=line.get_color(), label=f"{link} (simulation)")
+        ax[1, 1].plot(k.time, k.alpha_geo[:, j], "--", color=line.get_color(), label=f"{link} (geometry)")
     titles = [["(a) linear velocity relative to O [m/s]", "(b) angular velocity [rad/s]"],
               ["(c) linear acceleration relative to O [m/s^2]", "(d) angular acceleration [rad/s^2]"]]
     for r in range(2):
@@ -114,7 +116,7 @@ def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"))
             ax[r, c].legend(fontsize=7, ncol=2)
             ax[r, c].set_xlabel("time [s]")
     fig.suptitle(f"Unit kinematics during deployment (paper Fig. 7); simulation vs closed-loop geometry: "
-                 f"velocities within {100 * k.velocity_agreement():.2f} %")
+                 f"velocities within {100 * k.velocity_agreement():.2f} %, accelerations within {100 * k.acceleration_agreement():.2f} %")
     save_figure(fig, path)
     plt.close(fig)
     return path
@@ -137,7 +139,7 @@ def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, r
     lock = res.events["lockup"]
     away_from_lock = np.max(np.abs(S["fold"]), axis=1) > np.radians(2.0)
     mask = (t > float(dep.params["simulation"]["ramp_s"]) + 1.0) & (t < lock) & away_from_lock
-    kin = unit_kinematics(dep.rp, t[mask], S["state"][mask])
+    kin = unit_kinematics(dep.rp, t[mask], S["state"][mask], vdots=S["vdot"][mask])
     files["kinematics"] = write_csv(out / "kinematics_unit0.csv", kin.rows())
     files["kinematics_png"] = kinematics_figure(kin, out / "kinematics_unit0.png")
     files["history_png"] = history_figure(res, out / "deployment_history.png")

@@ -4,7 +4,8 @@ Velocities are taken relative to the central pivot O (the paper's fixed point), 
 The simulation side uses the plant's body poses and spatial velocities along the logged motion; the
 geometry side differentiates the closed-loop solve along the same motion:
 v_n = dp_n/dtheta * theta_dot, with theta and theta_dot (scissor angle L1-L2 and its rate) read from
-the simulation, and a_n = d2p_n/dtheta2 * theta_dot^2 + dp_n/dtheta * theta_ddot.
+the simulation, and a_n = d2p_n/dtheta2 * theta_dot^2 + dp_n/dtheta * theta_ddot, theta_ddot and the
+simulated accelerations from the plant's generalized accelerations (body accelerations from vdot).
 """
 
 from __future__ import annotations
@@ -43,10 +44,13 @@ class UnitKinematics:
         return float(max(np.max(e[mask] / s[mask]), np.max(we[wmask] / ws[wmask])))
 
     def acceleration_agreement(self, floor: float = 0.05) -> float:
+        """Same as velocity_agreement for linear and angular accelerations."""
         s = np.linalg.norm(self.a_sim, axis=2)
         e = np.linalg.norm(self.a_sim - self.a_geo, axis=2)
         mask = s > floor * s.max()
-        return float(np.max(e[mask] / s[mask])) if mask.any() else float("nan")
+        ws, we = np.abs(self.alpha_sim), np.abs(self.alpha_sim - self.alpha_geo)
+        wmask = ws > floor * ws.max()
+        return float(max(np.max(e[mask] / s[mask]), np.max(we[wmask] / ws[wmask])))
 
     def rows(self) -> list[dict]:
         out = []
@@ -78,8 +82,20 @@ def _point_velocity(rp: RingPlant, poses, vels, body: str, p: np.ndarray) -> np.
     return vels[i].translational() + np.cross(vels[i].rotational(), r)
 
 
-def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: int = 0) -> UnitKinematics:
-    """Kinematics of `unit` along logged plant states (rows of [q, v])."""
+def _point_acceleration(rp: RingPlant, poses, vels, accs, body: str, p: np.ndarray) -> np.ndarray:
+    i = int(rp.body(body).index())
+    r = poses[i].rotation().matrix() @ p
+    w = vels[i].rotational()
+    return accs[i].translational() + np.cross(accs[i].rotational(), r) + np.cross(w, np.cross(w, r))
+
+
+def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: int = 0,
+                    vdots: np.ndarray | None = None) -> UnitKinematics:
+    """Kinematics of `unit` along logged plant states (rows of [q, v]).
+
+    With the plant's logged generalized accelerations `vdots`, accelerations come from the plant
+    (body spatial accelerations from vdot) and theta_ddot from the same; otherwise by differencing.
+    """
     mech, plant = rp.mech, rp.plant
     ctx = plant.CreateDefaultContext()
     R_U, _ = mech.unit_frame(unit, mech.spec.chord)
@@ -94,10 +110,22 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
     v_sim = np.zeros((len(time), len(names), 2))
     w_sim = np.zeros((len(time), len(links)))
     theta, theta_dot = np.zeros(len(time)), np.zeros(len(time))
+    a_sim = np.zeros_like(v_sim)
+    alpha_sim = np.zeros_like(w_sim)
+    theta_ddot = np.zeros(len(time))
     for k, x in enumerate(states):
         plant.SetPositionsAndVelocities(ctx, x)
         poses = plant.get_body_poses_output_port().Eval(ctx)
         vels = plant.get_body_spatial_velocities_output_port().Eval(ctx)
+        if vdots is not None:
+            accs = plant.CalcSpatialAccelerationsFromVdot(ctx, vdots[k])
+            ao = _point_acceleration(rp, poses, vels, accs, o_body, o_p)
+            for j, n in enumerate(names):
+                da = _point_acceleration(rp, poses, vels, accs, *nodes[n]) - ao
+                a_sim[k, j] = [da @ e1, da @ e3]
+            for j, link in enumerate(links):
+                alpha_sim[k, j] = accs[int(rp.body(mech.link_body(unit, link)).index())].rotational() @ normal
+            theta_ddot[k] = (accs[int(rp.body(lb).index())].rotational() - accs[int(rp.body(la).index())].rotational()) @ normal
 
         vo = _point_velocity(rp, poses, vels, o_body, o_p)
         for j, n in enumerate(names):
@@ -117,7 +145,10 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
     a_geo = np.zeros_like(v_sim)
     w_geo = np.zeros_like(w_sim)
     alpha_geo = np.zeros_like(w_sim)
-    theta_ddot = np.gradient(theta_dot, time)
+    if vdots is None:
+        theta_ddot = np.gradient(theta_dot, time)
+        a_sim = np.gradient(v_sim, time, axis=0)
+        alpha_sim = np.gradient(w_sim, time, axis=0)
     for k, th in enumerate(theta):
         h = min(1e-5, 1e-3 * abs(theta_d - th))
         cm, c0, cp = (mech.unit.solve(th + d) for d in (-h, 0.0, h))
@@ -133,6 +164,4 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
             d2 = (c2p.poses[link][2] - 2 * c0.poses[link][2] + c2m.poses[link][2]) / h2**2
             w_geo[k, j] = d1 * theta_dot[k]
             alpha_geo[k, j] = d2 * theta_dot[k] ** 2 + d1 * theta_ddot[k]
-    a_sim = np.gradient(v_sim, time, axis=0)
-    alpha_sim = np.gradient(w_sim, time, axis=0)
     return UnitKinematics(time, theta, theta_dot, names, links, v_sim, v_geo, a_sim, a_geo, w_sim, w_geo, alpha_sim, alpha_geo)

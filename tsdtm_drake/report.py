@@ -124,7 +124,8 @@ def section_deployment(out: Path, spec: RingSpec | None = None) -> Section:
            f"| lock-up shock: largest change of a joint reaction within 1 s of latching (N) | {s['lockup_shock_N']:.1f} |",
            f"| largest closure residual (m) | {s['max_closure_residual_m']:.2e} |",
            f"| drift while held by the latches, motor stopped (rad) | {s['hold_drift_rad']:.1e} |",
-           f"| kinematic cross-check, velocities (sim vs geometry) | {100 * s['kinematic_velocity_agreement']:.2f} % |"]
+           f"| kinematic cross-check, velocities (sim vs geometry) | {100 * s['kinematic_velocity_agreement']:.2f} % |",
+           f"| kinematic cross-check, accelerations (sim vs geometry) | {100 * s['kinematic_acceleration_agreement']:.2f} % |"]
     sec = Section(f"Rope-driven deployment ({dep.mech.spec.aperture:g} m / {dep.mech.n_units} unit(s), full cycle)",
                   f"Winch at {s['speed_m_s']:g} m/s, capped so no post moves faster than "
                   f"{dep.params['simulation']['max_post_speed_m_s']:g} m/s; {s['realtime_factor']:.2f}x real time. "

@@ -18,6 +18,16 @@ from .mechanism import Mechanism
 from .plant import RingPlant
 
 
+def _agreement(lin_sim: np.ndarray, lin_geo: np.ndarray, ang_sim: np.ndarray, ang_geo: np.ndarray, floor: float) -> float:
+    """Largest relative error, linear (per node) and angular (per link), where the magnitude is not negligible."""
+    worst = 0.0
+    for sim, geo in ((np.linalg.norm(lin_sim, axis=2), np.linalg.norm(lin_sim - lin_geo, axis=2)),
+                     (np.abs(ang_sim), np.abs(ang_sim - ang_geo))):
+        mask = sim > floor * sim.max()
+        worst = max(worst, float(np.max(geo[mask] / sim[mask])))
+    return worst
+
+
 @dataclass
 class UnitKinematics:
     time: np.ndarray
@@ -27,7 +37,7 @@ class UnitKinematics:
     links: list[str]
     v_sim: np.ndarray  # (t, node, 2) in-plane velocity relative to O, m/s
     v_geo: np.ndarray
-    a_sim: np.ndarray  # m/s^2, central differences of v_sim
+    a_sim: np.ndarray  # m/s^2, from the plant's accelerations (or differences of v_sim)
     a_geo: np.ndarray
     w_sim: np.ndarray  # (t, link) angular velocity about the unit normal, rad/s
     w_geo: np.ndarray
@@ -36,21 +46,11 @@ class UnitKinematics:
 
     def velocity_agreement(self, floor: float = 0.05) -> float:
         """Largest relative velocity error over samples whose speed exceeds floor * the peak speed."""
-        s = np.linalg.norm(self.v_sim, axis=2)
-        e = np.linalg.norm(self.v_sim - self.v_geo, axis=2)
-        mask = s > floor * s.max()
-        ws, we = np.abs(self.w_sim), np.abs(self.w_sim - self.w_geo)
-        wmask = ws > floor * ws.max()
-        return float(max(np.max(e[mask] / s[mask]), np.max(we[wmask] / ws[wmask])))
+        return _agreement(self.v_sim, self.v_geo, self.w_sim, self.w_geo, floor)
 
     def acceleration_agreement(self, floor: float = 0.05) -> float:
         """Same as velocity_agreement for linear and angular accelerations."""
-        s = np.linalg.norm(self.a_sim, axis=2)
-        e = np.linalg.norm(self.a_sim - self.a_geo, axis=2)
-        mask = s > floor * s.max()
-        ws, we = np.abs(self.alpha_sim), np.abs(self.alpha_sim - self.alpha_geo)
-        wmask = ws > floor * ws.max()
-        return float(max(np.max(e[mask] / s[mask]), np.max(we[wmask] / ws[wmask])))
+        return _agreement(self.a_sim, self.a_geo, self.alpha_sim, self.alpha_geo, floor)
 
     def rows(self) -> list[dict]:
         out = []

@@ -87,14 +87,13 @@ def spring_constants(params: dict) -> tuple[float, float]:
 
 def equilibrium_tension(mech: Mechanism, params: dict, s: float = 0.0) -> float:
     """Quasi-static cable tension holding the hinge springs, by virtual work on the closed-loop geometry."""
-    sp = params["springs"]
     k, free = spring_constants(params)
-    path = params["cable"]["path"]
+    path = mech.unit.topo["cable"]["path"]
 
     def pe_and_len(theta):
         cfg = mech.unit.solve(theta)
         pe = 0.0
-        for node in sp["nodes"]:
+        for node in mech.unit.topo["chord_hinges"]["nodes"]:
             _, _, fa, fb = hinge_links(mech, node)
             pe += 0.5 * k * (free - _fold(cfg, node, fa, fb)) ** 2
         return pe, _unit_cable_length(mech, cfg, path)
@@ -107,7 +106,7 @@ def equilibrium_tension(mech: Mechanism, params: dict, s: float = 0.0) -> float:
 
 def speed_profile(mech: Mechanism, params: dict, speed: float, samples: int = 81) -> tuple[np.ndarray, np.ndarray]:
     """Reel-speed cap along the stroke: speed, limited so no post moves faster than max_post_speed."""
-    path = params["cable"]["path"]
+    path = mech.unit.topo["cable"]["path"]
     vmax = float(params["simulation"]["max_post_speed_m_s"])
     posts = [name for name, b in mech.bodies.items() if b.kind == "post"]
     s = np.linspace(0.0, 1.0, samples)
@@ -125,7 +124,7 @@ def speed_profile(mech: Mechanism, params: dict, speed: float, samples: int = 81
 
 def effective_mass(mech: Mechanism, rp: RingPlant, params: dict, s: float = 0.0) -> float:
     """Mass of the structure seen by one cable at deployment fraction s: dq/dl^T M dq/dl / units."""
-    path = params["cable"]["path"]
+    path = mech.unit.topo["cable"]["path"]
     h = 1e-5 if s < 1 else -1e-5
     dq = (rp.q_from_geometry(s + h) - rp.q_from_geometry(s)) / h
     dl = (_unit_cable_length(mech, mech.unit.config(s + h), path) - _unit_cable_length(mech, mech.unit.config(s), path)) / h
@@ -143,9 +142,10 @@ def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool 
     if not (math.isfinite(speed) and speed > 0):
         raise InputError("speed", f"must be a finite number > 0, got {speed}")
     dt = float(sim["time_step_s"] if time_step is None else time_step)
-    latch_nodes = params["latch"]["nodes"]
-    hs = hinges(mech, params["springs"]["nodes"])
-    latch_hs = hinges(mech, latch_nodes)
+    if "cable" not in mech.unit.topo or "chord_hinges" not in mech.unit.topo:
+        raise InputError("unit", f"topology '{mech.spec.topology}' defines no deployment cable or chord hinges")
+    hs = hinges(mech, mech.unit.topo["chord_hinges"]["nodes"])
+    latch_hs = hs
     k_spring, free = spring_constants(params)
 
     def pre_finalize(plant, inst):
@@ -158,7 +158,7 @@ def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool 
     plant = rp.plant
 
     # cables: one per unit along the data file's path, all on one drum
-    path = params["cable"]["path"]
+    path = mech.unit.topo["cable"]["path"]
     stowed_cfg, deployed_cfg = mech.unit.config(0.0), mech.unit.config(1.0)
     l_stowed, l_deployed = _unit_cable_length(mech, stowed_cfg, path), _unit_cable_length(mech, deployed_cfg, path)
     c = params["cable"]

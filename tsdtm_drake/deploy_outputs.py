@@ -90,7 +90,7 @@ def energy_figure(res: DeploymentResult, path: Path) -> Path:
     return path
 
 
-def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P")) -> Path:
+def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"), acc_where: np.ndarray | None = None) -> Path:
     fig, ax = plt.subplots(2, 2, figsize=(12, 8), layout="constrained")
     links = [x for x in ("L1", "L3", "L7", "L11") if x in k.links]
     for n in nodes:
@@ -116,7 +116,8 @@ def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"))
             ax[r, c].legend(fontsize=7, ncol=2)
             ax[r, c].set_xlabel("time [s]")
     fig.suptitle(f"Unit kinematics during deployment (paper Fig. 7); simulation vs closed-loop geometry: "
-                 f"velocities within {100 * k.velocity_agreement():.2f} %, accelerations within {100 * k.acceleration_agreement():.2f} %")
+                 f"velocities within {100 * k.velocity_agreement():.2f} %, accelerations within "
+                 f"{100 * k.acceleration_agreement(where=acc_where):.2f} % (fold > 10 deg)")
     save_figure(fig, path)
     plt.close(fig)
     return path
@@ -140,12 +141,15 @@ def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, r
     away_from_lock = np.max(np.abs(S["fold"]), axis=1) > np.radians(2.0)
     mask = (t > float(dep.params["simulation"]["ramp_s"]) + 1.0) & (t < lock) & away_from_lock
     kin = unit_kinematics(dep.rp, t[mask], S["state"][mask], vdots=S["vdot"][mask])
+    # second derivatives diverge like (theta_d - theta)^-3/2 at the dead centre: accelerations are compared
+    # further from it than velocities
+    acc_where = np.max(np.abs(S["fold"][mask]), axis=1) > np.radians(10.0)
     files["kinematics"] = write_csv(out / "kinematics_unit0.csv", kin.rows())
-    files["kinematics_png"] = kinematics_figure(kin, out / "kinematics_unit0.png")
+    files["kinematics_png"] = kinematics_figure(kin, out / "kinematics_unit0.png", acc_where=acc_where)
     files["history_png"] = history_figure(res, out / "deployment_history.png")
     files["energy_png"] = energy_figure(res, out / "energy.png")
     res.summary["kinematic_velocity_agreement"] = kin.velocity_agreement()
-    res.summary["kinematic_acceleration_agreement"] = kin.acceleration_agreement()
+    res.summary["kinematic_acceleration_agreement"] = kin.acceleration_agreement(where=acc_where)
     summary = dict(res.summary)
     summary["events_s"] = res.events
     summary["paper_table3"] = {"values_quoted_not_computed": PAPER_TABLE3, "single_ring_truss_deploy_s": 140.0,

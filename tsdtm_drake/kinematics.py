@@ -18,8 +18,11 @@ from .mechanism import Mechanism
 from .plant import RingPlant
 
 
-def _agreement(lin_sim: np.ndarray, lin_geo: np.ndarray, ang_sim: np.ndarray, ang_geo: np.ndarray, floor: float) -> float:
+def _agreement(lin_sim: np.ndarray, lin_geo: np.ndarray, ang_sim: np.ndarray, ang_geo: np.ndarray, floor: float,
+               where: np.ndarray | None = None) -> float:
     """Largest relative error, linear (per node) and angular (per link), where the magnitude is not negligible."""
+    if where is not None:
+        lin_sim, lin_geo, ang_sim, ang_geo = lin_sim[where], lin_geo[where], ang_sim[where], ang_geo[where]
     worst = 0.0
     for sim, geo in ((np.linalg.norm(lin_sim, axis=2), np.linalg.norm(lin_sim - lin_geo, axis=2)),
                      (np.abs(ang_sim), np.abs(ang_sim - ang_geo))):
@@ -48,9 +51,9 @@ class UnitKinematics:
         """Largest relative velocity error over samples whose speed exceeds floor * the peak speed."""
         return _agreement(self.v_sim, self.v_geo, self.w_sim, self.w_geo, floor)
 
-    def acceleration_agreement(self, floor: float = 0.05) -> float:
-        """Same as velocity_agreement for linear and angular accelerations."""
-        return _agreement(self.a_sim, self.a_geo, self.alpha_sim, self.alpha_geo, floor)
+    def acceleration_agreement(self, floor: float = 0.05, where: np.ndarray | None = None) -> float:
+        """Same as velocity_agreement for linear and angular accelerations, optionally on a subset of samples."""
+        return _agreement(self.a_sim, self.a_geo, self.alpha_sim, self.alpha_geo, floor, where)
 
     def rows(self) -> list[dict]:
         out = []

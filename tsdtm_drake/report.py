@@ -106,12 +106,12 @@ def section_recording(out: Path) -> Section:
                    recordings=[Path(info["path"])])
 
 
-def section_deployment(out: Path, spec: RingSpec | None = None) -> Section:
+def section_deployment(out: Path, spec: RingSpec | None = None, subdir: str = "deployment") -> Section:
     """Rope-driven full cycle of the default ring (several minutes: the SAP ring runs at about 0.5x real time)."""
     from .deploy import build_deployment, run_deployment
     from .deploy_outputs import comparison_rows, write_outputs
 
-    d = ensure_dir(out / "deployment")
+    d = ensure_dir(out / subdir)
     dep = build_deployment(Mechanism(RingSpec() if spec is None else spec), record=True)
     res = run_deployment(dep, cycle=True)
     files = write_outputs(dep, res, d)
@@ -138,8 +138,14 @@ def section_deployment(out: Path, spec: RingSpec | None = None) -> Section:
     return sec
 
 
+def section_unit_deployment(out: Path) -> Section:
+    """One unit between two posts: the paper's kinematic analysis (Fig. 7) is done on a single unit too."""
+    return section_deployment(out, RingSpec(units=1), subdir="deployment_unit")
+
+
 SECTIONS: list[Callable[[Path], Section]] = [
-    section_geometry, section_mobility, section_models, section_figures, section_recording, section_deployment,
+    section_geometry, section_mobility, section_models, section_figures, section_recording, section_unit_deployment,
+    section_deployment,
 ]
 
 

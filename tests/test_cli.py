@@ -80,3 +80,11 @@ def test_sdf_writes_parseable_model(tmp_path):
     Parser(plant).AddModels(str(out))
     plant.Finalize()
     assert plant.num_positions() == 17
+
+
+@pytest.mark.parametrize("args,param", [(["--speed", "0"], "--speed"), (["--speed", "-0.1"], "--speed"),
+                                        (["--variant", "without-links"], "--variant")])
+def test_deploy_bad_input(args, param, tmp_path, capsys):
+    assert run(["deploy", "--units", "1", *args, "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and param in err

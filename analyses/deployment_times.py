@@ -8,7 +8,7 @@ Each run is a full dynamic cycle (several minutes for the 12-unit ring); use --u
 import argparse
 
 from tsdtm_drake.deploy import build_deployment, run_deployment
-from tsdtm_drake.deploy_outputs import PAPER_TABLE3
+from tsdtm_drake.deploy_outputs import paper_table3
 from tsdtm_drake.io import ensure_dir, write_csv
 from tsdtm_drake.mechanism import Mechanism, RingSpec
 
@@ -19,6 +19,7 @@ parser.add_argument("--speeds", type=float, nargs="+", default=[0.05, 0.1, 0.2])
 args = parser.parse_args()
 out = ensure_dir(args.out)
 
+paper = paper_table3()
 rows = []
 for v in args.speeds:
     dep = build_deployment(Mechanism(RingSpec(units=args.units)), speed=v)
@@ -27,6 +28,6 @@ for v in args.speeds:
                  "constant_speed_stroke_s": s["constant_speed_stroke_time_s"], "profile_stroke_s": s["profile_stroke_time_s"],
                  "peak_tension_N": s["peak_tension_N"], "peak_joint_force_N": s["peak_joint_force_N"]})
     print(f"{v:5.2f} m/s: intermediate {s['intermediate_time_s']:6.1f} s, lock-up {s['deploy_time_s']:6.1f} s, cycle {s['cycle_time_s']:6.1f} s"
-          f"  (paper at 0.1 m/s: {PAPER_TABLE3['intermediate_time_s']:g} / {PAPER_TABLE3['deploy_time_s']:g} / {PAPER_TABLE3['cycle_time_s']:g} s)")
+          f"  (paper at 0.1 m/s: {paper['intermediate_time_s']:g} / {paper['deploy_time_s']:g} / {paper['cycle_time_s']:g} s)")
 write_csv(out / "deployment_times.csv", rows)
 print(f"wrote {out}/deployment_times.csv")

@@ -114,11 +114,9 @@ def cmd_deploy(args) -> None:
     from .io import ensure_dir
     from .mechanism import Mechanism
 
-    if not (args.speed > 0):
-        raise InputError("--speed", f"must be > 0, got {args.speed:g}")
-    spec = _spec(args)
+    # build first: it checks the speed and the variant; then the output directory, before the long simulation
+    dep = build_deployment(Mechanism(_spec(args)), speed=args.speed, gravity=args.gravity, record=not args.no_recording)
     ensure_dir(args.output, "-o/--output")
-    dep = build_deployment(Mechanism(spec), speed=args.speed, gravity=args.gravity, record=not args.no_recording)
     res = run_deployment(dep, cycle=args.cycle)
     files = write_outputs(dep, res, args.output, recording=not args.no_recording)
     s = res.summary

@@ -20,7 +20,7 @@ from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
 from .data import load_deployment
 from .errors import InputError, SolveError
-from .hinges import Hinge, add_hinge_springs, add_latch_welds, fold_angles, hinge_links, hinges
+from .hinges import Hinge, add_hinge_springs, add_latch_welds, fold_angles, fold_angles_from_geometry, hinges
 from .mechanism import Mechanism
 from .plant import RingPlant, load_plant
 from .rope import CableParams, CableRoute, RopeActuator, WinchParams
@@ -63,20 +63,9 @@ class Deployment:
         return self.rp.plant.GetMyContextFromRoot(root)
 
 
-def _node_on(mech: Mechanism, i: int, node: str) -> tuple[str, np.ndarray]:
-    link = next(k for k, v in mech.unit.active_links.items() if node in v["nodes"])
-    return mech.link_body(i, link), np.r_[mech.unit.local_nodes[link][node], 0.0]
-
-
 def _unit_cable_length(mech: Mechanism, cfg, path: list[str]) -> float:
     pts = [cfg.nodes[n] for n in path]
     return float(sum(np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:], strict=True)))
-
-
-def _fold(cfg, node: str, a_far: str, b_far: str) -> float:
-    """Outward fold angle at node from the planar geometry: pi minus the interior angle between the two links."""
-    da, db = cfg.nodes[a_far] - cfg.nodes[node], cfg.nodes[b_far] - cfg.nodes[node]
-    return math.pi - math.acos(float(np.clip(da @ db / np.linalg.norm(da) / np.linalg.norm(db), -1, 1)))
 
 
 def spring_constants(params: dict) -> tuple[float, float]:
@@ -89,14 +78,12 @@ def equilibrium_tension(mech: Mechanism, params: dict, s: float = 0.0) -> float:
     """Quasi-static cable tension holding the hinge springs, by virtual work on the closed-loop geometry."""
     k, free = spring_constants(params)
     path = mech.unit.topo["cable"]["path"]
+    unit0 = [h for h in hinges(mech, mech.unit.topo["chord_hinges"]["nodes"]) if h.unit == 0]
 
     def pe_and_len(theta):
         cfg = mech.unit.solve(theta)
-        pe = 0.0
-        for node in mech.unit.topo["chord_hinges"]["nodes"]:
-            _, _, fa, fb = hinge_links(mech, node)
-            pe += 0.5 * k * (free - _fold(cfg, node, fa, fb)) ** 2
-        return pe, _unit_cable_length(mech, cfg, path)
+        folds = fold_angles_from_geometry(mech, mech.poses(cfg), unit0)
+        return float(np.sum(0.5 * k * (free - folds) ** 2)), _unit_cable_length(mech, cfg, path)
 
     th = mech.unit.theta_at(s)
     h = 1e-5 if s < 1 else -1e-5
@@ -109,9 +96,9 @@ def speed_profile(mech: Mechanism, params: dict, speed: float, samples: int = 81
     path = mech.unit.topo["cable"]["path"]
     vmax = float(params["simulation"]["max_post_speed_m_s"])
     posts = [name for name, b in mech.bodies.items() if b.kind == "post"]
-    s = np.linspace(0.0, 1.0, samples)
-    lengths = np.array([_unit_cable_length(mech, mech.unit.config(x), path) for x in s])
-    poses = [mech.poses(x) for x in s]
+    cfgs = [mech.unit.config(x) for x in np.linspace(0.0, 1.0, samples)]
+    lengths = np.array([_unit_cable_length(mech, c, path) for c in cfgs])
+    poses = [mech.poses(c) for c in cfgs]
     cap = []
     for k in range(samples):
         a, b = (k - 1, k) if k else (0, 1)  # backward difference (forward at the stowed end)
@@ -144,14 +131,13 @@ def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool 
     dt = float(sim["time_step_s"] if time_step is None else time_step)
     if "cable" not in mech.unit.topo or "chord_hinges" not in mech.unit.topo:
         raise InputError("unit", f"topology '{mech.spec.topology}' defines no deployment cable or chord hinges")
-    hs = hinges(mech, mech.unit.topo["chord_hinges"]["nodes"])
-    latch_hs = hs
+    hs = hinges(mech, mech.unit.topo["chord_hinges"]["nodes"])  # each carries a spring and a latch
     k_spring, free = spring_constants(params)
 
     def pre_finalize(plant, inst):
         c_hinge = params["springs"]["damping_Nms_per_rad"] if hinge_damping is None else hinge_damping
         add_hinge_springs(plant, inst, mech, hs, k_spring, free, float(c_hinge))
-        return add_latch_welds(plant, inst, mech, latch_hs)
+        return add_latch_welds(plant, inst, mech, hs)
 
     rp = load_plant(mech, "constraint", time_step=dt, with_scene_graph=True, gravity=gravity, pre_finalize=pre_finalize)
     builder: DiagramBuilder = rp.builder
@@ -166,7 +152,7 @@ def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool 
     for i in range(mech.n_units):
         pts = []
         for node in path:
-            body, p_B = _node_on(mech, i, node)
+            body, p_B = mech.node_point(i, node)
             pts.append((int(rp.body(body).index()), tuple(float(x) for x in p_B)))
         routes.append(CableRoute(tuple(pts), float(c["routing_length_m"])))
     t0 = equilibrium_tension(mech, params, 0.0)
@@ -209,7 +195,7 @@ def build_deployment(mech: Mechanism, speed: float | None = None, gravity: bool 
     v0 = float(np.interp(l_stowed, *profile))
     # S-curve peak acceleration is 1.5 v / ramp; keep m_eff * a below a fraction of the pretension
     start_ramp = max(float(sim["ramp_s"]), 1.5 * v0 * m_eff / (float(sim["ramp_force_fraction"]) * t0))
-    return Deployment(mech, rp, diagram, rope, latch_hs, command, rp.extra, loggers, params, speed, profile, l_stowed, l_deployed,
+    return Deployment(mech, rp, diagram, rope, hs, command, rp.extra, loggers, params, speed, profile, l_stowed, l_deployed,
                       k_spring, free, body_index, start_ramp, m_eff, meshcat, visualizer)
 
 
@@ -244,7 +230,7 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     root = simulator.get_mutable_context()
     pctx = dep.plant_context(root)
     plant.SetPositions(pctx, dep.rp.q_from_geometry(0.0))
-    latch_ids = dep.rp.extra
+    latch_ids = dep.latches
     for cid in latch_ids:
         plant.SetConstraintActiveStatus(pctx, cid, False)
     cmd_ctx = dep.command.GetMyContextFromRoot(root)
@@ -283,7 +269,6 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     pre_lock_f = None
     joint_trace: list[tuple[float, float]] = []
     reaction_port = plant.get_reaction_forces_output_port()
-    residual_every = max(1, int(round(sim_p["log_period_s"] / dt)))
     phase, slack_from, hold_until, hold_ref = "deploy", None, None, None
     hold_drift = 0.0
     half = 0.5 * (dep.stowed_length + dep.deployed_length)
@@ -291,7 +276,7 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     set_cmd(dep.speed, duration=dep.start_ramp)
     wall0, step = time.perf_counter(), 0
     total_guess = expected * (2 if cycle else 1) + sim_p["hold_s"]
-    stride = max(1, int(round(sim_p["log_period_s"] / dt)))  # steps per check when nothing is about to happen
+    stride = max(1, int(round(sim_p["log_period_s"] / dt)))  # steps per check when nothing is about to happen; also the residual period
     near = math.radians(2.0)
     folds = np.full(len(dep.hinges), math.pi)
     lengths = np.full(mech.n_units, dep.stowed_length)
@@ -318,7 +303,7 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
             shock = max(shock, float(np.max(np.linalg.norm(joint_f - pre_lock_f, axis=1))))
         elif phase == "deploy":
             pre_lock_f = joint_f
-        if step % residual_every < n:
+        if step % stride < n:
             residual = max(residual, dep.rp.closure_residual(pctx))
         if phase == "deploy":
             if "intermediate" not in events and float(np.mean(lengths)) <= half:

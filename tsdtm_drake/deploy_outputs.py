@@ -11,11 +11,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .data import paper_values  # noqa: E402
 from .deploy import Deployment, DeploymentResult  # noqa: E402
 from .io import ensure_dir, save_figure, write_csv, write_json, write_text  # noqa: E402
 from .kinematics import UnitKinematics, unit_kinematics  # noqa: E402
 
-PAPER_TABLE3 = {"intermediate_time_s": 26.0, "deploy_time_s": 53.0, "cycle_time_s": 102.0}
+TABLE3_KEYS = ("intermediate_time_s", "deploy_time_s", "cycle_time_s")
+
+
+def paper_table3() -> dict[str, float]:
+    """The paper's Table 3 times for the triple scissor (quoted, from models/reference/paper_values.json)."""
+    return {k: float(paper_values()["table3_deployment_s"][k]) for k in TABLE3_KEYS}
 
 
 def timeseries_rows(res: DeploymentResult) -> list[dict]:
@@ -45,7 +51,6 @@ def history_figure(res: DeploymentResult, path: Path) -> Path:
     S, t = res.series, res.series["time"]
     fig, ax = plt.subplots(4, 1, figsize=(10, 11), sharex=True, layout="constrained")
     ax[0].plot(t, np.mean(S["cable_length"], axis=1), label="cable path length E-O-F (mean over units)")
-    ax[0].plot(t, np.degrees(np.max(np.abs(S["fold"]), axis=1)) / 180 * np.max(S["cable_length"]), alpha=0)
     ax[0].set_ylabel("length [m]")
     ax0b = ax[0].twinx()
     ax0b.plot(t, np.degrees(np.max(np.abs(S["fold"]), axis=1)), color="C3", label="largest chord fold angle")
@@ -125,7 +130,7 @@ def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"),
 
 def comparison_rows(summary: dict) -> list[dict]:
     out = []
-    for key, paper in PAPER_TABLE3.items():
+    for key, paper in paper_table3().items():
         ours = summary.get(key, math.nan)
         out.append({"quantity": key, "paper_table3": paper, "ours": round(ours, 3),
                     "deviation_pct": round(100 * (ours - paper) / paper, 2) if math.isfinite(ours) else None})
@@ -152,8 +157,7 @@ def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, r
     res.summary["kinematic_acceleration_agreement"] = kin.acceleration_agreement(where=acc_where)
     summary = dict(res.summary)
     summary["events_s"] = res.events
-    summary["paper_table3"] = {"values_quoted_not_computed": PAPER_TABLE3, "single_ring_truss_deploy_s": 140.0,
-                               "double_ring_truss_deploy_s": 102.0}
+    summary["paper_table3"] = {"values_quoted_not_computed": paper_values()["table3_deployment_s"]}
     summary["comparison"] = comparison_rows(summary)
     if recording and dep.meshcat is not None:
         files["recording"] = write_text(out / "deployment.html", dep.meshcat.StaticHtml())

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mechanism import Mechanism
 from .plant import RingPlant
 
 
@@ -71,22 +70,12 @@ class UnitKinematics:
         return out
 
 
-def _node_bodies(mech: Mechanism, unit: int = 0) -> dict[str, tuple[str, np.ndarray]]:
-    out = {}
-    for n in mech.unit.active_nodes:
-        link = next(k for k, v in mech.unit.active_links.items() if n in v["nodes"])
-        out[n] = (mech.link_body(unit, link), np.r_[mech.unit.local_nodes[link][n], 0.0])
-    return out
-
-
-def _point_velocity(rp: RingPlant, poses, vels, body: str, p: np.ndarray) -> np.ndarray:
-    i = int(rp.body(body).index())
+def _point_velocity(poses, vels, i: int, p: np.ndarray) -> np.ndarray:
     r = poses[i].rotation().matrix() @ p
     return vels[i].translational() + np.cross(vels[i].rotational(), r)
 
 
-def _point_acceleration(rp: RingPlant, poses, vels, accs, body: str, p: np.ndarray) -> np.ndarray:
-    i = int(rp.body(body).index())
+def _point_acceleration(poses, vels, accs, i: int, p: np.ndarray) -> np.ndarray:
     r = poses[i].rotation().matrix() @ p
     w = vels[i].rotational()
     return accs[i].translational() + np.cross(accs[i].rotational(), r) + np.cross(w, np.cross(w, r))
@@ -104,12 +93,13 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
     R_U, _ = mech.unit_frame(unit, mech.spec.chord)
     e1, e3 = R_U[:, 0], R_U[:, 2]
     normal = mech.unit_normal(unit)
-    nodes = _node_bodies(mech, unit)
+    index = {name: int(rp.body(name).index()) for name in mech.bodies}  # looked up once, not per sample
+    nodes = {n: (index[b], p) for n, (b, p) in ((n, mech.node_point(unit, n)) for n in mech.unit.active_nodes)}
     names = [n for n in nodes if n != "O"]
     links = list(mech.unit.active_links)
-    drv = mech.unit.topo["driver"]["links"]
-    la, lb = (mech.link_body(unit, k) for k in drv)
-    o_body, o_p = nodes["O"]
+    link_index = [index[mech.link_body(unit, k)] for k in links]
+    la, lb = (index[mech.link_body(unit, k)] for k in mech.unit.topo["driver"]["links"])
+    o_index, o_p = nodes["O"]
     v_sim = np.zeros((len(time), len(names), 2))
     w_sim = np.zeros((len(time), len(links)))
     theta, theta_dot = np.zeros(len(time)), np.zeros(len(time))
@@ -122,24 +112,24 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
         vels = plant.get_body_spatial_velocities_output_port().Eval(ctx)
         if vdots is not None:
             accs = plant.CalcSpatialAccelerationsFromVdot(ctx, vdots[k])
-            ao = _point_acceleration(rp, poses, vels, accs, o_body, o_p)
+            ao = _point_acceleration(poses, vels, accs, o_index, o_p)
             for j, n in enumerate(names):
-                da = _point_acceleration(rp, poses, vels, accs, *nodes[n]) - ao
+                da = _point_acceleration(poses, vels, accs, *nodes[n]) - ao
                 a_sim[k, j] = [da @ e1, da @ e3]
-            for j, link in enumerate(links):
-                alpha_sim[k, j] = accs[int(rp.body(mech.link_body(unit, link)).index())].rotational() @ normal
-            theta_ddot[k] = (accs[int(rp.body(lb).index())].rotational() - accs[int(rp.body(la).index())].rotational()) @ normal
+            for j, i in enumerate(link_index):
+                alpha_sim[k, j] = accs[i].rotational() @ normal
+            theta_ddot[k] = (accs[lb].rotational() - accs[la].rotational()) @ normal
 
-        vo = _point_velocity(rp, poses, vels, o_body, o_p)
+        vo = _point_velocity(poses, vels, o_index, o_p)
         for j, n in enumerate(names):
-            dv = _point_velocity(rp, poses, vels, *nodes[n]) - vo
+            dv = _point_velocity(poses, vels, *nodes[n]) - vo
             v_sim[k, j] = [dv @ e1, dv @ e3]
-        for j, link in enumerate(links):
-            w_sim[k, j] = vels[int(rp.body(mech.link_body(unit, link)).index())].rotational() @ normal
-        da = poses[int(rp.body(la).index())].rotation().matrix()[:, 0]
-        db = poses[int(rp.body(lb).index())].rotation().matrix()[:, 0]
+        for j, i in enumerate(link_index):
+            w_sim[k, j] = vels[i].rotational() @ normal
+        da = poses[la].rotation().matrix()[:, 0]
+        db = poses[lb].rotation().matrix()[:, 0]
         theta[k] = np.arctan2(normal @ np.cross(da, db), da @ db)
-        theta_dot[k] = (vels[int(rp.body(lb).index())].rotational() - vels[int(rp.body(la).index())].rotational()) @ normal
+        theta_dot[k] = (vels[lb].rotational() - vels[la].rotational()) @ normal
 
     # geometry: derivatives of the closure solve in theta. Near lock-up dp/dtheta has a square-root singularity
     # (the chord's dead centre), so the difference step shrinks with the distance to the deployed angle.

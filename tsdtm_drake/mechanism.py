@@ -225,6 +225,11 @@ class Mechanism:
                 at.setdefault(n, []).append(k)
         return at
 
+    def node_point(self, i: int, node: str) -> tuple[str, np.ndarray]:
+        """A body carrying unit i's node (the first link listing it) and the node in that body's frame."""
+        link = next(k for k, v in self.unit.active_links.items() if node in v["nodes"])
+        return self.link_body(i, link), np.r_[self.unit.local_nodes[link][node], 0.0]
+
     @staticmethod
     def link_body(i: int, k: str) -> str:
         return f"u{i:02d}_{k}"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -29,7 +29,6 @@ class RingPlant:
     scene_graph: object = None
     builder: DiagramBuilder | None = None
     model_instance: object = None
-    _joint_index: dict = field(default_factory=dict)
     extra: object = None  # whatever the pre_finalize hook returned
 
     def body(self, name: str):
@@ -112,6 +111,4 @@ def load_plant(
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     extra = pre_finalize(plant, instance) if pre_finalize is not None else None
     plant.Finalize()
-    rp = RingPlant(mech, closure, plant, tree, sdf, scene_graph, builder, instance)
-    rp.extra = extra
-    return rp
+    return RingPlant(mech, closure, plant, tree, sdf, scene_graph, builder, instance, extra)

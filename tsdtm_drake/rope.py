@@ -176,10 +176,14 @@ def RopeActuator_(T):
                 power = power - tension * (rate - w)  # -T dl/dt: power into the structure
             return out, lengths, units, power
 
+        def _command(self, context):
+            """Commanded drum surface speed, within the motor's speed limit."""
+            v = self.winch.reel_radius * self.winch.speed_limit
+            return _clip(self._cmd.Eval(context)[0], -v, v)
+
         def _torque(self, context, w):
-            r = self.winch.reel_radius
-            cmd = _clip(self._cmd.Eval(context)[0], -r * self.winch.speed_limit, r * self.winch.speed_limit)
-            return _clip(self.winch.speed_gain * (cmd - w) / r, -self.winch.torque_limit, self.winch.torque_limit)
+            tau = self.winch.speed_gain * (self._command(context) - w) / self.winch.reel_radius
+            return _clip(tau, -self.winch.torque_limit, self.winch.torque_limit)
 
         # ---- dynamics ------------------------------------------------------
         def DoCalcTimeDerivatives(self, context, derivatives):
@@ -198,7 +202,7 @@ def RopeActuator_(T):
             work = work - sum(tp * (lk - lp) for tp, lk, lp in zip(t_prev, lengths, l_prev, strict=True))
             r, J, h = self.winch.reel_radius, self.winch.inertia, self.time_step
             m = J / r**2
-            cmd = _clip(self._cmd.Eval(context)[0], -r * self.winch.speed_limit, r * self.winch.speed_limit)
+            cmd = self._command(context)
             # speed loop treated implicitly (it is the stiff part); saturation checked on the result
             k = self.winch.speed_gain / r**2
             w_new = (m * w + h * (k * cmd - sum(tensions))) / (m + h * k)
@@ -229,7 +233,7 @@ def RopeActuator_(T):
             output.SetFromVector(np.array(self._tensions(context)[0]))
 
         def _calc_length(self, context, output):
-            output.SetFromVector(np.array(self._lengths_and_units(context)[0]))
+            output.SetFromVector(np.array(self._tensions(context)[1]))
 
         def _calc_paid_out(self, context, output):
             output.SetFromVector(np.array([self.initial_free_length[0] - self._winch_state(context)[0]]))

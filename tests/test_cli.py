@@ -88,3 +88,11 @@ def test_deploy_bad_input(args, param, tmp_path, capsys):
     assert run(["deploy", "--units", "1", *args, "-o", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and param in err
+
+
+def test_animate_checks_the_output_path_first(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert run(["animate", "--units", "3", "-o", str(blocker / "a.html")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--output" in err and len(err.splitlines()) == 1

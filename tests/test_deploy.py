@@ -31,8 +31,7 @@ def undamped(unit):
 def test_energy_balance_undamped(undamped):
     """Work done by the cable on the structure = change of kinetic + spring energy, before lock-up.
 
-    Measured 1.85 %: what is missing is dissipated by SAP's regularised constraints in the start-up oscillation
-    (the same at a 5 ms step). At the winch speed limit the cable bounces slack-taut and that loss reaches 15 %.
+    Measured +0.03 % (python analyses/deploy_checks.py); the remainder is SAP's regularised-constraint dissipation.
     """
     _, res = undamped
     S, t = res.series, res.series["time"]

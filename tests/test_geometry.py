@@ -112,3 +112,15 @@ def test_bad_spec_names_parameter(kwargs, param):
     with pytest.raises(InputError) as e:
         RingSpec(**kwargs)
     assert e.value.parameter == param
+
+
+def test_post_offset_ratio_override():
+    """Without the lug the bare lattice spans the whole chord: 3 (L1/2) cos(phi_d) = D sin(pi/N)."""
+    bare = Mechanism(RingSpec(post_offset_ratio=0.0))
+    chord = 25.0 * math.sin(math.pi / 12)
+    assert bare.unit.post_offset == 0.0
+    assert 3 * bare.unit.link_lengths["L1"] / 2 * math.cos(math.radians(50)) == pytest.approx(chord, rel=1e-12)
+    assert bare.chord_of(bare.ref) == pytest.approx(chord, abs=1e-9)
+    with pytest.raises(InputError) as e:
+        Mechanism(RingSpec(post_offset_ratio=0.7))
+    assert e.value.parameter == "post-offset-ratio"

@@ -126,6 +126,53 @@ def cmd_deploy(args) -> None:
     print(f"wrote {files['summary']}")
 
 
+def cmd_modal(args) -> None:
+    from .io import ensure_dir, write_csv, write_json, write_text
+    from .mechanism import Mechanism
+    from .modal import ModalProblem
+    from .modal_outputs import fe_check, mode_sheet, modes_markdown, modes_rows, record_modes
+    from .structure import JointStiffness
+
+    if args.segments is not None and args.segments < 1:
+        raise InputError("--segments", f"must be an integer >= 1, got {args.segments}")
+    if args.modes < 1:
+        raise InputError("--modes", f"must be an integer >= 1, got {args.modes}")
+    if args.hinge_stiffness is not None and args.hinge_stiffness < 0:
+        raise InputError("--hinge-stiffness", f"must be >= 0 N m/rad, got {args.hinge_stiffness:g}")
+    mech = Mechanism(_spec(args))
+    out = ensure_dir(args.output, "-o/--output") if args.output else None
+    js = JointStiffness.default(hinge_torsion=args.hinge_stiffness)
+    problem = ModalProblem(mech, args.segments, args.boundary, js)
+    res = problem.solve(args.modes)
+    d = res.as_dict()
+    fe = fe_check(mech, res, problem) if args.check_fe else None
+    if fe:
+        d.update(fe)
+    if out is not None:
+        d["files"] = {
+            "json": str(out / "modes.json"),
+            "csv": str(write_csv(out / "modes.csv", modes_rows(res, fe))),
+            "markdown": str(write_text(out / "modes.md", modes_markdown(res, fe))),
+            "mode_shapes_png": str(mode_sheet(problem, res, out / "mode_shapes.png", n=min(6, args.modes))),
+        }
+        if not args.no_recording:
+            rec = record_modes(mech, out / "mode_shapes.html", n=min(6, args.modes), boundary=args.boundary, stiffness=js)
+            d["files"]["mode_shapes_html"] = rec["path"]
+            d["recording_segments"] = rec["segments"]
+        write_json(out / "modes.json", d)
+    if args.json:
+        print(json.dumps(d))
+        return
+    print(modes_markdown(res, fe), end="")
+    t = res.timings_s
+    print(f"plant {t['plant']:.2f} s, M {t['mass']:.2f} s, K {t['stiffness']:.2f} s ({res.stiffness_info['directions']} AutoDiff directions), "
+          f"eigensolve {t['eigen']:.2f} s")
+    if fe:
+        print(f"FE (PyNite frame) max |Drake - FE| over the first {fe['compared_modes']} modes: {100 * fe['max_relative_difference']:.2f} %")
+    if out is not None:
+        print(f"wrote {out / 'modes.json'}")
+
+
 def cmd_report(args) -> None:
     from .report import run_report
 
@@ -168,6 +215,20 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--no-recording", action="store_true", help="skip the Meshcat HTML recording")
     d.add_argument("-o", "--output", required=True, help="output directory")
     d.set_defaults(func=cmd_deploy)
+
+    mo = sub.add_parser("modal", help="natural frequencies and mode shapes of the deployed ring (Drake structural plant)")
+    _model_options(mo)
+    mo.add_argument("--segments", type=int, default=None, help="rigid-finite-element elements per tube, k >= 1 (default: models/structure.json)")
+    mo.add_argument("--modes", type=int, default=10, help="elastic modes to compute (default %(default)s)")
+    mo.add_argument("--boundary", default="cantilever", choices=["cantilever", "free"],
+                    help="cantilever: base post clamped to the spacecraft; free: free-free, 6 rigid-body modes reported apart")
+    mo.add_argument("--hinge-stiffness", type=_finite_float, default=None, help="latched-hinge stiffness about every hinge axis, N m/rad "
+                    "(default: models/structure.json)")
+    mo.add_argument("--check-fe", action="store_true", help="also solve the PyNite frame FE model and compare")
+    mo.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    mo.add_argument("--no-recording", action="store_true", help="with -o: skip the Meshcat mode-shape HTML")
+    mo.add_argument("-o", "--output", default=None, help="output directory (modes.json/.csv/.md, mode_shapes.png/.html)")
+    mo.set_defaults(func=cmd_modal)
 
     r = sub.add_parser("report", help="run everything on the default ring and write tables, figures, recordings")
     r.add_argument("-o", "--output", default="out", help="output directory (default %(default)s)")

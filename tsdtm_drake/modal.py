@@ -1,0 +1,437 @@
+"""Modal analysis of the deployed ring on the Drake structural plant.
+
+Method (why not `Linearize`): the structural plant (structure.py) has ~8.7k velocities for the
+12-unit ring at k = 8; `Linearize` would build a dense 17k x 17k state matrix. Because every
+segment floats and every force is a bushing, the linearisation about the deployed equilibrium
+(all bushings undeflected, no gravity in orbit, slack cable) is exactly
+
+    M(q0) dv/dt + K dq = 0,   K = -d tau / d delta,   q = q0 (+) N(q0) delta,
+
+where tau are the plant's generalized forces of its force elements and N maps velocities to
+q-rates. M is block-diagonal (one 6x6 spatial inertia per body, the plant's mass matrix for a
+tree of free bodies); K is sparse (a bushing couples two bodies). K is differentiated with Drake's
+AutoDiffXd plant (exact, no step size) and compressed by a distance-2 colouring of the body graph:
+bodies of one colour share no neighbour, so one derivative direction serves them all (tens of
+directions instead of 8.7k). Geometric stiffness vanishes because no bushing is loaded.
+The tests check M against `CalcMassMatrix` and the frequencies against Drake's `Linearize`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ForceElementIndex, LinearBushingRollPitchYaw, MultibodyForces_
+
+from .errors import InputError, SolveError
+from .mechanism import Mechanism
+from .sdf import structure_sdf
+from .structure import Structure, build_structure
+
+N_RIGID = 6
+RIGID_TOL_HZ = 1e-3  # a free-free mode below this is rigid-body (elastic modes of a 25 m ring start near 0.03 Hz)
+GROUPS = ("main_scissor", "chord_links", "side_scissor", "supporting", "post", "collar")
+DIRECTIONS = ("Tx", "Ty", "Tz", "Rx", "Ry", "Rz")
+
+
+@dataclass
+class StructuralPlant:
+    """A finalized continuous-time plant of a Structure and the body <-> velocity bookkeeping."""
+
+    structure: Structure
+    plant: MultibodyPlant
+    sdf: str
+    scene_graph: object = None
+    builder: object = None
+
+    @cached_property
+    def free(self) -> list[str]:
+        """Bodies with a floating joint, in velocity order."""
+        names = [n for n in self.structure.segments if n not in self.structure.welded]
+        return sorted(names, key=lambda n: self.plant.GetBodyByName(n).floating_velocities_start_in_v())
+
+    @cached_property
+    def v_start(self) -> dict[str, int]:
+        return {n: self.plant.GetBodyByName(n).floating_velocities_start_in_v() for n in self.free}
+
+    @cached_property
+    def plant_ad(self):
+        return self.plant.ToAutoDiffXd()
+
+    @property
+    def nv(self) -> int:
+        return self.plant.num_velocities()
+
+
+def load_structural_plant(st: Structure, with_scene_graph: bool = False) -> StructuralPlant:
+    """Parse the structural SDF into a continuous-time plant without gravity (orbit)."""
+    sdf = structure_sdf(st)
+    builder = scene_graph = None
+    if with_scene_graph:
+        from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+        from pydrake.systems.framework import DiagramBuilder
+
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    else:
+        plant = MultibodyPlant(0.0)
+    Parser(plant).AddModelsFromString(sdf, "sdf")
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    plant.Finalize()
+    return StructuralPlant(st, plant, sdf, scene_graph, builder)
+
+
+# ---- M and K ---------------------------------------------------------------------
+def mass_matrix(spl: StructuralPlant, context=None) -> sp.csr_matrix:
+    """Block-diagonal mass matrix: each free body's spatial inertia about its origin, in world (v = [w_W, v_W])."""
+    plant = spl.plant
+    context = plant.CreateDefaultContext() if context is None else context
+    rows, cols, vals = [], [], []
+    for n in spl.free:
+        body = plant.GetBodyByName(n)
+        m_b = body.CalcSpatialInertiaInBodyFrame(context).ReExpress(body.EvalPoseInWorld(context).rotation()).CopyToFullMatrix6()
+        i0 = spl.v_start[n]
+        r, c = np.meshgrid(np.arange(6) + i0, np.arange(6) + i0, indexing="ij")
+        rows.append(r.ravel())
+        cols.append(c.ravel())
+        vals.append(m_b.ravel())
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(spl.nv, spl.nv))
+
+
+def colouring(spl: StructuralPlant, bodies: list[str] | None = None) -> dict[str, int]:
+    """Greedy distance-2 colouring of the given free bodies (default all), largest degree first."""
+    nb = spl.structure.neighbours
+    free = set(spl.free)
+    colour: dict[str, int] = {}
+    for n in sorted(spl.free if bodies is None else bodies, key=lambda n: -len(nb[n])):
+        near = {m for m in nb[n] if m in free}
+        near |= {x for m in nb[n] for x in nb[m] if x in free and x != n}
+        used = {colour[m] for m in near if m in colour}
+        colour[n] = next(c for c in range(len(used) + 1) if c not in used)
+    return colour
+
+
+_SECTOR = re.compile(r"^(u|post|collar)(\d{2})(.*)$")
+
+
+def _rename(name: str, r: int, n: int) -> str | None:
+    """The body of sector (index + r) mod n that corresponds to `name`, or None if it belongs to no sector."""
+    m = _SECTOR.match(name)
+    return None if m is None else f"{m[1]}{(int(m[2]) + r) % n:02d}{m[3]}"
+
+
+def _sector_template(spl: StructuralPlant) -> tuple[list[str], list[str]] | None:
+    """(bodies of template sector 1, bodies that are no sector's image) for a ring, else None.
+
+    Sector i is unit i, post i and its collar(s). The deployed ring and its bushings are invariant
+    under a 2 pi / N turn about the ring axis; only the boundary breaks that, and only at bodies that
+    are no image of sector 1 (e.g. a free base post on a spacecraft spring), whose columns are then
+    differentiated directly.
+    """
+    mech = spl.structure.mech
+    if mech is None or mech.n_units < 3:
+        return None
+    n = mech.n_units
+    free = set(spl.free)
+    template = [b for b in spl.free if (m := _SECTOR.match(b)) and int(m[2]) == 1]
+    images = {_rename(t, r, n) for t in template for r in range(n)}
+    return template, sorted(free - images)
+
+
+def _autodiff_columns(spl: StructuralPlant, context, bodies: list[str], constant_rest: bool) -> tuple[np.ndarray, dict[str, int], float]:
+    """-d tau / d delta for colour-compressed directions of `bodies`; others constant (empty derivatives) if constant_rest."""
+    plant = spl.plant
+    q0 = plant.GetPositions(context)
+    colour = colouring(spl, bodies)
+    n_dir = 6 * (max(colour.values()) + 1)
+    seeds = np.zeros((spl.nv, n_dir))
+    for b, c in colour.items():
+        seeds[spl.v_start[b] + np.arange(6), 6 * c + np.arange(6)] = 1.0
+    dq = np.column_stack([plant.MapVelocityToQDot(context, seeds[:, j]) for j in range(n_dir)])
+    t0 = time.perf_counter()
+    plant_ad = spl.plant_ad
+    ctx = plant_ad.CreateDefaultContext()
+    ctx.SetTimeStateAndParametersFrom(context)  # bushing stiffnesses are parameters: keep any changes
+    if constant_rest:
+        # Empty derivative vectors make every body outside `bodies` a constant: Drake's AutoDiffXd skips their derivative work.
+        moving = np.flatnonzero(np.any(dq != 0.0, axis=1))
+        q_ad = np.array([AutoDiffXd(x) for x in q0], dtype=object)
+        for i in moving:
+            q_ad[i] = AutoDiffXd(q0[i], dq[i])
+    else:
+        q_ad = InitializeAutoDiff(q0, dq)
+    plant_ad.SetPositions(ctx, q_ad)
+    forces = MultibodyForces_[AutoDiffXd](plant_ad)
+    plant_ad.CalcForceElementsContribution(ctx, forces)
+    grad = ExtractGradient(plant_ad.CalcGeneralizedForces(ctx, forces))
+    if grad.shape[1] != n_dir:
+        raise SolveError(f"AutoDiff returned {grad.shape[1]} derivative directions, expected {n_dir}")
+    return -grad, colour, time.perf_counter() - t0
+
+
+def _blocks(spl: StructuralPlant, g: np.ndarray, colour: dict[str, int]) -> tuple[list[str], list[str], np.ndarray]:
+    """6x6 blocks K[a, b] for each coloured body b and each a in {b} and b's neighbours (exact by the colouring)."""
+    nb = spl.structure.neighbours
+    pairs = [(a, b) for b in colour for a in [b, *sorted(nb[b])] if a in spl.v_start]
+    d = np.arange(6)
+    ia = np.array([spl.v_start[a] for a, _ in pairs])[:, None, None] + d[None, :, None]
+    seed = np.array([6 * colour[b] for _, b in pairs])[:, None, None] + d[None, None, :]
+    return [a for a, _ in pairs], [b for _, b in pairs], g[ia, seed]
+
+
+def stiffness_matrix(spl: StructuralPlant, context=None, symmetry: bool = True) -> tuple[sp.csr_matrix, dict]:
+    """K = -d tau/d delta by AutoDiff on colour-compressed directions; returns (K, info).
+
+    With `symmetry` (rings): only sector 1's columns are differentiated (the rest of the plant
+    carries empty derivatives) and every other sector's blocks are those turned by 2 pi r / N,
+    K[a', b'] = T K[a, b] T^T with T = diag(Rz, Rz) (v = [w_W, v_W]); the tests compare with the full
+    colouring.
+    """
+    context = spl.plant.CreateDefaultContext() if context is None else context
+    tmpl = _sector_template(spl) if symmetry else None
+    rows_b, cols_b, blocks = [], [], []
+    if tmpl is None:
+        g, colour, ad_s = _autodiff_columns(spl, context, spl.free, constant_rest=False)
+        ra, cb, bl = _blocks(spl, g, colour)
+        rows_b, cols_b, blocks, n_dir = ra, cb, [bl], g.shape[1]
+    else:
+        template, irregular = tmpl
+        n = spl.structure.mech.n_units
+        g, colour, ad_s = _autodiff_columns(spl, context, template + irregular, constant_rest=True)
+        n_dir = g.shape[1]
+        ra, cb, bl = _blocks(spl, g, {b: c for b, c in colour.items() if b in set(template)})
+        free = spl.v_start
+        for r in range(n):
+            c, s_ = math.cos(2 * math.pi * r / n), math.sin(2 * math.pi * r / n)
+            rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+            t = np.kron(np.eye(2), rz)
+            keep = [i for i, (a, b) in enumerate(zip(ra, cb, strict=True))
+                    if (a2 := _rename(a, r, n)) in free and (b2 := _rename(b, r, n)) in free and a2 not in irregular and b2 not in irregular]
+            rows_b += [_rename(ra[i], r, n) for i in keep]
+            cols_b += [_rename(cb[i], r, n) for i in keep]
+            blocks.append(np.einsum("ij,pjk,lk->pil", t, bl[keep], t))
+        if irregular:  # their columns directly, their rows by symmetry (K = K^T)
+            ia, ib, bi = _blocks(spl, g, {b: c for b, c in colour.items() if b in set(irregular)})
+            rows_b += ia + [b for a, b in zip(ia, ib, strict=True) if a not in irregular]
+            cols_b += ib + [a for a in ia if a not in irregular]
+            blocks += [bi, np.transpose(bi[[i for i, a in enumerate(ia) if a not in irregular]], (0, 2, 1))]
+    blk = np.concatenate(blocks)
+    d = np.arange(6)
+    ri = (np.array([spl.v_start[a] for a in rows_b])[:, None, None] + d[None, :, None]).repeat(6, axis=2)
+    ci = (np.array([spl.v_start[b] for b in cols_b])[:, None, None] + d[None, None, :]).repeat(6, axis=1)
+    k = sp.coo_matrix((blk.ravel(), (ri.ravel(), ci.ravel())), shape=(spl.nv, spl.nv)).tocsr()
+    k.eliminate_zeros()
+    asym = float(sla.norm(k - k.T) / max(sla.norm(k), 1e-300))
+    return k, {"colours": n_dir // 6, "directions": n_dir, "autodiff_s": ad_s, "asymmetry": asym,
+               "cyclic_symmetry": tmpl is not None}
+
+
+# ---- modes -------------------------------------------------------------------------
+@dataclass
+class ModalResult:
+    frequencies_hz: list[float]
+    rigid_body_hz: list[float]
+    shapes: np.ndarray  # nv x n_modes, mass-normalised, elastic modes
+    descriptions: list[str]
+    effective_mass_fractions: list[dict[str, float]]
+    energy_fractions: list[dict[str, float]]
+    segments: int
+    boundary: str
+    total_mass_kg: float
+    n_dof: int
+    timings_s: dict[str, float] = field(default_factory=dict)
+    stiffness_info: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return {"frequencies_hz": self.frequencies_hz, "rigid_body_modes": len(self.rigid_body_hz),
+                "rigid_body_hz": self.rigid_body_hz, "segments": self.segments, "boundary": self.boundary,
+                "total_mass_kg": self.total_mass_kg, "n_dof": self.n_dof,
+                "modes": [{"mode": i + 1, "frequency_hz": f, "description": d, "effective_mass_fraction": e, "kinetic_energy_fraction": g}
+                          for i, (f, d, e, g) in enumerate(zip(self.frequencies_hz, self.descriptions,
+                                                               self.effective_mass_fractions, self.energy_fractions, strict=True))],
+                "timings_s": self.timings_s, "stiffness": self.stiffness_info}
+
+
+def solve_eigen(k: sp.spmatrix, m: sp.spmatrix, n: int, boundary: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(elastic eigenvalues, shapes, rigid-body eigenvalues) of K phi = lambda M phi, n elastic."""
+    extra = N_RIGID if boundary == "free" else 0
+    nev = min(n + extra, k.shape[0] - 1)
+    # A negative shift keeps K - sigma M definite even with rigid-body modes; (2 pi 1 Hz)^2 keeps it well scaled.
+    sigma = -((2 * math.pi * 1.0) ** 2)
+    try:
+        lam, vec = sla.eigsh(k.tocsc(), k=nev, M=m.tocsc(), sigma=sigma, which="LM")
+    except (sla.ArpackError, RuntimeError) as e:
+        raise SolveError(f"eigensolver (ARPACK shift-invert) failed: {e}") from None
+    order = np.argsort(lam)
+    lam, vec = lam[order], vec[:, order]
+    if boundary == "free":
+        return lam[extra:], vec[:, extra:], lam[:extra]
+    return lam, vec, np.zeros(0)
+
+
+def _hz(lam: np.ndarray) -> list[float]:
+    return [float(np.sign(x) * math.sqrt(abs(x)) / (2 * math.pi)) for x in lam]
+
+
+def rigid_body_vectors(spl: StructuralPlant, context, point: np.ndarray) -> np.ndarray:
+    """nv x 6: unit rigid translations along x, y, z and rotations about x, y, z through `point`."""
+    r = np.zeros((spl.nv, 6))
+    for n in spl.free:
+        p = spl.plant.GetBodyByName(n).EvalPoseInWorld(context).translation() - point
+        i0 = spl.v_start[n]
+        for d in range(3):
+            e = np.eye(3)[d]
+            r[i0 + 3 + d, d] = 1.0
+            r[i0:i0 + 3, 3 + d] = e
+            r[i0 + 3:i0 + 6, 3 + d] = np.cross(e, p)
+    return r
+
+
+def describe(spl: StructuralPlant, context, m: sp.spmatrix, phi: np.ndarray, point: np.ndarray) -> tuple[list[str], list[dict], list[dict]]:
+    """Per mode: a one-line description, effective modal mass fractions and kinetic-energy fractions by link group.
+
+    Direction: mass-weighted squared translation of the body origins, split into radial, tangential
+    and axial (ring) or x, y, z (single unit). Wave number: the dominant circumferential harmonic of
+    the per-unit mean displacement in that direction.
+    """
+    st, mech = spl.structure, spl.structure.mech
+    r = rigid_body_vectors(spl, context, point)
+    mr = m @ r
+    ref = np.einsum("ij,ij->j", r, mr)  # total mass (translations), inertia about the point (rotations)
+    free = spl.free
+    i0 = np.array([spl.v_start[n] for n in free])
+    mass = np.array([st.segments[n].mass for n in free])
+    group = np.array([GROUPS.index(st.segments[n].group) if st.segments[n].group in GROUPS else -1 for n in free])
+    unit = np.array([-1 if st.segments[n].unit is None else st.segments[n].unit for n in free])
+    pos = np.array([spl.plant.GetBodyByName(n).EvalPoseInWorld(context).translation() for n in free])
+    ring = mech.n_units >= 3
+    if ring:
+        er = np.c_[pos[:, :2], np.zeros(len(free))]
+        er /= np.maximum(np.linalg.norm(er, axis=1), 1e-12)[:, None]
+        et = np.cross([0.0, 0.0, 1.0], er)
+        names = ("radial", "tangential", "axial")
+    else:
+        er, et = np.tile([1.0, 0.0, 0.0], (len(free), 1)), np.tile([0.0, 1.0, 0.0], (len(free), 1))
+        names = ("x (in the unit plane)", "y (normal to the unit)", "z (vertical)")
+    blocks = i0[:, None] + np.arange(6)[None, :]
+    descriptions, eff, energy = [], [], []
+    for j in range(phi.shape[1]):
+        x = phi[:, j]
+        mx = m @ x
+        gen = float(x @ mx)
+        e = {d: float((mr[:, i] @ x) ** 2 / gen / ref[i]) for i, d in enumerate(DIRECTIONS)}
+        eff.append(e)
+        e_b = np.einsum("ij,ij->i", x[blocks], mx[blocks])
+        ke = {g: float(e_b[group == i].sum()) for i, g in enumerate(GROUPS)}
+        tot = sum(ke.values()) or 1.0
+        ke = {g: v / tot for g, v in ke.items()}
+        energy.append(ke)
+        u = x[blocks[:, 3:]]
+        comp = np.c_[np.einsum("ij,ij->i", u, er), np.einsum("ij,ij->i", u, et), u[:, 2]]
+        frac = (mass[:, None] * comp**2).sum(axis=0)
+        frac /= max(frac.sum(), 1e-300)
+        d = int(np.argmax(frac))
+        text = f"{names[d]} {100 * frac[d]:.0f} %"
+        if ring:
+            w = np.array([(mass * comp[:, d])[unit == i].sum() / max(mass[unit == i].sum(), 1e-300) for i in range(mech.n_units)])
+            text += f", circumferential wave n = {int(np.argmax(np.abs(np.fft.rfft(w))))}"
+        top = sorted(ke.items(), key=lambda kv: -kv[1])[:2]
+        text += "; kinetic energy " + ", ".join(f"{g.replace('_', ' ')} {100 * v:.0f} %" for g, v in top)
+        best = max(e, key=e.get)
+        text += f"; largest effective mass {best} {100 * e[best]:.0f} %"
+        descriptions.append(text)
+    return descriptions, eff, energy
+
+
+class ModalProblem:
+    """One structural plant and its context; bushing parameters can change between solves (sweeps)."""
+
+    def __init__(self, mech: Mechanism, segments: int | None = None, boundary: str = "cantilever", stiffness=None,
+                 structure: Structure | None = None, with_scene_graph: bool = False, visualizer=None) -> None:
+        """`visualizer` = (Meshcat, MeshcatVisualizerParams) adds a MeshcatVisualizer (implies a scene graph)."""
+        t0 = time.perf_counter()
+        self.mech = mech
+        self.structure = build_structure(mech, segments, boundary, stiffness) if structure is None else structure
+        self.spl = load_structural_plant(self.structure, with_scene_graph or visualizer is not None)
+        plant = self.spl.plant
+        self.visualizer = None
+        if self.spl.builder is not None:
+            if visualizer is not None:
+                from pydrake.geometry import MeshcatVisualizer
+
+                self.visualizer = MeshcatVisualizer.AddToBuilder(self.spl.builder, self.spl.scene_graph, *visualizer)
+            self.diagram = self.spl.builder.Build()
+            self.root_context = self.diagram.CreateDefaultContext()
+            self.context = plant.GetMyMutableContextFromRoot(self.root_context)
+        else:
+            self.diagram, self.root_context, self.context = None, None, plant.CreateDefaultContext()
+        bushings = {}
+        for i in range(plant.num_force_elements()):
+            fe = plant.get_force_element(ForceElementIndex(i))
+            if isinstance(fe, LinearBushingRollPitchYaw):
+                bushings[fe.frameA().name()[:-2]] = fe
+        self.bushings = bushings  # coupling name -> force element
+        self.build_s = time.perf_counter() - t0
+
+    @property
+    def boundary(self) -> str:
+        return self.structure.boundary
+
+    def set_hinge_torsion(self, k: float) -> None:
+        """Latched-hinge stiffness (N m/rad) about every hinge axis, in the context."""
+        if not (math.isfinite(k) and k >= 0):
+            raise InputError("hinge-stiffness", f"must be a finite number >= 0, got {k}")
+        for c in self.structure.couplings:
+            if c.kind == "hinge":
+                fe = self.bushings[c.name]
+                kt = fe.GetTorqueStiffnessConstants(self.context)
+                fe.SetTorqueStiffnessConstants(self.context, [kt[0], kt[1], k])
+
+    def matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix, dict]:
+        t0 = time.perf_counter()
+        m = mass_matrix(self.spl, self.context)
+        t1 = time.perf_counter()
+        k, info = stiffness_matrix(self.spl, self.context)
+        info.update(mass_s=t1 - t0, stiffness_s=time.perf_counter() - t1)
+        return m, k, info
+
+    def solve(self, n_modes: int = 10, describe_modes: bool = True) -> ModalResult:
+        if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
+            raise InputError("modes", f"must be an integer >= 1, got {n_modes}")
+        rb = N_RIGID if self.boundary == "free" else 0
+        if n_modes > self.spl.nv - 1 - rb:
+            raise InputError("modes", f"must be < {self.spl.nv - rb} for this model")
+        m, k, info = self.matrices()
+        t0 = time.perf_counter()
+        lam, phi, lam_rb = solve_eigen(k, m, n_modes, self.boundary)
+        t1 = time.perf_counter()
+        plant, ctx = self.spl.plant, self.context
+        point = (plant.GetBodyByName(self.mech.base_body).EvalPoseInWorld(ctx).translation() if self.boundary == "cantilever"
+                 else plant.CalcCenterOfMassPositionInWorld(ctx))
+        desc, eff, energy = describe(self.spl, ctx, m, phi, point) if describe_modes else ([""] * n_modes, [{}] * n_modes, [{}] * n_modes)
+        t2 = time.perf_counter()
+        st = self.structure
+        timings = {"plant": self.build_s, "mass": info.pop("mass_s"), "stiffness": info.pop("stiffness_s"), "eigen": t1 - t0,
+                   "describe": t2 - t1}
+        timings["total"] = sum(timings.values())
+        return ModalResult(_hz(lam), _hz(lam_rb), phi, desc, eff, energy, st.segments_per_tube, self.boundary, st.total_mass,
+                           self.spl.nv, timings, info)
+
+
+def modal_analysis(mech: Mechanism, segments: int | None = None, n_modes: int = 10, boundary: str = "cantilever",
+                   stiffness=None, structure: Structure | None = None) -> ModalResult:
+    """First n elastic modes of the deployed ring on the Drake structural plant."""
+    if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
+        raise InputError("modes", f"must be an integer >= 1, got {n_modes}")
+    return ModalProblem(mech, segments, boundary, stiffness, structure).solve(n_modes)
+
+

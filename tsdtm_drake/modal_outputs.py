@@ -1,0 +1,274 @@
+"""What a modal analysis writes: the FE cross-check, mode tables, a PNG sheet and a Meshcat recording of mode shapes."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .io import write_bytes, write_text
+from .mechanism import Mechanism
+from .modal import ModalProblem, ModalResult
+
+RECORDING_SEGMENTS = 4  # mode-shape recording model: ~1k bodies keeps the HTML near 10 MB
+SECONDS_PER_MODE = 4.0
+FRAMES_PER_CYCLE = 6
+
+
+def fe_check(mech: Mechanism, result: ModalResult, problem: ModalProblem) -> dict:
+    """The same ring in the PyNite frame model (fe_frame.py) with the same hinge, collar and boundary springs."""
+    from .fe_frame import frame_modes
+
+    js = problem.structure.stiffness
+    if js.interface is not None:
+        raise InputError("check-fe", "the FE check models a clamped base post; it has no spacecraft interface spring")
+    n = len(result.frequencies_hz)
+    fe = frame_modes(mech, n, hinge_stiffness=js.hinge_torsion, boundary=result.boundary, interface_stiffness=js.collar_slide)
+    ours, theirs = np.array(result.frequencies_hz), np.array(fe["frequencies_hz"][:n])
+    rel = (ours - theirs) / theirs
+    return {"fe_frequencies_hz": [float(f) for f in theirs], "relative_difference": [float(x) for x in rel],
+            "max_relative_difference": float(np.max(np.abs(rel[:6]))), "compared_modes": int(min(6, n)),
+            "fe_total_mass_kg": fe["total_mass_kg"], "fe_n_dof": fe["n_dof"], "fe_wall_s": fe["wall_s"]}
+
+
+def modes_rows(result: ModalResult, fe: dict | None = None) -> list[dict]:
+    """One CSV row per elastic mode: frequency, FE frequency, effective mass and energy fractions, description."""
+    rows = []
+    for i, f in enumerate(result.frequencies_hz):
+        row = {"mode": i + 1, "frequency_hz": f}
+        if fe and i < len(fe["fe_frequencies_hz"]):
+            row |= {"fe_frequency_hz": fe["fe_frequencies_hz"][i], "relative_difference": fe["relative_difference"][i]}
+        row |= {f"meff_{k}": v for k, v in result.effective_mass_fractions[i].items()}
+        row |= {f"ke_{k}": v for k, v in result.energy_fractions[i].items()}
+        rows.append(row | {"description": result.descriptions[i]})
+    return rows
+
+
+def modes_markdown(result: ModalResult, fe: dict | None = None, title: str = "Elastic modes") -> str:
+    head = "| mode | f (Hz) |" + (" FE f (Hz) | Drake - FE |" if fe else "") + " description |"
+    sep = "|---:|---:|" + ("---:|---:|" if fe else "") + "---|"
+    rows = [f"### {title}", "", f"{result.boundary}, k = {result.segments}, {result.n_dof} DoF, mass {result.total_mass_kg:.2f} kg", "", head, sep]
+    for i, (f, d) in enumerate(zip(result.frequencies_hz, result.descriptions, strict=True)):
+        extra = ""
+        if fe and i < len(fe["fe_frequencies_hz"]):
+            extra = f" {fe['fe_frequencies_hz'][i]:.4f} | {100 * fe['relative_difference'][i]:+.2f} % |"
+        rows.append(f"| {i + 1} | {f:.4f} |{extra} {d} |")
+    if result.rigid_body_hz:
+        rows += ["", "Rigid-body modes (free-free, reported apart): " + ", ".join(f"{f:.1e} Hz" for f in result.rigid_body_hz)]
+    return "\n".join(rows) + "\n"
+
+
+def _segment_lines(problem: ModalProblem, shape: np.ndarray | None, scale: float) -> list[tuple[np.ndarray, np.ndarray, str]]:
+    """World end points of each segment's tube axis, displaced by scale * shape (rigid per body)."""
+    st, spl = problem.structure, problem.spl
+    out = []
+    for n, seg in st.segments.items():
+        if seg.group not in ("main_scissor", "chord_links", "side_scissor", "supporting", "post"):
+            continue
+        e = np.zeros(3)
+        e[seg.axis] = np.sign(seg.com[seg.axis]) or 1.0
+        a = seg.pose.p
+        b = a + seg.pose.R @ (seg.length * e)
+        if shape is not None and n in spl.v_start:
+            i0 = spl.v_start[n]
+            w, v = shape[i0:i0 + 3] * scale, shape[i0 + 3:i0 + 6] * scale
+            a, b = a + v, b + v + np.cross(w, b - a)
+        out.append((a, b, seg.group))
+    return out
+
+
+def _shape_scale(problem: ModalProblem, shape: np.ndarray, fraction: float) -> float:
+    """Scale that makes the largest body-origin displacement `fraction` of the ring's span."""
+    spl = problem.spl
+    disp = max(float(np.linalg.norm(shape[i0 + 3:i0 + 6])) for i0 in spl.v_start.values())
+    span = problem.mech.spec.aperture if problem.mech.n_units >= 3 else problem.mech.spec.chord
+    return fraction * span / max(disp, 1e-300)
+
+
+def mode_sheet(problem: ModalProblem, result: ModalResult, path: str | Path, n: int = 6, fraction: float = 0.08) -> Path:
+    """PNG: the first n mode shapes, deformed (colour) over undeformed (grey), oblique view."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = {"main_scissor": "#cc4c1a", "chord_links": "#2673cc", "side_scissor": "#f2a61a", "supporting": "#4da64d", "post": "#595959"}
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+    n = min(n, result.shapes.shape[1])
+    cols = 3 if n > 4 else n
+    rows = math.ceil(n / cols)
+    fig = plt.figure(figsize=(5.6 * cols, 4.4 * rows))
+    base = _segment_lines(problem, None, 0.0)
+    pts = np.array([p for a, b, _ in base for p in (a, b)])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.12 * float(np.max(hi - lo))
+    lo, hi = lo - pad, hi + pad
+    spl = problem.spl
+    clamp = [seg.pose.p for nme, seg in problem.structure.segments.items() if nme in problem.structure.welded]
+    for j in range(n):
+        ax = fig.add_subplot(rows, cols, j + 1, projection="3d", proj_type="ortho")
+        shape = result.shapes[:, j]
+        ax.add_collection3d(Line3DCollection([np.c_[a, b].T for a, b, _ in base], colors="0.82", linewidths=0.6))
+        moved = _segment_lines(problem, shape, _shape_scale(problem, shape, fraction))
+        ax.add_collection3d(Line3DCollection([np.c_[a, b].T for a, b, _ in moved], colors=[colours[g] for *_, g in moved], linewidths=1.0))
+        for c in clamp:
+            ax.scatter(*c, color="k", s=30, marker="s")
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
+        ax.set_box_aspect(tuple(hi - lo), zoom=1.8)
+        ax.view_init(elev=30, azim=-62)
+        ax.set_axis_off()
+        ax.set_title(f"mode {j + 1}: {result.frequencies_hz[j]:.4f} Hz\n{result.descriptions[j].split(';')[0]}", fontsize=9)
+    del spl
+    fig.suptitle(f"{problem.mech.spec.aperture:g} m, {problem.mech.n_units} unit(s), {problem.mech.spec.variant}, "
+                 f"{result.boundary}, k = {result.segments}: mode shapes (largest displacement drawn at {100 * fraction:.0f} % of the span; "
+                 "grey undeformed; black square: clamped base post)", fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return write_bytes(path, buf.getvalue(), "output")
+
+
+def record_modes(mech: Mechanism, path: str | Path, n: int = 6, boundary: str = "cantilever", stiffness=None,
+                 segments: int = RECORDING_SEGMENTS, fraction: float = 0.06) -> dict:
+    """Self-contained Meshcat HTML: mode j oscillates (two cycles) during [SECONDS_PER_MODE (j-1), SECONDS_PER_MODE j) s.
+
+    Solved on its own model with `segments` per tube, so the file stays small; returns its frequencies.
+    """
+    from pydrake.geometry import MeshcatVisualizerParams, Rgba
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    from .animate import prepare_meshcat
+
+    meshcat = prepare_meshcat(mech)
+    params = MeshcatVisualizerParams(default_color=Rgba(0.7, 0.7, 0.7, 1.0))
+    params.publish_period = SECONDS_PER_MODE / (2 * FRAMES_PER_CYCLE)
+    problem = ModalProblem(mech, segments, boundary, stiffness, visualizer=(meshcat, params))
+    result = problem.solve(n, describe_modes=False)
+    vis, plant, ctx, root = problem.visualizer, problem.spl.plant, problem.context, problem.root_context
+    bodies = {nme: plant.GetBodyByName(nme) for nme in problem.spl.free}
+    rest = {nme: b.EvalPoseInWorld(ctx) for nme, b in bodies.items()}
+    vis.StartRecording(set_transforms_while_recording=False)
+    frames = 2 * FRAMES_PER_CYCLE
+    for j in range(n):
+        shape = result.shapes[:, j]
+        scale = _shape_scale(problem, shape, fraction)
+        for f in range(frames + 1):
+            amp = scale * math.sin(2 * math.pi * f / FRAMES_PER_CYCLE)
+            for nme, b in bodies.items():
+                i0 = problem.spl.v_start[nme]
+                w, v = shape[i0:i0 + 3] * amp, shape[i0 + 3:i0 + 6] * amp
+                x0 = rest[nme]
+                r = _exp_so3(w) if np.linalg.norm(w) > 0 else np.eye(3)
+                plant.SetFreeBodyPose(ctx, b, RigidTransform(RotationMatrix(r @ x0.rotation().matrix()), x0.translation() + v))
+            root.SetTime(SECONDS_PER_MODE * j + SECONDS_PER_MODE * f / frames * (1 - 1e-6))
+            problem.diagram.ForcedPublish(root)
+    vis.StopRecording()
+    vis.PublishRecording()
+    out = write_text(path, meshcat.StaticHtml(), "output")
+    return {"path": str(out), "bytes": out.stat().st_size, "segments": segments, "frequencies_hz": result.frequencies_hz,
+            "seconds_per_mode": SECONDS_PER_MODE}
+
+
+def _exp_so3(w: np.ndarray) -> np.ndarray:
+    """Rotation matrix of rotation vector w (Rodrigues)."""
+    th = float(np.linalg.norm(w))
+    k = w / th
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(th) * kx + (1 - math.cos(th)) * kx @ kx
+
+
+# ---- study plots -------------------------------------------------------------------
+def _save(fig, path: str | Path) -> Path:
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return write_bytes(path, buf.getvalue(), "output")
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_convergence(rows: list[dict], path: str | Path, n: int = 6) -> Path:
+    """Frequencies against k (log2), one panel per variant/case, each mode normalised by its finest-k value."""
+    plt = _plt()
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(f"{r['variant']}, {r['units']} unit(s)", []).append(r)
+    fig, axes = plt.subplots(1, len(groups), figsize=(5.2 * len(groups), 4.0), squeeze=False)
+    for ax, (label, sub) in zip(axes[0], groups.items(), strict=True):
+        ks = [r["segments"] for r in sub]
+        for i in range(n):
+            f = np.array([r[f"f{i + 1}_hz"] for r in sub])
+            ax.plot(ks, f / f[-1], "o-", ms=3, label=f"mode {i + 1} ({f[-1]:.4g} Hz at k = {ks[-1]})")
+        ax.axhspan(0.99, 1.01, color="0.9", zorder=0)
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(ks, [str(k) for k in ks])
+        ax.set_ylim(0.95, 1.15)
+        ax.set_xlabel("elements per tube k")
+        ax.set_ylabel("f / f(finest k)")
+        ax.set_title(label, fontsize=10)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    fig.suptitle("Convergence of the rigid-finite-element structural model (band: +-1 %); k = 1 (rigid links) is off scale", fontsize=10)
+    return _save(fig, path)
+
+
+def plot_hinge_sweep(rows: list[dict], path: str | Path, paper: dict[str, float] | None = None) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for variant, colour in (("with-links", "C0"), ("without-links", "C1")):
+        sub = [r for r in rows if r["variant"] == variant]
+        if not sub:
+            continue
+        ax.plot([r["hinge_stiffness_Nm_per_rad"] for r in sub], [r["f1_hz"] for r in sub], "o-", color=colour, label=f"ours, {variant}")
+        if paper and variant in paper:
+            ax.axhline(paper[variant], color=colour, ls="--", lw=1, label=f"paper (ANSYS), {variant}: {paper[variant]} Hz")
+    ax.set_xscale("log")
+    ax.set_xlabel("latched-hinge stiffness about every hinge axis (N m/rad)")
+    ax.set_ylabel("first natural frequency (Hz)")
+    ax.set_title("25 m / 12 units, cantilevered at the base post", fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_sizes(rows: list[dict], fits: list[dict], path: str | Path) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    alpha = {f["variant"]: f for f in fits}
+    for variant, colour in (("with-links", "C0"), ("without-links", "C1")):
+        sub = [r for r in rows if r["variant"] == variant]
+        d = [r["aperture_m"] for r in sub]
+        ax.plot(d, [r["f1_hz"] for r in sub], "o-", color=colour, label=f"ours, {variant} (alpha {alpha[variant]['alpha_ours']:.2f})")
+        have = [r for r in sub if r["paper_f1_hz"]]
+        if have:
+            a = alpha[variant]["alpha_paper"]
+            ax.plot([r["aperture_m"] for r in have], [r["paper_f1_hz"] for r in have], "s--", color=colour, mfc="none",
+                    label=f"paper ANSYS, {variant}" + (f" (alpha {a:.2f})" if a is not None else ""))
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("aperture D (m)")
+    ax.set_ylabel("first natural frequency (Hz)")
+    ax.set_title("f1 against aperture, 12 units, f ~ D^alpha", fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return _save(fig, path)

@@ -1,0 +1,292 @@
+"""Structural model of the deployed ring: rigid segments joined by 6-DoF linear bushings.
+
+Every link and post is discretised by the rigid finite element method with k elements
+(`segments`): each element's flexibility is lumped into one 6-DoF coupling at its centre, so a
+tube becomes k + 1 rigid bodies (half elements at both ends, whole elements between); k = 1 keeps
+today's rigid links (one body, no coupling). Each body is free; *every* connection is a bushing
+(Drake's LinearBushingRollPitchYaw):
+
+* beam couplings at element centres, frame x along the tube: torque stiffness (GJ/l, EI/l, EI/l),
+  force stiffness (EA/l, rigid, rigid), l = L/k. The k springs in series give the tube's exact
+  axial, torsional and uniform-bending compliance; Euler-Bernoulli has no shear. Putting half
+  elements at the ends (rather than k equal segments with k - 1 springs) keeps the end flexibility
+  that a pin or clamp loads, so frequencies converge as O(1/k^2), and with k a power of two every
+  link pin (ends, quarter and mid points) sits at a body's centre. A post's flexible span is the
+  part between its hinge and its collar; the short overhangs beyond them are rigid;
+* hinges (revolute pins), frame z along the hinge axis: rigid in translation and the two off-axis
+  rotations, `hinge_torsion` about the axis (the latched hinge); at a pin of three bodies the
+  others are sprung to the first (a star, as in the FE check);
+* collar slides: rigid in all six, or `collar_slide` N/m along the post axis;
+* boundary "cantilever": the base post is one rigid body welded to the world (or, with an
+  `interface` stiffness, joined by a bushing to a fixed spacecraft body); "free": nothing.
+
+Because every body floats and all forces are bushings, the mass matrix is block-diagonal and the
+stiffness sparse (see modal.py). Data defaults: models/structure.json.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .data import MODELS_DIR, Material, TubeSection, _read_json
+from .errors import InputError
+from .mechanism import Mechanism, Pose
+
+BOUNDARIES = ("cantilever", "free")
+SPACECRAFT = "spacecraft"
+
+
+def load_structure_defaults() -> dict:
+    return dict(_read_json(MODELS_DIR / "structure.json"))
+
+
+@dataclass(frozen=True)
+class JointStiffness:
+    """Documented joint stiffnesses of the deployed ring (models/structure.json)."""
+
+    hinge_torsion: float  # N m/rad about a hinge axis (latched hinge)
+    force: float  # N/m, "rigid" translations of a pin and shear of a segment coupling
+    torque: float  # N m/rad, "rigid" off-axis rotations of a pin
+    collar_slide: float | None = None  # N/m along the post; None = locked (rigid)
+    interface: tuple[float, float] | None = None  # (N/m, N m/rad) base post to spacecraft; None = clamped
+
+    @classmethod
+    def default(cls, **over) -> JointStiffness:
+        d = load_structure_defaults()
+        itf = d.get("interface")
+        kw = dict(hinge_torsion=float(d["hinge_torsion_Nm_per_rad"]), force=float(d["joint_force_N_per_m"]),
+                  torque=float(d["joint_torque_Nm_per_rad"]),
+                  collar_slide=None if d.get("collar_slide_N_per_m") is None else float(d["collar_slide_N_per_m"]),
+                  interface=None if itf is None else (float(itf["force_N_per_m"]), float(itf["torque_Nm_per_rad"])))
+        kw.update({k: v for k, v in over.items() if v is not None or k in ("collar_slide", "interface")})
+        out = cls(**kw)
+        for name in ("hinge_torsion", "force", "torque"):
+            v = getattr(out, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InputError(name.replace("_", "-"), f"must be a finite number >= 0, got {v}")
+        return out
+
+
+@dataclass(frozen=True)
+class Segment:
+    name: str
+    body: str  # the mechanism body it is cut from
+    group: str  # main_scissor | chord_links | side_scissor | supporting | post | collar
+    unit: int | None
+    pose: Pose  # world pose of the segment frame (deployed)
+    length: float
+    mass: float
+    com: np.ndarray  # segment frame
+    inertia: np.ndarray  # about the COM, segment axes
+    radius: float
+    axis: int  # index of the tube axis in the segment frame (0 = x for links, 2 = z for posts)
+
+
+@dataclass(frozen=True)
+class Coupling:
+    name: str
+    kind: str  # beam | hinge | slide | interface
+    body_a: str
+    body_b: str
+    R: np.ndarray  # world orientation of the bushing frames (A = C at the deployed state)
+    p: np.ndarray  # world position
+    torque_stiffness: np.ndarray  # (3,) about the bushing frame axes
+    force_stiffness: np.ndarray  # (3,)
+
+
+@dataclass
+class Structure:
+    mech: Mechanism | None
+    segments_per_tube: int
+    boundary: str
+    stiffness: JointStiffness
+    mat: Material | None = None
+    sec: TubeSection | None = None
+    segments: dict[str, Segment] = field(default_factory=dict)
+    couplings: list[Coupling] = field(default_factory=list)
+    welded: list[str] = field(default_factory=list)  # bodies welded to the world
+
+    @property
+    def total_mass(self) -> float:
+        return sum(s.mass for s in self.segments.values() if s.name != SPACECRAFT)
+
+    @cached_property
+    def neighbours(self) -> dict[str, set[str]]:
+        out: dict[str, set[str]] = {n: set() for n in self.segments}
+        for c in self.couplings:
+            out[c.body_a].add(c.body_b)
+            out[c.body_b].add(c.body_a)
+        return out
+
+
+def _tube_inertia_about_com(m: float, length: float, ro: float, ri: float, axis: int) -> np.ndarray:
+    ia, it = 0.5 * m * (ro**2 + ri**2), m * (3 * (ro**2 + ri**2) + length**2) / 12.0
+    d = np.full(3, it)
+    d[axis] = ia
+    return np.diag(d)
+
+
+def _composite(pts: list[tuple[float, np.ndarray, np.ndarray]]) -> tuple[float, np.ndarray, np.ndarray]:
+    m = sum(p[0] for p in pts)
+    c = sum(p[0] * p[1] for p in pts) / m
+    inertia = np.zeros((3, 3))
+    for mi, ci, ii in pts:
+        d = ci - c
+        inertia += ii + mi * (d @ d * np.eye(3) - np.outer(d, d))
+    return m, c, inertia
+
+
+def _frame_x_along(axis: np.ndarray) -> np.ndarray:
+    x = axis / np.linalg.norm(axis)
+    t = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    y = np.cross(t, x)
+    y /= np.linalg.norm(y)
+    return np.column_stack([x, y, np.cross(x, y)])
+
+
+def _frame_z_along(axis: np.ndarray) -> np.ndarray:
+    r = _frame_x_along(axis)
+    return np.column_stack([r[:, 1], r[:, 2], r[:, 0]])
+
+
+def build_structure(mech: Mechanism, segments: int | None = None, boundary: str = "cantilever",
+                    stiffness: JointStiffness | None = None) -> Structure:
+    """Cut the deployed mechanism into segments and couplings (see module docstring)."""
+    k = int(load_structure_defaults()["segments"]) if segments is None else segments
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise InputError("segments", f"must be an integer >= 1, got {segments}")
+    if boundary not in BOUNDARIES:
+        raise InputError("boundary", f"must be one of {', '.join(BOUNDARIES)}, got '{boundary}'")
+    js = JointStiffness.default() if stiffness is None else stiffness
+    st = Structure(mech, k, boundary, js, mech.mat, mech.sec)
+    poses = mech.poses(1.0, anchor="base")
+    share = {n: len(ls) for n, ls in mech._node_links().items()}
+    cut: dict[str, TubeCut] = {}
+    for name, b in mech.bodies.items():
+        pose = poses[name]
+        if b.kind == "link":
+            link = mech.unit.active_links[b.link]
+            nodes = [(np.r_[mech.unit.local_nodes[b.link][n], 0.0], mech.hinge_mass / share[n]) for n in link["nodes"]]
+            cut[name] = add_tube(st, name, b.unit, pose, link["group"], b.length, b.radius, 0, 0.0, 1.0, k, nodes)
+        elif b.kind == "post":
+            top = b.com[2] + b.length / 2  # post frame: origin at the hinge height, tube from +margin down
+            j = int(name[4:])
+            levels = [top - 0.0] + [top - (poses[c].p[2] - pose.p[2]) for c in mech.collars_on(j)]
+            nseg = 1 if (boundary == "cantilever" and name == mech.base_body) else k
+            cut[name] = add_tube(st, name, None, pose, "post", b.length, b.radius, 2, top, -1.0, nseg, [],
+                                 span=(min(levels), max(levels)))
+        else:
+            st.segments[name] = Segment(name, name, "collar", None, pose, b.length, b.mass, b.com.copy(), b.inertia.copy(), b.radius, 2)
+            cut[name] = TubeCut(name, np.zeros(0), 0.0, 1.0, 2)
+
+    def segment_of(body: str, p_local: np.ndarray) -> str:
+        return cut[body].segment_at(p_local)
+
+    rigid3 = np.full(3, js.torque)
+    for pin in mech.pins:
+        if pin.kind == "revolute":
+            p_w = mech.pin_point(pin, poses)
+            rc = _frame_z_along(pin.axis)
+            segs = [segment_of(b, mech.local_point(pin, b)) for b in pin.bodies]
+            for b in segs[1:]:
+                st.couplings.append(Coupling(f"{pin.name}-{b}", "hinge", segs[0], b, rc, p_w,
+                                             np.array([js.torque, js.torque, js.hinge_torsion]), np.full(3, js.force)))
+        else:
+            post, collar = pin.bodies
+            p_w = poses[collar].p
+            p_local = poses[post].R.T @ (p_w - poses[post].p)
+            axial = js.force if js.collar_slide is None else js.collar_slide
+            st.couplings.append(Coupling(pin.name, "slide", segment_of(post, p_local), collar, _frame_z_along(pin.axis), p_w,
+                                         rigid3.copy(), np.array([js.force, js.force, axial])))
+    if boundary == "cantilever":
+        base = mech.base_body
+        if js.interface is None:
+            st.welded.append(base)
+        else:
+            pose = poses[base]
+            st.segments[SPACECRAFT] = Segment(SPACECRAFT, SPACECRAFT, "spacecraft", None, Pose(np.eye(3), pose.p.copy()), 0.1, 1.0,
+                                              np.zeros(3), np.eye(3) * 1e-2, 0.05, 2)
+            st.welded.append(SPACECRAFT)
+            kf, kt = js.interface
+            st.couplings.append(Coupling("interface", "interface", SPACECRAFT, base, np.eye(3), pose.p.copy(),
+                                         np.full(3, kt), np.full(3, kf)))
+    return st
+
+
+def add_tube(st: Structure, name: str, unit: int | None, pose: Pose, group: str, length: float, radius: float, axis: int,
+             start: float, sign: float, elements: int, nodes: list[tuple[np.ndarray, float]],
+             span: tuple[float, float] | None = None) -> TubeCut:
+    """Cut a straight tube into rigid bodies joined by beam couplings (rigid finite element method).
+
+    The tube runs along body axis `axis` at coordinate start + sign * t, t in [0, length]. Its flexible
+    `span` (default the whole tube; for posts, pin to collar) is split into `elements` elements of
+    length l; each element's flexibility (EA/l, EI/l, EI/l, GJ/l) is one bushing at its centre, so the
+    bodies are the pieces between element centres: two half elements at the span ends (plus any
+    overhang beyond the span) and whole elements between. elements = 1 keeps the tube one rigid body.
+    Point masses `nodes` (body-frame point, kg) go to the body holding them.
+    """
+    mat, sec, js = st.mat, st.sec, st.stiffness
+    ro, ri = sec.outer_diameter / 2, sec.inner_diameter / 2
+    lam = mat.density * sec.area
+    ea, ei, gj = mat.youngs_modulus * sec.area, mat.youngs_modulus * sec.second_moment, mat.shear_modulus * sec.polar_moment
+    t0, t1 = (0.0, length) if span is None else span
+    ell = (t1 - t0) / elements
+    cuts = np.array([t0 + (j + 0.5) * ell for j in range(elements)]) if elements > 1 else np.zeros(0)
+    ends = np.r_[0.0, cuts, length]
+    e = np.zeros(3)
+    e[axis] = sign
+    cut = TubeCut(name, cuts, start, sign, axis)
+    for j in range(len(ends) - 1):
+        a, b = ends[j], ends[j + 1]
+        origin = np.zeros(3)
+        origin[axis] = start + sign * a
+        pts = [(lam * (b - a), 0.5 * (b - a) * e, _tube_inertia_about_com(lam * (b - a), b - a, ro, ri, axis))]
+        for p_local, mass in nodes:
+            if cut.index(p_local) == j and mass > 0:
+                pts.append((mass, p_local - origin, np.zeros((3, 3))))
+        m, c, inertia = _composite(pts)
+        seg = cut.segment(j)
+        st.segments[seg] = Segment(seg, name, group, unit, Pose(pose.R, pose.p + pose.R @ origin), b - a, m, c, inertia, radius, axis)
+    rc = _frame_x_along(pose.R @ e)
+    for j, t in enumerate(cuts):
+        origin = np.zeros(3)
+        origin[axis] = start + sign * t
+        st.couplings.append(Coupling(f"{name}-beam{j + 1}", "beam", cut.segment(j), cut.segment(j + 1), rc, pose.p + pose.R @ origin,
+                                     np.array([gj, ei, ei]) / ell, np.array([ea / ell, js.force, js.force])))
+    return cut
+
+
+@dataclass(frozen=True)
+class TubeCut:
+    """Where a tube was cut: which body holds a point."""
+
+    name: str
+    cuts: np.ndarray  # axis parameter t of each cut
+    start: float
+    sign: float
+    axis: int
+
+    def segment(self, j: int) -> str:
+        return self.name if self.cuts.size == 0 else f"{self.name}_s{j}"
+
+    def index(self, p_local: np.ndarray) -> int:
+        """Body holding a point; a point on a cut (within 1 nm, whatever the round-off) goes to the body after it."""
+        t = self.sign * (p_local[self.axis] - self.start)
+        return int(np.searchsorted(self.cuts, t + 1e-9, side="right"))
+
+    def segment_at(self, p_local: np.ndarray) -> str:
+        return self.segment(self.index(p_local))
+
+
+def cantilever_tube(mat: Material, sec: TubeSection, length: float, segments: int,
+                    stiffness: JointStiffness | None = None) -> Structure:
+    """One straight tube along world x, clamped at x = 0: its first (half-element) body welded to the world."""
+    js = JointStiffness.default() if stiffness is None else stiffness
+    st = Structure(None, segments, "cantilever", js, mat, sec)
+    cut = add_tube(st, "tube", None, Pose(np.eye(3), np.zeros(3)), "tube", length, sec.outer_diameter / 2, 0, 0.0, 1.0, segments, [])
+    st.welded.append(cut.segment(0))
+    return st

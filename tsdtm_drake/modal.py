@@ -193,7 +193,7 @@ def stiffness_matrix(spl: StructuralPlant, context=None, symmetry: bool = True) 
 
     With `symmetry` (rings): only sector 1's columns are differentiated (the rest of the plant
     carries empty derivatives) and every other sector's blocks are those turned by 2 pi r / N,
-    K[a', b'] = T K[a, b] T^T with T = diag(Rz, Rz) (v = [w_W, v_W]); the tests compare with the full
+    K[a', b'] = T K[a, b] T^T with T = diag(R, R), R the turn about the ring axis (v = [w_W, v_W]); the tests compare with the full
     colouring.
     """
     context = spl.plant.CreateDefaultContext() if context is None else context
@@ -210,10 +210,12 @@ def stiffness_matrix(spl: StructuralPlant, context=None, symmetry: bool = True) 
         n_dir = g.shape[1]
         ra, cb, bl = _blocks(spl, g, {b: c for b, c in colour.items() if b in set(template)})
         free = spl.v_start
+        axis = spl.structure.ring_axis / np.linalg.norm(spl.structure.ring_axis)
+        ax = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
         for r in range(n):
-            c, s_ = math.cos(2 * math.pi * r / n), math.sin(2 * math.pi * r / n)
-            rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
-            t = np.kron(np.eye(2), rz)
+            th = 2 * math.pi * r / n
+            rz = np.eye(3) + math.sin(th) * ax + (1 - math.cos(th)) * ax @ ax  # turn about the ring axis
+            t = np.kron(np.eye(2), rz)  # blocks act on [w_W, v_W]; free vectors, so the axis position does not matter
             keep = [i for i, (a, b) in enumerate(zip(ra, cb, strict=True))
                     if (a2 := _rename(a, r, n)) in free and (b2 := _rename(b, r, n)) in free and a2 not in irregular and b2 not in irregular]
             rows_b += [_rename(ra[i], r, n) for i in keep]

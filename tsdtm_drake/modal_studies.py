@@ -127,6 +127,7 @@ def modelling_choices(spec: RingSpec, segments: int | None = None, progress: Pro
     base = JointStiffness.default()
     cases = [("documented defaults", base),
              ("'rigid' joint stiffness x10", replace(base, force=10 * base.force, torque=10 * base.torque)),
+             ("realistic pins 1e7 N/m, 1e5 N m/rad", replace(base, force=1e7, torque=1e5)),
              ("collars free to slide", replace(base, collar_slide=0.0)),
              ("spacecraft interface 1e7 N/m, 1e6 N m/rad", replace(base, interface=(1e7, 1e6)))]
     rows = []

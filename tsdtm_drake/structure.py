@@ -27,7 +27,7 @@ stiffness sparse (see modal.py). Data defaults: models/structure.json.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -109,6 +109,7 @@ class Structure:
     segments: dict[str, Segment] = field(default_factory=dict)
     couplings: list[Coupling] = field(default_factory=list)
     welded: list[str] = field(default_factory=list)  # bodies welded to the world
+    ring_axis: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))  # cyclic-symmetry axis (world)
 
     @property
     def total_mass(self) -> float:
@@ -290,3 +291,14 @@ def cantilever_tube(mat: Material, sec: TubeSection, length: float, segments: in
     cut = add_tube(st, "tube", None, Pose(np.eye(3), np.zeros(3)), "tube", length, sec.outer_diameter / 2, 0, 0.0, 1.0, segments, [])
     st.welded.append(cut.segment(0))
     return st
+
+
+def rotated(st: Structure, R: np.ndarray, offset: np.ndarray | None = None) -> Structure:
+    """The same structure turned by R and shifted by offset as a whole (for invariance checks)."""
+    R = np.asarray(R, float)
+    t = np.zeros(3) if offset is None else np.asarray(offset, float)
+    out = Structure(st.mech, st.segments_per_tube, st.boundary, st.stiffness, st.mat, st.sec, welded=list(st.welded),
+                    ring_axis=R @ st.ring_axis)
+    out.segments = {n: replace(seg, pose=Pose(R @ seg.pose.R, R @ seg.pose.p + t)) for n, seg in st.segments.items()}
+    out.couplings = [replace(c, R=R @ c.R, p=R @ c.p + t) for c in st.couplings]
+    return out

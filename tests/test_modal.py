@@ -1,0 +1,157 @@
+"""Modal analysis on the Drake structural plant: physics and agreement between independent methods."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as sla
+from pydrake.systems.primitives import Linearize
+
+from tsdtm_drake.data import material, section
+from tsdtm_drake.fe_frame import frame_modes
+from tsdtm_drake.mechanism import Mechanism, RingSpec
+from tsdtm_drake.modal import ModalProblem, load_structural_plant, mass_matrix, solve_eigen, stiffness_matrix
+from tsdtm_drake.paper_model import compare_toy, coupling_energies, deployment_mode, one_dof_frequency
+from tsdtm_drake.sdf import generate_sdf
+from tsdtm_drake.structure import JointStiffness, build_structure, cantilever_tube, rotated
+
+
+def _hz(lam):
+    return np.sqrt(np.abs(lam)) / (2 * math.pi)
+
+
+def test_cantilever_tube_matches_euler_bernoulli():
+    mat, sec, length = material("M55J/954-6"), section("cfrp_tube_40x1.5"), 3.0
+    f_eb = 1.8751041**2 / (2 * math.pi * length**2) * math.sqrt(mat.youngs_modulus * sec.second_moment / (mat.density * sec.area))
+    errs = []
+    for k in (4, 8):
+        spl = load_structural_plant(cantilever_tube(mat, sec, length, k))
+        ctx = spl.plant.CreateDefaultContext()
+        lam, _, _ = solve_eigen(stiffness_matrix(spl, ctx)[0], mass_matrix(spl, ctx), 2, "cantilever")
+        f = _hz(lam)
+        assert f[1] == pytest.approx(f[0], rel=1e-9)  # round tube: both bending planes alike
+        errs.append(abs(f[0] / f_eb - 1))
+    assert errs[1] < 0.01
+    assert errs[1] < errs[0] / 3  # second-order convergence in k
+
+
+def test_mass_matrix_is_the_plants_and_k_is_symmetric_psd():
+    spl = load_structural_plant(build_structure(Mechanism(RingSpec(units=1)), 2, "free"))
+    ctx = spl.plant.CreateDefaultContext()
+    m = mass_matrix(spl, ctx).toarray()
+    np.testing.assert_allclose(m, spl.plant.CalcMassMatrix(ctx), rtol=0, atol=1e-12 * np.abs(m).max())
+    assert np.linalg.eigvalsh(m).min() > 0
+    k, info = stiffness_matrix(spl, ctx)
+    kd = k.toarray()
+    assert np.abs(kd - kd.T).max() < 1e-9 * np.abs(kd).max()
+    ev = np.linalg.eigvalsh(0.5 * (kd + kd.T))
+    assert ev.min() > -1e-9 * ev.max()
+    assert info["directions"] < spl.nv / 5  # the colouring compresses
+
+
+def test_free_free_has_exactly_six_rigid_body_modes():
+    r = ModalProblem(Mechanism(RingSpec(units=1)), 4, "free").solve(4)
+    assert len(r.rigid_body_hz) == 6
+    assert max(abs(f) for f in r.rigid_body_hz) < 1e-3
+    assert r.frequencies_hz[0] > 0.5  # the first elastic mode of one unit is far above the rigid ones
+    m, k, _ = ModalProblem(Mechanism(RingSpec(units=1)), 4, "free").matrices()
+    lam, _, _ = solve_eigen(k, m, 8, "cantilever")  # the lowest eight, without the free-free split
+    assert np.sum(_hz(lam) < 1e-3) == 6
+
+
+def test_cyclic_symmetry_stiffness_equals_full_colouring():
+    for spec, k, js in ((RingSpec(units=4), 2, None), (RingSpec(units=3), 2, JointStiffness.default(interface=(1e7, 1e6)))):
+        p = ModalProblem(Mechanism(spec), k, stiffness=js)
+        k_sym, info = stiffness_matrix(p.spl, p.context, symmetry=True)
+        k_full, _ = stiffness_matrix(p.spl, p.context, symmetry=False)
+        assert info["cyclic_symmetry"]
+        assert sla.norm(k_sym - k_full) < 1e-12 * sla.norm(k_full)
+
+
+def test_frequencies_invariant_under_rigid_rotation_of_the_ring():
+    mech = Mechanism(RingSpec(units=4))
+    st = build_structure(mech, 2)
+    a, b = 0.7, 0.4
+    rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+    rx = np.array([[1, 0, 0], [0, math.cos(b), -math.sin(b)], [0, math.sin(b), math.cos(b)]])
+    f0 = ModalProblem(mech, structure=st).solve(6, describe_modes=False).frequencies_hz
+    f1 = ModalProblem(mech, structure=rotated(st, rx @ rz, [3.0, -2.0, 1.0])).solve(6, describe_modes=False).frequencies_hz
+    np.testing.assert_allclose(f1, f0, rtol=1e-6)
+
+
+def test_linearize_of_the_diagram_agrees_with_m_and_k():
+    """Drake's Linearize of the continuous plant (quaternion state) against our M, K eigenproblem."""
+    p = ModalProblem(Mechanism(RingSpec(units=1)), 1)
+    plant = p.spl.plant
+    ctx = plant.CreateDefaultContext()
+    plant.get_applied_generalized_force_input_port().FixValue(ctx, np.zeros(plant.num_velocities()))
+    lin = Linearize(plant, ctx, input_port_index=plant.get_applied_generalized_force_input_port().get_index(),
+                    output_port_index=plant.get_state_output_port().get_index(),
+                    equilibrium_check_tolerance=1.0)  # round-off of the 1e10 N/m joints leaves ~1e-3 m/s^2 at rest
+    w = np.abs(np.linalg.eigvals(lin.A()).imag)
+    lin_hz = np.unique(np.round(w[w > 1e-3] / (2 * math.pi), 6))[:4]
+    ours = p.solve(4, describe_modes=False).frequencies_hz
+    np.testing.assert_allclose(lin_hz, ours[:4], rtol=1e-5)
+
+
+def test_drake_and_fe_agree_on_one_unit():
+    mech = Mechanism(RingSpec(units=1))
+    ours = ModalProblem(mech, 16).solve(6, describe_modes=False).frequencies_hz
+    fe = frame_modes(mech, 6, hinge_stiffness=JointStiffness.default().hinge_torsion)["frequencies_hz"]
+    rel = np.abs(np.array(ours) / np.array(fe) - 1)
+    assert rel.max() < 0.05
+
+
+def test_hinge_stiffness_in_the_context_equals_a_rebuilt_plant():
+    mech = Mechanism(RingSpec(units=1))
+    p = ModalProblem(mech, 4)
+    f_soft = p.solve(4, describe_modes=False).frequencies_hz
+    p.set_hinge_torsion(1e6)
+    f_stiff = p.solve(4, describe_modes=False).frequencies_hz
+    fresh = ModalProblem(mech, 4, stiffness=JointStiffness.default(hinge_torsion=1e6)).solve(4, describe_modes=False).frequencies_hz
+    np.testing.assert_allclose(f_stiff, fresh, rtol=1e-9)
+    assert all(b >= a - 1e-9 for a, b in zip(f_soft, f_stiff, strict=True))  # stiffer hinges never lower a frequency
+
+
+def test_structural_sdf_counts_and_mass():
+    mech = Mechanism(RingSpec(units=3))
+    for k in (1, 4):
+        text = generate_sdf(mech, segments=k, boundary="free")
+        n_links = text.count("<link ")
+        tubes = sum(1 for b in mech.bodies.values() if b.kind in ("link", "post"))
+        collars = sum(1 for b in mech.bodies.values() if b.kind == "collar")
+        assert n_links == tubes * (1 if k == 1 else k + 1) + collars
+        assert build_structure(mech, k, "free").total_mass == pytest.approx(mech.total_mass, rel=1e-12)
+
+
+def test_paper_formula_and_coupling_energy_split():
+    w, f = one_dof_frequency(1.0, 1.0, 12.5, 6.47)
+    assert round(w, 3) == 0.888 and round(f, 4) == 0.1413  # the paper prints 0.1414 Hz from 0.888 rad/s
+    with pytest.raises(ValueError):
+        one_dof_frequency(0.0, 1.0, 12.5, 6.47)
+    p = ModalProblem(Mechanism(RingSpec(units=4)), 2)
+    psi = deployment_mode(p)
+    m, k, _ = p.matrices()
+    parts = coupling_energies(p, psi)
+    assert sum(parts.values()) == pytest.approx(float(psi @ (k @ psi)), rel=1e-9)  # our bushing arithmetic vs Drake's K
+    # every latched hinge turns by the scissor-angle change times a lattice ratio; each contributes k_h * angle^2
+    assert parts["hinge"] > 0 and parts["slide"] > parts["hinge"]
+    toy = compare_toy(p, 1.0)
+    assert toy.rayleigh_hz > toy.rayleigh_collars_free_hz > toy.rayleigh_hinges_only_hz > 0
+
+
+def test_cli_modal_json_and_errors(tmp_path):
+    cmd = [sys.executable, "-m", "tsdtm_drake.cli", "modal", "--units", "1", "--segments", "4", "--modes", "4", "--check-fe", "--json"]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    d = json.loads(out.stdout)
+    assert {"frequencies_hz", "rigid_body_modes", "segments", "total_mass_kg", "boundary", "fe_frequencies_hz",
+            "max_relative_difference"} <= set(d)
+    assert d["segments"] == 4 and d["boundary"] == "cantilever" and d["rigid_body_modes"] == 0
+    assert d["frequencies_hz"] == sorted(d["frequencies_hz"]) and len(d["frequencies_hz"]) == 4
+    for bad, word in ((["--segments", "0"], "--segments"), (["--modes", "0"], "--modes"), (["--boundary", "pinned"], "boundary"),
+                      (["--hinge-stiffness", "-5"], "--hinge-stiffness")):
+        r = subprocess.run([sys.executable, "-m", "tsdtm_drake.cli", "modal", "--units", "1", *bad], capture_output=True, text=True)
+        assert r.returncode == 2 and word in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -398,6 +398,24 @@ class ModalProblem:
                 kt = fe.GetTorqueStiffnessConstants(self.context)
                 fe.SetTorqueStiffnessConstants(self.context, [kt[0], kt[1], k])
 
+    def set_stiffness(self, stiffness, beam_factor: float = 1.0) -> None:
+        """Every bushing's constants from another JointStiffness (same topology: same interface choice), in the context.
+
+        `beam_factor` scales the tubes' EA, EI, GJ (a Young's modulus factor; masses unchanged).
+        """
+        if (stiffness.interface is None) != (self.structure.stiffness.interface is None):
+            raise InputError("stiffness", "an interface spring changes the model's bodies; build a new ModalProblem")
+        if not (math.isfinite(beam_factor) and beam_factor > 0):
+            raise InputError("beam-factor", f"must be a finite number > 0, got {beam_factor}")
+        st = build_structure(self.mech, self.structure.segments_per_tube, self.boundary, stiffness)
+        for c in st.couplings:
+            kt, kf = np.array(c.torque_stiffness, float), np.array(c.force_stiffness, float)
+            if c.kind == "beam":
+                kt, kf = kt * beam_factor, np.r_[kf[0] * beam_factor, kf[1:]]
+            fe = self.bushings[c.name]
+            fe.SetTorqueStiffnessConstants(self.context, kt)
+            fe.SetForceStiffnessConstants(self.context, kf)
+
     def matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix, dict]:
         t0 = time.perf_counter()
         m = mass_matrix(self.spl, self.context)

@@ -137,7 +137,7 @@ def mode_sheet(problem: ModalProblem, result: ModalResult, path: str | Path, n: 
 
 
 def record_modes(mech: Mechanism, path: str | Path, n: int = 6, boundary: str = "cantilever", stiffness=None,
-                 segments: int = RECORDING_SEGMENTS, fraction: float = 0.06) -> dict:
+                 segments: int = RECORDING_SEGMENTS, fraction: float = 0.10) -> dict:
     """Self-contained Meshcat HTML: mode j oscillates (two cycles) during [SECONDS_PER_MODE (j-1), SECONDS_PER_MODE j) s.
 
     Solved on its own model with `segments` per tube, so the file stays small; returns its frequencies.

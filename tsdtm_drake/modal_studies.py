@@ -123,32 +123,42 @@ def section_sweep(spec: RingSpec, sections=("cfrp_tube_30x1", "cfrp_tube_40x1.5"
 
 
 def modelling_choices(spec: RingSpec, segments: int | None = None, progress: Progress = None) -> list[dict]:
-    """f1..f3 under the documented joint choices and their alternatives (how much each choice matters)."""
+    """f1..f6 under the documented joint choices and their alternatives (how much each choice matters)."""
     base = JointStiffness.default()
     cases = [("documented defaults", base),
              ("'rigid' joint stiffness x10", replace(base, force=10 * base.force, torque=10 * base.torque)),
              ("realistic pins 1e7 N/m, 1e5 N m/rad", replace(base, force=1e7, torque=1e5)),
-             ("collars free to slide", replace(base, collar_slide=0.0)),
-             ("spacecraft interface 1e7 N/m, 1e6 N m/rad", replace(base, interface=(1e7, 1e6)))]
+             ("collars free to slide", replace(base, collar_slide=0.0))]
+    p = ModalProblem(Mechanism(spec), segments, "cantilever", base)
     rows = []
     for label, js in cases:
-        r = ModalProblem(Mechanism(spec), segments, "cantilever", js).solve(6, describe_modes=False)
-        rows.append({"variant": spec.variant, "case": label, **{f"f{i + 1}_hz": f for i, f in enumerate(r.frequencies_hz)}})
-        _say(progress, f"choice {spec.variant} {label}: f1 {r.frequencies_hz[0]:.4f} Hz")
+        p.set_stiffness(js)
+        rows.append(_choice_row(spec, label, p.solve(6, describe_modes=False), progress))
+    itf = replace(base, interface=(1e7, 1e6))  # adds a spacecraft body: its own plant
+    rows.append(_choice_row(spec, "spacecraft interface 1e7 N/m, 1e6 N m/rad", ModalProblem(Mechanism(spec), segments, "cantilever", itf)
+                            .solve(6, describe_modes=False), progress))
+    free = ModalProblem(Mechanism(spec), segments, "free", base).solve(6, describe_modes=False)
+    rows.append(_choice_row(spec, "free-free (no spacecraft)", free, progress))
     return rows
 
 
+def _choice_row(spec: RingSpec, label: str, r, progress: Progress) -> dict:
+    _say(progress, f"choice {spec.variant} {label}: f1 {r.frequencies_hz[0]:.4f} Hz")
+    return {"variant": spec.variant, "case": label, **{f"f{i + 1}_hz": f for i, f in enumerate(r.frequencies_hz)}}
+
+
 def match_bending_stiffness(spec: RingSpec, target_hz: float, segments: int | None = None) -> dict:
-    """Factor on the tubes' Young's modulus (mass unchanged) that puts f1 at target_hz: how much stiffer the links would need to be."""
+    """Factor on the tubes' Young's modulus (EA, EI, GJ; masses unchanged) that puts f1 at target_hz."""
+    p = ModalProblem(Mechanism(spec), segments)
 
     def f1(factor: float) -> float:
-        mech = Mechanism(spec)
-        mech.mat = replace(mech.mat, youngs_modulus=factor * mech.mat.youngs_modulus)  # stiffness only: masses use density
-        return ModalProblem(mech, segments).solve(1, describe_modes=False).frequencies_hz[0]
+        p.set_stiffness(p.structure.stiffness, beam_factor=factor)
+        return p.solve(1, describe_modes=False).frequencies_hz[0]
 
     f_1 = f1(1.0)
     guess = (target_hz / f_1) ** 2  # exact if f1 is set by the tubes alone (f ~ sqrt(E))
-    f_g = f1(guess)
-    return {"variant": spec.variant, "target_hz": target_hz, "f1_hz": f_1, "youngs_modulus_factor": guess, "f1_at_factor_hz": f_g,
-            "equivalent_youngs_modulus_GPa": guess * Mechanism(spec).mat.youngs_modulus / 1e9,
-            "equivalent_outer_diameter_factor": math.sqrt(guess)}
+    factor = brentq(lambda x: f1(x) - target_hz, 0.5 * guess, 2.0 * guess, xtol=1e-4 * guess) if f1(2.0 * guess) > target_hz else None
+    e = Mechanism(spec).mat.youngs_modulus
+    return {"variant": spec.variant, "target_hz": target_hz, "f1_hz": f_1, "youngs_modulus_factor": factor,
+            "equivalent_youngs_modulus_GPa": None if factor is None else factor * e / 1e9,
+            "sqrt_factor_if_by_diameter": None if factor is None else math.sqrt(factor)}

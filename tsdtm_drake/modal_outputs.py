@@ -121,7 +121,7 @@ def mode_sheet(problem: ModalProblem, result: ModalResult, path: str | Path, n: 
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(hi - lo), zoom=1.8)
+        ax.set_box_aspect(tuple(hi - lo), zoom=1.55)
         ax.view_init(elev=30, azim=-62)
         ax.set_axis_off()
         ax.set_title(f"mode {j + 1}: {result.frequencies_hz[j]:.4f} Hz\n{result.descriptions[j].split(';')[0]}", fontsize=9)
@@ -246,8 +246,9 @@ def plot_hinge_sweep(rows: list[dict], path: str | Path, paper: dict[str, float]
     ax.set_xlabel("latched-hinge stiffness about every hinge axis (N m/rad)")
     ax.set_ylabel("first natural frequency (Hz)")
     ax.set_title("25 m / 12 units, cantilevered at the base post", fontsize=10)
+    ax.set_ylim(0.0, 1.25 * max([r["f1_hz"] for r in rows] + list((paper or {}).values())))
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower right")
     return _save(fig, path)
 
 

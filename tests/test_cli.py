@@ -65,7 +65,7 @@ def test_unwritable_output_path(tmp_path, capsys):
 
 
 def test_entry_point_help_on_every_subcommand():
-    for sub in ("geometry", "sdf", "mobility", "animate", "report"):
+    for sub in ("geometry", "sdf", "mobility", "animate", "deploy", "modal", "report"):
         r = subprocess.run([sys.executable, "-m", "tsdtm_drake.cli", sub, "--help"], capture_output=True, text=True)
         assert r.returncode == 0 and "usage" in r.stdout
 
@@ -80,6 +80,21 @@ def test_sdf_writes_parseable_model(tmp_path):
     Parser(plant).AddModels(str(out))
     plant.Finalize()
     assert plant.num_positions() == 17
+
+
+def test_sdf_structural_model_is_a_free_body_tree(tmp_path):
+    """--segments writes the structural model: no joints but one weld, every body floating, continuous-time."""
+    out = tmp_path / "s.sdf"
+    assert main(["sdf", "--units", "1", "--segments", "2", "-o", str(out)]) == 0
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModels(str(out))
+    plant.Finalize()
+    n_free = plant.num_bodies() - 2  # world and the welded base post
+    assert plant.num_velocities() == 6 * n_free and plant.num_positions() == 7 * n_free
+    assert main(["sdf", "--units", "1", "--segments", "0", "-o", str(out)]) == 2
 
 
 @pytest.mark.parametrize("args,param", [(["--speed", "0"], "--speed"), (["--speed", "-0.1"], "--speed"),

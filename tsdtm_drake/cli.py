@@ -79,9 +79,12 @@ def cmd_sdf(args) -> None:
     from .mechanism import Mechanism
     from .sdf import generate_sdf
 
-    text = generate_sdf(Mechanism(_spec(args)), args.closure)
+    if args.segments is not None and args.segments < 1:
+        raise InputError("--segments", f"must be an integer >= 1, got {args.segments}")
+    text = generate_sdf(Mechanism(_spec(args)), args.closure, segments=args.segments, boundary=args.boundary)
     path = write_text(args.output, text, "-o/--output")
-    print(f"wrote {path} ({len(text)} bytes, closure={args.closure})")
+    kind = f"closure={args.closure}" if args.segments is None else f"structural, k={args.segments}, boundary={args.boundary}"
+    print(f"wrote {path} ({len(text)} bytes, {kind})")
 
 
 def cmd_mobility(args) -> None:
@@ -193,6 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     _model_options(s)
     s.add_argument("--closure", default="constraint", choices=["constraint", "bushing"],
                    help="loop closures as drake:ball_constraint pairs (discrete SAP) or drake:linear_bushing_rpy (continuous)")
+    s.add_argument("--segments", type=int, default=None, help="write the structural model instead: k rigid-finite-element elements per "
+                   "tube, every body floating, every connection a drake:linear_bushing_rpy (see docs/modal.md)")
+    s.add_argument("--boundary", default="cantilever", choices=["cantilever", "free"], help="structural model only: base post welded or free")
     s.add_argument("-o", "--output", required=True, help="output .sdf file")
     s.set_defaults(func=cmd_sdf)
 

@@ -70,28 +70,27 @@ def test_entry_point_help_on_every_subcommand():
         assert r.returncode == 0 and "usage" in r.stdout
 
 
-def test_sdf_writes_parseable_model(tmp_path):
-    out = tmp_path / "u.sdf"
-    assert main(["sdf", "--units", "1", "--closure", "bushing", "-o", str(out)]) == 0
+def _parsed(path):
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant
 
     plant = MultibodyPlant(0.0)
-    Parser(plant).AddModels(str(out))
+    Parser(plant).AddModels(str(path))
     plant.Finalize()
-    assert plant.num_positions() == 17
+    return plant
+
+
+def test_sdf_writes_parseable_model(tmp_path):
+    out = tmp_path / "u.sdf"
+    assert main(["sdf", "--units", "1", "--closure", "bushing", "-o", str(out)]) == 0
+    assert _parsed(out).num_positions() == 17
 
 
 def test_sdf_structural_model_is_a_free_body_tree(tmp_path):
     """--segments writes the structural model: no joints but one weld, every body floating, continuous-time."""
     out = tmp_path / "s.sdf"
     assert main(["sdf", "--units", "1", "--segments", "2", "-o", str(out)]) == 0
-    from pydrake.multibody.parsing import Parser
-    from pydrake.multibody.plant import MultibodyPlant
-
-    plant = MultibodyPlant(0.0)
-    Parser(plant).AddModels(str(out))
-    plant.Finalize()
+    plant = _parsed(out)
     n_free = plant.num_bodies() - 2  # world and the welded base post
     assert plant.num_velocities() == 6 * n_free and plant.num_positions() == 7 * n_free
     assert main(["sdf", "--units", "1", "--segments", "0", "-o", str(out)]) == 2

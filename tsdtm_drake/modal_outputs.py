@@ -121,7 +121,7 @@ def mode_sheet(problem: ModalProblem, result: ModalResult, path: str | Path, n: 
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(hi - lo), zoom=1.55)
+        ax.set_box_aspect(tuple(hi - lo), zoom=1.35)
         ax.view_init(elev=30, azim=-62)
         ax.set_axis_off()
         ax.set_title(f"mode {j + 1}: {result.frequencies_hz[j]:.4f} Hz\n{result.descriptions[j].split(';')[0]}", fontsize=9)

@@ -102,7 +102,7 @@ def mode_sheet(problem: ModalProblem, result: ModalResult, path: str | Path, n: 
     n = min(n, result.shapes.shape[1])
     cols = 3 if n > 4 else n
     rows = math.ceil(n / cols)
-    fig = plt.figure(figsize=(5.6 * cols, 4.4 * rows))
+    fig = plt.figure(figsize=(5.6 * cols, 3.5 * rows + 0.4))
     base = _segment_lines(problem, None, 0.0)
     pts = np.array([p for a, b, _ in base for p in (a, b)])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
@@ -121,7 +121,7 @@ def mode_sheet(problem: ModalProblem, result: ModalResult, path: str | Path, n: 
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(hi - lo), zoom=1.35)
+        ax.set_box_aspect(tuple(hi - lo), zoom=1.45)
         ax.view_init(elev=30, azim=-62)
         ax.set_axis_off()
         ax.set_title(f"mode {j + 1}: {result.frequencies_hz[j]:.4f} Hz\n{result.descriptions[j].split(';')[0]}", fontsize=9)

@@ -10,7 +10,7 @@ import argparse
 
 from tsdtm_drake.mechanism import Mechanism, RingSpec
 from tsdtm_drake.modal import ModalProblem
-from tsdtm_drake.modal_studies import default_segments
+from tsdtm_drake.structure import default_segments
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--segments", type=int, default=None)

@@ -12,7 +12,8 @@ import argparse
 from tsdtm_drake.io import ensure_dir, write_csv, write_text
 from tsdtm_drake.mechanism import RingSpec
 from tsdtm_drake.modal_outputs import plot_convergence
-from tsdtm_drake.modal_studies import converged_segments, convergence, default_segments
+from tsdtm_drake.modal_studies import converged_segments, convergence
+from tsdtm_drake.structure import default_segments
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("-o", "--output", default="out/modal_convergence")

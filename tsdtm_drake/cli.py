@@ -79,8 +79,6 @@ def cmd_sdf(args) -> None:
     from .mechanism import Mechanism
     from .sdf import generate_sdf
 
-    if args.segments is not None and args.segments < 1:
-        raise InputError("--segments", f"must be an integer >= 1, got {args.segments}")
     text = generate_sdf(Mechanism(_spec(args)), args.closure, segments=args.segments, boundary=args.boundary)
     path = write_text(args.output, text, "-o/--output")
     kind = f"closure={args.closure}" if args.segments is None else f"structural, k={args.segments}, boundary={args.boundary}"
@@ -132,14 +130,11 @@ def cmd_deploy(args) -> None:
 def cmd_modal(args) -> None:
     from .io import ensure_dir, write_csv, write_json, write_text
     from .mechanism import Mechanism
-    from .modal import ModalProblem
+    from .modal import ModalProblem, check_mode_count
     from .modal_outputs import fe_check, mode_sheet, modes_markdown, modes_rows, record_modes
     from .structure import JointStiffness
 
-    if args.segments is not None and args.segments < 1:
-        raise InputError("--segments", f"must be an integer >= 1, got {args.segments}")
-    if args.modes < 1:
-        raise InputError("--modes", f"must be an integer >= 1, got {args.modes}")
+    check_mode_count(args.modes)  # before the plant is built; build_structure checks --segments
     if args.hinge_stiffness is not None and args.hinge_stiffness < 0:
         raise InputError("--hinge-stiffness", f"must be >= 0 N m/rad, got {args.hinge_stiffness:g}")
     mech = Mechanism(_spec(args))

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -31,6 +31,7 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDif
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ForceElementIndex, LinearBushingRollPitchYaw, MultibodyForces_
+from scipy.spatial.transform import Rotation
 
 from .errors import InputError, SolveError
 from .mechanism import Mechanism
@@ -204,17 +205,16 @@ def stiffness_matrix(spl: StructuralPlant, context=None, symmetry: bool = True) 
         ra, cb, bl = _blocks(spl, g, colour)
         rows_b, cols_b, blocks, n_dir = ra, cb, [bl], g.shape[1]
     else:
-        template, irregular = tmpl
+        template, irregular_list = tmpl
+        tset, irregular = set(template), set(irregular_list)
         n = spl.structure.mech.n_units
-        g, colour, ad_s = _autodiff_columns(spl, context, template + irregular, constant_rest=True)
+        g, colour, ad_s = _autodiff_columns(spl, context, template + irregular_list, constant_rest=True)
         n_dir = g.shape[1]
-        ra, cb, bl = _blocks(spl, g, {b: c for b, c in colour.items() if b in set(template)})
+        ra, cb, bl = _blocks(spl, g, {b: c for b, c in colour.items() if b in tset})
         free = spl.v_start
         axis = spl.structure.ring_axis / np.linalg.norm(spl.structure.ring_axis)
-        ax = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
         for r in range(n):
-            th = 2 * math.pi * r / n
-            rz = np.eye(3) + math.sin(th) * ax + (1 - math.cos(th)) * ax @ ax  # turn about the ring axis
+            rz = Rotation.from_rotvec(2 * math.pi * r / n * axis).as_matrix()  # turn about the ring axis
             t = np.kron(np.eye(2), rz)  # blocks act on [w_W, v_W]; free vectors, so the axis position does not matter
             keep = [i for i, (a, b) in enumerate(zip(ra, cb, strict=True))
                     if (a2 := _rename(a, r, n)) in free and (b2 := _rename(b, r, n)) in free and a2 not in irregular and b2 not in irregular]
@@ -222,7 +222,7 @@ def stiffness_matrix(spl: StructuralPlant, context=None, symmetry: bool = True) 
             cols_b += [_rename(cb[i], r, n) for i in keep]
             blocks.append(np.einsum("ij,pjk,lk->pil", t, bl[keep], t))
         if irregular:  # their columns directly, their rows by symmetry (K = K^T)
-            ia, ib, bi = _blocks(spl, g, {b: c for b, c in colour.items() if b in set(irregular)})
+            ia, ib, bi = _blocks(spl, g, {b: c for b, c in colour.items() if b in irregular})
             rows_b += ia + [b for a, b in zip(ia, ib, strict=True) if a not in irregular]
             cols_b += ib + [a for a in ia if a not in irregular]
             blocks += [bi, np.transpose(bi[[i for i, a in enumerate(ia) if a not in irregular]], (0, 2, 1))]
@@ -238,6 +238,13 @@ def stiffness_matrix(spl: StructuralPlant, context=None, symmetry: bool = True) 
 
 
 # ---- modes -------------------------------------------------------------------------
+def check_mode_count(n_modes: object) -> int:
+    """The number of elastic modes asked for, or InputError("modes")."""
+    if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
+        raise InputError("modes", f"must be an integer >= 1, got {n_modes}")
+    return n_modes
+
+
 @dataclass
 class ModalResult:
     frequencies_hz: list[float]
@@ -382,6 +389,7 @@ class ModalProblem:
             if isinstance(fe, LinearBushingRollPitchYaw):
                 bushings[fe.frameA().name()[:-2]] = fe
         self.bushings = bushings  # coupling name -> force element
+        self.stiffness = self.structure.stiffness  # the joint stiffnesses now in the context
         self.build_s = time.perf_counter() - t0
 
     @property
@@ -397,6 +405,7 @@ class ModalProblem:
                 fe = self.bushings[c.name]
                 kt = fe.GetTorqueStiffnessConstants(self.context)
                 fe.SetTorqueStiffnessConstants(self.context, [kt[0], kt[1], k])
+        self.stiffness = replace(self.stiffness, hinge_torsion=k)
 
     def set_stiffness(self, stiffness, beam_factor: float = 1.0) -> None:
         """Every bushing's constants from another JointStiffness (same topology: same interface choice), in the context.
@@ -415,6 +424,7 @@ class ModalProblem:
             fe = self.bushings[c.name]
             fe.SetTorqueStiffnessConstants(self.context, kt)
             fe.SetForceStiffnessConstants(self.context, kf)
+        self.stiffness = stiffness
 
     def matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix, dict]:
         t0 = time.perf_counter()
@@ -425,8 +435,7 @@ class ModalProblem:
         return m, k, info
 
     def solve(self, n_modes: int = 10, describe_modes: bool = True) -> ModalResult:
-        if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
-            raise InputError("modes", f"must be an integer >= 1, got {n_modes}")
+        check_mode_count(n_modes)
         rb = N_RIGID if self.boundary == "free" else 0
         if n_modes > self.spl.nv - 1 - rb:
             raise InputError("modes", f"must be < {self.spl.nv - rb} for this model")
@@ -450,8 +459,6 @@ class ModalProblem:
 def modal_analysis(mech: Mechanism, segments: int | None = None, n_modes: int = 10, boundary: str = "cantilever",
                    stiffness=None, structure: Structure | None = None) -> ModalResult:
     """First n elastic modes of the deployed ring on the Drake structural plant."""
-    if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
-        raise InputError("modes", f"must be an integer >= 1, got {n_modes}")
     return ModalProblem(mech, segments, boundary, stiffness, structure).solve(n_modes)
 
 

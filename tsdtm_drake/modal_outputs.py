@@ -5,23 +5,30 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from .errors import InputError
-from .io import write_bytes, write_text
-from .mechanism import Mechanism
-from .modal import ModalProblem, ModalResult
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Line3DCollection  # noqa: E402
+
+from .errors import InputError  # noqa: E402
+from .io import save_figure, write_text  # noqa: E402
+from .mechanism import Mechanism  # noqa: E402
+from .modal import ModalProblem, ModalResult  # noqa: E402
 
 RECORDING_SEGMENTS = 4  # mode-shape recording model: ~1k bodies keeps the HTML near 10 MB
 SECONDS_PER_MODE = 4.0
 FRAMES_PER_CYCLE = 6
+SHEET_COLOURS = {"main_scissor": "#cc4c1a", "chord_links": "#2673cc", "side_scissor": "#f2a61a", "supporting": "#4da64d", "post": "#595959"}
 
 
 def fe_check(mech: Mechanism, result: ModalResult, problem: ModalProblem) -> dict:
     """The same ring in the PyNite frame model (fe_frame.py) with the same hinge, collar and boundary springs."""
     from .fe_frame import frame_modes
 
-    js = problem.structure.stiffness
+    js = problem.stiffness
     if js.interface is not None:
         raise InputError("check-fe", "the FE check models a clamped base post; it has no spacecraft interface spring")
     n = len(result.frequencies_hz)
@@ -65,7 +72,7 @@ def _segment_lines(problem: ModalProblem, shape: np.ndarray | None, scale: float
     st, spl = problem.structure, problem.spl
     out = []
     for n, seg in st.segments.items():
-        if seg.group not in ("main_scissor", "chord_links", "side_scissor", "supporting", "post"):
+        if seg.group not in SHEET_COLOURS:
             continue
         e = np.zeros(3)
         e[seg.axis] = np.sign(seg.com[seg.axis]) or 1.0
@@ -89,16 +96,6 @@ def _shape_scale(problem: ModalProblem, shape: np.ndarray, fraction: float) -> f
 
 def mode_sheet(problem: ModalProblem, result: ModalResult, path: str | Path, n: int = 6, fraction: float = 0.08) -> Path:
     """PNG: the first n mode shapes, deformed (colour) over undeformed (grey), oblique view."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    colours = {"main_scissor": "#cc4c1a", "chord_links": "#2673cc", "side_scissor": "#f2a61a", "supporting": "#4da64d", "post": "#595959"}
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection
-
     n = min(n, result.shapes.shape[1])
     cols = 3 if n > 4 else n
     rows = math.ceil(n / cols)
@@ -108,14 +105,13 @@ def mode_sheet(problem: ModalProblem, result: ModalResult, path: str | Path, n: 
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     pad = 0.12 * float(np.max(hi - lo))
     lo, hi = lo - pad, hi + pad
-    spl = problem.spl
     clamp = [seg.pose.p for nme, seg in problem.structure.segments.items() if nme in problem.structure.welded]
     for j in range(n):
         ax = fig.add_subplot(rows, cols, j + 1, projection="3d", proj_type="ortho")
         shape = result.shapes[:, j]
         ax.add_collection3d(Line3DCollection([np.c_[a, b].T for a, b, _ in base], colors="0.82", linewidths=0.6))
         moved = _segment_lines(problem, shape, _shape_scale(problem, shape, fraction))
-        ax.add_collection3d(Line3DCollection([np.c_[a, b].T for a, b, _ in moved], colors=[colours[g] for *_, g in moved], linewidths=1.0))
+        ax.add_collection3d(Line3DCollection([np.c_[a, b].T for a, b, _ in moved], colors=[SHEET_COLOURS[g] for *_, g in moved], linewidths=1.0))
         for c in clamp:
             ax.scatter(*c, color="k", s=30, marker="s")
         ax.set_xlim(lo[0], hi[0])
@@ -125,15 +121,10 @@ def mode_sheet(problem: ModalProblem, result: ModalResult, path: str | Path, n: 
         ax.view_init(elev=30, azim=-62)
         ax.set_axis_off()
         ax.set_title(f"mode {j + 1}: {result.frequencies_hz[j]:.4f} Hz\n{result.descriptions[j].split(';')[0]}", fontsize=9)
-    del spl
     fig.suptitle(f"{problem.mech.spec.aperture:g} m, {problem.mech.n_units} unit(s), {problem.mech.spec.variant}, "
                  f"{result.boundary}, k = {result.segments}: mode shapes (largest displacement drawn at {100 * fraction:.0f} % of the span; "
                  "grey undeformed; black square: clamped base post)", fontsize=10)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return write_bytes(path, buf.getvalue(), "output")
+    return _save(fig, path)
 
 
 def record_modes(mech: Mechanism, path: str | Path, n: int = 6, boundary: str = "cantilever", stiffness=None,
@@ -166,7 +157,7 @@ def record_modes(mech: Mechanism, path: str | Path, n: int = 6, boundary: str = 
                 i0 = problem.spl.v_start[nme]
                 w, v = shape[i0:i0 + 3] * amp, shape[i0 + 3:i0 + 6] * amp
                 x0 = rest[nme]
-                r = _exp_so3(w) if np.linalg.norm(w) > 0 else np.eye(3)
+                r = Rotation.from_rotvec(w).as_matrix()
                 plant.SetFreeBodyPose(ctx, b, RigidTransform(RotationMatrix(r @ x0.rotation().matrix()), x0.translation() + v))
             root.SetTime(SECONDS_PER_MODE * j + SECONDS_PER_MODE * f / frames * (1 - 1e-6))
             problem.diagram.ForcedPublish(root)
@@ -177,39 +168,17 @@ def record_modes(mech: Mechanism, path: str | Path, n: int = 6, boundary: str = 
             "seconds_per_mode": SECONDS_PER_MODE}
 
 
-def _exp_so3(w: np.ndarray) -> np.ndarray:
-    """Rotation matrix of rotation vector w (Rodrigues)."""
-    th = float(np.linalg.norm(w))
-    k = w / th
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(th) * kx + (1 - math.cos(th)) * kx @ kx
-
-
 # ---- study plots -------------------------------------------------------------------
 def _save(fig, path: str | Path) -> Path:
-    import io
-
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
     fig.tight_layout()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return write_bytes(path, buf.getvalue(), "output")
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    try:
+        return save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def plot_convergence(rows: list[dict], path: str | Path, n: int = 6) -> Path:
     """Frequencies against k (log2), one panel per variant/case, each mode normalised by its finest-k value."""
-    plt = _plt()
     groups: dict[str, list[dict]] = {}
     for r in rows:
         groups.setdefault(f"{r['variant']}, {r['units']} unit(s)", []).append(r)
@@ -233,7 +202,6 @@ def plot_convergence(rows: list[dict], path: str | Path, n: int = 6) -> Path:
 
 
 def plot_hinge_sweep(rows: list[dict], path: str | Path, paper: dict[str, float] | None = None) -> Path:
-    plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for variant, colour in (("with-links", "C0"), ("without-links", "C1")):
         sub = [r for r in rows if r["variant"] == variant]
@@ -253,7 +221,6 @@ def plot_hinge_sweep(rows: list[dict], path: str | Path, paper: dict[str, float]
 
 
 def plot_sizes(rows: list[dict], fits: list[dict], path: str | Path) -> Path:
-    plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     alpha = {f["variant"]: f for f in fits}
     for variant, colour in (("with-links", "C0"), ("without-links", "C1")):

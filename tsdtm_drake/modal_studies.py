@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import replace
+from functools import cache
 
 import numpy as np
 from scipy.optimize import brentq
@@ -16,7 +17,7 @@ from scipy.optimize import brentq
 from .data import paper_values
 from .mechanism import Mechanism, RingSpec
 from .modal import ModalProblem
-from .structure import JointStiffness, load_structure_defaults
+from .structure import JointStiffness
 
 VARIANTS = ("with-links", "without-links")
 Progress = Callable[[str], None] | None
@@ -25,10 +26,6 @@ Progress = Callable[[str], None] | None
 def _say(progress: Progress, text: str) -> None:
     if progress is not None:
         progress(text)
-
-
-def default_segments() -> int:
-    return int(load_structure_defaults()["segments"])
 
 
 def convergence(spec: RingSpec, ks=(1, 2, 4, 8, 16, 32), n: int = 6, progress: Progress = None) -> list[dict]:
@@ -97,6 +94,7 @@ def match_hinge_stiffness(spec: RingSpec, target_hz: float, segments: int | None
     """Hinge stiffness that puts f1 at target_hz, or why none does (f1 bounded by the rigid-hinge limit)."""
     p = ModalProblem(Mechanism(spec), segments)
 
+    @cache  # brentq evaluates the bracket ends again
     def f1(log_k: float) -> float:
         p.set_hinge_torsion(10.0**log_k)
         return p.solve(1, describe_modes=False).frequencies_hz[0]
@@ -151,8 +149,9 @@ def match_bending_stiffness(spec: RingSpec, target_hz: float, segments: int | No
     """Factor on the tubes' Young's modulus (EA, EI, GJ; masses unchanged) that puts f1 at target_hz."""
     p = ModalProblem(Mechanism(spec), segments)
 
+    @cache  # brentq evaluates the bracket ends again
     def f1(factor: float) -> float:
-        p.set_stiffness(p.structure.stiffness, beam_factor=factor)
+        p.set_stiffness(p.stiffness, beam_factor=factor)
         return p.solve(1, describe_modes=False).frequencies_hz[0]
 
     f_1 = f1(1.0)

@@ -152,7 +152,6 @@ def section_modal(out: Path) -> Section:
         VARIANTS,
         converged_segments,
         convergence,
-        default_segments,
         hinge_sweep,
         match_bending_stiffness,
         match_hinge_stiffness,
@@ -161,6 +160,7 @@ def section_modal(out: Path) -> Section:
         size_table,
     )
     from .paper_model import compare_toy
+    from .structure import default_segments
 
     d = ensure_dir(out / "modal")
     pv = paper_values()

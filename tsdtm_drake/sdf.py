@@ -18,6 +18,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 
 from .data import load_defaults
 from .mechanism import Mechanism
+from .structure import build_structure
 from .topology_graph import SpanningTree, spanning_tree
 
 CLOSURES = ("constraint", "bushing")
@@ -83,8 +84,6 @@ def generate_sdf(
     post welded for ``boundary="cantilever"``; ``closure`` and ``tree`` are then unused.
     """
     if segments is not None:
-        from .structure import build_structure
-
         return structure_sdf(build_structure(mech, segments, boundary))
     if closure not in CLOSURES:
         from .errors import InputError

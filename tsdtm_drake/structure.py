@@ -44,6 +44,11 @@ def load_structure_defaults() -> dict:
     return dict(_read_json(MODELS_DIR / "structure.json"))
 
 
+def default_segments() -> int:
+    """Elements per tube when none is given (models/structure.json)."""
+    return int(load_structure_defaults()["segments"])
+
+
 @dataclass(frozen=True)
 class JointStiffness:
     """Documented joint stiffnesses of the deployed ring (models/structure.json)."""
@@ -157,7 +162,7 @@ def _frame_z_along(axis: np.ndarray) -> np.ndarray:
 def build_structure(mech: Mechanism, segments: int | None = None, boundary: str = "cantilever",
                     stiffness: JointStiffness | None = None) -> Structure:
     """Cut the deployed mechanism into segments and couplings (see module docstring)."""
-    k = int(load_structure_defaults()["segments"]) if segments is None else segments
+    k = default_segments() if segments is None else segments
     if isinstance(k, bool) or not isinstance(k, int) or k < 1:
         raise InputError("segments", f"must be an integer >= 1, got {segments}")
     if boundary not in BOUNDARIES:
@@ -176,7 +181,7 @@ def build_structure(mech: Mechanism, segments: int | None = None, boundary: str 
         elif b.kind == "post":
             top = b.com[2] + b.length / 2  # post frame: origin at the hinge height, tube from +margin down
             j = int(name[4:])
-            levels = [top - 0.0] + [top - (poses[c].p[2] - pose.p[2]) for c in mech.collars_on(j)]
+            levels = [top] + [top - (poses[c].p[2] - pose.p[2]) for c in mech.collars_on(j)]
             nseg = 1 if (boundary == "cantilever" and name == mech.base_body) else k
             cut[name] = add_tube(st, name, None, pose, "post", b.length, b.radius, 2, top, -1.0, nseg, [],
                                  span=(min(levels), max(levels)))
@@ -184,15 +189,12 @@ def build_structure(mech: Mechanism, segments: int | None = None, boundary: str 
             st.segments[name] = Segment(name, name, "collar", None, pose, b.length, b.mass, b.com.copy(), b.inertia.copy(), b.radius, 2)
             cut[name] = TubeCut(name, np.zeros(0), 0.0, 1.0, 2)
 
-    def segment_of(body: str, p_local: np.ndarray) -> str:
-        return cut[body].segment_at(p_local)
-
     rigid3 = np.full(3, js.torque)
     for pin in mech.pins:
         if pin.kind == "revolute":
             p_w = mech.pin_point(pin, poses)
             rc = _frame_z_along(pin.axis)
-            segs = [segment_of(b, mech.local_point(pin, b)) for b in pin.bodies]
+            segs = [cut[b].segment_at(mech.local_point(pin, b)) for b in pin.bodies]
             for b in segs[1:]:
                 st.couplings.append(Coupling(f"{pin.name}-{b}", "hinge", segs[0], b, rc, p_w,
                                              np.array([js.torque, js.torque, js.hinge_torsion]), np.full(3, js.force)))
@@ -201,7 +203,7 @@ def build_structure(mech: Mechanism, segments: int | None = None, boundary: str 
             p_w = poses[collar].p
             p_local = poses[post].R.T @ (p_w - poses[post].p)
             axial = js.force if js.collar_slide is None else js.collar_slide
-            st.couplings.append(Coupling(pin.name, "slide", segment_of(post, p_local), collar, _frame_z_along(pin.axis), p_w,
+            st.couplings.append(Coupling(pin.name, "slide", cut[post].segment_at(p_local), collar, _frame_z_along(pin.axis), p_w,
                                          rigid3.copy(), np.array([js.force, js.force, axial])))
     if boundary == "cantilever":
         base = mech.base_body

@@ -214,9 +214,9 @@ def plot_hinge_sweep(rows: list[dict], path: str | Path, paper: dict[str, float]
     ax.set_xlabel("latched-hinge stiffness about every hinge axis (N m/rad)")
     ax.set_ylabel("first natural frequency (Hz)")
     ax.set_title("25 m / 12 units, cantilevered at the base post", fontsize=10)
-    ax.set_ylim(0.0, 1.25 * max([r["f1_hz"] for r in rows] + list((paper or {}).values())))
+    ax.set_ylim(0.0, 1.6 * max([r["f1_hz"] for r in rows] + list((paper or {}).values())))  # room for the legend above the lines
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper left")
     return _save(fig, path)
 
 

@@ -26,8 +26,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--knots", type=int, default=31)
     p.add_argument("--solver", default="snopt", choices=("snopt", "ipopt"))
-    p.add_argument("--closure", default="eliminated", choices=("eliminated", "acceleration", "position"),
+    p.add_argument("--closure", default="eliminated", choices=("eliminated", "projected", "acceleration", "position"),
                    help="closure forces eliminated in the system (Baumgarte), or inputs with acceleration- or position-level closures at the knots")
+    p.add_argument("--baumgarte", type=float, default=None, help="Baumgarte rate a, 1/s (default: the data's)")
     p.add_argument("--major-iterations", type=int, default=300, help="SNOPT major iteration limit, so a run always returns a status")
     a = p.parse_args()
     model = reduced_model(Mechanism(RingSpec(units=1)))
@@ -40,7 +41,8 @@ def main() -> None:
     print(f"TOPP-RA: {top.duration:.3f} s")
     w0, c0 = time.perf_counter(), time.process_time()
     opts = {"Major iterations limit": a.major_iterations} if a.solver == "snopt" else {"max_iter": a.major_iterations}
-    r = min_time_full(model, lim, knots=a.knots, solver=a.solver, initial=red, options=opts, closure_level=a.closure)
+    r = min_time_full(model, lim, knots=a.knots, solver=a.solver, initial=red, options=opts, closure_level=a.closure,
+                      baumgarte_rate=a.baumgarte)
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     print(f"full coordinates ({a.knots} knots, {r.rows} of {r.rows_total} closure rows): {r.duration:.3f} s, {r.status}, "
           f"solve {r.solve_time:.1f} s wall, {cpu:.1f} s CPU in this process ({wall:.1f} s wall with the set-up)")

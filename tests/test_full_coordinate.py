@@ -1,6 +1,6 @@
 """Full-coordinate DirectCollocation of one unit (issue 9 section 3, second check): the cut tree's closure rows and
-forces, the lifted dynamics' exact Jacobian, and the program at the lifted reduced path. The solve itself takes CPU
-minutes and is analyses/trajopt_full_coordinate.py, not a test."""
+forces, the lifted dynamics' exact Jacobian, the program at the lifted reduced path, and one solve at 15 knots (marked
+slow: ~5 s CPU; analyses/trajopt_full_coordinate.py runs it at any knot count)."""
 
 from __future__ import annotations
 
@@ -142,12 +142,46 @@ def test_eliminated_closure_forces_reproduce_the_reduced_model(model, problem):
         np.testing.assert_allclose(vd, expect, atol=1e-3 * np.abs(expect).max())
 
 
-def test_eliminated_dynamics_jacobian_is_exact(model, problem):
-    """EliminatedDynamics' AutoDiff derivatives (the linear solves differentiated by hand) equal central differences."""
+@pytest.mark.parametrize("projected", [False, True])
+def test_eliminated_dynamics_jacobian_is_exact(model, problem, projected):
+    """EliminatedDynamics' AutoDiff derivatives (the linear solves differentiated by hand; with the projected form's
+    slacks, their columns [G; 0], [0; G] and G's dependence on q) equal central differences."""
     from tsdtm_drake.optimize.full_coordinate import EliminatedDynamics
 
     q, J = _path_velocity(model, problem.rp, 0.4 * model.s_end)
     rng = np.random.default_rng(2)
-    z0 = np.r_[q + 1e-3 * rng.normal(size=problem.nq), J * 0.05 + 1e-3 * rng.normal(size=problem.nq), 12.0]
-    _, grad, _, fd = _derivatives_two_ways(EliminatedDynamics(problem, 1.0), 2 * problem.nq, z0, np.eye(len(z0)))
+    nr = len(problem.rows)
+    slack = 0.01 * rng.normal(size=2 * nr) if projected else np.zeros(0)
+    z0 = np.r_[q + 1e-3 * rng.normal(size=problem.nq), J * 0.05 + 1e-3 * rng.normal(size=problem.nq), 12.0, slack]
+    _, grad, _, fd = _derivatives_two_ways(EliminatedDynamics(problem, 1.0, projected), 2 * problem.nq, z0, np.eye(len(z0)))
     np.testing.assert_allclose(grad, fd, atol=1e-6 * np.abs(fd).max())
+
+
+SOLVE_KNOTS = 15  # 11 also converges (+0.07 %, 1.4 / 3.2 mm off the loop); 21: -0.11 %, 0.20 / 0.68 mm, 3x the CPU
+
+
+@pytest.mark.slow
+def test_full_coordinate_solution_closes_and_matches_the_reduced_time(model, problem):
+    """The full-coordinate DirectCollocation solved (one unit, 15 knots, ~5 s CPU): SNOPT succeeds, every constraint of
+    the program holds, the plant's cut pins stay closed at the knots and between them (interval midpoints of the cubic
+    Hermite state), the minimum time is the reduced DC's at the same knots and limits, and the limits hold densely."""
+    from tsdtm_drake.optimize.full_coordinate import min_time_full
+    from tsdtm_drake.optimize.trajectory import limits, min_time
+
+    lim = limits(model)
+    red = min_time(model, lim, knots=SOLVE_KNOTS)
+    r = min_time_full(model, lim, knots=SOLVE_KNOTS, initial=red, problem=problem, options={"Major iterations limit": 300})
+    assert r.success and r.knots == SOLVE_KNOTS
+    assert r.max_constraint_violation < 1e-8  # measured 3.6e-11 (1.5e-8 at 21 knots; SNOPT's feasibility tolerance is 1e-6)
+    # Baumgarte-stabilised closures: the collocation drifts off the loop by its discretisation error only
+    assert r.closure_residual_knots < 4e-4  # measured 0.25 mm
+    assert r.closure_residual_midpoints < 2.5e-3  # measured 1.72 mm
+    assert r.duration == pytest.approx(red.duration, rel=2.5e-3)  # measured -0.10 %
+    stroke = float(model.ell(0.0) - model.ell(model.s_end))
+    assert r.duration > stroke / lim.reel_speed  # the winch's speed alone takes this long
+    v = r.max_violation_between_knots
+    assert v["min_tension"] <= 1e-9 and v["max_tension"] <= 1e-9  # first-order hold: exact between knots
+    # the reel-speed limit at the knots and the collocation points: measured 3.6 % over it between them (with it at the
+    # knots only, 21 knots: 230 % over, 5.5 / 14.7 mm off the loop and 2 % under the reduced time; 15 knots: no return in 10 CPU min)
+    assert v["reel_speed"] < 0.05 * lim.reel_speed
+    assert r.inputs.value(0.0)[0, 0] == pytest.approx(model.equilibrium_tension(0.0), rel=1e-6)  # continuous start

@@ -68,6 +68,7 @@ from tsdtm_drake.optimize.reduced import ReducedModel, _inverse_dynamics
 from tsdtm_drake.optimize.trajectory import Limits, Profile
 
 RANK_TOL = 1e-9  # |R_ii| / |R_00| below this: a dependent closure row
+LEVELS = ("eliminated", "projected", "acceleration", "position")  # how the program closes the loops (full_program)
 
 
 def cut_tree_plant(mech: Mechanism, params: dict | None = None) -> RingPlant:
@@ -258,13 +259,17 @@ def ClosureCableForce_(T):
 ClosureCableForce = ClosureCableForce_[None]
 
 
-def _cached_jacobian(cache: dict, size: int, f_ad, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Value and exact Jacobian of f_ad (AutoDiff in, AutoDiff out) at z0, seeded with z0 alone, cached by value."""
+def _cached_jacobian(cache: dict, size: int, f_ad, z0: np.ndarray, value_and_jacobian=None) -> tuple[np.ndarray, np.ndarray]:
+    """Value and exact Jacobian of f_ad (AutoDiff in, AutoDiff out) at z0, seeded with z0 alone (or of
+    `value_and_jacobian(z0)`, if given), cached by value."""
     key = z0.tobytes()
     hit = cache.get(key)
     if hit is None:
-        f = f_ad(InitializeAutoDiff(z0)[:, 0])
-        hit = (ExtractValue(f)[:, 0], ExtractGradient(f))
+        if value_and_jacobian is not None:
+            hit = value_and_jacobian(z0)
+        else:
+            f = f_ad(InitializeAutoDiff(z0)[:, 0])
+            hit = (ExtractValue(f)[:, 0], ExtractGradient(f))
         if len(cache) >= size:
             cache.clear()
         cache[key] = hit
@@ -344,9 +349,9 @@ def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([AutoDiffXd(v, g) for v, g in zip(x.ravel(), dx.reshape(-1, nd), strict=True)]).reshape(x.shape)
 
 
-def eliminated_derivatives(kin: TreeKinematics, rows: np.ndarray, alpha: float, x: np.ndarray, tension) -> np.ndarray:
-    """x' of the closed unit under cable tension T, the closure forces eliminated: M v' = -c(q, v) - T grad l + J^T lambda
-    with lambda such that phi'' + 2 a phi' + a^2 phi = 0 (Baumgarte) on the kept rows; either scalar type."""
+def _eliminated(kin: TreeKinematics, rows: np.ndarray, alpha: float, x: np.ndarray, tension, correction=None) -> tuple[np.ndarray, np.ndarray]:
+    """x' of the closed unit (see eliminated_derivatives) and G = M^-1 J_phi^T of the kept rows. `correction` = (gamma,
+    mu), the projected form's slacks: q' = v + G gamma, v' += G mu (constraint-force directions, no work on the path)."""
     plant, ctx = kin.plant, kin.ctx
     nv = plant.num_velocities()
     q, v = x[:nv], x[nv:]
@@ -364,7 +369,17 @@ def eliminated_derivatives(kin: TreeKinematics, rows: np.ndarray, alpha: float, 
     vd0 = _solve(M, -c - tension * grad)
     G = _solve(M, Jc.T)
     lam = _solve(Jc @ G, -(Jc @ vd0 + b_phi + 2.0 * alpha * (Jc @ v) + alpha**2 * phi))
-    return np.concatenate([v, vd0 + G @ lam])
+    qd, vd = v, vd0 + G @ lam
+    if correction is not None:
+        gamma, mu = correction
+        qd, vd = qd + G @ gamma, vd + G @ mu
+    return np.concatenate([qd, vd]), G
+
+
+def eliminated_derivatives(kin: TreeKinematics, rows: np.ndarray, alpha: float, x: np.ndarray, tension, correction=None) -> np.ndarray:
+    """x' of the closed unit under cable tension T, the closure forces eliminated: M v' = -c(q, v) - T grad l + J^T lambda
+    with lambda such that phi'' + 2 a phi' + a^2 phi = 0 (Baumgarte) on the kept rows; either scalar type."""
+    return _eliminated(kin, rows, alpha, x, tension, correction)[0]
 
 
 @TemplateSystem.define("EliminatedDynamics_", T_list=[float, AutoDiffXd])
@@ -372,30 +387,45 @@ def EliminatedDynamics_(T):
     class Impl(LeafSystem_[T]):
         """The closed unit as an ODE in the tree's state with the per-cable tension as input: the closure forces are
         eliminated (Baumgarte-stabilised acceleration-level closures), so they cannot be interpolated, nor do work.
-        AutoDiffXd callers get the value and the exact Jacobian d f / d(x, T) (AutoDiff plant seeded with (x, T),
-        cached by value) chained onto their derivatives."""
+        `projected`: the input also carries the slacks (gamma, mu) of the kept rows, q' = v + G gamma, v' += G mu
+        (G = M^-1 J_phi^T), which let the program hold phi = 0 and J_phi v = 0 at every knot (the projected form).
+        AutoDiffXd callers get the value and the exact Jacobian d f / d(x, u) (AutoDiff plant seeded with (x, T); the
+        slacks enter linearly, their columns are [G; 0] and [0; G]), cached by value, chained onto their derivatives."""
 
-        def _construct(self, problem, alpha: float, converter=None):
+        def _construct(self, problem, alpha: float, projected: bool = False, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            self.problem, self.alpha = problem, alpha
-            self.nx = 2 * problem.nq
-            self.DeclareVectorInputPort("tension", 1)
+            self.problem, self.alpha, self.projected = problem, alpha, projected
+            self.nx, self.nr = 2 * problem.nq, len(problem.rows)
+            self.DeclareVectorInputPort("u", 1 + (2 * self.nr if projected else 0))
             self.DeclareContinuousState(self.nx)
             self.DeclareVectorOutputPort("state", self.nx, lambda c, o: o.SetFromVector(c.get_continuous_state_vector().CopyToVector()))
             self._cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.problem, other.alpha, converter=converter)
+            Impl._construct(self, other.problem, other.alpha, other.projected, converter=converter)
+            self._cache = other._cache  # the same function of (x, u): the program's copies share one cache
+
+        def _split(self, u):
+            return None if not self.projected else (u[1 : 1 + self.nr], u[1 + self.nr :])
+
+        def _evaluate(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            nx, nr, pb = self.nx, self.nr, self.problem
+            za = InitializeAutoDiff(z0[: nx + 1])[:, 0]
+            f, G = _eliminated(pb.kin_ad, pb.rows, self.alpha, za[:nx], za[nx], self._split(z0[nx:]))
+            jac = ExtractGradient(f)
+            if self.projected:
+                Gv, zero = ExtractValue(G), np.zeros((nx // 2, nr))
+                jac = np.hstack([jac, np.vstack([Gv, zero]), np.vstack([zero, Gv])])
+            return ExtractValue(f)[:, 0], jac
 
         def _value_and_jacobian(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return _cached_jacobian(self._cache, 4096, lambda z: eliminated_derivatives(self.problem.kin_ad, self.problem.rows, self.alpha,
-                                                                                          z[: self.nx], z[self.nx]), z0)
+            return _cached_jacobian(self._cache, 4096, None, z0, self._evaluate)
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             x = context.get_continuous_state_vector().CopyToVector()
             u = self.get_input_port(0).Eval(context)
             if T is float:
-                f = eliminated_derivatives(self.problem.kin, self.problem.rows, self.alpha, x, u[0])
+                f = eliminated_derivatives(self.problem.kin, self.problem.rows, self.alpha, x, u[0], self._split(u))
             else:
                 z = np.r_[x, u]
                 f = _lift_rows(*self._value_and_jacobian(ExtractValue(z)[:, 0]), z)
@@ -495,7 +525,8 @@ def _lift_rows(val: np.ndarray, grad: np.ndarray, z) -> np.ndarray:
 
 
 def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, initial: Profile | None = None,
-                 problem: FullCoordinateProblem | None = None, closure_level: str = "eliminated") -> tuple[DirectCollocation, FullCoordinateProblem]:
+                 problem: FullCoordinateProblem | None = None, closure_level: str = "eliminated",
+                 baumgarte_rate: float | None = None) -> tuple[DirectCollocation, FullCoordinateProblem]:
     """The full-coordinate DirectCollocation with its constraints and initial guess (see min_time_full).
 
     closure_level "acceleration" (default): the closures hold at the start (phi = 0, at rest) and at every knot the
@@ -503,8 +534,8 @@ def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, ini
     (Baumgarte rate a, data): lambda is the index-1 DAE's, it cannot do work. "position": phi = 0 at every knot
     (index 3); the solver then finds discrete motions 37 % faster than the reduced optimum, the closure forces
     driving the tree between the knots, and does not converge."""
-    if closure_level not in ("eliminated", "acceleration", "position"):
-        raise InputError("closure_level", f"eliminated, acceleration or position, got {closure_level!r}")
+    if closure_level not in LEVELS:
+        raise InputError("closure_level", f"one of {', '.join(LEVELS)}, got {closure_level!r}")
     mech = model.mech
     if mech.n_units != 1:
         raise InputError("units", f"the full-coordinate check is for one unit, got {mech.n_units}")
@@ -516,8 +547,9 @@ def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, ini
     rp, kin, rows, nv = pb.rp, pb.kin, pb.rows, pb.nq
     kin_ad = pb.kin_ad
     col = cfg["collocation"]
-    alpha = float(cfg["full_coordinate"]["baumgarte_rate_1_s"])
-    system = EliminatedDynamics(pb, alpha) if closure_level == "eliminated" else LiftedDynamics(pb.diagram)
+    alpha = float(cfg["full_coordinate"]["baumgarte_rate_1_s"] if baumgarte_rate is None else baumgarte_rate)
+    eliminated = closure_level in ("eliminated", "projected")
+    system = EliminatedDynamics(pb, alpha, closure_level == "projected") if eliminated else LiftedDynamics(pb.diagram)
     dc = DirectCollocation(system, system.CreateDefaultContext(), knots, float(col["min_step_s"]), float(col["max_step_s"]),
                            system.get_input_port(0).get_index())
     prog = dc.prog()
@@ -572,19 +604,60 @@ def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, ini
             return _lift_rows(ExtractValue(g)[:, 0], ExtractGradient(g), z)
         return ExtractValue(g)[:, 0]
 
-    if closure_level != "position":
+    if closure_level in ("eliminated", "acceleration"):
         prog.AddConstraint(closure, zero_r, zero_r, dc.state(0)[:nv], description="closure")
+    if closure_level == "projected":  # on the loop at rest at the start: no correction there
+        prog.AddBoundingBoxConstraint(0.0, 0.0, dc.input(0)[1:])
     for k in range(knots):
-        if closure_level == "position":
+        if closure_level == "position" or (closure_level == "projected" and k > 0):
             prog.AddConstraint(closure, zero_r, zero_r, dc.state(k)[:nv], description="closure")
+        if closure_level == "projected" and k > 0:
+            prog.AddConstraint(kinematic(lambda k_, v: k_.closure()[1][rows] @ v), zero_r, zero_r, dc.state(k), description="closure_velocity")
         elif closure_level == "acceleration":
             prog.AddConstraint(closure_accel, zero_r, zero_r, np.r_[dc.state(k), dc.input(k)], description="closure_acceleration")
-        prog.AddConstraint(kinematic(lambda k_, v: -(k_.cable()[1] @ v)), [-np.inf], [lim.reel_speed], dc.state(k), description="reel_speed")
-        prog.AddConstraint(kinematic(lambda k_, v: -(k_.fold_rates() @ v)), np.zeros(len(kin.hinges)), np.full(len(kin.hinges), np.inf),
-                           dc.state(k), description="direction")
-        if lim.max_post_speed is not None:
-            prog.AddConstraint(kinematic(lambda k_, v: np.array([pv @ pv for pv in k_.post_velocities(v)])), [-np.inf] * len(kin.posts),
-                               [lim.max_post_speed**2] * len(kin.posts), dc.state(k), description="post_speed")
+    # the path limits at the knots and at each interval's collocation point (the Hermite midpoint state): at the knots
+    # alone the solver hid 0.45 m/s of reel speed (2.3x the limit) between them at 21 knots
+    nh = len(kin.hinges)
+    path_limits = [("reel_speed", lambda k_, v: -(k_.cable()[1] @ v), [-np.inf], [lim.reel_speed]),
+                   ("direction", lambda k_, v: -(k_.fold_rates() @ v), np.zeros(nh), np.full(nh, np.inf))]
+    if lim.max_post_speed is not None:
+        path_limits.append(("post_speed", lambda k_, v: np.array([pv @ pv for pv in k_.post_velocities(v)]), [-np.inf] * len(kin.posts),
+                            [lim.max_post_speed**2] * len(kin.posts)))
+    nx, nu = 2 * nv, system.get_input_port(0).size()
+
+    def at_midpoint(fn):
+        """fn(kinematics, v) at the collocation point x_c = (x_k + x_k+1)/2 + h/8 (f_k - f_k+1) of an interval (variables
+        [x_k, u_k, x_k+1, u_k+1, h]), as DirectCollocation's dynamics use it; f and its exact Jacobian from the system
+        (cached by value, shared with the collocation constraints), fn's gradient wrt x_c by the AutoDiff plant."""
+        def f(x, u):
+            if x.dtype == object:
+                z = np.r_[x, u]
+                return _lift_rows(*lifted._value_and_jacobian(ExtractValue(z)[:, 0]), z)
+            ctx = system.CreateDefaultContext()
+            ctx.SetContinuousState(x)
+            system.get_input_port(0).FixValue(ctx, u)
+            return system.EvalTimeDerivatives(ctx).CopyToVector()
+
+        def g(z):
+            xk, uk, xn, un, h = z[:nx], z[nx : nx + nu], z[nx + nu : 2 * nx + nu], z[2 * nx + nu : 2 * nx + 2 * nu], z[-1]
+            xc = 0.5 * (xk + xn) + h / 8.0 * (f(xk, uk) - f(xn, un))
+            if z.dtype != object:
+                kin.set_q(xc[:nv])
+                return np.atleast_1d(fn(kin, xc[nv:]))
+            xa = InitializeAutoDiff(ExtractValue(xc)[:, 0])[:, 0]
+            kin_ad.set_q(xa[:nv])
+            val = np.atleast_1d(fn(kin_ad, xa[nv:]))
+            return _lift_rows(ExtractValue(val)[:, 0], ExtractGradient(val), xc)
+        return g
+
+    for k in range(knots):
+        for name, fn, lo, hi in path_limits:
+            prog.AddConstraint(kinematic(fn), lo, hi, dc.state(k), description=name)
+    for name, fn, lo, hi in path_limits:
+        g = at_midpoint(fn)
+        for k in range(knots - 1):
+            prog.AddConstraint(g, lo, hi, np.concatenate([dc.state(k), dc.input(k), dc.state(k + 1), dc.input(k + 1), dc.time_step(k)]),
+                               description=f"{name}_mid")
 
     # lock-up: the leading hinge at the latch's engagement fold (the reduced model's s_end), every hinge closing
     # no faster than the lock-up speed
@@ -634,7 +707,7 @@ def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, ini
         _, grad = kin.cable()
         lam = np.linalg.lstsq(Jc[rows].T, tau + T * grad, rcond=None)[0]
         xs.append(np.r_[q, v])
-        us.append(np.r_[T] if closure_level == "eliminated" else np.r_[T, lam])
+        us.append({"eliminated": np.r_[T], "projected": np.r_[T, np.zeros(2 * len(rows))]}.get(closure_level, np.r_[T, lam]))
     dc.SetInitialTrajectory(PiecewisePolynomial.FirstOrderHold(ts, np.array(us).T), PiecewisePolynomial.FirstOrderHold(ts, np.array(xs).T))
     return dc, pb
 
@@ -653,12 +726,13 @@ def max_violation(prog, x: np.ndarray) -> tuple[float, str]:
 
 def min_time_full(model: ReducedModel, lim: Limits, knots: int | None = None, solver: str = "snopt", initial: Profile | None = None,
                   problem: FullCoordinateProblem | None = None, print_file: str | None = None,
-                  options: dict | None = None, progress=None, closure_level: str = "eliminated") -> FullCoordinateResult:
+                  options: dict | None = None, progress=None, closure_level: str = "eliminated",
+                  baumgarte_rate: float | None = None) -> FullCoordinateResult:
     """Minimum-time deployment, stowed at rest to the latches' engagement at or below the lock-up speed, in the
     unit's full tree coordinates. `initial`: a reduced-model profile to start from (its path lifted to q, v);
     `print_file`: the solver's iteration log; `options`: solver options (name -> value), e.g. a looser optimality tolerance;
     `progress`: a callable (program, decision variables) the solver's evaluations are reported to."""
-    dc, pb = full_program(model, lim, knots, initial, problem, closure_level)
+    dc, pb = full_program(model, lim, knots, initial, problem, closure_level, baumgarte_rate)
     prog = dc.prog()
     knots = int(load_trajopt()["full_coordinate"]["knots"] if knots is None else knots)
     rp, kin, rows, nv = pb.rp, pb.kin, pb.rows, pb.nq

@@ -106,7 +106,12 @@ def write_outputs(out: Path, study: MinTimeStudy) -> dict[str, str]:
         files["replay_tension_csv"] = write_csv(out / "replay_tension.csv", [{"time": a, "tension_min": b, "tension_max": c} for a, b, c in
                                                                              zip(run.load_time, run.tension, run.tension_max, strict=True)])
     if study.meshcat is not None and run is not None:
-        files["recording"] = write_text(out / "replay.html", study.meshcat.StaticHtml())
+        from tsdtm_drake.outputs.animate import label_recording
+
+        lock, end = run.lockup_time, run.simulated_s
+        phases = [(0.0, lock, "deploying: the optimised winch command"), (lock, end + 1.0, "locked (winch stopped)")]
+        head = f"{summary['aperture_m']:g} m / {summary['units']} unit(s): {what} replayed in the full SAP Diagram, lock-up at {lock:.2f} s"
+        files["recording"] = write_text(out / "replay.html", label_recording(study.meshcat.StaticHtml(), head, phases, end))
     files = {k: Path(v).name for k, v in files.items()}
     write_json(out / "summary.json", summary | {"files": files})
     return files

@@ -20,13 +20,16 @@ That index-3 form (closure forces as first-order-hold inputs, phi = 0 at the kno
 "position"; it does not converge: the interpolated lambda is off the midpoint state's closure force and drives the
 tree between the knots. The default, "eliminated", computes lambda inside the system (EliminatedDynamics:
 Baumgarte-stabilised acceleration-level closures, input T only), with phi = 0 at the start; see docs/trajopt.md.
+"projected" adds phi = 0 and J_phi v = 0 at every knot, met through slack inputs in the constraint-force directions
+(q' = v + M^-1 J^T gamma, v' += M^-1 J^T mu): on the loop at the knots, but further off it between them.
 
 Limits are the reduced problem's, by the same `Limits` object: T_min <= T <= T_max at the knots (first-order hold:
 between them too), the tension starting at the stowed spring balance and its rate bound (if set), the reel speed
 -grad l . v, the optional post-speed cap, the chord hinges' closing speed at lock-up, and motion in the deploying
 direction. The motor-torque limit is not imposed (it needs the reel acceleration, i.e. v'); analyses/trajopt_full_coordinate.py
-reports whether it binds in the reduced optimum. The path limits are applied at the knots only (the reduced DC adds
-the collocation midpoints), and checked densely afterwards.
+reports whether it binds in the reduced optimum. The path limits are applied at the knots and at each interval's
+collocation point (the Hermite midpoint state, as the reduced DC does), and checked densely afterwards: at the knots
+alone the solver ran the reel 2.3x over its limit between them, where the drift off the loop absorbed it.
 
 Only for one unit: the ring's tree has 12x the coordinates and closure rows, and every collocation constraint
 is a Python AutoDiff evaluation of the plant with 2(nx + nu) + 1 derivatives, so the cost grows roughly with the
@@ -529,9 +532,10 @@ def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, ini
                  baumgarte_rate: float | None = None) -> tuple[DirectCollocation, FullCoordinateProblem]:
     """The full-coordinate DirectCollocation with its constraints and initial guess (see min_time_full).
 
-    closure_level "acceleration" (default): the closures hold at the start (phi = 0, at rest) and at every knot the
-    closure forces are the constraint forces of the state and tension, J_phi v' + (J_phi)' v = -2 a J_phi v - a^2 phi
-    (Baumgarte rate a, data): lambda is the index-1 DAE's, it cannot do work. "position": phi = 0 at every knot
+    closure_level "eliminated" (default): lambda eliminated inside the system (EliminatedDynamics, Baumgarte rate a:
+    `baumgarte_rate`, default the data's), phi = 0 at the start. "projected": also phi = 0 and J_phi v = 0 at every
+    knot through slack inputs. "acceleration": lambda an input, and at every knot the closure forces are the
+    constraint forces of the state and tension, J_phi v' + (J_phi)' v = -2 a J_phi v - a^2 phi. "position": phi = 0 at every knot
     (index 3); the solver then finds discrete motions 37 % faster than the reduced optimum, the closure forces
     driving the tree between the knots, and does not converge."""
     if closure_level not in LEVELS:

@@ -301,3 +301,64 @@ def test_motor_torque_output_is_the_torque_the_drum_felt(unit):
         moved = max(moved, abs(tau))
     assert moved > 0.3  # the cables (~9 N on the 50 mm drum) and the ramp do load the motor
     assert worst < 1e-9 * max(1.0, moved / r)
+
+
+def _one_step_tensions(unit, config, force_model: str, h: float = 0.04, s: float = 0.9, v: float = 0.05):
+    """The tension the rope applies over one plant step and the tension at the step's end (EA/U e1 + c de/dt from
+    the plant's new pose and the drum's new position), from the closed-loop pose at s with the cable at its
+    equilibrium stretch, the structure at rest and the drum reeling in at v."""
+    from dataclasses import replace
+
+    from pydrake.systems.analysis import Simulator
+
+    cfg = replace(config, cable=replace(config.cable, force_model=force_model))
+    builder = DiagramBuilder()
+    parts = add_deployment(builder, unit, cfg, time_step=h)
+    builder.Connect(builder.AddSystem(ConstantVectorSource([v])).get_output_port(), parts.winch_command)
+    sim = Simulator(builder.Build())
+    root = sim.get_mutable_context()
+    plant, pctx = parts.plant, parts.plant.GetMyMutableContextFromRoot(root)
+    for cid in parts.latches:
+        plant.SetConstraintActiveStatus(pctx, cid, False)
+    plant.SetPositions(pctx, parts.rp.q_from_geometry(s))
+    sub, rope = parts.system.GetMyContextFromRoot(root), parts.rope
+    rctx = rope.GetMyMutableContextFromRoot(root)
+    EA, routing, u0 = cfg.cable.axial_stiffness, cfg.cable.routing_length, rope.initial_free_length[0]
+    l0 = parts.port("cable_length").Eval(sub)[0]
+    free = (l0 + routing) / (1 + equilibrium_tension(unit, cfg, s) / EA)
+    x = rctx.get_discrete_state(0).get_value().copy()
+    x[0], x[1] = u0 - free, v
+    rctx.SetDiscreteState(0, x)
+    applied = parts.port("tension").Eval(sub)[0]
+    e0 = l0 + routing - free
+    sim.AdvanceTo(h)
+    free1 = u0 - rope.rope_state(rctx).drum_position
+    e1 = parts.port("cable_length").Eval(sub)[0] + routing - free1
+    m_ref = cfg.winch.inertia / cfg.winch.reel_radius**2
+    c = 2 * cfg.cable.damping_ratio * math.sqrt(EA / free1 * m_ref)
+    return applied, EA / free1 * e1 + c * (e1 - e0) / h
+
+
+def test_implicit_cable_applies_the_end_of_step_tension(unit, config):
+    """At a 40 ms step (omega h ~ 3 near lock-up) the implicit rope's tension is the one the plant's step ends with
+    (measured 0.16 %); the explicit rope's start-of-step tension misses it by 45 % (the drum reels 2 mm in the step
+    and the structure yields only part of it)."""
+    applied, end = _one_step_tensions(unit, config, "implicit")
+    assert applied == pytest.approx(end, rel=0.01)
+    applied, end = _one_step_tensions(unit, config, "explicit")
+    assert abs(applied - end) > 0.3 * end
+
+
+def test_implicit_cable_at_a_large_step_keeps_the_deployment_times(unit, config, run):
+    """Deployed by the implicit rope at 40 ms (the explicit one does not lock beyond ~15 ms), the lock-up and
+    intermediate times are the 10 ms run's within 0.5 % (measured +0.06 % / +0.1 %) and the deploying peak tension
+    within 1 % (measured +0.04 %); logging on whole steps, the simulator takes no steps between the plant's."""
+    from dataclasses import replace
+
+    cfg = replace(config, cable=replace(config.cable, force_model="implicit"))
+    big = run_deployment(build_deployment(unit, cfg, time_step=0.04), progress=False, kinematics=False).summary
+    ref = run[1].summary
+    assert big["deploy_time_s"] == pytest.approx(ref["deploy_time_s"], rel=0.005)
+    assert big["intermediate_time_s"] == pytest.approx(ref["intermediate_time_s"], rel=0.005)
+    assert big["peak_tension_deploy_N"] == pytest.approx(ref["peak_tension_deploy_N"], rel=0.01)
+    assert big["simulator_steps"] <= big["steps"] + 1

@@ -160,7 +160,10 @@ def cmd_animate(args) -> None:
 
 
 def cmd_deploy(args) -> None:
+    from dataclasses import replace
+
     from tsdtm_drake import progress
+    from tsdtm_drake.deployment.config import DeploymentConfig
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
     from tsdtm_drake.model.mechanism import Mechanism
     from tsdtm_drake.outputs.animate import prepare_meshcat, visual_radius
@@ -171,8 +174,13 @@ def cmd_deploy(args) -> None:
     spec = _spec(args)
     check_output_dir(args.output, OUT)
     mech = Mechanism(spec)
+    cfg = DeploymentConfig.load()
+    if args.cable_force is not None:
+        cfg = replace(cfg, cable=replace(cfg.cable, force_model=args.cable_force))
+    if args.time_step is not None and not 0 < args.time_step <= 0.1:
+        raise InputError("--time-step", f"must be > 0 and <= 0.1 s, got {args.time_step:g}")
     meshcat = None if args.no_recording else prepare_meshcat(mech)
-    dep = build_deployment(mech, speed=args.speed, gravity=args.gravity, meshcat=meshcat,
+    dep = build_deployment(mech, cfg, speed=args.speed, gravity=args.gravity, meshcat=meshcat, time_step=args.time_step,
                            visual_radius=0.0 if meshcat is None else visual_radius(mech))
     _warn(args)
     with progress.using(progress.Reporter()):
@@ -469,6 +477,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"winch reel speed, m/s (default {speed:g}, tsdtm_drake/data/deployment.json)")
     d.add_argument("--cycle", action="store_true", help="also stow again after lock-up (full cycle)")
     d.add_argument("--gravity", action="store_true", help="1 g ground test (default: orbit, no gravity)")
+    d.add_argument("--time-step", type=_finite_float, default=None,
+                   help=f"SAP plant step, s (default {load_deployment()['simulation']['time_step_s']:g}); above ~0.012 s only with "
+                        "--cable-force implicit")
+    d.add_argument("--cable-force", choices=["implicit", "explicit"], default=None,
+                   help="cable tension at the end (implicit) or the start (explicit) of each plant step "
+                        f"(default {load_deployment()['cable']['force_model']}); see docs/deployment.md")
     d.add_argument("--no-recording", action="store_true", help="skip the Meshcat HTML recording")
     d.add_argument("-o", "--output", required=True, help="output directory: summary.json, timeseries.csv, kinematics_unit0.csv, "
                    "kinematics_unit0.png, deployment_history.png, energy.png, deployment.html (unless --no-recording)")
@@ -633,7 +647,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.func(args)
     except InputError as e:
         param = e.parameter.split("/")[-1]  # "-o/--output" -> "--output": one spelling per option
-        param = param if param.startswith("-") else f"--{param}"
+        param = param if param.startswith("-") or ":" in param else "--" + param.replace("_", "-")  # a library name as its option
         _say_error(param, str(e).split(": ", 1)[1])
         return 2
     except SolveError as e:

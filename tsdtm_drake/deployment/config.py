@@ -31,6 +31,11 @@ class CableConfig:
     axial_stiffness: float  # EA, N
     damping_ratio: float
     routing_length: float  # m, constant-length run back to the winch
+    force_model: str  # "implicit" (tension at the end of each plant step) or "explicit" (at its start)
+
+    def __post_init__(self) -> None:
+        if self.force_model not in ("implicit", "explicit"):
+            raise InputError("deployment.json:cable.force_model", f"must be 'implicit' or 'explicit', got {self.force_model!r}")
 
 
 @dataclass(frozen=True)

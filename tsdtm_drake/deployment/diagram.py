@@ -21,7 +21,7 @@ from pydrake.systems.primitives import VectorLogSink
 
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.path import path_hinges, solve_fold, stowed_fold, unit_hinges
-from tsdtm_drake.deployment.rope import CableParams, CableRoute, RopeActuator, WinchParams
+from tsdtm_drake.deployment.rope import CableParams, CableResponse, CableRoute, RopeActuator, WinchParams
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.linkage import UnitConfig
 from tsdtm_drake.model.mechanism import Mechanism
@@ -110,25 +110,58 @@ def speed_profile(mech: Mechanism, cfg: DeploymentConfig, speed: float, samples:
     return lengths[order], np.array(cap)[order]
 
 
-def effective_mass(mech: Mechanism, rp: RingPlant, s: float = 0.0) -> float:
-    """Mass of the structure seen by one cable at deployment fraction s: 2 KE / (dl/dt)^2 / units along the motion.
+def _closed_loop(mech: Mechanism, s: float):
+    """Configuration and exact tangent at deployment fraction s (s = 1: just short of the dead centre)."""
+    ucfg = mech.unit.config(s) if s < 1 else mech.unit.solve(mech.unit.deployed_theta - DEAD_CENTRE_OFFSET)
+    return ucfg, mech.unit.tangent(ucfg)
 
-    The kinetic energy per unit theta rate is summed over the plant's bodies from their exact velocities
-    (Mechanism.body_velocities), i.e. v^T M v with v the generalized velocity of the closed-loop motion."""
-    ucfg = mech.unit.config(s)
-    rates = mech.unit.tangent(ucfg)
-    vel = mech.body_velocities(ucfg, rates)
+
+def _two_kinetic_energy(mech: Mechanism, rp: RingPlant, ctx, ucfg: UnitConfig, rates) -> float:
+    """v^T M v of the closed-loop motion per unit theta rate, summed over the plant's bodies (exact velocities)."""
     plant = rp.plant
-    ctx = plant.CreateDefaultContext()
-    plant.SetPositions(ctx, rp.q_from_geometry(s))
+    plant.SetPositions(ctx, rp.q_from_geometry(ucfg))
     two_ke = 0.0
-    for name, (w, v) in vel.items():
+    for name, (w, v) in mech.body_velocities(ucfg, rates).items():
         body = rp.body(name)
         R = plant.EvalBodyPoseInWorld(ctx, body).rotation()
         M = body.CalcSpatialInertiaInBodyFrame(ctx).ReExpress(R)  # about Bo, in world
         V = np.r_[w, v]
         two_ke += float(V @ M.CopyToFullMatrix6() @ V)
+    return two_ke
+
+
+def effective_mass(mech: Mechanism, rp: RingPlant, s: float = 0.0) -> float:
+    """Mass of the structure seen by one cable at deployment fraction s: 2 KE / (dl/dt)^2 / units along the motion."""
+    ucfg, rates = _closed_loop(mech, s)
+    two_ke = _two_kinetic_energy(mech, rp, rp.plant.CreateDefaultContext(), ucfg, rates)
     return two_ke / unit_cable_rate(mech, ucfg, rates.nodes) ** 2 / mech.n_units
+
+
+def cable_response(mech: Mechanism, rp: RingPlant, cfg: DeploymentConfig, samples: int = 61) -> CableResponse:
+    """The structure's yield to its cables along the per-unit cable length (latches open), for the implicit rope:
+    the inverse mass along l (2 KE / l'^2 from the plant's bodies), the hinge springs' force N T_eq and the hinge
+    dampers' N sum c (dfold/dl)^2, on a grid of the deployment fraction that crowds towards lock-up (where the
+    mass along l falls fastest)."""
+    k, free, c = cfg.springs.stiffness, cfg.springs.free_angle, cfg.springs.damping
+    unit0 = path_hinges(mech)
+    ctx = rp.plant.CreateDefaultContext()
+    rows = []
+    for s in np.sin(0.5 * np.pi * np.linspace(0.0, 1.0, samples)):
+        ucfg, rates = _closed_loop(mech, float(s))
+        dl = unit_cable_rate(mech, ucfg, rates.nodes)
+        folds = fold_angles_from_geometry(mech, mech.poses(ucfg), unit0)
+        dfold = fold_rates_from_geometry(mech, mech.body_velocities(ucfg, rates), unit0) / dl  # per m of cable
+        rows.append((unit_cable_length(mech, ucfg), dl * dl / _two_kinetic_energy(mech, rp, ctx, ucfg, rates),
+                     mech.n_units * float(np.sum(k * (free - folds) * dfold)), mech.n_units * float(np.sum(c * dfold**2))))
+    table = np.array(sorted(rows))
+    return CableResponse(*table.T)
+
+
+def explicit_step_limit(response: CableResponse, axial_stiffness: float, routing_length: float, cables: int) -> float:
+    """The largest plant step at which the explicit cable force is stable: omega h < 2, omega^2 the cables' stiffness
+    over the structure's mass along them (all cables move together: N EA/U / m_l), at its largest along the stroke."""
+    stiffness = axial_stiffness / (response.length + routing_length)
+    return 2.0 / math.sqrt(float(np.max(cables * stiffness * response.inv_mass)))
 
 
 @dataclass(frozen=True)
@@ -261,8 +294,18 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     c, w = cfg.cable, cfg.winch
     free0 = (plan.stowed_length + c.routing_length) / (1 + plan.stowed_tension / c.axial_stiffness)
     winch = WinchParams(w.reel_radius, w.inertia, w.torque_limit, w.speed_limit, w.speed_gain)
+    # the implicit tension needs the structure's yield along the cables, tabulated without gravity (whose force
+    # along the cables the table does not carry): with gravity the force stays explicit
+    response = cable_response(mech, rp, cfg) if dt > 0 and (c.force_model == "implicit" or dt > cfg.time_step) else None
+    if response is not None and (c.force_model == "explicit" or gravity):
+        limit = explicit_step_limit(response, c.axial_stiffness, c.routing_length, mech.n_units)
+        if dt > limit:
+            why = "with --gravity the cable force is explicit" if gravity else "the explicit cable force"
+            raise InputError("time_step", f"{dt:g} s: {why} is stable only below {limit:.4f} s for this ring "
+                                          f"(omega h < 2 on the structure's mass along the cables); use the implicit cable")
+        response = None
     rope = inner.AddNamedSystem("rope", RopeActuator(routes, CableParams(c.axial_stiffness, c.damping_ratio), winch,
-                                                     [free0] * len(routes), dt))
+                                                     [free0] * len(routes), dt, response))
     inner.Connect(plant.get_body_poses_output_port(), rope.GetInputPort("body_poses"))
     inner.Connect(plant.get_body_spatial_velocities_output_port(), rope.GetInputPort("body_spatial_velocities"))
     inner.Connect(rope.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
@@ -275,6 +318,12 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     system = builder.AddNamedSystem(name, inner.Build())
     body_index = rp.body_index
     return DeploymentParts(mech, cfg, plan, system, rp, rope, tuple(hs), tuple(rp.extra), body_index, FoldGauge(hs, body_index))
+
+
+def on_steps(period: float, step: float) -> float:
+    """`period` rounded to a whole number of plant steps (at least one; a continuous plant keeps it): an event between
+    two steps of a discrete plant makes the simulator stop there as well, which costs what a step costs."""
+    return step * max(1, round(period / step)) if step > 0 else period
 
 
 def add_standard_loggers(builder: DiagramBuilder, parts: DeploymentParts) -> dict[str, VectorLogSink]:
@@ -291,8 +340,9 @@ def add_standard_loggers(builder: DiagramBuilder, parts: DeploymentParts) -> dic
         builder.Connect(parts.port("reaction_forces"), reactions.get_input_port())
         signals.append(("joint_force", reactions.get_output_port(), a.load_log_period))
     signals.append(("tension", parts.port("tension"), a.load_log_period))
+    step = parts.plant.time_step()
     for n, port, period in signals:
-        log = builder.AddNamedSystem(f"log_{n}", VectorLogSink(port.size(), period))
+        log = builder.AddNamedSystem(f"log_{n}", VectorLogSink(port.size(), on_steps(period, step)))
         builder.Connect(port, log.get_input_port())
         loggers[n] = log
     return loggers

@@ -14,6 +14,18 @@ With ``time_step = 0`` the winch state is continuous (for Linearize and
 DirectCollocation); otherwise it is updated semi-implicitly at that period. A third state
 integrates the power -sum_k T_k dl_k/dt the cables put into the structure (for energy checks).
 
+With ``response`` (a discrete rope only) the tension is implicit in the plant's step: the tension applied over
+the step is the one at its end, T = EA/U (e + h de') + c de', with de' the stretch rate the step ends with. The
+structure's yield to the cables comes from `CableResponse` (the closed-loop mechanism has mobility 1, so along the
+per-unit cable length l: l'' = -sum_k T_k / m_l + (F_s - c_l l') / m_l, with m_l the structure's mass along l, F_s
+its spring force and c_l its damping, all tabulated from the plant and the geometry); each cable is taken to move its
+own unit's share m_l / N (exact for the ring's collective motion, and an over-estimate of the yield, which is stable,
+for the units' relative motion), so the tension is one division per cable. An explicit cable force is
+stable only while omega h < 2, omega = sqrt(EA / U / m_l) (1.3 at 10 ms near lock-up for one unit, 2.7 at 20 ms);
+the implicit one has no such limit. While a latch is engaged the structure does not yield (mobility 0): the rope's
+``locked`` parameter (set by the latch monitor with the plant's weld constraints) switches back to the explicit
+force, which is then stable (the drum is the only compliant side, and its speed loop is implicit).
+
 All cables are evaluated together (arrays over pulley points and runs), once per context through
 one cache entry (`CableKinematics`). Scalar-convertible (double and AutoDiffXd) through TemplateSystem.
 """
@@ -29,7 +41,7 @@ from pydrake.math import RigidTransform_
 from pydrake.multibody.math import SpatialForce_, SpatialVelocity_
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
 from pydrake.multibody.tree import BodyIndex
-from pydrake.systems.framework import LeafSystem_, ValueProducer
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 
@@ -54,6 +66,22 @@ class WinchParams:
 class CableParams:
     EA: float  # N
     damping_ratio: float
+
+
+@dataclass(frozen=True)
+class CableResponse:
+    """How the closed-loop structure yields to its cables while every latch is open, tabulated along the per-unit
+    cable length (ascending): l'' = inv_mass (spring_force - damping l' - sum_k T_k)."""
+
+    length: np.ndarray  # m, per-unit cable path length, ascending
+    inv_mass: np.ndarray  # 1/kg: one over the whole structure's mass along l (2 KE / l'^2)
+    spring_force: np.ndarray  # N: the hinge springs' force along l, all units (lengthening the cables)
+    damping: np.ndarray  # N s/m: the hinge dampers' along l, all units
+
+    def at(self, length: float) -> tuple[float, float, float]:
+        x = self.length
+        return (float(np.interp(length, x, self.inv_mass)), float(np.interp(length, x, self.spring_force)),
+                float(np.interp(length, x, self.damping)))
 
 
 @dataclass(frozen=True)
@@ -147,8 +175,13 @@ def RopeActuator_(T):
         speed_command (reel-in surface speed, m/s); outputs spatial_forces, tension,
         cable_length, paid_out_length, winch_state, motor_torque, cable_work."""
 
-        def _construct(self, routes, cable, winch, initial_free_length, time_step=0.0, converter=None):
+        def _construct(self, routes, cable, winch, initial_free_length, time_step=0.0, response=None, converter=None):
             LeafSystem_[T].__init__(self, converter)
+            if response is not None and not time_step > 0:
+                raise ValueError("an implicit cable (response) needs a discrete rope (time_step > 0)")
+            self.response = response
+            # the table is read at float lengths: scalar-converted copies (AutoDiffXd, symbolic) keep the explicit force
+            self._implicit = response is not None and T is float
             self.routes = tuple(routes)
             self.cable = cable
             self.winch = winch
@@ -171,6 +204,8 @@ def RopeActuator_(T):
             self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform_[T]()]))
             self._vels = self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity_[T]()]))
             self._cmd = self.DeclareVectorInputPort("speed_command", 1)
+            # 1 while a latch is engaged (the structure does not yield: explicit cable force); the latch monitor sets it
+            self._locked = self.DeclareNumericParameter(BasicVector_[T]([0.0])) if response is not None else None
             size = RopeState.size(n, self.time_step > 0)
             if self.time_step > 0:
                 self._state = self.DeclareDiscreteState(size)
@@ -180,7 +215,7 @@ def RopeActuator_(T):
             # the cable forces do not depend on the command (only the winch's update does): no feedthrough from it,
             # so a supervisor may read the cable outputs and drive the command
             state_and_kinematics = {self.input_port_ticket(self._poses.get_index()), self.input_port_ticket(self._vels.get_index()),
-                                    self.all_state_ticket()}
+                                    self.all_state_ticket(), self.all_parameters_ticket()}
             self._cache = self.DeclareCacheEntry(
                 "cable_kinematics", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_cache),
                 prerequisites_of_calc=state_and_kinematics)
@@ -197,7 +232,12 @@ def RopeActuator_(T):
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.routes, other.cable, other.winch, other.initial_free_length, other.time_step,
-                            converter=converter)
+                            other.response, converter=converter)
+
+        def set_locked(self, context, locked: bool) -> None:
+            """Tell an implicit rope whether a latch holds the structure (no-op for an explicit one)."""
+            if self._locked is not None:
+                context.get_mutable_numeric_parameter(self._locked).SetAtIndex(0, 1.0 if locked else 0.0)
 
         def rope_state(self, context) -> RopeState:
             if self.time_step > 0:
@@ -234,9 +274,27 @@ def RopeActuator_(T):
             rate = dl + st.drum_speed
             m_ref = self.winch.inertia / self.winch.reel_radius**2
             c = 2.0 * self.cable.damping_ratio * np.sqrt(stiff * m_ref)
-            raw = stiff * (lengths + L.routing - free) + c * rate
-            tensions = np.where(raw > 0, raw, 0.0 * raw)
+            stretch = lengths + L.routing - free
+            if self._implicit and context.get_numeric_parameter(self._locked).GetAtIndex(0) < 0.5:
+                tensions = self._implicit_tensions(stiff, c, stretch, rate, lengths, dl)
+            else:
+                raw = stiff * stretch + c * rate
+                tensions = np.where(raw > 0, raw, 0.0 * raw)
             return CableKinematics(lengths, tensions, tensions[L.run_cable][:, None] * u, -(tensions * dl).sum())
+
+        def _implicit_tensions(self, stiff, c, stretch, rate, lengths, dl) -> np.ndarray:
+            """The tensions at the end of the step, cable by cable: T = k e + (k h + c) de', with de' = rate + h (a_s -
+            T / m_u) and m_u the unit's share of the structure's mass along its cable. All cables together see the
+            whole mass (the ring's collective motion, exact); a cable alone is taken to move its unit alone. Near the
+            dead centre the units do decouple, and a single-unit yield shared over the ring (rank one) under-estimates
+            what one cable sees there by N and goes unstable; over-estimating a mode's yield stays stable."""
+            h, n = self.time_step, len(lengths)
+            inv_m, force, damping = self.response.at(float(np.mean(lengths)))
+            inv_unit = n * inv_m  # 1 / (m_l / N)
+            a_other = inv_unit * (force - damping * dl) / n  # per cable: its unit's springs and dampers
+            gain = stiff * h + c
+            tensions = (stiff * stretch + gain * (rate + h * a_other)) / (1.0 + gain * h * inv_unit)
+            return np.where(tensions > 0, tensions, 0.0)
 
         def _command(self, context):
             """Commanded drum surface speed, within the motor's speed limit."""

@@ -19,7 +19,7 @@ from pydrake.systems.primitives import VectorLogSink
 
 from tsdtm_drake import progress as progress_report
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import DeploymentParts, add_deployment, add_standard_loggers
+from tsdtm_drake.deployment.diagram import DeploymentParts, add_deployment, add_standard_loggers, on_steps
 from tsdtm_drake.deployment.kinematics import UnitKinematics
 from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, Phase, SupervisorState, SupervisorTargets, latch_monitor
 from tsdtm_drake.errors import SolveError
@@ -88,7 +88,8 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba
 
-        vis = MeshcatVisualizerParams(publish_period=cfg.analysis.recording_period, default_color=Rgba(0.7, 0.7, 0.7, 1))
+        vis = MeshcatVisualizerParams(publish_period=on_steps(cfg.analysis.recording_period, parts.plant.time_step()),
+                                      default_color=Rgba(0.7, 0.7, 0.7, 1))
         visualizer = MeshcatVisualizer.AddToBuilder(builder, parts.port("query_object"), meshcat, vis)
     return Deployment(parts, builder.Build(), sup, loggers, meshcat, visualizer)
 
@@ -129,7 +130,7 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     parts.set_stowed(root)
     sctx = dep.supervisor.GetMyMutableContextFromRoot(root)
     dep.supervisor.set_cycle(sctx, cycle)
-    monitor = latch_monitor(simulator, dep.supervisor, parts.plant, list(parts.latches))
+    monitor = latch_monitor(simulator, dep.supervisor, parts.plant, list(parts.latches), parts.rope)
     if dep.visualizer is not None:
         dep.visualizer.StartRecording(set_transforms_while_recording=False)
     with _reporter(progress).stage("deployment " + ("cycle" if cycle else "to lock-up"), total=halves * expected + seq.hold,

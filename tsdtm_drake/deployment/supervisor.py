@@ -188,13 +188,15 @@ class DeploymentSupervisor(LeafSystem):
         output.SetAtIndex(0, float(self.state(context).phase))
 
 
-def latch_monitor(simulator: Simulator, supervisor: DeploymentSupervisor, plant, latches: list):
+def latch_monitor(simulator: Simulator, supervisor: DeploymentSupervisor, plant, latches: list, rope=None):
     """A Simulator monitor that applies the supervisor's latch decision to the plant's weld constraints after every
     step, and ends the run when the sequence is done. The plant is only touched when the decision changes (the
-    monitor is the only writer of the latch status, so it compares against what it last applied)."""
+    monitor is the only writer of the latch status, so it compares against what it last applied). With ``rope``
+    (an implicit RopeActuator) it also tells the rope whether any latch holds the structure."""
     root = simulator.get_mutable_context()
     sctx = supervisor.GetMyContextFromRoot(root)
     pctx = plant.GetMyMutableContextFromRoot(root)
+    rctx = rope.GetMyMutableContextFromRoot(root) if rope is not None else None
     applied = [None]  # the latch tuple last applied; None: read from the plant at the first call
 
     def monitor(_context) -> EventStatus:
@@ -205,6 +207,8 @@ def latch_monitor(simulator: Simulator, supervisor: DeploymentSupervisor, plant,
             for cid, on in zip(latches, st.latched, strict=True):
                 if plant.GetConstraintActiveStatus(pctx, cid) != on:
                     plant.SetConstraintActiveStatus(pctx, cid, on)
+            if rctx is not None:
+                rope.set_locked(rctx, any(st.latched))
             applied[0] = st.latched
         return EventStatus.Succeeded()
 

@@ -21,7 +21,7 @@ from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import DeploymentParts, add_deployment, add_standard_loggers
+from tsdtm_drake.deployment.diagram import DeploymentParts, add_deployment, add_standard_loggers, on_steps
 from tsdtm_drake.deployment.run import Deployment
 from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, Phase, SupervisorTargets, latch_monitor
 from tsdtm_drake.errors import SolveError
@@ -92,7 +92,8 @@ def build_replay(mech, command: PiecewisePolynomial, config: DeploymentConfig | 
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba
 
-        vis = MeshcatVisualizerParams(publish_period=cfg.analysis.recording_period, default_color=Rgba(0.7, 0.7, 0.7, 1))
+        vis = MeshcatVisualizerParams(publish_period=on_steps(cfg.analysis.recording_period, parts.plant.time_step()),
+                                      default_color=Rgba(0.7, 0.7, 0.7, 1))
         visualizer = MeshcatVisualizer.AddToBuilder(builder, parts.port("query_object"), meshcat, vis)
     diagram: Diagram = builder.Build()
     return Deployment(parts, diagram, sup, loggers, meshcat, visualizer)
@@ -127,7 +128,7 @@ def simulate_full(mech, command: PiecewisePolynomial, fold_stowed: float, after_
     root = simulator.get_mutable_context()
     parts.set_stowed(root)
     sctx = dep.supervisor.GetMyContextFromRoot(root)
-    latches = latch_monitor(simulator, dep.supervisor, parts.plant, list(parts.latches))
+    latches = latch_monitor(simulator, dep.supervisor, parts.plant, list(parts.latches), parts.rope)
 
     def monitor(context) -> EventStatus:
         lock = dep.supervisor.state(sctx).event("lockup")

@@ -1,6 +1,7 @@
 """Cost per SAP step of the deployment plant, single tree against the spanning forest, and the full driver's speed.
 
     python analyses/bench_deploy.py [--units 1 12 24 48] [--steps 100] [--repeat 2] [--driver-time 10] [--accuracy]
+                                     [--implicit-steps 0.02 0.04]
 
 Plant part: the deployment plant (hinge springs, latch welds off, no cable) released at 60 % deployed and
 stepped at the default step; CPU ms per step (process time, best of --repeat, the two trees interleaved in
@@ -10,13 +11,16 @@ a 2 ms single-tree reference over the same window. Driver part (`--units` withou
 1 unit and the 12-unit ring from stowed over --driver-time simulated seconds, interleaved, the deployment plant
 and rope reeling at constant speed, the same with the standard loggers, and `run_deployment` (supervisor,
 latch monitor, loggers): CPU ms per step and the full driver's real-time factor per CPU second.
-Targets (issue 12): 12-unit driver >= 3x real time, one unit >= 50x, growth <= N^2 between 12 and 48.
+--implicit-steps adds the full driver with the implicit cable at larger plant steps (docs/deployment.md: the times hold,
+the lock-up transients do not). Targets (issue 12): 12-unit driver >= 3x real time, one unit >= 50x, growth <= N^2
+between 12 and 48.
 """
 
 import argparse
 import contextlib
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -39,6 +43,8 @@ parser.add_argument("--steps", type=int, default=100, help="SAP steps timed per 
 parser.add_argument("--repeat", type=int, default=2)
 parser.add_argument("--driver-time", type=float, default=10.0, help="simulated s of the full driver (0 skips it)")
 parser.add_argument("--accuracy", action="store_true")
+parser.add_argument("--implicit-steps", type=float, nargs="*", default=[0.02, 0.04],
+                    help="plant steps, s, at which the full driver also runs with the implicit cable (none: skip)")
 args = parser.parse_args()
 cfg = DeploymentConfig.load()
 dt = cfg.time_step
@@ -147,12 +153,14 @@ def cpu_per_step(sim: Simulator, window: float) -> float:
     return (time.process_time() - c0) * dt / window
 
 
-def full_driver(mech: Mechanism, window: float) -> float:
-    dep = build_deployment(mech)
+def full_driver(mech: Mechanism, window: float, step: float | None = None, force_model: str | None = None) -> float:
+    """CPU s per simulated s of run_deployment over the window (default step and cable force unless given)."""
+    config = cfg if force_model is None else replace(cfg, cable=replace(cfg.cable, force_model=force_model))
+    dep = build_deployment(mech, config, time_step=step)
     c0 = time.process_time()
     with contextlib.suppress(SolveError):  # not deployed after the window: expected, only timed
         run_deployment(dep, progress=False, max_time=window, kinematics=False)
-    return (time.process_time() - c0) * dt / window
+    return (time.process_time() - c0) / window
 
 
 if args.driver_time > 0:
@@ -165,6 +173,13 @@ if args.driver_time > 0:
         for _ in range(args.repeat):
             best["rope"] = min(best["rope"], cpu_per_step(driver_parts(mech, False), w))
             best["logs"] = min(best["logs"], cpu_per_step(driver_parts(mech, True), w))
-            best["full"] = min(best["full"], full_driver(mech, w))
+            best["full"] = min(best["full"], full_driver(mech, w) * dt)
+            for step in args.implicit_steps:
+                key = f"implicit {step * 1e3:g} ms"
+                best[key] = min(best.get(key, math.inf), full_driver(mech, w, step, "implicit"))
         print(f"{units:>5} {best['rope'] * 1e3:>10.3f} {best['logs'] * 1e3:>9.3f} {best['full'] * 1e3:>11.3f} "
               f"{(best['full'] - best['rope']) * 1e3:>19.3f} {dt / best['full']:>15.2f}x")
+        for step in args.implicit_steps:
+            cost = best[f"implicit {step * 1e3:g} ms"]
+            print(f"{'':>5} full driver, implicit cable at {step * 1e3:g} ms: {cost * step * 1e3:.3f} ms per step, "
+                  f"{1 / cost:.2f}x real time")

@@ -97,6 +97,9 @@ BAD = [
     (["deploy", "--units", "1", "-o", ""], "--output"), (["deploy", "--units", "1", "--speed", "0", "-o", "d"], "--speed"),
     (["deploy", "--units", "1", "--speed", "-0.1", "-o", "d"], "--speed"),
     (["deploy", "--units", "1", "--variant", "without-links", "-o", "d"], "--variant"),
+    (["deploy", "--units", "1", "--time-step", "0", "-o", "d"], "--time-step"),
+    (["deploy", "--units", "1", "--time-step", "0.03", "--no-recording", "-o", "d"], "--time-step"),  # explicit cable: unstable
+    (["deploy", "--units", "1", "--cable-force", "stiff", "-o", "d"], "--cable-force"),
     (["thermal", "--aperture", "-5", "-o", "d"], "--aperture"), (["thermal", "--units", "1", "-o", ""], "--output"),
     (["materials", "--segments", "0", "-o", "d"], "--segments"),
     (["report", "-o", ""], "--output"), (["nonsense"], None),

@@ -340,13 +340,13 @@ def _one_step_tensions(unit, config, force_model: str, h: float = 0.04, s: float
 
 
 def test_implicit_cable_applies_the_end_of_step_tension(unit, config):
-    """At a 40 ms step (omega h ~ 3 near lock-up) the implicit rope's tension is the one the plant's step ends with
-    (measured 0.16 %); the explicit rope's start-of-step tension misses it by 45 % (the drum reels 2 mm in the step
-    and the structure yields only part of it)."""
+    """At a 40 ms step (omega h ~ 7 near lock-up) the implicit rope's tension is the one the plant's step ends with
+    (measured 0.17 %); the explicit rope's start-of-step tension misses it by 19 % even at 10 ms (the drum reels
+    0.5 mm in the step and the structure yields only part of it) and is refused above 12 ms."""
     applied, end = _one_step_tensions(unit, config, "implicit")
     assert applied == pytest.approx(end, rel=0.01)
-    applied, end = _one_step_tensions(unit, config, "explicit")
-    assert abs(applied - end) > 0.3 * end
+    applied, end = _one_step_tensions(unit, config, "explicit", h=0.01)  # the largest step it is allowed (< 12 ms)
+    assert abs(applied - end) > 0.1 * end
 
 
 def test_implicit_cable_at_a_large_step_keeps_the_deployment_times(unit, config, run):

@@ -228,12 +228,21 @@ def test_sdf_structural_model_is_a_free_body_tree(tmp_path):
     assert plant.num_velocities() == 6 * n_free and plant.num_positions() == 7 * n_free
 
 
+def _terminal_sigint() -> None:
+    """In the child: SIGINT as a terminal's process has it. A shell's background job (`cmd &`, nohup) starts with
+    SIGINT ignored, which the child would inherit, and Python then installs no KeyboardInterrupt handler."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_during_deployment(tmp_path):
     """SIGINT a few seconds into `tsdtm deploy`: one line, exit 130, no result directory and no partial one."""
     out = tmp_path / "run"
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
     proc = subprocess.Popen([sys.executable, "-m", "tsdtm_drake.cli", "deploy", "--units", "1", "--cycle", "--no-recording", "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
+                                preexec_fn=_terminal_sigint)
     time.sleep(6.0)  # past the imports and the plant build, inside the simulation (the cycle takes longer)
     assert proc.poll() is None, "the deployment finished before it could be interrupted"
     proc.send_signal(signal.SIGINT)

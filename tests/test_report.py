@@ -115,6 +115,14 @@ def test_progress_eta_from_the_rate_so_far():
     assert "2/10" in st.line() and "ETA 16 s" in st.line()
 
 
+def _terminal_sigint() -> None:
+    """In the child: SIGINT as a terminal's process has it. A shell's background job (`cmd &`, nohup) starts with
+    SIGINT ignored, which the child would inherit, and Python then installs no KeyboardInterrupt handler."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_during_a_report_leaves_nothing(tmp_path: Path):
     """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) while a report's workers run: one line
     'tsdtm: interrupted', exit 130, no traceback from the parent or a worker, and no output folder (the run made it)."""
@@ -127,7 +135,8 @@ def test_ctrl_c_during_a_report_leaves_nothing(tmp_path: Path):
     out = tmp_path / "rep"
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
     proc = subprocess.Popen([sys.executable, "-m", "tsdtm_drake.cli", "report", "--units", "3", "--only", "modal,mobility", "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path, start_new_session=True,
+                                preexec_fn=_terminal_sigint)
     t0 = time.perf_counter()
     while not (out.is_dir() and list(out.glob(".staging-*"))) and time.perf_counter() - t0 < 60 and proc.poll() is None:
         time.sleep(0.1)

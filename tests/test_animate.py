@@ -63,3 +63,34 @@ def test_recordings_draw_tubes_thick_enough_to_see_and_keep_the_model():
     a, b = load_plant(mech, sdf_text=sdf).plant, load_plant(mech, sdf_text=thick).plant
     assert a.num_positions() == b.num_positions()
     assert abs(a.CalcTotalMass(a.CreateDefaultContext()) - b.CalcTotalMass(b.CreateDefaultContext())) < 1e-12
+
+
+def _projected(points, eye, target):
+    """Points in the picture: (horizontal / (aspect tan half-fov), vertical / tan half-fov) per unit depth; +-1 = frame edge."""
+    import math
+
+    import numpy as np
+
+    fwd = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    v = points - eye
+    t = math.tan(animate._HALF_FOV)
+    return (v @ right) / (v @ fwd) / (animate._ASPECT * t), (v @ up) / (v @ fwd) / t
+
+
+def test_camera_frames_the_recorded_poses_centred_and_whole():
+    """Default framing (all recordings): every tube end at stowed, half-way and deployed is inside the picture, the
+    picture is centred both ways, and the tighter direction fills it to 1/margin (one tall unit and a flat 12-unit ring;
+    the former bounding-box framing cut off the stowed unit's top and left the unit left of centre)."""
+    import numpy as np
+
+    for units in (1, 12):
+        mech = Mechanism(RingSpec(units=units, aperture=25.0))
+        pts = np.vstack([animate.tube_ends(mech, s) for s in (0.0, 0.5, 1.0)])
+        eye, target = animate.camera_pose(pts, margin=1.1)
+        x, y = _projected(pts, eye, target)
+        assert max(np.abs(x).max(), np.abs(y).max()) < 1.0
+        assert abs(x.max() + x.min()) < 1e-9 and abs(y.max() + y.min()) < 1e-9
+        assert max(x.max(), y.max()) > 0.85  # ~1/1.1 at the binding edge

@@ -131,6 +131,23 @@ def test_reduced_model_matches_the_full_sap_simulation(unit, model):
     assert dT.max() < 0.015 * full.tension.max()  # measured 0.66 % (issue: 3 %)
 
 
+def test_reduced_model_follows_todays_profile(unit, model):
+    """Today's profile (the supervisor's stretched S-curve start and post-speed cap) drives the full SAP Diagram; its
+    command, logged every step, drives the reduced model open-loop. Over the first 6 s s(t) agrees within 0.1 % of the
+    travel: the full run's s is read from the state at every step (the 50 ms log put some samples a step ahead, 0.24 %)."""
+    horizon = 6.0
+    full = simulate_full(unit, None, model.fold_stowed, horizon=horizon)
+    assert full.command.shape == full.load_time.shape and 0.0 < full.command.max() < 0.1  # still in the soft start
+    cmd = PiecewisePolynomial.ZeroOrderHold(full.load_time, full.command.reshape(1, -1))
+    red = simulate_reduced(model, cmd, horizon=horizon)
+    travelled = float(full.s.max())
+    assert travelled > 0.05 * model.s_end
+    ds = np.abs(np.interp(full.time, red.time, red.s) - full.s)
+    assert ds.max() < 1e-3 * travelled  # measured 0.035 % (issue: 1 %)
+    dT = np.abs(np.interp(full.load_time, red.time, red.tension) - full.tension)
+    assert dT.max() < 0.005 * full.tension.max()  # measured 0.13 % (issue: 3 %)
+
+
 def test_reduced_winch_saturates_like_the_full_winch(unit, model):
     """With the motor's torque limit at 25 N per cable (below the 73 N a hard start asks for) the reduced model holds the
     tension at that limit with the drum behind its command, and follows the full SAP Diagram (whose winch clips the torque)

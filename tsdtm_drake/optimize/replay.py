@@ -47,6 +47,7 @@ class Run:
     max_closure_residual_m: float = math.nan
     wall_s: float = math.nan
     simulated_s: float = math.nan
+    command: np.ndarray | None = None  # the winch command on load_time (reel-in surface speed, m/s)
 
     def deploying(self) -> np.ndarray:
         """Mask of the load samples up to lock-up (all of them when the run did not lock)."""
@@ -68,26 +69,37 @@ class LimitSwitch(LeafSystem):
         output.SetFromVector(self.GetInputPort("profile" if deploying else "sequence").Eval(context))
 
 
-def build_replay(mech, command: PiecewisePolynomial, config: DeploymentConfig | None = None, meshcat=None,
+def build_replay(mech, command: PiecewisePolynomial | None, config: DeploymentConfig | None = None, meshcat=None,
                  visual_radius: float = 0.0) -> Deployment:
     """The deployment Diagram with `command` (reel-in surface speed, m/s, over time) on its winch_command port
+    (None: the supervisor's own, today's profile), the command logged at every step beside the standard loggers
     (tubes drawn at least `visual_radius` thick in a recording)."""
     cfg = DeploymentConfig.load() if config is None else config
     builder = DiagramBuilder()
     parts: DeploymentParts = add_deployment(builder, mech, cfg, visual_radius=visual_radius)
     plan = parts.plan
-    targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length)
+    # watch_length as the deployment driver passes it: the folds are read only near lock-up (the same decisions)
+    targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length, plan.watch_length)
     sup = builder.AddNamedSystem("supervisor", DeploymentSupervisor(cfg.sequence, targets, parts.gauge, cfg.latch.engage_angle,
                                                                     mech.n_units, parts.plant.time_step()))
     for port in ("body_poses", "cable_length", "tension", "paid_out_length"):
         builder.Connect(parts.port(port), sup.GetInputPort(port))
-    source = builder.AddNamedSystem("optimised_command", TrajectorySource(command))
-    switch = builder.AddNamedSystem("limit_switch", LimitSwitch())
-    builder.Connect(source.get_output_port(), switch.GetInputPort("profile"))
-    builder.Connect(sup.GetOutputPort("winch_command"), switch.GetInputPort("sequence"))
-    builder.Connect(sup.GetOutputPort("phase"), switch.GetInputPort("phase"))
-    builder.Connect(switch.get_output_port(), parts.winch_command)
+    winch_command = sup.GetOutputPort("winch_command")
+    if command is not None:
+        source = builder.AddNamedSystem("optimised_command", TrajectorySource(command))
+        switch = builder.AddNamedSystem("limit_switch", LimitSwitch())
+        builder.Connect(source.get_output_port(), switch.GetInputPort("profile"))
+        builder.Connect(winch_command, switch.GetInputPort("sequence"))
+        builder.Connect(sup.GetOutputPort("phase"), switch.GetInputPort("phase"))
+        winch_command = switch.get_output_port()
+    builder.Connect(winch_command, parts.winch_command)
     loggers = add_standard_loggers(builder, parts)
+    command_log = builder.AddNamedSystem("log_command", VectorLogSink(1, cfg.analysis.load_log_period))
+    builder.Connect(winch_command, command_log.get_input_port())
+    # the plant's state at every step as well: a log period that is not the step (the standard 50 ms) samples some
+    # steps a float rounding after the plant's update and records the next step's state (s one step ahead)
+    step_log = builder.AddNamedSystem("log_state_every_step", VectorLogSink(parts.port("state").size(), cfg.analysis.load_log_period))
+    builder.Connect(parts.port("state"), step_log.get_input_port())
     visualizer = None
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba
@@ -96,7 +108,9 @@ def build_replay(mech, command: PiecewisePolynomial, config: DeploymentConfig | 
                                       default_color=Rgba(0.7, 0.7, 0.7, 1))
         visualizer = MeshcatVisualizer.AddToBuilder(builder, parts.port("query_object"), meshcat, vis)
     diagram: Diagram = builder.Build()
-    return Deployment(parts, diagram, sup, loggers, meshcat, visualizer)
+    dep = Deployment(parts, diagram, sup, loggers, meshcat, visualizer)
+    dep.command_log, dep.step_log = command_log, step_log  # beside, not in, the standard loggers (the metrics read those)
+    return dep
 
 
 def _series(dep: Deployment, root) -> dict[str, np.ndarray]:
@@ -104,21 +118,28 @@ def _series(dep: Deployment, root) -> dict[str, np.ndarray]:
     parts = dep.parts
     plant = parts.plant
     ctx = plant.CreateDefaultContext()
-    log = {k: dep.loggers[k].FindLog(root) for k in ("state", "tension", "winch", "motor_torque")}
-    t = log["state"].sample_times()
+    log = {k: dep.loggers[k].FindLog(root) for k in ("tension", "winch", "motor_torque")}
+    log["command"] = dep.command_log.FindLog(root)
+    a = parts.config.analysis
+    every = max(1, round(a.log_period / a.load_log_period))  # s at the standard log period, from the step-aligned log
+    steps = dep.step_log.FindLog(root)
+    t = steps.sample_times()[::every]
     folds = []
-    for x in log["state"].data().T:
+    for x in steps.data()[:, ::every].T:
         plant.SetPositionsAndVelocities(ctx, x)
         folds.append(float(np.max(np.abs(parts.gauge(plant.get_body_poses_output_port().Eval(ctx))))))
     tension = log["tension"].data()
     return {"time": t, "fold": np.array(folds), "load_time": log["tension"].sample_times(), "tension_min": tension.min(axis=0),
-            "tension_max": tension.max(axis=0), "reel_speed": log["winch"].data()[1], "motor_torque": log["motor_torque"].data()[0]}
+            "tension_max": tension.max(axis=0), "reel_speed": np.interp(t, log["winch"].sample_times(), log["winch"].data()[1]),
+            "motor_torque": np.interp(t, log["motor_torque"].sample_times(), log["motor_torque"].data()[0]),
+            "command": log["command"].data()[0]}
 
 
-def simulate_full(mech, command: PiecewisePolynomial, fold_stowed: float, after_lock: float = 1.0, horizon: float | None = None,
+def simulate_full(mech, command: PiecewisePolynomial | None, fold_stowed: float, after_lock: float = 1.0, horizon: float | None = None,
                   meshcat=None, config: DeploymentConfig | None = None, visual_radius: float = 0.0) -> Run:
-    """Drive the full Diagram with command(t) from stowed: to `horizon` if given (lock-up not needed), else until
-    `after_lock` s after lock-up (SolveError if the ring has not locked by the command's end + the sequence's margin).
+    """Drive the full Diagram with command(t) (None: today's profile, the supervisor's) from stowed: to `horizon` if
+    given (lock-up not needed), else until `after_lock` s after lock-up (SolveError if the ring has not locked by the
+    command's end + the sequence's margin; today's profile: by the deployment driver's limit).
     `fold_stowed` maps the largest fold to the path coordinate s = fold_stowed - fold."""
     from tsdtm_drake.deployment.metrics import metrics
 
@@ -137,7 +158,12 @@ def simulate_full(mech, command: PiecewisePolynomial, fold_stowed: float, after_
         return latches(context)
 
     simulator.set_monitor(monitor)
-    max_time = command.end_time() + seq.max_time_margin if horizon is None else float(horizon)
+    if horizon is not None:
+        max_time = float(horizon)
+    elif command is None:
+        max_time = seq.max_time_factor * dep.plan.profile_stroke_time + seq.max_time_margin
+    else:
+        max_time = command.end_time() + seq.max_time_margin
     if dep.visualizer is not None:
         dep.visualizer.StartRecording(set_transforms_while_recording=False)
     wall0 = time.perf_counter()
@@ -160,7 +186,7 @@ def simulate_full(mech, command: PiecewisePolynomial, fold_stowed: float, after_
         residual = max(parts.rp.closure_residual(parts.plant_context(root)), 0.0)
     s = fold_stowed - S["fold"]
     return Run(S["time"], s, np.gradient(s, S["time"]), S["load_time"], S["tension_min"], S["tension_max"], S["reel_speed"],
-               S["motor_torque"], lock, shock, residual, wall, root.get_time())
+               S["motor_torque"], lock, shock, residual, wall, root.get_time(), S["command"])
 
 
 def simulate_reduced(model: ReducedModel, command: PiecewisePolynomial, horizon: float | None = None, accuracy: float = 1e-6,

@@ -34,27 +34,76 @@ def _shared_meshcat() -> Meshcat:
     return _meshcat
 
 
-def _set_camera(meshcat: Meshcat, mech: Mechanism, points: np.ndarray | None = None, margin: float = 1.3) -> None:
-    """Look down obliquely at the centre of `points` (world positions the recording will show; default: the linkage's
-    tube ends at three states) from far enough to frame them all."""
-    pts = points if points is not None else np.array([x for s in (0.0, 0.5, 1.0) for name, p in mech.poses(s, anchor="base").items()
-                                                      for x in (p.p, p.p + p.R[:, 0] * mech.bodies[name].length)])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    centre = (lo + hi) / 2
-    radius = max(float(np.linalg.norm(hi - lo)) / 2, 1.0)
-    # ~1.3 bounding radii keeps the whole ring inside Meshcat's default 75 deg vertical field of view.
-    eye = centre + margin * radius * np.array([0.55, -0.65, 0.52])
-    meshcat.SetCameraPose(eye, centre)
+def tube_ends(mech: Mechanism, s: float) -> np.ndarray:
+    """World positions of both ends of every drawn tube at deployment fraction s (post 0 fixed, as the plant welds
+    it), as the SDF draws them: a link from its origin along its x axis, a post along its z axis about its centre
+    of mass, a collar along its z axis about its origin."""
+    out = []
+    for name, pose in mech.poses(s, anchor="base").items():
+        b = mech.bodies[name]
+        if b.kind == "link":
+            out += [pose.p, pose.p + pose.R[:, 0] * b.length]
+        else:
+            mid = pose.p + pose.R[:, 2] * (b.com[2] if b.kind == "post" else 0.0)
+            out += [mid - pose.R[:, 2] * b.length / 2, mid + pose.R[:, 2] * b.length / 2]
+    return np.array(out)
+
+
+_VIEW = np.array([0.55, -0.65, 0.52])  # camera direction from the target: oblique, from above
+_HALF_FOV = math.radians(75.0) / 2  # Meshcat's default vertical field of view
+_ASPECT = 4 / 3  # the narrowest frame assumed (the snapshots' 1200 x 900; browser windows are wider)
+
+
+def _view_axes() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(forward, right, up) unit vectors of the camera looking along -_VIEW with world z up."""
+    fwd = -_VIEW / np.linalg.norm(_VIEW)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    return fwd, right, np.cross(right, fwd)
+
+
+def camera_pose(points: np.ndarray, margin: float = 1.1) -> tuple[np.ndarray, np.ndarray]:
+    """(eye, target) looking along -_VIEW at these world positions: the nearest eye at which every point lies inside
+    the view's frustum (vertical field _HALF_FOV, horizontal _ASPECT times wider) with the picture centred in both
+    directions, then `margin` times as far. (Aiming at the bounding box's centre does not centre a perspective
+    picture: the near end of a tall stowed unit was cut off; a bounding sphere frames a flat ring loosely.)"""
+    pts = np.asarray(points, dtype=float)
+    fwd, right, up = _view_axes()
+    depth = pts @ fwd
+    axes = ((up, math.tan(_HALF_FOV)), (right, _ASPECT * math.tan(_HALF_FOV)))
+    tight = math.inf
+    for axis, tan in axes:
+        # a point is inside when |x - x_eye| <= tan (depth - depth_eye): tight against the extreme point on each side
+        x = pts @ axis
+        tight = min(tight, -(float(np.max(x - tan * depth)) + float(np.max(-x - tan * depth))) / (2 * tan))
+    eye_depth = tight - (margin - 1) * max(float(np.mean(depth)) - tight, 1.0)
+    lateral = []
+    for axis, _ in axes:  # centre the picture at that depth: the lateral eye offset where both sides reach equally far
+        x, lo, hi = pts @ axis, float(np.min(pts @ axis)), float(np.max(pts @ axis))
+        for _ in range(60):  # bisection: the right side's reach falls and the left's grows with the offset
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if np.max((x - mid) / (depth - eye_depth)) > np.max((mid - x) / (depth - eye_depth)) else (lo, mid)
+        lateral.append(0.5 * (lo + hi))
+    eye = lateral[0] * up + lateral[1] * right + eye_depth * fwd
+    return eye, eye + (float(np.mean(depth)) - eye_depth) * fwd
+
+
+def _set_camera(meshcat: Meshcat, mech: Mechanism, points: np.ndarray | None = None, margin: float = 1.1) -> None:
+    """Frame `points` (world positions the recording will show; default: the tube ends at stowed, half-way and
+    deployed) with camera_pose."""
+    pts = points if points is not None else np.vstack([tube_ends(mech, s) for s in (0.0, 0.5, 1.0)])
+    meshcat.SetCameraPose(*camera_pose(pts, margin))
     meshcat.SetProperty("/Background/<object>", "top_color", [0.93, 0.95, 0.98])
     meshcat.SetProperty("/Background/<object>", "bottom_color", [0.62, 0.68, 0.76])
 
 
-def frame_camera(meshcat: Meshcat, mech: Mechanism, points: np.ndarray, margin: float = 1.7) -> None:
-    """Point the camera at the centre of these world positions (e.g. a plant's body origins), far enough to see them all."""
+def frame_camera(meshcat: Meshcat, mech: Mechanism, points: np.ndarray, margin: float = 1.25) -> None:
+    """Point the camera at the centre of these world positions (e.g. a plant's body origins), far enough to see them all
+    (the default margin leaves room for the tubes beyond their origins)."""
     _set_camera(meshcat, mech, np.asarray(points), margin)
 
 
-def prepare_meshcat(mech: Mechanism, points: np.ndarray | None = None, margin: float = 1.3) -> Meshcat:
+def prepare_meshcat(mech: Mechanism, points: np.ndarray | None = None, margin: float = 1.1) -> Meshcat:
     """The shared headless Meshcat, cleared, without grid and axes, camera framing this ring (or `points`, world positions)."""
     meshcat = _shared_meshcat()
     # The server outlives each call: clear the previous scene and animation so recordings never mix.
@@ -82,7 +131,7 @@ def record_sweep(mech: Mechanism, path: str | Path, frames: int = 60, duration: 
 
     rp = load_plant(mech, closure="constraint", with_scene_graph=True, visual_radius=visual_radius(mech))
     ss = [0.5 * (1.0 - math.cos(2.0 * math.pi * k / (frames - 1))) for k in range(frames)]
-    meshcat = prepare_meshcat(mech, _body_origins(rp, ss), margin=1.7)
+    meshcat = prepare_meshcat(mech, np.vstack([tube_ends(mech, x) for x in sorted(set(ss))[:: max(1, frames // 12)] + [1.0]]))
     params = MeshcatVisualizerParams(default_color=Rgba(0.7, 0.7, 0.7, 1.0))
     # Frame rate of the recording = frames / duration, so each ForcedPublish lands on its own keyframe.
     params.publish_period = duration / (frames - 1)
@@ -108,21 +157,6 @@ def record_sweep(mech: Mechanism, path: str | Path, frames: int = 60, duration: 
                            duration)
     out = write_text(path, text, "output")
     return {"path": str(out), "frames": frames, "duration_s": float(duration), "bytes": out.stat().st_size}
-
-
-def _body_origins(rp, fractions: list[float]) -> np.ndarray:
-    """World positions of every body origin of the plant at (up to six of) these deployment fractions: what the camera
-    must frame (origins sit at tube ends or centres, so the camera keeps a margin)."""
-    from pydrake.multibody.tree import BodyIndex
-
-    plant = rp.plant
-    ctx = plant.CreateDefaultContext()
-    picked = sorted(set(fractions))
-    out = []
-    for s in picked[:: max(1, len(picked) // 6)] + [picked[-1]]:
-        plant.SetPositions(ctx, rp.q_from_geometry(s))
-        out += [plant.EvalBodyPoseInWorld(ctx, plant.get_body(BodyIndex(i))).translation() for i in range(1, plant.num_bodies())]
-    return np.array(out)
 
 
 def label_recording(static_html: str, title: str, phases: list[tuple[float, float, str]], duration: float) -> str:

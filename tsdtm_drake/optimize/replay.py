@@ -94,11 +94,12 @@ def build_replay(mech, command: PiecewisePolynomial | None, config: DeploymentCo
         winch_command = switch.get_output_port()
     builder.Connect(winch_command, parts.winch_command)
     loggers = add_standard_loggers(builder, parts)
-    command_log = builder.AddNamedSystem("log_command", VectorLogSink(1, cfg.analysis.load_log_period))
+    every_step = on_steps(cfg.analysis.load_log_period, parts.plant.time_step())
+    command_log = builder.AddNamedSystem("log_command", VectorLogSink(1, every_step))
     builder.Connect(winch_command, command_log.get_input_port())
     # the plant's state at every step as well: a log period that is not the step (the standard 50 ms) samples some
     # steps a float rounding after the plant's update and records the next step's state (s one step ahead)
-    step_log = builder.AddNamedSystem("log_state_every_step", VectorLogSink(parts.port("state").size(), cfg.analysis.load_log_period))
+    step_log = builder.AddNamedSystem("log_state_every_step", VectorLogSink(parts.port("state").size(), every_step))
     builder.Connect(parts.port("state"), step_log.get_input_port())
     visualizer = None
     if meshcat is not None:
@@ -120,8 +121,8 @@ def _series(dep: Deployment, root) -> dict[str, np.ndarray]:
     ctx = plant.CreateDefaultContext()
     log = {k: dep.loggers[k].FindLog(root) for k in ("tension", "winch", "motor_torque")}
     log["command"] = dep.command_log.FindLog(root)
-    a = parts.config.analysis
-    every = max(1, round(a.log_period / a.load_log_period))  # s at the standard log period, from the step-aligned log
+    a, h = parts.config.analysis, plant.time_step()
+    every = max(1, round(on_steps(a.log_period, h) / on_steps(a.load_log_period, h)))  # s at the standard log period
     steps = dep.step_log.FindLog(root)
     t = steps.sample_times()[::every]
     folds = []

@@ -17,14 +17,14 @@ import math
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.optimize.design import RingDesign, best_over_units, correct_to_verified, paper_designs, solution_row, solve
 from tsdtm_drake.outputs.design import write_design_outputs
-from tsdtm_drake.outputs.io import write_csv
+from tsdtm_drake.outputs.io import write_csv, write_json
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("-o", "--output", default="out/design")
 parser.add_argument("--units", type=int, nargs="+", default=[20, 24])
 parser.add_argument("--segments", type=int, default=4)
 parser.add_argument("--verify-segments", type=int, default=16)
-parser.add_argument("--max-corrections", type=int, default=3)
+parser.add_argument("--max-corrections", type=int, default=5)
 parser.add_argument("--pareto-units", type=int, nargs="+", default=[20, 24, 28])
 parser.add_argument("--pareto-f", type=float, nargs="+", default=[0.05, 0.1, 0.15, 0.2, 0.3])
 parser.add_argument("--aperture", type=float, default=25.0)
@@ -103,7 +103,10 @@ if "pareto" not in args.skip:
             try:
                 s = correct_to_verified(d, solve(d, f_min=f, v0=v0, fix_geometry=True), args.verify_segments, args.max_corrections, f_min=f)
                 row.update({"mass_kg": round(float(s.responses.mass), 3), f"f1_k{args.verify_segments}_hz": s.verified["frequencies_hz"][0],
-                            "meets_f_min_verified": s.verified["meets_f_min"], "corrections": len(s.verified["corrections"]) - 1,
+                            "meets_f_min_verified": s.verified["meets_f_min"], "within_tolerance": s.verified["within_tolerance"],
+                            "corrections": len(s.verified["corrections"]) - 1, "stop": s.verified["stop"],
+                            "max_violation": s.max_violation, "load_errors": " ".join(f"{x:.2g}" for x in s.load_errors),
+                            "euler_margin_min": round(float(s.responses.euler_margin.min()), 6),
                             "status": s.status, "time_s": round(s.solve_time_s, 1), "active": "; ".join(s.active),
                             "requirement_sqp_hz": round(float(s.verified["requirement_sqp_hz"]), 6),
                             "steps": "; ".join(f"{c['requirement_sqp_hz']:.5g} Hz -> {c['mass_kg']:.2f} kg, "
@@ -116,6 +119,8 @@ if "pareto" not in args.skip:
             pareto_rows.append(row)
             print(f"pareto {row}", flush=True)
             write_pareto_csv()  # after every point: a stopped sweep keeps the points it finished
+            if "mass_kg" in row:
+                write_json(f"{args.output}/pareto_N{n}_f{f:g}.json", s.as_dict())
     result["pareto"] = {str(k): v for k, v in pareto.items()}
 out = write_design_outputs(args.output, result, rows, best.history if best else None, pareto or None)
 if pareto_rows:

@@ -207,21 +207,22 @@ def test_resized_structure_is_the_affine_model(tmp_path):
 
 def test_correction_meets_f_min_on_the_finer_model():
     """The k = 3 optimum, re-solved with a raised requirement (secant on the k = 6 shortfall), meets f_min on the k = 6
-    model (slender tubes: the coarse optimum is 15 % short there; measured: 2 corrections, 0.50028 Hz for 0.5 Hz + 0.1 %)."""
+    model within the accepted band (the coarse optimum is 4 % short there; measured: 2 corrections, the first 0.51 %
+    over the band's 0.5 %, then 0.50051 Hz for 0.5 Hz + 0.1 %)."""
     from tsdtm_drake.optimize.design import correct_to_verified, solve
 
     d = _small_ring_design(segments=3)
     d.data["fairing"]["height_m"] = 50.0  # a three-unit ring stows tall; the fairing is not what this test is about
-    coarse = solve(d, f_min=0.5, fix_geometry=True, max_load_updates=1)
+    coarse = solve(d, f_min=0.5, fix_geometry=True)
     assert coarse.responses.freq[0] == pytest.approx(0.5, rel=1e-4)
-    sol = correct_to_verified(d, coarse, 6, f_min=0.5, fix_geometry=True, max_load_updates=1)
+    sol = correct_to_verified(d, coarse, 6, f_min=0.5, fix_geometry=True)
     steps = sol.verified["corrections"]
     assert steps[0]["frequencies_verified_hz"][0] < 0.5 * 0.99  # the coarse optimum falls short on the finer model
-    assert sol.verified["meets_f_min"] and sol.verified["segments"] == 6
+    assert sol.verified["meets_f_min"] and sol.verified["within_tolerance"] and sol.verified["segments"] == 6
     assert 0.5 <= sol.verified["frequencies_hz"][0] < 0.5 * 1.005
     assert sol.responses.mass > coarse.responses.mass
     assert len(steps) <= 3  # secant steps: a fixed ratio alone converged linearly (x 0.3 per step) and took > 5 here
-    assert steps[-1]["requirement_sqp_hz"] > 0.5 * 1.15  # the SQP model had to be asked for > 15 % more
+    assert steps[-1]["requirement_sqp_hz"] > 0.5 * 1.03  # the SQP model had to be asked for > 3 % more
 
 
 def test_candidate_materials():
@@ -252,3 +253,113 @@ def test_tied_design_space():
     assert np.all(v[:, 2::2] == x[:, [2]]) and np.all(v[:, 3::2] == x[:, [3]])
     assert np.all(x[:, 2] / x[:, 3] <= d.data["manufacturing"]["d_over_t_max"] * (1 + 1e-12))
     assert np.all((x >= sp.lo) & (x <= sp.hi))
+
+
+def _fake_correction(monkeypatch, f_fine, q_max=np.inf):
+    """correct_to_verified on a stand-in model: the 'SQP' for requirement q returns the design v = [q] (mass 1000 q, coarse
+    f1 = q) and the 'fine model' gives f_fine(q); the SQP is infeasible above q_max (its least-infeasible point q_max)."""
+    from types import SimpleNamespace
+
+    from tsdtm_drake.errors import InputError
+    from tsdtm_drake.optimize import design as dm
+
+    def sol_at(q):
+        r = SimpleNamespace(mass=1000.0 * q, freq=np.array([q]))
+        return dm.Solution("min-mass", 20, np.array([q]), r, "fake", "optimal", 1, None, 1, 0.0, [], [])
+
+    def solve(design, f_min, **kw):
+        if f_min > q_max:
+            err = InputError("f-min", "infeasible (fake)")
+            err.solution = sol_at(q_max)
+            raise err
+        return sol_at(f_min)
+
+    monkeypatch.setattr(dm, "solve", solve)
+    monkeypatch.setattr(dm, "verify", lambda design, v, k: {"segments": k, "frequencies_hz": [f_fine(v[0])], "time_s": 0.0})
+    design = SimpleNamespace(data=dm.load_design_data(), segments=4)
+    return lambda **kw: dm.correct_to_verified(design, sol_at(0.1), 16, f_min=0.1, **kw)
+
+
+def test_correction_steps_back_down_after_an_overshoot(monkeypatch):
+    """The first secant step overshoots (f_fine ~ q^3: 57 % above f_min); the correction must not stop there but bracket
+    the root and land in [f_min, f_min (1 + overshoot)] (regula falsi in log q is exact for a power law)."""
+    run = _fake_correction(monkeypatch, lambda q: 0.08 * (q / 0.1) ** 3)
+    sol = run()
+    steps = sol.verified["corrections"]
+    assert steps[1]["frequencies_verified_hz"][0] > 0.15 and steps[1]["meets_f_min"]  # the overshoot the old rule accepted
+    assert sol.verified["within_tolerance"] and len(steps) == 3
+    assert 0.1 <= sol.verified["frequencies_hz"][0] <= 0.1 * (1 + sol.verified["overshoot"])
+    assert sol.responses.mass == pytest.approx(min(s["mass_kg"] for s in steps if s["meets_f_min"]))
+
+
+def test_correction_keeps_the_lightest_passing_step_across_a_jump(monkeypatch):
+    """f_fine jumps over the accepted band (another local design): no step lands in it; the lightest step that meets
+    f_min is returned, flagged as not within the tolerance, after the allowed corrections."""
+    run = _fake_correction(monkeypatch, lambda q: 0.8 * q if q < 0.12 else q)
+    sol = run(max_corrections=5)
+    steps = sol.verified["corrections"]
+    assert len(steps) == 6 and not sol.verified["within_tolerance"] and sol.verified["meets_f_min"]
+    passing = [s for s in steps if s["meets_f_min"]]
+    assert len(passing) >= 2 and sol.responses.mass == pytest.approx(min(s["mass_kg"] for s in passing))
+    assert sol.verified["frequencies_hz"][0] < passing[0]["frequencies_verified_hz"][0]  # it walked down towards the jump
+
+
+def test_correction_reports_the_fine_models_best_when_the_raised_requirement_is_infeasible(monkeypatch):
+    """The raised requirement is infeasible on the coarse model: the message gives the best f1 on the fine (k = 16)
+    model (0.8 x 0.11 Hz at the least-infeasible point), not the coarse model's 0.11 Hz."""
+    from tsdtm_drake.errors import InputError
+
+    run = _fake_correction(monkeypatch, lambda q: 0.8 * q, q_max=0.11)
+    with pytest.raises(InputError, match=r"best f1 reached 0\.088 Hz on k = 16 \(required 0\.1 Hz\)") as ei:
+        run()
+    assert ei.value.parameter == "f-min"
+
+
+def test_member_force_gradient_and_buckling_margin_gradient():
+    """d(member force)/d(sizing) by the adjoint equals central differences; the buckling margins' Jacobian carries the
+    force dependence (measured 1.8e-6 / 1e-7 relative)."""
+    d = _small_ring_design()
+    v = d.baseline()
+    v[2::2] *= np.linspace(0.6, 1.4, 5)
+    v[3::2] *= np.linspace(1.2, 0.7, 5)
+    f, jac = d.member_forces(v, with_grad=True, geometry_grad=False)
+    num = np.zeros_like(jac)
+    for j in range(2, len(v)):
+        h = 1e-4 * abs(v[j])
+        vp, vm = v.copy(), v.copy()
+        vp[j] += h
+        vm[j] -= h
+        num[:, j] = (d.member_forces(vp) - d.member_forces(vm)) / (2 * h)
+    assert np.abs(jac[:, 2:]).max() > 1e-3 * f.max()  # the forces do depend on the sizing
+    assert np.abs(num - jac).max() <= 2e-5 * np.abs(jac).max()
+    d.update_loads(v, geometry_grad=False)
+    r = d.responses(v, geometry_grad=False)
+    for j in (2, 3, 6):
+        h = 1e-5 * abs(v[j])
+        vp, vm = v.copy(), v.copy()
+        vp[j] += h
+        vm[j] -= h
+        rp, rm = d.responses(vp, with_grad=False), d.responses(vm, with_grad=False)
+        for key, dkey in (("euler_margin", "d_euler"), ("shell_margin", "d_shell")):
+            fd = (getattr(rp, key) - getattr(rm, key)) / (2 * h)
+            assert np.allclose(getattr(r, dkey)[:, j], fd, rtol=1e-5, atol=1e-6 * np.abs(getattr(r, dkey)).max())
+
+
+def test_member_force_fixed_point_converges_with_buckling_active():
+    """A design load 100 x the default makes Euler buckling size a group: the linearised-force fixed point converges
+    (the forces the last SNOPT run enforced within FORCE_TOL of those at its solution) and the margins with the forces
+    recomputed at the optimum are feasible to 1e-4."""
+    from tsdtm_drake.optimize.design import FORCE_TOL, buckling_loads, solve
+
+    d = _small_ring_design()
+    d.data["fairing"]["height_m"] = 50.0
+    d.data["load_case"]["design_acceleration_m_s2"] = 10.0
+    sol = solve(d, f_min=0.3, fix_geometry=True)
+    assert sol.loads_converged and sol.load_errors[-1] < FORCE_TOL and len(sol.load_errors) <= 4
+    assert any(a.startswith("Euler buckling") for a in sol.active)
+    v = sol.v
+    force = d.member_forces(v)
+    pe, ps = buckling_loads(v[2::2], v[3::2], d.geometry(v[0], v[1]).model.group_max_length, d.mat, 1.0)
+    margin = np.minimum(pe, ps) / (float(d.data["buckling"]["factor"]) * force) - 1.0
+    assert margin.min() > -1e-4 and sol.max_violation < 1e-4
+    assert force.max() > 1.5 * (d.data["load_case"]["peak_cable_tension_N"] + d.data["load_case"]["lock_up_shock_N"])

@@ -41,6 +41,10 @@ ACTIVE_TOL = 1e-3  # a constraint g >= 0 (scaled to O(1)) with g below this at t
 # with feasible = False and its max_violation: SNOPT stalls (info 41) ~1e-4 short at the coalesced f1 = f2 pair, which the
 # verification margin (design.json segments.verify_margin) then covers.
 INFEASIBLE_TOL = 1e-2
+# The member forces are linearised (value and Jacobian) at each SNOPT run's start and re-linearised at its solution until the
+# linearisation the run enforced is this close (relative) to the forces at its solution: the buckling margins are then exact
+# to about this.
+FORCE_TOL = 1e-4
 N_GROUPS = len(SIZED_GROUPS)
 VARIABLES = ("aperture_m", "deployed_angle_rad") + tuple(f"{g}_{p}" for g in SIZED_GROUPS for p in ("od_m", "wall_m"))
 
@@ -116,7 +120,10 @@ class RingDesign:
         self.mat = self.spec.material
         self.n_modes = int(self.data["requirements"]["modes_constrained"])
         self._geo: dict[tuple[float, float], Geometry] = {}
-        self.member_force = np.zeros(N_GROUPS)  # design compression per group (N), set by update_loads
+        # design compression per group (N), linearised at _force_at by update_loads (value, Jacobian wrt v)
+        self.member_force = np.zeros(N_GROUPS)
+        self._force_jac = np.zeros((N_GROUPS, len(VARIABLES)))
+        self._force_at: np.ndarray | None = None
         self.evaluations = 0
         self.rebuilds = 0
         # geometry derivative of the frequencies: "pencil" (eigenvalue sensitivity on central differences of G, k and M: no
@@ -161,37 +168,98 @@ class RingDesign:
         return g
 
     # ---- loads ----
-    def member_forces(self, v: np.ndarray, segments: int | None = None) -> np.ndarray:
-        """Largest axial compression per group (N): inertial design load on the cantilevered ring plus the deployment loads."""
-        lc = self.data["load_case"]
+    def member_forces(self, v: np.ndarray, segments: int | None = None, with_grad: bool = False, geometry_grad: bool = True):
+        """Largest axial compression per group (N): inertial design load on the cantilevered ring plus the deployment loads.
+
+        With `with_grad`, also d(force)/dv (groups x VARIABLES): the sizing columns exact by the adjoint of K u = M r a at
+        each group's largest member (f_s = k_s G_s u: df_s/dc_K = B_s G_s u - B^T((G w)(G u)), df_s/dc_M,j = w^T M_j r a with
+        K w = k_s G_s^T), the geometry columns (unless `geometry_grad` is False: left zero) by central differences of the same
+        members on the neighbouring models. The max over members is not smooth; the gradient is that of the member that is the
+        largest at v.
+        """
         geo = self.geometry(v[0], v[1], segments)
-        am = geo.model
-        if self.boundary != "cantilever":  # the load case is defined on the cantilevered ring
-            spec = replace(self.spec, aperture=float(v[0]), deployed_angle=float(v[1]))
-            am = affine_structure(build_structure(Mechanism(spec), am.structure.segments_per_tube, "cantilever"))
-        ck, cm, _, _ = self.sizing(v).constants()
+        am = self._load_model(v, geo)
+        out, pick, jac = self._forces_on(am, v, with_grad)
+        lc = self.data["load_case"]
+        out = out + float(lc["peak_cable_tension_N"]) + float(lc["lock_up_shock_N"])
+        if not with_grad:
+            return out
+        for j in (0, 1) if geometry_grad else ():  # the geometry moves the bodies, not the spring order: the same members at v +- h
+            h = GEOMETRY_STEP * max(abs(v[j]), 1e-3)
+            vals = []
+            for s_ in (1.0, -1.0):
+                w = np.array(v, float)
+                w[j] += s_ * h
+                vals.append(self._forces_on(self._load_model(w, self.geometry(w[0], w[1], segments)), w, False, pick)[0])
+            jac[:, j] = (vals[0] - vals[1]) / (2 * h)
+        return out, jac
+
+    def _load_model(self, v: np.ndarray, geo: Geometry) -> AffineStructure:
+        if self.boundary == "cantilever":
+            return geo.model
+        # the load case is defined on the cantilevered ring
+        spec = replace(self.spec, aperture=float(v[0]), deployed_angle=float(v[1]))
+        return affine_structure(build_structure(Mechanism(spec), geo.model.structure.segments_per_tube, "cantilever"))
+
+    def _forces_on(self, am: AffineStructure, v: np.ndarray, with_grad: bool, pick: list | None = None):
+        """(|inertial force| per group, the (direction, spring) taken per group, d/dv or None); `pick` fixes the members."""
+        sz = self.sizing(v)
+        ck, cm, dck, dcm = sz.constants()
         k, m = am.stiffness(ck), am.mass(cm)
         lu = sla.splu(k.tocsc())
-        a = float(lc["design_acceleration_m_s2"])
-        out = np.zeros(N_GROUPS)
+        a = float(self.data["load_case"]["design_acceleration_m_s2"])
         kvec = am.k0 + am.B @ ck
+        rhs, us, forces = [], [], []
         for d in range(3):
             r = np.zeros(am.n_dof)
             r[3 + d::6] = 1.0  # rigid translation of every body origin
-            u = lu.solve(m @ r * a)
-            force = kvec * (am.G @ u)
-            for gi, g in enumerate(SIZED_GROUPS):
-                idx = am.beam_axial[g]
-                if idx.size:
-                    out[gi] = max(out[gi], float(np.max(np.abs(force[idx]))))
-        return out + float(lc["peak_cable_tension_N"]) + float(lc["lock_up_shock_N"])
+            rhs.append(r * a)
+            us.append(lu.solve(m @ (r * a)))
+            forces.append(kvec * (am.G @ us[-1]))
+        out, chosen = np.zeros(N_GROUPS), []
+        for gi, g in enumerate(SIZED_GROUPS):
+            idx = am.beam_axial[g]
+            if pick is not None:
+                d, s_ = pick[gi]
+            elif idx.size:
+                d, s_ = max(((d, int(idx[np.argmax(np.abs(forces[d][idx]))])) for d in range(3)), key=lambda t: abs(forces[t[0]][t[1]]))
+            else:
+                d, s_ = -1, -1
+            chosen.append((d, s_))
+            out[gi] = abs(float(forces[d][s_])) if s_ >= 0 else 0.0
+        if not with_grad:
+            return out, chosen, None
+        jac = np.zeros((N_GROUPS, len(v)))
+        gu = [am.G @ u for u in us]
+        for gi, (d, s_) in enumerate(chosen):
+            if s_ < 0:
+                continue
+            sign = math.copysign(1.0, float(forces[d][s_]))
+            gs = am.G[s_].toarray().ravel()
+            w = lu.solve(kvec[s_] * gs)  # K symmetric: the adjoint of f_s
+            gw = am.G @ w
+            dk = am.B[s_].toarray().ravel() * gu[d][s_] - am.B.T @ (gw * gu[d])
+            dmj = np.array([w @ (mj @ rhs[d]) for mj in am.Mj])
+            jac[gi, 2:] = sign * (dk @ dck + dmj @ dcm)
+        return out, chosen, jac
 
-    def update_loads(self, v: np.ndarray) -> float:
-        """Set the frozen member forces from design v; returns their largest relative change."""
-        new = self.member_forces(v)
-        old = self.member_force
-        self.member_force = new
-        return float(np.max(np.abs(new - old) / np.maximum(new, 1e-12)))
+    def update_loads(self, v: np.ndarray, geometry_grad: bool = True) -> float:
+        """Linearise the member forces at design v (value and Jacobian); returns the largest relative error of the previous
+        linearisation at v (the error of the forces the last SQP enforced; inf at the first call)."""
+        new, jac = self.member_forces(v, with_grad=True, geometry_grad=geometry_grad)
+        err = float("inf")
+        if self._force_at is not None:
+            pred = self.member_force + self._force_jac @ (np.asarray(v, float) - self._force_at)
+            err = float(np.max(np.abs(new - pred) / np.maximum(new, 1e-12)))
+        self.member_force, self._force_jac, self._force_at = new, jac, np.array(v, float)
+        return err
+
+    def design_forces(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The member forces the buckling margins use at v (the linearisation of update_loads) and their Jacobian."""
+        if self._force_at is None:
+            return self.member_force, np.zeros((N_GROUPS, len(v)))
+        f = self.member_force + self._force_jac @ (np.asarray(v, float) - self._force_at)
+        return f, self._force_jac
 
     # ---- responses ----
     def _at_geometry(self, geo: Geometry, sz: GroupSizing, with_grad: bool):
@@ -206,7 +274,7 @@ class RingDesign:
         b = self.data["buckling"]
         od, wall = np.asarray(v[2::2], float), np.asarray(v[3::2], float)
         pe, ps = buckling_loads(od, wall, lengths, self.mat, float(b["effective_length_factor"]))
-        p = np.maximum(self.member_force, 1e-9) * float(b["factor"])
+        p = np.maximum(self.design_forces(v)[0], 1e-9) * float(b["factor"])
         return pe / p - 1.0, ps / p - 1.0
 
     def responses(self, v: np.ndarray, with_grad: bool = True, geometry_grad: bool = True) -> Responses:
@@ -254,7 +322,8 @@ class RingDesign:
         # buckling margins in the sizing variables: analytic
         b = self.data["buckling"]
         od, wall = np.asarray(v[2::2], float), np.asarray(v[3::2], float)
-        p = np.maximum(self.member_force, 1e-9) * float(b["factor"])
+        force, dforce = self.design_forces(v)
+        p = np.maximum(force, 1e-9) * float(b["factor"])
         from tsdtm_drake.optimize.sizing import tube_section
 
         a, i, da, di = tube_section(od, wall)
@@ -275,6 +344,10 @@ class RingDesign:
             dps = (dgam * c3 * wall[gi] / rm[gi] * a[gi] + gam[gi] * c3 * a[gi] * (np.array([0.0, 1.0]) / rm[gi] - wall[gi] * drm / rm[gi] ** 2)
                    + gam[gi] * c3 * wall[gi] / rm[gi] * da[gi])
             r.d_shell[gi, col] = dps / p[gi]
+        # the member forces move with the sizing (design_forces): d(P_cr / P) = dP_cr / P - (P_cr / P) dP / P
+        dlogp = np.where(force > 1e-9, 1.0, 0.0)[:, None] * dforce[:, 2:] / np.maximum(force, 1e-9)[:, None]
+        r.d_euler[:, 2:] -= (eu + 1.0)[:, None] * dlogp
+        r.d_shell[:, 2:] -= (sh + 1.0)[:, None] * dlogp
         return r
 
 
@@ -298,6 +371,9 @@ class Solution:
     max_violation: float = 0.0
     sqp_solves: int = 1  # SNOPT runs (member forces updated between them)
     material: str = ""
+    # relative error of the linearised member forces each SNOPT run enforced, measured at its solution (solve's fixed point)
+    load_errors: list[float] = field(default_factory=list)
+    loads_converged: bool = True
 
     def design(self) -> dict:
         out = {name: float(x) for name, x in zip(VARIABLES, self.v, strict=True)}
@@ -313,7 +389,8 @@ class Solution:
                 "deployed_height_m": float(r.envelope[2]), "euler_margin": dict(zip(SIZED_GROUPS, r.euler_margin.tolist(), strict=True)),
                 "shell_margin": dict(zip(SIZED_GROUPS, r.shell_margin.tolist(), strict=True)), "active_constraints": self.active,
                 "solver": self.solver, "solver_status": self.status, "solver_info": self.info, "iterations": self.iterations,
-                "evaluations": self.evaluations, "sqp_solves": self.sqp_solves, "solve_time_s": self.solve_time_s, "feasible": self.feasible,
+                "evaluations": self.evaluations, "sqp_solves": self.sqp_solves, "load_errors": self.load_errors,
+                "loads_converged": self.loads_converged, "solve_time_s": self.solve_time_s, "feasible": self.feasible,
                 "max_violation": self.max_violation, "verified": self.verified,
                 "verified_frequency_hz": self.verified["frequencies_hz"][0] if self.verified else None,
                 "verified_segments": self.verified.get("segments") if self.verified else None,
@@ -338,6 +415,9 @@ class _Evaluator:
             self.history.append({"eval": len(self.history) + 1, "t_s": time.perf_counter() - self.t0, "mass_kg": self._r.mass,
                                  "f1_hz": float(self._r.freq[0]), "aperture_m": float(self._r.v[0])})
         return self._r
+
+    def invalidate(self) -> None:
+        self._key = None
 
 
 def _ad_wrap(fn):
@@ -395,7 +475,8 @@ def solve(design: RingDesign, problem: str = "min-mass", f_min: float | None = N
         lo[:2] = hi[:2] = v[:2]
     scale = np.abs(np.where(v != 0, v, 1.0))
     names = constraint_names(design)
-    design.update_loads(v)
+    design.update_loads(v, geometry_grad=not fix_geometry)
+    load_errors: list[float] = []
     t0 = time.perf_counter()
     n_solves, info, result = 0, -1, None
     ev = _Evaluator(design, scale, not fix_geometry)
@@ -435,7 +516,9 @@ def solve(design: RingDesign, problem: str = "min-mass", f_min: float | None = N
         n_solves += 1
         info = int(result.get_solver_details().info)
         v = result.GetSolution(z) * scale
-        if design.update_loads(v) < 0.01:
+        load_errors.append(design.update_loads(v, geometry_grad=not fix_geometry))
+        ev.invalidate()  # the margins at a point already evaluated move with the new linearisation
+        if load_errors[-1] < FORCE_TOL:
             break
     solve_s = time.perf_counter() - t0
     r = design.responses(v, geometry_grad=not fix_geometry)
@@ -459,12 +542,14 @@ def solve(design: RingDesign, problem: str = "min-mass", f_min: float | None = N
             active.append(f"{gname} D/t at its limit")
     sol = Solution(problem, design.units, v, r, "SNOPT", _SNOPT_INFO.get(info, f"info {info}"), info, None,
                    len(ev.history), solve_s, active, ev.history, feasible=viol <= 1e-5, max_violation=viol, sqp_solves=n_solves,
-                   material=design.mat.name)
+                   material=design.mat.name, load_errors=load_errors, loads_converged=bool(load_errors and load_errors[-1] < FORCE_TOL))
     if viol > INFEASIBLE_TOL:
         worst = int(np.argmin(g))
         best = {0: f"best f1 reached {r.freq[0]:.4g} Hz (required {f_min:g} Hz)"}.get(worst, f"its margin reached {g[worst]:+.3g}")
-        raise InputError("f-min" if worst < design.n_modes else "requirements",
+        err = InputError("f-min" if worst < design.n_modes else "requirements",
                          f"infeasible: '{names[worst]}' cannot be met within the bounds ({best}; SNOPT: {sol.status})")
+        err.solution = sol  # SNOPT's least-infeasible point (correct_to_verified evaluates it on the fine model)
+        raise err
     if verify_segments:
         sol.verified = verify(design, v, verify_segments)
     return sol
@@ -647,47 +732,106 @@ def parse_units(units: int | None, units_range: str | None) -> list[int]:
 
 
 def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int, max_corrections: int = 4, **kw) -> Solution:
-    """Make the optimum meet f_min on the model with `verify_segments` elements per tube (the converged k).
+    """Make the optimum meet f_min on the model with `verify_segments` elements per tube (the converged k), without overshoot.
 
     The discretisation error is design-dependent (k = 4 is within 0.3 % of k = 16 for the baseline tubes, ~10 %
-    off for slender optimised ones). The SQP stays on the coarse model with a raised requirement q on its
-    constrained modes; q is the root of f_fine(q) = f_min (1 + margin), f_fine the lowest frequency of the fine model
-    at the SQP optimum for requirement q (monotone in q), found by secant steps in log q (the first step takes
-    the measured ratio, slope 1). Each step is a warm-started SQP (geometry kept for min-mass) and one fine
-    eigensolve. margin = design.json segments.verify_margin. Repeated until the fine model meets f_min, at most
-    `max_corrections` times; every step is in `verified["corrections"]`, `verified["meets_f_min"]` says whether
-    the last one passed.
+    off for slender optimised ones). The SQP stays on the coarse model with a requirement q on its constrained modes;
+    q is the root of f_fine(q) = f_min (1 + margin), f_fine the lowest frequency of the fine model at the SQP optimum
+    for requirement q (increasing in q, not always continuous: the SQP can move to another local design), found in
+    log q by secant steps (the first takes slope 1), regula falsi once the root is bracketed. Each step is a
+    warm-started SQP (geometry kept for min-mass) and one fine eigensolve. A step is accepted when
+    f_min <= f_fine <= f_min (1 + overshoot) (margin and overshoot: design.json segments.verify_margin,
+    verify_overshoot); above that band the secant steps q back down. It stops at an accepted step, after
+    `max_corrections` steps, when the step in q falls below 1e-5 (relative), or when the SQP for a raised q is
+    infeasible. The result is the accepted step, else the lightest step that meets f_min on the fine model
+    (`verified["within_tolerance"]` False), else the last step (`verified["meets_f_min"]` False). When no step meets
+    f_min and a raised q is infeasible, InputError names the best f1 reached on the fine model. Every step is in
+    `verified["corrections"]`, the reason it stopped in `verified["stop"]`.
     """
     req = design.data["requirements"]
     f_req = float(req["f_min_hz"]) if kw.get("f_min") is None else float(kw["f_min"])
     margin = float(design.data["segments"].get("verify_margin", 1e-3))
+    over = float(design.data["segments"].get("verify_overshoot", 5e-3))
     kw2 = {k: v for k, v in kw.items() if k not in ("v0", "fix_geometry", "f_min", "verify_segments")}
     steps: list[dict] = []
     total_s, total_ev = sol.solve_time_s, sol.evaluations
-    q, prev = f_req, None
+    log_target = math.log(f_req * (1 + margin))
+    # (log q, log f_fine - log target) of the last step, of the largest q short of f_min and of the smallest q meeting it
+    q, last, short, above, kept_side = f_req, None, None, None, ""
+
+    best = None  # (solution, verification, q) of the lightest step that meets f_min
+    stop, failed = "", None
     for it in range(max_corrections + 1):
         ver = verify(design, sol.v, verify_segments)
-        f_fine = np.array(ver["frequencies_hz"])
-        ok = bool(f_fine.min() >= f_req * (1 - 1e-9))
+        f_fine = float(min(ver["frequencies_hz"]))
+        ok = f_fine >= f_req * (1 - 1e-9)
+        within = ok and f_fine <= f_req * (1 + over)
         steps.append({"step": it, "requirement_sqp_hz": q, "mass_kg": sol.responses.mass, "frequencies_sqp_k_hz": sol.responses.freq.tolist(),
-                      "frequencies_verified_hz": f_fine.tolist(), "evaluations": sol.evaluations, "solve_time_s": sol.solve_time_s,
-                      "verify_time_s": ver["time_s"], "status": sol.status, "meets_f_min": ok})
+                      "frequencies_verified_hz": list(ver["frequencies_hz"]), "evaluations": sol.evaluations, "solve_time_s": sol.solve_time_s,
+                      "verify_time_s": ver["time_s"], "status": sol.status, "meets_f_min": ok, "within_tolerance": within,
+                      "max_violation": sol.max_violation})
         total_s += ver["time_s"]
-        if ok or it == max_corrections:
+        if ok and (best is None or within or sol.responses.mass < best[0].responses.mass):
+            best = (sol, ver, q)
+        if within:
+            stop = f"f1 on k = {verify_segments} within [f_min, f_min (1 + {over:g})]"
             break
-        slope = 1.0
-        if prev is not None and abs(math.log(q / prev[0])) > 1e-9:
-            slope = float(np.clip(math.log(f_fine.min() / prev[1]) / math.log(q / prev[0]), 0.3, 3.0))
-        prev = (q, float(f_fine.min()))
-        q = q * (f_req * (1 + margin) / f_fine.min()) ** (1.0 / slope)
-        new = solve(design, f_min=q, v0=sol.v, fix_geometry=kw2.get("problem", "min-mass") == "min-mass", **kw2)
+        if it == max_corrections:
+            stop = f"{max_corrections} corrections"
+            break
+        pt = (math.log(q), math.log(f_fine) - log_target)  # root of the second entry in the first
+        side = "above" if ok else "short"
+        if side == "short" and (short is None or pt[0] > short[0]):
+            short = pt
+        if side == "above" and (above is None or pt[0] < above[0]):
+            above = pt
+        if short is not None and above is not None and above[0] > short[0]:
+            # bracketed: regula falsi (exact for a power law f_fine ~ q^p), Illinois-modified: when one end is kept twice
+            # its value is halved, so a jump of f_fine inside the bracket cannot pin the other end forever
+            if side == kept_side:
+                if side == "short":
+                    above = (above[0], above[1] / 2)
+                else:
+                    short = (short[0], short[1] / 2)
+            kept_side = side
+            log_q = short[0] - short[1] * (above[0] - short[0]) / (above[1] - short[1])
+        else:
+            slope = 1.0
+            if last is not None and abs(pt[0] - last[0]) > 1e-12:
+                slope = float(np.clip((pt[1] - last[1]) / (pt[0] - last[0]), 0.3, 3.0))
+            log_q = pt[0] - pt[1] / slope
+        last = pt
+        if abs(log_q - pt[0]) < 1e-5:
+            stop = "requirement step below 1e-5"
+            break
+        q = math.exp(log_q)
+        try:
+            new = solve(design, f_min=q, v0=sol.v, fix_geometry=kw2.get("problem", "min-mass") == "min-mass", **kw2)
+        except InputError as e:
+            stop, failed = f"the SQP for the raised requirement {q:.5g} Hz is infeasible", e
+            break
         total_s += new.solve_time_s
         total_ev += new.evaluations
         new.history = sol.history + [{**h, "eval": h["eval"] + len(sol.history)} for h in new.history]
         new.sqp_solves += sol.sqp_solves
         sol = new
-    sol.verified = {**ver, "meets_f_min": ok, "f_min_hz": f_req, "sqp_segments": design.segments, "margin": margin,
-                    "requirement_sqp_hz": q, "corrections": steps}
+    if best is None and failed is not None:
+        f16 = max(min(s_["frequencies_verified_hz"]) for s_ in steps)
+        li = getattr(failed, "solution", None)
+        k4 = ""
+        if li is not None:
+            f16 = max(f16, float(min(verify(design, li.v, verify_segments)["frequencies_hz"])))
+            k4 = f", {float(li.responses.freq[0]):.4g} Hz on the k = {design.segments} SQP model at its least-infeasible point"
+        raise InputError("f-min", f"infeasible: 'f1 >= f_min' cannot be met on the k = {verify_segments} model within the bounds (best f1 reached "
+                                  f"{f16:.4g} Hz on k = {verify_segments} (required {f_req:g} Hz); the raised requirement {q:.4g} Hz is "
+                                  f"infeasible on k = {design.segments}{k4})") from None
+    if best is not None:
+        sol, ver, q = best
+    ok = best is not None
+    f_fine = float(min(ver["frequencies_hz"]))
+    sol.verified = {**ver, "meets_f_min": ok, "within_tolerance": ok and f_fine <= f_req * (1 + over), "f_min_hz": f_req,
+                    "sqp_segments": design.segments, "margin": margin, "overshoot": over, "requirement_sqp_hz": q, "corrections": steps,
+                    "stop": stop}
     sol.solve_time_s, sol.evaluations = total_s, total_ev
     return sol
 

@@ -6,7 +6,8 @@ Each input is a run's design_pareto.csv (or its directory), or the log of a run 
 `pareto {...}` lines). Rows are keyed by (N, f_min); a later input replaces an earlier one. Writes
 data/design_pareto.csv and figures/design_pareto.png under -o through outputs/. A point is on a curve only when it
 meets f_min on the verification model (an open marker at the f1 it reaches there); an infeasible f_min is kept as a
-row with the best f1 the SQP reached (a dotted line in the plot).
+row with the best f1 reached on the verification model (a dotted line in the plot); an N whose fixed geometry does not fit
+the fairing is named in the plot.
 """
 
 import argparse
@@ -43,6 +44,7 @@ def main() -> None:
     curves: dict[int, list[tuple[float, float]]] = {}
     limits: dict[int, float] = {}
     achieved: dict[int, list[tuple[float, float]]] = {}
+    notes: dict[int, str] = {}
     ks = sorted({k[len("f1_k"):-len("_hz")] for k in keys if re.fullmatch(r"f1_k\d+_hz", k)})
     for r in rows:
         n, f = int(r["units"]), float(r["f_min_hz"])
@@ -50,12 +52,14 @@ def main() -> None:
             curves.setdefault(n, []).append((f, float(r["mass_kg"])))
             achieved.setdefault(n, []).append((min(float(r[f"f1_k{k}_hz"]) for k in ks), float(r["mass_kg"])))
         elif m := re.search(r"best f1 reached ([0-9.eE+-]+) Hz", str(r.get("infeasible", ""))):
-            limits[n] = float(m.group(1))
+            limits[n] = max(limits.get(n, 0.0), float(m.group(1)))
+        elif m := re.search(r"infeasible at any sizing: (.*?) \(", str(r.get("infeasible", ""))):
+            notes[n] = f"N = {n}: {m.group(1)}, infeasible at any f_min"
     out = Path(args.output)
     geo = {(float(r["aperture_m"]), float(r["deployed_angle_deg"])) for r in rows}
     title = "; ".join(f"D = {a:g} m, angle {b:g} deg fixed" for a, b in sorted(geo)) + f", each point verified on k = {', '.join(ks)}"
     print(write_csv(out / "data" / "design_pareto.csv", [{k: r.get(k) for k in keys} for r in rows]))
-    print(pareto_figure(curves, out / "figures" / "design_pareto.png", limits, title, achieved))
+    print(pareto_figure(curves, out / "figures" / "design_pareto.png", limits, title, achieved, [notes[n] for n in sorted(notes)]))
     for r in rows:
         show = ("units", "f_min_hz", "mass_kg", *(f"f1_k{k}_hz" for k in ks), "corrections", "active", "infeasible")
         print({k: r[k] for k in show if r.get(k) is not None})

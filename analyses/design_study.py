@@ -15,7 +15,7 @@ import json
 import math
 
 from tsdtm_drake.errors import InputError
-from tsdtm_drake.optimize.design import RingDesign, best_over_units, correct_to_verified, paper_designs, solution_row, solve
+from tsdtm_drake.optimize.design import RingDesign, best_over_units, paper_designs, solution_row, solve_refined
 from tsdtm_drake.outputs.design import write_design_outputs
 from tsdtm_drake.outputs.io import write_csv, write_json
 
@@ -62,8 +62,8 @@ if "min-mass" not in args.skip:
 if "max-aperture" not in args.skip:
     d = RingDesign(args.max_aperture_units, args.segments)
     try:
-        ma = solve(d, problem="max-aperture", mass_budget=args.mass_budget)
-        ma = correct_to_verified(d, ma, args.verify_segments, args.max_corrections, problem="max-aperture", mass_budget=args.mass_budget)
+        ma = solve_refined(d, verify_segments=args.verify_segments, max_corrections=args.max_corrections, problem="max-aperture",
+                           mass_budget=args.mass_budget)
         result["max_aperture"] = ma.as_dict()
         rows.append(solution_row(f"max-aperture, {args.mass_budget:g} kg (N = {args.max_aperture_units})", ma))
         print(f"max-aperture within {args.mass_budget} kg, N = {args.max_aperture_units}: D = {ma.v[0]:.3f} m, angle "
@@ -101,7 +101,7 @@ if "pareto" not in args.skip:
                 print(f"pareto {row}", flush=True)
                 continue
             try:
-                s = correct_to_verified(d, solve(d, f_min=f, v0=v0, fix_geometry=True), args.verify_segments, args.max_corrections, f_min=f)
+                s = solve_refined(d, verify_segments=args.verify_segments, max_corrections=args.max_corrections, f_min=f, v0=v0, fix_geometry=True)
                 row.update({"mass_kg": round(float(s.responses.mass), 3), f"f1_k{args.verify_segments}_hz": s.verified["frequencies_hz"][0],
                             "meets_f_min_verified": s.verified["meets_f_min"], "within_tolerance": s.verified["within_tolerance"],
                             "corrections": len(s.verified["corrections"]) - 1, "stop": s.verified["stop"],

@@ -277,7 +277,9 @@ def _fake_correction(monkeypatch, f_fine, q_max=np.inf):
     monkeypatch.setattr(dm, "solve", solve)
     monkeypatch.setattr(dm, "verify", lambda design, v, k: {"segments": k, "frequencies_hz": [f_fine(v[0])], "time_s": 0.0})
     design = SimpleNamespace(data=dm.load_design_data(), segments=4)
-    return lambda **kw: dm.correct_to_verified(design, sol_at(0.1), 16, f_min=0.1, **kw)
+    run = lambda **kw: dm.correct_to_verified(design, sol_at(0.1), 16, f_min=0.1, **kw)  # noqa: E731
+    run.refined = lambda **kw: dm.solve_refined(design, verify_segments=16, **kw)
+    return run
 
 
 def test_correction_steps_back_down_after_an_overshoot(monkeypatch):
@@ -306,13 +308,17 @@ def test_correction_keeps_the_lightest_passing_step_across_a_jump(monkeypatch):
 
 def test_correction_reports_the_fine_models_best_when_the_raised_requirement_is_infeasible(monkeypatch):
     """The raised requirement is infeasible on the coarse model: the message gives the best f1 on the fine (k = 16)
-    model (0.8 x 0.11 Hz at the least-infeasible point), not the coarse model's 0.11 Hz."""
+    model (0.8 x 0.11 Hz at the least-infeasible point), not the coarse model's 0.11 Hz; likewise when f_min itself
+    is infeasible on the coarse model."""
     from tsdtm_drake.errors import InputError
 
     run = _fake_correction(monkeypatch, lambda q: 0.8 * q, q_max=0.11)
     with pytest.raises(InputError, match=r"best f1 reached 0\.088 Hz on k = 16 \(required 0\.1 Hz\)") as ei:
         run()
     assert ei.value.parameter == "f-min"
+    # infeasible already at f_min on the coarse model (before any correction): the same, through solve_refined
+    with pytest.raises(InputError, match=r"best f1 reached 0\.088 Hz on k = 16 \(required 0\.12 Hz\)"):
+        run.refined(f_min=0.12)
 
 
 def test_member_force_gradient_and_buckling_margin_gradient():

@@ -816,15 +816,7 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
         new.sqp_solves += sol.sqp_solves
         sol = new
     if best is None and failed is not None:
-        f16 = max(min(s_["frequencies_verified_hz"]) for s_ in steps)
-        li = getattr(failed, "solution", None)
-        k4 = ""
-        if li is not None:
-            f16 = max(f16, float(min(verify(design, li.v, verify_segments)["frequencies_hz"])))
-            k4 = f", {float(li.responses.freq[0]):.4g} Hz on the k = {design.segments} SQP model at its least-infeasible point"
-        raise InputError("f-min", f"infeasible: 'f1 >= f_min' cannot be met on the k = {verify_segments} model within the bounds (best f1 reached "
-                                  f"{f16:.4g} Hz on k = {verify_segments} (required {f_req:g} Hz); the raised requirement {q:.4g} Hz is "
-                                  f"infeasible on k = {design.segments}{k4})") from None
+        raise _infeasible_on_fine(design, failed, verify_segments, f_req, max(min(s_["frequencies_verified_hz"]) for s_ in steps), q) from None
     if best is not None:
         sol, ver, q = best
     ok = best is not None
@@ -836,11 +828,34 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
     return sol
 
 
+def _infeasible_on_fine(design: RingDesign, err: InputError, verify_segments: int, f_req: float, f_fine_best: float = 0.0,
+                        q: float | None = None) -> InputError:
+    """The one-line error of an infeasible requirement, with the best f1 reached on the fine model: the best of the
+    corrections' (`f_fine_best`) and of SNOPT's least-infeasible point for requirement q (err.solution) evaluated there."""
+    li = getattr(err, "solution", None)
+    if li is None or err.parameter != "f-min":
+        return err
+    f16 = max(f_fine_best, float(min(verify(design, li.v, verify_segments)["frequencies_hz"])))
+    q = f_req if q is None else q
+    raised = f"the raised requirement {q:.4g} Hz" if q > f_req * (1 + 1e-9) else "the requirement"
+    out = InputError("f-min", f"infeasible: 'f1 >= f_min' cannot be met on the k = {verify_segments} model within the bounds (best f1 reached "
+                              f"{f16:.4g} Hz on k = {verify_segments} (required {f_req:g} Hz); {raised} is infeasible on k = {design.segments}, "
+                              f"{float(li.responses.freq[0]):.4g} Hz there at SNOPT's least-infeasible point)")
+    out.solution = li
+    return out
+
+
 def solve_refined(design: RingDesign, refine_segments: int | None = None, verify_segments: int | None = None,
                   max_corrections: int = 4, **kw) -> Solution:
     """SQP at the design's (small) k, optionally re-sized at `refine_segments`, then corrected until it meets f_min
     at `verify_segments` (`correct_to_verified`). The coarse stage is kept in `verified["coarse"]` when refined."""
-    coarse = solve(design, **kw)
+    try:
+        coarse = solve(design, **kw)
+    except InputError as e:
+        if verify_segments and verify_segments != design.segments and getattr(e, "solution", None) is not None:
+            f_req = float(design.data["requirements"]["f_min_hz"]) if kw.get("f_min") is None else float(kw["f_min"])
+            raise _infeasible_on_fine(design, e, verify_segments, f_req) from None
+        raise
     sol, model = coarse, design
     if refine_segments and refine_segments != design.segments:
         model = RingDesign(design.units, refine_segments, design.boundary, design.mat.name, design.data, design.spec)

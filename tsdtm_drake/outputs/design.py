@@ -37,9 +37,11 @@ def convergence_figure(history: list[dict], path: Path) -> Path:
 
 
 def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limits: dict[int, float] | None = None,
-                  title: str | None = None, achieved: dict[int, list[tuple[float, float]]] | None = None) -> Path:
-    """Minimum mass against f_min, one curve per N; `achieved` (f1 the design reaches, mass) as open markers, and
-    `limits` marks, per N, the best f1 an infeasible f_min reached."""
+                  title: str | None = None, achieved: dict[int, list[tuple[float, float]]] | None = None,
+                  notes: list[str] | None = None) -> Path:
+    """Minimum mass against f_min, one curve per N; `achieved` (f1 the design reaches, mass) as open markers,
+    `limits` marks, per N, the best f1 an infeasible f_min reached (on the verification model), `notes` are printed
+    in the plot (e.g. an N that does not fit the fairing at any sizing)."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -50,7 +52,9 @@ def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limi
                 ax.plot([p[0] for p in achieved[n]], [p[1] for p in achieved[n]], "o", mfc="none", color=line.get_color(),
                         label=f"N = {n}: f1 the design reaches")
             if limits and n in limits:
-                ax.axvline(limits[n], color=line.get_color(), ls=":", label=f"N = {n}: best f1 reached (SQP model), infeasible beyond")
+                ax.axvline(limits[n], color=line.get_color(), ls=":", label=f"N = {n}: best f1 reached, infeasible beyond")
+    if notes:
+        ax.text(0.02, 0.98, "\n".join(notes), transform=ax.transAxes, va="top", ha="left", fontsize=7)
     ax.set_xlabel("required f1 (Hz)")
     ax.set_ylabel("minimum mass (kg)")
     if title:

@@ -769,7 +769,7 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
         steps.append({"step": it, "requirement_sqp_hz": q, "mass_kg": sol.responses.mass, "frequencies_sqp_k_hz": sol.responses.freq.tolist(),
                       "frequencies_verified_hz": list(ver["frequencies_hz"]), "evaluations": sol.evaluations, "solve_time_s": sol.solve_time_s,
                       "verify_time_s": ver["time_s"], "status": sol.status, "meets_f_min": ok, "within_tolerance": within,
-                      "max_violation": sol.max_violation})
+                      "max_violation": sol.max_violation, "load_errors": list(sol.load_errors), "sqp_solves_so_far": sol.sqp_solves})
         total_s += ver["time_s"]
         if ok and (best is None or within or sol.responses.mass < best[0].responses.mass):
             best = (sol, ver, q)

@@ -369,3 +369,14 @@ def test_member_force_fixed_point_converges_with_buckling_active():
     margin = np.minimum(pe, ps) / (float(d.data["buckling"]["factor"]) * force) - 1.0
     assert margin.min() > -1e-4 and sol.max_violation < 1e-4
     assert force.max() > 1.5 * (d.data["load_case"]["peak_cable_tension_N"] + d.data["load_case"]["lock_up_shock_N"])
+
+
+def test_correction_steps_back_from_an_infeasible_raised_requirement(monkeypatch):
+    """The first secant step asks the coarse model for more than it can give (slender designs 40 % short, fat ones near
+    the limit only 5 %): the infeasible requirement caps q, the next step bisects below it and finds a design that
+    meets f_min (the earlier rule stopped at the infeasible step and called f_min infeasible)."""
+    run = _fake_correction(monkeypatch, lambda q: 0.6 * q if q < 0.13 else 0.95 * q, q_max=0.15)
+    sol = run(max_corrections=5)
+    steps = sol.verified["corrections"]
+    assert "infeasible" in steps[1] and steps[1]["requirement_sqp_hz"] > 0.15
+    assert sol.verified["meets_f_min"] and 0.13 <= sol.v[0] <= 0.15

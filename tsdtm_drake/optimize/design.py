@@ -741,12 +741,13 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
     log q by secant steps (the first takes slope 1), regula falsi once the root is bracketed. Each step is a
     warm-started SQP (geometry kept for min-mass) and one fine eigensolve. A step is accepted when
     f_min <= f_fine <= f_min (1 + overshoot) (margin and overshoot: design.json segments.verify_margin,
-    verify_overshoot); above that band the secant steps q back down. It stops at an accepted step, after
-    `max_corrections` steps, when the step in q falls below 1e-5 (relative), or when the SQP for a raised q is
-    infeasible. The result is the accepted step, else the lightest step that meets f_min on the fine model
-    (`verified["within_tolerance"]` False), else the last step (`verified["meets_f_min"]` False). When no step meets
-    f_min and a raised q is infeasible, InputError names the best f1 reached on the fine model. Every step is in
-    `verified["corrections"]`, the reason it stopped in `verified["stop"]`.
+    verify_overshoot); above that band the secant steps q back down. A raised q whose coarse SQP is infeasible caps
+    q: the step is retried halfway (in log q) between the largest short q and the cap. It stops at an accepted step,
+    after `max_corrections` SQPs, or when the step in q (or the gap to the cap) falls below 1e-5 (relative). The result
+    is the accepted step, else the lightest step that meets f_min on the fine model (`verified["within_tolerance"]`
+    False); when no step meets f_min and a raised q was infeasible, InputError names the best f1 reached on the fine
+    model (the steps' and the least-infeasible points'); else the last step (`verified["meets_f_min"]` False). Every
+    step is in `verified["corrections"]`, the reason it stopped in `verified["stop"]`.
     """
     req = design.data["requirements"]
     f_req = float(req["f_min_hz"]) if kw.get("f_min") is None else float(kw["f_min"])
@@ -761,12 +762,13 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
 
     best = None  # (solution, verification, q) of the lightest step that meets f_min
     stop, failed = "", None
-    for it in range(max_corrections + 1):
+    n_corr, cap = 0, None  # cap: log of the smallest raised requirement whose SQP was infeasible
+    while True:
         ver = verify(design, sol.v, verify_segments)
         f_fine = float(min(ver["frequencies_hz"]))
         ok = f_fine >= f_req * (1 - 1e-9)
         within = ok and f_fine <= f_req * (1 + over)
-        steps.append({"step": it, "requirement_sqp_hz": q, "mass_kg": sol.responses.mass, "frequencies_sqp_k_hz": sol.responses.freq.tolist(),
+        steps.append({"step": len(steps), "requirement_sqp_hz": q, "mass_kg": sol.responses.mass, "frequencies_sqp_k_hz": sol.responses.freq.tolist(),
                       "frequencies_verified_hz": list(ver["frequencies_hz"]), "evaluations": sol.evaluations, "solve_time_s": sol.solve_time_s,
                       "verify_time_s": ver["time_s"], "status": sol.status, "meets_f_min": ok, "within_tolerance": within,
                       "max_violation": sol.max_violation, "load_errors": list(sol.load_errors), "sqp_solves_so_far": sol.sqp_solves})
@@ -776,7 +778,7 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
         if within:
             stop = f"f1 on k = {verify_segments} within [f_min, f_min (1 + {over:g})]"
             break
-        if it == max_corrections:
+        if n_corr >= max_corrections:
             stop = f"{max_corrections} corrections"
             break
         pt = (math.log(q), math.log(f_fine) - log_target)  # root of the second entry in the first
@@ -801,14 +803,30 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
                 slope = float(np.clip((pt[1] - last[1]) / (pt[0] - last[0]), 0.3, 3.0))
             log_q = pt[0] - pt[1] / slope
         last = pt
+        low = short[0] if short is not None else pt[0]
+        if cap is not None and log_q >= cap:  # below a requirement already found infeasible: bisect towards it
+            log_q = 0.5 * (low + cap)
         if abs(log_q - pt[0]) < 1e-5:
             stop = "requirement step below 1e-5"
             break
-        q = math.exp(log_q)
-        try:
-            new = solve(design, f_min=q, v0=sol.v, fix_geometry=kw2.get("problem", "min-mass") == "min-mass", **kw2)
-        except InputError as e:
-            stop, failed = f"the SQP for the raised requirement {q:.5g} Hz is infeasible", e
+        new = None
+        while n_corr < max_corrections:
+            n_corr += 1
+            q = math.exp(log_q)
+            try:
+                new = solve(design, f_min=q, v0=sol.v, fix_geometry=kw2.get("problem", "min-mass") == "min-mass", **kw2)
+                break
+            except InputError as e:  # too high a requirement for the coarse model: step back (bisect in log q) and retry
+                failed, cap = e, log_q if cap is None else min(cap, log_q)
+                li = getattr(e, "solution", None)
+                f_li = [] if li is None else list(verify(design, li.v, verify_segments)["frequencies_hz"])
+                steps.append({"step": len(steps), "requirement_sqp_hz": q, "infeasible": str(e), "frequencies_verified_hz": f_li,
+                              "meets_f_min": False, "within_tolerance": False})
+                log_q = 0.5 * (low + cap)
+                if cap - low < 1e-5:
+                    break
+        if new is None:
+            stop = f"the SQP for the raised requirement {q:.5g} Hz is infeasible" if failed is not None else f"{max_corrections} corrections"
             break
         total_s += new.solve_time_s
         total_ev += new.evaluations
@@ -816,7 +834,8 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
         new.sqp_solves += sol.sqp_solves
         sol = new
     if best is None and failed is not None:
-        raise _infeasible_on_fine(design, failed, verify_segments, f_req, max(min(s_["frequencies_verified_hz"]) for s_ in steps), q) from None
+        f_seen = max((min(s_["frequencies_verified_hz"]) for s_ in steps if s_["frequencies_verified_hz"]), default=0.0)
+        raise _infeasible_on_fine(design, failed, verify_segments, f_req, f_seen, math.exp(cap)) from None
     if best is not None:
         sol, ver, q = best
     ok = best is not None

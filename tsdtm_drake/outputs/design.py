@@ -60,7 +60,7 @@ def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limi
     if title:
         ax.set_title(title, fontsize=9)
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     return save_figure(fig, path)
 

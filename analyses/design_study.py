@@ -109,8 +109,9 @@ if "pareto" not in args.skip:
                             "euler_margin_min": round(float(s.responses.euler_margin.min()), 6),
                             "status": s.status, "time_s": round(s.solve_time_s, 1), "active": "; ".join(s.active),
                             "requirement_sqp_hz": round(float(s.verified["requirement_sqp_hz"]), 6),
-                            "steps": "; ".join(f"{c['requirement_sqp_hz']:.5g} Hz -> {c['mass_kg']:.2f} kg, "
-                                               f"f1 {min(c['frequencies_verified_hz']):.5g} Hz" for c in s.verified["corrections"])})
+                            "steps": "; ".join(f"{c['requirement_sqp_hz']:.5g} Hz -> " + (f"{c['mass_kg']:.2f} kg, f1 {min(c['frequencies_verified_hz']):.5g} Hz"
+                                                                                           if "mass_kg" in c else "infeasible on the SQP model")
+                                               for c in s.verified["corrections"])})
                 if s.verified["meets_f_min"]:
                     pareto[n].append((f, s.responses.mass))
                 v0 = s.v  # warm start the next f_min

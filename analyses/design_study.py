@@ -76,6 +76,12 @@ pareto: dict[int, list[tuple[float, float]]] = {}
 pareto_rows = []
 
 
+def step_text(c: dict) -> str:
+    """One correction step; a step whose SQP was infeasible on the coarse model has no mass."""
+    got = f"{c['mass_kg']:.2f} kg, f1 {min(c['frequencies_verified_hz']):.5g} Hz" if "mass_kg" in c else "infeasible on the SQP model"
+    return f"{c['requirement_sqp_hz']:.5g} Hz -> {got}"
+
+
 def write_pareto_csv():
     keys = list(dict.fromkeys(k for r in pareto_rows for k in r))
     return write_csv(f"{args.output}/design_pareto.csv", [{k: r.get(k) for k in keys} for r in pareto_rows])
@@ -109,9 +115,7 @@ if "pareto" not in args.skip:
                             "euler_margin_min": round(float(s.responses.euler_margin.min()), 6),
                             "status": s.status, "time_s": round(s.solve_time_s, 1), "active": "; ".join(s.active),
                             "requirement_sqp_hz": round(float(s.verified["requirement_sqp_hz"]), 6),
-                            "steps": "; ".join(f"{c['requirement_sqp_hz']:.5g} Hz -> " + (f"{c['mass_kg']:.2f} kg, f1 {min(c['frequencies_verified_hz']):.5g} Hz"
-                                                                                           if "mass_kg" in c else "infeasible on the SQP model")
-                                               for c in s.verified["corrections"])})
+                            "steps": "; ".join(step_text(c) for c in s.verified["corrections"])})
                 if s.verified["meets_f_min"]:
                     pareto[n].append((f, s.responses.mass))
                 v0 = s.v  # warm start the next f_min

@@ -470,7 +470,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("-o", "--output", required=True, help="the .html file to write (one self-contained file)")
     a.set_defaults(func=cmd_animate)
 
-    speed = load_deployment()["simulation"]["speed_m_s"]
+    deployment = load_deployment()
+    speed = deployment["simulation"]["speed_m_s"]
     d = sub.add_parser("deploy", help="rope-driven deployment simulation: SAP plant, winch, latches (LONG: a minute to several)")
     _model_options(d)
     d.add_argument("--speed", type=_finite_float, default=None,
@@ -478,11 +479,11 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--cycle", action="store_true", help="also stow again after lock-up (full cycle)")
     d.add_argument("--gravity", action="store_true", help="1 g ground test (default: orbit, no gravity)")
     d.add_argument("--time-step", type=_finite_float, default=None,
-                   help=f"SAP plant step, s (default {load_deployment()['simulation']['time_step_s']:g}); above ~0.012 s only with "
+                   help=f"SAP plant step, s (default {deployment['simulation']['time_step_s']:g}); above ~0.012 s only with "
                         "--cable-force implicit")
     d.add_argument("--cable-force", choices=["implicit", "explicit"], default=None,
                    help="cable tension at the end (implicit) or the start (explicit) of each plant step "
-                        f"(default {load_deployment()['cable']['force_model']}); see docs/deployment.md")
+                        f"(default {deployment['cable']['force_model']}); see docs/deployment.md")
     d.add_argument("--no-recording", action="store_true", help="skip the Meshcat HTML recording")
     d.add_argument("-o", "--output", required=True, help="output directory: summary.json, timeseries.csv, kinematics_unit0.csv, "
                    "kinematics_unit0.png, deployment_history.png, energy.png, deployment.html (unless --no-recording)")

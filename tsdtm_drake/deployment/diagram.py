@@ -68,19 +68,29 @@ def unit_cable_rate(mech: Mechanism, cfg: UnitConfig, node_rates: dict[str, np.n
     return out
 
 
+def _closed_loop(mech: Mechanism, s: float):
+    """Configuration and exact tangent at deployment fraction s (s = 1: DEAD_CENTRE_OFFSET short of the dead centre)."""
+    ucfg = mech.unit.config(s) if s < 1 else mech.unit.solve(mech.unit.deployed_theta - DEAD_CENTRE_OFFSET)
+    return ucfg, mech.unit.tangent(ucfg)
+
+
+def _springs_along_cable(mech: Mechanism, cfg: DeploymentConfig, ucfg: UnitConfig, rates) -> tuple[float, np.ndarray, float]:
+    """At one closed-loop pose: unit 0's spring balance along its cable, sum k (free - fold) dfold/dtheta / (dl/dtheta)
+    (N), the folds' rates per m of cable, and dl/dtheta (the exact tangent of the closure solve)."""
+    unit0 = path_hinges(mech)
+    folds = fold_angles_from_geometry(mech, mech.poses(ucfg), unit0)
+    dfold = fold_rates_from_geometry(mech, mech.body_velocities(ucfg, rates), unit0)
+    dl = unit_cable_rate(mech, ucfg, rates.nodes)
+    return float(np.sum(cfg.springs.stiffness * (cfg.springs.free_angle - folds) * dfold)) / dl, dfold / dl, dl
+
+
 def equilibrium_tension(mech: Mechanism, cfg: DeploymentConfig, s: float = 0.0) -> float:
     """Quasi-static cable tension holding the hinge springs, by virtual work on the closed-loop geometry:
     T = -dE/dl = sum k (free - fold) dfold/dtheta / (dl/dtheta), with the exact tangent of the closure solve.
 
     At the dead centre (s = 1) both rates diverge like (theta_d - theta)^-1/2 while their ratio stays finite: it is
     taken DEAD_CENTRE_OFFSET rad short of it, where it has converged to ~1e-5 relative."""
-    k, free = cfg.springs.stiffness, cfg.springs.free_angle
-    unit0 = path_hinges(mech)
-    ucfg = mech.unit.config(s) if s < 1 else mech.unit.solve(mech.unit.deployed_theta - DEAD_CENTRE_OFFSET)
-    rates = mech.unit.tangent(ucfg)
-    folds = fold_angles_from_geometry(mech, mech.poses(ucfg), unit0)
-    dfold = fold_rates_from_geometry(mech, mech.body_velocities(ucfg, rates), unit0)
-    return float(np.sum(k * (free - folds) * dfold)) / unit_cable_rate(mech, ucfg, rates.nodes)
+    return _springs_along_cable(mech, cfg, *_closed_loop(mech, s))[0]
 
 
 def length_at_fold(mech: Mechanism, fold: float) -> float:
@@ -110,12 +120,6 @@ def speed_profile(mech: Mechanism, cfg: DeploymentConfig, speed: float, samples:
     return lengths[order], np.array(cap)[order]
 
 
-def _closed_loop(mech: Mechanism, s: float):
-    """Configuration and exact tangent at deployment fraction s (s = 1: just short of the dead centre)."""
-    ucfg = mech.unit.config(s) if s < 1 else mech.unit.solve(mech.unit.deployed_theta - DEAD_CENTRE_OFFSET)
-    return ucfg, mech.unit.tangent(ucfg)
-
-
 def _two_kinetic_energy(mech: Mechanism, rp: RingPlant, ctx, ucfg: UnitConfig, rates) -> float:
     """v^T M v of the closed-loop motion per unit theta rate, summed over the plant's bodies (exact velocities)."""
     plant = rp.plant
@@ -142,17 +146,13 @@ def cable_response(mech: Mechanism, rp: RingPlant, cfg: DeploymentConfig, sample
     the inverse mass along l (2 KE / l'^2 from the plant's bodies), the hinge springs' force N T_eq and the hinge
     dampers' N sum c (dfold/dl)^2, on a grid of the deployment fraction that crowds towards lock-up (where the
     mass along l falls fastest)."""
-    k, free, c = cfg.springs.stiffness, cfg.springs.free_angle, cfg.springs.damping
-    unit0 = path_hinges(mech)
     ctx = rp.plant.CreateDefaultContext()
     rows = []
     for s in np.sin(0.5 * np.pi * np.linspace(0.0, 1.0, samples)):
         ucfg, rates = _closed_loop(mech, float(s))
-        dl = unit_cable_rate(mech, ucfg, rates.nodes)
-        folds = fold_angles_from_geometry(mech, mech.poses(ucfg), unit0)
-        dfold = fold_rates_from_geometry(mech, mech.body_velocities(ucfg, rates), unit0) / dl  # per m of cable
+        force, dfold, dl = _springs_along_cable(mech, cfg, ucfg, rates)
         rows.append((unit_cable_length(mech, ucfg), dl * dl / _two_kinetic_energy(mech, rp, ctx, ucfg, rates),
-                     mech.n_units * float(np.sum(k * (free - folds) * dfold)), mech.n_units * float(np.sum(c * dfold**2))))
+                     mech.n_units * force, mech.n_units * float(np.sum(cfg.springs.damping * dfold**2))))
     table = np.array(sorted(rows))
     return CableResponse(*table.T)
 
@@ -295,9 +295,13 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     free0 = (plan.stowed_length + c.routing_length) / (1 + plan.stowed_tension / c.axial_stiffness)
     winch = WinchParams(w.reel_radius, w.inertia, w.torque_limit, w.speed_limit, w.speed_gain)
     # the implicit tension needs the structure's yield along the cables, tabulated without gravity (whose force
-    # along the cables the table does not carry): with gravity the force stays explicit
-    response = cable_response(mech, rp, cfg) if dt > 0 and (c.force_model == "implicit" or dt > cfg.time_step) else None
-    if response is not None and (c.force_model == "explicit" or gravity):
+    # along the cables the table does not carry): with gravity the force stays explicit. An explicit force beyond the
+    # data's (known stable) step is checked against its stability limit, which needs the same table.
+    implicit = c.force_model == "implicit" and not gravity
+    response = None
+    if dt > 0 and (implicit or dt > cfg.time_step):
+        response = cable_response(mech, rp, cfg)
+    if response is not None and not implicit:
         limit = explicit_step_limit(response, c.axial_stiffness, c.routing_length, mech.n_units)
         if dt > limit:
             why = "with --gravity the cable force is explicit" if gravity else "the explicit cable force"

@@ -21,7 +21,8 @@ per-unit cable length l: l'' = -sum_k T_k / m_l + (F_s - c_l l') / m_l, with m_l
 its spring force and c_l its damping, all tabulated from the plant and the geometry); each cable is taken to move its
 own unit's share m_l / N (exact for the ring's collective motion, and an over-estimate of the yield, which is stable,
 for the units' relative motion), so the tension is one division per cable. An explicit cable force is
-stable only while omega h < 2, omega = sqrt(EA / U / m_l) (1.3 at 10 ms near lock-up for one unit, 2.7 at 20 ms);
+stable only while omega h < 2, omega = sqrt(N EA / U / m_l) (166 rad/s near lock-up: 1.7 at 10 ms, 3.3 at 20 ms;
+`diagram.explicit_step_limit`);
 the implicit one has no such limit. While a latch is engaged the structure does not yield (mobility 0): the rope's
 ``locked`` parameter (set by the latch monitor with the plant's weld constraints) switches back to the explicit
 force, which is then stable (the drum is the only compliant side, and its speed loop is implicit).

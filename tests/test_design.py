@@ -255,9 +255,10 @@ def test_tied_design_space():
     assert np.all((x >= sp.lo) & (x <= sp.hi))
 
 
-def _fake_correction(monkeypatch, f_fine, q_max=np.inf):
+def _fake_correction(monkeypatch, f_fine, q_max=np.inf, other_violation=0.0):
     """correct_to_verified on a stand-in model: the 'SQP' for requirement q returns the design v = [q] (mass 1000 q, coarse
-    f1 = q) and the 'fine model' gives f_fine(q); the SQP is infeasible above q_max (its least-infeasible point q_max)."""
+    f1 = q) and the 'fine model' gives f_fine(q); the SQP is infeasible above q_max (its least-infeasible point q_max,
+    violating the non-frequency constraints by other_violation)."""
     from types import SimpleNamespace
 
     from tsdtm_drake.errors import InputError
@@ -271,6 +272,7 @@ def _fake_correction(monkeypatch, f_fine, q_max=np.inf):
         if f_min > q_max:
             err = InputError("f-min", "infeasible (fake)")
             err.solution = sol_at(q_max)
+            err.solution.other_violation, err.solution.other_worst = other_violation, "stowed height <= fairing"
             raise err
         return sol_at(f_min)
 
@@ -319,6 +321,24 @@ def test_correction_reports_the_fine_models_best_when_the_raised_requirement_is_
     # infeasible already at f_min on the coarse model (before any correction): the same, through solve_refined
     with pytest.raises(InputError, match=r"best f1 reached 0\.088 Hz on k = 16 \(required 0\.12 Hz\)"):
         run.refined(f_min=0.12)
+
+
+def test_correction_accepts_a_least_infeasible_point_that_meets_f_min_on_the_fine_model(monkeypatch):
+    """The N = 24, 0.2 Hz case: every feasible coarse requirement gives a design short on the fine model, and the raised
+    ones are infeasible; SNOPT's least-infeasible point (coarse f1 = q_max) meets f_min on the fine model inside the band
+    and violates nothing else, so it is the answer (the earlier code raised 'infeasible' with a best f1 above f_min). With
+    another constraint violated there it stays infeasible."""
+    from tsdtm_drake.errors import InputError
+
+    f_fine = lambda q: 0.95 * q if q < 0.105 else 0.955 * q  # noqa: E731  # 0.09975 Hz at most below q_max, 0.100275 at it
+    sol = _fake_correction(monkeypatch, f_fine, q_max=0.105)(max_corrections=5)
+    ver = sol.verified
+    assert ver["meets_f_min"] and ver["within_tolerance"] and sol.v[0] == pytest.approx(0.105)
+    assert ver["corrections"][-1].get("least_infeasible_accepted") and "least-infeasible" in ver["stop"]
+    assert sol.max_violation == 0.0 and sol.feasible
+    with pytest.raises(InputError, match=r"'stowed height <= fairing' fails \(margin -0\.01\) at every design found that meets f_min") as ei:
+        _fake_correction(monkeypatch, f_fine, q_max=0.105, other_violation=0.01)(max_corrections=5)
+    assert ei.value.parameter == "requirements"
 
 
 def test_member_force_gradient_and_buckling_margin_gradient():

@@ -374,6 +374,10 @@ class Solution:
     # relative error of the linearised member forces each SNOPT run enforced, measured at its solution (solve's fixed point)
     load_errors: list[float] = field(default_factory=list)
     loads_converged: bool = True
+    # largest violation of the constraints other than the frequencies (fairing, buckling, mass budget): a least-infeasible
+    # point with this ~0 misses only the coarse model's frequency requirement, which the fine model may still meet
+    other_violation: float = 0.0
+    other_worst: str = ""  # that constraint's name
 
     def design(self) -> dict:
         out = {name: float(x) for name, x in zip(VARIABLES, self.v, strict=True)}
@@ -527,6 +531,8 @@ def solve(design: RingDesign, problem: str = "min-mass", f_min: float | None = N
         g = np.r_[g, 1.0 - r.mass / mass_budget]
         names = names + ["mass <= budget"]
     viol = float(max(0.0, -g.min()))
+    other_viol = float(max(0.0, -g[design.n_modes:].min()))
+    other_worst = names[design.n_modes + int(np.argmin(g[design.n_modes:]))]
     active = [n for n, x in zip(names, g, strict=True) if abs(x) < ACTIVE_TOL]
     lo_b, hi_b = design.bounds()
     for i, name in enumerate(VARIABLES):
@@ -542,7 +548,8 @@ def solve(design: RingDesign, problem: str = "min-mass", f_min: float | None = N
             active.append(f"{gname} D/t at its limit")
     sol = Solution(problem, design.units, v, r, "SNOPT", _SNOPT_INFO.get(info, f"info {info}"), info, None,
                    len(ev.history), solve_s, active, ev.history, feasible=viol <= 1e-5, max_violation=viol, sqp_solves=n_solves,
-                   material=design.mat.name, load_errors=load_errors, loads_converged=bool(load_errors and load_errors[-1] < FORCE_TOL))
+                   material=design.mat.name, load_errors=load_errors, loads_converged=bool(load_errors and load_errors[-1] < FORCE_TOL),
+                   other_violation=other_viol, other_worst=other_worst)
     if viol > INFEASIBLE_TOL:
         worst = int(np.argmin(g))
         best = {0: f"best f1 reached {r.freq[0]:.4g} Hz (required {f_min:g} Hz)"}.get(worst, f"its margin reached {g[worst]:+.3g}")
@@ -742,7 +749,11 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
     warm-started SQP (geometry kept for min-mass) and one fine eigensolve. A step is accepted when
     f_min <= f_fine <= f_min (1 + overshoot) (margin and overshoot: design.json segments.verify_margin,
     verify_overshoot); above that band the secant steps q back down. A raised q whose coarse SQP is infeasible caps
-    q: the step is retried halfway (in log q) between the largest short q and the cap. It stops at an accepted step,
+    q (at q, or lower at the lowest coarse frequency of SNOPT's least-infeasible point, the most the coarse model reaches):
+    the step is retried halfway (in log q) between the largest short q and the cap. That least-infeasible point is itself
+    a candidate when it misses nothing but the coarse frequency requirement (`Solution.other_violation` ~ 0) and its f1 on
+    the fine model meets f_min (q was raised for slender tubes, which the coarse model overrates; the fat tubes of
+    its reach it rates within ~0.3 %). It stops at an accepted step,
     after `max_corrections` SQPs, or when the step in q (or the gap to the cap) falls below 1e-5 (relative). The result
     is the accepted step, else the lightest step that meets f_min on the fine model (`verified["within_tolerance"]`
     False); when no step meets f_min and a raised q was infeasible, InputError names the best f1 reached on the fine
@@ -819,14 +830,33 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
             except InputError as e:  # too high a requirement for the coarse model: step back (bisect in log q) and retry
                 failed, cap = e, log_q if cap is None else min(cap, log_q)
                 li = getattr(e, "solution", None)
-                f_li = [] if li is None else list(verify(design, li.v, verify_segments)["frequencies_hz"])
+                if li is not None and float(min(li.responses.freq)) > math.exp(low):
+                    # SNOPT minimised the infeasibility: its point's lowest coarse frequency is (locally) the most the coarse
+                    # model reaches, so no requirement above it is feasible
+                    cap = min(cap, math.log(float(min(li.responses.freq))))
+                ver_li = None if li is None else verify(design, li.v, verify_segments)
+                f_li = [] if ver_li is None else list(ver_li["frequencies_hz"])
+                # the least-infeasible point is a candidate design when the fine model's f1 meets f_min and it misses
+                # nothing else (only the coarse model's raised frequency requirement)
+                li_ok = bool(f_li) and min(f_li) >= f_req * (1 - 1e-9) and li.other_violation <= 1e-5
+                li_within = li_ok and min(f_li) <= f_req * (1 + over)
                 steps.append({"step": len(steps), "requirement_sqp_hz": q, "infeasible": str(e), "frequencies_verified_hz": f_li,
-                              "meets_f_min": False, "within_tolerance": False})
+                              "meets_f_min": li_ok, "within_tolerance": li_within,
+                              **({"least_infeasible_accepted": True, "mass_kg": li.responses.mass,
+                                  "frequencies_sqp_k_hz": li.responses.freq.tolist(), "other_violation": li.other_violation} if li_ok else {})})
+                if li_ok and (best is None or li_within or li.responses.mass < best[0].responses.mass):
+                    li.max_violation, li.feasible = li.other_violation, True  # feasible on everything the fine model verifies
+                    best = (li, ver_li, q)
+                if li_within:
+                    break
                 log_q = 0.5 * (low + cap)
                 if cap - low < 1e-5:
                     break
         if new is None:
-            stop = f"the SQP for the raised requirement {q:.5g} Hz is infeasible" if failed is not None else f"{max_corrections} corrections"
+            if steps[-1].get("within_tolerance"):
+                stop = f"the least-infeasible point for the raised requirement {q:.5g} Hz has f1 on k = {verify_segments} within the band"
+            else:
+                stop = f"the SQP for the raised requirement {q:.5g} Hz is infeasible" if failed is not None else f"{max_corrections} corrections"
             break
         total_s += new.solve_time_s
         total_ev += new.evaluations
@@ -857,6 +887,12 @@ def _infeasible_on_fine(design: RingDesign, err: InputError, verify_segments: in
     f16 = max(f_fine_best, float(min(verify(design, li.v, verify_segments)["frequencies_hz"])))
     q = f_req if q is None else q
     raised = f"the raised requirement {q:.4g} Hz" if q > f_req * (1 + 1e-9) else "the requirement"
+    if f16 >= f_req * (1 - 1e-9):  # the frequency is reached, but only where another constraint fails: name that one
+        out = InputError("requirements", f"infeasible: '{li.other_worst}' fails (margin {-li.other_violation:+.3g}) at every design found that "
+                                         f"meets f_min = {f_req:g} Hz on the k = {verify_segments} model (best f1 reached {f16:.4g} Hz there; "
+                                         f"{raised} is infeasible on k = {design.segments})")
+        out.solution = li
+        return out
     out = InputError("f-min", f"infeasible: 'f1 >= f_min' cannot be met on the k = {verify_segments} model within the bounds (best f1 reached "
                               f"{f16:.4g} Hz on k = {verify_segments} (required {f_req:g} Hz); {raised} is infeasible on k = {design.segments}, "
                               f"{float(li.responses.freq[0]):.4g} Hz there at SNOPT's least-infeasible point)")

@@ -16,8 +16,7 @@ import csv
 import re
 from pathlib import Path
 
-from tsdtm_drake.outputs.design import pareto_figure
-from tsdtm_drake.outputs.io import write_csv
+from tsdtm_drake.outputs.design import write_pareto
 
 
 def read_rows(src: Path) -> list[dict]:
@@ -40,28 +39,10 @@ def main() -> None:
         for r in read_rows(src):
             merged[(int(r["units"]), float(r["f_min_hz"]))] = r
     rows = [merged[k] for k in sorted(merged)]
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    curves: dict[int, list[tuple[float, float]]] = {}
-    limits: dict[int, float] = {}
-    achieved: dict[int, list[tuple[float, float]]] = {}
-    notes: dict[int, str] = {}
-    ks = sorted({k[len("f1_k"):-len("_hz")] for k in keys if re.fullmatch(r"f1_k\d+_hz", k)})
+    for path in write_pareto(rows, Path(args.output) / "data" / "design_pareto.csv", Path(args.output) / "figures" / "design_pareto.png"):
+        print(path)
     for r in rows:
-        n, f = int(r["units"]), float(r["f_min_hz"])
-        if str(r.get("meets_f_min_verified")) == "True":
-            curves.setdefault(n, []).append((f, float(r["mass_kg"])))
-            achieved.setdefault(n, []).append((min(float(r[f"f1_k{k}_hz"]) for k in ks), float(r["mass_kg"])))
-        elif m := re.search(r"best f1 reached ([0-9.eE+-]+) Hz", str(r.get("infeasible", ""))):
-            limits[n] = max(limits.get(n, 0.0), float(m.group(1)))
-        elif m := re.search(r"infeasible at any sizing: (.*?) \(", str(r.get("infeasible", ""))):
-            notes[n] = f"N = {n}: {m.group(1)}, infeasible at any f_min"
-    out = Path(args.output)
-    geo = {(float(r["aperture_m"]), float(r["deployed_angle_deg"])) for r in rows}
-    title = "; ".join(f"D = {a:g} m, angle {b:g} deg fixed" for a, b in sorted(geo)) + f", each point verified on k = {', '.join(ks)}"
-    print(write_csv(out / "data" / "design_pareto.csv", [{k: r.get(k) for k in keys} for r in rows]))
-    print(pareto_figure(curves, out / "figures" / "design_pareto.png", limits, title, achieved, [notes[n] for n in sorted(notes)]))
-    for r in rows:
-        show = ("units", "f_min_hz", "mass_kg", *(f"f1_k{k}_hz" for k in ks), "corrections", "active", "infeasible")
+        show = ("units", "f_min_hz", "mass_kg", *(k for k in r if re.fullmatch(r"f1_k\d+_hz", k)), "corrections", "active", "infeasible")
         print({k: r[k] for k in show if r.get(k) is not None})
 
 

@@ -15,8 +15,8 @@ import json
 import math
 
 from tsdtm_drake.errors import InputError
-from tsdtm_drake.optimize.design import RingDesign, best_over_units, paper_designs, solution_row, solve_refined
-from tsdtm_drake.outputs.design import write_design_outputs
+from tsdtm_drake.optimize.design import RingDesign, best_over_units, paper_designs, pareto_sweep, solution_row, solve_refined
+from tsdtm_drake.outputs.design import write_design_outputs, write_pareto
 from tsdtm_drake.outputs.io import write_csv, write_json
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -73,13 +73,7 @@ if "max-aperture" not in args.skip:
         result["max_aperture"] = {"infeasible": str(e)}
         print(f"max-aperture: {e}", flush=True)
 pareto: dict[int, list[tuple[float, float]]] = {}
-pareto_rows = []
-
-
-def step_text(c: dict) -> str:
-    """One correction step; a step whose SQP was infeasible on the coarse model has no mass."""
-    got = f"{c['mass_kg']:.2f} kg, f1 {min(c['frequencies_verified_hz']):.5g} Hz" if "mass_kg" in c else "infeasible on the SQP model"
-    return f"{c['requirement_sqp_hz']:.5g} Hz -> {got}"
+pareto_rows: list[dict] = []
 
 
 def write_pareto_csv():
@@ -87,48 +81,21 @@ def write_pareto_csv():
     return write_csv(f"{args.output}/design_pareto.csv", [{k: r.get(k) for k in keys} for r in pareto_rows])
 
 
+def on_point(row: dict, s) -> None:
+    """Print and keep every point as it ends: a stopped sweep keeps the points it finished."""
+    pareto_rows.append(row)
+    print(f"pareto {row}", flush=True)
+    write_pareto_csv()
+    if s is not None:
+        write_json(f"{args.output}/pareto_N{row['units']}_f{row['f_min_hz']:g}.json", s.as_dict())
+
+
 if "pareto" not in args.skip:
-    for n in args.pareto_units:
-        pareto[n] = []
-        d = RingDesign(n, args.segments)
-        v0 = d.baseline()
-        v0[0], v0[1] = args.aperture, math.radians(args.angle)
-        # The geometry is fixed, so the stowed bundle is too (the envelope does not depend on the sizing): a ring that does
-        # not fit the fairing is infeasible at every f_min, found without an SQP.
-        geo, fa = d.geometry(v0[0], v0[1]), d.data["fairing"]
-        misfit = [f"stowed {what} {x:.2f} m > fairing {float(fa[key]) - float(fa['stowed_margin_m']):g} m"
-                  for what, key, x in (("diameter", "diameter_m", geo.stowed_diameter), ("height", "height_m", geo.stowed_height))
-                  if x > float(fa[key]) - float(fa["stowed_margin_m"])]
-        for f in args.pareto_f:
-            row = {"units": n, "f_min_hz": f, "aperture_m": args.aperture, "deployed_angle_deg": args.angle}
-            if misfit:
-                row["infeasible"] = f"infeasible at any sizing: {'; '.join(misfit)} ({args.aperture:g} m, {args.angle:g} deg)"
-                pareto_rows.append(row)
-                print(f"pareto {row}", flush=True)
-                continue
-            try:
-                s = solve_refined(d, verify_segments=args.verify_segments, max_corrections=args.max_corrections, f_min=f, v0=v0, fix_geometry=True)
-                row.update({"mass_kg": round(float(s.responses.mass), 3), f"f1_k{args.verify_segments}_hz": s.verified["frequencies_hz"][0],
-                            "meets_f_min_verified": s.verified["meets_f_min"], "within_tolerance": s.verified["within_tolerance"],
-                            "corrections": len(s.verified["corrections"]) - 1, "stop": s.verified["stop"],
-                            "max_violation": s.max_violation, "load_errors": " ".join(f"{x:.2g}" for x in s.load_errors),
-                            "euler_margin_min": round(float(s.responses.euler_margin.min()), 6),
-                            "status": s.status, "time_s": round(s.solve_time_s, 1), "active": "; ".join(s.active),
-                            "requirement_sqp_hz": round(float(s.verified["requirement_sqp_hz"]), 6),
-                            "steps": "; ".join(step_text(c) for c in s.verified["corrections"])})
-                if s.verified["meets_f_min"]:
-                    pareto[n].append((f, s.responses.mass))
-                v0 = s.v  # warm start the next f_min
-            except InputError as e:
-                row["infeasible"] = str(e)
-            pareto_rows.append(row)
-            print(f"pareto {row}", flush=True)
-            write_pareto_csv()  # after every point: a stopped sweep keeps the points it finished
-            if "mass_kg" in row:
-                write_json(f"{args.output}/pareto_N{n}_f{f:g}.json", s.as_dict())
+    _, pareto = pareto_sweep(args.pareto_units, args.pareto_f, lambda n: RingDesign(n, args.segments), args.verify_segments,
+                             args.max_corrections, (args.aperture, math.radians(args.angle)), on_point)
     result["pareto"] = {str(k): v for k, v in pareto.items()}
-out = write_design_outputs(args.output, result, rows, best.history if best else None, pareto or None)
+out = write_design_outputs(args.output, result, rows, best.history if best else None)
 if pareto_rows:
-    out.append(write_pareto_csv())
+    out += write_pareto(pareto_rows, f"{args.output}/design_pareto.csv", f"{args.output}/design_pareto.png")
 print("wrote", ", ".join(str(p) for p in out))
 print(json.dumps({k: (v["mass_kg"] if isinstance(v, dict) and "mass_kg" in v else None) for k, v in result.items()}))

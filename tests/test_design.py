@@ -225,6 +225,26 @@ def test_correction_meets_f_min_on_the_finer_model():
     assert steps[-1]["requirement_sqp_hz"] > 0.5 * 1.03  # the SQP model had to be asked for > 3 % more
 
 
+def test_pareto_sweep_points_meet_f_min_on_the_fine_model_and_mass_grows():
+    """Each Pareto point is corrected until it meets f_min on the verification model (k = 6 here), within the band; the
+    minimum mass grows with f_min; a geometry whose stowed bundle exceeds the fairing is infeasible at every f_min, with
+    no SQP."""
+    import math
+
+    from tsdtm_drake.optimize.design import pareto_sweep
+
+    d = _small_ring_design(segments=3)
+    d.data["fairing"]["height_m"] = 50.0
+    rows, curves = pareto_sweep([3], [0.3, 0.5], lambda n: d, 6, geometry=(6.0, math.radians(50.0)))
+    assert [r["meets_f_min_verified"] for r in rows] == [True, True]
+    for r in rows:
+        assert r["f_min_hz"] <= r["f1_k6_hz"] <= r["f_min_hz"] * (1 + d.data["segments"]["verify_overshoot"])
+    assert curves[3][0][1] < curves[3][1][1]
+    d.data["fairing"]["height_m"] = 1.0
+    rows, curves = pareto_sweep([3], [0.3], lambda n: d, 6, geometry=(6.0, math.radians(50.0)))
+    assert curves[3] == [] and rows[0]["infeasible"].startswith("infeasible at any sizing: stowed height")
+
+
 def test_candidate_materials():
     from tsdtm_drake.config import material
     from tsdtm_drake.errors import InputError

@@ -557,18 +557,22 @@ def cmd_optimize_design(args) -> None:
         result, rows, history = out["result"], out["rows"], out["history"]
         pareto = None
     elif args.problem == "pareto":
-        f_list = [float(x) for x in args.f_sweep.split(",")]
-        pareto, result = {}, {"problem": "pareto", "points": []}
-        for n in units:
-            pareto[n] = []
-            for f in f_list:
-                try:
-                    s = dz.solve(dz.RingDesign(n, args.segments, boundary=args.boundary), f_min=f, fix_geometry=args.fix_geometry)
-                except InputError as e:
-                    result["points"].append({"units": n, "f_min_hz": f, "infeasible": str(e)})
-                    continue
-                pareto[n].append((f, s.responses.mass))
-                result["points"].append({"units": n, "f_min_hz": f, **s.as_dict()})
+        from tsdtm_drake import progress
+
+        f_list = _f_sweep(args.f_sweep)
+        seg = dz.load_design_data()["segments"]
+        verify = int(seg["verify"]) if args.verify_segments is None else args.verify_segments
+        geometry = tuple(dz.RingDesign(units[0], args.segments, boundary=args.boundary).baseline()[:2]) if args.fix_geometry else None
+        result = {"problem": "pareto", "geometry": "fixed" if geometry else "free", "verify_segments": verify or None, "points": []}
+        with progress.using(progress.Reporter()), \
+                progress.current().stage("Pareto points", total=len(units) * len(f_list), unit="point") as st:
+            def on_point(row: dict, s) -> None:
+                result["points"].append({**row, **(s.as_dict() if s is not None else {})})
+                st.advance(note=f"N = {row['units']}, f_min {row['f_min_hz']:g} Hz: " +
+                           (f"{row['mass_kg']:.2f} kg" if "mass_kg" in row else "infeasible"))
+
+            pareto_rows, pareto = dz.pareto_sweep(units, f_list, lambda n: dz.RingDesign(n, args.segments, boundary=args.boundary),
+                                                  verify or None, geometry=geometry, on_point=on_point)
         rows, history = [], None
     else:
         def make(n, mat):
@@ -594,7 +598,11 @@ def cmd_optimize_design(args) -> None:
     if args.output:
         from tsdtm_drake.outputs.design import write_design_outputs, write_optimum_model
 
-        write_design_outputs(args.output, result, rows, history, pareto)
+        write_design_outputs(args.output, result, rows, history, None if args.problem == "pareto" else pareto)
+        if args.problem == "pareto":
+            from tsdtm_drake.outputs.design import write_pareto
+
+            write_pareto(pareto_rows, f"{args.output}/design_pareto.csv", f"{args.output}/design_pareto.png")
         if args.method == "model" and args.problem != "pareto":
             write_optimum_model(args.output, dz.RingDesign(best.units, args.segments, boundary=args.boundary, material_name=best.material),
                                 best.v, record=not args.no_recording)
@@ -605,6 +613,16 @@ def cmd_optimize_design(args) -> None:
 
         print(json_text({k: result.get(k) for k in ("problem", "design", "frequency_hz", "mass_kg", "solver_status", "active_constraints")},
                         indent=1))
+
+
+def _f_sweep(text: str) -> list[float]:
+    try:
+        f = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise InputError("--f-sweep", f"must be comma-separated frequencies in Hz, got '{text}'") from None
+    if not f or not all(math.isfinite(x) and x > 0 for x in f):
+        raise InputError("--f-sweep", f"every frequency must be finite and > 0 Hz, got '{text}'")
+    return f
 
 
 def _add_optimize_design(sub) -> None:

@@ -638,6 +638,74 @@ def best_over_units(units: list[int], make: callable, **kw) -> tuple[Solution | 
     return min(sols, key=key), out
 
 
+def correction_step_text(c: dict) -> str:
+    """One correction step: requirement on the coarse model -> mass and fine f1 (an infeasible step has no mass)."""
+    got = f"{c['mass_kg']:.2f} kg, f1 {min(c['frequencies_verified_hz']):.5g} Hz" if "mass_kg" in c else "infeasible on the SQP model"
+    return f"{c['requirement_sqp_hz']:.5g} Hz -> {got}" + (" (least-infeasible point)" if c.get("least_infeasible_accepted") else "")
+
+
+def fairing_misfit(design: RingDesign, aperture: float, angle: float) -> list[str]:
+    """What of the stowed bundle exceeds the fairing at this geometry (the envelope does not depend on the sizing)."""
+    geo, fa = design.geometry(aperture, angle), design.data["fairing"]
+    return [f"stowed {what} {x:.2f} m > fairing {float(fa[key]) - float(fa['stowed_margin_m']):g} m"
+            for what, key, x in (("diameter", "diameter_m", geo.stowed_diameter), ("height", "height_m", geo.stowed_height))
+            if x > float(fa[key]) - float(fa["stowed_margin_m"])]
+
+
+def pareto_sweep(units: list[int], f_list: list[float], make: callable, verify_segments: int | None, max_corrections: int = 5,
+                 geometry: tuple[float, float] | None = None, on_point: callable | None = None) -> tuple[list[dict], dict[int, list]]:
+    """Minimum mass against f_min, one curve per N: `solve_refined` per point (corrected until it meets f_min on the
+    verify-k model), each f_min warm-started from the previous one. geometry (D m, angle rad) fixes the geometry and sizes
+    the members only (an N whose fixed geometry does not fit the fairing is infeasible at every f_min, found without an
+    SQP); None leaves it free. on_point(row, solution or None) is called after every point. Returns the rows and, per N,
+    the (f_min, mass) points that meet f_min on the verification model."""
+    rows: list[dict] = []
+    curves: dict[int, list[tuple[float, float]]] = {}
+    for n in units:
+        curves[n] = []
+        d = make(n)
+        v0 = d.baseline()
+        misfit: list[str] = []
+        if geometry is not None:
+            v0[0], v0[1] = geometry
+            misfit = fairing_misfit(d, *geometry)
+        for f in f_list:
+            row = {"units": n, "f_min_hz": f, "geometry": "free" if geometry is None else "fixed"}
+            if geometry is not None:
+                row.update({"aperture_m": geometry[0], "deployed_angle_deg": math.degrees(geometry[1])})
+            s = None
+            if misfit:
+                row["infeasible"] = f"infeasible at any sizing: {'; '.join(misfit)} ({geometry[0]:g} m, {math.degrees(geometry[1]):g} deg)"
+            else:
+                try:
+                    s = solve_refined(d, verify_segments=verify_segments, max_corrections=max_corrections, f_min=f, v0=v0,
+                                      fix_geometry=geometry is not None)
+                except InputError as e:
+                    row["infeasible"] = str(e)
+            if s is not None:
+                ver = s.verified or {}
+                k = ver.get("segments", d.segments)
+                f_k = ver["frequencies_hz"][0] if ver else float(s.responses.freq[0])
+                meets = ver.get("meets_f_min", f_k >= f * (1 - 1e-9))
+                row.update({"mass_kg": round(float(s.responses.mass), 3), f"f1_k{k}_hz": f_k, "meets_f_min_verified": meets,
+                            "within_tolerance": ver.get("within_tolerance"), "corrections": max(0, len(ver.get("corrections", [None])) - 1),
+                            "stop": ver.get("stop"), "max_violation": s.max_violation,
+                            "load_errors": " ".join(f"{x:.2g}" for x in s.load_errors),
+                            "euler_margin_min": round(float(s.responses.euler_margin.min()), 6), "status": s.status,
+                            "time_s": round(s.solve_time_s, 1), "active": "; ".join(s.active),
+                            "requirement_sqp_hz": round(float(ver.get("requirement_sqp_hz", f)), 6),
+                            "steps": "; ".join(correction_step_text(c) for c in ver.get("corrections", []))})
+                if not geometry:
+                    row.update({"aperture_m": float(s.v[0]), "deployed_angle_deg": math.degrees(float(s.v[1]))})
+                if meets:
+                    curves[n].append((f, float(s.responses.mass)))
+                v0 = s.v
+            rows.append(row)
+            if on_point is not None:
+                on_point(row, s)
+    return rows, curves
+
+
 def candidate_materials(names: str | None, default: str = "M55J/954-6") -> list[str]:
     """--materials: None -> [default]; 'all-suitable' -> every row of materials.csv with E, density and Poisson's ratio that
     passes the thermal filter (optimize/materials.thermal_filter); else a comma-separated list of names."""

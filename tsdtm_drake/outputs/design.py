@@ -65,6 +65,37 @@ def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limi
     return save_figure(fig, path)
 
 
+def write_pareto(rows: list[dict], csv_path: str | Path, png_path: str | Path) -> list[Path]:
+    """The Pareto points (optimize/design.pareto_sweep rows, or the same read back from CSV) as CSV and plot. A point is on a
+    curve only when it meets f_min on the verification model (an open marker at the f1 it reaches there); an infeasible
+    f_min gives, per N, the best f1 reached on the verification model (a dotted line); an N whose fixed geometry does not
+    fit the fairing is named in the plot."""
+    import re
+
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    ks = sorted({k[len("f1_k"):-len("_hz")] for k in keys if re.fullmatch(r"f1_k\d+_hz", k)})
+    curves: dict[int, list[tuple[float, float]]] = {}
+    achieved: dict[int, list[tuple[float, float]]] = {}
+    limits: dict[int, float] = {}
+    notes: dict[int, str] = {}
+    for r in rows:
+        n, f = int(r["units"]), float(r["f_min_hz"])
+        if str(r.get("meets_f_min_verified")) == "True":
+            curves.setdefault(n, []).append((f, float(r["mass_kg"])))
+            achieved.setdefault(n, []).append((min(float(r[f"f1_k{k}_hz"]) for k in ks if r.get(f"f1_k{k}_hz") not in (None, "")),
+                                               float(r["mass_kg"])))
+        elif m := re.search(r"best f1 reached ([0-9.eE+-]+) Hz", str(r.get("infeasible", ""))):
+            limits[n] = max(limits.get(n, 0.0), float(m.group(1)))
+        elif m := re.search(r"infeasible at any sizing: (.*?) \(", str(r.get("infeasible", ""))):
+            notes[n] = f"N = {n}: {m.group(1)}, infeasible at any f_min"
+    geo = sorted({(float(r["aperture_m"]), float(r["deployed_angle_deg"])) for r in rows if r.get("aperture_m") not in (None, "")})
+    fixed = all("fix" in str(r.get("geometry", "fixed")) for r in rows)
+    title = ("; ".join(f"D = {a:g} m, angle {b:g} deg fixed" for a, b in geo) if fixed and geo else "geometry free per point")
+    title += f", each point verified on k = {', '.join(ks)}" if ks else ""
+    return [write_csv(csv_path, [{k: r.get(k) for k in keys} for r in rows]),
+            pareto_figure(curves, Path(png_path), limits, title, achieved, [notes[n] for n in sorted(notes)])]
+
+
 def write_design_outputs(out_dir: str | Path, result: dict, rows: list[dict], history: list[dict] | None = None,
                          pareto: dict[int, list[tuple[float, float]]] | None = None) -> list[Path]:
     out = ensure_dir(out_dir)

@@ -215,6 +215,9 @@ def test_correction_meets_f_min_on_the_finer_model():
     d.data["fairing"]["height_m"] = 50.0  # a three-unit ring stows tall; the fairing is not what this test is about
     coarse = solve(d, f_min=0.5, fix_geometry=True)
     assert coarse.responses.freq[0] == pytest.approx(0.5, rel=1e-4)
+    # SNOPT's major iterations (read from its print file): each needs a new point, so at least one model evaluation
+    # (measured 17 in 2 runs, 27 evaluations; the file's minor-iteration count, 76, would fail this)
+    assert 2 <= coarse.iterations <= coarse.evaluations
     sol = correct_to_verified(d, coarse, 6, f_min=0.5, fix_geometry=True)
     steps = sol.verified["corrections"]
     assert steps[0]["frequencies_verified_hz"][0] < 0.5 * 0.99  # the coarse optimum falls short on the finer model

@@ -33,6 +33,7 @@ from tsdtm_drake.errors import InputError, SolveError
 from tsdtm_drake.model.envelope import envelope
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.optimize.sizing import SIZED_GROUPS, AffineStructure, GroupSizing, affine_structure, eigen, geometry_sensitivity
+from tsdtm_drake.optimize.snopt import solve_counted
 from tsdtm_drake.structure.elements import build_structure
 
 GEOMETRY_STEP = 1e-3  # relative central-difference step of D and the deployed angle
@@ -361,7 +362,7 @@ class Solution:
     solver: str
     status: str
     info: int
-    iterations: int | None  # SNOPT's major iterations are not exposed by Drake's binding: None (evaluations are counted)
+    iterations: int | None  # SNOPT major iterations, all runs of the force fixed point (from SNOPT's print file; None if unread)
     evaluations: int
     solve_time_s: float
     active: list[str]
@@ -482,7 +483,7 @@ def solve(design: RingDesign, problem: str = "min-mass", f_min: float | None = N
     design.update_loads(v, geometry_grad=not fix_geometry)
     load_errors: list[float] = []
     t0 = time.perf_counter()
-    n_solves, info, result = 0, -1, None
+    n_solves, info, result, major = 0, -1, None, []
     ev = _Evaluator(design, scale, not fix_geometry)
     m_ref = design.responses(v, with_grad=False, geometry_grad=False).mass  # cost scale
     for _ in range(max_load_updates):
@@ -516,7 +517,8 @@ def solve(design: RingDesign, problem: str = "min-mass", f_min: float | None = N
         opts.SetOption(sid, "Major iterations limit", 200)
         for key, val in (snopt_options or {}).items():
             opts.SetOption(sid, key, val)
-        result = solver.Solve(prog, None, opts)
+        result, its = solve_counted(prog, opts)
+        major.append(its)
         n_solves += 1
         info = int(result.get_solver_details().info)
         v = result.GetSolution(z) * scale
@@ -525,6 +527,7 @@ def solve(design: RingDesign, problem: str = "min-mass", f_min: float | None = N
         if load_errors[-1] < FORCE_TOL:
             break
     solve_s = time.perf_counter() - t0
+    iterations = sum(major) if major and None not in major else None
     r = design.responses(v, geometry_grad=not fix_geometry)
     g, _ = _constraint_values(design, r, f_min)
     if problem == "max-aperture":
@@ -546,7 +549,7 @@ def solve(design: RingDesign, problem: str = "min-mass", f_min: float | None = N
     for gi, gname in enumerate(SIZED_GROUPS):
         if v[2 + 2 * gi] / v[3 + 2 * gi] >= rmax * (1 - 1e-6):
             active.append(f"{gname} D/t at its limit")
-    sol = Solution(problem, design.units, v, r, "SNOPT", _SNOPT_INFO.get(info, f"info {info}"), info, None,
+    sol = Solution(problem, design.units, v, r, "SNOPT", _SNOPT_INFO.get(info, f"info {info}"), info, iterations,
                    len(ev.history), solve_s, active, ev.history, feasible=viol <= 1e-5, max_violation=viol, sqp_solves=n_solves,
                    material=design.mat.name, load_errors=load_errors, loads_converged=bool(load_errors and load_errors[-1] < FORCE_TOL),
                    other_violation=other_viol, other_worst=other_worst)
@@ -592,7 +595,7 @@ def tube_frequency_optimum(mat: Material, wall: float, length: float, f_min: flo
 
 def solve_tube(mat: Material, wall: float, length: float, f_min: float, segments: int, od0: float) -> tuple[float, float, dict]:
     """SNOPT: minimum-mass clamped tube (outer diameter free, wall fixed) with f1 >= f_min on the rigid-element model."""
-    from pydrake.solvers import MathematicalProgram, SnoptSolver
+    from pydrake.solvers import MathematicalProgram
 
     from tsdtm_drake.config import TubeSection
     from tsdtm_drake.structure.elements import cantilever_tube
@@ -618,9 +621,9 @@ def solve_tube(mat: Material, wall: float, length: float, f_min: float, segments
     prog.AddConstraint(_ad_wrap(con), [0.0], [np.inf], z)
     prog.SetInitialGuess(z, [1.0])
     t0 = time.perf_counter()
-    result = SnoptSolver().Solve(prog)
+    result, its = solve_counted(prog)
     od = float(result.GetSolution(z)[0]) * od0
-    return od, f1(od)[0], {"info": int(result.get_solver_details().info), "time_s": time.perf_counter() - t0}
+    return od, f1(od)[0], {"info": int(result.get_solver_details().info), "iterations": its, "time_s": time.perf_counter() - t0}
 
 
 def best_over_units(units: list[int], make: callable, **kw) -> tuple[Solution | None, dict[int, Solution | str]]:
@@ -806,6 +809,10 @@ def parse_units(units: int | None, units_range: str | None) -> list[int]:
     return list(range(a, b + 1, s))
 
 
+def _sum_known(a: int | None, b: int | None) -> int | None:
+    return None if a is None or b is None else a + b
+
+
 def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int, max_corrections: int = 4, **kw) -> Solution:
     """Make the optimum meet f_min on the model with `verify_segments` elements per tube (the converged k), without overshoot.
 
@@ -834,7 +841,7 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
     over = float(design.data["segments"].get("verify_overshoot", 5e-3))
     kw2 = {k: v for k, v in kw.items() if k not in ("v0", "fix_geometry", "f_min", "verify_segments")}
     steps: list[dict] = []
-    total_s, total_ev = sol.solve_time_s, sol.evaluations
+    total_s, total_ev, total_it = sol.solve_time_s, sol.evaluations, sol.iterations
     log_target = math.log(f_req * (1 + margin))
     # (log q, log f_fine - log target) of the last step, of the largest q short of f_min and of the smallest q meeting it
     q, last, short, above, kept_side = f_req, None, None, None, ""
@@ -848,8 +855,9 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
         ok = f_fine >= f_req * (1 - 1e-9)
         within = ok and f_fine <= f_req * (1 + over)
         steps.append({"step": len(steps), "requirement_sqp_hz": q, "mass_kg": sol.responses.mass, "frequencies_sqp_k_hz": sol.responses.freq.tolist(),
-                      "frequencies_verified_hz": list(ver["frequencies_hz"]), "evaluations": sol.evaluations, "solve_time_s": sol.solve_time_s,
-                      "verify_time_s": ver["time_s"], "status": sol.status, "meets_f_min": ok, "within_tolerance": within,
+                      "frequencies_verified_hz": list(ver["frequencies_hz"]), "evaluations": sol.evaluations, "iterations": sol.iterations,
+                      "solve_time_s": sol.solve_time_s, "verify_time_s": ver["time_s"], "status": sol.status, "meets_f_min": ok,
+                      "within_tolerance": within,
                       "max_violation": sol.max_violation, "load_errors": list(sol.load_errors), "sqp_solves_so_far": sol.sqp_solves})
         total_s += ver["time_s"]
         if ok and (best is None or within or sol.responses.mass < best[0].responses.mass):
@@ -928,6 +936,7 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
             break
         total_s += new.solve_time_s
         total_ev += new.evaluations
+        total_it = _sum_known(total_it, new.iterations)
         new.history = sol.history + [{**h, "eval": h["eval"] + len(sol.history)} for h in new.history]
         new.sqp_solves += sol.sqp_solves
         sol = new
@@ -941,7 +950,7 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
     sol.verified = {**ver, "meets_f_min": ok, "within_tolerance": ok and f_fine <= f_req * (1 + over), "f_min_hz": f_req,
                     "sqp_segments": design.segments, "margin": margin, "overshoot": over, "requirement_sqp_hz": q, "corrections": steps,
                     "stop": stop}
-    sol.solve_time_s, sol.evaluations = total_s, total_ev
+    sol.solve_time_s, sol.evaluations, sol.iterations = total_s, total_ev, total_it
     return sol
 
 
@@ -986,6 +995,7 @@ def solve_refined(design: RingDesign, refine_segments: int | None = None, verify
         sol = solve(model, v0=coarse.v, fix_geometry=True, **kw2)
         sol.solve_time_s += coarse.solve_time_s
         sol.evaluations += coarse.evaluations
+        sol.iterations = _sum_known(sol.iterations, coarse.iterations)
     if verify_segments and verify_segments != model.segments:
         sol = correct_to_verified(model, sol, verify_segments, max_corrections, **kw)
     if sol is not coarse:

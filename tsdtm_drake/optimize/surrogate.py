@@ -232,7 +232,9 @@ def kfold_errors(x: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0, hi
 def solve_on_surrogate(sur: MLPSurrogate, design: RingDesign, f_min: float, v0: np.ndarray,
                        space: DesignSpace | None = None) -> tuple[np.ndarray, dict]:
     """min predicted mass s.t. predicted f1 >= f_min, predicted stowed envelope in the fairing, bounds and D/t (in `space`)."""
-    from pydrake.solvers import MathematicalProgram, SnoptSolver
+    from pydrake.solvers import MathematicalProgram
+
+    from tsdtm_drake.optimize.snopt import solve_counted
 
     sp_ = design_space(design) if space is None else space
     lo, hi = sp_.lo, sp_.hi
@@ -261,10 +263,11 @@ def solve_on_surrogate(sur: MLPSurrogate, design: RingDesign, f_min: float, v0: 
     prog.AddConstraint(_ad_wrap(con), np.zeros(3), np.full(3, np.inf), z)
     prog.SetInitialGuess(z, np.clip(v0, lo, hi) / scale)
     t0 = time.perf_counter()
-    result = SnoptSolver().Solve(prog)
+    result, its = solve_counted(prog)
     v = result.GetSolution(z) * scale
     info = int(result.get_solver_details().info)
-    return v, {"solver": "SNOPT", "solver_info": info, "solve_time_s": time.perf_counter() - t0, "success": bool(result.is_success())}
+    return v, {"solver": "SNOPT", "solver_info": info, "iterations": its, "solve_time_s": time.perf_counter() - t0,
+               "success": bool(result.is_success())}
 
 
 def run(units: int, f_min: float | None = None, samples: int | None = None, scheduler: str | None = None, segments: int | None = None,
@@ -325,7 +328,7 @@ def run(units: int, f_min: float | None = None, samples: int | None = None, sche
               "stowed_diameter_m": float(r_model.envelope[0]), "stowed_height_m": float(r_model.envelope[1]),
               "feasible_on_model": bool(f_model >= f_req * (1 - 1e-6)), "active_constraints": [], **sinfo,
               "solver_status": "optimal" if sinfo["solver_info"] == 1 else f"info {sinfo['solver_info']}",
-              "iterations": None, "samples": n, "failed_samples": [{"index": int(i), **res[i]} for i in np.flatnonzero(~ok)],
+              "samples": n, "failed_samples": [{"index": int(i), **res[i]} for i in np.flatnonzero(~ok)],
               "sampling": {**dask_info, "samples_per_s": n / sample_s}, "train_s": train_s, "cross_validation": cv,
               "time_including_sampling_s": sample_s + train_s + sinfo["solve_time_s"], "model_sqp": model_opt, "model_sqp_time_s": model_s,
               "verified": verified}

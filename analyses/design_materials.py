@@ -1,11 +1,12 @@
 """Per-material minimum-mass design (issues 10 and 11): the members sized for each material at one geometry.
 
     python analyses/design_materials.py [--materials "M55J/954-6,T300/epoxy UD,..."|all-suitable] [--units 20]
-                                        [--aperture 25] [--angle 40] [--segments 4] [--verify-segments 16] [-o docs/data/design_materials.csv]
+                                        [--aperture 25] [--angle 40] [--segments 4] [--refine-segments 16] [--verify-segments 16]
+                                        [-o docs/data/design_materials.csv]
 
 Sizing only (the five groups' outer diameter and wall) at a fixed aperture and deployed angle (default the
-geometry optimum of the M55J run: 25 m, 40 deg, both at their bounds), SNOPT at k elements per tube, corrected
-until f1..f3 >= f_min on the verify-k model (optimize/design.correct_to_verified). One row per material:
+geometry optimum of the M55J run: 25 m, 40 deg, both at their bounds), SNOPT at k elements per tube,
+re-sized on the refine-k model and checked on the verify-k one (optimize/design.solve_refined). One row per material:
 mass, frequencies at both k, active constraints, tubes, solver status and time; infeasible materials say why.
 """
 
@@ -14,7 +15,7 @@ import math
 
 from tsdtm_drake.config import material
 from tsdtm_drake.errors import InputError
-from tsdtm_drake.optimize.design import SIZED_GROUPS, RingDesign, candidate_materials, correct_to_verified, solve
+from tsdtm_drake.optimize.design import SIZED_GROUPS, RingDesign, candidate_materials, solve_refined
 from tsdtm_drake.optimize.materials import thermal_filter
 from tsdtm_drake.outputs.io import write_csv
 
@@ -27,6 +28,7 @@ parser.add_argument("--aperture", type=float, default=25.0)
 parser.add_argument("--angle", type=float, default=40.0, help="deployed angle, deg")
 parser.add_argument("--segments", type=int, default=4)
 parser.add_argument("--verify-segments", type=int, default=16)
+parser.add_argument("--refine-segments", type=int, default=16, help="size the members on this k (0: correct the k = 4 SQP instead)")
 parser.add_argument("--f-min", type=float, default=None)
 parser.add_argument("-o", "--output", default="docs/data/design_materials.csv")
 args = parser.parse_args()
@@ -41,9 +43,11 @@ for name in candidate_materials(args.materials):
            "specific_modulus_1e6_m2_s2": round(m.youngs_modulus / m.density / 1e6, 2),
            "passes_thermal_filter": thermal_filter(m)[0], "units": args.units, "aperture_m": args.aperture, "deployed_angle_deg": args.angle}
     try:
-        sol = correct_to_verified(d, solve(d, f_min=args.f_min, v0=v0, fix_geometry=True), args.verify_segments, f_min=args.f_min)
+        sol = solve_refined(d, args.refine_segments or None, args.verify_segments, f_min=args.f_min, v0=v0, fix_geometry=True)
         ver = sol.verified
-        row.update({"mass_kg": round(sol.responses.mass, 2), f"f1_k{args.segments}_hz": round(float(sol.responses.freq[0]), 5),
+        coarse = ver.get("coarse", {"segments": args.segments, "frequencies_hz": sol.responses.freq.tolist()})
+        row.update({"mass_kg": round(sol.responses.mass, 2), f"f1_k{coarse['segments']}_hz_coarse_stage": round(coarse["frequencies_hz"][0], 5),
+                    "sized_on_k": ver["sqp_segments"],
                     f"f1_k{args.verify_segments}_hz": round(ver["frequencies_hz"][0], 5), "meets_f_min_verified": ver["meets_f_min"],
                     "corrections": len(ver["corrections"]) - 1, "solver_status": sol.status, "evaluations": sol.evaluations,
                     "time_s": round(sol.solve_time_s, 1), "active_constraints": "; ".join(sol.active)})

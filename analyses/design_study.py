@@ -1,12 +1,13 @@
 """Design optimisation studies (issue 10): the paper's designs in our model, min-mass over N, max-aperture, Pareto.
 
-    python analyses/design_study.py [-o out/design] [--units 20 24] [--segments 4] [--verify-segments 16]
+    python analyses/design_study.py [-o out/design] [--units 20 24] [--segments 4] [--refine-segments 16] [--verify-segments 16]
                                     [--pareto-units 20 24 28] [--pareto-f 0.05 0.1 0.15 0.2 0.3] [--mass-budget 200]
                                     [--skip min-mass max-aperture pareto]
 
 Writes design_table.md/.csv, design.json, design_convergence.png, design_pareto.png/.json/.csv through
-outputs/design.py. Every optimum is corrected until it meets f_min on the verify-k model
-(optimize/design.correct_to_verified). The Pareto points size the members at a fixed geometry (--aperture,
+outputs/design.py. Every min-mass and Pareto optimum is re-sized on the refine-k model and checked on the verify-k
+model; max-aperture is corrected until it meets f_min there
+(optimize/design.solve_refined, correct_to_verified). The Pareto points size the members at a fixed geometry (--aperture,
 --angle: the min-mass geometry, both at their bounds) to keep the sweep to minutes per point.
 """
 
@@ -24,6 +25,7 @@ parser.add_argument("-o", "--output", default="out/design")
 parser.add_argument("--units", type=int, nargs="+", default=[20, 24])
 parser.add_argument("--segments", type=int, default=4)
 parser.add_argument("--verify-segments", type=int, default=16)
+parser.add_argument("--refine-segments", type=int, default=16, help="min-mass and Pareto: re-size on this k (0: correct the k = 4 SQP instead)")
 parser.add_argument("--max-corrections", type=int, default=5)
 parser.add_argument("--pareto-units", type=int, nargs="+", default=[20, 24, 28])
 parser.add_argument("--pareto-f", type=float, nargs="+", default=[0.05, 0.1, 0.15, 0.2, 0.3])
@@ -50,7 +52,7 @@ def verified_text(s) -> str:
 result, best = {}, None
 if "min-mass" not in args.skip:
     best, per_n = best_over_units(args.units, lambda n: RingDesign(n, args.segments), verify_segments=args.verify_segments,
-                                  max_corrections=args.max_corrections)
+                                  max_corrections=args.max_corrections, refine_segments=args.refine_segments or None)
     for n, s in per_n.items():
         print(f"min-mass N = {n}: " + (s if isinstance(s, str) else f"{s.responses.mass:.2f} kg, D {s.v[0]:.2f} m, angle "
                                         f"{math.degrees(s.v[1]):.1f} deg, {s.status}, {s.evaluations} evaluations, {s.solve_time_s:.0f} s, "
@@ -92,7 +94,7 @@ def on_point(row: dict, s) -> None:
 
 if "pareto" not in args.skip:
     _, pareto = pareto_sweep(args.pareto_units, args.pareto_f, lambda n: RingDesign(n, args.segments), args.verify_segments,
-                             args.max_corrections, (args.aperture, math.radians(args.angle)), on_point)
+                             args.max_corrections, (args.aperture, math.radians(args.angle)), on_point, args.refine_segments or None)
     result["pareto"] = {str(k): v for k, v in pareto.items()}
 out = write_design_outputs(args.output, result, rows, best.history if best else None)
 if pareto_rows:

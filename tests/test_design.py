@@ -228,6 +228,22 @@ def test_correction_meets_f_min_on_the_finer_model():
     assert steps[-1]["requirement_sqp_hz"] > 0.5 * 1.03  # the SQP model had to be asked for > 3 % more
 
 
+def test_sizing_on_the_verification_model_is_lighter_than_the_corrected_coarse_optimum():
+    """Re-sized on the k = 6 model itself (the default route, segments.refine = verify), the optimum meets f_min there
+    with no correction, and, being the k = 6 optimum, is no heavier than the corrected k = 3 optimum, which is only a
+    feasible point of the k = 6 problem (measured: 0.05 % lighter on this stocky ring; 7.8 % for the N = 20 ring)."""
+    from tsdtm_drake.optimize.design import correct_to_verified, solve, solve_refined
+
+    d = _small_ring_design(segments=3)
+    d.data["fairing"]["height_m"] = 50.0
+    corrected = correct_to_verified(d, solve(d, f_min=0.5, fix_geometry=True), 6, f_min=0.5, fix_geometry=True)
+    refined = solve_refined(d, refine_segments=6, verify_segments=6, f_min=0.5, fix_geometry=True)
+    ver = refined.verified
+    assert ver["segments"] == 6 and ver["meets_f_min"] and ver["within_tolerance"] and len(ver["corrections"]) == 1
+    assert ver["coarse"]["segments"] == 3
+    assert refined.responses.mass < corrected.responses.mass
+
+
 def test_pareto_sweep_points_meet_f_min_on_the_fine_model_and_mass_grows():
     """Each Pareto point is corrected until it meets f_min on the verification model (k = 6 here), within the band; the
     minimum mass grows with f_min; a geometry whose stowed bundle exceeds the fairing is infeasible at every f_min, with

@@ -656,12 +656,14 @@ def fairing_misfit(design: RingDesign, aperture: float, angle: float) -> list[st
 
 
 def pareto_sweep(units: list[int], f_list: list[float], make: callable, verify_segments: int | None, max_corrections: int = 5,
-                 geometry: tuple[float, float] | None = None, on_point: callable | None = None) -> tuple[list[dict], dict[int, list]]:
-    """Minimum mass against f_min, one curve per N: `solve_refined` per point (corrected until it meets f_min on the
-    verify-k model), each f_min warm-started from the previous one. geometry (D m, angle rad) fixes the geometry and sizes
-    the members only (an N whose fixed geometry does not fit the fairing is infeasible at every f_min, found without an
-    SQP); None leaves it free. on_point(row, solution or None) is called after every point. Returns the rows and, per N,
-    the (f_min, mass) points that meet f_min on the verification model."""
+                 geometry: tuple[float, float] | None = None, on_point: callable | None = None,
+                 refine_segments: int | None = None) -> tuple[list[dict], dict[int, list]]:
+    """Minimum mass against f_min, one curve per N: `solve_refined` per point (re-sized on `refine_segments`, checked and
+    if needed corrected until it meets f_min on the verify-k model), each f_min warm-started from the previous one.
+    geometry (D m, angle rad) fixes the geometry and sizes the members only (an N whose fixed geometry does not fit the
+    fairing is infeasible at every f_min, found without an SQP); None leaves it free. on_point(row, solution or None)
+    is called after every point. Returns the rows and, per N, the (f_min, mass) points that meet f_min on the
+    verification model."""
     rows: list[dict] = []
     curves: dict[int, list[tuple[float, float]]] = {}
     for n in units:
@@ -681,8 +683,7 @@ def pareto_sweep(units: list[int], f_list: list[float], make: callable, verify_s
                 row["infeasible"] = f"infeasible at any sizing: {'; '.join(misfit)} ({geometry[0]:g} m, {math.degrees(geometry[1]):g} deg)"
             else:
                 try:
-                    s = solve_refined(d, verify_segments=verify_segments, max_corrections=max_corrections, f_min=f, v0=v0,
-                                      fix_geometry=geometry is not None)
+                    s = solve_refined(d, refine_segments, verify_segments, max_corrections, f_min=f, v0=v0, fix_geometry=geometry is not None)
                 except InputError as e:
                     row["infeasible"] = str(e)
             if s is not None:
@@ -979,25 +980,43 @@ def _infeasible_on_fine(design: RingDesign, err: InputError, verify_segments: in
 
 def solve_refined(design: RingDesign, refine_segments: int | None = None, verify_segments: int | None = None,
                   max_corrections: int = 4, **kw) -> Solution:
-    """SQP at the design's (small) k, optionally re-sized at `refine_segments`, then corrected until it meets f_min
-    at `verify_segments` (`correct_to_verified`). The coarse stage is kept in `verified["coarse"]` when refined."""
+    """SQP at the design's (small) k, optionally re-sized at `refine_segments` (min-mass only: the geometry fixed at the
+    coarse optimum, the members sized on the finer model), then checked, and corrected if needed, until it meets f_min at
+    `verify_segments` (`correct_to_verified`). Refined on the verification model itself (the default, design.json
+    segments.refine = verify), the sizing SQP aims f_min (1 + verify_margin), so the check accepts it as it is (no
+    correction; SNOPT's ~1e-4 stall at a coalesced pair stays above f_min). The coarse stage is kept in
+    `verified["coarse"]` when refined."""
+    f_req = float(design.data["requirements"]["f_min_hz"]) if kw.get("f_min") is None else float(kw["f_min"])
     try:
         coarse = solve(design, **kw)
     except InputError as e:
         if verify_segments and verify_segments != design.segments and getattr(e, "solution", None) is not None:
-            f_req = float(design.data["requirements"]["f_min_hz"]) if kw.get("f_min") is None else float(kw["f_min"])
             raise _infeasible_on_fine(design, e, verify_segments, f_req) from None
         raise
     sol, model = coarse, design
-    if refine_segments and refine_segments != design.segments:
+    refine = bool(refine_segments) and refine_segments != design.segments and kw.get("problem", "min-mass") == "min-mass"
+    if refine:
         model = RingDesign(design.units, refine_segments, design.boundary, design.mat.name, design.data, design.spec)
         kw2 = {k: v for k, v in kw.items() if k not in ("v0", "fix_geometry")}
-        sol = solve(model, v0=coarse.v, fix_geometry=True, **kw2)
+        if verify_segments == refine_segments:
+            kw2["f_min"] = f_req * (1 + float(design.data["segments"].get("verify_margin", 1e-3)))
+        try:
+            sol = solve(model, v0=coarse.v, fix_geometry=True, **kw2)
+        except InputError as e:
+            li = getattr(e, "solution", None)
+            if li is None or e.parameter != "f-min":
+                raise
+            out = InputError("f-min", f"infeasible: 'f1 >= f_min' cannot be met on the k = {refine_segments} model within the bounds at the k = "
+                                      f"{design.segments} optimum's geometry (best f1 reached {float(li.responses.freq[0]):.4g} Hz (required "
+                                      f"{f_req:g} Hz); SNOPT: {li.status})")
+            out.solution = li
+            raise out from None
         sol.solve_time_s += coarse.solve_time_s
         sol.evaluations += coarse.evaluations
         sol.iterations = _sum_known(sol.iterations, coarse.iterations)
-    if verify_segments and verify_segments != model.segments:
-        sol = correct_to_verified(model, sol, verify_segments, max_corrections, **kw)
+    if verify_segments and (verify_segments != model.segments or refine):
+        kw3 = {**kw, "f_min": f_req} if refine else kw
+        sol = correct_to_verified(model, sol, verify_segments, max_corrections, **kw3)
     if sol is not coarse:
         sol.verified["coarse"] = {"segments": design.segments, "mass_kg": coarse.responses.mass, "frequencies_hz": coarse.responses.freq.tolist(),
                                   "evaluations": coarse.evaluations, "solve_time_s": coarse.solve_time_s, "status": coarse.status,

@@ -134,17 +134,17 @@ CACHED_MATERIALS = Path(__file__).resolve().parents[2] / "docs" / "data" / "desi
 
 def report_section(out_dir: str | Path, units: int = 20, segments: int | None = None, aperture: float = 25.0, angle_deg: float = 40.0,
                    verify_segments: int | None = None):
-    """The design section of `tsdtm report` (a report.Section), at a modest cost (about a minute on a quiet 2-core machine):
+    """The design section of `tsdtm report` (a report.Section), at a modest cost (two to three minutes of one core):
 
     the paper's two designs through our model, and a min-mass sizing of the five member groups at a fixed geometry
-    (default 25 m / 40 deg, where the geometry-free SQP ends: both at their bounds) on the k-element model, checked on
-    the verify-k model (not corrected: `tsdtm optimize-design` does that). The per-material table of
-    analyses/design_materials.py is shown when the source tree has it, labelled as cached with its command.
+    (default 25 m / 40 deg, where the geometry-free SQP ends: both at their bounds), on the k-element model first and
+    then re-sized on the verify-k model (the `tsdtm optimize-design` route without its geometry stage). The per-material
+    table of analyses/design_materials.py is shown when the source tree has it, labelled as cached with its command.
     """
     import math
 
     from tsdtm_drake.errors import InputError
-    from tsdtm_drake.optimize.design import RingDesign, load_design_data, paper_designs, solution_row, solve, verify
+    from tsdtm_drake.optimize.design import RingDesign, load_design_data, paper_designs, solution_row, solve_refined
     from tsdtm_drake.outputs.report import Section
 
     out = ensure_dir(Path(out_dir) / "design")
@@ -155,17 +155,16 @@ def report_section(out_dir: str | Path, units: int = 20, segments: int | None = 
     v0[0], v0[1] = aperture, math.radians(angle_deg)
     sec = Section("Design optimisation", "")
     try:
-        sol = solve(d, v0=v0, fix_geometry=True)
-        ver = verify(d, sol.v, kv)
-        sol.verified = ver
+        sol = solve_refined(d, kv, kv, v0=v0, fix_geometry=True)
+        ver = sol.verified
         result = sol.as_dict()
         rows.append(solution_row(f"min-mass sizing (N = {units}, {aperture:g} m, {angle_deg:g} deg)", sol))
         history = sol.history
-        f1v = ver["frequencies_hz"][0]
+        f1v, co = ver["frequencies_hz"][0], ver.get("coarse", {})
+        coarse = (f"; the k = {co['segments']} stage, its start, {co['mass_kg']:.1f} kg" if co else "")
         summary = (f"Minimum mass with f1..f3 >= {d.data['requirements']['f_min_hz']:g} Hz, N = {units}, members sized at {aperture:g} m / "
-                   f"{angle_deg:g} deg on the k = {d.segments} model: {sol.responses.mass:.1f} kg, f1 {sol.responses.freq[0]:.4f} Hz "
-                   f"(k = {kv}: {f1v:.4f} Hz, {100 * (f1v / sol.responses.freq[0] - 1):+.1f} %: the k = {d.segments} optimum is not "
-                   f"corrected here; `tsdtm optimize-design` corrects it until it meets f_min at k = {kv}). SNOPT: {sol.status}, "
+                   f"{angle_deg:g} deg on the k = {ver['sqp_segments']} model: {sol.responses.mass:.1f} kg, f1 {f1v:.4f} Hz "
+                   f"({'meets' if ver['meets_f_min'] else 'MISSES'} f_min{coarse}). SNOPT: {sol.status}, {sol.iterations} major iterations, "
                    f"{sol.evaluations} evaluations, {sol.solve_time_s:.0f} s. Active: {', '.join(sol.active)}.")
         files = write_optimum_model(out, d, sol.v, record=False)
     except InputError as e:

@@ -19,7 +19,7 @@ from tsdtm_drake.optimize.design import SIZED_GROUPS, RingDesign, candidate_mate
 from tsdtm_drake.optimize.materials import thermal_filter
 from tsdtm_drake.outputs.io import write_csv
 
-DEFAULT = "M55J/954-6,T300/epoxy UD,M40J/epoxy UD,Cyanate Ester,Be-S-65,Al-7075-T7351,Ti-6Al-4V"
+DEFAULT = "M55J/954-6,T300/epoxy UD,Cyanate Ester,Be-S-65,Al-7075-T7351,Ti-6Al-4V"  # M40J/epoxy UD: no E in materials.csv
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--materials", default=DEFAULT)

@@ -10,9 +10,12 @@ of units N is fixed per problem (an outer loop over N picks the best). Responses
 * total mass (sizing: exact; geometry: central differences);
 * stowed diameter and height, deployed height (model/envelope.py; geometry only);
 * per group Euler and local shell buckling margins under the load case of tsdtm_drake/data/design.json.
-  The member forces are held fixed during one SQP solve and updated between solves (`solve` repeats
-  until they move by < 1 %): a fixed-point on the load redistribution, which is small because the
-  frequency constraint, not buckling, sizes the members (the margins are reported).
+  Each SNOPT run enforces the member forces linearised (value and adjoint Jacobian) at its start; `solve`
+  re-linearises at the solution and repeats until the forces it enforced are within FORCE_TOL of those at
+  its solution (a fixed point on the load redistribution, quadratically convergent).
+
+Min-mass is solved on a coarse model (k elements per tube) with the geometry free, then the members are
+re-sized on the k = 16 model (`solve_refined`); see docs/design.md, *Elements per tube*.
 
 All requirements, bounds and the fairing are data (design.json); see docs/design.md.
 """

@@ -699,6 +699,7 @@ def pareto_sweep(units: list[int], f_list: list[float], make: callable, verify_s
                             "stop": ver.get("stop"), "max_violation": s.max_violation,
                             "load_errors": " ".join(f"{x:.2g}" for x in s.load_errors),
                             "euler_margin_min": round(float(s.responses.euler_margin.min()), 6), "status": s.status,
+                            "iterations": s.iterations, "evaluations": s.evaluations,
                             "time_s": round(s.solve_time_s, 1), "active": "; ".join(s.active),
                             "requirement_sqp_hz": round(float(ver.get("requirement_sqp_hz", f)), 6),
                             "steps": "; ".join(correction_step_text(c) for c in ver.get("corrections", []))})
@@ -1017,6 +1018,9 @@ def solve_refined(design: RingDesign, refine_segments: int | None = None, verify
         sol.solve_time_s += coarse.solve_time_s
         sol.evaluations += coarse.evaluations
         sol.iterations = _sum_known(sol.iterations, coarse.iterations)
+        g, _ = _constraint_values(model, sol.responses, f_req)  # feasibility against f_min itself, not the margin aimed above it
+        sol.max_violation = float(max(0.0, -g.min()))
+        sol.feasible = sol.max_violation <= 1e-5
     if verify_segments and (verify_segments != model.segments or refine):
         kw3 = {**kw, "f_min": f_req} if refine else kw
         sol = correct_to_verified(model, sol, verify_segments, max_corrections, **kw3)

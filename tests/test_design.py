@@ -111,6 +111,23 @@ def test_dask_evaluation_equals_serial():
     assert not par[3]["ok"] and "sizing" in par[3]["error"]
 
 
+def test_infill_samples_stay_in_the_box_and_the_manufacturing_limits():
+    """The infill batch around a thin-tube corner optimum: inside x / 1.15 .. 1.15 x and the design bounds, D/t <= 80,
+    and spread over the box (not collapsed on one corner)."""
+    from tsdtm_drake.optimize.surrogate import design_space, infill_box, sample_designs
+
+    d = _small_ring_design()
+    sp_ = design_space(d, "full")
+    x = sp_.lo * 1.02
+    x[0], x[1] = 6.0, 0.8
+    lo, hi = infill_box(sp_, x, 0.15)
+    v = sample_designs(d, 16, 3, sp_, (lo, hi))
+    assert np.all(v >= lo - 1e-12) and np.all(v <= hi + 1e-12) and np.all(lo >= sp_.lo) and np.all(hi <= sp_.hi)
+    for i_od, i_w in sp_.pairs:
+        assert np.all(v[:, i_od] / v[:, i_w] <= d.data["manufacturing"]["d_over_t_max"] * (1 + 1e-12))
+    assert np.all(v.std(0)[hi > lo] > 0.1 * (hi - lo)[hi > lo])
+
+
 @pytest.mark.parametrize("log", [False, True])
 def test_network_gradient_from_weights_matches_differences(log):
     from tsdtm_drake.optimize.surrogate import MLPSurrogate

@@ -55,21 +55,28 @@ def design_space(design: RingDesign, name: str = "full") -> DesignSpace:
 
 
 # ---- sampling ------------------------------------------------------------------------------------
-def sample_designs(design: RingDesign, n: int, seed: int = 0, space: DesignSpace | None = None) -> np.ndarray:
-    """n Sobol points of the design space (rows in `space` coordinates, the full VARIABLES by default)."""
+def sample_designs(design: RingDesign, n: int, seed: int = 0, space: DesignSpace | None = None,
+                   box: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """n Sobol points of the design space (rows in `space` coordinates, the full VARIABLES by default), or of a
+    sub-box (lo, hi) of it (the infill rounds); walls drawn above od / (D/t)_max."""
     from scipy.stats import qmc
 
     if not (isinstance(n, int) and n >= 4):
         raise InputError("samples", f"must be an integer >= 4, got {n}")
     sp_ = design_space(design) if space is None else space
-    lo, hi = sp_.lo, sp_.hi
+    lo, hi = (sp_.lo, sp_.hi) if box is None else box
     u = qmc.Sobol(len(lo), scramble=True, seed=seed).random(n)
     v = lo + u * (hi - lo)
     rmax = float(design.data["manufacturing"]["d_over_t_max"])
     for i_od, i_w in sp_.pairs:
-        wmin = np.maximum(lo[i_w], v[:, i_od] / rmax)
+        wmin = np.minimum(np.maximum(lo[i_w], v[:, i_od] / rmax), hi[i_w])
         v[:, i_w] = wmin + u[:, i_w] * (hi[i_w] - wmin)
     return v
+
+
+def infill_box(space: DesignSpace, x: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The box x / (1 + radius) .. x (1 + radius), clipped to the space's bounds (every variable is positive)."""
+    return np.maximum(space.lo, x / (1 + radius)), np.minimum(space.hi, x * (1 + radius))
 
 
 def evaluate_sample(v: np.ndarray, units: int, segments: int, spec_kw: dict | None = None, data: dict | None = None) -> dict:
@@ -300,11 +307,38 @@ def run(units: int, f_min: float | None = None, samples: int | None = None, sche
     train_s = time.perf_counter() - t1
     feasible = (y[:, 0] >= f_req) & (y[:, 2] <= float(data["fairing"]["diameter_m"])) & (y[:, 3] <= float(data["fairing"]["height_m"]))
     x0 = xs[np.argmin(np.where(feasible, y[:, 1], np.inf))] if feasible.any() else xs[np.argmax(y[:, 0])]
-    x_opt, sinfo = solve_on_surrogate(sur, design, f_req, x0, dspace)
-    pred = sur.predict(x_opt)[0]
-    v_opt = dspace.expand(x_opt)
-    r_model = design.responses(v_opt, with_grad=False)
-    f_model = float(r_model.freq[0])
+    # Infill (a trust-region-like refinement): the global sample leaves the network least accurate where the optimum
+    # sits, at the corner of thin tubes. Each round adds the model at the surrogate optimum and a small Sobol batch in a
+    # box around it, refits, and re-solves with the requirement q on the network scaled by f_min / f_model of the last
+    # round, until the model's f1 at the surrogate optimum lies in [f_min, f_min (1 + band)].
+    rounds, batch = int(sg.get("infill_rounds", 0)), int(sg.get("infill_batch", 8))
+    radius, band = float(sg.get("infill_radius", 0.15)), float(data["segments"].get("verify_overshoot", 5e-3))
+    q, infill = f_req, []
+    x_opt, sinfo = solve_on_surrogate(sur, design, q, x0, dspace)
+    t_infill = 0.0
+    for rnd in range(rounds + 1):
+        pred = sur.predict(x_opt)[0]
+        v_opt = dspace.expand(x_opt)
+        r_model = design.responses(v_opt, with_grad=False)
+        f_model = float(r_model.freq[0])
+        infill.append({"round": rnd, "samples": int(len(xs)), "requirement_hz": q, "surrogate_frequency_hz": float(pred[0]),
+                       "model_frequency_hz": f_model, "relative_error": abs(float(pred[0]) - f_model) / f_model,
+                       "surrogate_mass_kg": float(pred[1]), "mass_kg": r_model.mass, "solver_info": sinfo["solver_info"]})
+        if f_req * (1 - 1e-6) <= f_model <= f_req * (1 + band) or rnd == rounds:
+            break
+        t3 = time.perf_counter()
+        xb = np.vstack([x_opt[None, :], sample_designs(design, max(4, batch - 1), int(sg["seed"]) + 1 + rnd, dspace,
+                                                        infill_box(dspace, x_opt, radius))])
+        resb, _ = evaluate_dask(dspace.expand(xb), units, design.segments, scheduler=scheduler, workers=workers, progress=False)
+        okb = np.array([r.get("ok", False) for r in resb])
+        xs = np.vstack([xs, xb[okb]])
+        y = np.vstack([y, np.array([[r[k] for k in OUTPUTS] for r, good in zip(resb, okb, strict=True) if good])])
+        res, x = res + resb, np.vstack([x, xb])
+        sur = MLPSurrogate.fit(xs, y, hidden, int(sg["seed"]), log=log)
+        q = float(np.clip(q * f_req / f_model, 0.5 * f_req, 2 * f_req))
+        x_opt, sinfo = solve_on_surrogate(sur, design, q, x_opt, dspace)
+        t_infill += time.perf_counter() - t3
+    ok = np.array([r.get("ok", False) for r in res])
     t2 = time.perf_counter()
     model_opt: dict = {}
     if compare:  # the same problem by SQP on the model
@@ -330,7 +364,9 @@ def run(units: int, f_min: float | None = None, samples: int | None = None, sche
               "solver_status": "optimal" if sinfo["solver_info"] == 1 else f"info {sinfo['solver_info']}",
               "samples": n, "failed_samples": [{"index": int(i), **res[i]} for i in np.flatnonzero(~ok)],
               "sampling": {**dask_info, "samples_per_s": n / sample_s}, "train_s": train_s, "cross_validation": cv,
-              "time_including_sampling_s": sample_s + train_s + sinfo["solve_time_s"], "model_sqp": model_opt, "model_sqp_time_s": model_s,
+              "time_including_sampling_s": sample_s + train_s + sinfo["solve_time_s"] + t_infill, "model_sqp": model_opt,
+              "model_sqp_time_s": model_s, "infill": infill, "infill_time_s": t_infill, "samples_total": int(len(x)),
+              "relative_error_before_infill": infill[0]["relative_error"],
               "verified": verified}
     from tsdtm_drake.optimize.design import paper_designs
 

@@ -1,6 +1,6 @@
 """Benchmark of the design optimisation (issue 10 section 7), one run, every stage timed in the same process.
 
-    python analyses/bench_design.py [--units 20] [--segments 4] [--samples 8] [--sqp]
+    python analyses/bench_design.py [--units 20] [--segments 4] [--verify-segments 16] [--samples 8] [--repeat 3] [--sqp]
 
 Stages: one sizing evaluation (sparse sum + eigensolve) and its exact gradient, one geometry rebuild,
 the SQP on the model (with --sqp; target < 5 min), sampling throughput with 1 and 2 local Dask
@@ -13,15 +13,17 @@ import time
 
 import numpy as np
 
-from tsdtm_drake.optimize.design import RingDesign, solve
+from tsdtm_drake.optimize.design import RingDesign, solve, solve_refined
 from tsdtm_drake.optimize.sizing import eigen
 from tsdtm_drake.optimize.surrogate import OUTPUTS, MLPSurrogate, evaluate_dask, sample_designs, solve_on_surrogate
+from tsdtm_drake.structure.modal import solve_eigen
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--units", type=int, default=20)
     parser.add_argument("--segments", type=int, default=4)
+    parser.add_argument("--verify-segments", type=int, default=16)
     parser.add_argument("--samples", type=int, default=8)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--sqp", action="store_true", help="also run the SQP on the model (minutes)")
@@ -29,26 +31,26 @@ def main() -> None:
 
     d = RingDesign(args.units, args.segments)
     v = d.baseline()
-    t0 = time.perf_counter()
-    geo = d.geometry(v[0], v[1])
-    t_geo = time.perf_counter() - t0
-    sz = d.sizing(v)
-    t_eval = t_grad = float("inf")
-    for _ in range(args.repeat):
+    for k in dict.fromkeys((args.segments, args.verify_segments)):  # the SQP's k and the verification k the members are sized on
+        dk = d if k == args.segments else RingDesign(args.units, k)
         t0 = time.perf_counter()
-        ck, cm, _, _ = sz.constants()
-        k, m = geo.model.stiffness(ck), geo.model.mass(cm)
-        from tsdtm_drake.structure.modal import solve_eigen
-
-        solve_eigen(k, m, 3, "cantilever")
-        t1 = time.perf_counter()
-        eigen(geo.model, sz, 3)
-        t2 = time.perf_counter()
-        t_eval, t_grad = min(t_eval, t1 - t0), min(t_grad, t2 - t1)
-    print(f"N = {args.units}, k = {args.segments}: {geo.model.n_dof} DoF, {geo.model.G.shape[0]} springs")
-    print(f"geometry rebuild (mechanism + structure + affine pieces + envelope) {t_geo:.2f} s")
-    print(f"sizing evaluation (sum + eigensolve, 3 modes) {t_eval:.3f} s | with exact gradient (12 variables) {t_grad:.3f} s "
-          f"(the gradient adds {t_grad - t_eval:.3f} s; central differences would need {2 * 10} eigensolves)")
+        geo = dk.geometry(v[0], v[1])
+        t_geo = time.perf_counter() - t0
+        sz = dk.sizing(v)
+        t_eval = t_grad = float("inf")
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            ck, cm, _, _ = sz.constants()
+            km, mm = geo.model.stiffness(ck), geo.model.mass(cm)
+            solve_eigen(km, mm, 3, "cantilever")
+            t1 = time.perf_counter()
+            eigen(geo.model, sz, 3)
+            t2 = time.perf_counter()
+            t_eval, t_grad = min(t_eval, t1 - t0), min(t_grad, t2 - t1)
+        print(f"N = {args.units}, k = {k}: {geo.model.n_dof} DoF, {geo.model.G.shape[0]} springs")
+        print(f"  geometry rebuild (mechanism + structure + affine pieces + envelope) {t_geo:.2f} s")
+        print(f"  sizing evaluation (sum + eigensolve, 3 modes) {t_eval:.3f} s | with exact gradient (12 variables) {t_grad:.3f} s "
+              f"(the gradient adds {t_grad - t_eval:.3f} s; central differences would need {2 * 10} eigensolves)")
     t0 = time.perf_counter()
     d.responses(v)
     print(f"full responses, first call: 4 neighbour rebuilds for the geometry differences {time.perf_counter() - t0:.2f} s")
@@ -69,6 +71,10 @@ def main() -> None:
               f"mass {s.responses.mass:.2f} kg, f1 {s.responses.freq[0]:.5f} Hz")
         s = solve(RingDesign(args.units, args.segments), fix_geometry=True)
         print(f"SQP on the model, sizing only: {s.status}, {s.evaluations} evaluations, {s.solve_time_s:.1f} s")
+        s = solve_refined(RingDesign(args.units, args.segments), args.verify_segments, args.verify_segments)
+        print(f"the default min-mass route (geometry free at k = {args.segments}, members re-sized at k = {args.verify_segments}): "
+              f"{s.status}, {s.iterations} major iterations, {s.evaluations} evaluations, {s.solve_time_s:.1f} s (target < 300 s), "
+              f"mass {s.responses.mass:.2f} kg, f1 at k = {args.verify_segments} {s.verified['frequencies_hz'][0]:.5f} Hz")
 
     x = sample_designs(d, args.samples, 0)
     res = {}

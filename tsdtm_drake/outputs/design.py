@@ -100,8 +100,10 @@ def write_design_outputs(out_dir: str | Path, result: dict, rows: list[dict], hi
                          pareto: dict[int, list[tuple[float, float]]] | None = None) -> list[Path]:
     out = ensure_dir(out_dir)
     keys = list(dict.fromkeys(k for r in rows for k in r))  # rows carry different extras (paper values, L1)
-    files = [write_json(out / "design.json", result), write_text(out / "design_table.md", table_markdown(rows)),
-             write_csv(out / "design_table.csv", [{k: r.get(k) for k in keys} for r in rows])]
+    files = [write_json(out / "design.json", result)]
+    if rows:  # a Pareto sweep has no baseline / optimum / paper table
+        files += [write_text(out / "design_table.md", table_markdown(rows)),
+                  write_csv(out / "design_table.csv", [{k: r.get(k) for k in keys} for r in rows])]
     if history:
         files.append(convergence_figure(history, out / "design_convergence.png"))
     if pareto:

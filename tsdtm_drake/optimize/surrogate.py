@@ -313,7 +313,7 @@ def run(units: int, f_min: float | None = None, samples: int | None = None, sche
     # round, until the model's f1 at the surrogate optimum lies in [f_min, f_min (1 + band)].
     rounds, batch = int(sg.get("infill_rounds", 0)), int(sg.get("infill_batch", 8))
     radius, band = float(sg.get("infill_radius", 0.15)), float(data["segments"].get("verify_overshoot", 5e-3))
-    q, infill = f_req, []
+    q, infill, kept = f_req, [], []
     x_opt, sinfo = solve_on_surrogate(sur, design, q, x0, dspace)
     t_infill = 0.0
     for rnd in range(rounds + 1):
@@ -324,6 +324,7 @@ def run(units: int, f_min: float | None = None, samples: int | None = None, sche
         infill.append({"round": rnd, "samples": int(len(xs)), "requirement_hz": q, "surrogate_frequency_hz": float(pred[0]),
                        "model_frequency_hz": f_model, "relative_error": abs(float(pred[0]) - f_model) / f_model,
                        "surrogate_mass_kg": float(pred[1]), "mass_kg": r_model.mass, "solver_info": sinfo["solver_info"]})
+        kept.append((x_opt, sinfo, pred, v_opt, r_model, f_model))
         if f_req * (1 - 1e-6) <= f_model <= f_req * (1 + band) or rnd == rounds:
             break
         t3 = time.perf_counter()
@@ -338,6 +339,12 @@ def run(units: int, f_min: float | None = None, samples: int | None = None, sche
         q = float(np.clip(q * f_req / f_model, 0.5 * f_req, 2 * f_req))
         x_opt, sinfo = solve_on_surrogate(sur, design, q, x_opt, dspace)
         t_infill += time.perf_counter() - t3
+    # the result: the lightest round whose optimum meets f_min on the model (the refitted network moves the optimum
+    # around f_min from round to round), else the last
+    meets = [i for i, k in enumerate(kept) if k[5] >= f_req * (1 - 1e-6)]
+    pick = min(meets, key=lambda i: kept[i][4].mass) if meets else len(kept) - 1
+    x_opt, sinfo, pred, v_opt, r_model, f_model = kept[pick]
+    infill[pick]["picked"] = True
     ok = np.array([r.get("ok", False) for r in res])
     t2 = time.perf_counter()
     model_opt: dict = {}

@@ -258,6 +258,9 @@ def test_sizing_on_the_verification_model_is_lighter_than_the_corrected_coarse_o
     ver = refined.verified
     assert ver["segments"] == 6 and ver["meets_f_min"] and ver["within_tolerance"] and len(ver["corrections"]) == 1
     assert ver["coarse"]["segments"] == 3
+    # the history holds both stages, in order, one entry per model evaluation
+    assert [h["segments"] for h in refined.history] == sorted(h["segments"] for h in refined.history)
+    assert {h["segments"] for h in refined.history} == {3, 6} and len(refined.history) == refined.evaluations
     assert refined.responses.mass < corrected.responses.mass
 
 

@@ -421,7 +421,7 @@ class _Evaluator:
             self._r = self.design.responses(np.asarray(z, float) * self.scale, geometry_grad=self.geometry_grad)
             self._key = key
             self.history.append({"eval": len(self.history) + 1, "t_s": time.perf_counter() - self.t0, "mass_kg": self._r.mass,
-                                 "f1_hz": float(self._r.freq[0]), "aperture_m": float(self._r.v[0])})
+                                 "f1_hz": float(self._r.freq[0]), "aperture_m": float(self._r.v[0]), "segments": self.design.segments})
         return self._r
 
     def invalidate(self) -> None:
@@ -1018,6 +1018,7 @@ def solve_refined(design: RingDesign, refine_segments: int | None = None, verify
         sol.solve_time_s += coarse.solve_time_s
         sol.evaluations += coarse.evaluations
         sol.iterations = _sum_known(sol.iterations, coarse.iterations)
+        sol.history = coarse.history + [{**h, "eval": h["eval"] + len(coarse.history)} for h in sol.history]
         g, _ = _constraint_values(model, sol.responses, f_req)  # feasibility against f_min itself, not the margin aimed above it
         sol.max_violation = float(max(0.0, -g.min()))
         sol.feasible = sol.max_violation <= 1e-5

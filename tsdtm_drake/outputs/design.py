@@ -32,6 +32,13 @@ def convergence_figure(history: list[dict], path: Path) -> Path:
     ax[1].plot(ev, [h["f1_hz"] for h in history], "-o", ms=3)
     ax[1].set_ylabel("f1 (Hz)")
     ax[1].set_xlabel("model evaluation")
+    for h0, h1 in zip(history, history[1:], strict=False):  # a stage on a finer model (f1 there drops): mark where it starts
+        if h1.get("segments") != h0.get("segments"):
+            for a in ax:
+                a.axvline(h1["eval"] - 0.5, color="0.5", ls="--", lw=0.8)
+            ax[0].annotate(f" k = {h1['segments']} elements per tube", (h1["eval"], ax[0].get_ylim()[1]), va="top", fontsize=8)
+    if history and history[0].get("segments") is not None:
+        ax[0].annotate(f"k = {history[0]['segments']}", (ev[0], ax[0].get_ylim()[1]), va="top", fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path)
 

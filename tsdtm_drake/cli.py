@@ -562,6 +562,7 @@ def cmd_optimize_design(args) -> None:
         f_list = _f_sweep(args.f_sweep)
         seg = dz.load_design_data()["segments"]
         verify = int(seg["verify"]) if args.verify_segments is None else args.verify_segments
+        refine = int(seg["refine"]) if args.refine_segments is None else args.refine_segments
         geometry = tuple(dz.RingDesign(units[0], args.segments, boundary=args.boundary).baseline()[:2]) if args.fix_geometry else None
         result = {"problem": "pareto", "geometry": "fixed" if geometry else "free", "verify_segments": verify or None, "points": []}
         with progress.using(progress.Reporter()), \
@@ -572,7 +573,7 @@ def cmd_optimize_design(args) -> None:
                            (f"{row['mass_kg']:.2f} kg" if "mass_kg" in row else "infeasible"))
 
             pareto_rows, pareto = dz.pareto_sweep(units, f_list, lambda n: dz.RingDesign(n, args.segments, boundary=args.boundary),
-                                                  verify or None, geometry=geometry, on_point=on_point)
+                                                  verify or None, geometry=geometry, on_point=on_point, refine_segments=refine or None)
         rows, history = [], None
     else:
         def make(n, mat):
@@ -608,6 +609,11 @@ def cmd_optimize_design(args) -> None:
                                 best.v, record=not args.no_recording)
     if args.json:
         _print_json(result)
+    elif args.problem == "pareto":
+        for p in result["points"]:
+            k = p.get("verified_segments")
+            print(f"N = {p['units']}, f_min {p['f_min_hz']:g} Hz: " + (f"{p['mass_kg']:.2f} kg, f1 {p['verified_frequency_hz']:.5f} Hz on k = {k}"
+                                                                       if "mass_kg" in p else p.get("infeasible", "")))
     else:
         from tsdtm_drake.outputs.io import json_text
 

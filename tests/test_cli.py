@@ -250,3 +250,26 @@ def test_ctrl_c_during_deployment(tmp_path):
     assert proc.returncode == 130
     assert stderr.strip() == "tsdtm: interrupted" and stdout == ""
     assert list(tmp_path.iterdir()) == []
+
+
+def test_pareto_cli_sizes_on_the_verification_model_and_writes_its_files(tmp_path, monkeypatch, capsys):
+    """`optimize-design --problem pareto` takes the min-mass route of design.json (members sized on the refine k, checked
+    on the verify k) for every point, and writes the sweep's CSV and plot; the sweep itself is stood in for (minutes)."""
+    from tsdtm_drake.optimize import design as dz
+
+    seen = {}
+
+    def fake_sweep(units, f_list, make, verify_segments, max_corrections=5, geometry=None, on_point=None, refine_segments=None):
+        seen.update(units=units, f=f_list, verify=verify_segments, refine=refine_segments, geometry=geometry)
+        rows = [{"units": units[0], "f_min_hz": f, "geometry": "free", "infeasible": "infeasible: best f1 reached 0.2 Hz"} for f in f_list]
+        for r in rows:
+            on_point(r, None)
+        return rows, {units[0]: []}
+
+    monkeypatch.setattr(dz, "pareto_sweep", fake_sweep)
+    assert run(["optimize-design", "--problem", "pareto", "--units", "20", "--f-sweep", "0.1,0.3", "-o", str(tmp_path / "p")]) == 0
+    seg = dz.load_design_data()["segments"]
+    assert seen == {"units": [20], "f": [0.1, 0.3], "verify": seg["verify"], "refine": seg["refine"], "geometry": None}
+    assert {p.name for p in (tmp_path / "p").iterdir()} == {"design.json", "design_pareto.csv", "design_pareto.png"}
+    assert capsys.readouterr().out.count("infeasible") == 2
+    assert run(["optimize-design", "--problem", "pareto", "--f-sweep", "0.1,x", "-o", str(tmp_path / "q")]) == 2

@@ -50,7 +50,8 @@ def main() -> None:
         print(f"N = {args.units}, k = {k}: {geo.model.n_dof} DoF, {geo.model.G.shape[0]} springs")
         print(f"  geometry rebuild (mechanism + structure + affine pieces + envelope) {t_geo:.2f} s")
         print(f"  sizing evaluation (sum + eigensolve, 3 modes) {t_eval:.3f} s | with exact gradient (12 variables) {t_grad:.3f} s "
-              f"(the gradient adds {t_grad - t_eval:.3f} s; central differences would need {2 * 10} eigensolves)")
+              f"({f'the gradient adds {t_grad - t_eval:.3f} s' if t_grad > t_eval else 'the gradient costs less than the timing noise'}; "
+              f"central differences would need {2 * 10} eigensolves)")
     t0 = time.perf_counter()
     d.responses(v)
     print(f"full responses, first call: 4 neighbour rebuilds for the geometry differences {time.perf_counter() - t0:.2f} s")

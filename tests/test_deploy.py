@@ -96,6 +96,21 @@ def test_locks_and_holds_without_the_motor(run):
     assert res.summary["hold_drift_rad"] < 1e-6
 
 
+def test_a_chord_that_passes_straight_within_a_step_latches():
+    """One unit of the 20-unit ring at 40 deg closes fast near lock-up: its chords pass straight inside one 10 ms step.
+    The latch engages on the fold's sign change, and the ring holds straight on the latches at the deployed cable
+    length. (The previous check, |fold| < 0.05 deg only, missed it: the chord folded back to 179.5 deg against the
+    winch's 2 kN stall with the cable at 0.79 m of its 2.17 m.)"""
+    mech = Mechanism(RingSpec(units=1, ring_units=20, deployed_angle=math.radians(40.0)))
+    dep = build_deployment(mech)
+    res = run_deployment(dep, progress=False, kinematics=False)
+    S, t = res.series, res.series["time"]
+    hold = (t > res.events["hold"] + 0.5) & (t <= res.events["hold_end"])
+    assert "lockup" in res.events and hold.sum() > 40
+    assert np.abs(S["fold"][hold]).max() < dep.config.latch.engage_angle
+    assert S["cable_length"][hold].min() > 0.99 * dep.plan.deployed_length
+
+
 def test_latch_check_skipped_only_far_from_straight(run):
     """The supervisor reads the folds only once the shortest cable is shorter than the geometry's length at the watch
     fold (30 deg; the latches engage at 0.05 deg). The simulated folds at that cable length agree with the closed-loop

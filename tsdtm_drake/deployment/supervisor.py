@@ -13,7 +13,8 @@ output reads it. The latches are SAP weld constraints, whose activation is a par
 that no system output can drive; the monitor (`latch_monitor`) copies the latch output into the plant after
 every step, before the next one (the old driver did the same between AdvanceTo calls), and ends the
 simulation when the sequence is done. A witness function would need a continuous guard; the plant is
-discrete and the guards (fold < engage, all latched, tension >= target) are checked at its steps.
+discrete and the guards (fold < engage or the fold's sign changed, all latched, tension >= target) are checked at
+its steps.
 """
 
 from __future__ import annotations
@@ -65,6 +66,7 @@ class SupervisorState:
     latch_times: tuple[float, ...]  # when each latch engaged (nan: not yet); kept after the release
     mark: float  # paid-out length when the slack started (SLACK) or the hold's start time (HOLD)
     events: tuple[tuple[str, float], ...] = ()  # (name, time) of the phase changes, in order
+    folds: tuple[float, ...] = ()  # signed fold angles (rad) at the last latch check (empty: none yet)
 
     def __deepcopy__(self, memo) -> SupervisorState:
         return self  # immutable: Drake copies abstract state every update, a deep copy would cost more than the step
@@ -148,12 +150,16 @@ class DeploymentSupervisor(LeafSystem):
         if st.phase == Phase.DEPLOY:
             if float(lengths.min()) > self.targets.watch_length:  # no chord near straight yet: the poses are not read
                 return st
-            folds = np.abs(self.gauge(self._poses.Eval(context)))
-            latched = tuple(bool(a or f < self.engage_angle) for a, f in zip(st.latched, folds, strict=True))
+            folds = self.gauge(self._poses.Eval(context))
+            # a hinge latches within engage_angle of straight, or when its fold changed sign since the last step: a small
+            # unit's chord closes fast enough near lock-up to pass through the window inside one step (one unit of the
+            # 20-unit ring at 40 deg: through straight, then folded back to 179.5 deg against the winch's 2 kN stall)
+            prev = st.folds or (math.nan,) * len(folds)
+            latched = tuple(bool(a or abs(f) < self.engage_angle or f * p < 0.0) for a, f, p in zip(st.latched, folds, prev, strict=True))
             if latched == st.latched:
-                return st
+                return replace(st, folds=tuple(folds.tolist()))
             times = tuple(t if on and not was else old for on, was, old in zip(latched, st.latched, st.latch_times, strict=True))
-            st = replace(st, latched=latched, latch_times=times)
+            st = replace(st, latched=latched, latch_times=times, folds=tuple(folds.tolist()))
             if all(latched):
                 return replace(enter(Phase.STOP, Ramp(t, 0.0, 0.0, 0.0), mark=float(self._paid.Eval(context)[0])),
                                events=st.events + (("lockup", t),))

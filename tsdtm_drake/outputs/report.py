@@ -485,7 +485,7 @@ SECTIONS: list[ReportSection] = [
     ReportSection("deployment", section_deployment, "minutes", ("design", "deployment", "recordings"), 360),
     ReportSection("materials", section_materials, "minutes", ("design",), 60, after=("unit_deployment",)),
     ReportSection("trajopt", section_trajopt, "seconds", ("design",), 15, after=("unit_deployment",)),
-    ReportSection("design", section_design, "minutes", ("design",), 90),
+    ReportSection("design", section_design, "minutes", ("design",), 150),
 ]
 
 
@@ -583,9 +583,18 @@ class _QueueReporter(progress.Reporter):
 _worker_queue = None
 
 
-def _init_worker(q) -> None:
+def _init_worker(q, blas_threads: int = 1) -> None:
     global _worker_queue
     _worker_queue = q
+    # The sections run in parallel processes, one per core: a multi-threaded BLAS in each oversubscribes the cores, and
+    # OpenBLAS's spinning threads then slow the sparse eigensolves several-fold (the design section's k = 16 sizing had
+    # not finished after 9 min 44 s, 3 BLAS threads on 2 busy cores; about 2 min alone). Libraries loaded later read the
+    # variables; those loaded already are limited.
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = str(blas_threads)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(blas_threads)
     # Ctrl-C reaches the whole process group: the parent alone handles it (and ends the workers), so no worker prints a traceback
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ.setdefault("MPLBACKEND", "Agg")
@@ -769,7 +778,7 @@ def _execute(todo: list[ReportSection], staging: Path, opts: ReportOptions, work
     listener = threading.Thread(target=pump, daemon=True)
     listener.start()
     n = min(workers, len(todo))
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker, initargs=(q,))
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker, initargs=(q, max(1, (os.cpu_count() or 1) // n)))
     try:
         futures: dict = {}
         waiting, done_names = list(todo), set()

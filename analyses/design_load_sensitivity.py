@@ -1,7 +1,7 @@
 """Sensitivity of the min-mass sizing to the deployment load case (docs/design.md, Load case).
 
     python analyses/design_load_sensitivity.py [--units 20] [--aperture 25] [--angle 40] [--f-min 0.1]
-                                               [--cases 28.3:68.1 42.6:104.2 361:104.2]
+                                               [--cases 28.5:68.1 42.6:104.2 361:104.2]
 
 Each case TENSION:SHOCK (N) replaces design.json's load_case, and the members are sized at the fixed geometry by
 the default route (k = 4, then k = 16). Prints mass, f1 on k = 16, the smallest margins and what is active.
@@ -17,7 +17,7 @@ parser.add_argument("--units", type=int, default=20)
 parser.add_argument("--aperture", type=float, default=25.0)
 parser.add_argument("--angle", type=float, default=40.0, help="deployed angle, deg")
 parser.add_argument("--f-min", type=float, default=0.1)
-parser.add_argument("--cases", nargs="+", default=["28.3:68.1", "42.6:104.2", "361:104.2"])
+parser.add_argument("--cases", nargs="+", default=["28.5:68.1", "42.6:104.2", "361:104.2"])
 args = parser.parse_args()
 
 for case in args.cases:

@@ -273,3 +273,19 @@ def test_pareto_cli_sizes_on_the_verification_model_and_writes_its_files(tmp_pat
     assert {p.name for p in (tmp_path / "p").iterdir()} == {"design.json", "design_pareto.csv", "design_pareto.png"}
     assert capsys.readouterr().out.count("infeasible") == 2
     assert run(["optimize-design", "--problem", "pareto", "--f-sweep", "0.1,x", "-o", str(tmp_path / "q")]) == 2
+
+
+def test_infeasible_design_requirement_is_one_line_naming_it(tmp_path, monkeypatch, capsys):
+    """One candidate (one material, one N) whose f_min cannot be met: exit 2, one line that starts with the binding
+    requirement and carries the best f1 reached; nothing written. With several candidates the line lists each one."""
+    from tsdtm_drake.optimize import design as dz
+
+    msg = "f-min: infeasible: 'f1 >= f_min' cannot be met on the k = 16 model within the bounds (best f1 reached 0.215 Hz on k = 16)"
+    monkeypatch.setattr(dz, "best_over_materials", lambda mats, units, make, **kw: (None, {m: {n: msg for n in units} for m in mats}))
+    assert run(["optimize-design", "--units", "20", "--f-min", "0.3", "-o", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("tsdtm: error: --f-min: infeasible: 'f1 >= f_min'") and "0.215 Hz" in err
+    assert run(["optimize-design", "--units-range", "20:24:4", "--f-min", "0.3", "-o", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "N = 20: f-min: infeasible" in err and "N = 24: f-min: infeasible" in err
+    assert not (tmp_path / "d").exists()

@@ -586,6 +586,9 @@ def cmd_optimize_design(args) -> None:
         best, per_mat = dz.best_over_materials(mats, units, make, problem=args.problem, f_min=args.f_min, mass_budget=args.mass_budget,
                                                fix_geometry=args.fix_geometry, refine_segments=refine or None, verify_segments=verify or None)
         if best is None:
+            msgs = [msg for per_n in per_mat.values() for msg in per_n.values()]
+            if len(msgs) == 1 and ": " in msgs[0]:  # one candidate: its own line, naming the binding requirement first
+                raise InputError(*msgs[0].split(": ", 1))
             detail = "; ".join(f"{m}, N = {n}: {msg}" for m, per_n in per_mat.items() for n, msg in per_n.items())
             raise InputError("units" if len(mats) == 1 else "materials", f"no candidate meets the requirements: {detail}")
         result = best.as_dict()

@@ -253,8 +253,7 @@ class RingDesign:
         new, jac = self.member_forces(v, with_grad=True, geometry_grad=geometry_grad)
         err = float("inf")
         if self._force_at is not None:
-            pred = self.member_force + self._force_jac @ (np.asarray(v, float) - self._force_at)
-            err = float(np.max(np.abs(new - pred) / np.maximum(new, 1e-12)))
+            err = float(np.max(np.abs(new - self.design_forces(v)[0]) / np.maximum(new, 1e-12)))
         self.member_force, self._force_jac, self._force_at = new, jac, np.array(v, float)
         return err
 
@@ -448,11 +447,16 @@ def constraint_names(design: RingDesign) -> list[str]:
             + [f"Euler buckling {g}" for g in SIZED_GROUPS] + [f"shell buckling {g}" for g in SIZED_GROUPS])
 
 
+def fairing_limits(data: dict) -> tuple[float, float]:
+    """The stowed bundle's allowed diameter and height (m): the fairing's, less design.json's stowed margin."""
+    fa = data["fairing"]
+    return float(fa["diameter_m"]) - float(fa["stowed_margin_m"]), float(fa["height_m"]) - float(fa["stowed_margin_m"])
+
+
 def _constraint_values(design: RingDesign, r: Responses, f_min: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """g(v) >= 0 and its Jacobian wrt v, scaled to O(1); f_min may be one value per constrained mode."""
     f_min = np.broadcast_to(np.asarray(f_min, float), r.freq.shape)
-    fa = design.data["fairing"]
-    dia, hgt = float(fa["diameter_m"]) - float(fa["stowed_margin_m"]), float(fa["height_m"]) - float(fa["stowed_margin_m"])
+    dia, hgt = fairing_limits(design.data)
     g = np.r_[r.freq / f_min - 1.0, 1.0 - r.envelope[0] / dia, 1.0 - r.envelope[1] / hgt, r.euler_margin, r.shell_margin]
     jac = np.vstack([r.d_freq / f_min[:, None], -r.d_envelope[0] / dia, -r.d_envelope[1] / hgt, r.d_euler, r.d_shell])
     return g, jac
@@ -559,10 +563,9 @@ def solve(design: RingDesign, problem: str = "min-mass", f_min: float | None = N
     if viol > INFEASIBLE_TOL:
         worst = int(np.argmin(g))
         best = {0: f"best f1 reached {r.freq[0]:.4g} Hz (required {f_min:g} Hz)"}.get(worst, f"its margin reached {g[worst]:+.3g}")
-        err = InputError("f-min" if worst < design.n_modes else "requirements",
-                         f"infeasible: '{names[worst]}' cannot be met within the bounds ({best}; SNOPT: {sol.status})")
-        err.solution = sol  # SNOPT's least-infeasible point (correct_to_verified evaluates it on the fine model)
-        raise err
+        # the point goes with the error: correct_to_verified evaluates it on the fine model
+        raise _infeasible("f-min" if worst < design.n_modes else "requirements",
+                          f"infeasible: '{names[worst]}' cannot be met within the bounds ({best}; SNOPT: {sol.status})", sol)
     if verify_segments:
         sol.verified = verify(design, v, verify_segments)
     return sol
@@ -652,10 +655,9 @@ def correction_step_text(c: dict) -> str:
 
 def fairing_misfit(design: RingDesign, aperture: float, angle: float) -> list[str]:
     """What of the stowed bundle exceeds the fairing at this geometry (the envelope does not depend on the sizing)."""
-    geo, fa = design.geometry(aperture, angle), design.data["fairing"]
-    return [f"stowed {what} {x:.2f} m > fairing {float(fa[key]) - float(fa['stowed_margin_m']):g} m"
-            for what, key, x in (("diameter", "diameter_m", geo.stowed_diameter), ("height", "height_m", geo.stowed_height))
-            if x > float(fa[key]) - float(fa["stowed_margin_m"])]
+    geo, (dia, hgt) = design.geometry(aperture, angle), fairing_limits(design.data)
+    return [f"stowed {what} {x:.2f} m > fairing {lim:g} m"
+            for what, x, lim in (("diameter", geo.stowed_diameter, dia), ("height", geo.stowed_height, hgt)) if x > lim]
 
 
 def pareto_sweep(units: list[int], f_list: list[float], make: callable, verify_segments: int | None, max_corrections: int = 5,
@@ -818,6 +820,18 @@ def _sum_known(a: int | None, b: int | None) -> int | None:
     return None if a is None or b is None else a + b
 
 
+def _chained_history(first: list[dict], then: list[dict]) -> list[dict]:
+    """The evaluations of a later SQP stage after those of an earlier one, numbered on."""
+    return first + [{**h, "eval": h["eval"] + len(first)} for h in then]
+
+
+def _infeasible(parameter: str, message: str, least_infeasible: Solution) -> InputError:
+    """The one-line error of an infeasible requirement, carrying SNOPT's least-infeasible point (`.solution`)."""
+    err = InputError(parameter, message)
+    err.solution = least_infeasible
+    return err
+
+
 def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int, max_corrections: int = 4, **kw) -> Solution:
     """Make the optimum meet f_min on the model with `verify_segments` elements per tube (the converged k), without overshoot.
 
@@ -942,7 +956,7 @@ def correct_to_verified(design: RingDesign, sol: Solution, verify_segments: int,
         total_s += new.solve_time_s
         total_ev += new.evaluations
         total_it = _sum_known(total_it, new.iterations)
-        new.history = sol.history + [{**h, "eval": h["eval"] + len(sol.history)} for h in new.history]
+        new.history = _chained_history(sol.history, new.history)
         new.sqp_solves += sol.sqp_solves
         sol = new
     if best is None and failed is not None:
@@ -970,16 +984,12 @@ def _infeasible_on_fine(design: RingDesign, err: InputError, verify_segments: in
     q = f_req if q is None else q
     raised = f"the raised requirement {q:.4g} Hz" if q > f_req * (1 + 1e-9) else "the requirement"
     if f16 >= f_req * (1 - 1e-9):  # the frequency is reached, but only where another constraint fails: name that one
-        out = InputError("requirements", f"infeasible: '{li.other_worst}' fails (margin {-li.other_violation:+.3g}) at every design found that "
-                                         f"meets f_min = {f_req:g} Hz on the k = {verify_segments} model (best f1 reached {f16:.4g} Hz there; "
-                                         f"{raised} is infeasible on k = {design.segments})")
-        out.solution = li
-        return out
-    out = InputError("f-min", f"infeasible: 'f1 >= f_min' cannot be met on the k = {verify_segments} model within the bounds (best f1 reached "
-                              f"{f16:.4g} Hz on k = {verify_segments} (required {f_req:g} Hz); {raised} is infeasible on k = {design.segments}, "
-                              f"{float(li.responses.freq[0]):.4g} Hz there at SNOPT's least-infeasible point)")
-    out.solution = li
-    return out
+        return _infeasible("requirements", f"infeasible: '{li.other_worst}' fails (margin {-li.other_violation:+.3g}) at every design found "
+                                           f"that meets f_min = {f_req:g} Hz on the k = {verify_segments} model (best f1 reached {f16:.4g} Hz "
+                                           f"there; {raised} is infeasible on k = {design.segments})", li)
+    return _infeasible("f-min", f"infeasible: 'f1 >= f_min' cannot be met on the k = {verify_segments} model within the bounds (best f1 reached "
+                                f"{f16:.4g} Hz on k = {verify_segments} (required {f_req:g} Hz); {raised} is infeasible on k = {design.segments}, "
+                                f"{float(li.responses.freq[0]):.4g} Hz there at SNOPT's least-infeasible point)", li)
 
 
 def solve_refined(design: RingDesign, refine_segments: int | None = None, verify_segments: int | None = None,
@@ -1010,15 +1020,13 @@ def solve_refined(design: RingDesign, refine_segments: int | None = None, verify
             li = getattr(e, "solution", None)
             if li is None or e.parameter != "f-min":
                 raise
-            out = InputError("f-min", f"infeasible: 'f1 >= f_min' cannot be met on the k = {refine_segments} model within the bounds at the k = "
-                                      f"{design.segments} optimum's geometry (best f1 reached {float(li.responses.freq[0]):.4g} Hz (required "
-                                      f"{f_req:g} Hz); SNOPT: {li.status})")
-            out.solution = li
-            raise out from None
+            raise _infeasible("f-min", f"infeasible: 'f1 >= f_min' cannot be met on the k = {refine_segments} model within the bounds at the "
+                                       f"k = {design.segments} optimum's geometry (best f1 reached {float(li.responses.freq[0]):.4g} Hz "
+                                       f"(required {f_req:g} Hz); SNOPT: {li.status})", li) from None
         sol.solve_time_s += coarse.solve_time_s
         sol.evaluations += coarse.evaluations
         sol.iterations = _sum_known(sol.iterations, coarse.iterations)
-        sol.history = coarse.history + [{**h, "eval": h["eval"] + len(coarse.history)} for h in sol.history]
+        sol.history = _chained_history(coarse.history, sol.history)
         g, _ = _constraint_values(model, sol.responses, f_req)  # feasibility against f_min itself, not the margin aimed above it
         sol.max_violation = float(max(0.0, -g.min()))
         sol.feasible = sol.max_violation <= 1e-5

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tsdtm_drake.errors import InputError, SolveError
-from tsdtm_drake.optimize.design import N_GROUPS, VARIABLES, RingDesign, _ad_wrap, load_design_data
+from tsdtm_drake.optimize.design import N_GROUPS, VARIABLES, RingDesign, _ad_wrap, fairing_limits, load_design_data
 
 OUTPUTS = ("f1_hz", "mass_kg", "stowed_diameter_m", "stowed_height_m")
 
@@ -246,8 +246,7 @@ def solve_on_surrogate(sur: MLPSurrogate, design: RingDesign, f_min: float, v0: 
     sp_ = design_space(design) if space is None else space
     lo, hi = sp_.lo, sp_.hi
     scale = np.abs(v0)
-    fa = design.data["fairing"]
-    dia, hgt = float(fa["diameter_m"]), float(fa["height_m"])
+    dia, hgt = fairing_limits(design.data)
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(len(v0), "z")
     prog.AddBoundingBoxConstraint(lo / scale, hi / scale, z)
@@ -305,7 +304,8 @@ def run(units: int, f_min: float | None = None, samples: int | None = None, sche
     t1 = time.perf_counter()
     sur = MLPSurrogate.fit(xs, y, hidden, int(sg["seed"]), log=log)
     train_s = time.perf_counter() - t1
-    feasible = (y[:, 0] >= f_req) & (y[:, 2] <= float(data["fairing"]["diameter_m"])) & (y[:, 3] <= float(data["fairing"]["height_m"]))
+    dia, hgt = fairing_limits(data)
+    feasible = (y[:, 0] >= f_req) & (y[:, 2] <= dia) & (y[:, 3] <= hgt)
     x0 = xs[np.argmin(np.where(feasible, y[:, 1], np.inf))] if feasible.any() else xs[np.argmax(y[:, 0])]
     # Infill (a trust-region-like refinement): the global sample leaves the network least accurate where the optimum
     # sits, at the corner of thin tubes. Each round adds the model at the surrogate optimum and a small Sobol batch in a

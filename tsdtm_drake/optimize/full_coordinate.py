@@ -68,6 +68,7 @@ from tsdtm_drake.multibody.hinges import add_hinge_springs
 from tsdtm_drake.multibody.plant import RingPlant, load_plant
 from tsdtm_drake.multibody.sdf import generate_sdf
 from tsdtm_drake.optimize.reduced import ReducedModel, _inverse_dynamics
+from tsdtm_drake.optimize.snopt import solve_interruptibly
 from tsdtm_drake.optimize.trajectory import Limits, Profile
 
 RANK_TOL = 1e-9  # |R_ii| / |R_00| below this: a dependent closure row
@@ -753,7 +754,7 @@ def min_time_full(model: ReducedModel, lim: Limits, knots: int | None = None, so
     if progress is not None:  # called with (program, decision variables) at each evaluation the solver makes
         prog.AddVisualizationCallback(lambda x: progress(prog, x), prog.decision_variables())
     wall0 = time.perf_counter()
-    result = opt.Solve(prog)
+    result = solve_interruptibly(opt, prog)
     wall = time.perf_counter() - wall0
     details = result.get_solver_details()
     status = (f"SNOPT info {details.info}" if solver == "snopt" else f"IPOPT status {details.status}") + f" ({result.get_solution_result().name})"

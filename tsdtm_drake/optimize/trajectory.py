@@ -39,6 +39,7 @@ from tsdtm_drake.config import load_trajopt
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.errors import InputError, SolveError
 from tsdtm_drake.optimize.reduced import ReducedDeployment, ReducedModel, lift
+from tsdtm_drake.optimize.snopt import solve_interruptibly
 
 
 @dataclass(frozen=True)
@@ -288,7 +289,7 @@ def min_time(model: ReducedModel, lim: Limits, knots: int | None = None, stow: b
         opt = SnoptSolver() if solver == "snopt" else IpoptSolver()
         if not opt.available():
             opt, solver = IpoptSolver(), "ipopt"
-        result = opt.Solve(prog)
+        result = solve_interruptibly(opt, prog)
         status = _status(result, solver)
         if not result.is_success():
             raise SolveError(f"DirectCollocation ({solver}) did not converge: {status}")

@@ -22,15 +22,31 @@ ALLOWED = {
     "deployment": BASE | {"config", "model", "multibody"},
     "structure": BASE | {"config", "model", "multibody"},
     "optimize": BASE | {"config", "model", "multibody", "deployment", "structure"},
-    "outputs": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
-    "cli": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "outputs"},
+    # the two optimisation pipelines: each may use the shared optimize/ modules (solver layer), never the other pipeline
+    "optimize.trajectory": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
+    "optimize.design": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
+    "outputs": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design"},
+    "cli": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design", "outputs"},
 }
 VIEWER_ONLY = ("matplotlib", "mpl_toolkits", "pydrake.geometry.Meshcat")
 
 
+SUBSTAGES = {"optimize": ("trajectory", "design")}  # a subpackage that is a stage of its own
+
+
 def _stage(path: Path) -> str:
     rel = path.relative_to(PKG)
+    if len(rel.parts) > 2 and rel.parts[1] in SUBSTAGES.get(rel.parts[0], ()):
+        return f"{rel.parts[0]}.{rel.parts[1]}"
     return rel.parts[0] if len(rel.parts) > 1 else rel.stem
+
+
+def _target(module: str) -> str:
+    """The stage an imported `tsdtm_drake.<...>` module belongs to."""
+    parts = module.split(".")
+    if len(parts) > 2 and parts[2] in SUBSTAGES.get(parts[1], ()) and (PKG / parts[1] / parts[2]).is_dir():
+        return f"{parts[1]}.{parts[2]}"
+    return parts[1]
 
 
 def _imports(path: Path) -> list[tuple[str, list[str]]]:
@@ -57,7 +73,7 @@ def test_imports_point_one_way_along_the_pipeline():
             continue
         for module, _ in _imports(path):
             if module.startswith("tsdtm_drake."):
-                target = module.split(".")[1]
+                target = _target(module)
                 if target != stage and target not in ALLOWED[stage]:
                     bad.append(f"{path.relative_to(PKG)} imports {module}")
     assert not bad, "\n".join(bad)

@@ -17,10 +17,10 @@ import time
 
 from tsdtm_drake.deployment.run import build_deployment, run_deployment
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.reduced import reduced_model
-from tsdtm_drake.optimize.replay import build_replay, simulate_full
-from tsdtm_drake.optimize.toppra_check import toppra_min_time
-from tsdtm_drake.optimize.trajectory import limits, min_time
+from tsdtm_drake.optimize.trajectory.collocation import limits, min_time
+from tsdtm_drake.optimize.trajectory.reduced import reduced_model
+from tsdtm_drake.optimize.trajectory.replay import build_replay, simulate_full
+from tsdtm_drake.optimize.trajectory.toppra_check import toppra_min_time
 
 
 def _cpu(f):

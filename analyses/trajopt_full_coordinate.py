@@ -16,10 +16,10 @@ import time
 import numpy as np
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.full_coordinate import min_time_full
-from tsdtm_drake.optimize.reduced import reduced_model
-from tsdtm_drake.optimize.toppra_check import toppra_min_time
-from tsdtm_drake.optimize.trajectory import limits, min_time
+from tsdtm_drake.optimize.trajectory.collocation import limits, min_time
+from tsdtm_drake.optimize.trajectory.full_coordinate import min_time_full
+from tsdtm_drake.optimize.trajectory.reduced import reduced_model
+from tsdtm_drake.optimize.trajectory.toppra_check import toppra_min_time
 
 
 def main() -> None:

@@ -18,9 +18,9 @@ import numpy as np
 from tsdtm_drake.deployment.run import build_deployment, run_deployment
 from tsdtm_drake.errors import InputError, SolveError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.reduced import reduced_model
-from tsdtm_drake.optimize.toppra_check import toppra_min_time
-from tsdtm_drake.optimize.trajectory import limits, min_time, with_limits
+from tsdtm_drake.optimize.trajectory.collocation import limits, min_time, with_limits
+from tsdtm_drake.optimize.trajectory.reduced import reduced_model
+from tsdtm_drake.optimize.trajectory.toppra_check import toppra_min_time
 from tsdtm_drake.outputs.io import ensure_dir
 from tsdtm_drake.outputs.pareto import write_pareto
 

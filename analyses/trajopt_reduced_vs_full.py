@@ -18,8 +18,8 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.reduced import reduced_model
-from tsdtm_drake.optimize.replay import simulate_full, simulate_reduced
+from tsdtm_drake.optimize.trajectory.reduced import reduced_model
+from tsdtm_drake.optimize.trajectory.replay import simulate_full, simulate_reduced
 
 
 def main() -> None:

@@ -9,8 +9,8 @@ import pytest
 
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.full_coordinate import _path_velocity, build_problem, independent_rows
-from tsdtm_drake.optimize.reduced import _inverse_dynamics, reduced_model
+from tsdtm_drake.optimize.trajectory.full_coordinate import _path_velocity, build_problem, independent_rows
+from tsdtm_drake.optimize.trajectory.reduced import _inverse_dynamics, reduced_model
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +94,7 @@ def test_ring_is_refused(model):
 def test_lifted_dynamics_jacobian_is_exact(model, problem):
     """The collocation's system: AutoDiff derivatives chained through d f/d(x, u) equal central differences of f."""
 
-    from tsdtm_drake.optimize.full_coordinate import LiftedDynamics
+    from tsdtm_drake.optimize.trajectory.full_coordinate import LiftedDynamics
 
     q, J = _path_velocity(model, problem.rp, 0.4 * model.s_end)
     rng = np.random.default_rng(1)
@@ -111,8 +111,8 @@ def test_program_at_the_lifted_path_meets_closure_and_lockup(model):
     (the two models' different interpolation, and the guessed closure forces) remain for the solver."""
     from collections import defaultdict
 
-    from tsdtm_drake.optimize.full_coordinate import full_program
-    from tsdtm_drake.optimize.trajectory import limits
+    from tsdtm_drake.optimize.trajectory.collocation import limits
+    from tsdtm_drake.optimize.trajectory.full_coordinate import full_program
 
     dc, _ = full_program(model, limits(model), knots=5)
     prog = dc.prog()
@@ -132,7 +132,7 @@ def test_program_at_the_lifted_path_meets_closure_and_lockup(model):
 def test_eliminated_closure_forces_reproduce_the_reduced_model(model, problem):
     """The closure forces eliminated inside the system: on the path (q(s), v = J s') under tension T the tree's
     v' is the reduced model's J s'' + (dJ/ds) s'^2 (two models), so the closures hold at acceleration level."""
-    from tsdtm_drake.optimize.full_coordinate import _path_curvature, eliminated_derivatives
+    from tsdtm_drake.optimize.trajectory.full_coordinate import _path_curvature, eliminated_derivatives
 
     kin = problem.kin
     for s, sd, T in ((0.2 * model.s_end, 0.1, 14.0), (0.7 * model.s_end, 0.07, 20.0)):
@@ -146,7 +146,7 @@ def test_eliminated_closure_forces_reproduce_the_reduced_model(model, problem):
 def test_eliminated_dynamics_jacobian_is_exact(model, problem, projected):
     """EliminatedDynamics' AutoDiff derivatives (the linear solves differentiated by hand; with the projected form's
     slacks, their columns [G; 0], [0; G] and G's dependence on q) equal central differences."""
-    from tsdtm_drake.optimize.full_coordinate import EliminatedDynamics
+    from tsdtm_drake.optimize.trajectory.full_coordinate import EliminatedDynamics
 
     q, J = _path_velocity(model, problem.rp, 0.4 * model.s_end)
     rng = np.random.default_rng(2)
@@ -165,8 +165,8 @@ def test_full_coordinate_solution_closes_and_matches_the_reduced_time(model, pro
     """The full-coordinate DirectCollocation solved (one unit, 15 knots, ~5 s CPU): SNOPT succeeds, every constraint of
     the program holds, the plant's cut pins stay closed at the knots and between them (interval midpoints of the cubic
     Hermite state), the minimum time is the reduced DC's at the same knots and limits, and the limits hold densely."""
-    from tsdtm_drake.optimize.full_coordinate import min_time_full
-    from tsdtm_drake.optimize.trajectory import limits, min_time
+    from tsdtm_drake.optimize.trajectory.collocation import limits, min_time
+    from tsdtm_drake.optimize.trajectory.full_coordinate import min_time_full
 
     lim = limits(model)
     red = min_time(model, lim, knots=SOLVE_KNOTS)

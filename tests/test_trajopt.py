@@ -15,10 +15,10 @@ from pydrake.trajectories import PiecewisePolynomial
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.reduced import ReducedDeployment, reduced_model
-from tsdtm_drake.optimize.replay import simulate_full, simulate_reduced
-from tsdtm_drake.optimize.toppra_check import toppra_min_time
-from tsdtm_drake.optimize.trajectory import limits, min_time
+from tsdtm_drake.optimize.trajectory.collocation import limits, min_time
+from tsdtm_drake.optimize.trajectory.reduced import ReducedDeployment, reduced_model
+from tsdtm_drake.optimize.trajectory.replay import simulate_full, simulate_reduced
+from tsdtm_drake.optimize.trajectory.toppra_check import toppra_min_time
 
 
 @pytest.fixture(scope="module")

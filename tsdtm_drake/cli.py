@@ -256,7 +256,7 @@ def cmd_optimize_deployment(args) -> None:
     from pathlib import Path
 
     from tsdtm_drake.model.mechanism import Mechanism
-    from tsdtm_drake.optimize.min_time import optimize_deployment
+    from tsdtm_drake.optimize.trajectory.study import optimize_deployment
     from tsdtm_drake.outputs.io import check_output_dir, result_dir
     from tsdtm_drake.outputs.trajopt import write_outputs
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from tsdtm_drake.config import paper_values
-from tsdtm_drake.optimize.min_time import MinTimeStudy
-from tsdtm_drake.optimize.replay import Run
+from tsdtm_drake.optimize.trajectory.replay import Run
+from tsdtm_drake.optimize.trajectory.study import MinTimeStudy
 from tsdtm_drake.outputs.io import save_figure, write_csv, write_json, write_text
 
 

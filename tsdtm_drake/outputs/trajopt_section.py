@@ -21,9 +21,9 @@ REPORT_KNOTS = None  # the data default (61): with the continuous start 41 knots
 
 
 def section_trajopt(out: Path, opts):
-    from tsdtm_drake.optimize.reduced import reduced_model
-    from tsdtm_drake.optimize.toppra_check import toppra_min_time
-    from tsdtm_drake.optimize.trajectory import limits, min_time
+    from tsdtm_drake.optimize.trajectory.collocation import limits, min_time
+    from tsdtm_drake.optimize.trajectory.reduced import reduced_model
+    from tsdtm_drake.optimize.trajectory.toppra_check import toppra_min_time
     from tsdtm_drake.outputs.report import Section, design_label
     from tsdtm_drake.outputs.trajopt import profile_figure
 

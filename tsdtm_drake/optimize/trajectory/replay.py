@@ -25,7 +25,7 @@ from tsdtm_drake.deployment.diagram import DeploymentParts, add_deployment, add_
 from tsdtm_drake.deployment.run import Deployment
 from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, Phase, SupervisorTargets, latch_monitor
 from tsdtm_drake.errors import SolveError
-from tsdtm_drake.optimize.reduced import ReducedModel, ReducedWinchDeployment, initial_free_length
+from tsdtm_drake.optimize.trajectory.reduced import ReducedModel, ReducedWinchDeployment, initial_free_length
 
 
 @dataclass

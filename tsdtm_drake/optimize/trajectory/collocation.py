@@ -38,8 +38,8 @@ from pydrake.trajectories import PiecewisePolynomial
 from tsdtm_drake.config import load_trajopt
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.errors import InputError, SolveError
-from tsdtm_drake.optimize.reduced import ReducedDeployment, ReducedModel, lift
 from tsdtm_drake.optimize.snopt import solve_interruptibly
+from tsdtm_drake.optimize.trajectory.reduced import ReducedDeployment, ReducedModel, lift
 
 
 @dataclass(frozen=True)

@@ -17,9 +17,9 @@ import numpy as np
 
 from tsdtm_drake.config import load_trajopt, paper_values
 from tsdtm_drake.errors import InputError
-from tsdtm_drake.optimize.reduced import ReducedModel, reduced_model
-from tsdtm_drake.optimize.replay import Run, simulate_full
-from tsdtm_drake.optimize.trajectory import Profile, limits, min_time
+from tsdtm_drake.optimize.trajectory.collocation import Profile, limits, min_time
+from tsdtm_drake.optimize.trajectory.reduced import ReducedModel, reduced_model
+from tsdtm_drake.optimize.trajectory.replay import Run, simulate_full
 
 
 @dataclass
@@ -39,7 +39,7 @@ def _pct(a: float, b: float) -> float:
 def _full_coordinate(model: ReducedModel, lim) -> dict:
     """The second check of the reduced model: the unit's full-coordinate DirectCollocation, started from the reduced
     solution at the same knots (the data's `full_coordinate.knots`), and its time against that solution."""
-    from tsdtm_drake.optimize.full_coordinate import min_time_full
+    from tsdtm_drake.optimize.trajectory.full_coordinate import min_time_full
 
     knots = int(load_trajopt()["full_coordinate"]["knots"])
     red = min_time(model, lim, knots=knots)
@@ -59,7 +59,7 @@ def optimize_deployment(mech, min_tension=None, max_tension=None, lockup_speed=N
     `meshcat` makes the Meshcat the replay records to (called only once the limits have been accepted);
     `full_coordinate` (one unit, deploy): also the full-coordinate DirectCollocation against the reduced one at its knots."""
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
-    from tsdtm_drake.optimize.toppra_check import toppra_min_time
+    from tsdtm_drake.optimize.trajectory.toppra_check import toppra_min_time
 
     if full_coordinate and (mech.n_units != 1 or stow):
         raise InputError("full-coordinate", f"is for one unit only (a {mech.n_units}-unit tree is too large for its AutoDiff program)"

@@ -20,8 +20,8 @@ import numpy as np
 
 from tsdtm_drake.config import load_trajopt
 from tsdtm_drake.errors import SolveError
-from tsdtm_drake.optimize.reduced import ReducedModel
-from tsdtm_drake.optimize.trajectory import Limits
+from tsdtm_drake.optimize.trajectory.collocation import Limits
+from tsdtm_drake.optimize.trajectory.reduced import ReducedModel
 
 
 @dataclass

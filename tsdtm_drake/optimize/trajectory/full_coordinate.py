@@ -67,9 +67,9 @@ from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.multibody.hinges import add_hinge_springs
 from tsdtm_drake.multibody.plant import RingPlant, load_plant
 from tsdtm_drake.multibody.sdf import generate_sdf
-from tsdtm_drake.optimize.reduced import ReducedModel, _inverse_dynamics
 from tsdtm_drake.optimize.snopt import solve_interruptibly
-from tsdtm_drake.optimize.trajectory import Limits, Profile
+from tsdtm_drake.optimize.trajectory.collocation import Limits, Profile
+from tsdtm_drake.optimize.trajectory.reduced import ReducedModel, _inverse_dynamics
 
 RANK_TOL = 1e-9  # |R_ii| / |R_00| below this: a dependent closure row
 LEVELS = ("eliminated", "projected", "acceleration", "position")  # how the program closes the loops (full_program)

@@ -1,6 +1,6 @@
 """Issue 9 section 3, second check: full-coordinate DirectCollocation of one unit against the reduced model.
 
-    PYTHONPATH=. python analyses/trajopt_full_coordinate.py [--knots 31] [--solver snopt|ipopt] [--closure eliminated|acceleration|position]
+    PYTHONPATH=. python analyses/trajopt_full_coordinate.py [--knots 31] [--solver snopt|ipopt] [--closure eliminated|projected]
 
 Solves the reduced DirectCollocation and TOPP-RA for the default limits, then the full-coordinate problem (the
 unit's cut tree, closure forces eliminated in the system by Baumgarte-stabilised acceleration-level closures) from
@@ -26,8 +26,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--knots", type=int, default=31)
     p.add_argument("--solver", default="snopt", choices=("snopt", "ipopt"))
-    p.add_argument("--closure", default="eliminated", choices=("eliminated", "projected", "acceleration", "position"),
-                   help="closure forces eliminated in the system (Baumgarte), or inputs with acceleration- or position-level closures at the knots")
+    p.add_argument("--closure", default="eliminated", choices=("eliminated", "projected"),
+                   help="closure forces eliminated in the system (Baumgarte), or that plus phi = 0 and J v = 0 at every knot through slack inputs")
     p.add_argument("--baumgarte", type=float, default=None, help="Baumgarte rate a, 1/s (default: the data's)")
     p.add_argument("--major-iterations", type=int, default=300, help="SNOPT major iteration limit, so a run always returns a status")
     a = p.parse_args()

@@ -1,6 +1,6 @@
-"""Full-coordinate DirectCollocation of one unit (issue 9 section 3, second check): the cut tree's closure rows and
-forces, the lifted dynamics' exact Jacobian, the program at the lifted reduced path, and one solve at 15 knots (marked
-slow: ~5 s CPU; analyses/trajopt_full_coordinate.py runs it at any knot count)."""
+"""Full-coordinate DirectCollocation of one unit (issue 9 section 3, second check): the cut tree's closure rows, the
+eliminated closure forces against the reduced model and their exact Jacobian, the program at the lifted reduced path,
+and one solve at 15 knots (marked slow: ~5 s CPU; analyses/trajopt_full_coordinate.py runs it at any knot count)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.trajectory.full_coordinate import _path_velocity, build_problem, independent_rows
-from tsdtm_drake.optimize.trajectory.reduced import _inverse_dynamics, reduced_model
+from tsdtm_drake.optimize.trajectory.full_coordinate import build_problem, independent_rows, path_velocity
+from tsdtm_drake.optimize.trajectory.reduced import reduced_model
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,7 @@ def test_closure_rows_rank_and_tangent(model, problem):
     kin = problem.kin
     assert problem.n_rows == 20 and len(problem.rows) == 16 and problem.nq == 17
     for s in (0.0, 0.37 * model.s_end, model.s_end):
-        q, J = _path_velocity(model, problem.rp, s)
+        q, J = path_velocity(model, problem.rp, s)
         kin.set_q(q)
         phi, Jc = kin.closure()
         assert np.abs(phi).max() < 1e-9  # the closure solve's poses close the cut pins
@@ -62,47 +62,13 @@ def test_closure_rows_rank_and_tangent(model, problem):
         assert np.abs(Jc @ J).max() < 1e-8 * np.abs(Jc).max() * np.abs(J).max()
         assert kin.cable()[1] @ J == pytest.approx(float(model.dell(s)), rel=1e-6)  # dl/ds two ways
         assert kin.fold_rates() @ J == pytest.approx([-1.0, -1.0], rel=1e-6)  # s = fold closed
-    rows, n = independent_rows(kin, _path_velocity(model, problem.rp, 0.8 * model.s_end)[0])
+    rows, n = independent_rows(kin, path_velocity(model, problem.rp, 0.8 * model.s_end)[0])
     assert n == 20 and len(rows) == 16
-
-
-def test_forces_are_cable_and_closure_jacobians(model, problem):
-    """The Diagram's dynamics under u = [T, lambda]: the tree's inverse dynamics of its v' equals -T grad l + J_phi^T lambda."""
-    rp, kin = problem.rp, problem.kin
-    q, J = _path_velocity(model, rp, 0.6 * model.s_end)
-    rng = np.random.default_rng(5)
-    lam, T, v = rng.normal(scale=5.0, size=len(problem.rows)), 12.0, J * 0.07
-    d = problem.diagram
-    ctx = d.CreateDefaultContext()
-    ctx.SetContinuousState(np.r_[q, v])
-    d.get_input_port(0).FixValue(ctx, np.r_[T, lam])
-    vdot = d.EvalTimeDerivatives(ctx).CopyToVector()[problem.nq:]
-    plant = rp.plant
-    pc = plant.CreateDefaultContext()
-    plant.SetPositions(pc, q)
-    plant.SetVelocities(pc, v)
-    kin.set_q(q)
-    tau = -T * kin.cable()[1] + kin.closure()[1][problem.rows].T @ lam
-    np.testing.assert_allclose(_inverse_dynamics(plant, pc, vdot), tau, atol=1e-9 * np.abs(tau).max())
 
 
 def test_ring_is_refused(model):
     with pytest.raises(InputError, match="units"):
         build_problem(Mechanism(RingSpec(units=3)))
-
-
-def test_lifted_dynamics_jacobian_is_exact(model, problem):
-    """The collocation's system: AutoDiff derivatives chained through d f/d(x, u) equal central differences of f."""
-
-    from tsdtm_drake.optimize.trajectory.full_coordinate import LiftedDynamics
-
-    q, J = _path_velocity(model, problem.rp, 0.4 * model.s_end)
-    rng = np.random.default_rng(1)
-    z0 = np.r_[q, J * 0.05, 12.0, rng.normal(size=len(problem.rows))]
-    seed = rng.normal(size=(len(z0), 7))  # the caller's derivatives: 7 directions
-    val, fa, f0, fd = _derivatives_two_ways(LiftedDynamics(problem.diagram), 2 * problem.nq, z0, seed)
-    np.testing.assert_allclose(val, f0, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(fa, fd, rtol=1e-6, atol=1e-7 * np.abs(fd).max())
 
 
 def test_program_at_the_lifted_path_meets_closure_and_lockup(model):
@@ -132,13 +98,13 @@ def test_program_at_the_lifted_path_meets_closure_and_lockup(model):
 def test_eliminated_closure_forces_reproduce_the_reduced_model(model, problem):
     """The closure forces eliminated inside the system: on the path (q(s), v = J s') under tension T the tree's
     v' is the reduced model's J s'' + (dJ/ds) s'^2 (two models), so the closures hold at acceleration level."""
-    from tsdtm_drake.optimize.trajectory.full_coordinate import _path_curvature, eliminated_derivatives
+    from tsdtm_drake.optimize.trajectory.full_coordinate import eliminated_derivatives, path_curvature
 
     kin = problem.kin
     for s, sd, T in ((0.2 * model.s_end, 0.1, 14.0), (0.7 * model.s_end, 0.07, 20.0)):
-        q, J = _path_velocity(model, problem.rp, s)
+        q, J = path_velocity(model, problem.rp, s)
         vd = eliminated_derivatives(kin, problem.rows, 1.0, np.r_[q, J * sd], T)[problem.nq:]
-        expect = J * float(model.accel(s, sd, T)) + _path_curvature(kin, problem.rows, q, J) * sd**2
+        expect = J * float(model.accel(s, sd, T)) + path_curvature(kin, problem.rows, q, J) * sd**2
         np.testing.assert_allclose(vd, expect, atol=1e-3 * np.abs(expect).max())
 
 
@@ -148,7 +114,7 @@ def test_eliminated_dynamics_jacobian_is_exact(model, problem, projected):
     slacks, their columns [G; 0], [0; G] and G's dependence on q) equal central differences."""
     from tsdtm_drake.optimize.trajectory.full_coordinate import EliminatedDynamics
 
-    q, J = _path_velocity(model, problem.rp, 0.4 * model.s_end)
+    q, J = path_velocity(model, problem.rp, 0.4 * model.s_end)
     rng = np.random.default_rng(2)
     nr = len(problem.rows)
     slack = 0.01 * rng.normal(size=2 * nr) if projected else np.zeros(0)

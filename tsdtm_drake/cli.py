@@ -255,11 +255,14 @@ def cmd_modal(args) -> None:
 def cmd_optimize_deployment(args) -> None:
     from pathlib import Path
 
+    from tsdtm_drake import progress
     from tsdtm_drake.model.mechanism import Mechanism
     from tsdtm_drake.optimize.trajectory.study import optimize_deployment
     from tsdtm_drake.outputs.io import check_output_dir, result_dir
     from tsdtm_drake.outputs.trajopt import write_outputs
 
+    # the output path, the design and every limit are checked before the solves (the limits inside optimize_deployment,
+    # each naming its own option); nothing is written until the end, and then all at once
     check_output_dir(args.output, OUT)
     mech = Mechanism(_spec(args))
     meshcat = None
@@ -268,9 +271,11 @@ def cmd_optimize_deployment(args) -> None:
 
         def meshcat():
             return prepare_meshcat(mech)
-    study = optimize_deployment(mech, args.min_tension, args.max_tension, args.lockup_speed, args.max_post_speed, args.stow,
-                                replay=not args.no_replay, meshcat=meshcat, full_coordinate=args.full_coordinate,
-                                visual_radius=0.0 if args.no_recording else visual_radius(mech))
+    with progress.using(progress.Reporter()):
+        study = optimize_deployment(mech, args.min_tension, args.max_tension, args.lockup_speed, args.max_post_speed, args.stow,
+                                    replay=not args.no_replay, meshcat=meshcat, full_coordinate=args.full_coordinate,
+                                    visual_radius=0.0 if args.no_recording else visual_radius(mech))
+    _warn(args)
     with result_dir(args.output, OUT) as tmp:
         files = write_outputs(tmp, study)
     d = study.summary | {"files": {k: str(Path(args.output) / v) for k, v in files.items()}}

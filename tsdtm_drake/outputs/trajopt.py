@@ -8,7 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tsdtm_drake.config import paper_values
+from tsdtm_drake.config import load_deployment, paper_values
+from tsdtm_drake.deployment.config import DeploymentConfig
+from tsdtm_drake.optimize.trajectory.collocation import Limits, reel_speed_limit
 from tsdtm_drake.optimize.trajectory.replay import Run
 from tsdtm_drake.optimize.trajectory.study import MinTimeStudy
 from tsdtm_drake.outputs.io import save_figure, write_csv, write_json, write_text
@@ -21,16 +23,40 @@ def table3_rows(units: int, baseline: float | None, optimal: float, toppra: floa
              "today_profile_s": baseline, "optimised_s": optimal, "toppra_s": toppra, "replay_s": replay}]
 
 
-def profile_figure(series: dict, path: Path, title: str) -> Path:
+def profile_figure(series: dict, path: Path, title: str, lim: Limits | None = None, stow: bool = False) -> Path:
+    """The optimised motion over time (Profile.sample's series) with the limits it rides: the bound on the winch's
+    speed command (reel speed plus the speed loop's droop) beside the reel speed, the winch's own speed limit, the
+    tension band and, if set, the post-speed cap. `lim`: the profile's limits (default: the data's speed bound)."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
+    hardware = load_deployment()
+    w = DeploymentConfig.from_dict(hardware).winch
+    bound = reel_speed_limit(hardware) if lim is None else lim.reel_speed
+    sign = -1.0 if stow else 1.0
+    fig, ax = plt.subplots(4, 1, figsize=(7, 8.5), sharex=True)
     t = series["time"]
-    for a, key, label in zip(ax, ("s", "reel_speed", "tension", "post_speed"),
-                             ("fold closed s (rad)", "reel speed (m/s)", "tension per cable (N)", "fastest post (m/s)"), strict=True):
-        a.plot(t, series[key])
-        a.set_ylabel(label)
+    ax[0].plot(t, series["s"])
+    ax[0].set_ylabel("fold closed s (rad)")
+    ax[1].plot(t, series["reel_speed"], label="reel speed")
+    ax[1].plot(t, series["command_speed"], ls="--", lw=1.0, label="speed command (reel + droop)")
+    ax[1].axhline(sign * bound, color="C3", lw=1.0, label=f"limit on the command, {bound:.3g} m/s")
+    ax[1].axhline(sign * w.reel_radius * w.speed_limit, color="C3", ls=":", lw=1.0,
+                  label=f"winch speed limit r ω_max, {w.reel_radius * w.speed_limit:.3g} m/s")
+    ax[1].set_ylabel("reel speed (m/s)")
+    ax[2].plot(t, series["tension"], label="tension")
+    if lim is not None:
+        ax[2].axhline(lim.min_tension, color="C3", lw=1.0, label=f"min tension {lim.min_tension:g} N")
+    ax[2].set_ylabel("tension per cable (N)")
+    ax[3].plot(t, series["post_speed"], label="fastest post")
+    if lim is not None and lim.max_post_speed is not None:
+        ax[3].axhline(lim.max_post_speed, color="C3", lw=1.0, label=f"post-speed cap {lim.max_post_speed:g} m/s")
+    ax[3].set_ylabel("fastest post (m/s)")
+    lo, hi = ax[1].get_ylim()
+    ax[1].set_ylim(min(lo, 1.15 * sign * w.reel_radius * w.speed_limit), max(hi, 1.15 * sign * w.reel_radius * w.speed_limit))
+    for a in ax:
         a.grid(alpha=0.3)
+        if a.get_legend_handles_labels()[0] and a is not ax[0]:
+            a.legend(fontsize=8, loc="lower center" if a is ax[1] else "best")
     ax[0].set_title(title)
     ax[-1].set_xlabel("time (s)")
     try:
@@ -95,7 +121,7 @@ def write_outputs(out: Path, study: MinTimeStudy) -> dict[str, str]:
     title = f"{what}, {model.cables} unit{'s' if model.cables > 1 else ''}"
     files = {
         "profile_csv": write_csv(out / "profile.csv", [dict(zip(series, vals, strict=True)) for vals in zip(*series.values(), strict=True)]),
-        "profile_png": profile_figure(series, out / "profile.png", title),
+        "profile_png": profile_figure(series, out / "profile.png", title, profile.limits, profile.stow),
         "table3_csv": write_csv(out / "table3.csv", table3_rows(model.cables, summary.get("baseline_lockup_time_s"), profile.duration,
                                                                 summary.get("toppra_time_s"), summary.get("replay_lockup_time_s"))),
     }

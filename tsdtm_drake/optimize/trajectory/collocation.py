@@ -29,16 +29,16 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 from pydrake.planning import DirectCollocation
-from pydrake.solvers import IpoptSolver, SnoptSolver
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from tsdtm_drake.config import load_trajopt
+from tsdtm_drake import progress
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.errors import InputError, SolveError
-from tsdtm_drake.optimize.snopt import solve_interruptibly
+from tsdtm_drake.optimize.snopt import solve
+from tsdtm_drake.optimize.trajectory.config import trajopt_config
 from tsdtm_drake.optimize.trajectory.reduced import ReducedDeployment, ReducedModel, lift
 
 
@@ -54,41 +54,70 @@ class Limits:
     continuous_start: bool = True  # the tension starts at the spring-equilibrium tension (an elastic cable cannot jump)
 
 
-def limits(model: ReducedModel, min_tension: float | None = None, max_tension: float | None = None, lockup_speed: float | None = None,
-           max_post_speed: float | None = None, stow: bool = False, tension_rate: float | None = None) -> Limits:
-    """Limits from the data files with CLI overrides; refuses those that no motion can meet (InputError)."""
-    d = load_trajopt()["limits"]
-    w = model.hardware["winch"]
-    r, n = w["reel_radius_m"], model.cables
-    lo = float(d["min_tension_N"] if min_tension is None else min_tension)
-    hi_default = w["torque_limit_Nm"] / (r * n) if d["max_tension_N"] is None else float(d["max_tension_N"])
-    hi = float(hi_default if max_tension is None else max_tension)
-    lock = float(d["lockup_speed_rad_s"] if lockup_speed is None else lockup_speed)
-    post = d["max_post_speed_m_s"] if max_post_speed is None else max_post_speed
-    rate = d.get("tension_rate_N_s") if tension_rate is None else tension_rate
-    rate = math.inf if rate is None else float(rate)
+def limit_options(cables: int, hardware: dict, min_tension: float | None = None, max_tension: float | None = None,
+                  lockup_speed: float | None = None, max_post_speed: float | None = None, tension_rate: float | None = None) -> Limits:
+    """The limits from trajopt.json with the caller's overrides (None: the data's), each range-checked on its own and
+    blamed on its own option (InputError): what needs no model of the motion, so a caller can refuse before building one.
+    `hardware`: deployment.json (the winch); `cables`: one per unit."""
+    d = trajopt_config().limits
+    w = DeploymentConfig.from_dict(hardware).winch
+    r, n = w.reel_radius, cables
+    rating = w.torque_limit / (r * n)  # per-cable tension at the winch's torque limit
+    lo = float(d.min_tension if min_tension is None else min_tension)
     if not (math.isfinite(lo) and lo > 0):
         raise InputError("--min-tension", f"must be > 0 N (the cable must stay taut), got {lo:g}")
-    if not (math.isfinite(hi) and hi > lo):
-        raise InputError("--max-tension", f"must exceed --min-tension ({lo:g} N), got {hi:g}")
-    if hi * r * n > w["torque_limit_Nm"] * (1 + 1e-12):
-        raise InputError("--max-tension", f"{hi:g} N on {n} cables needs {hi * r * n:.0f} N m, more than the winch's {w['torque_limit_Nm']:g} N m")
+    hi = float((rating if d.max_tension is None else d.max_tension) if max_tension is None else max_tension)
+    if not (math.isfinite(hi) and hi > 0):
+        raise InputError("--max-tension", f"must be > 0 N, got {hi:g}")
+    if hi * r * n > w.torque_limit * (1 + 1e-12):
+        raise InputError("--max-tension", f"{hi:g} N on {n} cables needs {hi * r * n:.0f} N m, more than the winch's {w.torque_limit:g} N m")
+    if not hi > lo:
+        if max_tension is not None:  # the user's own maximum is the one out of place
+            raise InputError("--max-tension", f"must exceed the min tension ({lo:g} N), got {hi:g}")
+        source = "trajopt.json" if d.max_tension is not None else f"the winch's {w.torque_limit:g} N m over {n} cables"
+        raise InputError("--min-tension", f"must be below the max tension ({hi:g} N, {source}), got {lo:g}")
+    lock = float(d.lockup_speed if lockup_speed is None else lockup_speed)
     if not (math.isfinite(lock) and lock > 0):
         raise InputError("--lockup-speed", f"must be > 0 rad/s, got {lock:g}")
+    post = d.max_post_speed if max_post_speed is None else max_post_speed
     if post is not None and not (math.isfinite(post) and post > 0):
         raise InputError("--max-post-speed", f"must be > 0 m/s, got {post:g}")
+    rate = d.tension_rate if tension_rate is None else tension_rate
+    rate = math.inf if rate is None else float(rate)
     if not (rate > 0):
         raise InputError("--tension-rate", f"must be > 0 N/s, got {rate:g}")
+    torque = w.torque_limit * (1.0 - d.motor_torque_margin)
+    return Limits(lo, hi, reel_speed_limit(hardware), torque, lock, None if post is None else float(post), rate, d.continuous_start)
+
+
+def reel_speed_limit(hardware: dict) -> float:
+    """The bound on the winch's speed command, m/s: its speed limit r omega_max less the data's margin."""
+    w = DeploymentConfig.from_dict(hardware).winch
+    return w.reel_radius * w.speed_limit * (1.0 - trajopt_config().limits.reel_speed_margin)
+
+
+def limits(model: ReducedModel, min_tension: float | None = None, max_tension: float | None = None, lockup_speed: float | None = None,
+           max_post_speed: float | None = None, stow: bool = False, tension_rate: float | None = None, knots: int | None = None) -> Limits:
+    """Limits from the data files with CLI overrides (`limit_options`); also refuses those that no motion of this model
+    can meet (InputError): a maximum tension the springs' lock-up balance needs more than, a minimum the stow cannot
+    go below, or a post-speed cap that makes the motion longer than the collocation can represent at `knots`."""
+    lim = limit_options(model.cables, model.hardware, min_tension, max_tension, lockup_speed, max_post_speed, tension_rate)
     s = np.linspace(0.0, model.s_end, 400)
     t_eq = np.array([model.equilibrium_tension(x) for x in s])
-    if not stow and hi <= t_eq.max():
-        raise InputError("--max-tension", f"{hi:g} N cannot deploy: the hinge springs need {t_eq.max():.1f} N per cable to be held at lock-up "
-                         f"(spring preload tension {t_eq[0]:.1f} N stowed)")
-    if stow and lo >= t_eq.min():
-        raise InputError("--min-tension", f"{lo:g} N cannot stow: the hinge springs balance only {t_eq.min():.1f} N per cable stowed")
-    reel = r * w["speed_limit_rad_s"] * (1.0 - float(d["reel_speed_margin"]))
-    torque = w["torque_limit_Nm"] * (1.0 - float(d["motor_torque_margin"]))
-    return Limits(lo, hi, reel, torque, lock, None if post is None else float(post), rate, bool(d["continuous_start"]))
+    if not stow and lim.max_tension <= t_eq.max():
+        raise InputError("--max-tension", f"{lim.max_tension:g} N cannot deploy: the hinge springs need {t_eq.max():.1f} N per cable to be held "
+                         f"at lock-up (spring preload tension {t_eq[0]:.1f} N stowed)")
+    if stow and lim.min_tension >= t_eq.min():
+        raise InputError("--min-tension", f"{lim.min_tension:g} N cannot stow: the hinge springs balance only {t_eq.min():.1f} N per cable stowed")
+    col = trajopt_config().collocation
+    longest = (int(col.knots if knots is None else knots) - 1) * col.max_step
+    if lim.max_post_speed is not None:
+        # the fastest post moves post(s) |ds| in time |ds| / |s'|: no motion under the cap is shorter than its path over the cap
+        shortest = float(np.trapezoid(model.post(s), s)) / lim.max_post_speed
+        if shortest > longest:
+            raise InputError("--max-post-speed", f"{lim.max_post_speed:g} m/s makes the motion last at least {shortest:.3g} s, longer than the "
+                             f"collocation's {longest:g} s (knots - 1 steps of at most {col.max_step:g} s, trajopt.json)")
+    return lim
 
 
 @dataclass
@@ -228,21 +257,20 @@ def _dense_violation(model: ReducedModel, lim: Limits, stow: bool, prof_state, p
     return out
 
 
-def min_time(model: ReducedModel, lim: Limits, knots: int | None = None, stow: bool = False, solver: str = "snopt",
+def min_time(model: ReducedModel, lim: Limits, knots: int | None = None, stow: bool = False, solver: str | None = None,
              initial: Profile | None = None) -> Profile:
-    """Minimum-time deployment (stowed at rest -> latches engage) or stow (deployed at rest -> stowed at rest)."""
-    cfg = load_trajopt()["collocation"]
-    knots = int(cfg["knots"] if knots is None else knots)
+    """Minimum-time deployment (stowed at rest -> latches engage) or stow (deployed at rest -> stowed at rest).
+    Defaults (knots, solver) from trajopt.json; each solve is a progress stage counting the solver's evaluations."""
+    cfg = trajopt_config().collocation
+    knots = int(cfg.knots if knots is None else knots)
     if knots < 3:
         raise InputError("knots", f"need at least 3 knots, got {knots}")
     system = ReducedDeployment(model)
     backoff = {c[0]: 0.0 for c in _path_constraints(model, lim, stow)}
     wall0 = time.perf_counter()
     guess = initial
-    tol = float(cfg["tolerance"])
-    for rounds in range(1, int(cfg["backoff_iterations"]) + 2):
-        dc = DirectCollocation(system, system.CreateDefaultContext(), knots, float(cfg["min_step_s"]), float(cfg["max_step_s"]),
-                               system.get_input_port(0).get_index())
+    for rounds in range(1, cfg.backoff_iterations + 2):
+        dc = DirectCollocation(system, system.CreateDefaultContext(), knots, cfg.min_step, cfg.max_step, system.get_input_port(0).get_index())
         prog = dc.prog()
         x, u = dc.state(), dc.input()
         dc.AddConstraintToAllKnotPoints(u[0] >= lim.min_tension)
@@ -263,7 +291,7 @@ def min_time(model: ReducedModel, lim: Limits, knots: int | None = None, stow: b
                 prog.AddLinearConstraint(-du - lim.tension_rate * h <= 0)
         s0, s1 = (model.s_end, 0.0) if stow else (0.0, model.s_end)
         prog.AddBoundingBoxConstraint([s0, 0.0], [s0, 0.0], dc.initial_state())
-        end_lo, end_hi = ((-float(load_trajopt()["limits"]["stow_end_speed_rad_s"]), 0.0) if stow else (0.0, lim.lockup_speed))
+        end_lo, end_hi = (-trajopt_config().limits.stow_end_speed, 0.0) if stow else (0.0, lim.lockup_speed)
         prog.AddBoundingBoxConstraint([s1, end_lo], [s1, end_hi], dc.final_state())
         for name, q, sign, bound in _path_constraints(model, lim, stow):
             g = _knot_constraint(model, q, sign)
@@ -286,19 +314,19 @@ def min_time(model: ReducedModel, lim: Limits, knots: int | None = None, stow: b
             dc.SetInitialTrajectory(PiecewisePolynomial.FirstOrderHold(ts, us), PiecewisePolynomial.FirstOrderHold(ts, xs))
         else:
             dc.SetInitialTrajectory(guess.tension, guess.state)
-        opt = SnoptSolver() if solver == "snopt" else IpoptSolver()
-        if not opt.available():
-            opt, solver = IpoptSolver(), "ipopt"
-        result = solve_interruptibly(opt, prog)
-        status = _status(result, solver)
-        if not result.is_success():
-            raise SolveError(f"DirectCollocation ({solver}) did not converge: {status}")
+        what = f"DirectCollocation, {'stow' if stow else 'deploy'}, {knots} knots" + (f", round {rounds}" if rounds > 1 else "")
+        with progress.current().stage(what, unit="evaluation") as st:
+            solved = solve(prog, cfg.solver if solver is None else solver, on_evaluation=lambda _x, st=st: st.advance())
+            st.note = solved.status
+        if not solved.success:
+            raise SolveError(f"DirectCollocation ({solved.solver}) did not converge: {solved.status}")
+        result = solved.result
         state, tension = dc.ReconstructStateTrajectory(result), dc.ReconstructInputTrajectory(result)
         duration = float(tension.end_time() - tension.start_time())
-        viol = _dense_violation(model, lim, stow, state, tension, duration, int(cfg["dense_check_samples"]))
-        guess = Profile(duration, state, tension, solver, status, True, 0.0, knots, rounds, viol, lim, stow)
+        viol = _dense_violation(model, lim, stow, state, tension, duration, cfg.dense_check_samples)
+        guess = Profile(duration, state, tension, solved.solver, solved.status, True, 0.0, knots, rounds, viol, lim, stow)
         bounds = {c[0]: c[3] for c in _path_constraints(model, lim, stow)}
-        over = {k: v for k, v in viol.items() if k in backoff and v > tol * bounds[k]}
+        over = {k: v for k, v in viol.items() if k in backoff and v > cfg.tolerance * bounds[k]}
         if not over:
             break
         for k, v in over.items():
@@ -310,12 +338,6 @@ def min_time(model: ReducedModel, lim: Limits, knots: int | None = None, stow: b
 def _interval(dc: DirectCollocation, k: int) -> np.ndarray:
     return np.r_[dc.state(k), dc.input(k), dc.state(k + 1), dc.input(k + 1), dc.time_step(k)]
 
-
-def _status(result, solver: str) -> str:
-    details = result.get_solver_details()
-    if solver == "snopt":
-        return f"SNOPT info {details.info} ({result.get_solution_result().name})"
-    return f"IPOPT status {details.status} ({result.get_solution_result().name})"
 
 
 def with_limits(lim: Limits, **kw) -> Limits:

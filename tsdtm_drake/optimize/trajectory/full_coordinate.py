@@ -5,23 +5,20 @@ no bushings, no constraints) with its hinge springs and dampers is driven by the
 
     tau = -N T grad l(q) + J_phi(q)^T lambda
 
-where T is the per-cable tension (the cable path E-O-F of the unit, as the rope pulls it, by virtual work) and
-lambda the closure forces, both inputs of the collocation (first-order hold). The loops are closed by the position
-constraints phi(q) = 0 at the knots only. phi is the in-plane separation of each cut pin's two sides: the tree is
-planar (every revolute axis along the unit normal, every slide in the plane), so the out-of-plane rows vanish
-identically and the 10 pins give 20 rows, of rank 16 (17 tree coordinates, mobility 1). The 16 independent rows
-are picked once by a rank-revealing QR (column-pivoted on J_phi^T) at a generic pose, half-way along the path; their
-conditioning is reported at the path's ends. J v = 0 is not imposed as well: DirectCollocation interpolates the
-inputs linearly and the states cubically, and the velocity-level rows at every knot on top of phi = 0
-over-constrain the problem (it does not converge); phi = 0 at the knots already forces the Hermite state onto the
-loop to the interpolation's order, which `FullCoordinateResult` measures at the interval midpoints.
+where T is the per-cable tension (the cable path E-O-F of the unit, as the rope pulls it, by virtual work), the
+collocation's input (first-order hold), and lambda the closure forces. phi is the in-plane separation of each cut
+pin's two sides: the tree is planar (every revolute axis along the unit normal, every slide in the plane), so the
+out-of-plane rows vanish identically and the 10 pins give 20 rows, of rank 16 (17 tree coordinates, mobility 1). The
+16 independent rows are picked once by a rank-revealing QR (column-pivoted on J_phi^T) at a generic pose, half-way
+along the path; their conditioning is reported at the path's ends.
 
-That index-3 form (closure forces as first-order-hold inputs, phi = 0 at the knots) is kept as closure_level
-"position"; it does not converge: the interpolated lambda is off the midpoint state's closure force and drives the
-tree between the knots. The default, "eliminated", computes lambda inside the system (EliminatedDynamics:
-Baumgarte-stabilised acceleration-level closures, input T only), with phi = 0 at the start; see docs/trajopt.md.
-"projected" adds phi = 0 and J_phi v = 0 at every knot, met through slack inputs in the constraint-force directions
-(q' = v + M^-1 J^T gamma, v' += M^-1 J^T mu): on the loop at the knots, but further off it between them.
+The closure forces are computed inside the system (EliminatedDynamics: lambda such that the Baumgarte-stabilised
+acceleration-level closures phi'' + 2 a phi' + a^2 phi = 0 hold on the kept rows), with phi = 0 at the start
+("eliminated", the default; see docs/trajopt.md): as inputs of the collocation they would be interpolated between the
+knots, off the midpoint state's closure force, and drive the tree there. "projected" adds phi = 0 and J_phi v = 0 at
+every knot, met through slack inputs in the constraint-force directions (q' = v + M^-1 J^T gamma, v' += M^-1 J^T mu):
+on the loop at the knots, but further off it between them. `FullCoordinateResult` measures the drift off the loop at
+the knots and at the interval midpoints.
 
 Limits are the reduced problem's, by the same `Limits` object: T_min <= T <= T_max at the knots (first-order hold:
 between them too), the tension starting at the stowed spring balance and its rate bound (if set), the reel speed
@@ -48,18 +45,13 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
-from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform_
-from pydrake.multibody.math import SpatialForce_
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
-from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable, MultibodyForces_
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces_
 from pydrake.planning import DirectCollocation
-from pydrake.solvers import IpoptSolver, SnoptSolver
-from pydrake.systems.framework import DiagramBuilder, LeafSystem_
+from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.trajectories import PiecewisePolynomial
 
-from tsdtm_drake.config import load_deployment, load_trajopt
+from tsdtm_drake.config import load_deployment
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.path import fold_and_rate, path_hinges, solve_fold
 from tsdtm_drake.errors import InputError, SolveError
@@ -67,12 +59,13 @@ from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.multibody.hinges import add_hinge_springs
 from tsdtm_drake.multibody.plant import RingPlant, load_plant
 from tsdtm_drake.multibody.sdf import generate_sdf
-from tsdtm_drake.optimize.snopt import solve_interruptibly
+from tsdtm_drake.optimize.snopt import solve
 from tsdtm_drake.optimize.trajectory.collocation import Limits, Profile
-from tsdtm_drake.optimize.trajectory.reduced import ReducedModel, _inverse_dynamics
+from tsdtm_drake.optimize.trajectory.config import trajopt_config
+from tsdtm_drake.optimize.trajectory.reduced import ReducedModel
 
 RANK_TOL = 1e-9  # |R_ii| / |R_00| below this: a dependent closure row
-LEVELS = ("eliminated", "projected", "acceleration", "position")  # how the program closes the loops (full_program)
+LEVELS = ("eliminated", "projected")  # how the program closes the loops (full_program)
 
 
 def cut_tree_plant(mech: Mechanism, params: dict | None = None) -> RingPlant:
@@ -196,140 +189,16 @@ def independent_rows(kin: TreeKinematics, q: np.ndarray) -> tuple[np.ndarray, in
     return np.sort(piv[:rank]), J.shape[0]
 
 
-@dataclass(frozen=True)
-class ForceLayout:
-    """Where the closure forces and the cable act: body indices and points in the body frames."""
-
-    closures: tuple[tuple[int, np.ndarray, int, np.ndarray], ...]  # (body A, p_A, body B, p_B) per cut pin
-    rows: tuple[tuple[int, int], ...]  # per kept closure row: (pin, in-plane direction 0 | 1)
-    plane: np.ndarray  # 2x3, the in-plane directions (world)
-    cable: tuple[tuple[int, np.ndarray], ...]  # the cable path's points (body, p_B), E - O - F
-
-
-@TemplateSystem.define("ClosureCableForce_", T_list=[float, AutoDiffXd])
-def ClosureCableForce_(T):
-    class Impl(LeafSystem_[T]):
-        """The closure forces and the cable as spatial forces on the tree's bodies, so the plant forms
-        J_phi^T lambda - T grad l itself (in C++, with its own AutoDiff): each kept row's lambda pushes the pin's two
-        sides apart along its in-plane direction (equal and opposite), the cable pulls its points towards their
-        neighbours along the path. Inputs `body_poses` (the plant's) and `u` = [T, lambda] (N); output `spatial_forces`."""
-
-        def _construct(self, layout: ForceLayout, converter=None):
-            LeafSystem_[T].__init__(self, converter)
-            self.layout = layout
-            self._force, self._spatial = ExternallyAppliedSpatialForce_[T], SpatialForce_[T]
-            self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform_[T]()]))
-            self.DeclareVectorInputPort("u", 1 + len(layout.rows))
-            self.DeclareAbstractOutputPort("spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce_[T]()]),
-                                           self._calc, {self.all_input_ports_ticket()})
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.layout, converter=converter)
-
-        def _applied(self, body: int, p, f):
-            F = self._force()
-            F.body_index = BodyIndex(body)
-            F.p_BoBq_B = p
-            F.F_Bq_W = self._spatial(0.0 * f, f)
-            return F
-
-        def _calc(self, context, output):
-            L = self.layout
-            u = self.get_input_port(1).Eval(context)
-            f_pin = [0.0 * L.plane[0] * u[0] for _ in L.closures]
-            for (c, j), lam in zip(L.rows, u[1:], strict=True):
-                f_pin[c] = f_pin[c] + lam * L.plane[j]
-            out = []
-            for (ia, pa, ib, pb), f in zip(L.closures, f_pin, strict=True):
-                out += [self._applied(ib, pb, f), self._applied(ia, pa, -f)]
-            poses = self.get_input_port(0).Eval(context)
-            pts = [poses[b].multiply(p) for b, p in L.cable]
-            runs = []
-            for a, b in zip(pts[:-1], pts[1:], strict=True):
-                d = b - a
-                runs.append(d / np.sqrt(d @ d))
-            for k, (body, p) in enumerate(L.cable):
-                f = 0.0 * runs[0] * u[0]
-                if k < len(runs):
-                    f = f + u[0] * runs[k]
-                if k > 0:
-                    f = f - u[0] * runs[k - 1]
-                out.append(self._applied(body, p, f))
-            output.set_value(out)
-
-    return Impl
-
-
-ClosureCableForce = ClosureCableForce_[None]
-
-
-def _cached_jacobian(cache: dict, size: int, f_ad, z0: np.ndarray, value_and_jacobian=None) -> tuple[np.ndarray, np.ndarray]:
-    """Value and exact Jacobian of f_ad (AutoDiff in, AutoDiff out) at z0, seeded with z0 alone (or of
-    `value_and_jacobian(z0)`, if given), cached by value."""
+def _cached_jacobian(cache: dict, size: int, value_and_jacobian, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """value_and_jacobian(z0) (a value and its exact Jacobian), cached by value (at most `size` entries)."""
     key = z0.tobytes()
     hit = cache.get(key)
     if hit is None:
-        if value_and_jacobian is not None:
-            hit = value_and_jacobian(z0)
-        else:
-            f = f_ad(InitializeAutoDiff(z0)[:, 0])
-            hit = (ExtractValue(f)[:, 0], ExtractGradient(f))
+        hit = value_and_jacobian(z0)
         if len(cache) >= size:
             cache.clear()
         cache[key] = hit
     return hit
-
-
-@TemplateSystem.define("LiftedDynamics_", T_list=[float, AutoDiffXd])
-def LiftedDynamics_(T):
-    class Impl(LeafSystem_[T]):
-        """A continuous system's dynamics x' = f(x, u) (a double Diagram with one vector input), evaluated for AutoDiffXd
-        callers as the value and the exact Jacobian d f / d(x, u) from the system's own AutoDiffXd conversion, seeded
-        with (x, u) only, then chained onto the caller's derivatives. DirectCollocation differentiates wrt both knots,
-        both inputs and the step (2 (nx + nu) + 1 derivatives) and evaluates each knot twice: this halves the
-        derivatives carried through the plant and evaluates each (x, u) once (cached by value)."""
-
-        def _construct(self, system, converter=None, cache_size: int = 4096):
-            LeafSystem_[T].__init__(self, converter)
-            self.system, self.cache_size = system, cache_size
-            self.nx = system.num_continuous_states()
-            self.DeclareVectorInputPort("u", system.get_input_port(0).size())
-            self.DeclareContinuousState(self.nx)
-            self.DeclareVectorOutputPort("state", self.nx, lambda c, o: o.SetFromVector(c.get_continuous_state_vector().CopyToVector()))
-            self._ctx = system.CreateDefaultContext()
-            if T is not float:
-                self._ad = system.ToAutoDiffXd()
-                self._ad_ctx = self._ad.CreateDefaultContext()
-                self._cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.system, converter=converter, cache_size=other.cache_size)
-
-        def _f_ad(self, z):
-            self._ad_ctx.SetContinuousState(z[: self.nx])
-            self._ad.get_input_port(0).FixValue(self._ad_ctx, z[self.nx :])
-            return self._ad.EvalTimeDerivatives(self._ad_ctx).CopyToVector()
-
-        def _value_and_jacobian(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return _cached_jacobian(self._cache, self.cache_size, self._f_ad, z0)
-
-        def DoCalcTimeDerivatives(self, context, derivatives):
-            x = context.get_continuous_state_vector().CopyToVector()
-            u = self.get_input_port(0).Eval(context)
-            if T is float:
-                self._ctx.SetContinuousState(x)
-                self.system.get_input_port(0).FixValue(self._ctx, u)
-                derivatives.get_mutable_vector().SetFromVector(self.system.EvalTimeDerivatives(self._ctx).CopyToVector())
-                return
-            z = np.r_[x, u]
-            val, jac = self._value_and_jacobian(ExtractValue(z)[:, 0])
-            dz = ExtractGradient(z)
-            derivatives.get_mutable_vector().SetFromVector(np.array([AutoDiffXd(v, g) for v, g in zip(val, jac @ dz, strict=True)]))
-
-    return Impl
-
-
-LiftedDynamics = LiftedDynamics_[None]
 
 
 def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -423,7 +292,7 @@ def EliminatedDynamics_(T):
             return ExtractValue(f)[:, 0], jac
 
         def _value_and_jacobian(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return _cached_jacobian(self._cache, 4096, None, z0, self._evaluate)
+            return _cached_jacobian(self._cache, 4096, self._evaluate, z0)
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             x = context.get_continuous_state_vector().CopyToVector()
@@ -443,13 +312,12 @@ EliminatedDynamics = EliminatedDynamics_[None]
 
 @dataclass
 class FullCoordinateProblem:
-    """The unit's cut tree driven by cable tension and closure forces, as one Diagram with input [T, lambda]."""
+    """The unit's cut tree, its kinematics and the kept (independent) closure rows."""
 
     rp: RingPlant
     kin: TreeKinematics
     rows: np.ndarray
     n_rows: int
-    diagram: object
 
     @property
     def nq(self) -> int:
@@ -461,25 +329,14 @@ class FullCoordinateProblem:
 
 
 def build_problem(mech: Mechanism, rows_at: np.ndarray | None = None, params: dict | None = None) -> FullCoordinateProblem:
-    """Plant, kinematics and the Diagram; closure rows chosen at `rows_at` (default: half-way along the path)."""
+    """Plant and kinematics; closure rows chosen at `rows_at` (default: half-way along the path)."""
     rp = cut_tree_plant(mech, params)
     kin = TreeKinematics(rp)
     if rows_at is None:
         cfg = mech.unit.solve(0.5 * (mech.unit.stowed_theta + mech.unit.deployed_theta))
         rows_at = rp.q_from_geometry(cfg)
     rows, n_rows = independent_rows(kin, rows_at)
-    b = DiagramBuilder()
-    plant = b.AddSystem(rp.plant)
-    idx = rp.body_index
-    layout = ForceLayout(tuple((idx[c.body_a], mech.local_point(c.pin, c.body_a), idx[c.body_b], mech.local_point(c.pin, c.body_b))
-                               for c in rp.tree.closures), tuple((int(r) // 2, int(r) % 2) for r in rows), kin.plane,
-                         tuple((idx[body], p) for body, p in (mech.node_point(0, n) for n in mech.unit.topo["cable"]["path"])))
-    force = b.AddSystem(ClosureCableForce(layout))
-    b.Connect(plant.get_body_poses_output_port(), force.get_input_port(0))
-    b.Connect(force.get_output_port(0), plant.get_applied_spatial_force_input_port())
-    b.ExportInput(force.get_input_port(1), "u")
-    b.ExportOutput(plant.get_state_output_port(), "state")
-    return FullCoordinateProblem(rp, kin, rows, n_rows, b.Build())
+    return FullCoordinateProblem(rp, kin, rows, n_rows)
 
 
 @dataclass
@@ -501,7 +358,7 @@ class FullCoordinateResult:
     inputs: PiecewisePolynomial | None = None
 
 
-def _path_velocity(model: ReducedModel, rp: RingPlant, s: float) -> tuple[np.ndarray, np.ndarray]:
+def path_velocity(model: ReducedModel, rp: RingPlant, s: float) -> tuple[np.ndarray, np.ndarray]:
     """q(s) and the exact tangent dq/ds (closure solve, UnitLinkage.tangent), as reduced.tabulate forms J."""
     mech = model.mech
     cfg, rates = solve_fold(mech, model.fold_stowed - s, model.theta(s))
@@ -510,7 +367,7 @@ def _path_velocity(model: ReducedModel, rp: RingPlant, s: float) -> tuple[np.nda
     return rp.q_from_geometry(cfg), rp.v_from_geometry(mech.body_velocities(cfg, rates)) * dth
 
 
-def _path_curvature(kin: TreeKinematics, rows: np.ndarray, q: np.ndarray, J: np.ndarray) -> np.ndarray:
+def path_curvature(kin: TreeKinematics, rows: np.ndarray, q: np.ndarray, J: np.ndarray) -> np.ndarray:
     """dJ/ds at q(s), exactly: the path motion v = J s' has v' = J s'' + (dJ/ds) s'^2, and differentiating the kept
     closure rows (J_phi v = 0) and the leading hinge's fold rate (s' = -fold_rate . v) once more in time gives
     J_phi dJ/ds = -bias_phi(J), fold_rate . dJ/ds = -bias_fold(J) (bias: the J-dot v terms at v = J)."""
@@ -535,28 +392,23 @@ def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, ini
 
     closure_level "eliminated" (default): lambda eliminated inside the system (EliminatedDynamics, Baumgarte rate a:
     `baumgarte_rate`, default the data's), phi = 0 at the start. "projected": also phi = 0 and J_phi v = 0 at every
-    knot through slack inputs. "acceleration": lambda an input, and at every knot the closure forces are the
-    constraint forces of the state and tension, J_phi v' + (J_phi)' v = -2 a J_phi v - a^2 phi. "position": phi = 0 at every knot
-    (index 3); the solver then finds discrete motions 37 % faster than the reduced optimum, the closure forces
-    driving the tree between the knots, and does not converge."""
+    knot through slack inputs."""
     if closure_level not in LEVELS:
         raise InputError("closure_level", f"one of {', '.join(LEVELS)}, got {closure_level!r}")
     mech = model.mech
     if mech.n_units != 1:
         raise InputError("units", f"the full-coordinate check is for one unit, got {mech.n_units}")
-    cfg = load_trajopt()
-    knots = int(cfg["full_coordinate"]["knots"] if knots is None else knots)
+    cfg = trajopt_config()
+    knots = int(cfg.full_coordinate.knots if knots is None else knots)
     if knots < 3:
         raise InputError("knots", f"need at least 3 knots, got {knots}")
     pb = build_problem(mech) if problem is None else problem
     rp, kin, rows, nv = pb.rp, pb.kin, pb.rows, pb.nq
     kin_ad = pb.kin_ad
-    col = cfg["collocation"]
-    alpha = float(cfg["full_coordinate"]["baumgarte_rate_1_s"] if baumgarte_rate is None else baumgarte_rate)
-    eliminated = closure_level in ("eliminated", "projected")
-    system = EliminatedDynamics(pb, alpha, closure_level == "projected") if eliminated else LiftedDynamics(pb.diagram)
-    dc = DirectCollocation(system, system.CreateDefaultContext(), knots, float(col["min_step_s"]), float(col["max_step_s"]),
-                           system.get_input_port(0).get_index())
+    col = cfg.collocation
+    alpha = float(cfg.full_coordinate.baumgarte_rate if baumgarte_rate is None else baumgarte_rate)
+    system = EliminatedDynamics(pb, alpha, closure_level == "projected")
+    dc = DirectCollocation(system, system.CreateDefaultContext(), knots, col.min_step, col.max_step, system.get_input_port(0).get_index())
     prog = dc.prog()
     u = dc.input()
     dc.AddConstraintToAllKnotPoints(u[0] >= lim.min_tension)
@@ -594,32 +446,13 @@ def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, ini
     zero_r = np.zeros(len(rows))
     lifted = system.ToAutoDiffXd()
 
-    def closure_accel(z):
-        """phi'' + 2 a phi' + a^2 phi of the kept rows at z = [x, u], v' from the Diagram: exact gradient by the
-        AutoDiff plant (J_phi, bias) times the lifted dynamics' Jacobian."""
-        z0 = ExtractValue(z)[:, 0] if z.dtype == object else np.asarray(z, float)
-        za = InitializeAutoDiff(z0)[:, 0]
-        val, jac = lifted._value_and_jacobian(z0)
-        vdot = _lift_rows(val[nv:], jac[nv:], za)
-        kin_ad.set_q(za[:nv])
-        phi, Jc = kin_ad.closure()
-        b_phi, _ = kin_ad.biases(za[nv : 2 * nv])
-        g = Jc[rows] @ vdot + b_phi[rows] + 2.0 * alpha * (Jc[rows] @ za[nv : 2 * nv]) + alpha**2 * phi[rows]
-        if z.dtype == object:
-            return _lift_rows(ExtractValue(g)[:, 0], ExtractGradient(g), z)
-        return ExtractValue(g)[:, 0]
-
-    if closure_level in ("eliminated", "acceleration"):
+    if closure_level == "eliminated":
         prog.AddConstraint(closure, zero_r, zero_r, dc.state(0)[:nv], description="closure")
-    if closure_level == "projected":  # on the loop at rest at the start: no correction there
+    else:  # projected: on the loop at rest at the start, no correction there; on it at every later knot
         prog.AddBoundingBoxConstraint(0.0, 0.0, dc.input(0)[1:])
-    for k in range(knots):
-        if closure_level == "position" or (closure_level == "projected" and k > 0):
+        for k in range(1, knots):
             prog.AddConstraint(closure, zero_r, zero_r, dc.state(k)[:nv], description="closure")
-        if closure_level == "projected" and k > 0:
             prog.AddConstraint(kinematic(lambda k_, v: k_.closure()[1][rows] @ v), zero_r, zero_r, dc.state(k), description="closure_velocity")
-        elif closure_level == "acceleration":
-            prog.AddConstraint(closure_accel, zero_r, zero_r, np.r_[dc.state(k), dc.input(k)], description="closure_acceleration")
     # the path limits at the knots and at each interval's collocation point (the Hermite midpoint state): at the knots
     # alone the solver hid 0.45 m/s of reel speed (2.3x the limit) between them at 21 knots
     nh = len(kin.hinges)
@@ -666,7 +499,7 @@ def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, ini
 
     # lock-up: the leading hinge at the latch's engagement fold (the reduced model's s_end), every hinge closing
     # no faster than the lock-up speed
-    q_end, _ = _path_velocity(model, rp, model.s_end)
+    q_end, _ = path_velocity(model, rp, model.s_end)
     kin.set_q(q_end)
     lead = int(np.argmax(kin.folds()))
     fold_end = model.fold_stowed - model.s_end
@@ -683,7 +516,7 @@ def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, ini
                        dc.final_state(), description="lockup_speed")
     prog.AddLinearCost(np.ones(knots - 1), 0.0, np.concatenate([dc.time_step(k) for k in range(knots - 1)]))
 
-    # initial guess: the reduced solution's path lifted to the tree, closure forces from the least-squares balance
+    # initial guess: the reduced solution's path lifted to the tree (the projected form's slacks zero)
     if initial is not None:
         T0 = initial.duration
         s_of = lambda t: initial.state.value(t)[:, 0]  # noqa: E731
@@ -694,25 +527,12 @@ def full_program(model: ReducedModel, lim: Limits, knots: int | None = None, ini
         t_of = lambda t: model.equilibrium_tension(s_of(t)[0])  # noqa: E731
     ts = np.linspace(0.0, T0, knots)
     xs, us = [], []
-    plant, pctx = rp.plant, rp.plant.CreateDefaultContext()
+    slacks = np.zeros(2 * len(rows) if closure_level == "projected" else 0)
     for t in ts:
         s, sd = (float(x) for x in s_of(t))
-        s = min(max(s, 0.0), model.s_end)
-        q, J = _path_velocity(model, rp, s)
-        T = float(t_of(t))
-        v = J * sd
-        sdd = float(model.accel(s, sd, T))
-        plant.SetPositions(pctx, q)
-        plant.SetVelocities(pctx, v)
-        # tree inverse dynamics of the path motion (v' = J s'' + J' s'^2) less the cable force: the closure forces
-        # that keep the tree on the loop (without the J' s'^2 term the tree's v' left it by up to 0.04 rad/s^2)
-        tau = _inverse_dynamics(plant, pctx, J * sdd + _path_curvature(kin, rows, q, J) * sd**2)
-        kin.set_q(q)
-        _, Jc = kin.closure()
-        _, grad = kin.cable()
-        lam = np.linalg.lstsq(Jc[rows].T, tau + T * grad, rcond=None)[0]
-        xs.append(np.r_[q, v])
-        us.append({"eliminated": np.r_[T], "projected": np.r_[T, np.zeros(2 * len(rows))]}.get(closure_level, np.r_[T, lam]))
+        q, J = path_velocity(model, rp, min(max(s, 0.0), model.s_end))
+        xs.append(np.r_[q, J * sd])
+        us.append(np.r_[float(t_of(t)), slacks])
     dc.SetInitialTrajectory(PiecewisePolynomial.FirstOrderHold(ts, np.array(us).T), PiecewisePolynomial.FirstOrderHold(ts, np.array(xs).T))
     return dc, pb
 
@@ -729,7 +549,7 @@ def max_violation(prog, x: np.ndarray) -> tuple[float, str]:
     return worst, name
 
 
-def min_time_full(model: ReducedModel, lim: Limits, knots: int | None = None, solver: str = "snopt", initial: Profile | None = None,
+def min_time_full(model: ReducedModel, lim: Limits, knots: int | None = None, solver: str | None = None, initial: Profile | None = None,
                   problem: FullCoordinateProblem | None = None, print_file: str | None = None,
                   options: dict | None = None, progress=None, closure_level: str = "eliminated",
                   baumgarte_rate: float | None = None) -> FullCoordinateResult:
@@ -739,26 +559,17 @@ def min_time_full(model: ReducedModel, lim: Limits, knots: int | None = None, so
     `progress`: a callable (program, decision variables) the solver's evaluations are reported to."""
     dc, pb = full_program(model, lim, knots, initial, problem, closure_level, baumgarte_rate)
     prog = dc.prog()
-    knots = int(load_trajopt()["full_coordinate"]["knots"] if knots is None else knots)
+    cfg = trajopt_config()
+    knots = int(cfg.full_coordinate.knots if knots is None else knots)
     rp, kin, rows, nv = pb.rp, pb.kin, pb.rows, pb.nq
     plant, pctx = rp.plant, rp.plant.CreateDefaultContext()
-    col = load_trajopt()["collocation"]
 
-    opt = SnoptSolver() if solver == "snopt" else IpoptSolver()
-    if not opt.available():
-        opt, solver = IpoptSolver(), "ipopt"
-    if print_file is not None:
-        prog.SetSolverOption(opt.solver_id(), "Print file" if solver == "snopt" else "output_file", print_file)
-    for k, v in (options or {}).items():
-        prog.SetSolverOption(opt.solver_id(), k, v)
-    if progress is not None:  # called with (program, decision variables) at each evaluation the solver makes
-        prog.AddVisualizationCallback(lambda x: progress(prog, x), prog.decision_variables())
     wall0 = time.perf_counter()
-    result = solve_interruptibly(opt, prog)
+    solved = solve(prog, cfg.collocation.solver if solver is None else solver, options, print_file,
+                   None if progress is None else (lambda x: progress(prog, x)))
     wall = time.perf_counter() - wall0
-    details = result.get_solver_details()
-    status = (f"SNOPT info {details.info}" if solver == "snopt" else f"IPOPT status {details.status}") + f" ({result.get_solution_result().name})"
-    if not result.is_success():
+    result, solver, status = solved.result, solved.solver, solved.status
+    if not solved.success:
         raise SolveError(f"full-coordinate DirectCollocation ({solver}) did not converge: {status}")
     state, inputs = dc.ReconstructStateTrajectory(result), dc.ReconstructInputTrajectory(result)
     duration = float(state.end_time() - state.start_time())
@@ -770,7 +581,7 @@ def min_time_full(model: ReducedModel, lim: Limits, knots: int | None = None, so
         plant.SetPositions(pctx, state.value(t)[:nv, 0])
         return rp.closure_residual(pctx)
 
-    dense = np.linspace(0.0, duration, int(col["dense_check_samples"]) // 4)
+    dense = np.linspace(0.0, duration, cfg.collocation.dense_check_samples // 4)
     reel = []
     for t in dense:
         x = state.value(t)[:, 0]
@@ -779,7 +590,7 @@ def min_time_full(model: ReducedModel, lim: Limits, knots: int | None = None, so
     tens = np.array([inputs.value(t)[0, 0] for t in dense])
     conds = {}
     for name, s in (("stowed", 0.0), ("half", 0.5 * model.s_end), ("lockup", model.s_end)):
-        kin.set_q(_path_velocity(model, rp, s)[0])
+        kin.set_q(path_velocity(model, rp, s)[0])
         conds[name] = float(np.linalg.svd(kin.closure()[1][rows], compute_uv=False)[-1])
     return FullCoordinateResult(
         duration, solver, status, True, wall, knots, len(rows), pb.n_rows, conds,

@@ -3,7 +3,8 @@ TOPP-RA check on equal terms, today's profile as the baseline, and the replay in
 
 Two collocation solves for a deployment: the problem TOPP-RA also solves (the tension may step at t = 0), the
 check; and from its solution the one that is replayed, whose tension starts at the spring-equilibrium tension
-(an elastic cable cannot jump it). Nothing here writes files (outputs/trajopt.py does).
+(an elastic cable cannot jump it). Nothing here writes files (outputs/trajopt.py does). Progress: one stage over the
+study's steps (ETA from the rate so far) and, inside each solve, a stage counting the solver's evaluations.
 """
 
 from __future__ import annotations
@@ -15,9 +16,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from tsdtm_drake.config import load_trajopt, paper_values
+from tsdtm_drake import progress
+from tsdtm_drake.config import load_deployment, paper_values
 from tsdtm_drake.errors import InputError
-from tsdtm_drake.optimize.trajectory.collocation import Profile, limits, min_time
+from tsdtm_drake.optimize.trajectory.collocation import Profile, limit_options, limits, min_time
+from tsdtm_drake.optimize.trajectory.config import trajopt_config
 from tsdtm_drake.optimize.trajectory.reduced import ReducedModel, reduced_model
 from tsdtm_drake.optimize.trajectory.replay import Run, simulate_full
 
@@ -41,9 +44,10 @@ def _full_coordinate(model: ReducedModel, lim) -> dict:
     solution at the same knots (the data's `full_coordinate.knots`), and its time against that solution."""
     from tsdtm_drake.optimize.trajectory.full_coordinate import min_time_full
 
-    knots = int(load_trajopt()["full_coordinate"]["knots"])
+    cfg = trajopt_config().full_coordinate
+    knots = cfg.knots
     red = min_time(model, lim, knots=knots)
-    full = min_time_full(model, lim, knots=knots, initial=red, options={"Major iterations limit": 300})
+    full = min_time_full(model, lim, knots=knots, initial=red, options={"Major iterations limit": cfg.major_iterations})
     return {"full_coordinate_time_s": full.duration, "full_coordinate_knots": knots, "full_coordinate_reduced_time_s": red.duration,
             "full_coordinate_vs_reduced_percent": _pct(full.duration, red.duration), "full_coordinate_solver_status": full.status,
             "full_coordinate_solve_time_s": full.solve_time, "full_coordinate_max_constraint_violation": full.max_constraint_violation,
@@ -58,23 +62,43 @@ def optimize_deployment(mech, min_tension=None, max_tension=None, lockup_speed=N
     """Reduced model, DirectCollocation, TOPP-RA check and (deploy, `replay`) today's profile and the replay;
     `meshcat` makes the Meshcat the replay records to (called only once the limits have been accepted);
     `full_coordinate` (one unit, deploy): also the full-coordinate DirectCollocation against the reduced one at its knots."""
-    from tsdtm_drake.deployment.run import build_deployment, run_deployment
     from tsdtm_drake.optimize.trajectory.toppra_check import toppra_min_time
 
     if full_coordinate and (mech.n_units != 1 or stow):
         raise InputError("full-coordinate", f"is for one unit only (a {mech.n_units}-unit tree is too large for its AutoDiff program)"
                          if mech.n_units != 1 else "is for the deployment, not --stow")
+    limit_options(mech.n_units, load_deployment(), min_tension, max_tension, lockup_speed, max_post_speed, tension_rate)  # before the build
     t0 = time.perf_counter()
     model = reduced_model(mech)
     build_s = time.perf_counter() - t0
-    lim = limits(model, min_tension, max_tension, lockup_speed, max_post_speed, stow=stow, tension_rate=tension_rate)
-    check, top = None, None
-    if not stow:
-        equal_terms = replace(lim, continuous_start=False, tension_rate=math.inf)
-        check = min_time(model, equal_terms, knots=knots)
-        top = toppra_min_time(model, equal_terms)
-    prof = min_time(model, lim, knots=knots, stow=stow, initial=check)
-    series = prof.sample(model, 2000)
+    lim = limits(model, min_tension, max_tension, lockup_speed, max_post_speed, stow=stow, tension_rate=tension_rate, knots=knots)
+    steps = (["DirectCollocation on TOPP-RA's terms", "TOPP-RA"] if not stow else []) + ["DirectCollocation"] + \
+        (["full-coordinate DirectCollocation"] if full_coordinate else []) + (["today's profile", "replay"] if replay and not stow else [])
+    with progress.current().stage("optimize-deployment", total=len(steps), unit="step") as st:
+        def step(k: int) -> None:
+            st.update(k, note=steps[k] if k < len(steps) else "")
+
+        check, top = None, None
+        if not stow:
+            equal_terms = replace(lim, continuous_start=False, tension_rate=math.inf)
+            step(0)
+            check = min_time(model, equal_terms, knots=knots)
+            step(1)
+            top = toppra_min_time(model, equal_terms)
+        step(steps.index("DirectCollocation"))
+        prof = min_time(model, lim, knots=knots, stow=stow, initial=check)
+        series = prof.sample(model, trajopt_config().collocation.dense_check_samples)
+        summary, run, viewer = _summarise(mech, model, lim, prof, series, check, top, build_s, stow, replay, meshcat, full_coordinate,
+                                          visual_radius, step, steps)
+        step(len(steps))
+    return MinTimeStudy(summary, model, prof, series, run, viewer)
+
+
+def _summarise(mech, model: ReducedModel, lim, prof: Profile, series: dict, check, top, build_s: float, stow: bool, replay: bool,
+               meshcat, full_coordinate: bool, visual_radius: float, step, steps: list[str]) -> tuple[dict, Run | None, object]:
+    """The study's summary, with the full-coordinate check, today's profile and the replay run as asked."""
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
     summary = {
         "units": mech.n_units, "aperture_m": mech.spec.aperture, "direction": "stow" if stow else "deploy",
         "optimal_time_s": prof.duration, "optimal_peak_tension_N": float(series["tension"].max()),
@@ -93,14 +117,17 @@ def optimize_deployment(mech, min_tension=None, max_tension=None, lockup_speed=N
         "paper_table3_deploy_time_s": paper_values()["table3_deployment_s"]["deploy_time_s"],
     }
     if full_coordinate:
+        step(steps.index("full-coordinate DirectCollocation"))
         summary |= _full_coordinate(model, lim)
     run = viewer = None
     if replay and not stow:
         viewer = None if meshcat is None else meshcat()
+        step(steps.index("today's profile"))
         base = run_deployment(build_deployment(mech), progress=False, kinematics=False).summary
         summary.update(baseline_lockup_time_s=base["deploy_time_s"], baseline_peak_tension_N=base["peak_tension_deploy_N"],
                        baseline_lockup_shock_N=base.get("lockup_shock_N"))
-        run = simulate_full(mech, prof.reel_command(model), model.fold_stowed, after_lock=float(load_trajopt()["replay"]["after_lock_s"]),
+        step(steps.index("replay"))
+        run = simulate_full(mech, prof.reel_command(model), model.fold_stowed, after_lock=trajopt_config().replay.after_lock,
                             meshcat=viewer, visual_radius=visual_radius if viewer is not None else 0.0)
         dep = run.deploying()
         peak = float(run.tension_max[dep].max())
@@ -109,4 +136,4 @@ def optimize_deployment(mech, min_tension=None, max_tension=None, lockup_speed=N
                        replay_peak_tension_error_percent=_pct(peak, summary["optimal_peak_tension_N"]),
                        replay_lockup_shock_N=run.lockup_shock_N, replay_max_closure_residual_m=run.max_closure_residual_m,
                        replay_wall_s=run.wall_s)
-    return MinTimeStudy(summary, model, prof, series, run, viewer)
+    return summary, run, viewer

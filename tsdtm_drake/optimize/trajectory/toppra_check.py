@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tsdtm_drake.config import load_trajopt
 from tsdtm_drake.errors import SolveError
 from tsdtm_drake.optimize.trajectory.collocation import Limits
+from tsdtm_drake.optimize.trajectory.config import trajopt_config
 from tsdtm_drake.optimize.trajectory.reduced import ReducedModel
 
 
@@ -40,8 +40,8 @@ def toppra_min_time(model: ReducedModel, lim: Limits, gridpoints: int | None = N
     import toppra.constraint as constraint
 
     ta.setup_logging("WARNING")
-    cfg = load_trajopt()["toppra"]
-    n = int(cfg["gridpoints"] if gridpoints is None else gridpoints)
+    cfg = trajopt_config().toppra
+    n = int(cfg.gridpoints if gridpoints is None else gridpoints)
     w = model.hardware["winch"]
     r, mref, N = w["reel_radius_m"], w["inertia_kgm2"] / w["reel_radius_m"] ** 2, model.cables
     path = ta.SplineInterpolator([0.0, model.s_end], np.array([[0.0], [model.s_end]]))
@@ -84,7 +84,7 @@ def toppra_min_time(model: ReducedModel, lim: Limits, gridpoints: int | None = N
     c_grid = np.array([model.c(s) for s in grid])
     sd_end = float(vlim(model.s_end)[0, 1])
     prev, it = np.inf, 0
-    while it < int(cfg["damping_iterations"]):
+    while it < cfg.damping_iterations:
         it += 1
         pc = constraint.SecondOrderConstraint(inv_dyn, lambda q: F, lambda q: g, dof=1, custom_term=custom,
                                               discretization_scheme=constraint.DiscretizationType.Collocation)

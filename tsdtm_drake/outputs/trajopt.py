@@ -55,7 +55,7 @@ def profile_figure(series: dict, path: Path, title: str, lim: Limits | None = No
     ax[1].set_ylim(min(lo, 1.15 * sign * w.reel_radius * w.speed_limit), max(hi, 1.15 * sign * w.reel_radius * w.speed_limit))
     for a in ax:
         a.grid(alpha=0.3)
-        if a.get_legend_handles_labels()[0] and a is not ax[0]:
+        if len(a.get_legend_handles_labels()[0]) > 1:
             a.legend(fontsize=8, loc="lower center" if a is ax[1] else "best")
     ax[0].set_title(title)
     ax[-1].set_xlabel("time (s)")

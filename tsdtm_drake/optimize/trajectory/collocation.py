@@ -63,6 +63,7 @@ def limit_options(cables: int, hardware: dict, min_tension: float | None = None,
     w = DeploymentConfig.from_dict(hardware).winch
     r, n = w.reel_radius, cables
     rating = w.torque_limit / (r * n)  # per-cable tension at the winch's torque limit
+    cables_text = f"{n} cable{'s' if n != 1 else ''} on a {r:g} m reel"
     lo = float(d.min_tension if min_tension is None else min_tension)
     if not (math.isfinite(lo) and lo > 0):
         raise InputError("--min-tension", f"must be > 0 N (the cable must stay taut), got {lo:g}")
@@ -70,11 +71,12 @@ def limit_options(cables: int, hardware: dict, min_tension: float | None = None,
     if not (math.isfinite(hi) and hi > 0):
         raise InputError("--max-tension", f"must be > 0 N, got {hi:g}")
     if hi * r * n > w.torque_limit * (1 + 1e-12):
-        raise InputError("--max-tension", f"{hi:g} N on {n} cables needs {hi * r * n:.0f} N m, more than the winch's {w.torque_limit:g} N m")
+        raise InputError("--max-tension", f"must be at most the winch's rating, {rating:.4g} N per cable ({w.torque_limit:g} N m over "
+                         f"{cables_text}), got {hi:g}")
     if not hi > lo:
         if max_tension is not None:  # the user's own maximum is the one out of place
             raise InputError("--max-tension", f"must exceed the min tension ({lo:g} N), got {hi:g}")
-        source = "trajopt.json" if d.max_tension is not None else f"the winch's {w.torque_limit:g} N m over {n} cables"
+        source = "trajopt.json" if d.max_tension is not None else f"the winch's {w.torque_limit:g} N m over {cables_text}"
         raise InputError("--min-tension", f"must be below the max tension ({hi:g} N, {source}), got {lo:g}")
     lock = float(d.lockup_speed if lockup_speed is None else lockup_speed)
     if not (math.isfinite(lock) and lock > 0):

@@ -33,6 +33,7 @@ class MinTimeStudy:
     series: dict[str, np.ndarray]  # the profile sampled densely (Profile.sample)
     run: Run | None = None
     meshcat: object = None  # the replay's recording, if one was asked for
+    equal_terms: Profile | None = None  # deploy: the collocation on TOPP-RA's terms (the check; the profile starts from it)
 
 
 def _pct(a: float, b: float) -> float:
@@ -91,7 +92,7 @@ def optimize_deployment(mech, min_tension=None, max_tension=None, lockup_speed=N
         summary, run, viewer = _summarise(mech, model, lim, prof, series, check, top, build_s, stow, replay, meshcat, full_coordinate,
                                           visual_radius, step, steps)
         step(len(steps))
-    return MinTimeStudy(summary, model, prof, series, run, viewer)
+    return MinTimeStudy(summary, model, prof, series, run, viewer, check)
 
 
 def _summarise(mech, model: ReducedModel, lim, prof: Profile, series: dict, check, top, build_s: float, stow: bool, replay: bool,

@@ -36,6 +36,7 @@ BAD = [
     (["--max-tension", "-5"], "--max-tension"),
     (["--max-tension", "1e300"], "--max-tension"),  # above the winch's rating
     (["--min-tension", "50", "--max-tension", "40"], "--max-tension"),  # both given: the maximum is out of place
+    (["--min-tension", "3000", "--max-tension", "1000"], "--min-tension"),  # ... unless the minimum is out of range on its own
     (["--lockup-speed", "0"], "--lockup-speed"),
     (["--lockup-speed", "-1e-300"], "--lockup-speed"),
     (["--lockup-speed", "inf"], "--lockup-speed"),

@@ -67,6 +67,9 @@ def limit_options(cables: int, hardware: dict, min_tension: float | None = None,
     lo = float(d.min_tension if min_tension is None else min_tension)
     if not (math.isfinite(lo) and lo > 0):
         raise InputError("--min-tension", f"must be > 0 N (the cable must stay taut), got {lo:g}")
+    if lo >= rating:  # out of range whatever the maximum
+        raise InputError("--min-tension", f"must be below the winch's rating, {rating:.4g} N per cable ({w.torque_limit:g} N m over "
+                         f"{cables_text}), got {lo:g}")
     hi = float((rating if d.max_tension is None else d.max_tension) if max_tension is None else max_tension)
     if not (math.isfinite(hi) and hi > 0):
         raise InputError("--max-tension", f"must be > 0 N, got {hi:g}")
@@ -76,8 +79,7 @@ def limit_options(cables: int, hardware: dict, min_tension: float | None = None,
     if not hi > lo:
         if max_tension is not None:  # the user's own maximum is the one out of place
             raise InputError("--max-tension", f"must exceed the min tension ({lo:g} N), got {hi:g}")
-        source = "trajopt.json" if d.max_tension is not None else f"the winch's {w.torque_limit:g} N m over {cables_text}"
-        raise InputError("--min-tension", f"must be below the max tension ({hi:g} N, {source}), got {lo:g}")
+        raise InputError("--min-tension", f"must be below the max tension ({hi:g} N, trajopt.json), got {lo:g}")
     lock = float(d.lockup_speed if lockup_speed is None else lockup_speed)
     if not (math.isfinite(lock) and lock > 0):
         raise InputError("--lockup-speed", f"must be > 0 rad/s, got {lock:g}")

@@ -13,9 +13,11 @@ import time
 
 import numpy as np
 
-from tsdtm_drake.optimize.design import RingDesign, solve, solve_refined
-from tsdtm_drake.optimize.sizing import eigen
-from tsdtm_drake.optimize.surrogate import OUTPUTS, MLPSurrogate, evaluate_dask, sample_designs, solve_on_surrogate
+from tsdtm_drake.optimize.design.model import RingDesign
+from tsdtm_drake.optimize.design.refine import solve_refined
+from tsdtm_drake.optimize.design.sizing import eigen
+from tsdtm_drake.optimize.design.sqp import Problem, solve
+from tsdtm_drake.optimize.design.surrogate import OUTPUTS, MLPSurrogate, evaluate_dask, sample_designs, solve_on_surrogate
 from tsdtm_drake.structure.modal import solve_eigen
 
 
@@ -68,19 +70,19 @@ def main() -> None:
 
     if args.sqp:
         s = solve(RingDesign(args.units, args.segments))
-        print(f"SQP on the model, geometry free: {s.status}, {s.evaluations} evaluations, {s.solve_time_s:.1f} s (target < 300 s), "
+        print(f"SQP on the model, geometry free: {s.solver_status}, {s.evaluations} evaluations, {s.solve_time_s:.1f} s (target < 300 s), "
               f"mass {s.responses.mass:.2f} kg, f1 {s.responses.freq[0]:.5f} Hz")
-        s = solve(RingDesign(args.units, args.segments), fix_geometry=True)
-        print(f"SQP on the model, sizing only: {s.status}, {s.evaluations} evaluations, {s.solve_time_s:.1f} s")
-        s = solve_refined(RingDesign(args.units, args.segments), args.verify_segments, args.verify_segments)
+        s = solve(RingDesign(args.units, args.segments), Problem(fix_geometry=True))
+        print(f"SQP on the model, sizing only: {s.solver_status}, {s.evaluations} evaluations, {s.solve_time_s:.1f} s")
+        s = solve_refined(RingDesign(args.units, args.segments), Problem(), args.verify_segments, args.verify_segments)
         print(f"the default min-mass route (geometry free at k = {args.segments}, members re-sized at k = {args.verify_segments}): "
-              f"{s.status}, {s.iterations} major iterations, {s.evaluations} evaluations, {s.solve_time_s:.1f} s (target < 300 s), "
+              f"{s.solver_status}, {s.iterations} major iterations, {s.evaluations} evaluations, {s.solve_time_s:.1f} s (target < 300 s), "
               f"mass {s.responses.mass:.2f} kg, f1 at k = {args.verify_segments} {s.verified['frequencies_hz'][0]:.5f} Hz")
 
     x = sample_designs(d, args.samples, 0)
     res = {}
     for w in (1, 2):
-        out, info = evaluate_dask(x, args.units, args.segments, workers=w, progress=False)
+        out, info = evaluate_dask(x, args.units, args.segments, workers=w, show_progress=False)
         res[w] = (out, info)
         print(f"Dask LocalCluster {w} worker(s): {args.samples} samples in {info['wall_s']:.1f} s "
               f"({args.samples / info['wall_s']:.2f} samples/s, cluster start-up included)")

@@ -9,7 +9,7 @@ import argparse
 import time
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.sizing import GroupSizing, affine_structure, eigen
+from tsdtm_drake.optimize.design.sizing import GroupSizing, affine_structure, eigen
 from tsdtm_drake.structure.elements import build_structure
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

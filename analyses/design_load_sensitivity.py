@@ -10,7 +10,11 @@ the default route (k = 4, then k = 16). Prints mass, f1 on k = 16, the smallest 
 import argparse
 import math
 
-from tsdtm_drake.optimize.design import SIZED_GROUPS, RingDesign, load_design_data, solve_refined
+from tsdtm_drake.optimize.design.config import load_design_config
+from tsdtm_drake.optimize.design.model import RingDesign
+from tsdtm_drake.optimize.design.refine import solve_refined
+from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS
+from tsdtm_drake.optimize.design.sqp import Problem
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--units", type=int, default=20)
@@ -22,12 +26,11 @@ args = parser.parse_args()
 
 for case in args.cases:
     tension, shock = (float(x) for x in case.split(":"))
-    data = load_design_data()
-    data["load_case"]["peak_cable_tension_N"], data["load_case"]["lock_up_shock_N"] = tension, shock
-    d = RingDesign(args.units, 4, data=data)
+    cfg = load_design_config().with_(load_case={"peak_cable_tension_N": tension, "lock_up_shock_N": shock})
+    d = RingDesign(args.units, 4, config=cfg)
     v0 = d.baseline()
     v0[0], v0[1] = args.aperture, math.radians(args.angle)
-    s = solve_refined(d, 16, 16, f_min=args.f_min, v0=v0, fix_geometry=True)
+    s = solve_refined(d, Problem(f_min=args.f_min, fix_geometry=True), 16, 16, v0=v0)
     tubes = ", ".join(f"{1e3 * s.v[2 + 2 * i]:.1f} x {1e3 * s.v[3 + 2 * i]:.2f}" for i in range(len(SIZED_GROUPS)))
     print(f"tension {tension:g} N, shock {shock:g} N: {s.responses.mass:.2f} kg, f1 {s.verified['frequencies_hz'][0]:.5f} Hz on k = 16, "
           f"max_violation {s.max_violation:.1e}; Euler margins {dict(zip(SIZED_GROUPS, s.responses.euler_margin.round(3).tolist(), strict=True))}; "

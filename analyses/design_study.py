@@ -7,7 +7,7 @@
 Writes design_table.md/.csv, design.json, design_convergence.png, design_pareto.png/.json/.csv through
 outputs/design.py. Every min-mass and Pareto optimum is re-sized on the refine-k model and checked on the verify-k
 model; max-aperture is corrected until it meets f_min there
-(optimize/design.solve_refined, correct_to_verified). The Pareto points size the members at a fixed geometry (--aperture,
+(optimize/design/refine.solve_refined, correct_to_verified). The Pareto points size the members at a fixed geometry (--aperture,
 --angle: the min-mass geometry, both at their bounds) to keep the sweep to minutes per point.
 """
 
@@ -15,8 +15,11 @@ import argparse
 import json
 import math
 
-from tsdtm_drake.errors import InputError
-from tsdtm_drake.optimize.design import RingDesign, best_over_units, paper_designs, pareto_sweep, solution_row, solve_refined
+from tsdtm_drake.optimize.design.model import RingDesign
+from tsdtm_drake.optimize.design.paper import paper_designs, solution_row
+from tsdtm_drake.optimize.design.refine import Route
+from tsdtm_drake.optimize.design.sqp import Problem
+from tsdtm_drake.optimize.design.sweeps import best_over_units, pareto_sweep
 from tsdtm_drake.outputs.design import write_design_outputs, write_pareto
 from tsdtm_drake.outputs.io import write_csv, write_json
 
@@ -51,29 +54,27 @@ def verified_text(s) -> str:
 
 result, best = {}, None
 if "min-mass" not in args.skip:
-    best, per_n = best_over_units(args.units, lambda n: RingDesign(n, args.segments), verify_segments=args.verify_segments,
-                                  max_corrections=args.max_corrections, refine_segments=args.refine_segments or None)
+    route = Route(Problem(), args.refine_segments or None, args.verify_segments, args.max_corrections)
+    best, per_n = best_over_units(args.units, lambda n: RingDesign(n, args.segments), route)
     for n, s in per_n.items():
-        print(f"min-mass N = {n}: " + (s if isinstance(s, str) else f"{s.responses.mass:.2f} kg, D {s.v[0]:.2f} m, angle "
-                                        f"{math.degrees(s.v[1]):.1f} deg, {s.status}, {s.evaluations} evaluations, {s.solve_time_s:.0f} s, "
-                                        f"{verified_text(s)}; active: {', '.join(s.active)}"), flush=True)
+        print(f"min-mass N = {n}: " + (s.message if s.infeasible else f"{s.responses.mass:.2f} kg, D {s.v[0]:.2f} m, angle "
+                                        f"{math.degrees(s.v[1]):.1f} deg, {s.solver_status}, {s.evaluations} evaluations, "
+                                        f"{s.solve_time_s:.0f} s, {verified_text(s)}; active: {', '.join(s.active)}"), flush=True)
     result["min_mass"] = best.as_dict() if best else None
-    result["per_units"] = {str(n): (s if isinstance(s, str) else s.as_dict()) for n, s in per_n.items()}
+    result["per_units"] = {str(n): s.as_dict() for n, s in per_n.items()}
     if best:
         rows.append(solution_row(f"min-mass optimum (N = {best.units})", best))
 if "max-aperture" not in args.skip:
     d = RingDesign(args.max_aperture_units, args.segments)
-    try:
-        ma = solve_refined(d, verify_segments=args.verify_segments, max_corrections=args.max_corrections, problem="max-aperture",
-                           mass_budget=args.mass_budget)
-        result["max_aperture"] = ma.as_dict()
+    ma = Route(Problem("max-aperture", mass_budget=args.mass_budget), None, args.verify_segments, args.max_corrections).solve(d)
+    result["max_aperture"] = ma.as_dict()
+    if ma.infeasible:
+        print(f"max-aperture: {ma.message}", flush=True)
+    else:
         rows.append(solution_row(f"max-aperture, {args.mass_budget:g} kg (N = {args.max_aperture_units})", ma))
         print(f"max-aperture within {args.mass_budget} kg, N = {args.max_aperture_units}: D = {ma.v[0]:.3f} m, angle "
-              f"{math.degrees(ma.v[1]):.1f} deg, mass {ma.responses.mass:.2f} kg, {ma.status}, {ma.solve_time_s:.0f} s, {verified_text(ma)}; "
-              f"active: {', '.join(ma.active)}", flush=True)
-    except InputError as e:
-        result["max_aperture"] = {"infeasible": str(e)}
-        print(f"max-aperture: {e}", flush=True)
+              f"{math.degrees(ma.v[1]):.1f} deg, mass {ma.responses.mass:.2f} kg, {ma.solver_status}, {ma.solve_time_s:.0f} s, "
+              f"{verified_text(ma)}; active: {', '.join(ma.active)}", flush=True)
 pareto: dict[int, list[tuple[float, float]]] = {}
 pareto_rows: list[dict] = []
 
@@ -93,8 +94,9 @@ def on_point(row: dict, s) -> None:
 
 
 if "pareto" not in args.skip:
-    _, pareto = pareto_sweep(args.pareto_units, args.pareto_f, lambda n: RingDesign(n, args.segments), args.verify_segments,
-                             args.max_corrections, (args.aperture, math.radians(args.angle)), on_point, args.refine_segments or None)
+    route = Route(Problem(), args.refine_segments or None, args.verify_segments, args.max_corrections)
+    _, pareto = pareto_sweep(args.pareto_units, args.pareto_f, lambda n: RingDesign(n, args.segments), route,
+                             (args.aperture, math.radians(args.angle)), on_point)
     result["pareto"] = {str(k): v for k, v in pareto.items()}
 out = write_design_outputs(args.output, result, rows, best.history if best else None)
 if pareto_rows:

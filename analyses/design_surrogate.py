@@ -10,7 +10,8 @@ analogue), its f1 on the k = 16 model, and the times; writes surrogate.json and 
 
 import argparse
 
-from tsdtm_drake.optimize.surrogate import run
+from tsdtm_drake import progress
+from tsdtm_drake.optimize.design.surrogate import run
 from tsdtm_drake.outputs.io import write_csv, write_json
 
 
@@ -27,8 +28,9 @@ def main() -> None:
     parser.add_argument("-o", "--output", default="out/design_surrogate")
     args = parser.parse_args()
 
-    out = run(args.units, samples=args.samples, segments=args.segments, verify_segments=args.verify_segments, workers=args.workers,
-              compare=args.compare, space=args.space)
+    with progress.using(progress.Reporter()):
+        out = run(args.units, samples=args.samples, segments=args.segments, verify_segments=args.verify_segments, workers=args.workers,
+                  compare=args.compare, space=args.space)
     r = out["result"]
     print(write_json(f"{args.output}/surrogate.json", r))
     print(write_csv(f"{args.output}/samples.csv", out["samples"]))

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tsdtm_drake.optimize.kinematic_fit import fit_curve
+from tsdtm_drake.optimize.design.kinematic_fit import fit_curve
 from tsdtm_drake.outputs.io import ensure_dir, write_csv
 from tsdtm_drake.outputs.materials import kinematic_fit_plot
 

@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 
 from tsdtm_drake.config import materials
-from tsdtm_drake.optimize.materials import CTE_MAX, SPECIFIC_MODULUS_MIN, index_table, select
+from tsdtm_drake.optimize.design.materials import CTE_MAX, SPECIFIC_MODULUS_MIN, index_table, select
 from tsdtm_drake.outputs.io import ensure_dir, write_csv
 from tsdtm_drake.outputs.materials import ashby_plot, svm_boundary_plot
 

@@ -255,37 +255,59 @@ def test_ctrl_c_during_deployment(tmp_path):
 def test_pareto_cli_sizes_on_the_verification_model_and_writes_its_files(tmp_path, monkeypatch, capsys):
     """`optimize-design --problem pareto` takes the min-mass route of design.json (members sized on the refine k, checked
     on the verify k) for every point, and writes the sweep's CSV and plot; the sweep itself is stood in for (minutes)."""
-    from tsdtm_drake.optimize import design as dz
+    from tsdtm_drake.optimize.design import sweeps
+    from tsdtm_drake.optimize.design.config import load_design_config
 
     seen = {}
 
-    def fake_sweep(units, f_list, make, verify_segments, max_corrections=5, geometry=None, on_point=None, refine_segments=None):
-        seen.update(units=units, f=f_list, verify=verify_segments, refine=refine_segments, geometry=geometry)
+    def fake_sweep(units, f_list, make, route, geometry=None, on_point=None):
+        seen.update(units=units, f=f_list, verify=route.verify_segments, refine=route.refine_segments, geometry=geometry)
         rows = [{"units": units[0], "f_min_hz": f, "geometry": "free", "infeasible": "infeasible: best f1 reached 0.2 Hz"} for f in f_list]
         for r in rows:
             on_point(r, None)
         return rows, {units[0]: []}
 
-    monkeypatch.setattr(dz, "pareto_sweep", fake_sweep)
+    monkeypatch.setattr(sweeps, "pareto_sweep", fake_sweep)
     assert run(["optimize-design", "--problem", "pareto", "--units", "20", "--f-sweep", "0.1,0.3", "-o", str(tmp_path / "p")]) == 0
-    seg = dz.load_design_data()["segments"]
-    assert seen == {"units": [20], "f": [0.1, 0.3], "verify": seg["verify"], "refine": seg["refine"], "geometry": None}
+    seg = load_design_config().segments
+    assert seen == {"units": [20], "f": [0.1, 0.3], "verify": seg.verify, "refine": seg.refine, "geometry": None}
     assert {p.name for p in (tmp_path / "p").iterdir()} == {"design.json", "design_pareto.csv", "design_pareto.png"}
     assert capsys.readouterr().out.count("infeasible") == 2
     assert run(["optimize-design", "--problem", "pareto", "--f-sweep", "0.1,x", "-o", str(tmp_path / "q")]) == 2
 
 
-def test_infeasible_design_requirement_is_one_line_naming_it(tmp_path, monkeypatch, capsys):
-    """One candidate (one material, one N) whose f_min cannot be met: exit 2, one line that starts with the binding
-    requirement and carries the best f1 reached; nothing written. With several candidates the line lists each one."""
-    from tsdtm_drake.optimize import design as dz
+def _infeasible_solution(units: int, binding: str, message: str):
+    from types import SimpleNamespace
 
-    msg = "f-min: infeasible: 'f1 >= f_min' cannot be met on the k = 16 model within the bounds (best f1 reached 0.215 Hz on k = 16)"
-    monkeypatch.setattr(dz, "best_over_materials", lambda mats, units, make, **kw: (None, {m: {n: msg for n in units} for m in mats}))
-    assert run(["optimize-design", "--units", "20", "--f-min", "0.3", "-o", str(tmp_path / "d")]) == 2
+    from tsdtm_drake.optimize.design.sqp import Solution, mark_infeasible
+
+    r = SimpleNamespace(mass=1.0, freq=np.array([0.2, 0.2, 0.3]), envelope=np.array([3.0, 6.0, 1.0]), euler_margin=np.zeros(5),
+                        shell_margin=np.zeros(5))
+    sol = Solution("min-mass", units, np.r_[25.0, 0.7, np.full(10, 0.01)], r, "SNOPT", "nonlinear infeasibilities minimized", 13, 9, 9, 1.0,
+                   [], [], material="M55J/954-6")
+    return mark_infeasible(sol, binding, message)
+
+
+def test_infeasible_design_is_exit_3_one_line_naming_the_binding_requirement(tmp_path, monkeypatch, capsys):
+    """One candidate (one material, one N) whose f_min cannot be met: exit 3 ("no design meets the requirements"), one line
+    naming the binding requirement and the best f1 reached; with --json the status object on stdout; nothing written.
+    With several candidates the line lists each one."""
+    from tsdtm_drake.optimize.design import sweeps
+
+    msg = "'f1 >= f_min' cannot be met on the k = 16 model within the bounds (best f1 reached 0.215 Hz on k = 16)"
+    monkeypatch.setattr(sweeps, "best_over_materials",
+                        lambda mats, units, make, route: (None, {m: {n: _infeasible_solution(n, "f1 >= f_min", msg) for n in units} for m in mats}))
+    assert run(["optimize-design", "--units", "20", "--f-min", "0.3", "-o", str(tmp_path / "d")]) == 3
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == f"tsdtm: no design meets the requirements: {msg}\n"
+    assert run(["optimize-design", "--units", "20", "--f-min", "0.3", "--json", "-o", str(tmp_path / "d")]) == 3
+    out = capsys.readouterr()
+    status = strict_loads(out.out)
+    assert status["status"] == "infeasible" and status["binding_requirement"] == "f1 >= f_min" and status["message"] == msg
+    assert status["point"] == "least-infeasible" and status["design"]["units"] == 20 and len(out.err.splitlines()) == 1
+    assert run(["optimize-design", "--units-range", "20:24:4", "--f-min", "0.3", "-o", str(tmp_path / "d")]) == 3
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.startswith("tsdtm: error: --f-min: infeasible: 'f1 >= f_min'") and "0.215 Hz" in err
-    assert run(["optimize-design", "--units-range", "20:24:4", "--f-min", "0.3", "-o", str(tmp_path / "d")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "N = 20: f-min: infeasible" in err and "N = 24: f-min: infeasible" in err
+    assert len(err.splitlines()) == 1 and f"N = 20: {msg}" in err and f"N = 24: {msg}" in err
     assert not (tmp_path / "d").exists()
+
+

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.sizing import GroupSizing, affine_structure, eigen
+from tsdtm_drake.optimize.design.sizing import GroupSizing, affine_structure, eigen
 from tsdtm_drake.structure.elements import build_structure
 
 
@@ -59,7 +61,7 @@ def test_tube_sqp_finds_the_known_optimum():
     """Lightest clamped tube with f1 >= 1 Hz: SNOPT on the model lands on the active constraint, and its outer
     diameter converges to the Euler-Bernoulli closed form as O(1/k^2) (measured 1.33 % at k = 4, 0.33 % at k = 8)."""
     from tsdtm_drake.config import material
-    from tsdtm_drake.optimize.design import solve_tube, tube_frequency_optimum
+    from tsdtm_drake.optimize.design.tube import solve_tube, tube_frequency_optimum
 
     mat = material("M55J/954-6")
     exact = tube_frequency_optimum(mat, 0.0015, 6.64, 1.0)
@@ -73,36 +75,65 @@ def test_tube_sqp_finds_the_known_optimum():
     assert 3.5 < errs[0] / errs[1] < 4.5
 
 
-def _small_ring_design(**over):
-    from tsdtm_drake.optimize.design import RingDesign, load_design_data
+def _small_ring_design(segments: int = 2, **sections):
+    """A 3-unit 6 m ring (seconds per SQP); `sections` change design.json entries (DesignConfig.with_)."""
+    from tsdtm_drake.optimize.design.config import load_design_config
+    from tsdtm_drake.optimize.design.model import RingDesign
 
-    data = load_design_data()
-    data["requirements"]["aperture_min_m"] = 6.0
-    data["bounds"]["aperture_m"] = [6.0, 8.0]
-    over.setdefault("segments", 2)
-    return RingDesign(3, spec=RingSpec(aperture=6.0, units=3), data=data, **over)
+    cfg = load_design_config().with_(requirements={"aperture_min_m": 6.0}, bounds={"aperture_m": (6.0, 8.0)})
+    if sections:
+        cfg = cfg.with_(**sections)
+    return RingDesign(3, segments, spec=RingSpec(aperture=6.0, units=3), config=cfg)
 
 
-def test_infeasible_frequency_names_requirement_and_best_value():
-    from tsdtm_drake.errors import InputError
-    from tsdtm_drake.optimize.design import solve
+TALL_FAIRING = {"fairing": {"height_m": 50.0}}  # a three-unit ring stows tall; the fairing is not what these tests are about
 
-    with pytest.raises(InputError, match=r"f1 >= f_min.*best f1 reached [0-9.]+ Hz \(required 50 Hz\)") as ei:
-        solve(_small_ring_design(), f_min=50.0, fix_geometry=True, max_load_updates=1, snopt_options={"Major iterations limit": 15})
-    assert ei.value.parameter == "f-min"
+
+def test_infeasible_frequency_is_a_result_naming_requirement_and_best_value():
+    from dataclasses import replace
+
+    from tsdtm_drake.optimize.design.sqp import Problem, solve
+
+    d = _small_ring_design(**TALL_FAIRING)
+    sol = solve(d, Problem(f_min=50.0, fix_geometry=True), max_load_updates=1, snopt=replace(d.config.snopt, major_iterations_limit=15))
+    assert sol.status == "infeasible" and sol.infeasible and sol.point == "least-infeasible" and not sol.feasible
+    assert sol.binding == "f1 >= f_min"
+    assert re.match(r"'f1 >= f_min' cannot be met within the bounds \(best f1 reached [0-9.]+ Hz \(required 50 Hz\)", sol.message)
+    assert sol.as_dict()["status"] == "infeasible" and sol.as_dict()["binding_requirement"] == "f1 >= f_min"
+    assert sol.responses.freq[0] < 50.0 * (1 - 1e-2)  # the least-infeasible point: beyond INFEASIBLE_TOL short
+
+
+def test_a_ring_that_never_fits_the_fairing_is_infeasible_without_an_sqp_naming_the_smallest_n_that_fits():
+    """N = 12 at D >= 25 m stows at least 9.8 m high (at 25 m, 40 deg), above the fairing's 6.7 m: infeasible with no SQP run,
+    naming the fairing requirement and the smallest N whose bundle fits (checked here against the envelope itself)."""
+    import math
+
+    from tsdtm_drake.model.envelope import envelope
+    from tsdtm_drake.optimize.design.model import RingDesign
+    from tsdtm_drake.optimize.design.sqp import solve
+
+    d = RingDesign(12)
+    sol = solve(d)
+    assert sol.infeasible and sol.binding == "stowed height <= fairing" and sol.solver == "none" and sol.evaluations == 1
+    n_fit = int(re.search(r"the smallest N that fits is (\d+)", sol.message).group(1))
+    dia, hgt = d.config.fairing.limits()
+    lo = d.bounds()[0]
+    heights = {n: envelope(Mechanism(RingSpec(units=n, aperture=lo[0], deployed_angle=lo[1])), 0.0).height for n in (n_fit - 1, n_fit)}
+    assert heights[n_fit] <= hgt < heights[n_fit - 1]
+    assert sol.responses.envelope[1] > hgt and math.isclose(sol.v[0], lo[0]) and math.isclose(sol.v[1], lo[1])
 
 
 def test_dask_evaluation_equals_serial():
     """Three samples of a small ring through a 2-worker LocalCluster (started and closed here) equal the serial run;
     a bad sample is recorded, not fatal."""
-    from tsdtm_drake.optimize.surrogate import evaluate_dask, evaluate_serial, sample_designs
+    from tsdtm_drake.optimize.design.surrogate import evaluate_dask, evaluate_serial, sample_designs
 
     design = _small_ring_design()
     x = sample_designs(design, 4, seed=1)[:3]
     x_bad = np.vstack([x, np.r_[x[0, :2], np.full(10, -1.0)]])  # negative tube sizes
-    kw = {"spec_kw": {"aperture": 6.0}, "data": design.data}
+    kw = {"spec_kw": {"aperture": 6.0}, "config": design.config}
     serial = evaluate_serial(x, 3, 2, **kw)
-    par, info = evaluate_dask(x_bad, 3, 2, workers=2, processes=False, progress=False, **kw)
+    par, info = evaluate_dask(x_bad, 3, 2, workers=2, processes=False, show_progress=False, **kw)
     assert info["workers"] == 2
     for a, b in zip(serial, par[:3], strict=True):
         assert a["ok"] and b["ok"]
@@ -114,7 +145,7 @@ def test_dask_evaluation_equals_serial():
 def test_infill_samples_stay_in_the_box_and_the_manufacturing_limits():
     """The infill batch around a thin-tube corner optimum: inside x / 1.15 .. 1.15 x and the design bounds, D/t <= 80,
     and spread over the box (not collapsed on one corner)."""
-    from tsdtm_drake.optimize.surrogate import design_space, infill_box, sample_designs
+    from tsdtm_drake.optimize.design.surrogate import design_space, infill_box, sample_designs
 
     d = _small_ring_design()
     sp_ = design_space(d, "full")
@@ -124,13 +155,13 @@ def test_infill_samples_stay_in_the_box_and_the_manufacturing_limits():
     v = sample_designs(d, 16, 3, sp_, (lo, hi))
     assert np.all(v >= lo - 1e-12) and np.all(v <= hi + 1e-12) and np.all(lo >= sp_.lo) and np.all(hi <= sp_.hi)
     for i_od, i_w in sp_.pairs:
-        assert np.all(v[:, i_od] / v[:, i_w] <= d.data["manufacturing"]["d_over_t_max"] * (1 + 1e-12))
+        assert np.all(v[:, i_od] / v[:, i_w] <= d.config.manufacturing.d_over_t_max * (1 + 1e-12))
     assert np.all(v.std(0)[hi > lo] > 0.1 * (hi - lo)[hi > lo])
 
 
 @pytest.mark.parametrize("log", [False, True])
 def test_network_gradient_from_weights_matches_differences(log):
-    from tsdtm_drake.optimize.surrogate import MLPSurrogate
+    from tsdtm_drake.optimize.design.surrogate import MLPSurrogate
 
     rng = np.random.default_rng(0)
     x = rng.uniform(0.5, 2.0, (60, 4)) * [1.0, 25.0, 0.04, 0.002]
@@ -155,8 +186,8 @@ def test_surrogate_holdout_error_bound():
     from scipy.stats import qmc
 
     from tsdtm_drake.config import material
-    from tsdtm_drake.optimize.sizing import tube_section
-    from tsdtm_drake.optimize.surrogate import kfold_errors
+    from tsdtm_drake.optimize.design.sizing import tube_section
+    from tsdtm_drake.optimize.design.surrogate import kfold_errors
 
     mat = material("M55J/954-6")
     x = qmc.scale(qmc.LatinHypercube(2, seed=0).random(48), [0.02, 3.0], [0.08, 8.0])
@@ -200,7 +231,7 @@ def test_resized_structure_is_the_affine_model(tmp_path):
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant
 
-    from tsdtm_drake.optimize.sizing import resized_structure
+    from tsdtm_drake.optimize.design.sizing import resized_structure
     from tsdtm_drake.outputs.design import write_optimum_model
     from tsdtm_drake.structure.modal import ModalProblem
 
@@ -226,16 +257,17 @@ def test_correction_meets_f_min_on_the_finer_model():
     """The k = 3 optimum, re-solved with a raised requirement (secant on the k = 6 shortfall), meets f_min on the k = 6
     model within the accepted band (the coarse optimum is 4 % short there; measured: 2 corrections, the first 0.51 %
     over the band's 0.5 %, then 0.50051 Hz for 0.5 Hz + 0.1 %)."""
-    from tsdtm_drake.optimize.design import correct_to_verified, solve
+    from tsdtm_drake.optimize.design.refine import correct_to_verified
+    from tsdtm_drake.optimize.design.sqp import Problem, solve
 
-    d = _small_ring_design(segments=3)
-    d.data["fairing"]["height_m"] = 50.0  # a three-unit ring stows tall; the fairing is not what this test is about
-    coarse = solve(d, f_min=0.5, fix_geometry=True)
+    d = _small_ring_design(3, **TALL_FAIRING)
+    problem = Problem(f_min=0.5, fix_geometry=True)
+    coarse = solve(d, problem)
     assert coarse.responses.freq[0] == pytest.approx(0.5, rel=1e-4)
     # SNOPT's major iterations (read from its print file): each needs a new point, so at least one model evaluation
     # (measured 17 in 2 runs, 27 evaluations; the file's minor-iteration count, 76, would fail this)
     assert 2 <= coarse.iterations <= coarse.evaluations
-    sol = correct_to_verified(d, coarse, 6, f_min=0.5, fix_geometry=True)
+    sol = correct_to_verified(d, coarse, problem, 6)
     steps = sol.verified["corrections"]
     assert steps[0]["frequencies_verified_hz"][0] < 0.5 * 0.99  # the coarse optimum falls short on the finer model
     assert sol.verified["meets_f_min"] and sol.verified["within_tolerance"] and sol.verified["segments"] == 6
@@ -249,12 +281,13 @@ def test_sizing_on_the_verification_model_is_lighter_than_the_corrected_coarse_o
     """Re-sized on the k = 6 model itself (the default route, segments.refine = verify), the optimum meets f_min there
     with no correction, and, being the k = 6 optimum, is no heavier than the corrected k = 3 optimum, which is only a
     feasible point of the k = 6 problem (measured: 0.05 % lighter on this stocky ring; 7.8 % for the N = 20 ring)."""
-    from tsdtm_drake.optimize.design import correct_to_verified, solve, solve_refined
+    from tsdtm_drake.optimize.design.refine import correct_to_verified, solve_refined
+    from tsdtm_drake.optimize.design.sqp import Problem, solve
 
-    d = _small_ring_design(segments=3)
-    d.data["fairing"]["height_m"] = 50.0
-    corrected = correct_to_verified(d, solve(d, f_min=0.5, fix_geometry=True), 6, f_min=0.5, fix_geometry=True)
-    refined = solve_refined(d, refine_segments=6, verify_segments=6, f_min=0.5, fix_geometry=True)
+    d = _small_ring_design(3, **TALL_FAIRING)
+    problem = Problem(f_min=0.5, fix_geometry=True)
+    corrected = correct_to_verified(d, solve(d, problem), problem, 6)
+    refined = solve_refined(d, problem, refine_segments=6, verify_segments=6)
     ver = refined.verified
     assert ver["segments"] == 6 and ver["meets_f_min"] and ver["within_tolerance"] and len(ver["corrections"]) == 1
     assert ver["coarse"]["segments"] == 3
@@ -270,39 +303,40 @@ def test_pareto_sweep_points_meet_f_min_on_the_fine_model_and_mass_grows():
     no SQP."""
     import math
 
-    from tsdtm_drake.optimize.design import pareto_sweep
+    from tsdtm_drake.optimize.design.refine import Route
+    from tsdtm_drake.optimize.design.sweeps import pareto_sweep
 
-    d = _small_ring_design(segments=3)
-    d.data["fairing"]["height_m"] = 50.0
-    rows, curves = pareto_sweep([3], [0.3, 0.5], lambda n: d, 6, geometry=(6.0, math.radians(50.0)))
+    d = _small_ring_design(3, **TALL_FAIRING)
+    route = Route(verify_segments=6, max_corrections=d.config.defaults.pareto_max_corrections)
+    rows, curves = pareto_sweep([3], [0.3, 0.5], lambda n: d, route, geometry=(6.0, math.radians(50.0)))
     assert [r["meets_f_min_verified"] for r in rows] == [True, True]
     for r in rows:
-        assert r["f_min_hz"] <= r["f1_k6_hz"] <= r["f_min_hz"] * (1 + d.data["segments"]["verify_overshoot"])
+        assert r["f_min_hz"] <= r["f1_k6_hz"] <= r["f_min_hz"] * (1 + d.config.segments.verify_overshoot)
     assert curves[3][0][1] < curves[3][1][1]
-    d.data["fairing"]["height_m"] = 1.0
-    rows, curves = pareto_sweep([3], [0.3], lambda n: d, 6, geometry=(6.0, math.radians(50.0)))
+    d = _small_ring_design(3, fairing={"height_m": 1.0})
+    rows, curves = pareto_sweep([3], [0.3], lambda n: d, route, geometry=(6.0, math.radians(50.0)))
     assert curves[3] == [] and rows[0]["infeasible"].startswith("infeasible at any sizing: stowed height")
 
 
 def test_candidate_materials():
     from tsdtm_drake.config import material
     from tsdtm_drake.errors import InputError
-    from tsdtm_drake.optimize.design import candidate_materials
-    from tsdtm_drake.optimize.materials import thermal_filter
+    from tsdtm_drake.optimize.design.materials import thermal_filter
+    from tsdtm_drake.optimize.design.sweeps import candidate_materials
 
-    assert candidate_materials(None) == ["M55J/954-6"]
-    suit = candidate_materials("all-suitable")
+    assert candidate_materials(None, "M55J/954-6") == ["M55J/954-6"]
+    suit = candidate_materials("all-suitable", "M55J/954-6")
     assert "M55J/954-6" in suit and "Al-7075-T7351" not in suit  # 120 C max service temperature < 150 C
     assert all(thermal_filter(material(n))[0] for n in suit)
-    assert candidate_materials("m55j/954-6, Ti-6Al-4V") == ["M55J/954-6", "Ti-6Al-4V"]
+    assert candidate_materials("m55j/954-6, Ti-6Al-4V", "M55J/954-6") == ["M55J/954-6", "Ti-6Al-4V"]
     with pytest.raises(InputError, match="Poisson"):
-        candidate_materials("IM7/8552 UD")
+        candidate_materials("IM7/8552 UD", "M55J/954-6")
     with pytest.raises(InputError, match="unknown material"):
-        candidate_materials("unobtainium")
+        candidate_materials("unobtainium", "M55J/954-6")
 
 
 def test_tied_design_space():
-    from tsdtm_drake.optimize.surrogate import design_space, sample_designs
+    from tsdtm_drake.optimize.design.surrogate import design_space, sample_designs
 
     d = _small_ring_design()
     sp = design_space(d, "tied")
@@ -310,7 +344,7 @@ def test_tied_design_space():
     v = sp.expand(x)
     assert x.shape == (16, 4) and v.shape == (16, 12)
     assert np.all(v[:, 2::2] == x[:, [2]]) and np.all(v[:, 3::2] == x[:, [3]])
-    assert np.all(x[:, 2] / x[:, 3] <= d.data["manufacturing"]["d_over_t_max"] * (1 + 1e-12))
+    assert np.all(x[:, 2] / x[:, 3] <= d.config.manufacturing.d_over_t_max * (1 + 1e-12))
     assert np.all((x >= sp.lo) & (x <= sp.hi))
 
 
@@ -320,32 +354,33 @@ def _fake_correction(monkeypatch, f_fine, q_max=np.inf, other_violation=0.0):
     violating the non-frequency constraints by other_violation)."""
     from types import SimpleNamespace
 
-    from tsdtm_drake.errors import InputError
-    from tsdtm_drake.optimize import design as dm
+    from tsdtm_drake.optimize.design import refine
+    from tsdtm_drake.optimize.design.config import load_design_config
+    from tsdtm_drake.optimize.design.sqp import Problem, Solution, mark_infeasible
 
     def sol_at(q):
         r = SimpleNamespace(mass=1000.0 * q, freq=np.array([q]))
-        return dm.Solution("min-mass", 20, np.array([q]), r, "fake", "optimal", 1, None, 1, 0.0, [], [])
+        return Solution("min-mass", 20, np.array([q]), r, "fake", "optimal", 1, None, 1, 0.0, [], [])
 
-    def solve(design, f_min, **kw):
-        if f_min > q_max:
-            err = InputError("f-min", "infeasible (fake)")
-            err.solution = sol_at(q_max)
-            err.solution.other_violation, err.solution.other_worst = other_violation, "stowed height <= fairing"
-            raise err
-        return sol_at(f_min)
+    def solve(design, problem, v0=None):
+        if problem.f_min > q_max:
+            li = sol_at(q_max)
+            li.other_violation, li.other_worst = other_violation, "stowed height <= fairing"
+            return mark_infeasible(li, "f1 >= f_min", "infeasible (fake)")
+        return sol_at(problem.f_min)
 
-    monkeypatch.setattr(dm, "solve", solve)
-    monkeypatch.setattr(dm, "verify", lambda design, v, k: {"segments": k, "frequencies_hz": [f_fine(v[0])], "time_s": 0.0})
-    design = SimpleNamespace(data=dm.load_design_data(), segments=4)
-    run = lambda **kw: dm.correct_to_verified(design, sol_at(0.1), 16, f_min=0.1, **kw)  # noqa: E731
-    run.refined = lambda **kw: dm.solve_refined(design, verify_segments=16, **kw)
+    monkeypatch.setattr(refine, "solve", solve)
+    monkeypatch.setattr(refine, "verify", lambda design, v, k: {"segments": k, "frequencies_hz": [f_fine(v[0])], "time_s": 0.0})
+    design = SimpleNamespace(config=load_design_config(), segments=4)
+    run = lambda **kw: refine.correct_to_verified(design, sol_at(0.1), Problem(f_min=0.1), 16, **kw)  # noqa: E731
+    run.refined = lambda f_min: refine.solve_refined(design, Problem(f_min=f_min), verify_segments=16)
     return run
 
 
 def test_correction_steps_back_down_after_an_overshoot(monkeypatch):
-    """The first secant step overshoots (f_fine ~ q^3: 57 % above f_min); the correction must not stop there but bracket
-    the root and land in [f_min, f_min (1 + overshoot)] (regula falsi in log q is exact for a power law)."""
+    """The first step (f_fine taken proportional to q) overshoots (f_fine ~ q^3: 57 % above f_min); the correction must not
+    stop there but bracket the root and land in [f_min, f_min (1 + overshoot)] (Brent's first step in a bracket is the
+    secant, exact for a power law in log q)."""
     run = _fake_correction(monkeypatch, lambda q: 0.08 * (q / 0.1) ** 3)
     sol = run()
     steps = sol.verified["corrections"]
@@ -371,15 +406,14 @@ def test_correction_reports_the_fine_models_best_when_the_raised_requirement_is_
     """The raised requirement is infeasible on the coarse model: the message gives the best f1 on the fine (k = 16)
     model (0.8 x 0.11 Hz at the least-infeasible point), not the coarse model's 0.11 Hz; likewise when f_min itself
     is infeasible on the coarse model."""
-    from tsdtm_drake.errors import InputError
-
     run = _fake_correction(monkeypatch, lambda q: 0.8 * q, q_max=0.11)
-    with pytest.raises(InputError, match=r"best f1 reached 0\.088 Hz on k = 16 \(required 0\.1 Hz\)") as ei:
-        run()
-    assert ei.value.parameter == "f-min"
+    sol = run()
+    assert sol.infeasible and sol.binding == "f1 >= f_min" and sol.v[0] == pytest.approx(0.11)  # SNOPT's least-infeasible point
+    assert re.search(r"best f1 reached 0\.088 Hz on k = 16 \(required 0\.1 Hz\)", sol.message)
+    assert not sol.verified["meets_f_min"] and sol.verified["frequencies_hz"][0] == pytest.approx(0.088)
     # infeasible already at f_min on the coarse model (before any correction): the same, through solve_refined
-    with pytest.raises(InputError, match=r"best f1 reached 0\.088 Hz on k = 16 \(required 0\.12 Hz\)"):
-        run.refined(f_min=0.12)
+    sol = run.refined(f_min=0.12)
+    assert sol.infeasible and re.search(r"best f1 reached 0\.088 Hz on k = 16 \(required 0\.12 Hz\)", sol.message)
 
 
 def test_correction_accepts_a_least_infeasible_point_that_meets_f_min_on_the_fine_model(monkeypatch):
@@ -387,17 +421,15 @@ def test_correction_accepts_a_least_infeasible_point_that_meets_f_min_on_the_fin
     ones are infeasible; SNOPT's least-infeasible point (coarse f1 = q_max) meets f_min on the fine model inside the band
     and violates nothing else, so it is the answer (the earlier code raised 'infeasible' with a best f1 above f_min). With
     another constraint violated there it stays infeasible."""
-    from tsdtm_drake.errors import InputError
-
     f_fine = lambda q: 0.95 * q if q < 0.105 else 0.955 * q  # noqa: E731  # 0.09975 Hz at most below q_max, 0.100275 at it
     sol = _fake_correction(monkeypatch, f_fine, q_max=0.105)(max_corrections=5)
     ver = sol.verified
     assert ver["meets_f_min"] and ver["within_tolerance"] and sol.v[0] == pytest.approx(0.105)
     assert ver["corrections"][-1].get("least_infeasible_accepted") and "least-infeasible" in ver["stop"]
     assert sol.max_violation == 0.0 and sol.feasible
-    with pytest.raises(InputError, match=r"'stowed height <= fairing' fails \(margin -0\.01\) at every design found that meets f_min") as ei:
-        _fake_correction(monkeypatch, f_fine, q_max=0.105, other_violation=0.01)(max_corrections=5)
-    assert ei.value.parameter == "requirements"
+    sol = _fake_correction(monkeypatch, f_fine, q_max=0.105, other_violation=0.01)(max_corrections=5)
+    assert sol.infeasible and sol.binding == "stowed height <= fairing"
+    assert sol.message.startswith("'stowed height <= fairing' fails (margin -0.01) at every design found that meets f_min")
 
 
 def test_member_force_gradient_and_buckling_margin_gradient():
@@ -434,20 +466,19 @@ def test_member_force_fixed_point_converges_with_buckling_active():
     """A design load 100 x the default makes Euler buckling size a group: the linearised-force fixed point converges
     (the forces the last SNOPT run enforced within FORCE_TOL of those at its solution) and the margins with the forces
     recomputed at the optimum are feasible to 1e-4."""
-    from tsdtm_drake.optimize.design import FORCE_TOL, buckling_loads, solve
+    from tsdtm_drake.optimize.design.model import buckling_loads
+    from tsdtm_drake.optimize.design.sqp import FORCE_TOL, Problem, solve
 
-    d = _small_ring_design()
-    d.data["fairing"]["height_m"] = 50.0
-    d.data["load_case"]["design_acceleration_m_s2"] = 10.0
-    sol = solve(d, f_min=0.3, fix_geometry=True)
+    d = _small_ring_design(**TALL_FAIRING, load_case={"design_acceleration_m_s2": 10.0})
+    sol = solve(d, Problem(f_min=0.3, fix_geometry=True))
     assert sol.loads_converged and sol.load_errors[-1] < FORCE_TOL and len(sol.load_errors) <= 4
     assert any(a.startswith("Euler buckling") for a in sol.active)
     v = sol.v
     force = d.member_forces(v)
     pe, ps = buckling_loads(v[2::2], v[3::2], d.geometry(v[0], v[1]).model.group_max_length, d.mat, 1.0)
-    margin = np.minimum(pe, ps) / (float(d.data["buckling"]["factor"]) * force) - 1.0
+    margin = np.minimum(pe, ps) / (d.config.buckling.factor * force) - 1.0
     assert margin.min() > -1e-4 and sol.max_violation < 1e-4
-    assert force.max() > 1.5 * (d.data["load_case"]["peak_cable_tension_N"] + d.data["load_case"]["lock_up_shock_N"])
+    assert force.max() > 1.5 * d.config.load_case.deployment_N
 
 
 def test_correction_steps_back_from_an_infeasible_raised_requirement(monkeypatch):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.optimize import check_grad
 
-from tsdtm_drake.optimize.kinematic_fit import _mse_and_grad, fit_curve
+from tsdtm_drake.optimize.design.kinematic_fit import _mse_and_grad, fit_curve
 
 
 def test_mse_gradient_matches_finite_differences():

@@ -8,7 +8,7 @@ import pytest
 from tsdtm_drake.config import _MATERIAL_COLUMNS, data_root, material, materials
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.materials import pareto_front, select, suitable, thermal_filter, train_svm
+from tsdtm_drake.optimize.design.materials import pareto_front, select, suitable, thermal_filter, train_svm
 
 PAPER = ["T1100G", "M55J/954-6", "Cyanate Ester", "Ti-6Al-4V", "Al-7075-T7351", "FeNi36", "Be-S-65"]
 

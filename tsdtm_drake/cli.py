@@ -349,7 +349,7 @@ def _ring_results(name: str, args) -> dict:
 
 def cmd_materials(args) -> None:
     from tsdtm_drake.config import materials
-    from tsdtm_drake.optimize.materials import CTE_MAX, SPECIFIC_MODULUS_MIN, as_dict, index_table, select
+    from tsdtm_drake.optimize.design.materials import CTE_MAX, SPECIFIC_MODULUS_MIN, as_dict, index_table, select
     from tsdtm_drake.outputs.io import check_output_dir, result_dir, write_csv, write_json
 
     if args.segments is not None and args.segments < 1:
@@ -365,7 +365,7 @@ def cmd_materials(args) -> None:
              selected_if_unknown_max_temperature_passes=lenient.selected,
              label_rule={"specific_modulus_min_m2_s2": SPECIFIC_MODULUS_MIN, "abs_cte_max_per_K": CTE_MAX})
     if out is not None:
-        from tsdtm_drake.optimize.materials import index_table as _it
+        from tsdtm_drake.optimize.design.materials import index_table as _it
         from tsdtm_drake.outputs.materials import ashby_plot, svm_boundary_plot
 
         with result_dir(out, OUT) as tmp:
@@ -542,29 +542,64 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-# ---- optimize-design (design optimisation, tsdtm_drake/optimize/design.py) -------------------------------------
+# ---- optimize-design (design optimisation, tsdtm_drake/optimize/design/) -------------------------------------
+INFEASIBLE_LINE = "no design meets the requirements"  # the exit-3 line of an infeasible problem
+
+
+def _count(value: int | None, option: str, low: int) -> None:
+    if value is not None and value < low:
+        raise InputError(option, f"must be an integer >= {low}, got {value}")
+
+
+def _positive(value: float | None, option: str, unit: str) -> None:
+    if value is not None and not value > 0:
+        raise InputError(option, f"must be > 0 {unit}, got {value:g}")
+
+
+def _no_design(text: str, status: dict, as_json: bool) -> None:
+    """An infeasible problem: the status object (--json) or nothing on stdout, one line on stderr, exit 3."""
+    if as_json:
+        _print_json(status)
+    print(f"{PROG}: {INFEASIBLE_LINE}: {text}", file=sys.stderr)
+    raise SystemExit(3)
+
+
 def cmd_optimize_design(args) -> None:
-    from tsdtm_drake.optimize import design as dz
+    """Exit 0 with a design, 2 for bad input, 3 when no design meets the requirements (one line naming the binding one)."""
+    from tsdtm_drake import progress
+    from tsdtm_drake.optimize.design import sweeps
+    from tsdtm_drake.optimize.design.config import load_design_config
+    from tsdtm_drake.optimize.design.model import RingDesign
+    from tsdtm_drake.optimize.design.refine import Route
+    from tsdtm_drake.optimize.design.sqp import Problem
+    from tsdtm_drake.outputs.io import check_output_dir, result_dir
 
-    units = dz.parse_units(args.units, args.units_range)
-    if args.problem == "max-aperture" and not (args.mass_budget and args.mass_budget > 0):
-        raise InputError("--mass-budget", "max-aperture needs a mass budget > 0 kg")
+    cfg = load_design_config()
+    # every input is checked before the optimisation, each naming its own option; nothing is written until the end
+    units = sweeps.parse_units(args.units, args.units_range, cfg.defaults.units)
+    _positive(args.f_min, "--f-min", "Hz")
+    _positive(args.mass_budget, "--mass-budget", "kg")
+    _count(args.segments, "--segments", 1)
+    _count(args.refine_segments, "--refine-segments", 0)
+    _count(args.verify_segments, "--verify-segments", 0)
+    _count(args.samples, "--samples", 4)
+    f_list = _f_sweep(args.f_sweep) if args.problem == "pareto" else None
+    kind = "min-mass" if args.problem == "pareto" else args.problem
+    problem = Problem(kind, args.f_min, args.mass_budget, args.fix_geometry)
+    mats = sweeps.candidate_materials(args.materials, load_catalog().defaults.material)
+    if args.output is not None:
+        check_output_dir(args.output, OUT)
     if args.method == "surrogate":
-        from tsdtm_drake.optimize import surrogate
+        from tsdtm_drake.optimize.design import surrogate
 
-        out = surrogate.run(units[0], f_min=args.f_min, samples=args.samples, scheduler=args.scheduler, segments=args.segments,
-                            verify_segments=args.verify_segments, progress=not args.json, space=args.space)
-        result, rows, history = out["result"], out["rows"], out["history"]
-        pareto = None
+        with progress.using(progress.Reporter()):
+            out = surrogate.run(units[0], f_min=args.f_min, samples=args.samples, scheduler=args.scheduler, segments=args.segments,
+                                verify_segments=args.verify_segments, show_progress=not args.json, space=args.space)
+        result, rows, history, pareto, best = out["result"], out["rows"], out["history"], None, None
     elif args.problem == "pareto":
-        from tsdtm_drake import progress
-
-        f_list = _f_sweep(args.f_sweep)
-        seg = dz.load_design_data()["segments"]
-        verify = int(seg["verify"]) if args.verify_segments is None else args.verify_segments
-        refine = int(seg["refine"]) if args.refine_segments is None else args.refine_segments
-        geometry = tuple(dz.RingDesign(units[0], args.segments, boundary=args.boundary).baseline()[:2]) if args.fix_geometry else None
-        result = {"problem": "pareto", "geometry": "fixed" if geometry else "free", "verify_segments": verify or None, "points": []}
+        route = Route.from_config(cfg, problem, args.refine_segments, args.verify_segments, cfg.defaults.pareto_max_corrections)
+        geometry = tuple(RingDesign(units[0], args.segments, boundary=args.boundary).baseline()[:2]) if args.fix_geometry else None
+        result = {"problem": "pareto", "geometry": "fixed" if geometry else "free", "verify_segments": route.verify_segments, "points": []}
         with progress.using(progress.Reporter()), \
                 progress.current().stage("Pareto points", total=len(units) * len(f_list), unit="point") as st:
             def on_point(row: dict, s) -> None:
@@ -572,44 +607,46 @@ def cmd_optimize_design(args) -> None:
                 st.advance(note=f"N = {row['units']}, f_min {row['f_min_hz']:g} Hz: " +
                            (f"{row['mass_kg']:.2f} kg" if "mass_kg" in row else "infeasible"))
 
-            pareto_rows, pareto = dz.pareto_sweep(units, f_list, lambda n: dz.RingDesign(n, args.segments, boundary=args.boundary),
-                                                  verify or None, geometry=geometry, on_point=on_point, refine_segments=refine or None)
-        rows, history = [], None
+            pareto_rows, pareto = sweeps.pareto_sweep(units, f_list, lambda n: RingDesign(n, args.segments, boundary=args.boundary),
+                                                      route, geometry=geometry, on_point=on_point)
+        rows, history, best = [], None, None
     else:
-        def make(n, mat):
-            return dz.RingDesign(n, args.segments, boundary=args.boundary, material_name=mat)
+        from tsdtm_drake.optimize.design.paper import paper_designs, solution_row
 
-        mats = dz.candidate_materials(args.materials)
-        seg = dz.load_design_data()["segments"]
-        refine = int(seg["refine"]) if args.refine_segments is None else args.refine_segments
-        verify = int(seg["verify"]) if args.verify_segments is None else args.verify_segments
-        best, per_mat = dz.best_over_materials(mats, units, make, problem=args.problem, f_min=args.f_min, mass_budget=args.mass_budget,
-                                               fix_geometry=args.fix_geometry, refine_segments=refine or None, verify_segments=verify or None)
+        def make(n, mat):
+            return RingDesign(n, args.segments, boundary=args.boundary, material_name=mat)
+
+        route = Route.from_config(cfg, problem, args.refine_segments, args.verify_segments)
+        with progress.using(progress.Reporter()):
+            best, per_mat = sweeps.best_over_materials(mats, units, make, route)
+        per = {m: {str(n): s.as_dict() for n, s in per_n.items()} for m, per_n in per_mat.items()}
         if best is None:
-            msgs = [msg for per_n in per_mat.values() for msg in per_n.values()]
-            if len(msgs) == 1 and ": " in msgs[0]:  # one candidate: its own line, naming the binding requirement first
-                raise InputError(*msgs[0].split(": ", 1))
-            detail = "; ".join(f"{m}, N = {n}: {msg}" for m, per_n in per_mat.items() for n, msg in per_n.items())
-            raise InputError("units" if len(mats) == 1 else "materials", f"no candidate meets the requirements: {detail}")
+            cands = [(m, n, s) for m, per_n in per_mat.items() for n, s in per_n.items()]
+            if len(cands) == 1:  # one candidate: its own line, naming the binding requirement first
+                text, status = cands[0][2].message, cands[0][2].as_dict()
+            else:
+                text = "; ".join(f"{m + ', ' if len(mats) > 1 else ''}N = {n}: {s.message}" for m, n, s in cands)
+                status = {"problem": kind, "status": "infeasible", "message": text, "per_material" if len(mats) > 1 else "per_units":
+                          per if len(mats) > 1 else per[mats[0]]}
+            _no_design(text, status, args.json)
         result = best.as_dict()
-        per = {m: {str(n): (s.as_dict() if isinstance(s, dz.Solution) else {"infeasible": s}) for n, s in per_n.items()}
-               for m, per_n in per_mat.items()}
         result["per_units"] = per[best.material]
         if len(mats) > 1:
             result["per_material"] = per
-        rows = dz.paper_designs(args.segments) + [dz.solution_row("optimum", best)]
+        rows = paper_designs(args.segments) + [solution_row("optimum", best)]
         history, pareto = best.history, None
-    if args.output:
-        from tsdtm_drake.outputs.design import write_design_outputs, write_optimum_model
+    if args.output is not None:
+        from tsdtm_drake.outputs.design import write_design_outputs, write_optimum_model, write_pareto
 
-        write_design_outputs(args.output, result, rows, history, None if args.problem == "pareto" else pareto)
-        if args.problem == "pareto":
-            from tsdtm_drake.outputs.design import write_pareto
-
-            write_pareto(pareto_rows, f"{args.output}/design_pareto.csv", f"{args.output}/design_pareto.png")
-        if args.method == "model" and args.problem != "pareto":
-            write_optimum_model(args.output, dz.RingDesign(best.units, args.segments, boundary=args.boundary, material_name=best.material),
-                                best.v, record=not args.no_recording)
+        f_req = cfg.requirements.f_min_hz if args.f_min is None else args.f_min
+        title = (f"SQP convergence: {args.problem}, N = {best.units}, {best.material}" if best is not None else None)
+        with result_dir(args.output, OUT) as tmp:
+            write_design_outputs(tmp, result, rows, history, pareto if args.problem != "pareto" else None, f_min=f_req, title=title)
+            if args.problem == "pareto":
+                write_pareto(pareto_rows, tmp / "design_pareto.csv", tmp / "design_pareto.png")
+            if best is not None:
+                write_optimum_model(tmp, RingDesign(best.units, args.segments, boundary=args.boundary, material_name=best.material),
+                                    best.v, record=not args.no_recording)
     if args.json:
         _print_json(result)
     elif args.problem == "pareto":
@@ -620,11 +657,16 @@ def cmd_optimize_design(args) -> None:
     else:
         from tsdtm_drake.outputs.io import json_text
 
-        print(json_text({k: result.get(k) for k in ("problem", "design", "frequency_hz", "mass_kg", "solver_status", "active_constraints")},
-                        indent=1))
+        keys = ("problem", "status", "status_note", "design", "frequency_hz", "mass_kg", "solver_status", "active_constraints")
+        print(json_text({k: result.get(k) for k in keys if k in result}, indent=1))
 
 
-def _f_sweep(text: str) -> list[float]:
+def _f_sweep(text: str | None) -> list[float]:
+    """--f-sweep: comma-separated frequencies (Hz); None: design.json's defaults.f_sweep_hz."""
+    if text is None:
+        from tsdtm_drake.optimize.design.config import load_design_config
+
+        return list(load_design_config().defaults.f_sweep_hz)
     try:
         f = [float(x) for x in text.split(",")]
     except ValueError:
@@ -635,26 +677,29 @@ def _f_sweep(text: str) -> list[float]:
 
 
 def _add_optimize_design(sub) -> None:
-    o = sub.add_parser("optimize-design", help="SQP (SNOPT) design optimisation of the ring on the structural model, or via a neural surrogate")
+    o = sub.add_parser("optimize-design", help="SQP (SNOPT) design optimisation of the ring on the structural model, or via a neural surrogate",
+                       epilog=f"exit status: 0 a design, 2 bad input (one line naming the option), 3 {INFEASIBLE_LINE} (one line naming "
+                              "the binding requirement; with --json the status object on stdout), 130 interrupted. Defaults: "
+                              "tsdtm_drake/data/design.json.")
     o.add_argument("--problem", default="min-mass", choices=["min-mass", "max-aperture", "pareto"])
     o.add_argument("--f-min", type=_finite_float, default=None, help="required first frequency, Hz (default: tsdtm_drake/data/design.json)")
-    o.add_argument("--f-sweep", default="0.05,0.1,0.15,0.2,0.3", help="pareto: comma-separated f_min values, Hz")
+    o.add_argument("--f-sweep", default=None, help="pareto: comma-separated f_min values, Hz (default: design.json)")
     o.add_argument("--mass-budget", type=_finite_float, default=None, help="max-aperture: mass budget, kg")
-    o.add_argument("--units", type=int, default=None, help="number of units N (default 20)")
+    o.add_argument("--units", type=_int, default=None, help="number of units N (default: design.json)")
     o.add_argument("--units-range", default=None, help="A:B[:STEP]: solve each N, report the best")
     o.add_argument("--method", default="model", choices=["model", "surrogate"])
-    o.add_argument("--samples", type=int, default=None, help="surrogate: design samples (default: design.json)")
+    o.add_argument("--samples", type=_int, default=None, help="surrogate: design samples (default: design.json)")
     o.add_argument("--space", default=None, choices=["tied", "full"],
                    help="surrogate: tied (aperture, angle, one section for every group) or full (12 variables); default design.json")
     o.add_argument("--scheduler", default=None, help="surrogate: address of an existing Dask scheduler (default: a LocalCluster)")
-    o.add_argument("--segments", type=int, default=None, help="elements per tube during the SQP (default: design.json)")
-    o.add_argument("--refine-segments", type=int, default=None, help="re-size the optimum on this finer k (default: design.json; 0 = no)")
-    o.add_argument("--verify-segments", type=int, default=None, help="re-evaluate the optimum at this k (default: design.json; 0 = no)")
-    o.add_argument("--boundary", default="cantilever", choices=["cantilever", "free"])
+    o.add_argument("--segments", type=_int, default=None, help="elements per tube during the SQP (default: design.json)")
+    o.add_argument("--refine-segments", type=_int, default=None, help="re-size the optimum on this finer k (default: design.json; 0 = no)")
+    o.add_argument("--verify-segments", type=_int, default=None, help="re-evaluate the optimum at this k (default: design.json; 0 = no)")
+    o.add_argument("--boundary", default=None, choices=["cantilever", "free"], help="support of the frequency requirement (default: design.json)")
     o.add_argument("--fix-geometry", action="store_true", help="size the members only (aperture and angle at their baseline)")
     o.add_argument("--materials", "--material", dest="materials", default=None, metavar="A,B,...|all-suitable",
-                   help="tube materials to try (one min-mass per material, the lightest wins; default M55J/954-6); all-suitable: "
-                        "the materials.csv rows with E, density and Poisson's ratio that pass the thermal filter")
+                   help="tube materials to try (one min-mass per material, the lightest wins; default: tsdtm_drake/data/defaults.json's); "
+                        "all-suitable: the materials.csv rows with E, density and Poisson's ratio that pass the thermal filter")
     o.add_argument("--no-recording", action="store_true", help="with -o: write the optimum's SDF but not its mode recording (HTML)")
     o.add_argument("--json", action="store_true", help="one JSON object on stdout")
     o.add_argument("-o", "--output", default=None, help="output directory")

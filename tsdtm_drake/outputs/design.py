@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from tsdtm_drake.outputs.io import ensure_dir, save_figure, write_csv, write_json, write_text
@@ -22,25 +23,39 @@ def table_markdown(rows: list[dict]) -> str:
     return head + body
 
 
-def convergence_figure(history: list[dict], path: Path) -> Path:
+def convergence_figure(history: list[dict], path: Path, f_min: float | None = None, title: str | None = None) -> Path:
+    """Mass and f1 per model evaluation of the SQP stages in `history`, the requirement f_min as a line, a dashed line where a
+    stage on a finer model starts."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
     ev = [h["eval"] for h in history]
-    ax[0].plot(ev, [h["mass_kg"] for h in history], "-o", ms=3)
+    ax[0].plot(ev, [h["mass_kg"] for h in history], "-o", ms=3, label="mass of the evaluated design")
     ax[0].set_ylabel("mass (kg)")
-    ax[1].plot(ev, [h["f1_hz"] for h in history], "-o", ms=3)
+    ax[1].plot(ev, [h["f1_hz"] for h in history], "-o", ms=3, color="C1", label="f1 on the model of the stage")
+    if f_min is not None:
+        ax[1].axhline(f_min, color="C3", ls=":", lw=1.2, label=f"required f_min = {f_min:g} Hz")
     ax[1].set_ylabel("f1 (Hz)")
     ax[1].set_xlabel("model evaluation")
+    marked = False
     for h0, h1 in zip(history, history[1:], strict=False):  # a stage on a finer model (f1 there drops): mark where it starts
         if h1.get("segments") != h0.get("segments"):
             for a in ax:
-                a.axvline(h1["eval"] - 0.5, color="0.5", ls="--", lw=0.8)
+                a.axvline(h1["eval"] - 0.5, color="0.5", ls="--", lw=0.8,
+                          label=None if marked or a is ax[0] else "start of a stage on a finer model")
+            marked = True
             ax[0].annotate(f" k = {h1['segments']} elements per tube", (h1["eval"], ax[0].get_ylim()[1]), va="top", fontsize=8)
     if history and history[0].get("segments") is not None:
         ax[0].annotate(f"k = {history[0]['segments']}", (ev[0], ax[0].get_ylim()[1]), va="top", fontsize=8)
+    for a, where in zip(ax, ("upper right", "lower right"), strict=True):  # away from the curves, which settle low / at f_min
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=7, loc=where)
+    fig.suptitle(title or "SQP convergence: mass and f1 per model evaluation", fontsize=10)
     fig.tight_layout()
-    return save_figure(fig, path)
+    try:
+        return save_figure(fig, path)
+    finally:
+        plt.close(fig)
 
 
 def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limits: dict[int, float] | None = None,
@@ -66,10 +81,13 @@ def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limi
     ax.set_ylabel("minimum mass (kg)")
     if title:
         ax.set_title(title, fontsize=9)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8, loc="lower right")
+    if ax.get_legend_handles_labels()[0]:  # beside the axes: inside, it would cover a curve
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     fig.tight_layout()
-    return save_figure(fig, path)
+    try:
+        return save_figure(fig, path)
+    finally:
+        plt.close(fig)
 
 
 def write_pareto(rows: list[dict], csv_path: str | Path, png_path: str | Path) -> list[Path]:
@@ -104,7 +122,9 @@ def write_pareto(rows: list[dict], csv_path: str | Path, png_path: str | Path) -
 
 
 def write_design_outputs(out_dir: str | Path, result: dict, rows: list[dict], history: list[dict] | None = None,
-                         pareto: dict[int, list[tuple[float, float]]] | None = None) -> list[Path]:
+                         pareto: dict[int, list[tuple[float, float]]] | None = None, f_min: float | None = None,
+                         title: str | None = None) -> list[Path]:
+    """design.json, the table (.md, .csv), the convergence figure (`f_min` drawn, `title` over it) and a Pareto figure."""
     out = ensure_dir(out_dir)
     keys = list(dict.fromkeys(k for r in rows for k in r))  # rows carry different extras (paper values, L1)
     files = [write_json(out / "design.json", result)]
@@ -112,7 +132,7 @@ def write_design_outputs(out_dir: str | Path, result: dict, rows: list[dict], hi
         files += [write_text(out / "design_table.md", table_markdown(rows)),
                   write_csv(out / "design_table.csv", [{k: r.get(k) for k in keys} for r in rows])]
     if history:
-        files.append(convergence_figure(history, out / "design_convergence.png"))
+        files.append(convergence_figure(history, out / "design_convergence.png", f_min, title))
     if pareto:
         files.append(pareto_figure(pareto, out / "design_pareto.png"))
         files.append(write_json(out / "design_pareto.json", {str(k): v for k, v in pareto.items()}))
@@ -120,9 +140,9 @@ def write_design_outputs(out_dir: str | Path, result: dict, rows: list[dict], hi
 
 
 def write_optimum_model(out_dir: str | Path, design, v, segments: int | None = None, modes: int = 3, record: bool = True) -> list[Path]:
-    """The optimum v of `design` (optimize/design.RingDesign) as SDF (per-group tube sections, k elements per tube) and a
-    Meshcat HTML of its lowest modes (mode 1 first), both from `optimize.sizing.resized_structure`."""
-    from tsdtm_drake.optimize.sizing import resized_structure
+    """The optimum v of `design` (optimize/design/model.RingDesign) as SDF (per-group tube sections, k elements per tube) and a
+    Meshcat HTML of its lowest modes (mode 1 first), both from `optimize.design.sizing.resized_structure`."""
+    from tsdtm_drake.optimize.design.sizing import resized_structure
     from tsdtm_drake.structure.sdf import structure_sdf
 
     out = ensure_dir(out_dir)
@@ -141,44 +161,48 @@ def write_optimum_model(out_dir: str | Path, design, v, segments: int | None = N
 CACHED_MATERIALS = Path(__file__).resolve().parents[2] / "docs" / "data" / "design_materials.csv"  # source tree only, not the wheel
 
 
-def report_section(out_dir: str | Path, units: int = 20, segments: int | None = None, aperture: float = 25.0, angle_deg: float = 40.0,
-                   verify_segments: int | None = None):
+def report_section(out_dir: str | Path, spec=None, segments: int | None = None, verify_segments: int | None = None):
     """The design section of `tsdtm report` (a report.Section), at a modest cost (two to three minutes of one core):
 
-    the paper's two designs through our model, and a min-mass sizing of the five member groups at a fixed geometry
-    (default 25 m / 40 deg, where the geometry-free SQP ends: both at their bounds), on the k-element model first and
-    then re-sized on the verify-k model (the `tsdtm optimize-design` route without its geometry stage). The per-material
-    table of analyses/design_materials.py is shown when the source tree has it, labelled as cached with its command.
+    the paper's two designs through our model, and a min-mass sizing of the five member groups at a fixed geometry,
+    on the k-element model first and then re-sized on the verify-k model (the `tsdtm optimize-design` route without its
+    geometry stage). The ring is `spec` (a model.mechanism.RingSpec: its units, material, aperture and deployed angle),
+    by default design.json's N at the geometry bounds' lower corner (25 m / 40 deg, where the geometry-free SQP ends).
+    The per-material table of analyses/design_materials.py is shown when the source tree has it, labelled as cached
+    with its command.
     """
-    import math
-
-    from tsdtm_drake.errors import InputError
-    from tsdtm_drake.optimize.design import RingDesign, load_design_data, paper_designs, solution_row, solve_refined
+    from tsdtm_drake.optimize.design.model import design_for_spec
+    from tsdtm_drake.optimize.design.paper import paper_designs, solution_row
+    from tsdtm_drake.optimize.design.refine import solve_refined
+    from tsdtm_drake.optimize.design.sqp import Problem
     from tsdtm_drake.outputs.report import Section
 
     out = ensure_dir(Path(out_dir) / "design")
     rows = paper_designs(segments)
-    d = RingDesign(units, segments)
-    kv = int(load_design_data()["segments"]["verify"]) if verify_segments is None else verify_segments
+    d = design_for_spec(spec, segments)
+    kv = d.config.segments.verify if verify_segments is None else verify_segments
     v0 = d.baseline()
-    v0[0], v0[1] = aperture, math.radians(angle_deg)
+    aperture, angle_deg, units = v0[0], math.degrees(v0[1]), d.units
+    f_min = d.config.requirements.f_min_hz
     sec = Section("Design optimisation", "")
-    try:
-        sol = solve_refined(d, kv, kv, v0=v0, fix_geometry=True)
+    sol = solve_refined(d, Problem(fix_geometry=True), kv, kv, v0=v0)
+    history, files = None, []
+    result = sol.as_dict()
+    if sol.infeasible:
+        summary = f"Minimum mass, N = {units} ({aperture:g} m, {angle_deg:g} deg): no design meets the requirements: {sol.message}"
+    else:
         ver = sol.verified
-        result = sol.as_dict()
         rows.append(solution_row(f"min-mass sizing (N = {units}, {aperture:g} m, {angle_deg:g} deg)", sol))
         history = sol.history
         f1v, co = ver["frequencies_hz"][0], ver.get("coarse", {})
         coarse = (f"; the k = {co['segments']} stage, its start, {co['mass_kg']:.1f} kg" if co else "")
-        summary = (f"Minimum mass with f1..f3 >= {d.data['requirements']['f_min_hz']:g} Hz, N = {units}, members sized at {aperture:g} m / "
+        summary = (f"Minimum mass with f1..f3 >= {f_min:g} Hz, N = {units}, members sized at {aperture:g} m / "
                    f"{angle_deg:g} deg on the k = {ver['sqp_segments']} model: {sol.responses.mass:.1f} kg, f1 {f1v:.4f} Hz "
-                   f"({'meets' if ver['meets_f_min'] else 'MISSES'} f_min{coarse}). SNOPT: {sol.status}, {sol.iterations} major iterations, "
-                   f"{sol.evaluations} evaluations, {sol.solve_time_s:.0f} s. Active: {', '.join(sol.active)}.")
+                   f"({'meets' if ver['meets_f_min'] else 'MISSES'} f_min{coarse}). SNOPT: {sol.solver_status}, {sol.iterations} major "
+                   f"iterations, {sol.evaluations} evaluations, {sol.solve_time_s:.0f} s. Active: {', '.join(sol.active)}.")
         files = write_optimum_model(out, d, sol.v, record=False)
-    except InputError as e:
-        result, history, files, summary = {"infeasible": str(e)}, None, [], f"Minimum mass, N = {units}: {e}"
-    files = write_design_outputs(out, result, rows, history) + files
+    title = f"SQP convergence: min-mass sizing, N = {units}, {d.mat.name}, {aperture:g} m / {angle_deg:g} deg"
+    files = write_design_outputs(out, result, rows, history, f_min=f_min, title=title) + files
     sec.summary = summary + " Paper values only beside ours (docs/design.md)."
     sec.tables.append(out / "design_table.md")
     if CACHED_MATERIALS.is_file():  # analyses/design_materials.py

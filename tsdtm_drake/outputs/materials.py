@@ -49,7 +49,7 @@ def svm_boundary_plot(rows: list[Material], path: str | Path, spec_min: float, c
     from sklearn.preprocessing import StandardScaler
     from sklearn.svm import SVC
 
-    from tsdtm_drake.optimize.materials import suitable
+    from tsdtm_drake.optimize.design.materials import suitable
 
     data = [(np.log10(m.youngs_modulus / m.density), m.cte * 1e6, suitable(m), m.name) for m in rows
             if None not in (m.youngs_modulus, m.density, m.cte)]

@@ -398,7 +398,7 @@ def section_materials(out: Path) -> Section:
     import numpy as np
 
     from tsdtm_drake.config import materials
-    from tsdtm_drake.optimize.materials import CTE_MAX, SPECIFIC_MODULUS_MIN, index_table, select
+    from tsdtm_drake.optimize.design.materials import CTE_MAX, SPECIFIC_MODULUS_MIN, index_table, select
     from tsdtm_drake.outputs.materials import ashby_plot, deformed_shape_plot, kinematic_fit_plot, svm_boundary_plot
     from tsdtm_drake.structure.thermal import ThermalModel
 
@@ -432,7 +432,7 @@ def section_materials(out: Path) -> Section:
                    svm_boundary_plot(rows, d / "svm_boundary.png", SPECIFIC_MODULUS_MIN, CTE_MAX)]
     kin = out / "deployment_unit" / "kinematics_unit0.csv"
     if kin.is_file():
-        from tsdtm_drake.optimize.kinematic_fit import fit_curve
+        from tsdtm_drake.optimize.design.kinematic_fit import fit_curve
 
         with kin.open(encoding="utf-8") as f:
             data = list(csv.DictReader(f))

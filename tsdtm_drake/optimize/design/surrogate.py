@@ -3,7 +3,8 @@
 * samples: scipy.stats.qmc Sobol points mapped into the design bounds (design.json; the wall is drawn
   between max(wall_min, od / (D/t)_max) and wall_max so every sample is manufacturable);
 * evaluation with dask.distributed: a LocalCluster on this machine by default or an existing scheduler
-  (`scheduler` address); a failed sample is recorded with its error, not fatal; a tqdm progress bar;
+  (`scheduler` address); a failed sample is recorded with its error, not fatal; progress on the active
+  progress.py reporter;
 * an sklearn MLPRegressor (tanh, standardised inputs and outputs) for f1, mass and the stowed envelope,
   its k-fold hold-out error beside a GaussianProcessRegressor's;
 * SNOPT on the network (its gradient from the weights, `MLPSurrogate.predict_grad`), then the
@@ -19,8 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tsdtm_drake import progress
 from tsdtm_drake.errors import InputError, SolveError
-from tsdtm_drake.optimize.design import N_GROUPS, VARIABLES, RingDesign, _ad_wrap, fairing_limits, load_design_data
+from tsdtm_drake.optimize.design.config import DesignConfig, load_design_config
+from tsdtm_drake.optimize.design.model import N_GROUPS, VARIABLES, RingDesign, verify
+from tsdtm_drake.optimize.design.sqp import Problem, ad_evaluator, solve
 
 OUTPUTS = ("f1_hz", "mass_kg", "stowed_diameter_m", "stowed_height_m")
 
@@ -67,7 +71,7 @@ def sample_designs(design: RingDesign, n: int, seed: int = 0, space: DesignSpace
     lo, hi = (sp_.lo, sp_.hi) if box is None else box
     u = qmc.Sobol(len(lo), scramble=True, seed=seed).random(n)
     v = lo + u * (hi - lo)
-    rmax = float(design.data["manufacturing"]["d_over_t_max"])
+    rmax = design.config.manufacturing.d_over_t_max
     for i_od, i_w in sp_.pairs:
         wmin = np.minimum(np.maximum(lo[i_w], v[:, i_od] / rmax), hi[i_w])
         v[:, i_w] = wmin + u[:, i_w] * (hi[i_w] - wmin)
@@ -79,13 +83,13 @@ def infill_box(space: DesignSpace, x: np.ndarray, radius: float) -> tuple[np.nda
     return np.maximum(space.lo, x / (1 + radius)), np.minimum(space.hi, x * (1 + radius))
 
 
-def evaluate_sample(v: np.ndarray, units: int, segments: int, spec_kw: dict | None = None, data: dict | None = None) -> dict:
+def evaluate_sample(v: np.ndarray, units: int, segments: int, spec_kw: dict | None = None, config: DesignConfig | None = None) -> dict:
     """Responses of one design on the model (a picklable task for a Dask worker); never raises."""
     try:
         from tsdtm_drake.model.mechanism import RingSpec
 
         spec = RingSpec(**{"units": units, **(spec_kw or {})})
-        d = RingDesign(units, segments, spec=spec, data=data)
+        d = RingDesign(units, segments, spec=spec, config=config)
         r = d.responses(np.asarray(v, float), with_grad=False)
         return {"ok": True, "f1_hz": float(r.freq[0]), "mass_kg": r.mass, "stowed_diameter_m": float(r.envelope[0]),
                 "stowed_height_m": float(r.envelope[1])}
@@ -98,8 +102,9 @@ def evaluate_serial(samples: np.ndarray, units: int, segments: int, **kw) -> lis
 
 
 def evaluate_dask(samples: np.ndarray, units: int, segments: int, scheduler: str | None = None, workers: int = 2,
-                  processes: bool = True, progress: bool = True, **kw) -> tuple[list[dict], dict]:
-    """Evaluate samples on a Dask cluster (LocalCluster with `workers` single-threaded workers unless `scheduler`)."""
+                  processes: bool = True, show_progress: bool = True, **kw) -> tuple[list[dict], dict]:
+    """Evaluate samples on a Dask cluster (LocalCluster with `workers` single-threaded workers unless `scheduler`); a stage of
+    the active progress reporter unless `show_progress` is False."""
     from dask.distributed import Client, LocalCluster, as_completed
 
     t0 = time.perf_counter()
@@ -116,20 +121,14 @@ def evaluate_dask(samples: np.ndarray, units: int, segments: int, scheduler: str
         futures = client.map(evaluate_sample, list(samples), units=units, segments=segments, pure=False, **kw)
         index = {f.key: i for i, f in enumerate(futures)}
         out: list[dict] = [{}] * len(futures)
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(futures), desc="design samples", unit="sample")
-        for fut in as_completed(futures):
-            try:
-                out[index[fut.key]] = fut.result()
-            except Exception as e:  # a worker died: record the sample as failed
-                out[index[fut.key]] = {"ok": False, "error": f"{type(e).__name__}: {e}"}
-            if bar is not None:
-                bar.update(1)
-        if bar is not None:
-            bar.close()
+        reporter = progress.current() if show_progress else progress.Silent()
+        with reporter.stage("design samples", total=len(futures), unit="samples") as st:
+            for fut in as_completed(futures):
+                try:
+                    out[index[fut.key]] = fut.result()
+                except Exception as e:  # a worker died: record the sample as failed
+                    out[index[fut.key]] = {"ok": False, "error": f"{type(e).__name__}: {e}"}
+                st.advance()
         n_workers = len(client.scheduler_info().get("workers", {}))
     finally:
         client.close()
@@ -157,6 +156,9 @@ class MLPSurrogate:
     @classmethod
     def fit(cls, x: np.ndarray, y: np.ndarray, hidden: tuple[int, ...] = (32, 32), seed: int = 0, max_iter: int = 2000,
             log: bool = False) -> MLPSurrogate:
+        import warnings
+
+        from sklearn.exceptions import ConvergenceWarning
         from sklearn.neural_network import MLPRegressor
 
         if log:
@@ -169,7 +171,8 @@ class MLPSurrogate:
 
         net = MLPRegressor(hidden_layer_sizes=hidden, activation="tanh", solver="lbfgs", max_iter=max_iter, alpha=1e-4, random_state=seed,
                            tol=1e-8)
-        with threadpool_limits(1):  # a small network: BLAS threads only contend (15x slower on the shared 2-core machine)
+        with threadpool_limits(1), warnings.catch_warnings():  # a small network: BLAS threads only contend (15x slower on 2 shared cores)
+            warnings.simplefilter("ignore", category=ConvergenceWarning)  # an unconverged fit is judged by its hold-out error
             net.fit((x - xm) / xs, (y - ym) / ys)
         return cls(net, xm, xs, ym, ys, log)
 
@@ -210,24 +213,25 @@ def kfold_errors(x: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0, hi
 
     pred_mlp, pred_gp = np.zeros_like(y), np.zeros_like(y)
     t_mlp = t_gp = 0.0
-    warnings.filterwarnings("ignore", category=ConvergenceWarning)  # an unconverged fit is judged by its hold-out error
-    for tr, te in KFold(folds, shuffle=True, random_state=seed).split(x):
-        t0 = time.perf_counter()
-        pred_mlp[te] = MLPSurrogate.fit(x[tr], y[tr], hidden, seed, max_iter, log).predict(x[te])
-        t1 = time.perf_counter()
-        u, w = (np.log(x), np.log(y)) if log else (x, y)
-        xm, xs = u[tr].mean(0), np.where(u[tr].std(0) > 0, u[tr].std(0), 1.0)
-        kernel = ConstantKernel() * RBF(length_scale=np.ones(x.shape[1])) + WhiteKernel(1e-4)
-        for j in range(y.shape[1]):
-            gp = GaussianProcessRegressor(kernel, normalize_y=True, random_state=seed)
-            from threadpoolctl import threadpool_limits
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=ConvergenceWarning)  # an unconverged fit is judged by its hold-out error
+        for tr, te in KFold(folds, shuffle=True, random_state=seed).split(x):
+            t0 = time.perf_counter()
+            pred_mlp[te] = MLPSurrogate.fit(x[tr], y[tr], hidden, seed, max_iter, log).predict(x[te])
+            t1 = time.perf_counter()
+            u, w = (np.log(x), np.log(y)) if log else (x, y)
+            xm, xs = u[tr].mean(0), np.where(u[tr].std(0) > 0, u[tr].std(0), 1.0)
+            kernel = ConstantKernel() * RBF(length_scale=np.ones(x.shape[1])) + WhiteKernel(1e-4)
+            for j in range(y.shape[1]):
+                gp = GaussianProcessRegressor(kernel, normalize_y=True, random_state=seed)
+                from threadpoolctl import threadpool_limits
 
-            with threadpool_limits(1):
-                gp.fit((u[tr] - xm) / xs, w[tr, j])
-            p = gp.predict((u[te] - xm) / xs)
-            pred_gp[te, j] = np.exp(p) if log else p
-        t_gp += time.perf_counter() - t1
-        t_mlp += t1 - t0
+                with threadpool_limits(1):
+                    gp.fit((u[tr] - xm) / xs, w[tr, j])
+                p = gp.predict((u[te] - xm) / xs)
+                pred_gp[te, j] = np.exp(p) if log else p
+            t_gp += time.perf_counter() - t1
+            t_mlp += t1 - t0
 
     def rel(p):
         return {name: float(np.sqrt(np.mean(((p[:, j] - y[:, j]) / y[:, j]) ** 2))) for j, name in enumerate(OUTPUTS[: y.shape[1]])}
@@ -246,11 +250,11 @@ def solve_on_surrogate(sur: MLPSurrogate, design: RingDesign, f_min: float, v0: 
     sp_ = design_space(design) if space is None else space
     lo, hi = sp_.lo, sp_.hi
     scale = np.abs(v0)
-    dia, hgt = fairing_limits(design.data)
+    dia, hgt = design.config.fairing.limits()
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(len(v0), "z")
     prog.AddBoundingBoxConstraint(lo / scale, hi / scale, z)
-    rmax = float(design.data["manufacturing"]["d_over_t_max"])
+    rmax = design.config.manufacturing.d_over_t_max
     for i_od, i_w in sp_.pairs:
         prog.AddLinearConstraint(np.array([[scale[i_od], -rmax * scale[i_w]]]), [-np.inf], [0.0], [z[i_od], z[i_w]])
     m_ref = float(sur.predict(v0)[0, 1])
@@ -265,8 +269,8 @@ def solve_on_surrogate(sur: MLPSurrogate, design: RingDesign, f_min: float, v0: 
         jac = np.vstack([j[0] / f_min, -j[2] / dia, -j[3] / hgt]) * scale[None, :]
         return g, jac
 
-    prog.AddCost(_ad_wrap(cost), z)
-    prog.AddConstraint(_ad_wrap(con), np.zeros(3), np.full(3, np.inf), z)
+    prog.AddCost(ad_evaluator(cost), z)
+    prog.AddConstraint(ad_evaluator(con), np.zeros(3), np.full(3, np.inf), z)
     prog.SetInitialGuess(z, np.clip(v0, lo, hi) / scale)
     t0 = time.perf_counter()
     result, its = solve_counted(prog)
@@ -277,42 +281,42 @@ def solve_on_surrogate(sur: MLPSurrogate, design: RingDesign, f_min: float, v0: 
 
 
 def run(units: int, f_min: float | None = None, samples: int | None = None, scheduler: str | None = None, segments: int | None = None,
-        verify_segments: int | None = None, progress: bool = True, workers: int = 2, compare: bool = True, space: str | None = None) -> dict:
+        verify_segments: int | None = None, show_progress: bool = True, workers: int = 2, compare: bool = True, space: str | None = None,
+        config: DesignConfig | None = None) -> dict:
     """The whole surrogate route for one N; returns the result JSON, table rows and the sample history.
 
     `space` 'full' (12 variables) or 'tied' (aperture, angle, one section for every group; default design.json)."""
-    from tsdtm_drake.optimize.design import solve
-
-    data = load_design_data()
-    sg = data["surrogate"]
-    n = int(sg["samples"]) if samples is None else samples
-    f_req = float(data["requirements"]["f_min_hz"]) if f_min is None else float(f_min)
-    design = RingDesign(units, segments, data=data)
-    dspace = design_space(design, sg.get("space", "full") if space is None else space)
-    x = sample_designs(design, n, int(sg["seed"]), dspace)
+    cfg = load_design_config() if config is None else config
+    sg = cfg.surrogate
+    n = sg.samples if samples is None else samples
+    f_req = cfg.requirements.f_min_hz if f_min is None else float(f_min)
+    design = RingDesign(units, segments, config=cfg)
+    dspace = design_space(design, sg.space if space is None else space)
+    x = sample_designs(design, n, sg.seed, dspace)
     t0 = time.perf_counter()
-    res, dask_info = evaluate_dask(dspace.expand(x), units, design.segments, scheduler=scheduler, workers=workers, progress=progress)
+    res, dask_info = evaluate_dask(dspace.expand(x), units, design.segments, scheduler=scheduler, workers=workers, show_progress=show_progress,
+                                   config=cfg)
     sample_s = time.perf_counter() - t0
     ok = np.array([r.get("ok", False) for r in res])
     if ok.sum() < 8:
         raise SolveError(f"only {int(ok.sum())} of {n} samples evaluated; first error: {next(r['error'] for r in res if not r.get('ok'))}")
     y = np.array([[r[k] for k in OUTPUTS] for r, good in zip(res, ok, strict=True) if good])
     xs = x[ok]
-    hidden = tuple(int(h) for h in sg["hidden_layers"])
-    log = bool(sg.get("log", True))
-    cv = kfold_errors(xs, y, int(sg["folds"]), int(sg["seed"]), hidden, log=log)
+    hidden = sg.hidden_layers
+    log = sg.log
+    cv = kfold_errors(xs, y, sg.folds, sg.seed, hidden, log=log)
     t1 = time.perf_counter()
-    sur = MLPSurrogate.fit(xs, y, hidden, int(sg["seed"]), log=log)
+    sur = MLPSurrogate.fit(xs, y, hidden, sg.seed, log=log)
     train_s = time.perf_counter() - t1
-    dia, hgt = fairing_limits(data)
+    dia, hgt = cfg.fairing.limits()
     feasible = (y[:, 0] >= f_req) & (y[:, 2] <= dia) & (y[:, 3] <= hgt)
     x0 = xs[np.argmin(np.where(feasible, y[:, 1], np.inf))] if feasible.any() else xs[np.argmax(y[:, 0])]
     # Infill (a trust-region-like refinement): the global sample leaves the network least accurate where the optimum
     # sits, at the corner of thin tubes. Each round adds the model at the surrogate optimum and a small Sobol batch in a
     # box around it, refits, and re-solves with the requirement q on the network scaled by f_min / f_model of the last
     # round, until the model's f1 at the surrogate optimum lies in [f_min, f_min (1 + band)].
-    rounds, batch = int(sg.get("infill_rounds", 0)), int(sg.get("infill_batch", 8))
-    radius, band = float(sg.get("infill_radius", 0.15)), float(data["segments"].get("verify_overshoot", 5e-3))
+    rounds, batch = sg.infill_rounds, sg.infill_batch
+    radius, band = sg.infill_radius, cfg.segments.verify_overshoot
     q, infill, kept = f_req, [], []
     x_opt, sinfo = solve_on_surrogate(sur, design, q, x0, dspace)
     t_infill = 0.0
@@ -328,14 +332,15 @@ def run(units: int, f_min: float | None = None, samples: int | None = None, sche
         if f_req * (1 - 1e-6) <= f_model <= f_req * (1 + band) or rnd == rounds:
             break
         t3 = time.perf_counter()
-        xb = np.vstack([x_opt[None, :], sample_designs(design, max(4, batch - 1), int(sg["seed"]) + 1 + rnd, dspace,
+        xb = np.vstack([x_opt[None, :], sample_designs(design, max(4, batch - 1), sg.seed + 1 + rnd, dspace,
                                                         infill_box(dspace, x_opt, radius))])
-        resb, _ = evaluate_dask(dspace.expand(xb), units, design.segments, scheduler=scheduler, workers=workers, progress=False)
+        resb, _ = evaluate_dask(dspace.expand(xb), units, design.segments, scheduler=scheduler, workers=workers, show_progress=False,
+                               config=cfg)
         okb = np.array([r.get("ok", False) for r in resb])
         xs = np.vstack([xs, xb[okb]])
         y = np.vstack([y, np.array([[r[k] for k in OUTPUTS] for r, good in zip(resb, okb, strict=True) if good])])
         res, x = res + resb, np.vstack([x, xb])
-        sur = MLPSurrogate.fit(xs, y, hidden, int(sg["seed"]), log=log)
+        sur = MLPSurrogate.fit(xs, y, hidden, sg.seed, log=log)
         q = float(np.clip(q * f_req / f_model, 0.5 * f_req, 2 * f_req))
         x_opt, sinfo = solve_on_surrogate(sur, design, q, x_opt, dspace)
         t_infill += time.perf_counter() - t3
@@ -349,15 +354,10 @@ def run(units: int, f_min: float | None = None, samples: int | None = None, sche
     t2 = time.perf_counter()
     model_opt: dict = {}
     if compare:  # the same problem by SQP on the model
-        try:
-            model_opt = solve(RingDesign(units, segments, data=data), f_min=f_req).as_dict()
-        except InputError as e:
-            model_opt = {"infeasible": str(e)}
+        model_opt = solve(RingDesign(units, segments, config=cfg), Problem(f_min=f_req)).as_dict()
     model_s = time.perf_counter() - t2
     verified = {}
     if verify_segments:
-        from tsdtm_drake.optimize.design import verify
-
         verified = verify(design, v_opt, verify_segments)
     design_out = {name: float(val) for name, val in zip(VARIABLES, v_opt, strict=True)}
     design_out["deployed_angle_deg"] = math.degrees(design_out.pop("deployed_angle_rad"))
@@ -375,9 +375,9 @@ def run(units: int, f_min: float | None = None, samples: int | None = None, sche
               "model_sqp_time_s": model_s, "infill": infill, "infill_time_s": t_infill, "samples_total": int(len(x)),
               "relative_error_before_infill": infill[0]["relative_error"],
               "verified": verified}
-    from tsdtm_drake.optimize.design import paper_designs
+    from tsdtm_drake.optimize.design.paper import paper_designs
 
-    rows = paper_designs(segments) + [{"design": "surrogate optimum (on the model)", "aperture_m": float(v_opt[0]), "units": units,
+    rows = paper_designs(segments, cfg) + [{"design": "surrogate optimum (on the model)", "aperture_m": float(v_opt[0]), "units": units,
                                        "deployed_angle_deg": math.degrees(v_opt[1]), "frequency_hz": f_model, "mass_kg": r_model.mass,
                                        "stowed_diameter_m": float(r_model.envelope[0]), "stowed_height_m": float(r_model.envelope[1]),
                                        "deployed_height_m": float(r_model.envelope[2]), "paper_frequency_hz": None}]

@@ -1,0 +1,399 @@
+"""The design model of the ring: design vector, responses of one design and their exact or differenced gradients.
+
+Design vector v = [D (m), deployed angle (rad), od_1, wall_1, ..., od_5, wall_5] for the sized member groups
+(optimize/design/sizing.py: main scissors, chords, side scissors, supporting links, posts); the number of units N is
+fixed per design model. Responses of one design (`RingDesign.responses`):
+
+* the lowest elastic frequencies (cantilever at the spacecraft post by default, free-free on request); sizing
+  derivatives exact (eigenvalue sensitivities on the affine K, M), geometry derivatives by central differences of a
+  rebuilt model (step GEOMETRY_STEP, relative);
+* total mass (sizing: exact; geometry: central differences);
+* stowed diameter and height, deployed height (model/envelope.py; geometry only);
+* per group Euler and local shell buckling margins under the load case of design.json, with the member forces
+  linearised (value and adjoint Jacobian) at `update_loads`' point (the SQP's fixed point, optimize/design/sqp.py).
+
+The constraints g(v) >= 0 of every problem (`constraint_values`) are scaled to O(1). Requirements, bounds and the
+fairing are data (design.json through optimize/design/config.py); see docs/design.md.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.sparse.linalg as sla
+
+from tsdtm_drake.config import Material
+from tsdtm_drake.model.envelope import envelope
+from tsdtm_drake.model.mechanism import Mechanism, RingSpec
+from tsdtm_drake.optimize.design.config import DesignConfig, load_design_config
+from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS, AffineStructure, GroupSizing, affine_structure, eigen, geometry_sensitivity, tube_section
+from tsdtm_drake.structure.elements import build_structure
+
+GEOMETRY_STEP = 1e-3  # relative central-difference step of D and the deployed angle
+N_GROUPS = len(SIZED_GROUPS)
+VARIABLES = ("aperture_m", "deployed_angle_rad") + tuple(f"{g}_{p}" for g in SIZED_GROUPS for p in ("od_m", "wall_m"))
+
+
+# ---- buckling -------------------------------------------------------------------------------
+def shell_knockdown(radius: np.ndarray, wall: np.ndarray) -> np.ndarray:
+    """NASA SP-8007 knock-down of axially compressed thin cylinders."""
+    return 1.0 - 0.901 * (1.0 - np.exp(-np.sqrt(radius / wall) / 16.0))
+
+
+def buckling_loads(od: np.ndarray, wall: np.ndarray, length: np.ndarray, mat: Material, k_eff: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Euler critical load, local shell critical load) in N per group, pin-ended tubes."""
+    a, i, _, _ = tube_section(od, wall)
+    euler = math.pi**2 * mat.youngs_modulus * i / (k_eff * length) ** 2
+    r = (od - wall) / 2  # mid-surface radius
+    sigma = shell_knockdown(r, wall) * mat.youngs_modulus * wall / (r * math.sqrt(3 * (1 - mat.poisson_ratio**2)))
+    return euler, sigma * a
+
+
+# ---- one geometry --------------------------------------------------------------------------
+@dataclass
+class Geometry:
+    aperture: float
+    angle: float  # rad
+    model: AffineStructure
+    stowed_diameter: float
+    stowed_height: float
+    deployed_height: float
+    deployed_diameter: float
+    build_s: float
+
+
+@dataclass
+class Responses:
+    """Values and Jacobians (rows: responses, columns: VARIABLES) of one design."""
+
+    v: np.ndarray
+    mass: float
+    d_mass: np.ndarray
+    freq: np.ndarray  # Hz, lowest modes
+    d_freq: np.ndarray
+    envelope: np.ndarray  # stowed diameter, stowed height, deployed height (m)
+    d_envelope: np.ndarray
+    euler_margin: np.ndarray  # P_cr / (factor P) - 1 per group
+    d_euler: np.ndarray
+    shell_margin: np.ndarray
+    d_shell: np.ndarray
+    clusters: list[list[int]] = field(default_factory=list)
+
+
+class RingDesign:
+    """The design model of an N-unit ring: geometry cache, responses and their gradients."""
+
+    def __init__(self, units: int, segments: int | None = None, boundary: str | None = None, material_name: str | None = None,
+                 config: DesignConfig | None = None, spec: RingSpec | None = None) -> None:
+        """N-unit ring; None: design.json's elements per tube (segments.optimise) and boundary, defaults.json's material; `spec`
+        (a report's design) gives the units, material and baseline geometry itself."""
+        self.config = load_design_config() if config is None else config
+        self.segments = self.config.segments.optimise if segments is None else segments
+        self.boundary = self.config.requirements.boundary if boundary is None else boundary
+        self.units = units
+        if spec is None:
+            spec = RingSpec(units=units) if material_name is None else RingSpec(units=units, material=material_name)
+        self.spec = spec
+        self.mat = self.spec.material
+        self.n_modes = self.config.requirements.modes_constrained
+        self._geo: dict[tuple[float, float], Geometry] = {}
+        # design compression per group (N), linearised at _force_at by update_loads (value, Jacobian wrt v)
+        self.member_force = np.zeros(N_GROUPS)
+        self._force_jac = np.zeros((N_GROUPS, len(VARIABLES)))
+        self._force_at: np.ndarray | None = None
+        self.evaluations = 0
+        self.rebuilds = 0
+        # geometry derivative of the frequencies: "pencil" (eigenvalue sensitivity on central differences of G, k and M: no
+        # eigensolves at the neighbours) or "eigen-fd" (central differences of the eigenvalues; the check)
+        self.geometry_method = "pencil"
+
+    # ---- variables ----
+    def baseline(self) -> np.ndarray:
+        mech = Mechanism(self.spec)
+        return np.r_[self.spec.aperture, math.radians(self.spec.deployed_angle_deg),
+                     GroupSizing.uniform(mech.sec.outer_diameter, mech.sec.wall, self.mat).x]
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        b, mf = self.config.bounds, self.config.manufacturing
+        dmin = max(b.aperture_m[0], self.config.requirements.aperture_min_m)
+        lo = np.r_[dmin, math.radians(b.deployed_angle_deg[0]), np.tile([b.outer_diameter_m[0], b.wall_m[0]], N_GROUPS)]
+        hi = np.r_[b.aperture_m[1], math.radians(b.deployed_angle_deg[1]), np.tile([b.outer_diameter_m[1], b.wall_m[1]], N_GROUPS)]
+        lo[3::2] = np.maximum(lo[3::2], mf.wall_min_m)
+        lo[2::2] = np.maximum(lo[2::2], mf.outer_diameter_min_m)
+        return lo, hi
+
+    def sizing(self, v: np.ndarray) -> GroupSizing:
+        return GroupSizing(np.asarray(v[2::2], float), np.asarray(v[3::2], float), self.mat)
+
+    # ---- geometry ----
+    def geometry(self, aperture: float, angle: float, segments: int | None = None) -> Geometry:
+        key = (round(float(aperture), 12), round(float(angle), 12))
+        k = self.segments if segments is None else segments
+        if segments is None and key in self._geo:
+            return self._geo[key]
+        t0 = time.perf_counter()
+        spec = replace(self.spec, aperture=float(aperture), deployed_angle=float(angle))
+        mech = Mechanism(spec)
+        am = affine_structure(build_structure(mech, k, self.boundary))
+        sto, dep = envelope(mech, 0.0), envelope(mech, 1.0)
+        g = Geometry(float(aperture), float(angle), am, sto.diameter, sto.height, dep.height, dep.diameter, time.perf_counter() - t0)
+        self.rebuilds += 1
+        if segments is None:
+            if len(self._geo) > 64:
+                self._geo.clear()
+            self._geo[key] = g
+        return g
+
+    # ---- loads ----
+    def member_forces(self, v: np.ndarray, segments: int | None = None, with_grad: bool = False, geometry_grad: bool = True):
+        """Largest axial compression per group (N): inertial design load on the cantilevered ring plus the deployment loads.
+
+        With `with_grad`, also d(force)/dv (groups x VARIABLES): the sizing columns exact by the adjoint of K u = M r a at
+        each group's largest member (f_s = k_s G_s u: df_s/dc_K = B_s G_s u - B^T((G w)(G u)), df_s/dc_M,j = w^T M_j r a with
+        K w = k_s G_s^T), the geometry columns (unless `geometry_grad` is False: left zero) by central differences of the same
+        members on the neighbouring models. The max over members is not smooth; the gradient is that of the member that is the
+        largest at v.
+        """
+        geo = self.geometry(v[0], v[1], segments)
+        am = self._load_model(v, geo)
+        out, pick, jac = self._forces_on(am, v, with_grad)
+        lc = self.config.load_case
+        out = out + lc.peak_cable_tension_N + lc.lock_up_shock_N
+        if not with_grad:
+            return out
+        for j in (0, 1) if geometry_grad else ():  # the geometry moves the bodies, not the spring order: the same members at v +- h
+            h = GEOMETRY_STEP * max(abs(v[j]), 1e-3)
+            vals = []
+            for s_ in (1.0, -1.0):
+                w = np.array(v, float)
+                w[j] += s_ * h
+                vals.append(self._forces_on(self._load_model(w, self.geometry(w[0], w[1], segments)), w, False, pick)[0])
+            jac[:, j] = (vals[0] - vals[1]) / (2 * h)
+        return out, jac
+
+    def _load_model(self, v: np.ndarray, geo: Geometry) -> AffineStructure:
+        if self.boundary == "cantilever":
+            return geo.model
+        # the load case is defined on the cantilevered ring
+        spec = replace(self.spec, aperture=float(v[0]), deployed_angle=float(v[1]))
+        return affine_structure(build_structure(Mechanism(spec), geo.model.structure.segments_per_tube, "cantilever"))
+
+    def _forces_on(self, am: AffineStructure, v: np.ndarray, with_grad: bool, pick: list | None = None):
+        """(|inertial force| per group, the (direction, spring) taken per group, d/dv or None); `pick` fixes the members."""
+        sz = self.sizing(v)
+        ck, cm, dck, dcm = sz.constants()
+        k, m = am.stiffness(ck), am.mass(cm)
+        lu = sla.splu(k.tocsc())
+        a = self.config.load_case.design_acceleration_m_s2
+        kvec = am.k0 + am.B @ ck
+        rhs, us, forces = [], [], []
+        for d in range(3):
+            r = np.zeros(am.n_dof)
+            r[3 + d::6] = 1.0  # rigid translation of every body origin
+            rhs.append(r * a)
+            us.append(lu.solve(m @ (r * a)))
+            forces.append(kvec * (am.G @ us[-1]))
+        out, chosen = np.zeros(N_GROUPS), []
+        for gi, g in enumerate(SIZED_GROUPS):
+            idx = am.beam_axial[g]
+            if pick is not None:
+                d, s_ = pick[gi]
+            elif idx.size:
+                d, s_ = max(((d, int(idx[np.argmax(np.abs(forces[d][idx]))])) for d in range(3)), key=lambda t: abs(forces[t[0]][t[1]]))
+            else:
+                d, s_ = -1, -1
+            chosen.append((d, s_))
+            out[gi] = abs(float(forces[d][s_])) if s_ >= 0 else 0.0
+        if not with_grad:
+            return out, chosen, None
+        jac = np.zeros((N_GROUPS, len(v)))
+        gu = [am.G @ u for u in us]
+        for gi, (d, s_) in enumerate(chosen):
+            if s_ < 0:
+                continue
+            sign = math.copysign(1.0, float(forces[d][s_]))
+            gs = am.G[s_].toarray().ravel()
+            w = lu.solve(kvec[s_] * gs)  # K symmetric: the adjoint of f_s
+            gw = am.G @ w
+            dk = am.B[s_].toarray().ravel() * gu[d][s_] - am.B.T @ (gw * gu[d])
+            dmj = np.array([w @ (mj @ rhs[d]) for mj in am.Mj])
+            jac[gi, 2:] = sign * (dk @ dck + dmj @ dcm)
+        return out, chosen, jac
+
+    def update_loads(self, v: np.ndarray, geometry_grad: bool = True) -> float:
+        """Linearise the member forces at design v (value and Jacobian); returns the largest relative error of the previous
+        linearisation at v (the error of the forces the last SQP enforced; inf at the first call)."""
+        new, jac = self.member_forces(v, with_grad=True, geometry_grad=geometry_grad)
+        err = float("inf")
+        if self._force_at is not None:
+            err = float(np.max(np.abs(new - self.design_forces(v)[0]) / np.maximum(new, 1e-12)))
+        self.member_force, self._force_jac, self._force_at = new, jac, np.array(v, float)
+        return err
+
+    def design_forces(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The member forces the buckling margins use at v (the linearisation of update_loads) and their Jacobian."""
+        if self._force_at is None:
+            return self.member_force, np.zeros((N_GROUPS, len(v)))
+        f = self.member_force + self._force_jac @ (np.asarray(v, float) - self._force_at)
+        return f, self._force_jac
+
+    # ---- responses ----
+    def _at_geometry(self, geo: Geometry, sz: GroupSizing, with_grad: bool):
+        e = eigen(geo.model, sz, self.n_modes)
+        _, cm, _, dcm = sz.constants()
+        rho_a = cm[0::2]
+        mass = geo.model.total_mass(rho_a)
+        d_mass = (geo.model.group_length @ dcm[0::2]) if with_grad else None
+        return e, mass, d_mass
+
+    def _buckling(self, v: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        b = self.config.buckling
+        od, wall = np.asarray(v[2::2], float), np.asarray(v[3::2], float)
+        pe, ps = buckling_loads(od, wall, lengths, self.mat, b.effective_length_factor)
+        p = np.maximum(self.design_forces(v)[0], 1e-9) * b.factor
+        return pe / p - 1.0, ps / p - 1.0
+
+    def responses(self, v: np.ndarray, with_grad: bool = True, geometry_grad: bool = True) -> Responses:
+        """Responses of design v; `geometry_grad=False` leaves the D and angle columns zero (fixed geometry: no rebuilds)."""
+        v = np.asarray(v, float)
+        self.evaluations += 1
+        sz = self.sizing(v)
+        geo = self.geometry(v[0], v[1])
+        e, mass, d_mass_s = self._at_geometry(geo, sz, with_grad)
+        env = np.array([geo.stowed_diameter, geo.stowed_height, geo.deployed_height])
+        lengths = geo.model.group_max_length
+        eu, sh = self._buckling(v, lengths)
+        nv = len(v)
+        r = Responses(v, mass, np.zeros(nv), e.frequencies_hz, np.zeros((self.n_modes, nv)), env, np.zeros((3, nv)),
+                      eu, np.zeros((N_GROUPS, nv)), sh, np.zeros((N_GROUPS, nv)), e.clusters)
+        if not with_grad:
+            return r
+        r.d_mass[2:] = d_mass_s
+        r.d_freq[:, 2:] = e.frequency_grad
+        ck, cm, _, _ = sz.constants()
+        for j in (0, 1) if geometry_grad else ():  # geometry: central differences of rebuilt models
+            h = GEOMETRY_STEP * max(abs(v[j]), 1e-3)
+            vals = []
+            for s in (1.0, -1.0):
+                w = v.copy()
+                w[j] += s * h
+                g2 = self.geometry(w[0], w[1])
+                if self.geometry_method == "eigen-fd":
+                    e2, m2, _ = self._at_geometry(g2, sz, False)
+                    f2 = e2.frequencies_hz
+                else:  # the models only: no eigensolve at the neighbours (sizing.geometry_sensitivity)
+                    m2, f2 = g2.model.total_mass(cm[0::2]), g2.model
+                eu2, sh2 = self._buckling(w, g2.model.group_max_length)
+                vals.append((f2, m2, np.array([g2.stowed_diameter, g2.stowed_height, g2.deployed_height]), eu2, sh2))
+            (fp, mp, ep, eup, shp), (fm, mm, em, eum, shm) = vals
+            if self.geometry_method == "eigen-fd":
+                r.d_freq[:, j] = (fp - fm) / (2 * h)
+            else:
+                dlam = geometry_sensitivity(e, geo.model, fp, fm, h, ck, cm)
+                r.d_freq[:, j] = dlam / (8 * math.pi**2 * np.maximum(e.frequencies_hz, 1e-300))
+            r.d_mass[j] = (mp - mm) / (2 * h)
+            r.d_envelope[:, j] = (ep - em) / (2 * h)
+            r.d_euler[:, j] = (eup - eum) / (2 * h)
+            r.d_shell[:, j] = (shp - shm) / (2 * h)
+        # buckling margins in the sizing variables: analytic
+        b = self.config.buckling
+        od, wall = np.asarray(v[2::2], float), np.asarray(v[3::2], float)
+        force, dforce = self.design_forces(v)
+        p = np.maximum(force, 1e-9) * b.factor
+        a, i, da, di = tube_section(od, wall)
+        ke = b.effective_length_factor
+        ce = math.pi**2 * self.mat.youngs_modulus / (ke * lengths) ** 2
+        rm = (od - wall) / 2
+        c3 = self.mat.youngs_modulus / math.sqrt(3 * (1 - self.mat.poisson_ratio**2))
+        gam = shell_knockdown(rm, wall)
+        # d gamma: gamma = 1 - 0.901 (1 - exp(-s/16)), s = sqrt(rm / wall)
+        s_ = np.sqrt(rm / wall)
+        dg_ds = -0.901 * np.exp(-s_ / 16) / 16
+        ds_drm, ds_dw = 0.5 / (s_ * wall), -0.5 * rm / (s_ * wall**2)
+        drm = np.array([0.5, -0.5])  # d rm / d(od, wall)
+        for gi in range(N_GROUPS):
+            col = slice(2 + 2 * gi, 4 + 2 * gi)
+            r.d_euler[gi, col] = ce[gi] * di[gi] / p[gi]
+            dgam = dg_ds[gi] * (ds_drm[gi] * drm + np.array([0.0, ds_dw[gi]]))
+            dps = (dgam * c3 * wall[gi] / rm[gi] * a[gi] + gam[gi] * c3 * a[gi] * (np.array([0.0, 1.0]) / rm[gi] - wall[gi] * drm / rm[gi] ** 2)
+                   + gam[gi] * c3 * wall[gi] / rm[gi] * da[gi])
+            r.d_shell[gi, col] = dps / p[gi]
+        # the member forces move with the sizing (design_forces): d(P_cr / P) = dP_cr / P - (P_cr / P) dP / P
+        dlogp = np.where(force > 1e-9, 1.0, 0.0)[:, None] * dforce[:, 2:] / np.maximum(force, 1e-9)[:, None]
+        r.d_euler[:, 2:] -= (eu + 1.0)[:, None] * dlogp
+        r.d_shell[:, 2:] -= (sh + 1.0)[:, None] * dlogp
+        return r
+
+
+def design_for_spec(spec: RingSpec | None = None, segments: int | None = None, config: DesignConfig | None = None) -> RingDesign:
+    """The design model of a given ring (a report's RingSpec: units, material, aperture, deployed angle), with the aperture and
+    angle bounds (and the aperture requirement) widened to contain its geometry; None: design.json's N (defaults.units) at the
+    bounds' lower corner, where the geometry-free min-mass SQP ends (both at their bounds)."""
+    cfg = load_design_config() if config is None else config
+    b = cfg.bounds
+    if spec is None:
+        a_lo = max(b.aperture_m[0], cfg.requirements.aperture_min_m)
+        spec = RingSpec(units=cfg.defaults.units, aperture=a_lo, deployed_angle=math.radians(b.deployed_angle_deg[0]))
+    ang = spec.deployed_angle_deg
+    cfg = cfg.with_(bounds={"aperture_m": (min(b.aperture_m[0], spec.aperture), max(b.aperture_m[1], spec.aperture)),
+                            "deployed_angle_deg": (min(b.deployed_angle_deg[0], ang), max(b.deployed_angle_deg[1], ang))},
+                    requirements={"aperture_min_m": min(cfg.requirements.aperture_min_m, spec.aperture)})
+    return RingDesign(spec.units, segments, config=cfg, spec=spec)
+
+
+# ---- constraints -------------------------------------------------------------------------------
+FAIRING_CONSTRAINTS = ("stowed diameter <= fairing", "stowed height <= fairing")
+
+
+def constraint_names(design: RingDesign) -> list[str]:
+    """Names of `constraint_values`' rows."""
+    return ([f"f{i + 1} >= f_min" for i in range(design.n_modes)] + list(FAIRING_CONSTRAINTS)
+            + [f"Euler buckling {g}" for g in SIZED_GROUPS] + [f"shell buckling {g}" for g in SIZED_GROUPS])
+
+
+def constraint_values(design: RingDesign, r: Responses, f_min: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """g(v) >= 0 and its Jacobian wrt v, scaled to O(1); f_min may be one value per constrained mode."""
+    f_min = np.broadcast_to(np.asarray(f_min, float), r.freq.shape)
+    dia, hgt = design.config.fairing.limits()
+    g = np.r_[r.freq / f_min - 1.0, 1.0 - r.envelope[0] / dia, 1.0 - r.envelope[1] / hgt, r.euler_margin, r.shell_margin]
+    jac = np.vstack([r.d_freq / f_min[:, None], -r.d_envelope[0] / dia, -r.d_envelope[1] / hgt, r.d_euler, r.d_shell])
+    return g, jac
+
+
+def fairing_misfit(design: RingDesign, aperture: float, angle: float) -> list[str]:
+    """What of the stowed bundle exceeds the fairing at this geometry (the envelope does not depend on the sizing)."""
+    geo, (dia, hgt) = design.geometry(aperture, angle), design.config.fairing.limits()
+    return [f"stowed {what} {x:.2f} m > fairing {lim:g} m"
+            for what, x, lim in (("diameter", geo.stowed_diameter, dia), ("height", geo.stowed_height, hgt)) if x > lim]
+
+
+def stowed_envelope(spec: RingSpec) -> tuple[float, float]:
+    """(diameter, height) of the stowed bundle of `spec` (m)."""
+    e = envelope(Mechanism(spec), 0.0)
+    return float(e.diameter), float(e.height)
+
+
+def smallest_fitting_units(design: RingDesign, aperture: float, angle: float) -> int | None:
+    """The smallest N (3 .. design.json bounds.units' upper end) whose stowed bundle fits the fairing at this geometry, or None.
+
+    At the geometry bounds' lower corner (smallest aperture and deployed angle) a ring stows smallest: the stowed height
+    grows with the aperture (every length scales with D) and, measured for N = 6 .. 30, with the deployed angle; the
+    stowed diameter does not depend on N (3.37 m at 25 m / 40 deg)."""
+    dia, hgt = design.config.fairing.limits()
+    for n in range(3, design.config.bounds.units[1] + 1):
+        d, h = stowed_envelope(replace(design.spec, units=n, aperture=float(aperture), deployed_angle=float(angle)))
+        if d <= dia and h <= hgt:
+            return n
+    return None
+
+
+def verify(design: RingDesign, v: np.ndarray, segments: int) -> dict:
+    """f1.. and mass of design v on a rebuilt model with `segments` elements per tube."""
+    t0 = time.perf_counter()
+    geo = design.geometry(v[0], v[1], segments)
+    e = eigen(geo.model, design.sizing(v), design.n_modes)
+    return {"segments": segments, "frequencies_hz": e.frequencies_hz.tolist(), "n_dof": geo.model.n_dof,
+            "mass_kg": geo.model.total_mass(design.sizing(v).constants()[1][0::2]), "time_s": time.perf_counter() - t0}

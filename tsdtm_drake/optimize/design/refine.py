@@ -1,0 +1,302 @@
+"""Verification and refinement: an SQP optimum on the coarse model made to meet f_min on the converged (fine) model.
+
+Min-mass is solved on a coarse model (k elements per tube) with the geometry free, then the members are re-sized on
+the fine model itself (`solve_refined`, the default route); `correct_to_verified` instead repeats the coarse SQP with
+a raised requirement q until its optimum meets f_min on the fine model (max-aperture, and min-mass with refine = 0).
+q is the root of a function that costs an SQP per value; `brent_step` gives the next q of Brent's method
+(scipy.optimize.brentq) once the root is bracketed. See docs/design.md, *Elements per tube*.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import brentq
+
+from tsdtm_drake.optimize.design.model import RingDesign, constraint_values, verify
+from tsdtm_drake.optimize.design.sqp import FEASIBLE_TOL, Problem, Solution, mark_infeasible, outcome, solve
+
+F_RTOL = 1e-9  # f1 >= f_min (1 - F_RTOL) meets f_min: the eigensolver's relative accuracy
+LOG_Q_TOL = 1e-5  # a requirement step below this (in log q) ends the correction
+
+
+def brent_step(known: dict[float, float], a: float, b: float, xtol: float = LOG_Q_TOL) -> float | None:
+    """The next abscissa at which Brent's method (scipy.optimize.brentq) on [a, b] evaluates f, given the values it has
+    had (`known`: x -> f(x), with f(a) and f(b) of opposite signs); None when it has converged on them.
+
+    brentq is deterministic: re-run on the known values it retraces its earlier steps exactly and reaches its first
+    new abscissa, where the stand-in function answers 0; brentq takes that for a root and returns it at once. So each
+    call costs no evaluation of f, and the sequence of calls is brentq's own (bisection safeguard included)."""
+    x = float(brentq(lambda t: known.get(t, 0.0), a, b, xtol=xtol))
+    return None if x in known else x
+
+
+def extrapolate(points: list[tuple[float, float]]) -> float:
+    """Before a bracket: the zero of the line through the last two (x, f) points (slope clipped to [0.3, 3], the range of
+    f1 ~ q^p seen; slope 1, f1 proportional to the requirement, from a single point)."""
+    x1, f1 = points[-1]
+    slope = 1.0
+    if len(points) > 1 and abs(x1 - points[-2][0]) > 1e-12:
+        slope = float(np.clip((f1 - points[-2][1]) / (x1 - points[-2][0]), 0.3, 3.0))
+    return x1 - f1 / slope
+
+
+@dataclass(frozen=True)
+class _Band:
+    f_req: float
+    margin: float
+    over: float
+
+    def meets(self, f: float) -> bool:
+        return f >= self.f_req * (1 - F_RTOL)
+
+    def within(self, f: float) -> bool:
+        return self.meets(f) and f <= self.f_req * (1 + self.over)
+
+    def residual(self, log_q: float, f: float) -> tuple[float, float]:
+        """(log q, log f_fine - log target): the target f_min (1 + margin) sits inside the band."""
+        return log_q, math.log(f) - math.log(self.f_req * (1 + self.margin))
+
+
+def correct_to_verified(design: RingDesign, sol: Solution, problem: Problem, verify_segments: int,
+                        max_corrections: int | None = None) -> Solution:
+    """Make the optimum `sol` of `problem` meet f_min on the model with `verify_segments` elements per tube, without overshoot.
+
+    The discretisation error is design-dependent (k = 4 is within 0.3 % of k = 16 for the baseline tubes, ~10 % off
+    for slender optimised ones). The SQP stays on the coarse model with a requirement q on its constrained modes; q is
+    the root of f_fine(q) = f_min (1 + margin) in log q, f_fine the lowest frequency of the fine model at the SQP optimum
+    for requirement q (increasing in q, not always continuous: the SQP can move to another local design). Until the
+    root is bracketed q is extrapolated (`extrapolate`), then Brent's method picks it (`brent_step`). Each step is a
+    warm-started SQP (geometry kept for min-mass) and one fine eigensolve. A step is accepted when
+    f_min <= f_fine <= f_min (1 + overshoot) (margin and overshoot: design.json segments.verify_margin, verify_overshoot).
+    A raised q whose coarse SQP is infeasible caps q (at q, or lower at the lowest coarse frequency of SNOPT's
+    least-infeasible point, the most the coarse model reaches); the step is retried halfway (in log q) between the
+    largest short q and the cap. That least-infeasible point is itself a candidate when it misses nothing but the
+    coarse frequency requirement (`Solution.other_violation` ~ 0) and its f1 on the fine model meets f_min.
+    It stops at an accepted step, after `max_corrections` SQPs, or when the step in q (or the gap to the cap) falls
+    below LOG_Q_TOL. The result is the accepted step, else the lightest step that meets f_min on the fine model
+    (`verified["within_tolerance"]` False); when no step meets f_min and a raised q was infeasible, an infeasible
+    Solution naming the best f1 reached on the fine model; else the last step (`verified["meets_f_min"]` False). Every
+    step is in `verified["corrections"]`, the reason it stopped in `verified["stop"]`.
+    """
+    cfg = design.config
+    max_corrections = cfg.defaults.max_corrections if max_corrections is None else max_corrections
+    band = _Band(problem.f_required(design), cfg.segments.verify_margin, cfg.segments.verify_overshoot)
+    f_req = band.f_req
+    step_problem = replace(problem, fix_geometry=problem.kind == "min-mass")
+    steps: list[dict] = []
+    total_s, total_ev, total_it = sol.solve_time_s, sol.evaluations, sol.iterations
+    q = f_req
+    points: list[tuple[float, float]] = []  # (log q, residual) of every SQP step, in order
+    short: tuple[float, float] | None = None  # the largest q short of f_min
+    above: tuple[float, float] | None = None  # the smallest q above the band
+    bracket: tuple[float, float] | None = None  # fixed once found: Brent's interval
+    known: dict[float, float] = {}
+    best = None  # (solution, verification, q) of the lightest step that meets f_min
+    stop, failed = "", None  # failed: SNOPT's least-infeasible point of the last infeasible raised requirement
+    n_corr, cap = 0, None  # cap: log of the smallest raised requirement whose SQP was infeasible
+    while True:
+        ver = verify(design, sol.v, verify_segments)
+        f_fine = float(min(ver["frequencies_hz"]))
+        ok, within = band.meets(f_fine), band.within(f_fine)
+        steps.append({"step": len(steps), "requirement_sqp_hz": q, "mass_kg": sol.responses.mass, "frequencies_sqp_k_hz": sol.responses.freq.tolist(),
+                      "frequencies_verified_hz": list(ver["frequencies_hz"]), "evaluations": sol.evaluations, "iterations": sol.iterations,
+                      "solve_time_s": sol.solve_time_s, "verify_time_s": ver["time_s"], "status": sol.solver_status, "meets_f_min": ok,
+                      "within_tolerance": within, "max_violation": sol.max_violation, "load_errors": list(sol.load_errors),
+                      "sqp_solves_so_far": sol.sqp_solves})
+        total_s += ver["time_s"]
+        if ok and (best is None or within or sol.responses.mass < best[0].responses.mass):
+            best = (sol, ver, q)
+        if within:
+            stop = f"f1 on k = {verify_segments} within [f_min, f_min (1 + {band.over:g})]"
+            break
+        if n_corr >= max_corrections:
+            stop = f"{max_corrections} corrections"
+            break
+        pt = band.residual(math.log(q), f_fine)
+        points.append(pt)
+        if pt[1] < 0 and (short is None or pt[0] > short[0]):
+            short = pt
+        if pt[1] > 0 and (above is None or pt[0] < above[0]):
+            above = pt
+        if bracket is None and short is not None and above is not None and above[0] > short[0]:
+            bracket = (short[0], above[0])
+            known = {short[0]: short[1], above[0]: above[1]}
+        if bracket is not None:
+            known[pt[0]] = pt[1]
+            log_q = brent_step(known, *bracket)
+            if log_q is None:
+                stop = f"requirement step below {LOG_Q_TOL:g}"
+                break
+        else:
+            log_q = extrapolate(points)
+        low = short[0] if short is not None else pt[0]
+        if cap is not None and log_q >= cap:  # below a requirement already found infeasible: bisect towards it
+            log_q = 0.5 * (low + cap)
+        if abs(log_q - pt[0]) < LOG_Q_TOL:
+            stop = f"requirement step below {LOG_Q_TOL:g}"
+            break
+        new = None
+        while n_corr < max_corrections:
+            n_corr += 1
+            q = math.exp(log_q)
+            trial = solve(design, replace(step_problem, f_min=q), v0=sol.v)
+            if not trial.infeasible:
+                new = trial
+                break
+            # too high a requirement for the coarse model: step back (bisect in log q) and retry
+            li, failed, cap = trial, trial, log_q if cap is None else min(cap, log_q)
+            if float(min(li.responses.freq)) > math.exp(low):
+                # SNOPT minimised the infeasibility: its point's lowest coarse frequency is (locally) the most the coarse
+                # model reaches, so no requirement above it is feasible
+                cap = min(cap, math.log(float(min(li.responses.freq))))
+            ver_li = verify(design, li.v, verify_segments)
+            f_li = list(ver_li["frequencies_hz"])
+            # the least-infeasible point is a candidate design when the fine model's f1 meets f_min and it misses
+            # nothing else (only the coarse model's raised frequency requirement)
+            li_ok = band.meets(min(f_li)) and li.other_violation <= FEASIBLE_TOL
+            li_within = li_ok and band.within(min(f_li))
+            steps.append({"step": len(steps), "requirement_sqp_hz": q, "infeasible": li.message, "frequencies_verified_hz": f_li,
+                          "meets_f_min": li_ok, "within_tolerance": li_within,
+                          **({"least_infeasible_accepted": True, "mass_kg": li.responses.mass,
+                              "frequencies_sqp_k_hz": li.responses.freq.tolist(), "other_violation": li.other_violation} if li_ok else {})})
+            if li_ok and (best is None or li_within or li.responses.mass < best[0].responses.mass):
+                # feasible on everything the fine model verifies
+                li.max_violation, li.feasible, li.status, li.binding, li.message = li.other_violation, True, "feasible", "", ""
+                best = (li, ver_li, q)
+            if li_within:
+                break
+            log_q = 0.5 * (low + cap)
+            if cap - low < LOG_Q_TOL:
+                break
+        if new is None:
+            if steps[-1].get("within_tolerance"):
+                stop = f"the least-infeasible point for the raised requirement {q:.5g} Hz has f1 on k = {verify_segments} within the band"
+            else:
+                stop = f"the SQP for the raised requirement {q:.5g} Hz is infeasible" if failed is not None else f"{max_corrections} corrections"
+            break
+        total_s += new.solve_time_s
+        total_ev += new.evaluations
+        total_it = sum_known(total_it, new.iterations)
+        new.history = chained_history(sol.history, new.history)
+        new.sqp_solves += sol.sqp_solves
+        sol = new
+    if best is None and failed is not None:
+        f_seen = max((min(s_["frequencies_verified_hz"]) for s_ in steps if s_["frequencies_verified_hz"]), default=0.0)
+        out = infeasible_on_fine(design, failed, verify_segments, f_req, f_seen, math.exp(cap))
+        ver = verify(design, out.v, verify_segments)
+    else:
+        if best is not None:
+            sol, ver, q = best
+        out = sol
+    ok = best is not None
+    f_fine = float(min(ver["frequencies_hz"]))
+    out.verified = {**ver, "meets_f_min": ok, "within_tolerance": ok and f_fine <= f_req * (1 + band.over), "f_min_hz": f_req,
+                    "sqp_segments": design.segments, "margin": band.margin, "overshoot": band.over, "requirement_sqp_hz": q,
+                    "corrections": steps, "stop": stop}
+    out.solve_time_s, out.evaluations, out.iterations = total_s, total_ev, total_it
+    if not out.infeasible and not ok:
+        mark_infeasible(out, "f1 >= f_min", f"'f1 >= f_min' is not met on the k = {verify_segments} model: f1 {f_fine:.4g} Hz there at the "
+                                            f"last correction (required {f_req:g} Hz; {len(steps) - 1} corrections, stop: {stop})", "sqp-optimum")
+    return out
+
+
+def infeasible_on_fine(design: RingDesign, li: Solution, verify_segments: int, f_req: float, f_fine_best: float = 0.0,
+                       q: float | None = None) -> Solution:
+    """SNOPT's least-infeasible point `li` for requirement q (default f_req) on the coarse model, marked infeasible with the
+    best f1 reached on the fine model: the best of the corrections' (`f_fine_best`) and of `li` evaluated there. When
+    that f1 meets f_min the binding requirement is the other constraint that fails there."""
+    if li.binding and not li.binding.startswith("f"):  # a fairing, buckling or budget requirement: as the coarse SQP found it
+        return li
+    f16 = max(f_fine_best, float(min(verify(design, li.v, verify_segments)["frequencies_hz"])))
+    q = f_req if q is None else q
+    raised = f"the raised requirement {q:.4g} Hz" if q > f_req * (1 + F_RTOL) else "the requirement"
+    if f16 >= f_req * (1 - F_RTOL):  # the frequency is reached, but only where another constraint fails: name that one
+        return mark_infeasible(li, li.other_worst, f"'{li.other_worst}' fails (margin {-li.other_violation:+.3g}) at every design found "
+                                                   f"that meets f_min = {f_req:g} Hz on the k = {verify_segments} model (best f1 reached "
+                                                   f"{f16:.4g} Hz there; {raised} is infeasible on k = {design.segments})")
+    return mark_infeasible(li, "f1 >= f_min", f"'f1 >= f_min' cannot be met on the k = {verify_segments} model within the bounds (best f1 "
+                                              f"reached {f16:.4g} Hz on k = {verify_segments} (required {f_req:g} Hz); {raised} is "
+                                              f"infeasible on k = {design.segments}, {float(li.responses.freq[0]):.4g} Hz there at SNOPT's "
+                                              f"least-infeasible point)")
+
+
+def solve_refined(design: RingDesign, problem: Problem | None = None, refine_segments: int | None = None, verify_segments: int | None = None,
+                  max_corrections: int | None = None, v0: np.ndarray | None = None) -> Solution:
+    """SQP at the design's (small) k, optionally re-sized at `refine_segments` (min-mass only: the geometry fixed at the
+    coarse optimum, the members sized on the finer model), then checked, and corrected if needed, until it meets f_min at
+    `verify_segments` (`correct_to_verified`). Refined on the verification model itself (the default, design.json
+    segments.refine = verify), the sizing SQP aims f_min (1 + verify_margin), so the check accepts it as it is (no
+    correction; SNOPT's ~1e-4 stall at a coalesced pair stays above f_min). The coarse stage is kept in
+    `verified["coarse"]` when refined. None of refine / verify: no such stage."""
+    problem = Problem() if problem is None else problem
+    f_req = problem.f_required(design)
+    coarse = solve(design, problem, v0=v0)
+    if coarse.infeasible:
+        if verify_segments and verify_segments != design.segments and coarse.binding.startswith("f"):
+            return infeasible_on_fine(design, coarse, verify_segments, f_req)
+        return coarse
+    sol, model = coarse, design
+    refine = bool(refine_segments) and refine_segments != design.segments and problem.kind == "min-mass"
+    if refine:
+        model = RingDesign(design.units, refine_segments, design.boundary, design.mat.name, design.config, design.spec)
+        aim = replace(problem, fix_geometry=True)
+        if verify_segments == refine_segments:
+            aim = replace(aim, f_min=f_req * (1 + design.config.segments.verify_margin))
+        sol = solve(model, aim, v0=coarse.v)
+        if sol.infeasible:
+            if sol.binding.startswith("f"):
+                mark_infeasible(sol, "f1 >= f_min", f"'f1 >= f_min' cannot be met on the k = {refine_segments} model within the bounds at "
+                                                    f"the k = {design.segments} optimum's geometry (best f1 reached "
+                                                    f"{float(sol.responses.freq[0]):.4g} Hz (required {f_req:g} Hz); SNOPT: {sol.solver_status})")
+            return sol
+        sol.solve_time_s += coarse.solve_time_s
+        sol.evaluations += coarse.evaluations
+        sol.iterations = sum_known(sol.iterations, coarse.iterations)
+        sol.history = chained_history(coarse.history, sol.history)
+        g, _ = constraint_values(model, sol.responses, f_req)  # feasibility against f_min itself, not the margin aimed above it
+        sol.max_violation = float(max(0.0, -g.min()))
+        sol.feasible = sol.max_violation <= FEASIBLE_TOL
+        sol.status = outcome(sol)
+    if verify_segments and (verify_segments != model.segments or refine):
+        sol = correct_to_verified(model, sol, replace(problem, f_min=f_req) if refine else problem, verify_segments, max_corrections)
+    if sol is not coarse:
+        sol.verified["coarse"] = {"segments": design.segments, "mass_kg": coarse.responses.mass, "frequencies_hz": coarse.responses.freq.tolist(),
+                                  "evaluations": coarse.evaluations, "solve_time_s": coarse.solve_time_s, "status": coarse.solver_status,
+                                  "active_constraints": coarse.active}
+    return sol
+
+
+def sum_known(a: int | None, b: int | None) -> int | None:
+    return None if a is None or b is None else a + b
+
+
+def chained_history(first: list[dict], then: list[dict]) -> list[dict]:
+    """The evaluations of a later SQP stage after those of an earlier one, numbered on."""
+    return first + [{**h, "eval": h["eval"] + len(first)} for h in then]
+
+
+@dataclass(frozen=True)
+class Route:
+    """How a problem is solved: the SQP at the design's k, re-sized on `refine_segments`, checked (and corrected) on
+    `verify_segments` (None: no such stage), at most `max_corrections` corrections (None: design.json's)."""
+
+    problem: Problem = Problem()
+    refine_segments: int | None = None
+    verify_segments: int | None = None
+    max_corrections: int | None = None
+
+    @classmethod
+    def from_config(cls, design_config, problem: Problem, refine_segments: int | None = None, verify_segments: int | None = None,
+                    max_corrections: int | None = None) -> Route:
+        """None: design.json's segments.refine / verify; 0: no such stage."""
+        seg = design_config.segments
+        refine = seg.refine if refine_segments is None else refine_segments
+        verify_ = seg.verify if verify_segments is None else verify_segments
+        return cls(problem, refine or None, verify_ or None, max_corrections)
+
+    def solve(self, design: RingDesign, v0: np.ndarray | None = None, problem: Problem | None = None) -> Solution:
+        return solve_refined(design, self.problem if problem is None else problem, self.refine_segments, self.verify_segments,
+                             self.max_corrections, v0)

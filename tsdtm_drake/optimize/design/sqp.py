@@ -1,0 +1,385 @@
+"""The ring SQP: one `solve` (SNOPT via MathematicalProgram) of a `Problem` on a `RingDesign`, returning a `Solution`.
+
+* min-mass: minimise the mass s.t. f1..f_m >= f_min, the stowed bundle in the fairing, Euler and shell buckling of
+  every group, the bounds and D/t <= (D/t)_max;
+* max-aperture: maximise D s.t. the same and mass <= the budget.
+
+Each SNOPT run enforces the member forces linearised (value and adjoint Jacobian) at its start; `solve`
+re-linearises at the solution and repeats until the forces it enforced are within FORCE_TOL of those at its
+solution (a fixed point on the load redistribution, quadratically convergent).
+
+The outcome is a value: `Solution.status` is "optimal" (SNOPT's optimality test passed, every constraint met),
+"feasible" (every constraint met to INFEASIBLE_TOL, optimality not proven: `status_note` says what that means) or
+"infeasible" (a requirement cannot be met: the Solution is SNOPT's least-infeasible point, `binding` names the worst
+requirement there and `message` says by how much). A stowed bundle that exceeds the fairing at every geometry of the
+bounds is found without an SQP. Bad input (a non-positive f_min, an unknown problem) raises InputError.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tsdtm_drake import progress
+from tsdtm_drake.errors import InputError, SolveError
+from tsdtm_drake.optimize.design.config import Snopt
+from tsdtm_drake.optimize.design.model import (
+    FAIRING_CONSTRAINTS,
+    N_GROUPS,
+    VARIABLES,
+    Responses,
+    RingDesign,
+    constraint_names,
+    constraint_values,
+    fairing_misfit,
+    smallest_fitting_units,
+)
+from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS
+from tsdtm_drake.optimize.snopt import solve_counted
+
+ACTIVE_TOL = 1e-3  # a constraint g >= 0 (scaled to O(1)) with g below this at the optimum is reported active
+FEASIBLE_TOL = 1e-5  # a point whose largest violation (relative: the constraints are scaled to O(1)) is below this is feasible
+# A violation above this is infeasible. Between FEASIBLE_TOL and it the point is returned with feasible = False and its
+# max_violation: SNOPT stalls (info 41) ~1e-4 short at the coalesced f1 = f2 pair, which the verification margin
+# (design.json segments.verify_margin) then covers.
+INFEASIBLE_TOL = 1e-2
+# The member forces are linearised (value and Jacobian) at each SNOPT run's start and re-linearised at its solution until the
+# linearisation the run enforced is this close (relative) to the forces at its solution: the buckling margins are then exact
+# to about this.
+FORCE_TOL = 1e-4
+PROBLEMS = ("min-mass", "max-aperture")
+APERTURE_COST_SCALE_M = 25.0  # max-aperture's cost is -D / this: O(1) at the rings studied
+
+SNOPT_INFO = {1: "optimal", 2: "feasible point (objective may not be optimal)", 3: "optimal to reduced accuracy",
+              11: "infeasible linear constraints", 12: "infeasible linear equalities", 13: "nonlinear infeasibilities minimized",
+              14: "infeasibilities minimized", 31: "iteration limit", 32: "major iteration limit", 41: "current point cannot be improved",
+              42: "singular basis", 43: "cannot satisfy the general constraints", 44: "ill-conditioned null-space basis"}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """What to solve: `kind` min-mass or max-aperture; f_min None = design.json's requirement; `fix_geometry` sizes the
+    members only (aperture and angle kept at the start point)."""
+
+    kind: str = "min-mass"
+    f_min: float | None = None
+    mass_budget: float | None = None
+    fix_geometry: bool = False
+
+    def __post_init__(self) -> None:
+        if self.kind not in PROBLEMS:
+            raise InputError("problem", f"must be {' or '.join(PROBLEMS)}, got '{self.kind}'")
+        if self.f_min is not None and not (math.isfinite(self.f_min) and self.f_min > 0):
+            raise InputError("f-min", f"must be a finite frequency > 0 Hz, got {self.f_min}")
+        if self.kind == "max-aperture" and not (self.mass_budget is not None and math.isfinite(self.mass_budget) and self.mass_budget > 0):
+            raise InputError("mass-budget", "max-aperture needs a finite mass budget > 0 kg")
+
+    def f_required(self, design: RingDesign) -> float:
+        return design.config.requirements.f_min_hz if self.f_min is None else float(self.f_min)
+
+
+@dataclass
+class Solution:
+    problem: str
+    units: int
+    v: np.ndarray
+    responses: Responses
+    solver: str
+    solver_status: str  # SNOPT's own words for its exit (SNOPT_INFO)
+    info: int
+    iterations: int | None  # SNOPT major iterations, all runs of the force fixed point (from SNOPT's print file; None if unread)
+    evaluations: int
+    solve_time_s: float
+    active: list[str]
+    history: list[dict]
+    verified: dict = field(default_factory=dict)
+    feasible: bool = True
+    max_violation: float = 0.0
+    sqp_solves: int = 1  # SNOPT runs (member forces updated between them)
+    material: str = ""
+    # relative error of the linearised member forces each SNOPT run enforced, measured at its solution (solve's fixed point)
+    load_errors: list[float] = field(default_factory=list)
+    loads_converged: bool = True
+    # largest violation of the constraints other than the frequencies (fairing, buckling, mass budget): a least-infeasible
+    # point with this ~0 misses only the coarse model's frequency requirement, which the fine model may still meet
+    other_violation: float = 0.0
+    other_worst: str = ""  # that constraint's name
+    status: str = "optimal"  # "optimal" | "feasible" | "infeasible" (module docstring)
+    binding: str = ""  # infeasible: the requirement that cannot be met
+    message: str = ""  # infeasible: one line, naming `binding` and the best value reached
+    # what v is: "sqp-optimum" (SNOPT converged; infeasible only when the verification model misses f_min) or
+    # "least-infeasible" (SNOPT minimised the infeasibility: the requirements cannot all be met on the SQP's model)
+    point: str = "sqp-optimum"
+
+    @property
+    def infeasible(self) -> bool:
+        return self.status == "infeasible"
+
+    def design(self) -> dict:
+        out = {name: float(x) for name, x in zip(VARIABLES, self.v, strict=True)}
+        out["deployed_angle_deg"] = math.degrees(out.pop("deployed_angle_rad"))
+        out["units"] = self.units
+        out["material"] = self.material
+        return out
+
+    def status_note(self) -> str:
+        """What the status means for the result, in one sentence."""
+        if self.status == "infeasible":
+            return f"no design meets the requirements: {self.message}"
+        ver = self.verified or {}
+        if ver and not ver.get("meets_f_min", True):
+            return (f"f1 on the k = {ver['segments']} model is {ver['frequencies_hz'][0]:.5g} Hz, short of f_min: the design does not meet "
+                    f"the requirement there")
+        if self.status == "optimal":
+            return "a local minimum: SNOPT's optimality and feasibility tests passed"
+        viol = (f"meets every requirement (largest violation {self.max_violation:.1g} of the scaled constraints)" if self.feasible else
+                f"misses a requirement by {self.max_violation:.2g} (relative), less than the verification margin covers")
+        return (f"SNOPT stopped with '{self.solver_status}' (info {self.info}): the point {viol}, but it is not proven a local minimum; "
+                f"the {'mass may be above the minimum' if self.problem == 'min-mass' else 'aperture may be below the maximum'} "
+                f"found by a converged solve")
+
+    def as_dict(self) -> dict:
+        r = self.responses
+        return {"problem": self.problem, "status": self.status, "status_note": self.status_note(),
+                **({"binding_requirement": self.binding, "message": self.message, "point": self.point} if self.infeasible else {}),
+                "design": self.design(), "frequency_hz": float(r.freq[0]), "frequencies_hz": r.freq.tolist(),
+                "mass_kg": r.mass, "stowed_diameter_m": float(r.envelope[0]), "stowed_height_m": float(r.envelope[1]),
+                "deployed_height_m": float(r.envelope[2]), "euler_margin": dict(zip(SIZED_GROUPS, r.euler_margin.tolist(), strict=True)),
+                "shell_margin": dict(zip(SIZED_GROUPS, r.shell_margin.tolist(), strict=True)), "active_constraints": self.active,
+                "solver": self.solver, "solver_status": self.solver_status, "solver_info": self.info, "iterations": self.iterations,
+                "evaluations": self.evaluations, "sqp_solves": self.sqp_solves, "load_errors": self.load_errors,
+                "loads_converged": self.loads_converged, "solve_time_s": self.solve_time_s, "feasible": self.feasible,
+                "max_violation": self.max_violation, "verified": self.verified,
+                "verified_frequency_hz": self.verified["frequencies_hz"][0] if self.verified.get("frequencies_hz") else None,
+                "verified_segments": self.verified.get("segments") if self.verified else None,
+                "meets_f_min_verified": self.verified.get("meets_f_min") if self.verified else None}
+
+
+class Evaluator:
+    """One responses() call per distinct z = v / scale, shared by the cost and the constraints (SNOPT asks for them
+    separately); each new point advances `stage` (the progress line) and is kept in `history`."""
+
+    def __init__(self, design: RingDesign, scale: np.ndarray, geometry_grad: bool = True, stage: progress.Stage | None = None) -> None:
+        self.design, self.scale, self.geometry_grad, self.stage = design, scale, geometry_grad, stage
+        self._key: bytes | None = None
+        self._r: Responses | None = None
+        self.history: list[dict] = []
+        self.t0 = time.perf_counter()
+
+    def __call__(self, z: np.ndarray) -> Responses:
+        key = np.asarray(z, float).tobytes()
+        if key != self._key:
+            self._r = self.design.responses(np.asarray(z, float) * self.scale, geometry_grad=self.geometry_grad)
+            self._key = key
+            self.history.append({"eval": len(self.history) + 1, "t_s": time.perf_counter() - self.t0, "mass_kg": self._r.mass,
+                                 "f1_hz": float(self._r.freq[0]), "aperture_m": float(self._r.v[0]), "segments": self.design.segments})
+            if self.stage is not None:
+                n = len(self.history)
+                self.stage.update(n, total=max(self.stage.total or 0, n + 1), note=f"mass {self._r.mass:.2f} kg, f1 {self._r.freq[0]:.5f} Hz")
+        return self._r
+
+    def invalidate(self) -> None:
+        self._key = None
+
+
+def ad_evaluator(fn):
+    """A MathematicalProgram cost or constraint evaluator from fn(z) -> (value, Jacobian wrt z): AutoDiffXd in (the
+    chain rule through the caller's gradient), AutoDiffXd out; plain floats -> the value only."""
+    from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+
+    def wrapped(z):
+        if z.dtype == object:
+            zv = ExtractValue(z).ravel()
+            val, jac = fn(zv)
+            out = InitializeAutoDiff(np.atleast_1d(val), np.atleast_2d(jac) @ ExtractGradient(z))
+            return out.ravel() if np.ndim(val) else AutoDiffXd(float(val), (np.atleast_2d(jac) @ ExtractGradient(z)).ravel())
+        return fn(np.asarray(z, float))[0]
+
+    return wrapped
+
+
+@dataclass
+class SqpProgram:
+    """One SNOPT run's MathematicalProgram in the scaled variables z = v / scale, with its bindings (for the duals)."""
+
+    prog: object
+    z: np.ndarray
+    scale: np.ndarray
+    bounds: object  # the bounding-box binding
+    linear: list  # the D/t bindings, od - (D/t)_max wall <= 0
+    constraints: object  # the nonlinear g(z) >= 0 binding
+    cost: callable  # z -> (cost, gradient)
+    con: callable  # z -> (g, Jacobian)
+
+
+def sqp_program(design: RingDesign, problem: Problem, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, scale: np.ndarray, ev: Evaluator,
+                m_ref: float) -> SqpProgram:
+    """The program of one SNOPT run started at v (the member forces as `design` has them linearised)."""
+    from pydrake.solvers import MathematicalProgram
+
+    f_min = problem.f_required(design)
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(len(v), "z")
+    bb = prog.AddBoundingBoxConstraint(lo / scale, hi / scale, z)
+    rmax = design.config.manufacturing.d_over_t_max
+    linear = []
+    for gi in range(N_GROUPS):  # od - (D/t)_max wall <= 0, a linear constraint
+        i_od, i_w = 2 + 2 * gi, 3 + 2 * gi
+        linear.append(prog.AddLinearConstraint(np.array([[scale[i_od], -rmax * scale[i_w]]]), [-np.inf], [0.0], [z[i_od], z[i_w]]))
+    if problem.kind == "min-mass":
+        def cost(zz):
+            return ev(zz).mass / m_ref, ev(zz).d_mass * scale / m_ref
+
+        prog.AddCost(ad_evaluator(cost), z)
+    else:
+        grad = np.r_[-scale[0] / APERTURE_COST_SCALE_M, np.zeros(len(v) - 1)]
+
+        def cost(zz):
+            return float(grad @ zz), grad
+
+        prog.AddLinearCost(grad, 0.0, z)
+
+    def con(zz):
+        r = ev(zz)
+        g, jac = constraint_values(design, r, f_min)
+        if problem.kind == "max-aperture":
+            g = np.r_[g, 1.0 - r.mass / problem.mass_budget]
+            jac = np.vstack([jac, -r.d_mass / problem.mass_budget])
+        return g, jac * scale[None, :]
+
+    n_con = len(constraint_names(design)) + (1 if problem.kind == "max-aperture" else 0)
+    binding = prog.AddConstraint(ad_evaluator(con), np.zeros(n_con), np.full(n_con, np.inf), z)
+    prog.SetInitialGuess(z, v / scale)
+    return SqpProgram(prog, z, scale, bb, linear, binding, cost, con)
+
+
+def snopt_options(snopt: Snopt):
+    from pydrake.solvers import SnoptSolver, SolverOptions
+
+    opts = SolverOptions()
+    sid = SnoptSolver().solver_id()
+    for key, val in snopt.options().items():
+        opts.SetOption(sid, key, val)
+    return opts
+
+
+def solve(design: RingDesign, problem: Problem | None = None, v0: np.ndarray | None = None, max_load_updates: int | None = None,
+          snopt: Snopt | None = None) -> Solution:
+    """SQP (SNOPT) of `problem` (default: min-mass at design.json's f_min) on the model, from v0 (default the baseline)."""
+    from pydrake.solvers import SnoptSolver
+
+    problem = Problem() if problem is None else problem
+    snopt = design.config.snopt if snopt is None else snopt
+    max_load_updates = design.config.defaults.max_load_updates if max_load_updates is None else max_load_updates
+    if not SnoptSolver().available():
+        raise SolveError("SNOPT is not available in this Drake build")
+    f_min = problem.f_required(design)
+    lo, hi = design.bounds()
+    v = design.baseline() if v0 is None else np.asarray(v0, float)
+    v = np.clip(v, lo, hi)
+    if problem.fix_geometry:
+        lo[:2] = hi[:2] = v[:2]
+    too_big = _never_fits(design, problem, v, lo)
+    if too_big is not None:
+        return too_big
+    scale = np.abs(np.where(v != 0, v, 1.0))
+    names = constraint_names(design)
+    design.update_loads(v, geometry_grad=not problem.fix_geometry)
+    load_errors: list[float] = []
+    t0 = time.perf_counter()
+    n_solves, info, major = 0, -1, []
+    what = "sizing" if problem.fix_geometry else "geometry and sizing"
+    with progress.current().stage(f"SQP, {what}, N = {design.units}, k = {design.segments}",
+                                  total=design.config.defaults.expected_evaluations_per_sqp, unit="evaluations") as st:
+        ev = Evaluator(design, scale, not problem.fix_geometry, st)
+        m_ref = design.responses(v, with_grad=False, geometry_grad=False).mass  # cost scale
+        for _ in range(max_load_updates):
+            sp = sqp_program(design, problem, v, lo, hi, scale, ev, m_ref)
+            result, its = solve_counted(sp.prog, snopt_options(snopt))
+            major.append(its)
+            n_solves += 1
+            info = int(result.get_solver_details().info)
+            v = result.GetSolution(sp.z) * scale
+            load_errors.append(design.update_loads(v, geometry_grad=not problem.fix_geometry))
+            ev.invalidate()  # the margins at a point already evaluated move with the new linearisation
+            if load_errors[-1] < FORCE_TOL:
+                break
+        st.note = f"{len(ev.history)} evaluations, SNOPT: {SNOPT_INFO.get(info, f'info {info}')}"
+    solve_s = time.perf_counter() - t0
+    iterations = sum(major) if major and None not in major else None
+    r = design.responses(v, geometry_grad=not problem.fix_geometry)
+    g, _ = constraint_values(design, r, f_min)
+    if problem.kind == "max-aperture":
+        g = np.r_[g, 1.0 - r.mass / problem.mass_budget]
+        names = names + ["mass <= budget"]
+    viol = float(max(0.0, -g.min()))
+    other_viol = float(max(0.0, -g[design.n_modes:].min()))
+    other_worst = names[design.n_modes + int(np.argmin(g[design.n_modes:]))]
+    solver_status = SNOPT_INFO.get(info, f"info {info}")
+    sol = Solution(problem.kind, design.units, v, r, "SNOPT", solver_status, info, iterations, len(ev.history), solve_s,
+                   _active(design, problem, v, g, names), ev.history, feasible=viol <= FEASIBLE_TOL, max_violation=viol,
+                   sqp_solves=n_solves, material=design.mat.name, load_errors=load_errors,
+                   loads_converged=bool(load_errors and load_errors[-1] < FORCE_TOL), other_violation=other_viol, other_worst=other_worst)
+    sol.status = outcome(sol)
+    if viol > INFEASIBLE_TOL:
+        worst = int(np.argmin(g))
+        best = {0: f"best f1 reached {r.freq[0]:.4g} Hz (required {f_min:g} Hz)"}.get(worst, f"its margin reached {g[worst]:+.3g}")
+        mark_infeasible(sol, names[worst], f"'{names[worst]}' cannot be met within the bounds ({best}; SNOPT: {solver_status})")
+    return sol
+
+
+def outcome(sol: Solution) -> str:
+    """'optimal' when SNOPT's optimality test passed at a feasible point, 'infeasible' beyond INFEASIBLE_TOL, else 'feasible'."""
+    if sol.max_violation > INFEASIBLE_TOL:
+        return "infeasible"
+    return "optimal" if sol.info == 1 and sol.feasible else "feasible"
+
+
+def mark_infeasible(sol: Solution, binding: str, message: str, point: str = "least-infeasible") -> Solution:
+    sol.status, sol.binding, sol.message, sol.feasible, sol.point = "infeasible", binding, message, False, point
+    return sol
+
+
+def _active(design: RingDesign, problem: Problem, v: np.ndarray, g: np.ndarray, names: list[str]) -> list[str]:
+    active = [n for n, x in zip(names, g, strict=True) if abs(x) < ACTIVE_TOL]
+    lo_b, hi_b = design.bounds()
+    for i, name in enumerate(VARIABLES):
+        if problem.fix_geometry and i < 2:
+            continue
+        if abs(v[i] - lo_b[i]) <= 1e-6 * max(abs(lo_b[i]), 1e-9):
+            active.append(f"{name} at lower bound")
+        elif abs(v[i] - hi_b[i]) <= 1e-6 * max(abs(hi_b[i]), 1e-9):
+            active.append(f"{name} at upper bound")
+    rmax = design.config.manufacturing.d_over_t_max
+    for gi, gname in enumerate(SIZED_GROUPS):
+        if v[2 + 2 * gi] / v[3 + 2 * gi] >= rmax * (1 - 1e-6):
+            active.append(f"{gname} D/t at its limit")
+    return active
+
+
+def _never_fits(design: RingDesign, problem: Problem, v: np.ndarray, lo: np.ndarray) -> Solution | None:
+    """An infeasible Solution, without an SQP, when the stowed bundle exceeds the fairing at every geometry allowed: at the
+    fixed geometry, or at the bounds' lower corner, where the ring stows smallest (model.smallest_fitting_units)."""
+    at = (float(v[0]), float(v[1])) if problem.fix_geometry else (float(lo[0]), float(lo[1]))
+    misfit = fairing_misfit(design, *at)
+    if not misfit:
+        return None
+    w = v.copy()
+    w[:2] = at
+    r = design.responses(w, with_grad=False)
+    dia, hgt = design.config.fairing.limits()
+    g = np.array([1.0 - r.envelope[0] / dia, 1.0 - r.envelope[1] / hgt])
+    binding = FAIRING_CONSTRAINTS[int(np.argmin(g))]
+    where = "at the fixed geometry" if problem.fix_geometry else "at every aperture and deployed angle of the bounds (smallest at"
+    n_fit = smallest_fitting_units(design, *at)
+    fits = (f"the smallest N that fits is {n_fit}" if n_fit is not None else
+            f"no N up to {design.config.bounds.units[1]} fits")
+    message = (f"'{binding}' cannot be met with N = {design.units}: the stowed bundle ({'; '.join(misfit)}) exceeds the fairing "
+               f"({design.config.fairing.name}) {where} {at[0]:g} m, {math.degrees(at[1]):g} deg{'' if problem.fix_geometry else ')'}; "
+               f"{fits}")
+    sol = Solution(problem.kind, design.units, w, r, "none", "not run: no geometry fits the fairing", -1, 0, 1, 0.0, [], [],
+                   max_violation=float(-g.min()), material=design.mat.name, other_violation=float(-g.min()), other_worst=binding)
+    return mark_infeasible(sol, binding, message)

@@ -28,11 +28,11 @@ def convergence_figure(history: list[dict], path: Path, f_min: float | None = No
     stage on a finer model starts."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
+    fig, ax = plt.subplots(2, 1, figsize=(6, 5.5), sharex=True)
     ev = [h["eval"] for h in history]
     ax[0].plot(ev, [h["mass_kg"] for h in history], "-o", ms=3, label="mass of the evaluated design")
     ax[0].set_ylabel("mass (kg)")
-    ax[1].plot(ev, [h["f1_hz"] for h in history], "-o", ms=3, color="C1", label="f1 on the model of the stage")
+    ax[1].plot(ev, [h["f1_hz"] for h in history], "-o", ms=3, color="C1", label="f1 on the model of the stage (k elements per tube)")
     if f_min is not None:
         ax[1].axhline(f_min, color="C3", ls=":", lw=1.2, label=f"required f_min = {f_min:g} Hz")
     ax[1].set_ylabel("f1 (Hz)")
@@ -44,14 +44,13 @@ def convergence_figure(history: list[dict], path: Path, f_min: float | None = No
                 a.axvline(h1["eval"] - 0.5, color="0.5", ls="--", lw=0.8,
                           label=None if marked or a is ax[0] else "start of a stage on a finer model")
             marked = True
-            ax[0].annotate(f" k = {h1['segments']} elements per tube", (h1["eval"], ax[0].get_ylim()[1]), va="top", fontsize=8)
+            ax[0].annotate(f" k = {h1['segments']}", (h1["eval"], ax[0].get_ylim()[1]), va="top", fontsize=8)
     if history and history[0].get("segments") is not None:
         ax[0].annotate(f"k = {history[0]['segments']}", (ev[0], ax[0].get_ylim()[1]), va="top", fontsize=8)
-    for a, where in zip(ax, ("upper right", "lower right"), strict=True):  # away from the curves, which settle low / at f_min
-        if a.get_legend_handles_labels()[0]:
-            a.legend(fontsize=7, loc=where)
+    handles, labels = [sum(x, []) for x in zip(*(a.get_legend_handles_labels() for a in ax), strict=True)]
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=7, frameon=False)  # below the axes: none covers a curve
     fig.suptitle(title or "SQP convergence: mass and f1 per model evaluation", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     try:
         return save_figure(fig, path)
     finally:
@@ -66,7 +65,7 @@ def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limi
     in the plot (e.g. an N that does not fit the fairing at any sizing)."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(6.5, 5))
     for n, pts in sorted(curves.items()):
         if pts:
             line, = ax.plot([p[0] for p in pts], [p[1] for p in pts], "-o", ms=3, label=f"N = {n}")
@@ -81,8 +80,8 @@ def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limi
     ax.set_ylabel("minimum mass (kg)")
     if title:
         ax.set_title(title, fontsize=9)
-    if ax.get_legend_handles_labels()[0]:  # beside the axes: inside, it would cover a curve
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    if ax.get_legend_handles_labels()[0]:  # below the axes: inside, it would cover a curve
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
     fig.tight_layout()
     try:
         return save_figure(fig, path)

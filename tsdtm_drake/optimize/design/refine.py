@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import brentq
 
-from tsdtm_drake.optimize.design.model import RingDesign, constraint_values, verify
+from tsdtm_drake.optimize.design.model import RingDesign, constraint_names, constraint_values, verify
 from tsdtm_drake.optimize.design.sqp import FEASIBLE_TOL, Problem, Solution, mark_infeasible, outcome, solve
 
 F_RTOL = 1e-9  # f1 >= f_min (1 - F_RTOL) meets f_min: the eigensolver's relative accuracy
@@ -257,7 +257,7 @@ def solve_refined(design: RingDesign, problem: Problem | None = None, refine_seg
         sol.iterations = sum_known(sol.iterations, coarse.iterations)
         sol.history = chained_history(coarse.history, sol.history)
         g, _ = constraint_values(model, sol.responses, f_req)  # feasibility against f_min itself, not the margin aimed above it
-        sol.max_violation = float(max(0.0, -g.min()))
+        sol.max_violation, sol.worst = float(max(0.0, -g.min())), constraint_names(model)[int(np.argmin(g))]
         sol.feasible = sol.max_violation <= FEASIBLE_TOL
         sol.status = outcome(sol)
     if verify_segments and (verify_segments != model.segments or refine):

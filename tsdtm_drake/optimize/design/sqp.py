@@ -113,6 +113,7 @@ class Solution:
     # what v is: "sqp-optimum" (SNOPT converged; infeasible only when the verification model misses f_min) or
     # "least-infeasible" (SNOPT minimised the infeasibility: the requirements cannot all be met on the SQP's model)
     point: str = "sqp-optimum"
+    worst: str = ""  # the constraint with the smallest margin at v (violated by max_violation when that is > 0)
 
     @property
     def infeasible(self) -> bool:
@@ -133,13 +134,18 @@ class Solution:
         if ver and not ver.get("meets_f_min", True):
             return (f"f1 on the k = {ver['segments']} model is {ver['frequencies_hz'][0]:.5g} Hz, short of f_min: the design does not meet "
                     f"the requirement there")
+        miss = ""
+        if not self.feasible:  # below INFEASIBLE_TOL: re-evaluated at v (forces re-linearised, f_min itself) a little short
+            why = (f"within the member forces' linearisation accuracy FORCE_TOL = {FORCE_TOL:g}" if "buckling" in self.worst
+                   and self.max_violation <= FORCE_TOL else "within the SQP's stall at a coalesced mode pair, which the verification "
+                   "margin covers" if self.worst.startswith("f") else "within INFEASIBLE_TOL")
+            miss = f"; re-evaluated there, '{self.worst}' misses by {self.max_violation:.2g} (relative), {why}"
         if self.status == "optimal":
-            return "a local minimum: SNOPT's optimality and feasibility tests passed"
-        viol = (f"meets every requirement (largest violation {self.max_violation:.1g} of the scaled constraints)" if self.feasible else
-                f"misses a requirement by {self.max_violation:.2g} (relative), less than the verification margin covers")
-        return (f"SNOPT stopped with '{self.solver_status}' (info {self.info}): the point {viol}, but it is not proven a local minimum; "
-                f"the {'mass may be above the minimum' if self.problem == 'min-mass' else 'aperture may be below the maximum'} "
-                f"found by a converged solve")
+            return "a local minimum: SNOPT's optimality and feasibility tests passed" + miss
+        what = "mass may be above the local minimum" if self.problem == "min-mass" else "aperture may be below the local maximum"
+        meets = f"meets every requirement (largest violation {self.max_violation:.1g} of the scaled constraints)" if self.feasible else "is"
+        return (f"SNOPT stopped with '{self.solver_status}' (info {self.info}): the point {meets} but is not proven a local minimum; "
+                f"the {what}{miss}")
 
     def as_dict(self) -> dict:
         r = self.responses
@@ -322,7 +328,8 @@ def solve(design: RingDesign, problem: Problem | None = None, v0: np.ndarray | N
     sol = Solution(problem.kind, design.units, v, r, "SNOPT", solver_status, info, iterations, len(ev.history), solve_s,
                    _active(design, problem, v, g, names), ev.history, feasible=viol <= FEASIBLE_TOL, max_violation=viol,
                    sqp_solves=n_solves, material=design.mat.name, load_errors=load_errors,
-                   loads_converged=bool(load_errors and load_errors[-1] < FORCE_TOL), other_violation=other_viol, other_worst=other_worst)
+                   loads_converged=bool(load_errors and load_errors[-1] < FORCE_TOL), other_violation=other_viol, other_worst=other_worst,
+                   worst=names[int(np.argmin(g))])
     sol.status = outcome(sol)
     if viol > INFEASIBLE_TOL:
         worst = int(np.argmin(g))
@@ -332,10 +339,10 @@ def solve(design: RingDesign, problem: Problem | None = None, v0: np.ndarray | N
 
 
 def outcome(sol: Solution) -> str:
-    """'optimal' when SNOPT's optimality test passed at a feasible point, 'infeasible' beyond INFEASIBLE_TOL, else 'feasible'."""
+    """'infeasible' beyond INFEASIBLE_TOL; else 'optimal' when SNOPT's optimality test passed (info 1), 'feasible' otherwise."""
     if sol.max_violation > INFEASIBLE_TOL:
         return "infeasible"
-    return "optimal" if sol.info == 1 and sol.feasible else "feasible"
+    return "optimal" if sol.info == 1 else "feasible"
 
 
 def mark_infeasible(sol: Solution, binding: str, message: str, point: str = "least-infeasible") -> Solution:

@@ -90,7 +90,7 @@ def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limi
 
 
 def write_pareto(rows: list[dict], csv_path: str | Path, png_path: str | Path) -> list[Path]:
-    """The Pareto points (optimize/design.pareto_sweep rows, or the same read back from CSV) as CSV and plot. A point is on a
+    """The Pareto points (optimize/design/sweeps.pareto_sweep rows, or the same read back from CSV) as CSV and plot. A point is on a
     curve only when it meets f_min on the verification model (an open marker at the f1 it reaches there); an infeasible
     f_min gives, per N, the best f1 reached on the verification model (a dotted line); an N whose fixed geometry does not
     fit the fairing is named in the plot."""

@@ -82,125 +82,166 @@ def correct_to_verified(design: RingDesign, sol: Solution, problem: Problem, ver
     step is in `verified["corrections"]`, the reason it stopped in `verified["stop"]`.
     """
     cfg = design.config
-    max_corrections = cfg.defaults.max_corrections if max_corrections is None else max_corrections
     band = _Band(problem.f_required(design), cfg.segments.verify_margin, cfg.segments.verify_overshoot)
-    f_req = band.f_req
-    step_problem = replace(problem, fix_geometry=problem.kind == "min-mass")
-    steps: list[dict] = []
-    total_s, total_ev, total_it = sol.solve_time_s, sol.evaluations, sol.iterations
-    q = f_req
-    points: list[tuple[float, float]] = []  # (log q, residual) of every SQP step, in order
-    short: tuple[float, float] | None = None  # the largest q short of f_min
-    above: tuple[float, float] | None = None  # the smallest q above the band
-    bracket: tuple[float, float] | None = None  # fixed once found: Brent's interval
-    known: dict[float, float] = {}
-    best = None  # (solution, verification, q) of the lightest step that meets f_min
-    stop, failed = "", None  # failed: SNOPT's least-infeasible point of the last infeasible raised requirement
-    n_corr, cap = 0, None  # cap: log of the smallest raised requirement whose SQP was infeasible
+    c = _Correction(design, replace(problem, fix_geometry=problem.kind == "min-mass"), band, verify_segments,
+                    cfg.defaults.max_corrections if max_corrections is None else max_corrections, sol)
+    q = band.f_req
     while True:
-        ver = verify(design, sol.v, verify_segments)
-        f_fine = float(min(ver["frequencies_hz"]))
-        ok, within = band.meets(f_fine), band.within(f_fine)
-        steps.append({"step": len(steps), "requirement_sqp_hz": q, "mass_kg": sol.responses.mass, "frequencies_sqp_k_hz": sol.responses.freq.tolist(),
-                      "frequencies_verified_hz": list(ver["frequencies_hz"]), "evaluations": sol.evaluations, "iterations": sol.iterations,
-                      "solve_time_s": sol.solve_time_s, "verify_time_s": ver["time_s"], "status": sol.solver_status, "meets_f_min": ok,
-                      "within_tolerance": within, "max_violation": sol.max_violation, "load_errors": list(sol.load_errors),
-                      "sqp_solves_so_far": sol.sqp_solves})
-        total_s += ver["time_s"]
-        if ok and (best is None or within or sol.responses.mass < best[0].responses.mass):
-            best = (sol, ver, q)
+        ver, within = c.check(sol, q)
         if within:
             stop = f"f1 on k = {verify_segments} within [f_min, f_min (1 + {band.over:g})]"
             break
-        if n_corr >= max_corrections:
-            stop = f"{max_corrections} corrections"
+        if c.n_corr >= c.max_corrections:
+            stop = f"{c.max_corrections} corrections"
             break
-        pt = band.residual(math.log(q), f_fine)
-        points.append(pt)
-        if pt[1] < 0 and (short is None or pt[0] > short[0]):
-            short = pt
-        if pt[1] > 0 and (above is None or pt[0] < above[0]):
-            above = pt
-        if bracket is None and short is not None and above is not None and above[0] > short[0]:
-            bracket = (short[0], above[0])
-            known = {short[0]: short[1], above[0]: above[1]}
-        if bracket is not None:
-            known[pt[0]] = pt[1]
-            log_q = brent_step(known, *bracket)
-            if log_q is None:
-                stop = f"requirement step below {LOG_Q_TOL:g}"
-                break
-        else:
-            log_q = extrapolate(points)
-        low = short[0] if short is not None else pt[0]
-        if cap is not None and log_q >= cap:  # below a requirement already found infeasible: bisect towards it
-            log_q = 0.5 * (low + cap)
-        if abs(log_q - pt[0]) < LOG_Q_TOL:
+        log_q = c.next_log_q(q, float(min(ver["frequencies_hz"])))
+        if log_q is None:
             stop = f"requirement step below {LOG_Q_TOL:g}"
             break
-        new = None
-        while n_corr < max_corrections:
-            n_corr += 1
+        new, q = c.raised(sol, log_q)
+        if new is None:
+            if c.steps[-1].get("within_tolerance"):
+                stop = f"the least-infeasible point for the raised requirement {q:.5g} Hz has f1 on k = {verify_segments} within the band"
+            else:
+                stop = (f"the SQP for the raised requirement {q:.5g} Hz is infeasible" if c.failed is not None else
+                        f"{c.max_corrections} corrections")
+            break
+        c.add(new)
+        new.history = chained_history(sol.history, new.history)
+        new.sqp_solves += sol.sqp_solves
+        sol = new
+    return c.result(sol, ver, q, stop)
+
+
+class _Correction:
+    """The state of `correct_to_verified`: its steps, the bracket of the root, the cap from infeasible raised requirements
+    and the lightest step that meets f_min."""
+
+    def __init__(self, design: RingDesign, problem: Problem, band: _Band, verify_segments: int, max_corrections: int, start: Solution):
+        self.design, self.problem, self.band, self.k, self.max_corrections = design, problem, band, verify_segments, max_corrections
+        self.steps: list[dict] = []
+        self.points: list[tuple[float, float]] = []  # (log q, residual) of every SQP step, in order
+        self.short: tuple[float, float] | None = None  # the largest q short of f_min
+        self.above: tuple[float, float] | None = None  # the smallest q above the band
+        self.bracket: tuple[float, float] | None = None  # fixed once found: Brent's interval
+        self.known: dict[float, float] = {}
+        self.best: tuple[Solution, dict, float] | None = None  # (solution, verification, q) of the lightest step meeting f_min
+        self.failed: Solution | None = None  # SNOPT's least-infeasible point of the last infeasible raised requirement
+        self.cap: float | None = None  # log of the smallest raised requirement whose SQP was infeasible
+        self.low = 0.0  # log of the largest requirement known short (the last step's when none is)
+        self.n_corr = 0
+        self.total_s, self.total_ev, self.total_it = start.solve_time_s, start.evaluations, start.iterations
+
+    def _keep(self, sol: Solution, ver: dict, q: float, within: bool) -> None:
+        if self.best is None or within or sol.responses.mass < self.best[0].responses.mass:
+            self.best = (sol, ver, q)
+
+    def check(self, sol: Solution, q: float) -> tuple[dict, bool]:
+        """Verify the SQP optimum for requirement q on the fine model and record the step: (verification, accepted)."""
+        ver = verify(self.design, sol.v, self.k)
+        f_fine = float(min(ver["frequencies_hz"]))
+        ok, within = self.band.meets(f_fine), self.band.within(f_fine)
+        self.steps.append({"step": len(self.steps), "requirement_sqp_hz": q, "mass_kg": sol.responses.mass,
+                           "frequencies_sqp_k_hz": sol.responses.freq.tolist(), "frequencies_verified_hz": list(ver["frequencies_hz"]),
+                           "evaluations": sol.evaluations, "iterations": sol.iterations, "solve_time_s": sol.solve_time_s,
+                           "verify_time_s": ver["time_s"], "status": sol.solver_status, "meets_f_min": ok, "within_tolerance": within,
+                           "max_violation": sol.max_violation, "load_errors": list(sol.load_errors), "sqp_solves_so_far": sol.sqp_solves})
+        self.total_s += ver["time_s"]
+        if ok:
+            self._keep(sol, ver, q, within)
+        return ver, within
+
+    def next_log_q(self, q: float, f_fine: float) -> float | None:
+        """The next requirement (log q) after a step that is not accepted; None when it would move by less than LOG_Q_TOL."""
+        pt = self.band.residual(math.log(q), f_fine)
+        self.points.append(pt)
+        if pt[1] < 0 and (self.short is None or pt[0] > self.short[0]):
+            self.short = pt
+        if pt[1] > 0 and (self.above is None or pt[0] < self.above[0]):
+            self.above = pt
+        if self.bracket is None and self.short is not None and self.above is not None and self.above[0] > self.short[0]:
+            self.bracket = (self.short[0], self.above[0])
+            self.known = {self.short[0]: self.short[1], self.above[0]: self.above[1]}
+        if self.bracket is not None:
+            self.known[pt[0]] = pt[1]
+            log_q = brent_step(self.known, *self.bracket)
+            if log_q is None:
+                return None
+        else:
+            log_q = extrapolate(self.points)
+        self.low = self.short[0] if self.short is not None else pt[0]
+        if self.cap is not None and log_q >= self.cap:  # below a requirement already found infeasible: bisect towards it
+            log_q = 0.5 * (self.low + self.cap)
+        return None if abs(log_q - pt[0]) < LOG_Q_TOL else log_q
+
+    def raised(self, sol: Solution, log_q: float) -> tuple[Solution | None, float]:
+        """The coarse SQP for requirement exp(log_q), warm-started at sol; an infeasible one caps q and is retried halfway (in
+        log q) below the cap, its least-infeasible point kept as a candidate when the fine model accepts it.
+        Returns (the new optimum or None, the last requirement tried)."""
+        band = self.band
+        q = math.exp(log_q)
+        while self.n_corr < self.max_corrections:
+            self.n_corr += 1
             q = math.exp(log_q)
-            trial = solve(design, replace(step_problem, f_min=q), v0=sol.v)
+            trial = solve(self.design, replace(self.problem, f_min=q), v0=sol.v)
             if not trial.infeasible:
-                new = trial
-                break
+                return trial, q
             # too high a requirement for the coarse model: step back (bisect in log q) and retry
-            li, failed, cap = trial, trial, log_q if cap is None else min(cap, log_q)
-            if float(min(li.responses.freq)) > math.exp(low):
+            li = self.failed = trial
+            self.cap = log_q if self.cap is None else min(self.cap, log_q)
+            if float(min(li.responses.freq)) > math.exp(self.low):
                 # SNOPT minimised the infeasibility: its point's lowest coarse frequency is (locally) the most the coarse
                 # model reaches, so no requirement above it is feasible
-                cap = min(cap, math.log(float(min(li.responses.freq))))
-            ver_li = verify(design, li.v, verify_segments)
+                self.cap = min(self.cap, math.log(float(min(li.responses.freq))))
+            ver_li = verify(self.design, li.v, self.k)
             f_li = list(ver_li["frequencies_hz"])
             # the least-infeasible point is a candidate design when the fine model's f1 meets f_min and it misses
             # nothing else (only the coarse model's raised frequency requirement)
             li_ok = band.meets(min(f_li)) and li.other_violation <= FEASIBLE_TOL
             li_within = li_ok and band.within(min(f_li))
-            steps.append({"step": len(steps), "requirement_sqp_hz": q, "infeasible": li.message, "frequencies_verified_hz": f_li,
-                          "meets_f_min": li_ok, "within_tolerance": li_within,
-                          **({"least_infeasible_accepted": True, "mass_kg": li.responses.mass,
-                              "frequencies_sqp_k_hz": li.responses.freq.tolist(), "other_violation": li.other_violation} if li_ok else {})})
-            if li_ok and (best is None or li_within or li.responses.mass < best[0].responses.mass):
+            self.steps.append({"step": len(self.steps), "requirement_sqp_hz": q, "infeasible": li.message, "frequencies_verified_hz": f_li,
+                               "meets_f_min": li_ok, "within_tolerance": li_within,
+                               **({"least_infeasible_accepted": True, "mass_kg": li.responses.mass,
+                                   "frequencies_sqp_k_hz": li.responses.freq.tolist(), "other_violation": li.other_violation}
+                                  if li_ok else {})})
+            if li_ok and (self.best is None or li_within or li.responses.mass < self.best[0].responses.mass):
                 # feasible on everything the fine model verifies
                 li.max_violation, li.feasible, li.status, li.binding, li.message = li.other_violation, True, "feasible", "", ""
-                best = (li, ver_li, q)
+                self.best = (li, ver_li, q)
             if li_within:
                 break
-            log_q = 0.5 * (low + cap)
-            if cap - low < LOG_Q_TOL:
+            log_q = 0.5 * (self.low + self.cap)
+            if self.cap - self.low < LOG_Q_TOL:
                 break
-        if new is None:
-            if steps[-1].get("within_tolerance"):
-                stop = f"the least-infeasible point for the raised requirement {q:.5g} Hz has f1 on k = {verify_segments} within the band"
-            else:
-                stop = f"the SQP for the raised requirement {q:.5g} Hz is infeasible" if failed is not None else f"{max_corrections} corrections"
-            break
-        total_s += new.solve_time_s
-        total_ev += new.evaluations
-        total_it = sum_known(total_it, new.iterations)
-        new.history = chained_history(sol.history, new.history)
-        new.sqp_solves += sol.sqp_solves
-        sol = new
-    if best is None and failed is not None:
-        f_seen = max((min(s_["frequencies_verified_hz"]) for s_ in steps if s_["frequencies_verified_hz"]), default=0.0)
-        out = infeasible_on_fine(design, failed, verify_segments, f_req, f_seen, math.exp(cap))
-        ver = verify(design, out.v, verify_segments)
-    else:
-        if best is not None:
-            sol, ver, q = best
-        out = sol
-    ok = best is not None
-    f_fine = float(min(ver["frequencies_hz"]))
-    out.verified = {**ver, "meets_f_min": ok, "within_tolerance": ok and f_fine <= f_req * (1 + band.over), "f_min_hz": f_req,
-                    "sqp_segments": design.segments, "margin": band.margin, "overshoot": band.over, "requirement_sqp_hz": q,
-                    "corrections": steps, "stop": stop}
-    out.solve_time_s, out.evaluations, out.iterations = total_s, total_ev, total_it
-    if not out.infeasible and not ok:
-        mark_infeasible(out, "f1 >= f_min", f"'f1 >= f_min' is not met on the k = {verify_segments} model: f1 {f_fine:.4g} Hz there at the "
-                                            f"last correction (required {f_req:g} Hz; {len(steps) - 1} corrections, stop: {stop})", "sqp-optimum")
-    return out
+        return None, q
+
+    def add(self, new: Solution) -> None:
+        self.total_s += new.solve_time_s
+        self.total_ev += new.evaluations
+        self.total_it = sum_known(self.total_it, new.iterations)
+
+    def result(self, sol: Solution, ver: dict, q: float, stop: str) -> Solution:
+        """The accepted or lightest passing step, else an infeasible one (docstring of correct_to_verified)."""
+        band, f_req = self.band, self.band.f_req
+        if self.best is None and self.failed is not None:
+            f_seen = max((min(s_["frequencies_verified_hz"]) for s_ in self.steps if s_["frequencies_verified_hz"]), default=0.0)
+            out = infeasible_on_fine(self.design, self.failed, self.k, f_req, f_seen, math.exp(self.cap))
+            ver = verify(self.design, out.v, self.k)
+        else:
+            if self.best is not None:
+                sol, ver, q = self.best
+            out = sol
+        ok = self.best is not None
+        f_fine = float(min(ver["frequencies_hz"]))
+        out.verified = {**ver, "meets_f_min": ok, "within_tolerance": ok and f_fine <= f_req * (1 + band.over), "f_min_hz": f_req,
+                        "sqp_segments": self.design.segments, "margin": band.margin, "overshoot": band.over, "requirement_sqp_hz": q,
+                        "corrections": self.steps, "stop": stop}
+        out.solve_time_s, out.evaluations, out.iterations = self.total_s, self.total_ev, self.total_it
+        if not out.infeasible and not ok:
+            mark_infeasible(out, "f1 >= f_min", f"'f1 >= f_min' is not met on the k = {self.k} model: f1 {f_fine:.4g} Hz there at the "
+                                                f"last correction (required {f_req:g} Hz; {len(self.steps) - 1} corrections, stop: {stop})",
+                            "sqp-optimum")
+        return out
 
 
 def infeasible_on_fine(design: RingDesign, li: Solution, verify_segments: int, f_req: float, f_fine_best: float = 0.0,

@@ -32,21 +32,18 @@ def convergence_figure(history: list[dict], path: Path, f_min: float | None = No
     ev = [h["eval"] for h in history]
     ax[0].plot(ev, [h["mass_kg"] for h in history], "-o", ms=3, label="mass of the evaluated design")
     ax[0].set_ylabel("mass (kg)")
-    ax[1].plot(ev, [h["f1_hz"] for h in history], "-o", ms=3, color="C1", label="f1 on the model of the stage (k elements per tube)")
+    k0 = history[0].get("segments") if history else None
+    ax[1].plot(ev, [h["f1_hz"] for h in history], "-o", ms=3, color="C1",
+               label="f1 on the model optimised" + (f" (k = {k0} elements per tube)" if k0 is not None else ""))
     if f_min is not None:
         ax[1].axhline(f_min, color="C3", ls=":", lw=1.2, label=f"required f_min = {f_min:g} Hz")
     ax[1].set_ylabel("f1 (Hz)")
     ax[1].set_xlabel("model evaluation")
-    marked = False
-    for h0, h1 in zip(history, history[1:], strict=False):  # a stage on a finer model (f1 there drops): mark where it starts
-        if h1.get("segments") != h0.get("segments"):
-            for a in ax:
-                a.axvline(h1["eval"] - 0.5, color="0.5", ls="--", lw=0.8,
-                          label=None if marked or a is ax[0] else "start of a stage on a finer model")
-            marked = True
-            ax[0].annotate(f" k = {h1['segments']}", (h1["eval"], ax[0].get_ylim()[1]), va="top", fontsize=8)
-    if history and history[0].get("segments") is not None:
-        ax[0].annotate(f"k = {history[0]['segments']}", (ev[0], ax[0].get_ylim()[1]), va="top", fontsize=8)
+    starts = [h1 for h0, h1 in zip(history, history[1:], strict=False) if h1.get("segments") != h0.get("segments")]
+    for n, h in enumerate(starts):  # a stage on a finer model (f1 there drops): where it starts
+        for a in ax:
+            a.axvline(h["eval"] - 0.5, color=f"{0.5 - 0.2 * n:g}", ls="--", lw=0.8,
+                      label=None if a is ax[0] else f"from here the k = {h['segments']} model")
     handles, labels = [sum(x, []) for x in zip(*(a.get_legend_handles_labels() for a in ax), strict=True)]
     fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=7, frameon=False)  # below the axes: none covers a curve
     fig.suptitle(title or "SQP convergence: mass and f1 per model evaluation", fontsize=10)

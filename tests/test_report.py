@@ -45,7 +45,7 @@ def test_deployment_section_on_one_unit(tmp_path: Path):
     assert "paper (SolidWorks)" in text and "kinematic cross-check" in text and "25 m / 1 unit" in text
     for p in sec.images + sec.recordings + sec.files:
         assert Path(p).stat().st_size > 0
-    html = report._index_html(tmp_path, [sec], {"sections": {}}, RingSpec(units=1))
+    html = report.index_html(tmp_path, [sec], {"sections": {}}, RingSpec(units=1))
     assert "deployment_history.png" in html and "deployment.html" in html and "<figcaption>" in html
 
 
@@ -65,7 +65,7 @@ def test_modal_section_on_a_small_ring_without_the_default_cases(tmp_path: Path)
     text = "\n".join(Path(t).read_text() for t in sec.tables)
     assert "25 m / 3 units, without-links, free" in text and "12 units" not in text
     assert "1-DoF energy model" in text and "What would give the paper's" not in text
-    html = report._index_html(tmp_path, [sec], {"sections": {}}, RingSpec(units=3))
+    html = report.index_html(tmp_path, [sec], {"sections": {}}, RingSpec(units=3))
     assert "one_dof_model.json" in html and "modes_without-links_free.csv" in html
 
 

@@ -298,6 +298,8 @@ def cmd_report(args) -> None:
     select(args.only)  # an unknown section name fails before anything runs
     if args.workers < 1:
         raise InputError("--workers", f"must be >= 1, got {args.workers}")
+    if args.modes < 1:
+        raise InputError("--modes", f"must be >= 1, got {args.modes}")
     if args.segments is not None and args.segments < 1:
         raise InputError("--segments", f"must be >= 1, got {args.segments}")
     if args.speed is not None and args.speed <= 0:
@@ -315,7 +317,7 @@ directory beside it and moves it into place at the end, so an interrupted run le
 quick (seconds): geometry, sdf, mobility, animate, modal --units 1, materials (without --ring), thermal.
 long: deploy (a single unit about a minute; a 12-unit ring's --cycle several minutes), modal of a ring at the
 default --segments (a minute or more; --check-fe adds the PyNite solve), materials --ring (a structural model
-per material), report (about 5 minutes on 2 cores for the default ring).
+per material), report (its estimate: `tsdtm report --help`).
 
 materials: {materials}
 sections:  {sections}
@@ -521,16 +523,22 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("-o", "--output", required=True, help="output directory")
     o.set_defaults(func=cmd_optimize_deployment)
 
-    r = sub.add_parser("report", help="LONG (several minutes): every section on one design, tables, figures, recordings and out/index.html")
+    from tsdtm_drake.outputs.report.registry import estimate_wall_s, registry, report_data
+    from tsdtm_drake.progress import fmt_seconds
+
+    workers = int(report_data()["workers"])
+    about = (f"about {fmt_seconds(estimate_wall_s(workers=workers))} wall on {workers} workers for the default ring on a quiet "
+             "2-core machine (data/report.json)")
+    r = sub.add_parser("report", help=f"LONG ({about}): every section on one design, tables, figures, recordings and out/index.html",
+                       description=f"Every section on one design: tables, figures, recordings and OUT/index.html; {about}.")
     _model_options(r)
     r.add_argument("-o", "--output", default="out", help="output directory: index.html, report.md, timings.json and one folder per "
-                   "section (default %(default)s)")
-    from tsdtm_drake.outputs.report import registry
-
+                   "section, replacing the previous report's (default %(default)s)")
     r.add_argument("--only", default=None, help=f"comma-separated sections to run: {', '.join(registry())} (default: all)")
     r.add_argument("--cache", default=None, metavar="DIR", help="reuse sections computed before with the same inputs (design, the "
-                   "section's options, package version, code and data files); off by default")
-    r.add_argument("--workers", type=int, default=2, help="sections run in parallel processes (default %(default)s)")
+                   "section's options, package version, code and data files), each entry checked against its content hashes; "
+                   "off by default")
+    r.add_argument("--workers", type=int, default=workers, help="sections run in parallel processes (default %(default)s)")
     r.add_argument("--segments", type=int, default=None, help="modal: elements per tube k (default: data/structure.json)")
     r.add_argument("--modes", type=int, default=10, help="modal: elastic modes per case (default %(default)s)")
     r.add_argument("--speed", type=_finite_float, default=None, help="deployment: winch reel speed, m/s (default: data/deployment.json)")

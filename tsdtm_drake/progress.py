@@ -39,7 +39,8 @@ def fmt_seconds(s: float) -> str:
 
 @dataclass
 class Stage:
-    """One running stage: `done` of `total` (None: unknown) in `unit`s; ETA from the rate so far."""
+    """One running stage: `done` of `total` (None: unknown; an estimate grows to `done` if done passes it) in `unit`s;
+    ETA from the rate so far."""
 
     name: str
     total: float | None = None
@@ -50,9 +51,13 @@ class Stage:
     _sink: Callable[[Stage, bool], None] | None = None
 
     def update(self, done: float, total: float | None = None, note: str | None = None) -> None:
+        """done so far (and the total, where it is known better now). A total that was an estimate grows with done:
+        the line never shows more done than the total."""
         self.done = float(done)
         if total is not None:
             self.total = float(total)
+        if self.total is not None and self.done > self.total:
+            self.total = self.done
         if note is not None:
             self.note = note
         if self._sink is not None:

@@ -479,6 +479,13 @@ class PaperMatch:
     def as_dict(self) -> dict:
         return asdict(self)
 
+    def __str__(self) -> str:
+        """One line for a progress note: the target, ours, and what would match it."""
+        k = (f"hinge stiffness {self.hinge_stiffness_Nm_per_rad:.3g} N m/rad" if self.hinge_stiffness_Nm_per_rad is not None
+             else f"no hinge stiffness in [{self.low:.0e}, {self.high:.0e}] N m/rad")
+        e = "" if self.youngs_modulus_factor is None else f", or E x {self.youngs_modulus_factor:.3g}"
+        return f"paper f1 {self.target_hz:.4g} Hz, ours {self.f1_hz:.4g} Hz: {k}{e}"
+
 
 def match_hinge_stiffness(spec: RingSpec, target_hz: float, segments: int | None = None, lo: float = 1e2, hi: float = 1e9,
                           config: StructureConfig | None = None, bank: ModelBank | None = None) -> dict:

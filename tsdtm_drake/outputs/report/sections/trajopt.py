@@ -16,15 +16,16 @@ from pathlib import Path
 from tsdtm_drake.config import paper_values
 from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.outputs.io import ensure_dir, write_csv, write_json, write_text
+from tsdtm_drake.outputs.report.options import ReportOptions, design_label
+from tsdtm_drake.outputs.report.section import Section
 
 REPORT_KNOTS = None  # the data default (61): with the continuous start 41 knots are +3.4 % over TOPP-RA, 61 about +1.2 %
 
 
-def section_trajopt(out: Path, opts):
+def section_trajopt(out: Path, opts: ReportOptions) -> Section:
     from tsdtm_drake.optimize.reduced import reduced_model
     from tsdtm_drake.optimize.toppra_check import toppra_min_time
     from tsdtm_drake.optimize.trajectory import limits, min_time
-    from tsdtm_drake.outputs.report import Section, design_label
     from tsdtm_drake.outputs.trajopt import profile_figure
 
     d = ensure_dir(out / "trajopt")
@@ -64,7 +65,7 @@ def section_trajopt(out: Path, opts):
     sec = Section("Minimum-time deployment (one unit)",
                   "How fast one unit can deploy with this winch, cable taut and a bounded lock-up: DirectCollocation on the "
                   "reduced (mobility-1) model from the plant, checked by TOPP-RA (docs/trajopt.md). The paper's 53 s is its "
-                  "printed SolidWorks timing of the ring, shown beside ours.")
+                  "printed SolidWorks timing of the ring, shown beside ours.", design=design_label(spec))
     sec.tables.append(table)
     sec.figure(profile_figure(series, d / "profile.png", "one unit: minimum-time deployment"),
                "Optimised motion: fold closed s, reel speed (at its 0.2 m/s limit most of the way), cable tension, fastest post.", table)

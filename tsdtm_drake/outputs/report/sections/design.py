@@ -1,0 +1,58 @@
+"""The design section: the paper's two designs through our model and a min-mass member sizing of the report's design.
+
+The sizing is the `tsdtm optimize-design` route without its geometry stage: the five member groups sized at the report's
+aperture and deployed angle (where the geometry-free SQP ends: both at their bounds), on the k-element model first and
+then re-sized on the verify-k model (data/design.json `segments`). The per-material table of
+analyses/design_materials.py is not recomputed here (hours of SNOPT); the summary names its command.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tsdtm_drake.errors import InputError
+from tsdtm_drake.outputs.io import ensure_dir
+from tsdtm_drake.outputs.report.options import ReportOptions, design_label, name_of
+from tsdtm_drake.outputs.report.section import Section
+
+
+def section_design(out: Path, opts: ReportOptions) -> Section:
+    """Design optimisation of opts.spec (units, aperture, deployed angle, material): the paper's designs beside ours."""
+    import math
+
+    from tsdtm_drake.optimize.design import RingDesign, load_design_data, paper_designs, solution_row, solve_refined
+    from tsdtm_drake.outputs.design import write_design_outputs, write_optimum_model
+
+    spec = opts.spec
+    d = ensure_dir(out / "design")
+    rows = paper_designs(None)
+    design = RingDesign(spec.units, None, material_name=name_of(spec.material), spec=spec)
+    kv = int(load_design_data()["segments"]["verify"])
+    v0 = design.baseline()
+    where = f"N = {spec.units}, {spec.aperture:g} m, {math.degrees(spec.deployed_angle):.4g} deg, {name_of(spec.material)}"
+    sec = Section("Design optimisation", "", design=design_label(spec))
+    try:
+        sol = solve_refined(design, kv, kv, v0=v0, fix_geometry=True)
+        ver = sol.verified
+        result = sol.as_dict()
+        rows.append(solution_row(f"min-mass sizing ({where})", sol))
+        history = sol.history
+        f1v, co = ver["frequencies_hz"][0], ver.get("coarse", {})
+        coarse = (f"; the k = {co['segments']} stage, its start, {co['mass_kg']:.1f} kg" if co else "")
+        summary = (f"Minimum mass with f1..f3 >= {design.data['requirements']['f_min_hz']:g} Hz, members sized at {where} on the "
+                   f"k = {ver['sqp_segments']} model: {sol.responses.mass:.1f} kg, f1 {f1v:.4f} Hz "
+                   f"({'meets' if ver['meets_f_min'] else 'MISSES'} f_min{coarse}). SNOPT: {sol.status}, {sol.iterations} major iterations, "
+                   f"{sol.evaluations} evaluations, {sol.solve_time_s:.0f} s. Active: {', '.join(sol.active)}.")
+        files = write_optimum_model(d, design, sol.v, record=False)
+    except InputError as e:  # no sizing meets the requirements at this design: the section says which
+        result, history, files, summary = {"infeasible": str(e)}, None, [], f"Minimum mass, {where}: {e}"
+    files = write_design_outputs(d, result, rows, history) + files
+    sec.summary = (summary + " Paper values only beside ours (docs/design.md). The per-material minimum mass is not recomputed "
+                   "by the report: `python analyses/design_materials.py`.")
+    sec.tables.append(d / "design_table.md")
+    for f in files:
+        if f.suffix == ".png":
+            sec.figure(f, f"SQP convergence of the min-mass sizing ({where}): mass and f1 per model evaluation.")
+        elif f.suffix in (".json", ".csv", ".sdf"):
+            sec.files.append(f)
+    return sec

@@ -161,15 +161,17 @@ class _Worker:
     task: str | None = None
 
     @classmethod
-    def start(cls, ctx, blas_threads: int) -> _Worker:
+    def start(cls, ctx, blas_threads: int, pool: list[_Worker]) -> _Worker:
+        """Start a worker and add it to pool (before a Ctrl-C held back meanwhile is delivered: the pool ends it)."""
         conn, child = ctx.Pipe()
         life_r, life_w = ctx.Pipe(duplex=False)
         proc = ctx.Process(target=_worker_main, args=(child, life_r, blas_threads), daemon=True, name="tsdtm-report-worker")
         with _sigint_blocked():
             proc.start()
-        child.close()
-        life_r.close()
-        return cls(proc, conn, life_w)
+            child.close()
+            life_r.close()
+            pool.append(cls(proc, conn, life_w))
+        return pool[-1]
 
     def end(self, now: bool) -> None:
         """Stop the process (at once, or after its current task) and close the pipes."""
@@ -348,8 +350,7 @@ def _execute(todo: list[ReportSection], staging: Path, opts: ReportOptions, work
                 if nxt is None:
                     break
                 if w is None:
-                    w = _Worker.start(ctx, blas)
-                    pool.append(w)
+                    w = _Worker.start(ctx, blas, pool)
                 w.conn.send((nxt, staging, opts))
                 w.task = nxt.name
             busy = [w for w in pool if w.task]

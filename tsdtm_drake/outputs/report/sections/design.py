@@ -18,18 +18,28 @@ from tsdtm_drake.outputs.report.section import Section
 
 def section_design(out: Path, opts: ReportOptions) -> Section:
     """Design optimisation of opts.spec (units, aperture, deployed angle, material): the paper's designs beside ours."""
+    import copy
     import math
 
-    from tsdtm_drake.optimize.design import RingDesign, load_design_data, paper_designs, solution_row, solve_refined
+    from tsdtm_drake.optimize.design import RingDesign, fairing_misfit, load_design_data, paper_designs, solution_row, solve_refined
     from tsdtm_drake.outputs.design import write_design_outputs, write_optimum_model
 
     spec = opts.spec
     d = ensure_dir(out / "design")
     rows = paper_designs(None)
-    design = RingDesign(spec.units, None, material_name=name_of(spec.material), spec=spec)
-    kv = int(load_design_data()["segments"]["verify"])
+    data = load_design_data()
+    design = RingDesign(spec.units, None, material_name=name_of(spec.material), data=data, spec=spec)
+    kv = int(data["segments"]["verify"])
     v0 = design.baseline()
     where = f"N = {spec.units}, {spec.aperture:g} m, {math.degrees(spec.deployed_angle):.4g} deg, {name_of(spec.material)}"
+    misfit = fairing_misfit(design, v0[0], v0[1])
+    waived = ""
+    if misfit:  # the envelope is the geometry's, which the sizing keeps: size the members for the rest, and say so
+        waived = (f" This geometry does not fit the fairing ({'; '.join(misfit)}; {data['fairing']['name']}), whatever the members: "
+                  "they are sized here without the fairing requirement (`tsdtm optimize-design` chooses N and the geometry).")
+        data = copy.deepcopy(data)
+        data["fairing"] |= {"diameter_m": math.inf, "height_m": math.inf}
+        design = RingDesign(spec.units, None, material_name=name_of(spec.material), data=data, spec=spec)
     sec = Section("Design optimisation", "", design=design_label(spec))
     try:
         sol = solve_refined(design, kv, kv, v0=v0, fix_geometry=True)
@@ -47,7 +57,7 @@ def section_design(out: Path, opts: ReportOptions) -> Section:
     except InputError as e:  # no sizing meets the requirements at this design: the section says which
         result, history, files, summary = {"infeasible": str(e)}, None, [], f"Minimum mass, {where}: {e}"
     files = write_design_outputs(d, result, rows, history) + files
-    sec.summary = (summary + " Paper values only beside ours (docs/design.md). The per-material minimum mass is not recomputed "
+    sec.summary = (summary + waived + " Paper values only beside ours (docs/design.md). The per-material minimum mass is not recomputed "
                    "by the report: `python analyses/design_materials.py`.")
     sec.tables.append(d / "design_table.md")
     for f in files:

@@ -1,0 +1,53 @@
+"""The report's labels: every caption names the design its figure shows (a variant or a one-unit section is not the
+report's default), tables show flags as yes / no / —, and captions are sentences, not file names."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from tsdtm_drake import progress
+from tsdtm_drake.model.mechanism import RingSpec
+from tsdtm_drake.outputs import report
+
+
+def test_captions_name_the_design_each_figure_shows(tmp_path: Path):
+    out = tmp_path / "out"
+    report.run_report(out, report.ReportOptions(spec=RingSpec(units=3, aperture=12.0)), only="figures,materials,trajopt", workers=2,
+                      reporter=progress.Silent())
+    html = (out / "index.html").read_text()
+    caps = dict(re.findall(r"<img src='([^']+)'[^>]*><figcaption>(.*?)</figcaption>", html))
+    assert {Path(p).name for p in caps} >= {"without_links.png", "ring_top.png", "ashby_pareto.png", "thermal_gradient.png", "profile.png"}
+    by_name = {Path(p).name: c for p, c in caps.items()}
+    ring = "12 m / 3 units, with-links, M55J/954-6"
+    assert by_name["ring_top.png"].endswith(f"({ring}, cfrp_tube_40x1.5)")
+    assert "(12 m / 3 units, without-links," in by_name["without_links.png"]
+    assert "(12 m / 1 unit, with-links," in by_name["profile.png"] and "3 units" not in by_name["profile.png"]
+    assert "material database" in by_name["ashby_pareto.png"] and "3 units" not in by_name["ashby_pareto.png"]
+    assert ring in by_name["thermal_gradient.png"]
+    for name, cap in by_name.items():  # a sentence, not the file name
+        text = re.sub(r"^Figure \d+\. ", "", cap)
+        assert Path(name).stem.replace("_", " ") not in text and ".png" not in text and len(text) > 40, cap
+    trajopt = re.search(r"<h2 id='s\d-minimum-time[^>]*>(.*?)</h2>", html)[1]
+    assert "12 m / 1 unit" in trajopt
+    # the materials table: flags as words
+    table = (out / "materials" / "materials.md").read_text()
+    cells = {c.strip() for line in table.splitlines() if line.startswith("| ") for c in line.strip("|").split("|")}
+    assert not cells & {"True", "False", "None"} and {"yes", "no", "—"} <= cells
+
+
+def test_the_design_section_sizes_the_reports_design_and_reads_nothing_from_the_source_tree(tmp_path: Path):
+    """A 3-unit ring (which stows far taller than the fairing: sized without it, and the summary says so); the section's
+    files are its own (no copy of docs/data, which a wheel does not have), and its JSON names the design."""
+    import json
+
+    from tsdtm_drake.outputs.report.sections.design import section_design
+
+    sec = section_design(tmp_path, report.ReportOptions(spec=RingSpec(units=3)))
+    assert "N = 3, 25 m, 50 deg" in sec.summary and "does not fit the fairing" in sec.summary and "N = 20" not in sec.summary
+    assert sec.design.startswith("25 m / 3 units") and {Path(p).name for p in sec.images} == {"design_convergence.png"}
+    assert all(Path(p).is_relative_to(tmp_path / "design") for p in sec.paths())
+    assert "design_materials.csv" not in {Path(p).name for p in sec.paths()}
+    rows = (tmp_path / "design" / "design_table.md").read_text()
+    assert "min-mass sizing (N = 3, 25 m, 50 deg" in rows
+    assert json.loads((tmp_path / "design" / "design.json").read_text())["verified"]["meets_f_min"]

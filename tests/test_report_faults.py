@@ -233,11 +233,20 @@ def _wait(cond, timeout: float, what: str) -> None:
         time.sleep(0.05)
 
 
+def _importing(pid: int) -> bool:
+    """The process has loaded numpy: it is inside its imports (Python's own start-up is over, its SIGINT handler set)."""
+    try:
+        return "numpy" in (Path("/proc") / str(pid) / "maps").read_text()
+    except OSError:
+        return False
+
+
 def _start_report(tmp_path: Path, out: Path) -> subprocess.Popen:
-    """The modal section of a 3-unit ring (a minute) beside mobility: two workers busy for long enough."""
+    """The modal section of a 3-unit ring (a minute) beside mobility: two workers busy for long enough; returns once
+    both workers are importing the package."""
     proc = _cli(["--units", "3", "--only", "modal,mobility", "--quiet", "-o", str(out)], cwd=tmp_path, start_new_session=True,
                 preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    _wait(lambda: len(_workers_of(proc.pid)) >= 2 or proc.poll() is not None, 120, "two worker processes")
+    _wait(lambda: sum(map(_importing, _workers_of(proc.pid))) >= 2 or proc.poll() is not None, 120, "two worker processes importing")
     assert proc.poll() is None, proc.communicate()
     return proc
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 from tsdtm_drake import progress
 from tsdtm_drake.outputs.report import estimate_wall_s, registry, select
+from tsdtm_drake.outputs.report.display import Display
 from tsdtm_drake.outputs.report.registry import report_data, schedule
-from tsdtm_drake.outputs.report.runner import Display
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -2,7 +2,8 @@
 
 The package's parts: `section` (what a section returns), `options` (what a report depends on, design labels),
 `sections/` (one module per section or group), `registry` (the list of sections, their estimates from data),
-`cache` (validated reuse of sections), `runner` (worker processes, progress, the run) and `publish` (index, swap).
+`cache` (validated reuse of sections), `runner` (worker processes, the run), `display` (the progress line and its
+ETA) and `publish` (index, swap).
 The public entry points are re-exported here::
 
     from tsdtm_drake.outputs.report import ReportOptions, registry, run_report, select

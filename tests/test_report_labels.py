@@ -51,3 +51,15 @@ def test_the_design_section_sizes_the_reports_design_and_reads_nothing_from_the_
     rows = (tmp_path / "design" / "design_table.md").read_text()
     assert "min-mass sizing (N = 3, 25 m, 50 deg" in rows
     assert json.loads((tmp_path / "design" / "design.json").read_text())["verified"]["meets_f_min"]
+
+
+def test_a_table_heading_gets_the_design_only_where_it_does_not_say_what_it_is_about():
+    from tsdtm_drake.outputs.report.publish import label_headings
+
+    d = "25 m / 12 units, with-links, M55J/954-6, cfrp_tube_40x1.5"
+    kept = ["### Table 6 - without links, 12 units", "### Table 2 - 25 m aperture, 12/18/24 units",
+            "### Sensitivity of f1..f3 (25 m / 12 units, cantilever)", "### Selection from the material database",
+            "### Other antennas (quoted from the paper, not computed here)", "| not | a heading |"]
+    for line in kept:
+        assert label_headings(line, d) == line
+    assert label_headings("### The paper's 1-DoF energy model", d) == f"### The paper's 1-DoF energy model ({d})"

@@ -96,8 +96,9 @@ class Display:
 
     def line(self) -> str:
         now = time.perf_counter()
-        parts = [r.line or f"{n}: {progress.fmt_seconds(now - r.start)} (estimate {progress.fmt_seconds(self.speed() * self.estimates.get(n, 0.0))})"
-                 for n, r in self.running.items()]
+        parts = [(r.line if r.line.startswith(n) else f"{n}: {r.line}") if r.line else
+                 f"{n}: {progress.fmt_seconds(now - r.start)} (estimate {progress.fmt_seconds(self.speed() * self.estimates.get(n, 0.0))})"
+                 for n, r in self.running.items()]  # each part names its section (unit_deployment's stage is "deployment cycle")
         eta, over = self.eta()
         return " | ".join(parts) + f" | report ETA {'>' if over else '~'}{progress.fmt_seconds(eta)}"
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import html
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -32,10 +33,17 @@ def _markdown() -> MarkdownIt:
     return MarkdownIt("commonmark", {"html": False}).enable("table")
 
 
+def _names_its_subject(heading: str, design: str) -> bool:
+    """A heading says what it is about if it names the design's ring, a number of units (a table over several designs or
+    variants, e.g. '12/18/24 units', 'without links, 12 units'), the material database, or values quoted, not computed."""
+    return (ring_part(design) in heading or re.search(r"\bunits?\b", heading) is not None
+            or any(w in heading for w in ("database", "quoted")))
+
+
 def label_headings(md: str, design: str) -> str:
-    """A '###' heading that does not name the design's ring gets the design appended."""
-    ring = ring_part(design)
-    return "\n".join(f"{line} ({design})" if line.startswith("### ") and ring not in line else line for line in md.splitlines())
+    """A '###' heading that does not say what it is about gets the design appended."""
+    return "\n".join(f"{line} ({design})" if line.startswith("### ") and not _names_its_subject(line, design) else line
+                     for line in md.splitlines())
 
 
 def markdown_html(md: str, design: str | None = None) -> str:

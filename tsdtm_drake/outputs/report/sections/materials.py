@@ -34,7 +34,8 @@ def section_materials(out: Path, opts: ReportOptions) -> Section:
     rows = list(materials().values())
     full, paper = select(rows), select([m for m in rows if m.paper_row])
     table = index_table(rows)
-    md = ["### Selection (thermal filter -> SVM -> score)", "", "| material | paper row | filter | SVM suitable | score | E/rho (MJ/kg) |",
+    md = ["### Selection (thermal filter -> SVM -> score) from the material database", "",
+          "| material | paper row | filter | SVM suitable | score | E/rho (MJ/kg) |",
           "|---|---|---|---|---:|---:|"]
     for r, t in zip(full.rows, table, strict=True):
         sc = "—" if r["score"] is None else f"{r['score']:.3f}"
@@ -75,7 +76,7 @@ def section_materials(out: Path, opts: ReportOptions) -> Section:
             data = list(csv.DictReader(f))
         t = np.array([float(r["time_s"]) for r in data])
         curves = {}
-        md += ["", "### GA-SQP-NN vs MLPRegressor on the unit's curves (held-out RMS)", "",
+        md += ["", f"### GA-SQP-NN vs MLPRegressor on the unit's curves (held-out RMS), {design_label(replace(opts.spec, units=1))}", "",
                "| channel | GA-SQP-NN | MLP (lbfgs) | fit s GA+SQP / MLP |", "|---|---:|---:|---:|"]
         for col in ("v_A_m_s", "w_L1_rad_s", "a_A_m_s2", "alpha_L1_rad_s2"):
             rep, pred = fit_curve(t, np.array([float(r[col]) for r in data]))

@@ -67,6 +67,7 @@ def test_modal_section_on_a_small_ring_without_the_default_cases(tmp_path: Path)
     assert "1-DoF energy model" in text and "What would give the paper's" not in text
     html = report.index_html(tmp_path, [sec], {"sections": {}}, RingSpec(units=3))
     assert "one_dof_model.json" in html and "modes_without-links_free.csv" in html
+    assert sec.designs["modes_without-links_free.json"].startswith("25 m / 3 units, without-links,")  # recorded in that JSON
 
 
 def test_report_on_a_small_design_links_resolve_and_the_cache_reuses_sections(tmp_path: Path):

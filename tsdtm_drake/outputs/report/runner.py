@@ -48,16 +48,18 @@ OUTPUT_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS)
 
 # ---- one section ------------------------------------------------------------------------------------------------
 def stamp_design(sec: Section) -> None:
-    """Record the section's design in every JSON file it wrote (a list becomes {"design": ..., "rows": [...]})."""
+    """Record the design in every JSON file the section wrote (the file's own, else the section's; a list becomes
+    {"design": ..., "rows": [...]})."""
     for p in sec.paths():
         if Path(p).suffix != ".json":
             continue
+        design = sec.design_of(p, sec.design)
         obj = json.loads(Path(p).read_text(encoding="utf-8"))
         if isinstance(obj, dict):
-            key = "design_label" if "design" in obj and obj["design"] != sec.design else "design"
-            obj = {key: sec.design, **{k: v for k, v in obj.items() if k != key}}
+            key = "design_label" if "design" in obj and obj["design"] != design else "design"
+            obj = {key: design, **{k: v for k, v in obj.items() if k != key}}
         else:
-            obj = {"design": sec.design, "rows": obj}
+            obj = {"design": design, "rows": obj}
         write_json(p, obj)
 
 

@@ -25,7 +25,7 @@ class Section:
     recordings: list[Path] = field(default_factory=list)  # HTML, linked
     captions: dict[str, str] = field(default_factory=dict)  # image/recording file name -> caption
     after: dict[str, str] = field(default_factory=dict)  # image file name -> the table file name it belongs under
-    designs: dict[str, str] = field(default_factory=dict)  # image/recording file name -> its design, where not the section's
+    designs: dict[str, str] = field(default_factory=dict)  # file name -> the design it shows, where not the section's
 
     def figure(self, path: Path, caption: str, table: Path | None = None, design: str | None = None) -> Path:
         """Add an image with its caption (and its design, where it is not the section's), shown under `table`."""
@@ -47,7 +47,7 @@ class Section:
         return Path(path)
 
     def design_of(self, path: Path, default: str) -> str:
-        """The design a figure or recording shows."""
+        """The design a file (figure, recording, JSON) shows."""
         return self.designs.get(Path(path).name) or self.design or default
 
     def paths(self) -> list[Path]:

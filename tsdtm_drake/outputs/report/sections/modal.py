@@ -60,6 +60,7 @@ def write_modal_section(study, out: Path, recording: bool = True) -> Section:
         sec.tables.append(table)
         sec.files += [write_csv(d / f"modes_{tag}.csv", modes_rows(c.result, c.fe)),
                       write_json(d / f"modes_{tag}.json", c.result.as_dict() | (c.fe.as_dict() if c.fe else {}))]
+        sec.designs[f"modes_{tag}.json"] = design_label(replace(spec, variant=c.variant))
         if c.boundary == "cantilever":
             sec.figure(mode_sheet(c.problem, c.result, d / f"mode_shapes_{tag}.png"),
                        f"First mode shapes of the {study.label} ring, {c.variant}, cantilevered: deformed (palette colours) over "

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from tsdtm_drake.outputs.io import ensure_dir, save_figure, write_csv, write_json, write_text
@@ -152,62 +151,3 @@ def write_optimum_model(out_dir: str | Path, design, v, segments: int | None = N
         rec = record_modes(st.mech, out / "design_optimum_modes.html", modes, design.boundary, structure=st, title=title)
         files.append(Path(rec["path"]))
     return files
-
-
-CACHED_MATERIALS = Path(__file__).resolve().parents[2] / "docs" / "data" / "design_materials.csv"  # source tree only, not the wheel
-
-
-def report_section(out_dir: str | Path, spec=None, segments: int | None = None, verify_segments: int | None = None):
-    """The design section of `tsdtm report` (a report.Section), at a modest cost (two to three minutes of one core):
-
-    the paper's two designs through our model, and a min-mass sizing of the five member groups at a fixed geometry,
-    on the k-element model first and then re-sized on the verify-k model (the `tsdtm optimize-design` route without its
-    geometry stage). The ring is `spec` (a model.mechanism.RingSpec: its units, material, aperture and deployed angle),
-    by default design.json's N at the geometry bounds' lower corner (25 m / 40 deg, where the geometry-free SQP ends).
-    The per-material table of analyses/design_materials.py is shown when the source tree has it, labelled as cached
-    with its command.
-    """
-    from tsdtm_drake.optimize.design.model import design_for_spec
-    from tsdtm_drake.optimize.design.paper import paper_designs, solution_row
-    from tsdtm_drake.optimize.design.refine import solve_refined
-    from tsdtm_drake.optimize.design.sqp import Problem
-    from tsdtm_drake.outputs.report import Section
-
-    out = ensure_dir(Path(out_dir) / "design")
-    rows = paper_designs(segments)
-    d = design_for_spec(spec, segments)
-    kv = d.config.segments.verify if verify_segments is None else verify_segments
-    v0 = d.baseline()
-    aperture, angle_deg, units = v0[0], math.degrees(v0[1]), d.units
-    f_min = d.config.requirements.f_min_hz
-    sec = Section("Design optimisation", "")
-    sol = solve_refined(d, Problem(fix_geometry=True), kv, kv, v0=v0)
-    history, files = None, []
-    result = sol.as_dict()
-    if sol.infeasible:
-        summary = f"Minimum mass, N = {units} ({aperture:g} m, {angle_deg:g} deg): no design meets the requirements: {sol.message}"
-    else:
-        ver = sol.verified
-        rows.append(solution_row(f"min-mass sizing (N = {units}, {aperture:g} m, {angle_deg:g} deg)", sol))
-        history = sol.history
-        f1v, co = ver["frequencies_hz"][0], ver.get("coarse", {})
-        coarse = (f"; the k = {co['segments']} stage, its start, {co['mass_kg']:.1f} kg" if co else "")
-        summary = (f"Minimum mass with f1..f3 >= {f_min:g} Hz, N = {units}, members sized at {aperture:g} m / "
-                   f"{angle_deg:g} deg on the k = {ver['sqp_segments']} model: {sol.responses.mass:.1f} kg, f1 {f1v:.4f} Hz "
-                   f"({'meets' if ver['meets_f_min'] else 'MISSES'} f_min{coarse}). SNOPT: {sol.solver_status}, {sol.iterations} major "
-                   f"iterations, {sol.evaluations} evaluations, {sol.solve_time_s:.0f} s. Active: {', '.join(sol.active)}.")
-        files = write_optimum_model(out, d, sol.v, record=False)
-    title = f"SQP convergence: min-mass sizing, N = {units}, {d.mat.name}, {aperture:g} m / {angle_deg:g} deg"
-    files = write_design_outputs(out, result, rows, history, f_min=f_min, title=title) + files
-    sec.summary = summary + " Paper values only beside ours (docs/design.md)."
-    sec.tables.append(out / "design_table.md")
-    if CACHED_MATERIALS.is_file():  # analyses/design_materials.py
-        files.append(write_text(out / "design_materials.csv", CACHED_MATERIALS.read_text(encoding="utf-8")))
-        sec.summary += (" Per-material minimum mass (cached, not recomputed by the report: `python analyses/design_materials.py`): "
-                        "design_materials.csv.")
-    for f in files:
-        if f.suffix == ".png":
-            sec.figure(f, "SQP convergence: mass and f1 per model evaluation")
-        elif f.suffix in (".json", ".csv", ".sdf"):
-            sec.files.append(f)
-    return sec

@@ -11,8 +11,9 @@ How a report is written (atomic as a whole, index last):
 - timings.json, report.md and index.html are written into staging too, then publish.swap_in replaces the previous
   report's own entries by the new ones (index last): OUT holds the previous report or the new one, never a mix;
 - Ctrl-C or SIGTERM (handled like Ctrl-C while a report runs, unless the caller installed its own handler) ends the
-  workers and removes the staging folder. Workers ignore SIGINT from their first instruction (they start with it
-  blocked), so a Ctrl-C to the process group prints nothing from them, and a worker ends itself when the parent dies.
+  workers and removes the staging folder. Workers ignore SIGINT from their first instruction (spawned while the parent
+  ignores it, a disposition exec keeps), so a Ctrl-C to the process group prints nothing from them, and a worker ends
+  itself when the parent dies.
 
 Every JSON a section writes records the design it is about (key `design`, or `design_label` beside a `design` of its own).
 """
@@ -125,17 +126,19 @@ def _worker_main(conn, lifeline, blas_threads: int) -> None:
 
 
 @contextlib.contextmanager
-def _sigint_blocked() -> Iterator[None]:
-    """SIGINT blocked while a worker starts: the child inherits the mask (so no KeyboardInterrupt can reach it before it
-    ignores SIGINT), and a Ctrl-C meanwhile is delivered to the parent when unblocked."""
+def _sigint_ignored_by_the_child() -> Iterator[None]:
+    """SIGINT ignored while a worker is spawned: an ignored disposition survives exec, so the new interpreter installs no
+    KeyboardInterrupt handler and a Ctrl-C while it unpickles its task (importing the package) prints no traceback. A
+    blocked mask would not do: multiprocessing's spawn (_posixsubprocess) starts the child, and leaves the parent, with
+    an empty mask. A Ctrl-C to the parent within those milliseconds is lost (the next one is not)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGINT, old)
 
 
 @dataclass
@@ -151,7 +154,7 @@ class _Worker:
         conn, child = ctx.Pipe()
         life_r, life_w = ctx.Pipe(duplex=False)
         proc = ctx.Process(target=_worker_main, args=(child, life_r, blas_threads), daemon=True, name="tsdtm-report-worker")
-        with _sigint_blocked():
+        with _sigint_ignored_by_the_child():
             proc.start()
             child.close()
             life_r.close()

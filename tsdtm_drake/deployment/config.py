@@ -59,10 +59,28 @@ class SpringConfig:
         return self.torque_at_lock / self.free_angle
 
 
+LATCH_MODELS = ("weld", "compliant")
+
+
 @dataclass(frozen=True)
 class LatchConfig:
     engage_angle: float  # rad
     watch_angle: float  # rad: the supervisor checks the folds once the stroke is where the geometry's fold is this
+    model: str  # "weld" (rigid SAP weld) or "compliant" (a pawl spring-damper about the hinge axis, a SAP distance constraint)
+    pawl_stiffness: float  # N/m, the pawl's linear stiffness at its contact (compliant)
+    pawl_radius: float  # m, the pawl contact's lever arm about the hinge axis: rotational stiffness pawl_stiffness * radius^2
+    damping_ratio: float  # of the latched hinge's mode (compliant; the damping follows from the plant's inertia along the hinge)
+
+    def __post_init__(self) -> None:
+        if self.model not in LATCH_MODELS:
+            raise InputError("deployment.json:latch.model", f"must be one of {', '.join(LATCH_MODELS)}, got {self.model!r}")
+        if not (self.pawl_stiffness > 0 and self.pawl_radius > 0 and self.damping_ratio >= 0):
+            raise InputError("deployment.json:latch", "needs pawl_stiffness_N_per_m > 0, pawl_radius_m > 0 and damping_ratio >= 0")
+
+    @property
+    def rotational_stiffness(self) -> float:
+        """k_theta = k_pawl r^2, N m/rad, about the hinge axis."""
+        return self.pawl_stiffness * self.pawl_radius**2
 
 
 @dataclass(frozen=True)
@@ -119,7 +137,8 @@ class DeploymentConfig:
                                                                 "speed_gain": "speed_loop_gain_Nms"}),
             springs=_section(SpringConfig, raw["springs"], "springs", {"torque_at_lock": "torque_at_lock_Nm", "free_angle": "free_angle_deg",
                                                                        "damping": "damping_Nms_per_rad"}, degrees=("free_angle_deg",)),
-            latch=_section(LatchConfig, raw["latch"], "latch", {"engage_angle": "engage_angle_deg", "watch_angle": "watch_fold_deg"},
+            latch=_section(LatchConfig, raw["latch"], "latch", {"engage_angle": "engage_angle_deg", "watch_angle": "watch_fold_deg",
+                                                             "pawl_stiffness": "pawl_stiffness_N_per_m", "pawl_radius": "pawl_radius_m"},
                            degrees=("engage_angle_deg", "watch_fold_deg")),
             sequence=_section(SequenceConfig, sim, "simulation", {"speed": "speed_m_s", "ramp": "ramp_s", "max_post_speed": "max_post_speed_m_s",
                                                                   "stop_dwell": "stop_dwell_s", "slack": "slack_m", "hold": "hold_s",
@@ -136,6 +155,9 @@ class DeploymentConfig:
         if not (math.isfinite(speed) and speed > 0):
             raise InputError("speed", f"must be a finite number > 0, got {speed}")
         return replace(self, sequence=replace(self.sequence, speed=float(speed)))
+
+    def with_latch(self, model: str) -> DeploymentConfig:
+        return replace(self, latch=replace(self.latch, model=model))
 
     def with_damping(self, cable: float | None = None, hinge: float | None = None) -> DeploymentConfig:
         out = self

@@ -20,6 +20,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, LeafSy
 from pydrake.systems.primitives import VectorLogSink
 
 from tsdtm_drake.deployment.config import DeploymentConfig
+from tsdtm_drake.deployment.latch import LatchLoads, hinge_inertia, latch_damping, set_latch_params
 from tsdtm_drake.deployment.path import path_hinges, solve_fold, stowed_fold, unit_hinges
 from tsdtm_drake.deployment.rope import CableParams, CableResponse, CableRoute, RopeActuator, WinchParams
 from tsdtm_drake.errors import InputError
@@ -28,7 +29,9 @@ from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.multibody.hinges import (
     FoldGauge,
     Hinge,
+    LatchSpring,
     add_hinge_springs,
+    add_latch_springs,
     add_latch_welds,
     fold_angles_from_geometry,
     fold_rates_from_geometry,
@@ -228,9 +231,11 @@ class DeploymentParts:
     rp: RingPlant
     rope: RopeActuator
     hinges: tuple[Hinge, ...]
-    latches: tuple  # SAP weld constraint ids, one per hinge (empty for a continuous plant)
+    latches: tuple  # SAP constraint ids (welds or compliant distance constraints), one per hinge (empty for a continuous plant)
     body_index: dict[str, int]
     gauge: FoldGauge
+    latch_springs: tuple[LatchSpring, ...] = ()  # the compliant latches (empty for welds)
+    latch_damping: np.ndarray | None = None  # N m s/rad per hinge, compliant latches: from the plant's inertia along the hinge
 
     @property
     def plant(self):
@@ -252,6 +257,8 @@ class DeploymentParts:
         self.rp.plant.SetPositions(pctx, self.rp.q_from_geometry(0.0))
         for cid in self.latches:
             self.rp.plant.SetConstraintActiveStatus(pctx, cid, False)
+        if self.latch_springs:
+            set_latch_params(self.rp.plant, pctx, list(self.latch_springs), self.config.latch.rotational_stiffness, self.latch_damping)
 
     def spring_energy(self, fold: np.ndarray) -> np.ndarray:
         sp = self.config.springs
@@ -274,7 +281,11 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
 
     def pre_finalize(plant, inst):
         add_hinge_springs(plant, inst, mech, hs, sp.stiffness, sp.free_angle, sp.damping)
-        return add_latch_welds(plant, inst, mech, hs) if dt > 0 else []
+        if dt == 0:
+            return []
+        if cfg.latch.model == "compliant":
+            return add_latch_springs(plant, inst, mech, hs, cfg.latch.pawl_radius)
+        return add_latch_welds(plant, inst, mech, hs)
 
     closure = "constraint" if dt > 0 else "bushing"
     rp = load_plant(mech, closure, time_step=dt, with_scene_graph=True, gravity=gravity, pre_finalize=pre_finalize, tree=tree,
@@ -321,7 +332,10 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     inner.ExportOutput(rp.scene_graph.get_query_output_port(), "query_object")
     system = builder.AddNamedSystem(name, inner.Build())
     body_index = rp.body_index
-    return DeploymentParts(mech, cfg, plan, system, rp, rope, tuple(hs), tuple(rp.extra), body_index, FoldGauge(hs, body_index))
+    springs = tuple(s for s in rp.extra if isinstance(s, LatchSpring))
+    latches = tuple(s.constraint for s in springs) if springs else tuple(rp.extra)
+    damping = latch_damping(cfg.latch.rotational_stiffness, hinge_inertia(rp, hs), cfg.latch.damping_ratio) if springs else None
+    return DeploymentParts(mech, cfg, plan, system, rp, rope, tuple(hs), latches, body_index, FoldGauge(hs, body_index), springs, damping)
 
 
 def on_steps(period: float, step: float) -> float:
@@ -343,6 +357,12 @@ def add_standard_loggers(builder: DiagramBuilder, parts: DeploymentParts) -> dic
         reactions = builder.AddNamedSystem("joint_reactions", JointReactions(parts.plant.num_joints()))
         builder.Connect(parts.port("reaction_forces"), reactions.get_input_port())
         signals.append(("joint_force", reactions.get_output_port(), a.load_log_period))
+        loads = builder.AddNamedSystem("latch_loads", LatchLoads(list(parts.hinges), parts.body_index, list(parts.latch_springs),
+                                                                 parts.config.latch.rotational_stiffness, parts.latch_damping))
+        builder.Connect(parts.port("body_poses"), loads.GetInputPort("body_poses"))
+        builder.Connect(parts.port("body_spatial_velocities"), loads.GetInputPort("body_spatial_velocities"))
+        signals += [("fold_rate", loads.GetOutputPort("fold_rate"), a.load_log_period),
+                    ("latch_force", loads.GetOutputPort("latch_force"), a.load_log_period)]
     signals.append(("tension", parts.port("tension"), a.load_log_period))
     step = parts.plant.time_step()
     for n, port, period in signals:

@@ -14,6 +14,8 @@ from tsdtm_drake.deployment.kinematics import unit_kinematics
 from tsdtm_drake.deployment.run import Deployment, DeploymentResult
 from tsdtm_drake.deployment.supervisor import SupervisorState
 
+LOAD_LOGS = ("tension", "joint_force", "fold_rate", "latch_force")  # logged at the load log period (every step by default)
+
 
 def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
     """First time y falls to `level`, linearly interpolated between samples (nan if it never does)."""
@@ -30,7 +32,7 @@ def _logs(dep: Deployment, root) -> dict[str, np.ndarray]:
     out = {}
     for name, log in dep.loggers.items():
         data = log.FindLog(root)
-        key = "load_time" if name in ("tension", "joint_force") else "time"
+        key = "load_time" if name in LOAD_LOGS else "time"
         out[key] = data.sample_times()
         out[name] = data.data().T
     return out
@@ -84,6 +86,7 @@ def metrics(dep: Deployment, root, final: SupervisorState, cycle: bool) -> Deplo
         window = (tl > lock) & (tl < lock + a.lockup_window)
         summary["peak_joint_force_N"] = float(mag.max())
         summary["lockup_shock_N"] = float(np.max(np.linalg.norm(f[window] - f[k_lock], axis=2))) if window.any() else 0.0
+    summary.update(latch_metrics(dep, S, final))
     hold = (t >= events.get("hold", math.inf)) & (t <= events.get("hold_end", -math.inf))
     if hold.any():
         q_hold = S["q"][hold]
@@ -107,6 +110,27 @@ def metrics(dep: Deployment, root, final: SupervisorState, cycle: bool) -> Deplo
         "cycle": cycle,
     })
     return DeploymentResult(summary, S, events)
+
+
+def latch_metrics(dep: Deployment, S: dict[str, np.ndarray], final: SupervisorState) -> dict:
+    """engage_speed_rad_s: the largest |fold rate| of a hinge at the step its latch engaged (the state the engagement rule
+    saw); peak_latch_load_N: the largest force in a compliant latch while it was engaged (None for the rigid weld, whose
+    constraint force the plant does not report)."""
+    if "fold_rate" not in S:
+        return {}
+    tl = S["load_time"]
+    release = dict(final.events).get("release", math.inf)
+    speeds, loads = [], []
+    for i, t_on in enumerate(final.latch_times):
+        if not math.isfinite(t_on):
+            continue
+        k = int(np.argmin(np.abs(tl - t_on)))
+        speeds.append(abs(float(S["fold_rate"][k, i])))
+        on = (tl > t_on) & (tl <= release)
+        if on.any() and np.isfinite(S["latch_force"][on, i]).all():
+            loads.append(float(np.max(np.abs(S["latch_force"][on, i]))))
+    return {"engage_speed_rad_s": max(speeds, default=math.nan), "peak_latch_load_N": max(loads) if loads else None,
+            "latch_model": dep.config.latch.model}
 
 
 def kinematic_check(dep: Deployment, res: DeploymentResult, stride: int = 1) -> None:

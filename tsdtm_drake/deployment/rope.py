@@ -235,6 +235,11 @@ def RopeActuator_(T):
             Impl._construct(self, other.routes, other.cable, other.winch, other.initial_free_length, other.time_step,
                             other.response, converter=converter)
 
+        @property
+        def force_model(self) -> str:
+            """"implicit" (the tension at the end of each plant step) or "explicit" (at its start)."""
+            return "implicit" if self._implicit else "explicit"
+
         def set_locked(self, context, locked: bool) -> None:
             """Tell an implicit rope whether a latch holds the structure (no-op for an explicit one)."""
             if self._locked is not None:

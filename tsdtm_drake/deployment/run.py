@@ -136,10 +136,10 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     with _reporter(progress).stage("deployment " + ("cycle" if cycle else "to lock-up"), total=halves * expected + seq.hold,
                                        unit="s simulated") as stage:
         simulator.set_monitor(_progress_monitor(monitor, stage, dep.supervisor, sctx))
-        wall0 = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         simulator.Initialize()
         simulator.AdvanceTo(max_time)
-        wall = time.perf_counter() - wall0
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         stage.update(root.get_time(), note=f"{root.get_time() / wall:.2f}x real time")
     if dep.visualizer is not None:
         dep.visualizer.StopRecording()
@@ -157,7 +157,8 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
     # steps: plant steps (discrete updates); the simulator takes a few more where a log time falls a rounding
     # error away from a step time
     res.summary.update({"simulated_time_s": root.get_time(), "wall_time_s": wall, "steps": simulator.get_num_discrete_updates(),
-                        "simulator_steps": simulator.get_num_steps_taken(), "realtime_factor": root.get_time() / wall})
+                        "simulator_steps": simulator.get_num_steps_taken(), "realtime_factor": root.get_time() / wall,
+                        "cpu_time_s": cpu, "time_step_s": parts.plant.time_step(), "cable_force": parts.rope.force_model})
     if kinematics:
         kinematic_check(dep, res)
     return res

@@ -8,8 +8,10 @@ it still pushes when stowed. It is a drake LinearBushingRollPitchYaw with yaw st
 only, its C frame turned by delta_free so that the bushing's yaw is delta - delta_free:
 a C++ force element, cheap in the SAP loop and valid in continuous AutoDiff plants.
 
-The latch is a SAP weld constraint between the same two links, built straight (the
-deployed reference) and switched on by the deployment driver at lock-up.
+The latch is a constraint between the same two links, switched on by the deployment driver
+at lock-up: a SAP weld built straight (the deployed reference), or a compliant pawl, a SAP
+distance constraint between a point on each link whose length changes with the fold (see
+`add_latch_springs`).
 """
 
 from __future__ import annotations
@@ -158,3 +160,36 @@ def add_latch_welds(plant, instance, mech: Mechanism, hs: list[Hinge]) -> list:
         ids.append(plant.AddWeldConstraint(plant.GetBodyByName(h.body_a, instance), X_AP,
                                            plant.GetBodyByName(h.body_b, instance), X_BQ))
     return ids
+
+
+@dataclass(frozen=True)
+class LatchSpring:
+    """A compliant latch: a SAP distance constraint between P on A and Q on B, free length `distance` at the straight
+    chord. In the hinge frame (z the axis, x along A) P = rho y on A and Q = -rho x on B, rho = sqrt(2) `lever`: at
+    fold phi the length is rho sqrt(2 + 2 sin(+-phi)), so d(length)/d(fold) = lever at straight and a spring k along PQ
+    is a rotational stiffness k lever^2 about the hinge axis (bilateral: it resists folding and over-centre travel)."""
+
+    constraint: object  # MultibodyConstraintId
+    body_a: int  # BodyIndex as int
+    p_AP: np.ndarray
+    body_b: int
+    p_BQ: np.ndarray
+    distance: float
+    lever: float
+
+
+def add_latch_springs(plant, instance, mech: Mechanism, hs: list[Hinge], lever: float) -> list[LatchSpring]:
+    """Compliant distance constraints at the chord hinges (stiffness and damping are set in the context later, from the
+    plant's inertia along each hinge); the driver activates them at lock-up."""
+    if not lever > 0:
+        raise InputError("latch.pawl_radius_m", f"must be > 0, got {lever}")
+    out = []
+    ref = mech.poses(mech.ref)
+    rho = math.sqrt(2.0) * lever
+    for h in hs:
+        A, B = plant.GetBodyByName(h.body_a, instance), plant.GetBodyByName(h.body_b, instance)
+        p_AP = _hinge_frame(mech, h, h.body_a, ref).multiply(np.array([0.0, rho, 0.0]))
+        p_BQ = _hinge_frame(mech, h, h.body_b, ref).multiply(np.array([-rho, 0.0, 0.0]))
+        cid = plant.AddDistanceConstraint(A, p_AP, B, p_BQ, 2.0 * lever)
+        out.append(LatchSpring(cid, int(A.index()), p_AP, int(B.index()), p_BQ, 2.0 * lever, lever))
+    return out

@@ -1,0 +1,57 @@
+"""Lock-up loads against the plant step, rigid weld and compliant latch (docs/deployment.md, 'The latch').
+
+    python analyses/latch_convergence.py [--units 1] [--steps 0.04 0.02 0.01 0.005 0.0025] [--latches weld compliant]
+                                         [--cable-force implicit] [--json out.json]
+
+Each run is `run_deployment` from stowed to lock-up and hold. Printed per latch model and step: the lock-up shock, the
+peak latch load (compliant only: the weld's constraint force is not reported by the plant), the peak joint reaction,
+the engagement speed, the latch load held at the end of the hold, the largest closure residual and CPU s, and each
+load's change against the finest step of that latch model.
+"""
+
+import argparse
+import json
+import time
+from dataclasses import replace
+
+from tsdtm_drake.deployment.config import DeploymentConfig
+from tsdtm_drake.deployment.run import build_deployment, run_deployment
+from tsdtm_drake.model.mechanism import Mechanism, RingSpec
+
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--units", type=int, default=1)
+parser.add_argument("--steps", type=float, nargs="+", default=[0.04, 0.02, 0.01, 0.005, 0.0025])
+parser.add_argument("--latches", nargs="+", default=["weld", "compliant"], choices=["weld", "compliant"])
+parser.add_argument("--cable-force", default="implicit", choices=["implicit", "explicit"])
+parser.add_argument("--json", default=None, help="also write the rows to this file")
+args = parser.parse_args()
+
+LOADS = {"lockup_shock_N": "shock N", "peak_latch_load_N": "latch N", "peak_joint_force_N": "joint N",
+         "hold_latch_load_N": "held latch N", "engage_speed_rad_s": "engage rad/s"}
+mech = Mechanism(RingSpec(units=args.units))
+base = DeploymentConfig.load()
+base = replace(base, cable=replace(base.cable, force_model=args.cable_force))
+rows = []
+print(f"{args.units}-unit ring, {args.cable_force} cable, to lock-up and hold")
+for latch in args.latches:
+    out = []
+    for step in sorted(args.steps, reverse=True):
+        dep = build_deployment(mech, base.with_latch(latch), time_step=step)
+        res = run_deployment(dep, progress=False, kinematics=False)
+        s = dict(res.summary)
+        force = res.series["latch_force"]
+        s["hold_latch_load_N"] = float(abs(force[-1]).max()) if latch == "compliant" else None
+        row = {"latch": latch, "time_step_s": step, **{k: s.get(k) for k in LOADS},
+               "max_closure_residual_m": s["max_closure_residual_m"], "cpu_time_s": s["cpu_time_s"]}
+        out.append(row)
+        print(f"  {latch} {1e3 * step:5.2f} ms: " + ", ".join(f"{label} {row[k]:.4g}" for k, label in LOADS.items() if row[k] is not None)
+              + f", closure {row['max_closure_residual_m']:.2g} m, {row['cpu_time_s']:.1f} s CPU", flush=True)
+    fine = out[-1]
+    for row in out:
+        row["change_vs_finest_pct"] = {k: 100 * (row[k] / fine[k] - 1) for k in LOADS if row[k] is not None and fine[k]}
+        print(f"  {latch} {1e3 * row['time_step_s']:5.2f} ms vs {1e3 * fine['time_step_s']:.2f} ms: "
+              + ", ".join(f"{LOADS[k]} {v:+.1f} %" for k, v in row["change_vs_finest_pct"].items()))
+    rows += out
+if args.json:
+    with open(args.json, "w", encoding="utf-8") as f:
+        json.dump({"units": args.units, "cable_force": args.cable_force, "measured": time.strftime("%Y-%m-%d %H:%M"), "rows": rows}, f, indent=1)

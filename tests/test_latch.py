@@ -1,0 +1,168 @@
+"""The compliant chord-hinge latch (deployment.json latch.model = "compliant"): its ring-down against the plant's inertia
+along the hinge, its energy balance, and the lock-up loads' convergence with the plant step (docs/deployment.md, 'The
+latch'). One unit throughout."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import VectorLogSink
+
+from tsdtm_drake.deployment.config import DeploymentConfig
+from tsdtm_drake.deployment.diagram import add_deployment
+from tsdtm_drake.deployment.latch import (
+    LatchLoads,
+    closure_jacobian,
+    fold_jacobian,
+    hinge_inertia,
+    latch_frequency,
+    resolving_step,
+)
+from tsdtm_drake.model.mechanism import Mechanism, RingSpec
+
+RESOLVE = 0.02  # omega h of the ring-down run: SAP's step is first order, its frequency error ~ (omega h)^2 / 3 = 1.3e-4
+# omega h of the energy run: SAP's step (backward Euler) damps with a numerical damping ratio ~ omega h / 2, against the
+# latch's 0.05; at 0.005 that is 5 % of the latch's dissipation, ~1 % of the energy exchanged (measured 1.3 %; 4.7 % at 0.02)
+RESOLVE_ENERGY = 0.005
+
+
+@pytest.fixture(scope="module")
+def mech():
+    return Mechanism(RingSpec(units=1))
+
+
+def _ring_down(mech, duration_periods: float, rate: float, resolve: float):
+    """The latched unit at lock-up (chords straight, cable slack, the hinge springs' 27.5 N m loading the latches),
+    released with both folds moving at `rate` rad/s, logged every step at a step that resolves the latch (omega h = resolve)."""
+    cfg = DeploymentConfig.load().with_latch("compliant")
+    b = DiagramBuilder()
+    probe = add_deployment(DiagramBuilder(), mech, cfg)  # for the latch frequency from the plant
+    omega = float(latch_frequency(cfg.latch.rotational_stiffness, probe.rp, list(probe.hinges)).max())
+    h = resolving_step(omega, resolve)
+    parts = add_deployment(b, mech, cfg, time_step=h)
+    loads = b.AddSystem(LatchLoads(list(parts.hinges), parts.body_index, list(parts.latch_springs), cfg.latch.rotational_stiffness,
+                                   parts.latch_damping))
+    b.Connect(parts.port("body_poses"), loads.GetInputPort("body_poses"))
+    b.Connect(parts.port("body_spatial_velocities"), loads.GetInputPort("body_spatial_velocities"))
+    logs = {}
+    for name, port in (("state", parts.port("state")), ("force", loads.GetOutputPort("latch_force")), ("rate", loads.GetOutputPort("fold_rate"))):
+        logs[name] = b.AddSystem(VectorLogSink(port.size(), h))
+        b.Connect(port, logs[name].get_input_port())
+    sim = Simulator(b.Build())
+    root = sim.get_mutable_context()
+    parts.winch_command.FixValue(parts.system.GetMyMutableContextFromRoot(root), [0.0])  # the cable is slack at deployed
+    parts.set_stowed(root)
+    plant, rp = parts.plant, parts.rp
+    pctx = plant.GetMyMutableContextFromRoot(root)
+    plant.SetPositions(pctx, rp.q_from_geometry(1.0))
+    N = scipy.linalg.null_space(closure_jacobian(rp, pctx), rcond=1e-9)
+    a = np.linalg.lstsq(fold_jacobian(rp, list(parts.hinges), pctx) @ N, np.full(len(parts.hinges), rate), rcond=None)[0]
+    plant.SetVelocities(pctx, N @ a)
+    for cid in parts.latches:
+        plant.SetConstraintActiveStatus(pctx, cid, True)
+    sim.AdvanceTo(duration_periods * 2 * math.pi / omega)
+    out = {k: (v.FindLog(root).sample_times(), v.FindLog(root).data().T) for k, v in logs.items()}
+    return parts, cfg, omega, h, out
+
+
+def test_ring_down_frequency_matches_plant_inertia(mech):
+    """The latched hinge rings down at sqrt(k / I_eff) sqrt(1 - zeta^2), I_eff = 1 / (J M_N^-1 J^T) from the plant along the hinge at
+    lock-up: the fold rate's zero crossings over the first four periods (5 % is the issue's bound; measured 0.3 %)."""
+    parts, cfg, omega, h, logs = _ring_down(mech, 4.0, 0.047, RESOLVE)
+    inertia = hinge_inertia(parts.rp, list(parts.hinges))
+    expect = math.sqrt(cfg.latch.rotational_stiffness / inertia[0]) * math.sqrt(1 - cfg.latch.damping_ratio**2)
+    t, rate = logs["rate"]
+    r = rate[:, 0]
+    k = np.nonzero(np.sign(r[1:]) != np.sign(r[:-1]))[0]
+    tz = t[k] - r[k] * (t[k + 1] - t[k]) / (r[k + 1] - r[k])  # linear interpolation of each crossing
+    assert len(tz) >= 6
+    measured = math.pi / float(np.mean(np.diff(tz)))
+    assert measured == pytest.approx(expect, rel=0.05)
+
+
+def _energies(parts, cfg, logs):
+    """Per logged step: kinetic, hinge-spring and latch elastic energy (J), and the latch and hinge dampers' power (W)."""
+    plant = parts.plant
+    ctx = plant.CreateDefaultContext()
+    springs = list(parts.latch_springs)
+    k = cfg.latch.rotational_stiffness / np.array([s.lever**2 for s in springs])
+    c = parts.latch_damping / np.array([s.lever**2 for s in springs])
+    t, X = logs["state"]
+    ke, es, el, power = [], [], [], []
+    for x in X:
+        plant.SetPositionsAndVelocities(ctx, x)
+        poses = plant.get_body_poses_output_port().Eval(ctx)
+        vels = plant.get_body_spatial_velocities_output_port().Eval(ctx)
+        ke.append(plant.CalcKineticEnergy(ctx))
+        es.append(float(parts.spring_energy(parts.gauge(poses))))
+        stretch, ddot = [], []
+        for s in springs:
+            Xa, Xb = poses[s.body_a], poses[s.body_b]
+            dv = Xb.multiply(s.p_BQ) - Xa.multiply(s.p_AP)
+            vq = vels[s.body_b].Shift(Xb.rotation().multiply(s.p_BQ)).translational()
+            vp = vels[s.body_a].Shift(Xa.rotation().multiply(s.p_AP)).translational()
+            d = float(np.linalg.norm(dv))
+            stretch.append(d - s.distance)
+            ddot.append(float(dv @ (vq - vp)) / d)
+        stretch, ddot = np.array(stretch), np.array(ddot)
+        rates = logs["rate"][1][len(ke) - 1]
+        el.append(float(np.sum(0.5 * k * stretch**2)))
+        power.append(float(np.sum(c * ddot**2)) + cfg.springs.damping * float(np.sum(rates**2)))
+    return t, np.array(ke), np.array(es), np.array(el), np.array(power)
+
+
+def test_lockup_energy_is_dissipated_or_left(mech):
+    """Released at the engagement speed of a one-unit deployment (0.047 rad/s, `engage_speed_rad_s`), the latched unit's
+    energy at the start equals what the latch and hinge dampers dissipated plus what is left (kinetic, hinge springs, latch
+    elastic) over six periods, within 2 % of the energy exchanged through the latch (measured 1.3 % at RESOLVE_ENERGY).
+    The energy is mostly the hinge springs' work into the latch's static deflection (0.07 J against 0.0016 J kinetic)."""
+    parts, cfg, omega, h, logs = _ring_down(mech, 6.0, -0.047, RESOLVE_ENERGY)
+    t, ke, es, el, power = _energies(parts, cfg, logs)
+    dissipated = np.concatenate([[0.0], np.cumsum(h * power[1:])])  # each step's damper power at its end state (implicit)
+    total = ke + es + el + dissipated
+    exchanged = float(np.max(ke + el))  # the energy that went through the latch
+    assert dissipated[-1] > 0.2 * exchanged  # the dampers took a share (zeta = 0.05 over six periods; measured 29 %)
+    assert float(np.max(np.abs(total - total[0]))) < 0.02 * exchanged
+
+
+def _deploy(mech, latch: str, step: float | None = None):
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    return run_deployment(build_deployment(mech, DeploymentConfig.load().with_latch(latch), time_step=step), progress=False,
+                          kinematics=False)
+
+
+@pytest.fixture(scope="module")
+def compliant_run(mech):
+    return _deploy(mech, "compliant")
+
+
+def test_summary_reports_latch_step_cable_and_cpu(mech, compliant_run):
+    """The new summary keys, and the engagement speed against the closed-loop geometry: the fold rate per metre of cable at
+    the dead centre (exact tangent) times the reel speed at lock (measured 0.047 rad/s, 0.23 % apart at the 10 ms step:
+    the fold's rate is read at the step the latch engaged, up to one step of closing before straight)."""
+    from tsdtm_drake.deployment.diagram import _closed_loop, _springs_along_cable
+
+    s = compliant_run.summary
+    cfg = DeploymentConfig.load()
+    assert s["time_step_s"] == cfg.time_step and s["cable_force"] == cfg.cable.force_model and s["latch_model"] == "compliant"
+    assert 0 < s["cpu_time_s"] < 10 * s["wall_time_s"]
+    dfold = _springs_along_cable(mech, cfg, *_closed_loop(mech, 1.0))[1]
+    assert s["engage_speed_rad_s"] == pytest.approx(float(np.max(np.abs(dfold))) * cfg.sequence.speed, rel=0.01)
+    # the latch holds at least the hinge springs' torque at lock on its lever arm once the cable is slack
+    assert s["peak_latch_load_N"] >= cfg.springs.torque_at_lock / cfg.latch.pawl_radius
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="open (issue 20): at 10 ms the SAP-regularised ball closures yield at the dead centre and "
+                   "the latch holds 7.5 kN against 1.1 kN at fine steps (docs/deployment.md, 'The latch')")
+def test_lockup_loads_converge_with_the_step(mech, compliant_run):
+    """Peak latch load, lock-up shock and peak joint reaction within 3 % between the default step and a 4x finer one."""
+    fine = _deploy(mech, "compliant", DeploymentConfig.load().time_step / 4).summary
+    for key in ("peak_latch_load_N", "lockup_shock_N", "peak_joint_force_N"):
+        assert compliant_run.summary[key] == pytest.approx(fine[key], rel=0.03), key

@@ -1,0 +1,132 @@
+"""The compliant chord-hinge latch: its inertia along the hinge from the plant, its stiffness and damping set in the
+plant's context, the step it needs, and a logger-side system that reports its load and the hinges' fold rates.
+
+A latch is a SAP compliant distance constraint (`multibody.hinges.add_latch_springs`): implicit inside the SAP step,
+switched with the constraint's active status like the weld. Its rotational stiffness about the hinge axis is
+k_theta = k_pawl r^2 (data: deployment.json `latch`); its damping follows from a damping ratio and the plant's
+inertia along the hinge at lock-up, I_eff = 1 / (J_f N (N^T M N)^-1 N^T J_f^T), J_f the fold rate's Jacobian and N a
+basis of the velocities the closure constraints allow (the chord straight: the dead centre, where each hinge folds
+independently of the other to first order).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.plant import DistanceConstraintParams
+from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
+from pydrake.systems.framework import LeafSystem
+
+from tsdtm_drake.multibody.hinges import Hinge, LatchSpring
+from tsdtm_drake.multibody.plant import RingPlant
+
+
+def closure_jacobian(rp: RingPlant, ctx) -> np.ndarray:
+    """Rows: the relative translational velocity of both points of every closing pin (the ball constraints), nv columns."""
+    plant, W = rp.plant, rp.plant.world_frame()
+    rows = []
+    for ia, pa, ib, pb in rp._closure_local:
+        fa, fb = plant.get_body(BodyIndex(ia)).body_frame(), plant.get_body(BodyIndex(ib)).body_frame()
+        for k in range(pa.shape[1]):
+            rows.append(plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, fa, pa[:, k], W, W)
+                        - plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, fb, pb[:, k], W, W))
+    return np.vstack(rows) if rows else np.zeros((0, plant.num_velocities()))
+
+
+def fold_jacobian(rp: RingPlant, hs: list[Hinge], ctx) -> np.ndarray:
+    """d(fold)/dv of each hinge: sign * axis . (w_A - w_B)."""
+    plant, W = rp.plant, rp.plant.world_frame()
+
+    def jw(name: str) -> np.ndarray:
+        return plant.CalcJacobianAngularVelocity(ctx, JacobianWrtVariable.kV, rp.body(name).body_frame(), W, W)
+
+    return np.array([h.sign * h.axis @ (jw(h.body_a) - jw(h.body_b)) for h in hs])
+
+
+def hinge_inverse_inertia(rp: RingPlant, hs: list[Hinge], q: np.ndarray, rcond: float = 1e-9) -> np.ndarray:
+    """J_f N (N^T M N)^-1 N^T J_f^T at positions q: the inverse mass matrix along the hinges' folds on the velocities the
+    closures allow (N from the SVD of the closure Jacobian; rcond relative to its largest singular value)."""
+    plant = rp.plant
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, q)
+    N = scipy.linalg.null_space(closure_jacobian(rp, ctx), rcond=rcond)
+    Jn = fold_jacobian(rp, hs, ctx) @ N
+    return Jn @ np.linalg.solve(N.T @ plant.CalcMassMatrix(ctx) @ N, Jn.T)
+
+
+def hinge_inertia(rp: RingPlant, hs: list[Hinge]) -> np.ndarray:
+    """I_eff of each hinge (kg m^2) at lock-up, the chords straight (the closed loop's dead centre)."""
+    return 1.0 / np.diag(hinge_inverse_inertia(rp, hs, rp.q_from_geometry(1.0)))
+
+
+def latch_damping(stiffness: float, inertia: np.ndarray, damping_ratio: float) -> np.ndarray:
+    """c_theta = 2 zeta sqrt(k_theta I_eff), N m s/rad, per hinge."""
+    return 2.0 * damping_ratio * np.sqrt(stiffness * np.asarray(inertia))
+
+
+def set_latch_params(plant, ctx, springs: list[LatchSpring], stiffness: float, damping: np.ndarray) -> None:
+    """Rotational stiffness (N m/rad) and damping (N m s/rad, per hinge) into the distance constraints in `ctx`:
+    along the constraint they are divided by the lever arm squared."""
+    for s, c in zip(springs, np.broadcast_to(damping, (len(springs),)), strict=True):
+        plant.SetDistanceConstraintParams(ctx, s.constraint, DistanceConstraintParams(
+            BodyIndex(s.body_a), s.p_AP, BodyIndex(s.body_b), s.p_BQ, s.distance, stiffness / s.lever**2, float(c) / s.lever**2))
+
+
+def latch_frequency(stiffness: float, rp: RingPlant, hs: list[Hinge]) -> np.ndarray:
+    """Undamped angular frequencies (rad/s) of the latched hinges at lock-up: sqrt of the eigenvalues of
+    k_theta J_f M_N^-1 J_f^T (the latches' stiffness on the plant's inverse inertia along the folds)."""
+    lam = np.linalg.eigvalsh(stiffness * hinge_inverse_inertia(rp, hs, rp.q_from_geometry(1.0)))
+    return np.sqrt(np.maximum(lam, 0.0))
+
+
+def resolving_step(omega: float, fraction: float) -> float:
+    """The plant step at which a latch of angular frequency omega is resolved: omega h = fraction."""
+    return fraction / omega if omega > 0 else math.inf
+
+
+class LatchLoads(LeafSystem):
+    """From the plant's body poses and spatial velocities: each hinge's fold rate (rad/s) and, for compliant latches, the
+    force its distance constraint would carry if engaged, k (d - d0) + c d' (N, tension positive), for logging every step
+    (engaged or not: the metrics mask by the latch times)."""
+
+    def __init__(self, hs: list[Hinge], body_index: dict[str, int], springs: list[LatchSpring] | None,
+                 stiffness: float = 0.0, damping: np.ndarray | None = None):
+        super().__init__()
+        self.hs = hs
+        self.ia = [body_index[h.body_a] for h in hs]
+        self.ib = [body_index[h.body_b] for h in hs]
+        self.springs = springs or []
+        self.k = [stiffness / s.lever**2 for s in self.springs]
+        self.c = [] if damping is None else [float(c) / s.lever**2 for s, c in zip(self.springs, np.broadcast_to(damping, (len(self.springs),)),
+                                                                                     strict=True)]
+        n = len(hs)
+        self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self._vels = self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
+        self.DeclareVectorOutputPort("fold_rate", n, self._calc_rate)
+        self.DeclareVectorOutputPort("latch_force", n, self._calc_force)
+
+    def _calc_rate(self, context, output):
+        V = self._vels.Eval(context)
+        output.SetFromVector(np.array([h.sign * float(h.axis @ (V[a].rotational() - V[b].rotational()))
+                                       for h, a, b in zip(self.hs, self.ia, self.ib, strict=True)]))
+
+    def _calc_force(self, context, output):
+        if not self.springs:
+            output.SetFromVector(np.full(len(self.hs), np.nan))
+            return
+        X, V = self._poses.Eval(context), self._vels.Eval(context)
+        out = []
+        for s, k, c in zip(self.springs, self.k, self.c, strict=True):
+            Xa, Xb = X[s.body_a], X[s.body_b]
+            p_P, p_Q = Xa.multiply(s.p_AP), Xb.multiply(s.p_BQ)
+            v_P = V[s.body_a].Shift(Xa.rotation().multiply(s.p_AP)).translational()
+            v_Q = V[s.body_b].Shift(Xb.rotation().multiply(s.p_BQ)).translational()
+            d_vec = p_Q - p_P
+            d = float(np.linalg.norm(d_vec))
+            out.append(k * (d - s.distance) + c * float(d_vec @ (v_Q - v_P)) / d)
+        output.SetFromVector(np.array(out))

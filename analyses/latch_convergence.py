@@ -1,7 +1,7 @@
 """Lock-up loads against the plant step, rigid weld and compliant latch (docs/deployment.md, 'The latch').
 
     python analyses/latch_convergence.py [--units 1] [--steps 0.04 0.02 0.01 0.005 0.0025] [--latches weld compliant]
-                                         [--cable-force implicit] [--json out.json]
+                                         [--cable-force implicit] [--rotational-stiffness K] [--json out.json]
 
 Each run is `run_deployment` from stowed to lock-up and hold. Printed per latch model and step: the lock-up shock, the
 peak latch load (compliant only: the weld's constraint force is not reported by the plant), the peak joint reaction,
@@ -23,6 +23,8 @@ parser.add_argument("--units", type=int, default=1)
 parser.add_argument("--steps", type=float, nargs="+", default=[0.04, 0.02, 0.01, 0.005, 0.0025])
 parser.add_argument("--latches", nargs="+", default=["weld", "compliant"], choices=["weld", "compliant"])
 parser.add_argument("--cable-force", default="implicit", choices=["implicit", "explicit"])
+parser.add_argument("--rotational-stiffness", type=float, default=None,
+                    help="compliant latch k_theta, N m/rad (default: deployment.json's pawl stiffness x radius^2)")
 parser.add_argument("--json", default=None, help="also write the rows to this file")
 args = parser.parse_args()
 
@@ -31,6 +33,8 @@ LOADS = {"lockup_shock_N": "shock N", "peak_latch_load_N": "latch N", "peak_join
 mech = Mechanism(RingSpec(units=args.units))
 base = DeploymentConfig.load()
 base = replace(base, cable=replace(base.cable, force_model=args.cable_force))
+if args.rotational_stiffness is not None:
+    base = replace(base, latch=replace(base.latch, pawl_stiffness=args.rotational_stiffness / base.latch.pawl_radius**2))
 rows = []
 print(f"{args.units}-unit ring, {args.cable_force} cable, to lock-up and hold")
 for latch in args.latches:

@@ -36,14 +36,15 @@ def mech():
     return Mechanism(RingSpec(units=1))
 
 
-def _ring_down(mech, duration_periods: float, rate: float, resolve: float):
+def _ring_down(mech, duration_periods: float, rate: float, resolve: float | None = None, step: float | None = None):
     """The latched unit at lock-up (chords straight, cable slack, the hinge springs' 27.5 N m loading the latches),
-    released with both folds moving at `rate` rad/s, logged every step at a step that resolves the latch (omega h = resolve)."""
+    released with both folds moving at `rate` rad/s, logged every step at a step that resolves the latch (omega h =
+    resolve) or at `step`."""
     cfg = DeploymentConfig.load().with_latch("compliant")
     b = DiagramBuilder()
     probe = add_deployment(DiagramBuilder(), mech, cfg)  # for the latch frequency from the plant
     omega = float(latch_frequency(cfg.latch.rotational_stiffness, probe.rp, list(probe.hinges)).max())
-    h = resolving_step(omega, resolve)
+    h = resolving_step(omega, resolve) if step is None else step
     parts = add_deployment(b, mech, cfg, time_step=h)
     loads = b.AddSystem(LatchLoads(list(parts.hinges), parts.body_index, list(parts.latch_springs), cfg.latch.rotational_stiffness,
                                    parts.latch_damping))
@@ -63,8 +64,9 @@ def _ring_down(mech, duration_periods: float, rate: float, resolve: float):
     N = scipy.linalg.null_space(closure_jacobian(rp, pctx), rcond=1e-9)
     a = np.linalg.lstsq(fold_jacobian(rp, list(parts.hinges), pctx) @ N, np.full(len(parts.hinges), rate), rcond=None)[0]
     plant.SetVelocities(pctx, N @ a)
-    for cid in parts.latches:
-        plant.SetConstraintActiveStatus(pctx, cid, True)
+    for ids in parts.latches:
+        for cid in ids:
+            plant.SetConstraintActiveStatus(pctx, cid, True)
     sim.AdvanceTo(duration_periods * 2 * math.pi / omega)
     out = {k: (v.FindLog(root).sample_times(), v.FindLog(root).data().T) for k, v in logs.items()}
     return parts, cfg, omega, h, out
@@ -90,29 +92,28 @@ def _energies(parts, cfg, logs):
     plant = parts.plant
     ctx = plant.CreateDefaultContext()
     springs = list(parts.latch_springs)
-    k = cfg.latch.rotational_stiffness / np.array([s.lever**2 for s in springs])
-    c = parts.latch_damping / np.array([s.lever**2 for s in springs])
+    k = [0.5 * cfg.latch.rotational_stiffness / s.lever**2 for s in springs]  # each constraint of a pair
+    c = [0.5 * float(cd) / s.lever**2 for s, cd in zip(springs, parts.latch_damping, strict=True)]
     t, X = logs["state"]
     ke, es, el, power = [], [], [], []
-    for x in X:
+    for n, x in enumerate(X):
         plant.SetPositionsAndVelocities(ctx, x)
         poses = plant.get_body_poses_output_port().Eval(ctx)
         vels = plant.get_body_spatial_velocities_output_port().Eval(ctx)
         ke.append(plant.CalcKineticEnergy(ctx))
         es.append(float(parts.spring_energy(parts.gauge(poses))))
-        stretch, ddot = [], []
-        for s in springs:
+        elastic = dissipation = 0.0
+        for s, ks, cs in zip(springs, k, c, strict=True):
             Xa, Xb = poses[s.body_a], poses[s.body_b]
-            dv = Xb.multiply(s.p_BQ) - Xa.multiply(s.p_AP)
-            vq = vels[s.body_b].Shift(Xb.rotation().multiply(s.p_BQ)).translational()
-            vp = vels[s.body_a].Shift(Xa.rotation().multiply(s.p_AP)).translational()
-            d = float(np.linalg.norm(dv))
-            stretch.append(d - s.distance)
-            ddot.append(float(dv @ (vq - vp)) / d)
-        stretch, ddot = np.array(stretch), np.array(ddot)
-        rates = logs["rate"][1][len(ke) - 1]
-        el.append(float(np.sum(0.5 * k * stretch**2)))
-        power.append(float(np.sum(c * ddot**2)) + cfg.springs.damping * float(np.sum(rates**2)))
+            for p, q in zip(s.p_AP, s.p_BQ, strict=True):
+                dv = Xb.multiply(q) - Xa.multiply(p)
+                v_rel = (vels[s.body_b].Shift(Xb.rotation().multiply(q)).translational()
+                         - vels[s.body_a].Shift(Xa.rotation().multiply(p)).translational())
+                d = float(np.linalg.norm(dv))
+                elastic += 0.5 * ks * (d - s.distance) ** 2
+                dissipation += cs * (float(dv @ v_rel) / d) ** 2
+        el.append(elastic)
+        power.append(dissipation + cfg.springs.damping * float(np.sum(logs["rate"][1][n] ** 2)))
     return t, np.array(ke), np.array(es), np.array(el), np.array(power)
 
 
@@ -166,3 +167,23 @@ def test_lockup_loads_converge_with_the_step(mech, compliant_run):
     fine = _deploy(mech, "compliant", DeploymentConfig.load().time_step / 4).summary
     for key in ("peak_latch_load_N", "lockup_shock_N", "peak_joint_force_N"):
         assert compliant_run.summary[key] == pytest.approx(fine[key], rel=0.03), key
+
+
+def test_latch_holds_the_springs_torque_on_its_lever_arm(mech):
+    """At rest the pair of distance constraints is a couple about the hinge: each latch carries the hinge spring's torque
+    at lock over the pawl radius (27.5 N m / 25 mm = 1100 N), the fold is that torque over k_theta, and the hinge pin
+    carries none of it (closure residual ~1e-9 m). At the 5 ms step SAP applies the latch's own stiffness (measured
+    1098.8 / 1100.2 N, 0.0749 / 0.0751 deg against 0.0750 deg). A single distance constraint (pawl force through the pin)
+    read 1155 / 2233 N at 5 ms; at 10 ms SAP's near-rigid limit for distance constraints (beta = 0.1, fixed) softens the
+    latch to about a quarter (3.0 / 4.8 kN at 0.21 / 0.33 deg), see docs/deployment.md."""
+    parts, cfg, omega, h, logs = _ring_down(mech, 55.0, 0.0, step=0.005)  # ~2 s: the ring-down (zeta = 0.05) has decayed
+    assert logs["state"][0][-1] > 1.9
+    torque = cfg.springs.stiffness * cfg.springs.free_angle  # at the straight chord; the 0.075 deg fold changes it by 0.04 %
+    ctx = parts.plant.CreateDefaultContext()
+    parts.plant.SetPositionsAndVelocities(ctx, logs["state"][1][-1])
+    fold = parts.gauge(parts.plant.get_body_poses_output_port().Eval(ctx))
+    # 2e-3: measured 1.1e-3 (force) and 1.3e-3 (fold) relative, of the order of the fold itself (1.3e-3 rad), where the
+    # lever geometry's second-order terms enter
+    assert np.abs(logs["force"][1][-1]) == pytest.approx(np.full(2, torque / cfg.latch.pawl_radius), rel=2e-3)
+    assert fold == pytest.approx(np.full(2, torque / cfg.latch.rotational_stiffness), rel=2e-3)
+    assert parts.rp.closure_residual(ctx) < 1e-7

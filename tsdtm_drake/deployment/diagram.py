@@ -231,7 +231,7 @@ class DeploymentParts:
     rp: RingPlant
     rope: RopeActuator
     hinges: tuple[Hinge, ...]
-    latches: tuple  # SAP constraint ids (welds or compliant distance constraints), one per hinge (empty for a continuous plant)
+    latches: tuple  # per hinge, a SAP weld's constraint id or a compliant latch's pair of ids (empty for a continuous plant)
     body_index: dict[str, int]
     gauge: FoldGauge
     latch_springs: tuple[LatchSpring, ...] = ()  # the compliant latches (empty for welds)
@@ -255,8 +255,9 @@ class DeploymentParts:
         """Stowed configuration with the latches open (the cable's free length was set for stowed)."""
         pctx = self.rp.plant.GetMyMutableContextFromRoot(root)
         self.rp.plant.SetPositions(pctx, self.rp.q_from_geometry(0.0))
-        for cid in self.latches:
-            self.rp.plant.SetConstraintActiveStatus(pctx, cid, False)
+        for ids in self.latches:
+            for cid in ids if isinstance(ids, tuple) else (ids,):
+                self.rp.plant.SetConstraintActiveStatus(pctx, cid, False)
         if self.latch_springs:
             set_latch_params(self.rp.plant, pctx, list(self.latch_springs), self.config.latch.rotational_stiffness, self.latch_damping)
 
@@ -333,7 +334,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     system = builder.AddNamedSystem(name, inner.Build())
     body_index = rp.body_index
     springs = tuple(s for s in rp.extra if isinstance(s, LatchSpring))
-    latches = tuple(s.constraint for s in springs) if springs else tuple(rp.extra)
+    latches = tuple(s.constraints for s in springs) if springs else tuple(rp.extra)
     damping = latch_damping(cfg.latch.rotational_stiffness, hinge_inertia(rp, hs), cfg.latch.damping_ratio) if springs else None
     return DeploymentParts(mech, cfg, plan, system, rp, rope, tuple(hs), latches, body_index, FoldGauge(hs, body_index), springs, damping)
 

@@ -70,11 +70,25 @@ def latch_damping(stiffness: float, inertia: np.ndarray, damping_ratio: float) -
 
 
 def set_latch_params(plant, ctx, springs: list[LatchSpring], stiffness: float, damping: np.ndarray) -> None:
-    """Rotational stiffness (N m/rad) and damping (N m s/rad, per hinge) into the distance constraints in `ctx`:
-    along the constraint they are divided by the lever arm squared."""
+    """Rotational stiffness (N m/rad) and damping (N m s/rad, per hinge) into the distance-constraint pairs in `ctx`: each
+    of a pair carries half, along the constraint divided by the lever arm squared."""
     for s, c in zip(springs, np.broadcast_to(damping, (len(springs),)), strict=True):
-        plant.SetDistanceConstraintParams(ctx, s.constraint, DistanceConstraintParams(
-            BodyIndex(s.body_a), s.p_AP, BodyIndex(s.body_b), s.p_BQ, s.distance, stiffness / s.lever**2, float(c) / s.lever**2))
+        for cid, p, q in zip(s.constraints, s.p_AP, s.p_BQ, strict=True):
+            plant.SetDistanceConstraintParams(ctx, cid, DistanceConstraintParams(
+                BodyIndex(s.body_a), p, BodyIndex(s.body_b), q, s.distance, 0.5 * stiffness / s.lever**2, 0.5 * float(c) / s.lever**2))
+
+
+def pawl_forces(s: LatchSpring, k: float, c: float, X, V) -> float:
+    """The pawl force of one latch, the couple about the hinge over the lever arm: the sum of its pair's forces
+    k (d - d0) + c d' (each constraint's k and c), from the body poses X and spatial velocities V."""
+    Xa, Xb = X[s.body_a], X[s.body_b]
+    total = 0.0
+    for p, q in zip(s.p_AP, s.p_BQ, strict=True):
+        d_vec = Xb.multiply(q) - Xa.multiply(p)
+        v_rel = V[s.body_b].Shift(Xb.rotation().multiply(q)).translational() - V[s.body_a].Shift(Xa.rotation().multiply(p)).translational()
+        d = float(np.linalg.norm(d_vec))
+        total += k * (d - s.distance) + c * float(d_vec @ v_rel) / d
+    return total
 
 
 def latch_frequency(stiffness: float, rp: RingPlant, hs: list[Hinge]) -> np.ndarray:
@@ -91,8 +105,8 @@ def resolving_step(omega: float, fraction: float) -> float:
 
 class LatchLoads(LeafSystem):
     """From the plant's body poses and spatial velocities: each hinge's fold rate (rad/s) and, for compliant latches, the
-    force its distance constraint would carry if engaged, k (d - d0) + c d' (N, tension positive), for logging every step
-    (engaged or not: the metrics mask by the latch times)."""
+    pawl force it would carry if engaged (`pawl_forces`, N), for logging every step (engaged or not: the metrics mask by
+    the latch times)."""
 
     def __init__(self, hs: list[Hinge], body_index: dict[str, int], springs: list[LatchSpring] | None,
                  stiffness: float = 0.0, damping: np.ndarray | None = None):
@@ -101,9 +115,9 @@ class LatchLoads(LeafSystem):
         self.ia = [body_index[h.body_a] for h in hs]
         self.ib = [body_index[h.body_b] for h in hs]
         self.springs = springs or []
-        self.k = [stiffness / s.lever**2 for s in self.springs]
-        self.c = [] if damping is None else [float(c) / s.lever**2 for s, c in zip(self.springs, np.broadcast_to(damping, (len(self.springs),)),
-                                                                                     strict=True)]
+        self.k = [0.5 * stiffness / s.lever**2 for s in self.springs]  # each constraint of a pair
+        self.c = [] if damping is None else [0.5 * float(c) / s.lever**2 for s, c in zip(self.springs, np.broadcast_to(damping, (len(self.springs),)),
+                                                                                           strict=True)]
         n = len(hs)
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._vels = self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
@@ -120,13 +134,4 @@ class LatchLoads(LeafSystem):
             output.SetFromVector(np.full(len(self.hs), np.nan))
             return
         X, V = self._poses.Eval(context), self._vels.Eval(context)
-        out = []
-        for s, k, c in zip(self.springs, self.k, self.c, strict=True):
-            Xa, Xb = X[s.body_a], X[s.body_b]
-            p_P, p_Q = Xa.multiply(s.p_AP), Xb.multiply(s.p_BQ)
-            v_P = V[s.body_a].Shift(Xa.rotation().multiply(s.p_AP)).translational()
-            v_Q = V[s.body_b].Shift(Xb.rotation().multiply(s.p_BQ)).translational()
-            d_vec = p_Q - p_P
-            d = float(np.linalg.norm(d_vec))
-            out.append(k * (d - s.distance) + c * float(d_vec @ (v_Q - v_P)) / d)
-        output.SetFromVector(np.array(out))
+        output.SetFromVector(np.array([pawl_forces(s, k, c, X, V) for s, k, c in zip(self.springs, self.k, self.c, strict=True)]))

@@ -210,9 +210,10 @@ def latch_monitor(simulator: Simulator, supervisor: DeploymentSupervisor, plant,
         if st.phase == Phase.DONE:
             return EventStatus.ReachedTermination(supervisor, "deployment sequence done")
         if st.latched != applied[0]:
-            for cid, on in zip(latches, st.latched, strict=True):
-                if plant.GetConstraintActiveStatus(pctx, cid) != on:
-                    plant.SetConstraintActiveStatus(pctx, cid, on)
+            for ids, on in zip(latches, st.latched, strict=True):
+                for cid in ids if isinstance(ids, tuple) else (ids,):  # a weld's id, or a compliant latch's pair
+                    if plant.GetConstraintActiveStatus(pctx, cid) != on:
+                        plant.SetConstraintActiveStatus(pctx, cid, on)
             if rctx is not None:
                 rope.set_locked(rctx, any(st.latched))
             applied[0] = st.latched

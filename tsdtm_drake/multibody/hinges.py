@@ -164,23 +164,24 @@ def add_latch_welds(plant, instance, mech: Mechanism, hs: list[Hinge]) -> list:
 
 @dataclass(frozen=True)
 class LatchSpring:
-    """A compliant latch: a SAP distance constraint between P on A and Q on B, free length `distance` at the straight
-    chord. In the hinge frame (z the axis, x along A) P = rho y on A and Q = -rho x on B, rho = sqrt(2) `lever`: at
-    fold phi the length is rho sqrt(2 + 2 sin(+-phi)), so d(length)/d(fold) = lever at straight and a spring k along PQ
-    is a rotational stiffness k lever^2 about the hinge axis (bilateral: it resists folding and over-centre travel)."""
+    """A compliant latch: two SAP distance constraints between points P_i on A and Q_i on B, free length `distance` at the
+    straight chord. In the hinge frame (z the axis, x along A) P_1 = rho y, Q_1 = -rho x and P_2 = -rho y, Q_2 = rho x,
+    rho = sqrt(2) `lever`: at fold phi both lengths are rho sqrt(2 + 2 sin(+-phi)), so d(length)/d(fold) = lever at
+    straight, and their forces are equal and opposite: a couple about the hinge axis, no load on the hinge pin. A spring
+    k along each is a rotational stiffness 2 k lever^2 (bilateral: it resists folding and over-centre travel)."""
 
-    constraint: object  # MultibodyConstraintId
+    constraints: tuple  # two MultibodyConstraintIds
     body_a: int  # BodyIndex as int
-    p_AP: np.ndarray
+    p_AP: tuple[np.ndarray, np.ndarray]
     body_b: int
-    p_BQ: np.ndarray
+    p_BQ: tuple[np.ndarray, np.ndarray]
     distance: float
     lever: float
 
 
 def add_latch_springs(plant, instance, mech: Mechanism, hs: list[Hinge], lever: float) -> list[LatchSpring]:
-    """Compliant distance constraints at the chord hinges (stiffness and damping are set in the context later, from the
-    plant's inertia along each hinge); the driver activates them at lock-up."""
+    """Compliant distance-constraint pairs at the chord hinges (stiffness and damping are set in the context later, from
+    the plant's inertia along each hinge); the driver activates them at lock-up."""
     if not lever > 0:
         raise InputError("latch.pawl_radius_m", f"must be > 0, got {lever}")
     out = []
@@ -188,8 +189,9 @@ def add_latch_springs(plant, instance, mech: Mechanism, hs: list[Hinge], lever: 
     rho = math.sqrt(2.0) * lever
     for h in hs:
         A, B = plant.GetBodyByName(h.body_a, instance), plant.GetBodyByName(h.body_b, instance)
-        p_AP = _hinge_frame(mech, h, h.body_a, ref).multiply(np.array([0.0, rho, 0.0]))
-        p_BQ = _hinge_frame(mech, h, h.body_b, ref).multiply(np.array([-rho, 0.0, 0.0]))
-        cid = plant.AddDistanceConstraint(A, p_AP, B, p_BQ, 2.0 * lever)
-        out.append(LatchSpring(cid, int(A.index()), p_AP, int(B.index()), p_BQ, 2.0 * lever, lever))
+        X_AF, X_BF = _hinge_frame(mech, h, h.body_a, ref), _hinge_frame(mech, h, h.body_b, ref)
+        p_AP = tuple(X_AF.multiply(np.array([0.0, s * rho, 0.0])) for s in (1.0, -1.0))
+        p_BQ = tuple(X_BF.multiply(np.array([-s * rho, 0.0, 0.0])) for s in (1.0, -1.0))
+        ids = tuple(plant.AddDistanceConstraint(A, p, B, q, 2.0 * lever) for p, q in zip(p_AP, p_BQ, strict=True))
+        out.append(LatchSpring(ids, int(A.index()), p_AP, int(B.index()), p_BQ, 2.0 * lever, lever))
     return out

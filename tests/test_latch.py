@@ -160,8 +160,9 @@ def test_summary_reports_latch_step_cable_and_cpu(mech, compliant_run):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open (issue 20): at 10 ms the SAP-regularised ball closures yield at the dead centre and "
-                   "the latch holds 7.5 kN against 1.1 kN at fine steps (docs/deployment.md, 'The latch')")
+@pytest.mark.xfail(strict=True, reason="open (issue 20): at the 10 ms default SAP's near-rigid cap for distance constraints "
+                   "(beta = 0.1) softens the latch, whose load then reads 4.8 kN against 1.1 kN at 2.5 ms; the lock-up shock "
+                   "does not converge either (the cable mode at 166 rad/s); docs/deployment.md, 'The latch'")
 def test_lockup_loads_converge_with_the_step(mech, compliant_run):
     """Peak latch load, lock-up shock and peak joint reaction within 3 % between the default step and a 4x finer one."""
     fine = _deploy(mech, "compliant", DeploymentConfig.load().time_step / 4).summary

@@ -1,7 +1,8 @@
 """The rope-driven deployment plant as a builder helper: plant (+ SceneGraph), hinge springs, latches and the
 RopeActuator, added to the caller's DiagramBuilder as one subsystem whose input is the winch command.
 
-`add_deployment` works with the discrete SAP plant (ball-constraint closures, latches as SAP welds) and with a
+`add_deployment` works with the discrete SAP plant (ball-constraint closures, latches as SAP welds or compliant pawls,
+`latch.model`) and with a
 continuous-time plant (bushing closures, ``time_step=0``; no latches), so a supervisor, a trajectory optimiser or
 Linearize can drive the same parts. Loggers and Meshcat are the caller's (`add_standard_loggers` adds the usual
 ones). The geometry-derived numbers the sequence needs (stroke, speed profile, soft-start ramp, equilibrium

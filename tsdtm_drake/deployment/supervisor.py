@@ -9,8 +9,8 @@ spring-equilibrium tension at lock) -> STOW (latches released, pay out) -> DONE.
 Every speed change is an S-curve segment (3x^2 - 2x^3 over its duration) evaluated in the output at the
 context's time: the command is continuous in time, not a staircase. The transition rule is evaluated once per
 step in a cache entry from (time, state, inputs); a periodic unrestricted update stores it, and the latch
-output reads it. The latches are SAP weld constraints, whose activation is a parameter of the plant's context
-that no system output can drive; the monitor (`latch_monitor`) copies the latch output into the plant after
+output reads it. The latches are SAP constraints (welds, or compliant distance-constraint pairs), whose activation
+is a parameter of the plant's context that no system output can drive; the monitor (`latch_monitor`) copies the latch output into the plant after
 every step, before the next one (the old driver did the same between AdvanceTo calls), and ends the
 simulation when the sequence is done. A witness function would need a continuous guard; the plant is
 discrete and the guards (fold < engage or the fold's sign changed, all latched, tension >= target) are checked at

@@ -14,6 +14,8 @@ import json
 import time
 from dataclasses import replace
 
+import numpy as np
+
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.run import build_deployment, run_deployment
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
@@ -29,7 +31,7 @@ parser.add_argument("--json", default=None, help="also write the rows to this fi
 args = parser.parse_args()
 
 LOADS = {"lockup_shock_N": "shock N", "peak_latch_load_N": "latch N", "peak_joint_force_N": "joint N",
-         "hold_latch_load_N": "held latch N", "engage_speed_rad_s": "engage rad/s"}
+         "hold_latch_load_N": "held latch N", "engage_speed_rad_s": "engage rad/s", "over_centre_deg": "over-centre deg"}
 mech = Mechanism(RingSpec(units=args.units))
 base = DeploymentConfig.load()
 base = replace(base, cable=replace(base.cable, force_model=args.cable_force))
@@ -45,6 +47,10 @@ for latch in args.latches:
         s = dict(res.summary)
         force = res.series["latch_force"]
         s["hold_latch_load_N"] = float(abs(force[-1]).max()) if latch == "compliant" else None
+        if latch == "compliant":  # over-centre excursion: the pawl force against its held sign, as a fold (F r / k_theta)
+            on = res.series["load_time"] >= min(t for t in res.events.values())
+            against = np.max(np.maximum(0.0, -np.sign(force[-1]) * force[on]))
+            s["over_centre_deg"] = float(np.degrees(against * dep.config.latch.pawl_radius / dep.config.latch.rotational_stiffness))
         row = {"latch": latch, "time_step_s": step, **{k: s.get(k) for k in LOADS},
                "max_closure_residual_m": s["max_closure_residual_m"], "cpu_time_s": s["cpu_time_s"]}
         out.append(row)

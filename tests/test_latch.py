@@ -188,3 +188,23 @@ def test_latch_holds_the_springs_torque_on_its_lever_arm(mech):
     assert np.abs(logs["force"][1][-1]) == pytest.approx(np.full(2, torque / cfg.latch.pawl_radius), rel=2e-3)
     assert fold == pytest.approx(np.full(2, torque / cfg.latch.rotational_stiffness), rel=2e-3)
     assert parts.rp.closure_residual(ctx) < 1e-7
+
+
+@pytest.mark.parametrize("s", [0.5, 0.95])
+def test_hinge_inertia_matches_the_kinetic_energy_along_the_path(mech, s):
+    """Two methods for the inertia along a hinge off the dead centre (mobility 1): the plant's mass matrix on the closures'
+    null space, 1 / (J_f M_N^-1 J_f^T), against 2 KE / fold rate^2 of the closed loop's exact tangent (Mechanism.body_velocities
+    and the bodies' spatial inertias, diagram._two_kinetic_energy). Agreement to rounding (measured 3e-15 relative; 1e-6
+    leaves room for the null space's conditioning); the dead centre is where the null space grows to two (one per hinge)."""
+    from tsdtm_drake.deployment.diagram import _two_kinetic_energy
+    from tsdtm_drake.deployment.latch import hinge_inverse_inertia
+    from tsdtm_drake.multibody.hinges import fold_rates_from_geometry
+
+    parts = add_deployment(DiagramBuilder(), mech, DeploymentConfig.load().with_latch("compliant"))
+    hs = list(parts.hinges)
+    ucfg = mech.unit.config(s)
+    rates = mech.unit.tangent(ucfg)
+    dfold = fold_rates_from_geometry(mech, mech.body_velocities(ucfg, rates), hs)
+    two_ke = _two_kinetic_energy(mech, parts.rp, parts.plant.CreateDefaultContext(), ucfg, rates)
+    plant_inertia = 1.0 / np.diag(hinge_inverse_inertia(parts.rp, hs, parts.rp.q_from_geometry(ucfg)))
+    assert plant_inertia == pytest.approx(two_ke / dfold**2, rel=1e-6)

@@ -157,6 +157,8 @@ def test_summary_reports_latch_step_cable_and_cpu(mech, compliant_run):
     assert s["engage_speed_rad_s"] == pytest.approx(float(np.max(np.abs(dfold))) * cfg.sequence.speed, rel=0.01)
     # the latch holds at least the hinge springs' torque at lock on its lever arm once the cable is slack
     assert s["peak_latch_load_N"] >= cfg.springs.torque_at_lock / cfg.latch.pawl_radius
+    # at the 10 ms default SAP's near-rigid cap softens the latch: its held fold is 4.37 x torque / k_theta (1.001 at 5 ms)
+    assert s["latch_hold_deflection_ratio"] > 2.0
 
 
 @pytest.mark.slow

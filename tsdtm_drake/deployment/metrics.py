@@ -129,8 +129,17 @@ def latch_metrics(dep: Deployment, S: dict[str, np.ndarray], final: SupervisorSt
         on = (tl > t_on) & (tl <= release)
         if on.any() and np.isfinite(S["latch_force"][on, i]).all():
             loads.append(float(np.max(np.abs(S["latch_force"][on, i]))))
-    return {"engage_speed_rad_s": max(speeds, default=math.nan), "peak_latch_load_N": max(loads) if loads else None,
-            "latch_model": dep.config.latch.model}
+    out = {"engage_speed_rad_s": max(speeds, default=math.nan), "peak_latch_load_N": max(loads) if loads else None,
+           "latch_model": dep.config.latch.model}
+    hold_end = dict(final.events).get("hold_end", math.nan)
+    if dep.parts.latch_springs and math.isfinite(hold_end):
+        # the held fold against the springs' torque over k_theta: 1 where SAP applies the latch's stiffness, above 1 where
+        # its near-rigid cap (beta = 0.1 for distance constraints) softens the latch at this step and the load is not the force
+        k = int(np.argmin(np.abs(S["time"] - hold_end)))
+        fold = np.abs(S["fold"][k])
+        sp = dep.config.springs
+        out["latch_hold_deflection_ratio"] = float(np.max(fold * dep.config.latch.rotational_stiffness / (sp.stiffness * (sp.free_angle - fold))))
+    return out
 
 
 def kinematic_check(dep: Deployment, res: DeploymentResult, stride: int = 1) -> None:

@@ -363,8 +363,9 @@ def add_standard_loggers(builder: DiagramBuilder, parts: DeploymentParts) -> dic
                                                                  parts.config.latch.rotational_stiffness, parts.latch_damping))
         builder.Connect(parts.port("body_poses"), loads.GetInputPort("body_poses"))
         builder.Connect(parts.port("body_spatial_velocities"), loads.GetInputPort("body_spatial_velocities"))
-        signals += [("fold_rate", loads.GetOutputPort("fold_rate"), a.load_log_period),
-                    ("latch_force", loads.GetOutputPort("latch_force"), a.load_log_period)]
+        signals.append(("fold_rate", loads.GetOutputPort("fold_rate"), a.load_log_period))
+        if parts.latch_springs:  # the weld's constraint force is not reported by the plant
+            signals.append(("latch_force", loads.GetOutputPort("latch_force"), a.load_log_period))
     signals.append(("tension", parts.port("tension"), a.load_log_period))
     step = parts.plant.time_step()
     for n, port, period in signals:

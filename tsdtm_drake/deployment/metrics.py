@@ -127,7 +127,7 @@ def latch_metrics(dep: Deployment, S: dict[str, np.ndarray], final: SupervisorSt
         k = int(np.argmin(np.abs(tl - t_on)))
         speeds.append(abs(float(S["fold_rate"][k, i])))
         on = (tl > t_on) & (tl <= release)
-        if on.any() and np.isfinite(S["latch_force"][on, i]).all():
+        if "latch_force" in S and on.any():
             loads.append(float(np.max(np.abs(S["latch_force"][on, i]))))
     out = {"engage_speed_rad_s": max(speeds, default=math.nan), "peak_latch_load_N": max(loads) if loads else None,
            "latch_model": dep.config.latch.model}

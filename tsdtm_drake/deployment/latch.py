@@ -1,8 +1,10 @@
 """The compliant chord-hinge latch: its inertia along the hinge from the plant, its stiffness and damping set in the
 plant's context, the step it needs, and a logger-side system that reports its load and the hinges' fold rates.
 
-A latch is a SAP compliant distance constraint (`multibody.hinges.add_latch_springs`): implicit inside the SAP step,
-switched with the constraint's active status like the weld. Its rotational stiffness about the hinge axis is
+A latch is a pair of SAP compliant distance constraints acting as a couple (`multibody.hinges.add_latch_springs`):
+implicit inside the SAP step, switched with the constraints' active status like the weld. SAP caps a distance
+constraint's stiffness at what the step resolves (near-rigid parameter 0.1, fixed in Drake 1.51): above the cap the
+latch acts softer than its data (`latch_hold_deflection_ratio` in the metrics shows it). Its rotational stiffness about the hinge axis is
 k_theta = k_pawl r^2 (data: deployment.json `latch`); its damping follows from a damping ratio and the plant's
 inertia along the hinge at lock-up, I_eff = 1 / (J_f N (N^T M N)^-1 N^T J_f^T), J_f the fold rate's Jacobian and N a
 basis of the velocities the closure constraints allow (the chord straight: the dead centre, where each hinge folds

@@ -9,9 +9,9 @@ only, its C frame turned by delta_free so that the bushing's yaw is delta - delt
 a C++ force element, cheap in the SAP loop and valid in continuous AutoDiff plants.
 
 The latch is a constraint between the same two links, switched on by the deployment driver
-at lock-up: a SAP weld built straight (the deployed reference), or a compliant pawl, a SAP
-distance constraint between a point on each link whose length changes with the fold (see
-`add_latch_springs`).
+at lock-up: a SAP weld built straight (the deployed reference), or a compliant pawl, a pair of
+SAP distance constraints between points on the two links whose lengths change with the fold and
+whose forces form a couple about the hinge axis (see `add_latch_springs`).
 """
 
 from __future__ import annotations

@@ -8,8 +8,10 @@ it still pushes when stowed. It is a drake LinearBushingRollPitchYaw with yaw st
 only, its C frame turned by delta_free so that the bushing's yaw is delta - delta_free:
 a C++ force element, cheap in the SAP loop and valid in continuous AutoDiff plants.
 
-The latch is a SAP weld constraint between the same two links, built straight (the
-deployed reference) and switched on by the deployment driver at lock-up.
+The latch is a constraint between the same two links, switched on by the deployment driver
+at lock-up: a SAP weld built straight (the deployed reference), or a compliant pawl, a pair of
+SAP distance constraints between points on the two links whose lengths change with the fold and
+whose forces form a couple about the hinge axis (see `add_latch_springs`).
 """
 
 from __future__ import annotations
@@ -158,3 +160,38 @@ def add_latch_welds(plant, instance, mech: Mechanism, hs: list[Hinge]) -> list:
         ids.append(plant.AddWeldConstraint(plant.GetBodyByName(h.body_a, instance), X_AP,
                                            plant.GetBodyByName(h.body_b, instance), X_BQ))
     return ids
+
+
+@dataclass(frozen=True)
+class LatchSpring:
+    """A compliant latch: two SAP distance constraints between points P_i on A and Q_i on B, free length `distance` at the
+    straight chord. In the hinge frame (z the axis, x along A) P_1 = rho y, Q_1 = -rho x and P_2 = -rho y, Q_2 = rho x,
+    rho = sqrt(2) `lever`: at fold phi both lengths are rho sqrt(2 + 2 sin(+-phi)), so d(length)/d(fold) = lever at
+    straight, and their forces are equal and opposite: a couple about the hinge axis, no load on the hinge pin. A spring
+    k along each is a rotational stiffness 2 k lever^2 (bilateral: it resists folding and over-centre travel)."""
+
+    constraints: tuple  # two MultibodyConstraintIds
+    body_a: int  # BodyIndex as int
+    p_AP: tuple[np.ndarray, np.ndarray]
+    body_b: int
+    p_BQ: tuple[np.ndarray, np.ndarray]
+    distance: float
+    lever: float
+
+
+def add_latch_springs(plant, instance, mech: Mechanism, hs: list[Hinge], lever: float) -> list[LatchSpring]:
+    """Compliant distance-constraint pairs at the chord hinges (stiffness and damping are set in the context later, from
+    the plant's inertia along each hinge); the driver activates them at lock-up."""
+    if not lever > 0:
+        raise InputError("latch.pawl_radius_m", f"must be > 0, got {lever}")
+    out = []
+    ref = mech.poses(mech.ref)
+    rho = math.sqrt(2.0) * lever
+    for h in hs:
+        A, B = plant.GetBodyByName(h.body_a, instance), plant.GetBodyByName(h.body_b, instance)
+        X_AF, X_BF = _hinge_frame(mech, h, h.body_a, ref), _hinge_frame(mech, h, h.body_b, ref)
+        p_AP = tuple(X_AF.multiply(np.array([0.0, s * rho, 0.0])) for s in (1.0, -1.0))
+        p_BQ = tuple(X_BF.multiply(np.array([-s * rho, 0.0, 0.0])) for s in (1.0, -1.0))
+        ids = tuple(plant.AddDistanceConstraint(A, p, B, q, 2.0 * lever) for p, q in zip(p_AP, p_BQ, strict=True))
+        out.append(LatchSpring(ids, int(A.index()), p_AP, int(B.index()), p_BQ, 2.0 * lever, lever))
+    return out

@@ -3,17 +3,37 @@
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
+from pydrake.math import RollPitchYaw, RotationMatrix
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.multibody.sdf import generate_sdf
+from tsdtm_drake.multibody.sdf import DECIMALS, SIGNIFICANT, _frame_z_along, generate_sdf, tree_for
 
 GEN = Path(__file__).resolve().parent.parent / "models" / "generated"
 NUM = re.compile(r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
+POSE = re.compile(r"<pose(?: relative_to=\"[^\"]*\")?>([^<]*)</pose>")
+# The text is written on a grid (tsdtm_drake.multibody.sdf): another machine's last-bit noise can at most move a number
+# across one cell boundary, so a length or angle differs by <= one cell and a rotation (three angles composed) by <= three.
+CELL = 10.0 ** -DECIMALS
+RELATIVE = 10.0 ** (1 - SIGNIFICANT)  # one unit in the last written significant digit
 
 
 def _split(text: str):
-    return NUM.sub("#", text), [float(x) for x in NUM.findall(text)]
+    """The text with every number replaced by '#', the poses as (p, R), and the other numbers."""
+    poses = [np.array([float(x) for x in m.split()]) for m in POSE.findall(text)]
+    rest = POSE.sub("<pose/>", text)
+    return NUM.sub("#", rest), poses, [float(x) for x in NUM.findall(rest)]
+
+
+def rotation_angle(ra: np.ndarray, rb: np.ndarray) -> float:
+    """The angle of R_a^T R_b, from |R_a - R_b|_F = 2 sqrt(2) sin(angle / 2), which keeps its digits near zero
+    (arccos of the trace reads anything below ~2e-8 rad as 0)."""
+    return float(2 * np.arcsin(min(1.0, np.linalg.norm(np.asarray(ra) - np.asarray(rb)) / (2 * np.sqrt(2)))))
+
+
+def rpy_matrix(rpy) -> np.ndarray:
+    return RotationMatrix(RollPitchYaw(rpy)).matrix()
 
 
 @pytest.mark.parametrize("variant,closure", [("with-links", "constraint"), ("without-links", "constraint"),
@@ -21,11 +41,36 @@ def _split(text: str):
 def test_reference_model_matches_generator(variant, closure):
     stored = (GEN / f"tsdtm_25m_12u_{variant}_{closure}.sdf").read_text()
     fresh = generate_sdf(Mechanism(RingSpec(variant=variant)), closure)
-    s_shape, s_nums = _split(stored)
-    f_shape, f_nums = _split(fresh)
+    s_shape, s_poses, s_nums = _split(stored)
+    f_shape, f_poses, f_nums = _split(fresh)
     assert s_shape == f_shape
-    assert len(s_nums) == len(f_nums)
-    assert max(abs(a - b) for a, b in zip(s_nums, f_nums, strict=True)) < 1e-9
+    assert len(s_poses) == len(f_poses) and len(s_nums) == len(f_nums)
+    for a, b in zip(s_poses, f_poses, strict=True):
+        assert np.max(np.abs(a[:3] - b[:3])) <= CELL * (1 + 1e-3)
+        assert rotation_angle(rpy_matrix(a[3:]), rpy_matrix(b[3:])) <= 3 * CELL * (1 + 1e-3)
+    for a, b in zip(s_nums, f_nums, strict=True):
+        assert abs(a - b) <= max(CELL, RELATIVE * abs(a)) * (1 + 1e-3)
+
+
+def test_bushing_frames_do_not_turn_with_rounding_noise():
+    """A hinge axis along a body's z comes out of the pose algebra as (+-1e-17, +-1e-17, 1): an exact tie between
+    its two small components. The bushing frame built on it must move by noise only, not flip by pi/2 (the
+    smallest-component rule of RotationMatrix.MakeFromOneVector did, between BLAS kernels)."""
+    mech = Mechanism(RingSpec())
+    ref = mech.poses(1.0)
+    rng = np.random.default_rng(7)
+    checked = 0
+    for c in tree_for(mech, "bushing", None).closures:
+        for body in (c.body_a, c.body_b):
+            n = ref[body].R.T @ c.pin.axis
+            base = _frame_z_along(n)
+            for _ in range(4):
+                noisy = n + 4 * np.finfo(float).eps * rng.standard_normal(3)
+                r = _frame_z_along(noisy)
+                # a rotation that depends smoothly on its axis moves by ~ the axis noise (~1e-15), never by pi/2
+                assert rotation_angle(base, r) < 1e-14
+            checked += 1
+    assert checked == 2 * len(tree_for(mech, "bushing", None).closures)
 
 
 # ---- typed, immutable configuration ---------------------------------------------------------

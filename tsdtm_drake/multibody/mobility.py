@@ -11,10 +11,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from pydrake.math import RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from tsdtm_drake.config import load_catalog
+from tsdtm_drake.model.mechanism import frame_from_axis
 from tsdtm_drake.multibody.plant import RingPlant
 
 
@@ -48,7 +48,7 @@ def closure_jacobian(rp: RingPlant, context) -> np.ndarray:
         d = Ja - Jb
         Ra = plant.EvalBodyPoseInWorld(context, rp.body(c.body_a)).rotation().matrix()
         axis = Ra @ (ref[c.body_a].R.T @ c.pin.axis)
-        perp = RotationMatrix.MakeFromOneVector(axis, 2).matrix()  # columns 0, 1: the hinge's two bending directions
+        perp = frame_from_axis(axis, 2)  # columns 0, 1: the hinge's two bending directions (chosen without a near-tie)
         n1, n2 = perp[:, 0], perp[:, 1]
         rows.append(d[3:, :])
         rows.append(np.vstack([n1 @ d[:3, :], n2 @ d[:3, :]]))

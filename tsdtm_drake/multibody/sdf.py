@@ -11,6 +11,13 @@ Closures come in two flavours:
 - ``bushing``: one ``drake:linear_bushing_rpy`` per closing hinge, stiff in
   translation and in the two off-axis rotations, free about the hinge axis
   (continuous-time plant).
+
+The text is canonical: the same inputs give the same bytes whatever BLAS kernel or CPU computed them. The
+reference poses carry last-bit noise that depends on the kernel (Haswell and Sandybridge OpenBLAS differ by up to
+~1e-15 m in the deployed positions here), so every number is written on a fixed grid far coarser than that noise
+(lengths and angles to 1e-12 m / rad, other quantities to 12 significant digits, noise-level entries as exact
+zeros), and every frame is chosen without a near-tie decision (`frame_from_axis`, not Drake's smallest-component
+rule, which flips between two exactly-tied components by rounding).
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 
 from tsdtm_drake.config import SdfColours, load_catalog
 from tsdtm_drake.errors import InputError
-from tsdtm_drake.model.mechanism import Mechanism
+from tsdtm_drake.model.mechanism import Mechanism, frame_from_axis
 from tsdtm_drake.multibody.topology_graph import TREES, SpanningTree, decompose
 
 CLOSURES = ("constraint", "bushing")
@@ -31,19 +38,48 @@ CLOSURES = ("constraint", "bushing")
 COLOURS = SdfColours()  # tsdtm_drake/data/palette.json, shared with the figures and mode sheets
 
 
+# The grid the text is written on. Two kernels' reference poses differ by <= ~1e-15 m / rad (measured: Haswell against
+# Sandybridge, 0 of 36,263 numbers of the three models in models/generated land in different 1e-12 cells, 102 flips
+# were all the bushing frames' tie), so a cell of 1e-12 is >= 1e3 times that noise; it is also 4e-14 of the 25 m ring,
+# far below the 1e-9 m closure residual the plant tests ask for.
+DECIMALS = 12  # lengths (m), angles (rad), unit-vector components
+SIGNIFICANT = 12  # masses, inertias, stiffnesses: relative noise ~1e-16, a 1e-12 cell is 1e4 times it
+ZERO = 10.0 ** -DECIMALS  # an entry below this (relative to its array's largest) is noise: written as an exact 0
+
+
+def _num(x: float) -> str:
+    return repr(round(float(x), DECIMALS) + 0.0)  # + 0.0: no "-0.0"
+
+
 def fmt(v) -> str:
-    return " ".join(f"{x:.17g}" for x in np.atleast_1d(v))
+    """Lengths, angles or unit-vector components, rounded to the DECIMALS grid (shortest round-trip text)."""
+    return " ".join(_num(x) for x in np.atleast_1d(v))
+
+
+def fmt_sig(v) -> str:
+    """Other quantities to SIGNIFICANT digits; entries below ZERO times the array's largest are written as 0."""
+    a = np.atleast_1d(np.asarray(v, float))
+    scale = float(np.max(np.abs(a))) if a.size else 0.0
+    return " ".join("0" if abs(x) <= ZERO * scale else f"{x:.{SIGNIFICANT}g}" for x in a)
+
+
+def canonical_rotation(R: np.ndarray) -> RotationMatrix:
+    """R with its noise-level entries (|r| <= ZERO, r is a direction cosine) made exact zeros, projected back onto
+    SO(3): a roll of +pi and one of -pi (atan2 of +-1e-17 and -1) become the same number."""
+    r = np.asarray(R, float).copy()
+    r[np.abs(r) <= ZERO] = 0.0
+    return RotationMatrix.ProjectToRotationMatrix(r)
 
 
 def pose_text(R: np.ndarray, p: np.ndarray) -> str:
     # Drake's RollPitchYaw (SDFormat's extrinsic x-y-z) handles pitch = +-90 deg exactly, where scipy warns.
-    rpy = RollPitchYaw(RotationMatrix(np.asarray(R, float))).vector()
+    rpy = RollPitchYaw(canonical_rotation(R)).vector()
     return fmt(np.r_[p, rpy])
 
 
 def _frame_z_along(axis: np.ndarray) -> np.ndarray:
-    """A rotation whose z column is the given axis (normalised)."""
-    return RotationMatrix.MakeFromOneVector(np.asarray(axis, float), 2).matrix()
+    """A rotation whose z column is the given axis (normalised), its x axis chosen without a tie (`frame_from_axis`)."""
+    return frame_from_axis(np.asarray(axis, float), 2)
 
 
 @dataclass(frozen=True)
@@ -114,14 +150,14 @@ def generate_sdf(
         out.append(f"    <pose>{pose_text(pose.R, pose.p)}</pose>")
         out.append(f"    {inertial_text(b.mass, b.com, b.inertia)}")
         if b.kind == "link":
-            vis_pose = f"{b.length / 2:.12g} 0 0 0 {math.pi / 2:.12g} 0"
-            geom = f"<cylinder><radius>{drawn:.6g}</radius><length>{b.length:.12g}</length></cylinder>"
+            vis_pose = f"{fmt(b.length / 2)} 0 0 0 {fmt(math.pi / 2)} 0"
+            geom = f"<cylinder><radius>{drawn:.6g}</radius><length>{fmt(b.length)}</length></cylinder>"
         elif b.kind == "post":
-            vis_pose = f"0 0 {b.com[2]:.12g} 0 0 0"
-            geom = f"<cylinder><radius>{drawn:.6g}</radius><length>{b.length:.12g}</length></cylinder>"
+            vis_pose = f"0 0 {fmt(b.com[2])} 0 0 0"
+            geom = f"<cylinder><radius>{drawn:.6g}</radius><length>{fmt(b.length)}</length></cylinder>"
         else:
             vis_pose = "0 0 0 0 0 0"
-            geom = f"<cylinder><radius>{drawn:.6g}</radius><length>{b.length:.12g}</length></cylinder>"
+            geom = f"<cylinder><radius>{drawn:.6g}</radius><length>{fmt(b.length)}</length></cylinder>"
         out.append(f'    <visual name="v"><pose>{vis_pose}</pose><geometry>{geom}</geometry>'
                    f"<material><diffuse>{COLOURS[group]}</diffuse></material></visual>")
         out.append("  </link>")
@@ -171,7 +207,12 @@ def generate_sdf(
 
 
 def inertial_text(m: float, com: np.ndarray, inertia: np.ndarray) -> str:
-    return (f"<inertial><pose>{fmt(com)} 0 0 0</pose><mass>{m:.12g}</mass><inertia>"
-            f"<ixx>{inertia[0, 0]:.12g}</ixx><ixy>{inertia[0, 1]:.12g}</ixy><ixz>{inertia[0, 2]:.12g}</ixz>"
-            f"<iyy>{inertia[1, 1]:.12g}</iyy><iyz>{inertia[1, 2]:.12g}</iyz><izz>{inertia[2, 2]:.12g}</izz>"
+    scale = float(np.max(np.abs(np.diag(inertia))))  # a product of inertia below ZERO times the largest moment is noise
+
+    def i(x: float) -> str:
+        return "0" if abs(x) <= ZERO * scale else f"{x:.{SIGNIFICANT}g}"
+
+    return (f"<inertial><pose>{fmt(com)} 0 0 0</pose><mass>{m:.{SIGNIFICANT}g}</mass><inertia>"
+            f"<ixx>{i(inertia[0, 0])}</ixx><ixy>{i(inertia[0, 1])}</ixy><ixz>{i(inertia[0, 2])}</ixz>"
+            f"<iyy>{i(inertia[1, 1])}</iyy><iyz>{i(inertia[1, 2])}</iyz><izz>{i(inertia[2, 2])}</izz>"
             "</inertia></inertial>")

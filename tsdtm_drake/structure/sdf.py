@@ -1,4 +1,6 @@
-"""SDFormat of the structural model: floating rigid segments joined by linear bushings (continuous-time plant)."""
+"""SDFormat of the structural model: floating rigid segments joined by linear bushings (continuous-time plant).
+
+Written on the same canonical number grid as `tsdtm_drake.multibody.sdf` (the same bytes on every BLAS kernel)."""
 
 from __future__ import annotations
 
@@ -6,7 +8,7 @@ import math
 
 import numpy as np
 
-from tsdtm_drake.multibody.sdf import COLOURS, fmt, inertial_text, model_name, pose_text
+from tsdtm_drake.multibody.sdf import COLOURS, fmt, fmt_sig, inertial_text, model_name, pose_text
 from tsdtm_drake.structure.elements import Coupling, Structure
 
 
@@ -28,9 +30,9 @@ def structure_sdf(st: Structure) -> str:
         if seg.group in COLOURS:
             mid = np.zeros(3)
             mid[seg.axis] = seg.com[seg.axis] if seg.group == "collar" else np.sign(seg.com[seg.axis]) * seg.length / 2
-            rot = f"0 {math.pi / 2:.12g} 0" if seg.axis == 0 else "0 0 0"
+            rot = f"0 {fmt(math.pi / 2)} 0" if seg.axis == 0 else "0 0 0"
             out.append(f'    <visual name="v"><pose>{fmt(mid)} {rot}</pose><geometry><cylinder><radius>{seg.radius:.6g}</radius>'
-                       f"<length>{seg.length:.12g}</length></cylinder></geometry>"
+                       f"<length>{fmt(seg.length)}</length></cylinder></geometry>"
                        f"<material><diffuse>{COLOURS[seg.group]}</diffuse></material></visual>")
         out.append("  </link>")
     for name in st.welded:
@@ -43,9 +45,9 @@ def structure_sdf(st: Structure) -> str:
                        f"{pose_text(pose.R.T @ c.R, pose.R.T @ (c.p - pose.p))}</pose></frame>")
         out.append("  <drake:linear_bushing_rpy>"
                    f"<drake:bushing_frameA>{frames[0]}</drake:bushing_frameA><drake:bushing_frameC>{frames[1]}</drake:bushing_frameC>"
-                   f"<drake:bushing_torque_stiffness>{fmt(c.torque_stiffness)}</drake:bushing_torque_stiffness>"
+                   f"<drake:bushing_torque_stiffness>{fmt_sig(c.torque_stiffness)}</drake:bushing_torque_stiffness>"
                    "<drake:bushing_torque_damping>0 0 0</drake:bushing_torque_damping>"
-                   f"<drake:bushing_force_stiffness>{fmt(c.force_stiffness)}</drake:bushing_force_stiffness>"
+                   f"<drake:bushing_force_stiffness>{fmt_sig(c.force_stiffness)}</drake:bushing_force_stiffness>"
                    "<drake:bushing_force_damping>0 0 0</drake:bushing_force_damping>"
                    "</drake:linear_bushing_rpy>")
     out += ["</model>", "</sdf>"]

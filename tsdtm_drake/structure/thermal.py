@@ -7,7 +7,15 @@ K d = F is solved on PyNite's assembled stiffness (hinge torsion springs as in t
 the member force is N = EA (elongation / L - alpha dT). Lugs, collar arms and hinge connectors
 (`RIGID` members) expand with the tube's alpha too, so the ring is thermally homogeneous: a uniform
 soak of a freely supported ring is then a similarity transformation (pure scaling, no stress),
-which `tests/test_thermal.py` checks.
+which `tests/test_thermal.py` checks. The reported member force is the tubes' (a rigid member's
+force is the reaction of a connector, not a tube load): a thermal load cannot stretch a tube by more
+than its whole free strain, so |N| <= E A |alpha dT| for every tube, whatever the supports.
+
+The stiffness mixes tube members with connectors `RIGID_RATIO` times stiffer, so the free block is
+ill-conditioned (condition number ~2.5e12 for the 3-unit, 6 m ring): the solve's relative error is
+bounded by about that times the unit round-off, `condition_number(...)` * 2^-53.
+
+The analysis needs a ring: a design of fewer than 3 units is refused (`--units`).
 
 Supports: "cantilever" clamps every node of the base post (the spacecraft interface); "free" is a
 statically determinate 3-2-1 support on three top-ring nodes about 120 deg apart (node a: x, y, z;
@@ -36,10 +44,17 @@ from Pynite import FEModel3D
 from tsdtm_drake.config import Material, TubeSection, data_root, load_structure
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism
-from tsdtm_drake.structure.fe_frame import MASS_CASE, build_frame
+from tsdtm_drake.structure.fe_frame import MASS_CASE, TUBE, build_frame
 
 BOUNDARIES = ("cantilever", "free")
 TOP_NODES = ("A", "B", "E")
+MIN_UNITS = 3  # a ring: three units are the fewest that close a polygon with a top ring to fit a circle through
+
+
+def require_ring(mech: Mechanism) -> None:
+    """Refuse a design that is not a ring (the best-fit circle of one unit's three top nodes measures nothing)."""
+    if mech.n_units < MIN_UNITS:
+        raise InputError("units", f"the thermal analysis needs a ring of at least {MIN_UNITS} units, got {mech.n_units}")
 
 
 @cache
@@ -63,7 +78,7 @@ class ThermalResult:
     max_radial_m: float
     rms_out_of_plane_m: float
     max_out_of_plane_m: float
-    max_member_force_N: float  # |N| over every member (tube and rigid), after subtracting the initial strain
+    max_member_force_N: float  # |N| over the tube members, after subtracting the initial strain
     max_reaction_N: float
     n_top_nodes: int
     mean_radius_m: float
@@ -112,6 +127,12 @@ def assembled_stiffness(model: FEModel3D) -> sp.csr_matrix:
     return model.Ke(MASS_CASE, check_stability=False, sparse=True).tocsr()
 
 
+def split_dofs(model: FEModel3D, fixed: dict[str, tuple[int, ...]], n: int) -> tuple[list[int], np.ndarray]:
+    """The fixed DoF indices (sorted) and the free ones, for node name -> fixed DoFs (0..5 = DX DY DZ RX RY RZ)."""
+    dof_fixed = sorted(6 * model.nodes[nd].ID + i for nd, dofs in fixed.items() for i in dofs)
+    return dof_fixed, np.setdiff1d(np.arange(n), dof_fixed)
+
+
 def solve_initial_strain(model: FEModel3D, strain: dict[str, float], fixed: dict[str, tuple[int, ...]],
                          k: sp.csr_matrix | None = None) -> dict[str, Any]:
     """Static solve of K d = F for member initial axial strains (name -> strain) and the given fixed DoFs.
@@ -128,8 +149,7 @@ def solve_initial_strain(model: FEModel3D, strain: dict[str, float], fixed: dict
         n0 = m.material.E * m.section.A * eps
         f[6 * m.i_node.ID: 6 * m.i_node.ID + 3] -= n0 * u
         f[6 * m.j_node.ID: 6 * m.j_node.ID + 3] += n0 * u
-    dof_fixed = sorted(6 * model.nodes[nd].ID + i for nd, dofs in fixed.items() for i in dofs)
-    free = np.setdiff1d(np.arange(n), dof_fixed)
+    dof_fixed, free = split_dofs(model, fixed, n)
     d = np.zeros(n)
     kff = k[free][:, free].tocsc()
     d[free] = sla.spsolve(kff, f[free])
@@ -202,6 +222,7 @@ class ThermalModel:
     """The ring's frame model and stiffness, built once; `solve` runs one load case on one support."""
 
     def __init__(self, mech: Mechanism, elements_per_segment: int | None = None, hinge_stiffness: float | None = None) -> None:
+        require_ring(mech)
         mech.mat.require("cte", "youngs_modulus", "poisson_ratio", "density")
         self.mech, self.cfg = mech, load_thermal()
         ne = int(self.cfg["elements_per_segment"] if elements_per_segment is None else elements_per_segment)
@@ -212,11 +233,23 @@ class ThermalModel:
         self.top = top_ring_nodes(mech, self.model)
         self.k = assembled_stiffness(self.model)
 
-    def solve(self, case: str = "soak-cold", boundary: str = "free") -> ThermalSolution:
+    def supports(self, boundary: str = "free") -> dict[str, tuple[int, ...]]:
+        """Node name -> fixed DoFs for a boundary: the 3-2-1 support ("free") or the clamped base post."""
         if boundary not in BOUNDARIES:
             raise InputError("boundary", f"must be one of {', '.join(BOUNDARIES)}, got '{boundary}'")
+        return three_two_one(self.model, self.top) if boundary == "free" else {n: tuple(range(6)) for n in self.base_nodes}
+
+    def condition_number(self, boundary: str = "free") -> float:
+        """1-norm condition number of the supported stiffness (dense: for checks, ~1 s on a 3-unit ring)."""
+        _, free = split_dofs(self.model, self.supports(boundary), self.k.shape[0])
+        return float(np.linalg.cond(self.k[free][:, free].toarray(), 1))
+
+    def tube_members(self) -> list[str]:
+        return [name for name, m in self.model.members.items() if m.section.name == TUBE]
+
+    def solve(self, case: str = "soak-cold", boundary: str = "free") -> ThermalSolution:
         model, top, cfg, mat = self.model, self.top, self.cfg, self.mech.mat
-        fixed = three_two_one(model, top) if boundary == "free" else {n: tuple(range(6)) for n in self.base_nodes}
+        fixed = self.supports(boundary)
         dts = member_temperatures(model, case, float(cfg["assembly_C"]))
         sol = solve_initial_strain(model, {m: mat.cte * dt for m, dt in dts.items()}, fixed, self.k)
         pts = np.array([[model.nodes[n].X, model.nodes[n].Y, model.nodes[n].Z] for n in top])
@@ -225,7 +258,7 @@ class ThermalModel:
         delta: float | dict[str, float] = (c["T_C"] - cfg["assembly_C"]) if c["kind"] == "uniform" else {
             "sun": c["sun_C"] - cfg["assembly_C"], "shadow": c["shadow_C"] - cfg["assembly_C"]}
         res = ThermalResult(material=mat.name, case=case, boundary=boundary, delta_t_K=delta,
-                            max_member_force_N=float(max(abs(v) for v in sol["member_forces"].values())),
+                            max_member_force_N=float(max(abs(sol["member_forces"][m]) for m in self.tube_members())),
                             max_reaction_N=float(np.max(np.abs(sol["reactions"]))) if len(sol["reactions"]) else 0.0,
                             n_top_nodes=len(top), **fit_distortion(pts, disp))
         nodes = {n: np.array([nd.X, nd.Y, nd.Z]) for n, nd in model.nodes.items()}
@@ -240,6 +273,7 @@ def thermal_distortion(mech: Mechanism, case: str = "soak-cold", boundary: str =
         raise InputError("boundary", f"must be one of {', '.join(BOUNDARIES)}, got '{boundary}'")
     if case not in load_thermal()["cases"]:
         raise InputError("case", f"unknown thermal case '{case}' (known: {', '.join(case_names())})")
+    require_ring(mech)
     return ThermalModel(mech, elements_per_segment, hinge_stiffness).solve(case, boundary)
 
 

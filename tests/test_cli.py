@@ -237,18 +237,53 @@ def _terminal_sigint() -> None:
 
 
 def test_ctrl_c_during_deployment(tmp_path):
-    """SIGINT a few seconds into `tsdtm deploy`: one line, exit 130, no result directory and no partial one."""
+    """SIGINT inside the simulation of `tsdtm deploy`: one line, exit 130, no result directory and no partial one.
+
+    Its stderr is a terminal (a pseudo-terminal), as for a user who presses Ctrl-C, so the progress bar is live: the
+    signal is sent once the bar shows simulated time advancing, an observable state rather than a guess at how long
+    the imports and the plant build take on a loaded machine."""
+    import pty
+    import re
+    import threading
+
     out = tmp_path / "run"
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
+    master, slave = pty.openpty()
     proc = subprocess.Popen([sys.executable, "-m", "tsdtm_drake.cli", "deploy", "--units", "1", "--cycle", "--no-recording", "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
-                                preexec_fn=_terminal_sigint)
-    time.sleep(6.0)  # past the imports and the plant build, inside the simulation (the cycle takes longer)
+                            stdout=subprocess.PIPE, stderr=slave, text=True, env=env, cwd=tmp_path, preexec_fn=_terminal_sigint)
+    os.close(slave)
+    chunks: list[bytes] = []
+    moving = threading.Event()
+    advancing = re.compile(rb"deployment cycle: \[[# ]*\] ([0-9.]+)/")
+
+    def read() -> None:  # drain the terminal (a full one would block the child) and watch the bar
+        while True:
+            try:
+                data = os.read(master, 4096)
+            except OSError:  # EIO: the child closed its end
+                return
+            if not data:
+                return
+            chunks.append(data)
+            if any(float(m) > 0 for m in advancing.findall(b"".join(chunks)[-4096:])):
+                moving.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 600  # a bound for a stuck run only; the wait ends when the bar moves
+    while not moving.wait(0.1) and proc.poll() is None and time.monotonic() < deadline:
+        pass
     assert proc.poll() is None, "the deployment finished before it could be interrupted"
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, _ = proc.communicate(timeout=120)
+    reader.join(timeout=10)
+    os.close(master)
     assert proc.returncode == 130
-    assert stderr.strip() == "tsdtm: interrupted" and stdout == ""
+    text = b"".join(chunks).decode()
+    lines = [seg for seg in re.split(r"\r\x1b\[2K|\r?\n", text) if seg.strip()]
+    # the live bar's redraws, then exactly one line of our own
+    assert lines[-1] == "tsdtm: interrupted" and all(seg.startswith("deployment cycle: ") for seg in lines[:-1]), text
+    assert "Traceback" not in text and stdout == ""
     assert list(tmp_path.iterdir()) == []
 
 

@@ -125,25 +125,46 @@ def _terminal_sigint() -> None:
 
 def test_ctrl_c_during_a_report_leaves_nothing(tmp_path: Path):
     """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) while a report's workers run: one line
-    'tsdtm: interrupted', exit 130, no traceback from the parent or a worker, and no output folder (the run made it)."""
+    'tsdtm: interrupted', exit 130, no traceback from the parent or a worker, and no output folder (the run made it).
+
+    Waits on observable state, not on a clock, so a loaded machine only makes it slower: both spawned workers have
+    finished their start-up (they ignore SIGINT from then on, /proc/PID/status SigIgn) and the mobility worker is
+    inside its section (it has made its folder in the staging folder); the modal section takes minutes after that."""
     import os
     import signal
     import subprocess
     import sys
     import time
 
+    if not Path("/proc/self/status").is_file():
+        pytest.skip("reads worker state from /proc (Linux)")
     out = tmp_path / "rep"
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
-    proc = subprocess.Popen([sys.executable, "-m", "tsdtm_drake.cli", "report", "--units", "3", "--only", "modal,mobility", "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path, start_new_session=True,
-                                preexec_fn=_terminal_sigint)
-    t0 = time.perf_counter()
-    while not (out.is_dir() and list(out.glob(".staging-*"))) and time.perf_counter() - t0 < 60 and proc.poll() is None:
-        time.sleep(0.1)
-    time.sleep(3.0)  # the workers are up and inside their sections (the modal one takes minutes)
-    assert proc.poll() is None, "the report finished before it could be interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "tsdtm_drake.cli", "report", "--units", "3", "--only", "modal,mobility", "--workers", "2",
+                             "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
+                            start_new_session=True, preexec_fn=_terminal_sigint)
+
+    def workers_ignoring_sigint() -> int:
+        n = 0
+        for status in Path("/proc").glob("[0-9]*/status"):
+            try:
+                fields = dict(line.split(":\t", 1) for line in status.read_text().splitlines() if ":\t" in line)
+                cmd = (status.parent / "cmdline").read_bytes()
+            except OSError:  # the process ended meanwhile
+                continue
+            if int(fields.get("PPid", "0")) == proc.pid and b"spawn_main" in cmd and int(fields.get("SigIgn", "0"), 16) & (1 << (signal.SIGINT - 1)):
+                n += 1
+        return n
+
+    deadline = time.monotonic() + 600  # a bound for a stuck run only; the wait ends when the state is reached
+    while proc.poll() is None and time.monotonic() < deadline:
+        if workers_ignoring_sigint() == 2 and any(out.glob(".staging-*/mobility")):
+            break
+        time.sleep(0.05)  # polling interval of the state above, not a synchronisation
+    assert proc.poll() is None, f"the report ended before it could be interrupted: {proc.communicate()[1]}"
+    assert workers_ignoring_sigint() == 2 and any(out.glob(".staging-*/mobility")), "the workers never started"
     os.killpg(proc.pid, signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert stderr.strip().splitlines()[-1] == "tsdtm: interrupted"
     assert "Traceback" not in stderr + stdout and "Error" not in stderr, stderr

@@ -377,3 +377,28 @@ def test_implicit_cable_at_a_large_step_keeps_the_deployment_times(unit, config,
     assert big["intermediate_time_s"] == pytest.approx(ref["intermediate_time_s"], rel=0.005)
     assert big["peak_tension_deploy_N"] == pytest.approx(ref["peak_tension_deploy_N"], rel=0.01)
     assert big["simulator_steps"] <= big["steps"] + 1
+
+
+def test_deployment_modules_import_each_other_without_a_circle():
+    """Every import inside tsdtm_drake/deployment (also those inside functions) points one way: run builds on metrics,
+    both on the shared types of result.py (metrics once imported run back, for those types)."""
+    import ast
+    from pathlib import Path
+
+    pkg = Path(__file__).resolve().parent.parent / "tsdtm_drake" / "deployment"
+    graph = {}
+    for path in pkg.glob("*.py"):
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("tsdtm_drake.deployment."):
+                deps.add(node.module.split(".")[2])
+            elif isinstance(node, ast.Import):
+                deps |= {a.name.split(".")[2] for a in node.names if a.name.startswith("tsdtm_drake.deployment.")}
+        graph[path.stem] = deps - {path.stem}
+    assert "metrics" in graph["run"] and "result" in graph["metrics"]
+
+    def reaches(a, b, seen=()):
+        return any(d == b or (d not in seen and reaches(d, b, (*seen, d))) for d in graph.get(a, ()))
+
+    circles = sorted(m for m in graph if reaches(m, m))
+    assert circles == [], f"import circles through {circles}"

@@ -268,3 +268,20 @@ def test_stiffness_changes_through_the_parameters_equal_the_element_setters():
     built = ModalProblem(mech, 2, stiffness=replace(js, hinge_torsion=123.0))
     fast.set_stiffness(replace(js, hinge_torsion=123.0))  # beam factor back to 1
     assert sla.norm(fast.matrices()[1] - built.matrices()[1]) <= 1e-12 * sla.norm(built.matrices()[1])
+
+
+def test_model_bank_evicts_through_the_problems_public_release():
+    """Over its DoF budget the bank releases the least recently used model (ModalProblem.release_memory, no reach into
+    its internals); the released model rebuilds its K on demand, from the same context: the same matrix exactly."""
+    from tsdtm_drake.structure.studies import ModelBank
+
+    spec_a, spec_b = RingSpec(aperture=6.0, units=3), RingSpec(aperture=7.0, units=3)
+    bank = ModelBank(dof_budget=1)  # every new model evicts the one before
+    a = bank.problem(spec_a, 1, "free")
+    _, k_before, _ = a.matrices()
+    released = []
+    a.release_memory = lambda orig=a.release_memory: (released.append(True), orig())[1]
+    bank.problem(spec_b, 1, "free")
+    assert released == [True]
+    _, k_after, _ = a.matrices()
+    assert k_after is not k_before and (k_after != k_before).nnz == 0

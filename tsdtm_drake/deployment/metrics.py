@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from tsdtm_drake.deployment.kinematics import unit_kinematics
-from tsdtm_drake.deployment.run import Deployment, DeploymentResult
+from tsdtm_drake.deployment.result import Deployment, DeploymentResult
 from tsdtm_drake.deployment.supervisor import SupervisorState
 
 

@@ -1,5 +1,6 @@
 """One deployment run: the deployment plant, the supervisor and the standard loggers in one Diagram, simulated by
 the Simulator until the supervisor's sequence is done; loads and metrics afterwards from the logs (metrics.py).
+The Diagram and the result types live in result.py (metrics reads them too, so neither module imports the other).
 
 Sequence (docs/deployment.md): reel in along the motion profile until every chord hinge is straight, where its
 latch (a SAP weld) engages; pay out a little slack and hold with the motor stopped; for a cycle, re-tension,
@@ -10,58 +11,19 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.framework import DiagramBuilder
 
 from tsdtm_drake import progress as progress_report
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import DeploymentParts, add_deployment, add_standard_loggers, on_steps
-from tsdtm_drake.deployment.kinematics import UnitKinematics
+from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers, on_steps
+from tsdtm_drake.deployment.metrics import kinematic_check, metrics
+from tsdtm_drake.deployment.result import Deployment, DeploymentResult
 from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, Phase, SupervisorState, SupervisorTargets, latch_monitor
 from tsdtm_drake.errors import SolveError
 from tsdtm_drake.model.mechanism import Mechanism
-
-
-@dataclass
-class Deployment:
-    """A built deployment Diagram: the plant parts, the supervisor, loggers and (optionally) a visualizer."""
-
-    parts: DeploymentParts
-    diagram: Diagram
-    supervisor: DeploymentSupervisor
-    loggers: dict[str, VectorLogSink]
-    meshcat: object = None
-    visualizer: object = None
-    last_root: object = None  # the context of the last run, kept so a failed run can still be inspected
-
-    @property
-    def mech(self) -> Mechanism:
-        return self.parts.mech
-
-    @property
-    def config(self) -> DeploymentConfig:
-        return self.parts.config
-
-    @property
-    def rp(self):
-        return self.parts.rp
-
-    @property
-    def plan(self):
-        return self.parts.plan
-
-
-@dataclass
-class DeploymentResult:
-    summary: dict
-    series: dict[str, np.ndarray]
-    events: dict[str, float] = field(default_factory=dict)
-    kinematics: UnitKinematics | None = None
-    acc_where: np.ndarray | None = None  # kinematics samples where accelerations are compared
 
 
 def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, speed: float | None = None,
@@ -119,8 +81,6 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
                    kinematics: bool = True) -> DeploymentResult:
     """Simulate the sequence to its end (lock-up and hold; for a cycle, stowed again), then compute the metrics
     from the logs and (kinematics) the kinematic cross-check against the closed-loop geometry."""
-    from tsdtm_drake.deployment.metrics import kinematic_check, metrics
-
     parts, plan, seq = dep.parts, dep.plan, dep.config.sequence
     halves = 2 if cycle else 1
     expected = plan.profile_stroke_time

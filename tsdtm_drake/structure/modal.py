@@ -84,6 +84,10 @@ class StructuralPlant:
     def plant_ad(self):
         return self.plant.ToAutoDiffXd()
 
+    def drop_autodiff(self) -> None:
+        """Forget the AutoDiff plant (most of a model's memory); `plant_ad` builds it again if asked."""
+        self.__dict__.pop("plant_ad", None)
+
     @property
     def nv(self) -> int:
         return self.plant.num_velocities()
@@ -467,6 +471,12 @@ class ModalProblem:
     @property
     def boundary(self) -> str:
         return self.structure.boundary
+
+    def release_memory(self) -> None:
+        """Drop the AutoDiff plant and the stiffness matrix (both rebuilt on demand); the plant, context and M stay,
+        so a case that keeps this problem for drawing still can."""
+        self.spl.drop_autodiff()
+        self._k = None
 
     @cached_property
     def _slots(self) -> dict[str, int] | None:

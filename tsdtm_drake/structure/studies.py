@@ -85,9 +85,7 @@ class ModelBank:
             p = ModalProblem(mech, k, boundary, structure=build_structure(mech, k, boundary, js, self.config, pin_centre), config=self.config)
             self.builds += 1
             while self._problems and sum(q.spl.nv for q in self._problems.values()) + p.spl.nv > self.dof_budget:
-                old = self._problems.pop(next(iter(self._problems)))
-                old.spl.__dict__.pop("plant_ad", None)  # the AutoDiff plant is most of a model's memory
-                old._k = None
+                self._problems.pop(next(iter(self._problems))).release_memory()
         self._problems[key] = p
         return p
 

@@ -18,14 +18,18 @@ def test_cantilever_tube_matches_euler_bernoulli(unit_mech):
     fb.tube_properties(mat, sec)
     fb.node("root", np.zeros(3))
     fb.node("tip", np.array([length, 0.0, 0.0]))
-    fb.chain("tube", "root", "tip", 10)
+    fb.chain("tube", "root", "tip", 10)  # n = 10 elements
     fb.finish_mass()
     fb.model.def_support("root", True, True, True, True, True, True)
     out = solve_modes(fb.model, {"boundary": "cantilever", "supported_nodes": ["root"]}, n_modes=4)
     scale = math.sqrt(mat.youngs_modulus * sec.second_moment / (mat.density * sec.area * length**4)) / (2 * math.pi)
-    # Round tube: both bending planes alike. Ten cubic elements with consistent mass: measured 1e-6 (first), 3e-5 (second).
+    # Round tube: both bending planes alike. Cubic (Hermite) elements with consistent mass overestimate omega^2 by
+    # (k h)^4 / 720 to leading order (k = beta / L the wavenumber, h = L / n): omega by half that. The bound is the
+    # omega^2 figure, i.e. twice the leading term: 1.7e-6 (first), 6.7e-5 (second); measured 1e-6, 3e-5.
+    n = 10
     for f, beta in zip(out["frequencies_hz"], (1.8751041, 1.8751041, 4.6940911, 4.6940911), strict=True):
-        assert f == pytest.approx(beta**2 * scale, rel=1e-4 if beta > 2 else 1e-5)
+        assert f / (beta**2 * scale) - 1 == pytest.approx(0.0, abs=(beta / n) ** 4 / 720)
+        assert f > beta**2 * scale * (1 - 1e-9)  # a consistent-mass Rayleigh-Ritz model is stiffer, never softer
     assert out["total_mass_kg"] == pytest.approx(mat.density * sec.area * length, rel=1e-9)
 
 

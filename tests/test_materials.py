@@ -80,7 +80,10 @@ def test_paper_filter_keeps_exactly_what_its_limits_keep():
 def test_svm_reproduces_the_documented_labels():
     _, rep = train_svm(list(materials().values()))
     assert rep.n_train >= 25 and 5 <= rep.n_suitable <= rep.n_train - 5
-    assert rep.cv_accuracy >= 0.8  # measured 0.840 +- 0.150 on 26 rows (5-fold, seed 0)
+    # against the majority-class baseline (17 of 26 rows unsuitable: 0.654), the SVM removes at least half of its errors:
+    # >= 0.827 (measured 0.840 +- 0.150, 5-fold, seed 0)
+    majority = max(rep.n_suitable, rep.n_train - rep.n_suitable) / rep.n_train
+    assert rep.cv_accuracy >= majority + (1 - majority) / 2
 
 
 def test_label_rule():

@@ -58,6 +58,8 @@ def test_bushing_flavour_counts(ring_mech):
 def test_closure_residual_on_ring_plant(ring_plant, s):
     ctx = ring_plant.plant.CreateDefaultContext()
     ring_plant.plant.SetPositions(ctx, ring_plant.q_from_geometry(s))
+    # the geometry's closure solve stops below linkage.CLOSURE_TOL = 1e-11 m (Newton: quadratically, so usually far below)
+    # and the SDF text rounds to a 1e-12 m / rad grid; 1e-9 m is the closure accuracy promised to users (CLOSURE_TOL's note)
     assert ring_plant.closure_residual(ctx) < 1e-9
 
 

@@ -15,7 +15,10 @@ def test_unit_tangent_and_curvature_match_central_differences(s):
     th = unit.theta_at(s)
     cfg = unit.solve(th)
     rates = unit.tangent(cfg)
-    h1, h2 = 1e-6, 1e-4  # steps where truncation and round-off of each difference are both ~1e-9
+    # Central differences of the closure solve: truncation h^2 f'''/6, round-off (solve error ~ eps ~ 1e-15 after Newton's
+    # quadratic last step) / h. First derivative at h1 = 1e-6: ~1e-12 + 1e-9, under atol 1e-8; second at h2 = 1e-4:
+    # h2^2 f''''/12 ~ 1e-9 relative + 1e-15 / h2^2 = 1e-7, under rtol 1e-5 / atol 1e-6 (f'''' of order one on a unit of metres)
+    h1, h2 = 1e-6, 1e-4
     p, m = unit.solve(th + h1), unit.solve(th - h1)
     p2, m2 = unit.solve(th + h2), unit.solve(th - h2)
     for k in cfg.poses:

@@ -167,6 +167,19 @@ def test_paper_formula_and_coupling_energy_split():
     assert toy.rayleigh_hz > toy.rayleigh_collars_free_hz > toy.rayleigh_hinges_only_hz > 0
 
 
+def _fe_solve_error(problem: ModalProblem) -> float:
+    """kappa_1(K) * u of the supported stiffness of the FE model fe_check builds for this problem."""
+    from tsdtm_drake.structure.fe_frame import build_frame
+    from tsdtm_drake.structure.thermal import assembled_stiffness, split_dofs
+
+    model, info = build_frame(problem.mech, hinge_stiffness=problem.stiffness.hinge_torsion, boundary=problem.boundary, elements_per_segment=2)
+    k = assembled_stiffness(model)
+    _, free = split_dofs(model, {n: tuple(range(6)) for n in info["supported_nodes"]}, k.shape[0])
+    kappa = np.linalg.cond(k[free][:, free].toarray(), 1)
+    assert 1e10 < kappa < 1e13  # measured 6.6e11 for one unit
+    return float(kappa * np.finfo(float).eps / 2)
+
+
 def test_cli_modal_json_and_errors(capsys):
     """In-process: the options reach the model (same frequencies and FE check as the library), errors are one line, exit 2."""
     assert main(["modal", "--units", "1", "--segments", "4", "--modes", "4", "--check-fe", "--json"]) == 0
@@ -175,7 +188,10 @@ def test_cli_modal_json_and_errors(capsys):
     r = p.solve(4)
     np.testing.assert_allclose(d["frequencies_hz"], r.frequencies_hz, rtol=1e-8)  # ARPACK start vectors: ~1e-10
     fe = fe_check(p, r)
-    assert d["fe_frequencies_hz"] == pytest.approx(list(fe.fe_frequencies_hz), rel=1e-7)  # ARPACK start vectors: ~1e-9
+    # Two shift-invert ARPACK solves of the same FE model, from different random start vectors: each lambda is good to
+    # kappa(K) u (the factorisation's round-off; kappa_1 = 6.6e11 for the penalty connectors, 7.3e-5), f to half that,
+    # so the two agree within kappa u. Measured 1e-9 to 1.4e-7 (it varies with the start vectors and the BLAS kernel).
+    assert d["fe_frequencies_hz"] == pytest.approx(list(fe.fe_frequencies_hz), rel=_fe_solve_error(p))
     table = modes_markdown(r, fe).splitlines()  # the FE columns as the report writes them
     assert "| FE f (Hz) | Drake - FE |" in table[4] and f"| 1 | {r.frequencies_hz[0]:.4f} | {fe.fe_frequencies_hz[0]:.4f} |" in table[6]
     assert d["total_mass_kg"] == pytest.approx(Mechanism(RingSpec(units=1)).total_mass, rel=1e-12)

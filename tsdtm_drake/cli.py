@@ -1,43 +1,87 @@
 """The `tsdtm` command line: geometry, sdf, mobility, animate, deploy, modal, report.
 
-Contract: bad input is one line `tsdtm: error: --PARAM: what` on stderr and exit 2 (argparse's own
-errors included), a failed solve exit 3, Ctrl-C one line `tsdtm: interrupted` and exit 130; nothing is
-created on disk before there are results, and a result directory appears whole or not at all.
-Defaults come from the package data (tsdtm_drake/data/), never from literals here.
+Contract (EPILOG below, README "Exit status"): bad input is one line `tsdtm: error: --PARAM: what` on stderr
+and exit 2 (argparse's own errors included, a misspelled option or command with a suggestion), every input
+check before any warning; a failed solve exit 3; a result that could not be written (disk full, a file-size
+limit) exit 4; Ctrl-C one line `tsdtm: interrupted` and exit 130, SIGTERM `tsdtm: terminated` and exit 143,
+from the first instruction of main on. Nothing is created on disk before there are results, and a result
+directory appears whole or not at all. Defaults come from the package data (tsdtm_drake/data/), never from
+literals here. The module imports only the standard library at the top, so that an interrupt while the
+package loads is handled too.
 """
 
 from __future__ import annotations
 
 import argparse
+import difflib
 import math
 import os
 import re
+import signal
 import sys
 from collections.abc import Sequence
 
 from tsdtm_drake import __version__
-from tsdtm_drake.config import load_catalog, load_deployment
-from tsdtm_drake.errors import InputError, SolveError
+from tsdtm_drake.errors import InputError, OutputError, SolveError, Terminated
 
 PROG = "tsdtm"
 OUT = "--output"
+EXIT_INPUT, EXIT_SOLVE, EXIT_OUTPUT, EXIT_SIGINT, EXIT_SIGTERM = 2, 3, 4, 128 + signal.SIGINT, 128 + signal.SIGTERM
+
+
+def load_catalog():
+    from tsdtm_drake.config import load_catalog as load
+
+    return load()
+
+
+def load_deployment():
+    from tsdtm_drake.config import load_deployment as load
+
+    return load()
 
 
 def _say_error(param: str | None, message: str) -> None:
     print(f"{PROG}: error: {param + ': ' if param else ''}{message}", file=sys.stderr)
 
 
+def _suggest(word: str, candidates) -> str:
+    """'; did you mean X?' for the closest candidate, or ''."""
+    close = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]}?" if close else ""
+
+
 class _Parser(argparse.ArgumentParser):
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, but an unrecognised option is blamed on itself with the closest option of the command given."""
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:
+            sub = self
+            for action in self._actions:
+                if isinstance(action, argparse._SubParsersAction) and getattr(ns, action.dest, None) in action.choices:
+                    sub = action.choices[getattr(ns, action.dest)]
+            word = extras[0].split("=", 1)[0]
+            options = [o for a in sub._actions for o in a.option_strings if o.startswith("--")]
+            what = "unrecognized option" if word.startswith("-") else "unexpected argument"
+            _say_error(word, what + (_suggest(word, options) if word.startswith("-") else ""))
+            self.exit(EXIT_INPUT)
+        return ns
+
     def error(self, message: str):
-        """argparse's errors in our style: one line, the option first (`argument --x: msg` -> `--x: msg`)."""
+        """argparse's errors in our style: one line, the option first (`argument --x: msg` -> `--x: msg`), a close
+        match offered for an invalid choice."""
         m = re.match(r"argument ([^:]+): (.*)", message)
         if m:
             param = m[1].split("/")[-1] if m[1].startswith("-") else m[1]
-            _say_error(param, m[2])
+            text = m[2]
+            c = re.match(r"invalid choice: '([^']*)' \(choose from (.*)\)", text)
+            if c:
+                text += _suggest(c[1], [x.strip().strip("'") for x in c[2].split(",")])
+            _say_error(param, text)
         else:
             m = re.match(r"the following arguments are required: (.*)", message)
             _say_error(m[1].split(",")[0].split("/")[-1], "required") if m else _say_error(None, message)
-        self.exit(2)
+        self.exit(EXIT_INPUT)
 
 
 def _finite_float(text: str) -> float:
@@ -83,9 +127,12 @@ def _spec(args):
 
 
 def _warn(args) -> None:
-    """The design's warnings, one line each, once every input check has passed (an error stays one line)."""
+    """The design's warnings, one line each, once every input check has passed (an error stays one line). A long
+    command calls it before its long part, once all its checks are done; main prints those not printed yet at the
+    end of a run that succeeded (the quick commands leave them to main: a check inside the library comes first)."""
     for w in getattr(args, "warnings", ()):
         print(f"{PROG}: warning: {w}", file=sys.stderr)
+    args.warned = True
 
 
 def _print_json(obj) -> None:
@@ -98,7 +145,6 @@ def cmd_geometry(args) -> None:
     from tsdtm_drake.model.envelope import storage
 
     spec = _spec(args)
-    _warn(args)
     d = storage(spec).as_dict()
     if args.json:
         _print_json(d)
@@ -115,7 +161,6 @@ def cmd_sdf(args) -> None:
 
     spec = _spec(args)
     check_output_file(args.output, OUT)
-    _warn(args)
     mech = Mechanism(spec)
     if args.segments is None:
         text = generate_sdf(mech, args.closure)
@@ -137,7 +182,6 @@ def cmd_mobility(args) -> None:
     if not 0 <= args.at <= 1:
         raise InputError("--at", f"must lie in [0, 1], got {args.at:g}")
     spec = _spec(args)
-    _warn(args)
     rep = mobility(load_plant(Mechanism(spec)), args.at)
     d = rep.as_dict()
     if args.json:
@@ -154,9 +198,32 @@ def cmd_animate(args) -> None:
 
     spec = _spec(args)
     check_output_file(args.output, OUT)
-    _warn(args)
     info = record_sweep(Mechanism(spec), args.output)
     print(f"wrote {info['path']} ({info['bytes']} bytes, {info['frames']} frames)")
+
+
+DEPLOY_FILES = ("summary.json", "timeseries.csv", "kinematics_unit0.csv", "kinematics_unit0.png", "deployment_history.png", "energy.png",
+                "deployment.html")  # what `deploy -o` owns in its folder
+
+
+def _check_run_size(dep, args) -> None:
+    """Refuse a run the machine cannot finish: the plant steps to the simulated-time bound run_deployment advances to
+    (per half cycle max_time_factor x the profile's stroke time + max_time_margin) over data/deployment.json's
+    run_limits.max_plant_steps; blamed on --time-step when the default step would do, else on --speed."""
+    seq = dep.config.sequence
+    limit = float(load_deployment()["run_limits"]["max_plant_steps"])
+    halves = 2 if args.cycle else 1
+    bound = halves * (seq.max_time_factor * dep.plan.profile_stroke_time + seq.max_time_margin)
+    dt = dep.parts.plant.time_step() or dep.config.time_step
+    steps = bound / dt
+    if math.isfinite(steps) and steps <= limit:
+        return
+    default_steps = bound / dep.config.time_step
+    if args.time_step is not None and (args.speed is None or (math.isfinite(default_steps) and default_steps <= limit)):
+        raise InputError("--time-step", f"{dt:g} s makes {steps:.3g} plant steps to the run's {bound:.4g} s bound of simulated time, more "
+                                        f"than the {limit:.3g} this machine is given (run_limits in data/deployment.json)")
+    raise InputError("--speed", f"{args.speed:g} m/s makes the run's bound of simulated time {bound:.3g} s, {steps:.3g} plant steps at "
+                                f"{dt:g} s, more than the {limit:.3g} this machine is given (run_limits in data/deployment.json)")
 
 
 def cmd_deploy(args) -> None:
@@ -168,25 +235,29 @@ def cmd_deploy(args) -> None:
     from tsdtm_drake.model.mechanism import Mechanism
     from tsdtm_drake.outputs.animate import prepare_meshcat, visual_radius
     from tsdtm_drake.outputs.deployment import write_outputs
-    from tsdtm_drake.outputs.io import check_output_dir, moved, result_dir
+    from tsdtm_drake.outputs.io import check_output_dir, design_record, moved, result_dir
 
-    # the design, the output path and the speed are checked before the long simulation; nothing is written until the end
+    # the design, the output path, the speed and the run's size are checked before the long simulation; nothing is
+    # written until the end
     spec = _spec(args)
     check_output_dir(args.output, OUT)
     mech = Mechanism(spec)
     cfg = DeploymentConfig.load()
     if args.cable_force is not None:
         cfg = replace(cfg, cable=replace(cfg.cable, force_model=args.cable_force))
+    if args.speed is not None:
+        cfg = cfg.with_speed(args.speed)
     if args.time_step is not None and not 0 < args.time_step <= 0.1:
         raise InputError("--time-step", f"must be > 0 and <= 0.1 s, got {args.time_step:g}")
     meshcat = None if args.no_recording else prepare_meshcat(mech)
-    dep = build_deployment(mech, cfg, speed=args.speed, gravity=args.gravity, meshcat=meshcat, time_step=args.time_step,
+    dep = build_deployment(mech, cfg, gravity=args.gravity, meshcat=meshcat, time_step=args.time_step,
                            visual_radius=0.0 if meshcat is None else visual_radius(mech))
+    _check_run_size(dep, args)
     _warn(args)
     with progress.using(progress.Reporter()):
         res = run_deployment(dep, cycle=args.cycle)
-    with result_dir(args.output, OUT) as tmp:
-        files = write_outputs(dep, res, tmp, recording=not args.no_recording)
+    with result_dir(args.output, OUT, owns=DEPLOY_FILES) as tmp:
+        files = write_outputs(dep, res, tmp, recording=not args.no_recording, design=design_record(spec))
     files = moved(files, tmp, args.output)
     s = res.summary
 
@@ -200,26 +271,36 @@ def cmd_deploy(args) -> None:
     print(f"wrote {files['summary']}")
 
 
+MODAL_FILES = ("modes.json", "modes.csv", "modes.md", "mode_shapes.png", "mode_shapes.html")  # what `modal -o` owns in its folder
+
+
 def cmd_modal(args) -> None:
     from tsdtm_drake.model.mechanism import Mechanism
-    from tsdtm_drake.outputs.io import check_output_dir, result_dir, write_csv, write_json, write_text
+    from tsdtm_drake.outputs.io import check_output_dir, design_record, result_dir, write_csv, write_json, write_text
     from tsdtm_drake.outputs.modal import mode_sheet, modes_markdown, modes_rows, record_modes
-    from tsdtm_drake.structure.elements import JointStiffness
+    from tsdtm_drake.structure.elements import JointStiffness, build_structure, hinge_torsion_range
     from tsdtm_drake.structure.modal import ModalProblem, check_mode_count
     from tsdtm_drake.structure.studies import fe_check
 
     spec = _spec(args)
     check_mode_count(args.modes)  # before the plant is built
-    if args.hinge_stiffness is not None and args.hinge_stiffness < 0:
-        raise InputError("--hinge-stiffness", f"must be >= 0 N m/rad, got {args.hinge_stiffness:g}")
+    if args.hinge_stiffness is not None and not args.hinge_stiffness > 0:
+        raise InputError("--hinge-stiffness", f"must be > 0 N m/rad (0 is a free hinge: the ring is a mechanism), got {args.hinge_stiffness:g}")
     if args.output is not None:
         check_output_dir(args.output, OUT)
-    _warn(args)
     mech = Mechanism(spec)
     js = JointStiffness.default(hinge_torsion=args.hinge_stiffness)
-    problem = ModalProblem(mech, args.segments, args.boundary, js)
+    structure = build_structure(mech, args.segments, args.boundary, js)  # seconds at most; the plant and K are the long part
+    lo, hi = hinge_torsion_range(structure)
+    if not lo <= js.hinge_torsion <= hi:
+        raise InputError("--hinge-stiffness", f"{js.hinge_torsion:g} N m/rad is outside [{lo:.3g}, {hi:.3g}], the range this model "
+                                              f"(k = {structure.segments_per_tube}) resolves: within 1/sqrt(eps) = 6.7e7 of its other "
+                                              "rotational springs (docs/modal.md)")
+    _warn(args)
+    problem = ModalProblem(mech, args.segments, args.boundary, js, structure=structure)
     res = problem.solve(args.modes)
-    d = res.as_dict()
+    d = res.as_dict() | {"hinge_stiffness_Nm_per_rad": js.hinge_torsion, "hinge_stiffness_range_Nm_per_rad": [lo, hi],
+                         "design": design_record(spec)}
     fe = fe_check(problem, res) if args.check_fe else None
     if fe:
         d.update(fe.as_dict())
@@ -227,7 +308,7 @@ def cmd_modal(args) -> None:
         from pathlib import Path
 
         out = Path(args.output)
-        with result_dir(out, OUT) as tmp:
+        with result_dir(out, OUT, owns=MODAL_FILES) as tmp:
             n = min(6, args.modes)
             write_csv(tmp / "modes.csv", modes_rows(res, fe))
             write_text(tmp / "modes.md", modes_markdown(res, fe))
@@ -308,9 +389,20 @@ def cmd_report(args) -> None:
 
 
 EPILOG = """\
-exit status: 0 done, 2 bad input (one line naming the option), 3 a solve failed, 130 interrupted (Ctrl-C).
-Nothing is written before there are results; a command writing a directory fills a hidden temporary
-directory beside it and moves it into place at the end, so an interrupted run leaves nothing.
+exit status:
+  0    done (the design's warnings, if any, one line each on stderr)
+  2    bad input: one line `tsdtm: error: --OPTION: what` (a misspelled option or command with the closest one),
+       before any warning and before anything is written
+  3    a solve failed: one line `tsdtm: error: solve failed: ...`
+  4    a result could not be written (disk full, a file-size limit, the folder made unwritable during the run):
+       one line naming --output; the temporary files are removed and an earlier result stays as it was
+  130  interrupted (Ctrl-C): one line `tsdtm: interrupted`      143  SIGTERM: one line `tsdtm: terminated`
+Output is strict JSON (no NaN or Infinity: null). Nothing is written before there are results; a command writing a
+directory fills a hidden temporary directory beside it (.NAME.partial-PID-...) and moves it into place at the end,
+replacing its own files of an earlier run there (and only those); an interrupted or failed run leaves nothing, and
+the leftovers of runs killed outright are removed by the next run writing beside them. Every JSON written records
+the design (SI). A deploy run is refused up front when its plant steps would exceed data/deployment.json's
+run_limits; modal refuses a --hinge-stiffness outside the range its model resolves.
 
 quick (seconds): geometry, sdf, mobility, animate, modal --units 1, materials (without --ring), thermal.
 long: deploy (a single unit about a minute; a 12-unit ring's --cycle several minutes), modal of a ring at the
@@ -347,10 +439,15 @@ def _ring_results(name: str, args) -> dict:
     return out
 
 
+MATERIALS_FILES = ("materials.json", "materials.csv", "ashby_pareto.png", "svm_boundary.png")  # what `materials -o` owns
+THERMAL_FILES = ("thermal.json", "thermal_deformed.png")  # what `thermal -o` owns
+
+
 def cmd_materials(args) -> None:
     from tsdtm_drake.config import materials
+    from tsdtm_drake.model.mechanism import RingSpec
     from tsdtm_drake.optimize.materials import CTE_MAX, SPECIFIC_MODULUS_MIN, as_dict, index_table, select
-    from tsdtm_drake.outputs.io import check_output_dir, result_dir, write_csv, write_json
+    from tsdtm_drake.outputs.io import check_output_dir, design_record, result_dir, write_csv, write_json
 
     if args.segments is not None and args.segments < 1:
         raise InputError("--segments", f"must be >= 1, got {args.segments}")
@@ -361,6 +458,7 @@ def cmd_materials(args) -> None:
     d = as_dict(full)
     for r in d["materials"]:
         r.update({k: v for k, v in idx[r["name"]].items() if k not in ("name", "class")}, **_ring_results(r["name"], args))
+    d["ring_design"] = design_record(RingSpec()) | {"material": "each row's own (ring_mass_kg and, with --ring, f1 and thermal)"}
     d.update(selected_from_paper_rows=paper.selected, svm_paper_rows=as_dict(paper)["svm"],
              selected_if_unknown_max_temperature_passes=lenient.selected,
              label_rule={"specific_modulus_min_m2_s2": SPECIFIC_MODULUS_MIN, "abs_cte_max_per_K": CTE_MAX})
@@ -368,7 +466,7 @@ def cmd_materials(args) -> None:
         from tsdtm_drake.optimize.materials import index_table as _it
         from tsdtm_drake.outputs.materials import ashby_plot, svm_boundary_plot
 
-        with result_dir(out, OUT) as tmp:
+        with result_dir(out, OUT, owns=MATERIALS_FILES) as tmp:
             write_csv(tmp / "materials.csv", d["materials"])
             ashby_plot(rows, _it(rows), tmp / "ashby_pareto.png", full.selected)
             svm_boundary_plot(rows, tmp / "svm_boundary.png", SPECIFIC_MODULUS_MIN, CTE_MAX)
@@ -393,24 +491,23 @@ def cmd_materials(args) -> None:
 
 def cmd_thermal(args) -> None:
     from tsdtm_drake.model.mechanism import Mechanism
-    from tsdtm_drake.outputs.io import check_output_dir, result_dir, write_json
+    from tsdtm_drake.outputs.io import check_output_dir, design_record, result_dir, write_json
     from tsdtm_drake.structure.thermal import thermal_distortion
 
     spec = _spec(args)
     out = check_output_dir(args.output, OUT) if args.output is not None else None
-    _warn(args)
     sol = thermal_distortion(Mechanism(spec), args.case, args.boundary)
     d = sol.result.as_dict()
     if out is not None:
         from tsdtm_drake.outputs.materials import deformed_shape_plot
 
-        with result_dir(out, OUT) as tmp:
+        with result_dir(out, OUT, owns=THERMAL_FILES) as tmp:
             _, scale = deformed_shape_plot(sol, tmp / "thermal_deformed.png", args.scale)
             d["files"] = {"json": str(out / "thermal.json"), "deformed_png": str(out / "thermal_deformed.png")}
             d["figure_scale"] = scale
-            write_json(tmp / "thermal.json", d)
+            write_json(tmp / "thermal.json", d | {"design": design_record(spec)})
     if args.json:
-        _print_json(d)
+        _print_json(d | {"design": design_record(spec)})
         return
     for k, v in d.items():
         print(f"{k:>22}: {v:.4g}" if isinstance(v, float) else f"{k:>22}: {v}")
@@ -497,7 +594,8 @@ def build_parser() -> argparse.ArgumentParser:
     mo.add_argument("--boundary", default="cantilever", choices=["cantilever", "free"],
                     help="cantilever: base post clamped to the spacecraft; free: free-free, 6 rigid-body modes reported apart")
     mo.add_argument("--hinge-stiffness", type=_finite_float, default=None, help="latched-hinge stiffness about every hinge axis, N m/rad "
-                    "(default: data/structure.json)")
+                    "(default: data/structure.json); must lie within 1/sqrt(eps) = 6.7e7 of the model's other rotational springs "
+                    "(about 0.15 N m/rad to 1e11-1e12 for the default ring; the error names the range; docs/modal.md)")
     mo.add_argument("--check-fe", action="store_true", help="also solve the PyNite frame FE model and compare")
     mo.add_argument("--json", action="store_true", help="one JSON object on stdout")
     mo.add_argument("--no-recording", action="store_true", help="with -o: skip the Meshcat mode-shape HTML")
@@ -661,8 +759,55 @@ def _add_optimize_design(sub) -> None:
     o.set_defaults(func=cmd_optimize_design)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+_signals_seen: list[int] = []
+
+
+def _on_signal(signum, _frame) -> None:
+    """Ctrl-C and SIGTERM raise at once, so every `finally` and cleanup of the run (staging directories) runs."""
+    _signals_seen.append(signum)
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _install_signal_handlers() -> dict:
+    """Our handler for SIGINT and SIGTERM (one that was inherited as ignored stays ignored: nohup, a background job);
+    returns the previous ones."""
+    old = {}
+    if threading_main():
+        for s in (signal.SIGINT, signal.SIGTERM):
+            h = signal.getsignal(s)
+            if h is not signal.SIG_IGN:
+                old[s] = signal.signal(s, _on_signal)
+    return old
+
+
+def threading_main() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _interrupted(e: BaseException) -> int:
+    term = isinstance(e, Terminated) or (_signals_seen and _signals_seen[-1] == signal.SIGTERM)
+    print(f"{PROG}: {'terminated' if term else 'interrupted'}", file=sys.stderr)
+    return EXIT_SIGTERM if term else EXIT_SIGINT
+
+
+def _option(parameter: str) -> str:
+    """The option an error names: "-o/--output" -> "--output" (one spelling per option), a library name as its option."""
+    param = parameter.split("/")[-1]
+    return param if param.startswith("-") or ":" in param else "--" + param.replace("_", "-")
+
+
+def _pending_warnings(args) -> None:
+    """The design's warnings of a run that succeeded, if the command has not printed them yet (a failed run prints its
+    one error line only)."""
+    if args is not None and not getattr(args, "warned", False):
+        _warn(args)
+
+
+def _run(argv: Sequence[str] | None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")  # headless: figures are only ever written to files
+    args = None
     try:
         parser = build_parser()
         try:
@@ -671,20 +816,36 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(e.code or 0)
         if args.command is None:
             parser.print_help(sys.stderr)
-            return 2
+            return EXIT_INPUT
         args.func(args)
-    except InputError as e:
-        param = e.parameter.split("/")[-1]  # "-o/--output" -> "--output": one spelling per option
-        param = param if param.startswith("-") or ":" in param else "--" + param.replace("_", "-")  # a library name as its option
-        _say_error(param, str(e).split(": ", 1)[1])
-        return 2
+    except InputError as e:  # one line only: the design's warnings of a refused run are not printed
+        _say_error(_option(e.parameter), str(e).split(": ", 1)[1])
+        return EXIT_INPUT
     except SolveError as e:
         _say_error(None, f"solve failed: {e}")
-        return 3
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_SOLVE
+    except OutputError as e:
+        _say_error(_option(e.parameter), str(e).split(": ", 1)[1])
+        return EXIT_OUTPUT
+    _pending_warnings(args)
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The `tsdtm` command (also `python -m tsdtm_drake.cli`): the exit status of EPILOG. The signal handlers go in
+    first, so an interrupt while the package and Drake load is one line too; they are restored on return."""
+    old = _install_signal_handlers()
+    _signals_seen.clear()
+    try:
+        try:
+            return _run(argv)
+        except KeyboardInterrupt as e:  # Ctrl-C or SIGTERM anywhere in the run
+            return _interrupted(e)
+    except KeyboardInterrupt as e:  # a second one while the first was being reported
+        return _interrupted(e)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 if __name__ == "__main__":

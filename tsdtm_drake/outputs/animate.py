@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 
@@ -29,8 +30,16 @@ def _shared_meshcat() -> Meshcat:
     """One headless Meshcat server per process: starting a server (thread + port) is the costly part."""
     global _meshcat
     if _meshcat is None:
-        # localhost only: nobody needs to connect, the result is read back through StaticHtml().
-        _meshcat = Meshcat(MeshcatParams(host="localhost"))
+        # localhost only: nobody needs to connect, the result is read back through StaticHtml(). Drake announces the
+        # server ("INFO:drake:Meshcat listening for connections at ...") on stderr: nobody is meant to connect, so
+        # that line is held back (Drake's log level raised for the construction only; warnings still show).
+        drake_log = logging.getLogger("drake")
+        level = drake_log.level
+        drake_log.setLevel(max(logging.WARNING, level))
+        try:
+            _meshcat = Meshcat(MeshcatParams(host="localhost"))
+        finally:
+            drake_log.setLevel(level)
     return _meshcat
 
 
@@ -161,8 +170,10 @@ def record_sweep(mech: Mechanism, path: str | Path, frames: int = 60, duration: 
 
 def label_recording(static_html: str, title: str, phases: list[tuple[float, float, str]], duration: float) -> str:
     """Meshcat StaticHtml with an on-screen caption: the title, what plays now (the phase whose [t0, t1) holds the
-    animation time) and the time. The caption reads the player's clock (viewer.animator.mixer.time), so it follows
-    play, pause, scrubbing and looping."""
+    animation time) and the time. The caption reads the playback time as Meshcat's player keeps it: the latest time
+    of its animation actions (what its own progress display shows). A seek (the Animations menu's time field, or
+    `viewer.animator.seek`) sets those without advancing the mixer's clock, so the caption follows play, pause,
+    scrubbing and looping alike."""
     import json
 
     data = json.dumps({"title": title, "phases": phases, "duration": duration})
@@ -170,10 +181,17 @@ def label_recording(static_html: str, title: str, phases: list[tuple[float, floa
         "<div id='tsdtm-caption' style='position:fixed;top:6px;left:8px;z-index:20;pointer-events:none;"
         "background:rgba(255,255,255,.88);padding:4px 10px;border-radius:4px;font:14px sans-serif;color:#111'></div>\n"
         "<script>(function(){const d=" + data + ";const el=document.getElementById('tsdtm-caption');"
-        "function tick(){let t=0;try{t=viewer.animator.mixer.time;}catch(e){}"
+        f"{CAPTION_TIME_JS}"
+        "function tick(){let t=playbackTime();"
         "if(d.duration>0){t=((t%d.duration)+d.duration)%d.duration;}"
         "let now='';for(const p of d.phases){if(t>=p[0]&&t<p[1]){now=p[2];}}"
         "el.innerHTML='<b>'+d.title+'</b><br>'+now+' &nbsp; t = '+t.toFixed(1)+' s (Animations menu: play, pause, scrub)';"
         "requestAnimationFrame(tick);}tick();})();</script>\n")
     i = static_html.rfind("</body>")
     return static_html[:i] + overlay + static_html[i:] if i >= 0 else static_html + overlay
+
+
+# The player's time: the latest of its actions' times (Meshcat's Animator.update shows the same in its progress
+# field); 0 before the animation has loaded.
+CAPTION_TIME_JS = ("function playbackTime(){try{const a=viewer.animator;"
+                   "if(a.actions.length>0){return a.actions.reduce((m,x)=>Math.max(m,x.time),0);}}catch(e){}return 0;}")

@@ -230,8 +230,9 @@ def comparison_rows(summary: dict) -> list[dict]:
     return out
 
 
-def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, recording: bool = True) -> dict[str, Path]:
-    """Write what the run computed (series, kinematic cross-check, summary): nothing is computed here."""
+def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, recording: bool = True, design: dict | None = None) -> dict[str, Path]:
+    """Write what the run computed (series, kinematic cross-check, summary): nothing is computed here. `design` (the
+    RingSpec as data, outputs.io.design_record) goes into summary.json."""
     out = ensure_dir(out_dir, "-o/--output")
     files: dict[str, Path] = {}
     files["timeseries"] = write_csv(out / "timeseries.csv", timeseries_rows(res))
@@ -248,6 +249,8 @@ def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, r
     summary["events_s"] = res.events
     summary["paper_table3"] = {"values_quoted_not_computed": paper_values()["table3_deployment_s"]}
     summary["comparison"] = comparison_rows(summary)
+    if design is not None:
+        summary["design"] = design
     if recording and dep.meshcat is not None:
         files["recording"] = write_text(out / "deployment.html", dep.meshcat.StaticHtml())
     files["summary"] = write_json(out / "summary.json", summary)

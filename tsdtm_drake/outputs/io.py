@@ -3,7 +3,13 @@
 Nothing is created before there is something to write: `check_output_file` / `check_output_dir` only look,
 so a run refused for bad input or interrupted leaves no empty directory. A command that writes several
 files writes them into a hidden temporary directory beside the target (`result_dir`) and moves them into
-place at the end; JSON is strict (NaN and infinities become null).
+place at the end, replacing its own files of an earlier run in that folder (and only its own); JSON is
+strict (NaN and infinities become null).
+
+Every temporary name is `.<target>.partial-<pid>-<random>`: a run removes its own on any failure, Ctrl-C or
+SIGTERM, and the leftovers of earlier runs that were killed outright (their process is gone) the next time it
+writes beside them. A write that fails (disk full, a file-size limit) raises `OutputError` naming the option,
+after removing what it had begun.
 """
 
 from __future__ import annotations
@@ -18,10 +24,10 @@ import signal
 import tempfile
 import threading
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
-from tsdtm_drake.errors import InputError
+from tsdtm_drake.errors import InputError, OutputError
 
 
 def _umask() -> int:
@@ -52,13 +58,56 @@ def json_text(obj, indent: int | None = None) -> str:
 def _nonempty(path: str | Path, parameter: str) -> Path:
     if not str(path).strip():
         raise InputError(parameter, "must not be empty")
+    if "\0" in str(path):
+        raise InputError(parameter, "must not contain a NUL character")
     return Path(path)
+
+
+def _name_limits(p: Path, parameter: str) -> None:
+    """Every component of p within the file system's name length (with room for the temporary prefix), the whole
+    path within its path length: refused up front, not as ENAMETOOLONG after the run."""
+    a = p.absolute()
+    anchor = next((d for d in a.parents if _exists(d)), Path(a.anchor))
+    try:
+        name_max = os.pathconf(anchor, "PC_NAME_MAX")
+        path_max = os.pathconf(anchor, "PC_PATH_MAX")
+    except (OSError, ValueError):
+        name_max, path_max = 255, 4096
+    room = _TMP_ROOM if p.name else 0  # `.<name>.partial-<pid>-<8 random>` beside it
+    for part in a.parts[1:]:
+        if len(os.fsencode(part)) + (room if part == a.name else 0) > name_max:
+            raise InputError(parameter, f"the name '{part[:24]}...' is {len(os.fsencode(part))} bytes long; this file system allows "
+                                        f"{name_max - room} here ({name_max} bytes, less {room} for the temporary name written beside it)")
+    if len(os.fsencode(str(a))) + room >= path_max:
+        raise InputError(parameter, f"the path is {len(os.fsencode(str(a)))} bytes long; this file system allows {path_max - room - 1}")
+
+
+def _exists(p: Path) -> bool:
+    try:
+        return p.exists()
+    except (OSError, ValueError):
+        return False
+
+
+_TMP_ROOM = len(".") + len(".partial-") + 7 + 1 + 8  # a pid up to 7 digits, mkstemp's 8 random characters
+
+
+def _look(p: Path, parameter: str) -> tuple[bool, bool]:
+    """(exists, is a directory) of p without raising: a dangling symbolic link, an over-long name or a path through a
+    file are refused here, naming the option."""
+    _name_limits(p, parameter)
+    try:
+        if p.is_symlink() and not p.exists():
+            raise InputError(parameter, f"'{p}' is a symbolic link to '{os.readlink(p)}', which does not exist")
+        return p.exists(), p.is_dir()
+    except OSError as e:
+        raise InputError(parameter, f"cannot use '{p}': {e.strerror or e}") from None
 
 
 def _existing_ancestor(p: Path, parameter: str) -> Path:
     """The nearest existing ancestor of p; it must be a writable directory (p's missing parents would be made in it)."""
     a = p.absolute()
-    while not a.exists():
+    while not _look(a, parameter)[0]:
         a = a.parent
     if not a.is_dir():
         raise InputError(parameter, f"cannot create '{p}': '{a}' is a file")
@@ -70,77 +119,141 @@ def _existing_ancestor(p: Path, parameter: str) -> Path:
 def check_output_file(path: str | Path, parameter: str = "output") -> Path:
     """Fail early, before a long computation, if a file could not be written at path; creates nothing."""
     p = _nonempty(path, parameter)
-    if p.is_dir():
+    exists, is_dir = _look(p, parameter)
+    if is_dir:
         raise InputError(parameter, f"'{p}' is a directory, not a file")
-    _existing_ancestor(p.parent if p.exists() else p, parameter)
+    _existing_ancestor(p.parent if exists else p, parameter)
     return p
 
 
 def check_output_dir(path: str | Path, parameter: str = "output") -> Path:
     """Fail early if a result directory could not be made or written at path; creates nothing."""
     p = _nonempty(path, parameter)
-    if p.exists() and not p.is_dir():
+    exists, is_dir = _look(p, parameter)
+    if exists and not is_dir:
         raise InputError(parameter, f"'{p}' is a file, not a directory")
     _existing_ancestor(p, parameter)
     return p
 
 
+def _tmp_prefix(name: str) -> str:
+    return f".{name}.partial-{os.getpid()}-"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def remove_stale(parent: Path, name: str) -> list[Path]:
+    """Remove the temporary files and directories of earlier runs writing `name` in `parent` whose process is gone
+    (killed outright: SIGKILL, a power cut); a live run's are left alone. Returns what was removed."""
+    gone = []
+    prefix = f".{name}.partial-"
+    try:
+        entries = list(Path(parent).iterdir())
+    except OSError:
+        return gone
+    for e in entries:
+        if not e.name.startswith(prefix):
+            continue
+        pid = e.name[len(prefix):].split("-", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid() or _alive(int(pid)):
+            continue  # not ours, this run's own (it removes them itself) or a live run's
+        if e.is_dir() and not e.is_symlink():
+            shutil.rmtree(e, ignore_errors=True)
+        else:
+            with suppress(OSError):
+                e.unlink()
+        gone.append(e)
+    return gone
+
+
+_DEFERRED = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None)) if s is not None)
+
+
 @contextmanager
-def _sigint_deferred() -> Iterator[None]:
-    """Hold Ctrl-C back for the few renames that put a result set in place."""
+def _signals_deferred() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM back for the few renames that put a result set in place; the first one that arrived
+    is raised again afterwards, through the handler the process had."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     got: list[int] = []
-    old = signal.signal(signal.SIGINT, lambda *_: got.append(1))
+    old = {s: signal.signal(s, lambda signum, _frame: got.append(signum)) for s in _DEFERRED}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        for s, h in old.items():
+            signal.signal(s, h)
         if got:
-            raise KeyboardInterrupt
+            signal.raise_signal(got[0])  # whatever the process does with it: the CLI's handler raises, SIG_DFL ends it
 
 
-sigint_deferred = _sigint_deferred  # for callers outside this module that move a result set into place
+sigint_deferred = _signals_deferred  # for callers outside this module that move a result set into place
 
 
-def _merge(src: Path, dst: Path) -> None:
-    for entry in src.iterdir():
-        target = dst / entry.name
-        if entry.is_dir() and target.is_dir():
-            _merge(entry, target)
-        else:
-            if target.is_dir():
-                shutil.rmtree(target)
-            os.replace(entry, target)
+def _remove(p: Path) -> None:
+    if p.is_dir() and not p.is_symlink():
+        shutil.rmtree(p)
+    elif p.exists() or p.is_symlink():
+        p.unlink()
 
 
 @contextmanager
-def result_dir(path: str | Path, parameter: str = "output") -> Iterator[Path]:
-    """Write a result set into the yielded temporary directory; on success it becomes `path` (files already in
-    an existing `path` that the run does not write are kept); on any failure or Ctrl-C it is removed, so no
-    half-written set is ever visible under `path`."""
+def result_dir(path: str | Path, parameter: str = "output", owns: tuple[str, ...] | list[str] = ()) -> Iterator[Path]:
+    """Write a result set into the yielded temporary directory; on success it becomes `path`. Into an existing
+    folder each file or folder the run wrote replaces the one of that name, and the names in `owns` that this run did
+    not write (an optional file of an earlier run, e.g. a recording) are removed; everything else there is kept. On
+    any failure, Ctrl-C or SIGTERM the temporary directory is removed, so no half-written set is ever visible under
+    `path`. A failed write raises OutputError."""
     final = check_output_dir(path, parameter)
-    made = [a for a in (final.absolute(), *final.absolute().parents) if not a.exists()][1:]  # parents this call creates
-    parent = ensure_dir(final.absolute().parent, parameter)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.partial-", dir=parent))
+    absolute = final.absolute()
+    made = [a for a in (absolute, *absolute.parents) if not a.exists()][1:]  # parents this call creates
+    parent = ensure_dir(absolute.parent, parameter)
+    remove_stale(parent, absolute.name)
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=_tmp_prefix(absolute.name), dir=parent))
+    except OSError as e:
+        _remove_made(made)
+        raise OutputError(parameter, f"cannot write beside '{final}': {e.strerror or e}") from None
     try:
         yield tmp
-        with _sigint_deferred():
+        with _signals_deferred():
             os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700; give the directory the mode mkdir would
-            if final.exists():
-                _merge(tmp, final)
+            if absolute.exists():
+                written = {e.name for e in tmp.iterdir()}
+                for name in sorted(set(owns) - written):
+                    _remove(absolute / name)
+                for entry in tmp.iterdir():
+                    target = absolute / entry.name
+                    if target.is_dir() and not target.is_symlink():
+                        shutil.rmtree(target)
+                    os.replace(entry, target)
                 tmp.rmdir()
             else:
-                os.rename(tmp, final)
-    except BaseException:
+                os.rename(tmp, absolute)
+    except BaseException as e:
         shutil.rmtree(tmp, ignore_errors=True)
-        for d in made:  # innermost first
-            try:
-                d.rmdir()
-            except OSError:
-                break
+        _remove_made(made)
+        if isinstance(e, OutputError):  # a file of the set: named where it was to go, not in the temporary directory
+            raise OutputError(parameter, str(e).split(": ", 1)[1].replace(str(tmp), str(final))) from None
+        if isinstance(e, OSError):
+            raise OutputError(parameter, f"cannot write '{final}': {e.strerror or e}") from None
         raise
+
+
+def _remove_made(made: list[Path]) -> None:
+    for d in made:  # innermost first
+        try:
+            d.rmdir()
+        except OSError:
+            break
 
 
 def moved(files: dict, tmp: Path, final: str | Path) -> dict:
@@ -161,25 +274,37 @@ def ensure_dir(path: str | Path, parameter: str = "output") -> Path:
     try:
         p.mkdir(parents=True, exist_ok=True)
     except (OSError, ValueError) as e:
-        raise InputError(parameter, f"cannot create directory '{p}': {getattr(e, 'strerror', None) or e}") from None
+        raise OutputError(parameter, f"cannot create directory '{p}': {getattr(e, 'strerror', None) or e}") from None
     if not os.access(p, os.W_OK):
-        raise InputError(parameter, f"directory '{p}' is not writable")
+        raise OutputError(parameter, f"directory '{p}' is not writable")
     return p
 
 
 def write_bytes(path: str | Path, data: bytes, parameter: str = "output") -> Path:
+    """Write data to path atomically: into a temporary file beside it, renamed over path once complete. On any
+    failure (disk full, a file-size limit, Ctrl-C) the temporary file is removed and path is untouched."""
     p = _nonempty(path, parameter)
-    if p.is_dir():
+    if _look(p, parameter)[1]:
         raise InputError(parameter, f"'{p}' is a directory, not a file")
+    parent_abs = p.absolute().parent
+    made = [a for a in (parent_abs, *parent_abs.parents) if not _exists(a)]  # parents this call creates, innermost first
     parent = ensure_dir(p.parent if str(p.parent) else ".", parameter)
+    remove_stale(parent, p.name)
+    tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=parent)
+        fd, tmp = tempfile.mkstemp(prefix=_tmp_prefix(p.name), dir=parent)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the mode a plain open() would
         os.replace(tmp, p)
-    except (OSError, ValueError) as e:
-        raise InputError(parameter, f"cannot write '{p}': {getattr(e, 'strerror', None) or e}") from None
+    except BaseException as e:
+        if tmp is not None:
+            with suppress(OSError):
+                os.unlink(tmp)
+        _remove_made(made)
+        if isinstance(e, (OSError, ValueError)) and not isinstance(e, OutputError):
+            raise OutputError(parameter, f"cannot write '{p}': {getattr(e, 'strerror', None) or e}") from None
+        raise
     return p
 
 
@@ -204,3 +329,20 @@ def save_figure(fig, path: str | Path, dpi: int = 130) -> Path:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     return write_bytes(path, buf.getvalue())
+
+
+def design_record(spec) -> dict:
+    """The design (a RingSpec) as plain data for a result's JSON, SI as in the spec (angles in rad): every field by
+    name, a material or tube section by its name and its numbers, a unit topology by its name."""
+    from dataclasses import asdict, fields, is_dataclass
+
+    out: dict = {"units_of_measure": "SI: m, kg, rad; material Pa, kg/m^3, 1/K, deg C"}
+    for f in fields(spec):
+        if not f.init:
+            continue
+        v = getattr(spec, f.name)
+        if is_dataclass(v):
+            v = v.name if f.name == "topology" else {k: x for k, x in asdict(v).items()
+                                                      if k == "name" or x is None or isinstance(x, (int, float)) and not isinstance(x, bool)}
+        out[f.name] = v
+    return strict(out)

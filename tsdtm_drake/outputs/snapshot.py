@@ -24,8 +24,10 @@ CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
 # Meshcat loads the animation asynchronously (fetch of the embedded commands): wait for its actions, then pause at time t.
 # Seek a few frames running (the load may add actions late), then stop: each seek re-renders the scene, and a page that
 # renders every frame makes software GL crawl through the whole virtual-time budget.
+# The seek alone moves the picture and the caption (outputs.animate.label_recording reads the actions' times that seek
+# sets); display_progress updates the Animations menu's time field to match.
 _SEEK = """<script>(function(){const T=%r;let n=0;function hold(){try{const a=viewer.animator;if(a.actions.length>0){a.pause();a.seek(T);
-a.time=T;a.mixer.time=T;n+=1;}}catch(e){}if(n<5){requestAnimationFrame(hold);}}hold();})();</script>
+a.display_progress(T);n+=1;}}catch(e){}if(n<5){requestAnimationFrame(hold);}}hold();})();</script>
 """
 
 

@@ -89,6 +89,26 @@ class JointStiffness:
         return out
 
 
+HINGE_CONDITIONING = 1.0 / math.sqrt(np.finfo(float).eps)  # 6.7e7: the widest spread of rotational stiffnesses kept
+
+
+def hinge_torsion_range(st: Structure) -> tuple[float, float]:
+    """(lowest, highest) hinge stiffness, N m/rad, this structural model resolves: the hinge may be no softer than
+    1 / HINGE_CONDITIONING of the stiffest other rotational spring and no stiffer than HINGE_CONDITIONING times the
+    softest (the tubes' element springs GJ/l and EI/l, the "rigid" off-axis pin and collar springs, the interface).
+
+    Why: K's eigenvalues come out of the shift-invert solve with an error of about eps times the spread of the
+    stiffnesses in K relative to each mode's own. Within a spread of 1/sqrt(eps) a frequency keeps about 8 digits; a
+    hinge outside it either sits in the round-off of the rigid springs (a softer one makes a near-mechanism whose
+    eigenvalues turn negative, 0 is a mechanism) or makes the tube springs round-off beside it (a stiffer one: the
+    frequencies drift, then turn negative; measured on a 3-unit ring at k = 2: 2e-4 relative at 1e16 N m/rad,
+    negative at 1e20 and at 1e-8). The hinge's own springs are left out of the spread: they are what is chosen."""
+    others = [float(x) for c in st.couplings for i, x in enumerate(c.torque_stiffness) if not (c.kind == "hinge" and i == 2) and x > 0]
+    if not others:  # a model without tubes or other springs: nothing to be resolved against
+        return 0.0, math.inf
+    return max(others) / HINGE_CONDITIONING, min(others) * HINGE_CONDITIONING
+
+
 def link_groups(mech: Mechanism) -> tuple[str, ...]:
     """The topology's link groups in file order (also those a variant removes, so tables keep their columns)."""
     return tuple(dict.fromkeys(link["group"] for link in mech.unit.topo["links"].values()))

@@ -94,3 +94,36 @@ def test_camera_frames_the_recorded_poses_centred_and_whole():
         assert max(np.abs(x).max(), np.abs(y).max()) < 1.0
         assert abs(x.max() + x.min()) < 1e-9 and abs(y.max() + y.min()) < 1e-9
         assert max(x.max(), y.max()) > 0.85  # ~1/1.1 at the binding edge
+
+
+# What the Animations menu's time field does on a change (Meshcat: `time_scrubber.onChange(A => this.seek(A))`): a
+# seek and nothing else, after the animation has loaded.
+_USER_SEEK = """<script>(function(){let n=0;function go(){try{const a=viewer.animator;if(a.actions.length>0){a.pause();a.seek(%r);
+n+=1;}}catch(e){}if(n<3){requestAnimationFrame(go);}}go();})();</script>
+"""
+
+
+def test_caption_follows_a_seek(tmp_path):
+    """In headless Chromium: a 12 s sweep seeked to 9 s (as the time field does) is captioned 't = 9.0 s' and the
+    stowing phase (the caption once read the mixer's clock, which a seek does not move: 't = 0.0 s', deploying)."""
+    import subprocess
+
+    import pytest
+
+    from tsdtm_drake.outputs.snapshot import CHROMIUM_FLAGS, chromium
+
+    exe = chromium()
+    if exe is None:
+        pytest.skip("no Chromium on PATH (apt-get install chromium)")
+    html = tmp_path / "sweep.html"
+    animate.record_sweep(Mechanism(RingSpec(units=1)), html, frames=7, duration=12.0)
+    text = html.read_text(encoding="utf-8")
+    assert animate.CAPTION_TIME_JS in text
+    page = tmp_path / "seek.html"
+    i = text.rfind("</body>")
+    page.write_text(text[:i] + _USER_SEEK % 9.0 + text[i:], encoding="utf-8")
+    dom = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--dump-dom",
+                          page.as_uri()], capture_output=True, text=True, timeout=180).stdout
+    caption = re.search(r'id="tsdtm-caption"[^>]*>(.*?)</div>', dom, re.S)
+    assert caption, "no caption in the rendered page"
+    assert "t = 9.0 s" in caption.group(1) and "stowing" in caption.group(1), caption.group(1)

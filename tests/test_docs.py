@@ -73,3 +73,47 @@ def test_modal_doc_post_stub_below_the_collar_is_the_model_s():
     below = poses[post.name].p[2] - poses[collar].p[2]
     for printed, value in zip(m.groups(), (top, post.length - top - below, post.length, below), strict=True):
         assert float(printed) == pytest.approx(value, abs=0.51 * 10 ** -_decimals(printed)), (printed, value)
+
+
+README = DOCS.parent / "README.md"
+
+
+def _readme_example() -> tuple[str, list[str]]:
+    """The README's "Python API" section: its ```python block and the indented lines it says the block prints."""
+    text = README.read_text()
+    sec = text[text.index("## Python API"):]
+    sec = sec[:sec.index("\n## ", 1)]
+    code = re.search(r"```python\n(.*?)```", sec, re.S).group(1)
+    after = sec[sec.index("```", sec.index("```python") + 3) + 3:]
+    printed = re.search(r"prints[^\n]*(?:\n[^\n]+)*\n\n((?: {4}[^\n]*\n)+)", after).group(1)
+    return code, [line[4:] for line in printed.splitlines()]
+
+
+def _same_to_printed_digits(printed: str, got: str) -> bool:
+    """The same words, and every number within half a unit of its last printed digit."""
+    a, b = printed.split(), got.split()
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b, strict=True):
+        if re.fullmatch(r"-?\d+\.\d+", x):
+            if not re.fullmatch(r"-?\d+\.\d+", y) or abs(float(x) - float(y)) > 0.51 * 10 ** -_decimals(x):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+def test_readme_python_example_prints_what_the_readme_says():
+    """The README's Python API block, run as it stands (seconds: k = 4), prints the README's lines (issue 19: the
+    example passed k = 4 but showed the k = 32 result)."""
+    import contextlib
+    import io
+
+    code, printed = _readme_example()
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        exec(compile(code, "README.md", "exec"), {"__name__": "readme_example"})
+    got = buf.getvalue().splitlines()
+    assert len(got) == len(printed) == 6
+    for p, g in zip(printed, got, strict=True):
+        assert _same_to_printed_digits(p, g), (p, g)

@@ -53,7 +53,8 @@ def _dangling(tmp: Path) -> str:
 
 
 # (argv, the option the one line must name, a phrase it must carry). "WARN" adds --deployed-angle 89.9, a design that
-# draws two warnings when it runs: a refused run must print the error line only. "LINK" is a dangling symbolic link.
+# draws two warnings when it runs: a refused run must print the error line only. "LINK" is a dangling symbolic link,
+# "FIFO" a named pipe (a special file, as /dev/null is).
 BAD = [
     # physically meaningless: a free hinge (a mechanism) and one beyond what the model resolves
     (["modal", "--units", "1", "--segments", "1", "--hinge-stiffness", "0", "-o", "m"], "--hinge-stiffness", "mechanism"),
@@ -82,10 +83,12 @@ BAD = [
     (["modal", "--units", "1", "--segments", "1", "-o", LONG], "--output", "bytes long"),
     (["animate", "--units", "1", "-o", f"{LONG}.html"], "--output", "bytes long"),
     (["sdf", "--units", "1", "-o", "x\0.sdf"], "--output", "NUL"),
+    (["sdf", "--units", "1", "-o", "FIFO"], "--output", "not a regular file"),  # a special file is not replaced (/dev/null was)
     # one line for one bad input, blaming the option that is wrong
     (["mobility", "WARN", "--units", "1", "--at", "1.5"], "--at", "[0, 1]"),
     (["modal", "WARN", "--units", "1", "--modes", "0"], "--modes", ""),
     (["sdf", "WARN", "--units", "1", "-o", ""], "--output", "empty"),
+    (["thermal", "--scale", "0", "-o", "t"], "--scale", "> 0"),
 ]
 
 
@@ -94,6 +97,9 @@ def _argv(argv: list[str], tmp: Path) -> list[str]:
     for a in argv:
         if a == "WARN":
             out += ["--deployed-angle", "89.9"]
+        elif a == "FIFO":
+            os.mkfifo(tmp / "fifo")
+            out.append("fifo")
         else:
             out.append(_dangling(tmp) if a == "LINK" else a)
     return out

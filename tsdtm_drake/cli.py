@@ -495,6 +495,8 @@ def cmd_thermal(args) -> None:
     from tsdtm_drake.structure.thermal import thermal_distortion
 
     spec = _spec(args)
+    if args.scale is not None and not args.scale > 0:
+        raise InputError("--scale", f"must be > 0 (the deformed shape's exaggeration), got {args.scale:g}")
     out = check_output_dir(args.output, OUT) if args.output is not None else None
     sol = thermal_distortion(Mechanism(spec), args.case, args.boundary)
     d = sol.result.as_dict()

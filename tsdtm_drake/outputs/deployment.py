@@ -132,6 +132,10 @@ def energy_figure(res: DeploymentResult, path: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="center left")
     _events([ax], res, label_ax=ax)
+    s = res.summary
+    gap = float(np.max(np.abs(w - e))) if len(t) else math.nan
+    fig.suptitle(f"Energy balance of the deployment, {s['units']} unit(s), {s['speed_m_s']:g} m/s\ncable work against the change "
+                 f"in kinetic + spring energy; largest difference {gap:.3g} J", fontsize=10)
     save_figure(fig, path)
     plt.close(fig)
     return path

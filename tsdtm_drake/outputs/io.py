@@ -122,8 +122,15 @@ def check_output_file(path: str | Path, parameter: str = "output") -> Path:
     exists, is_dir = _look(p, parameter)
     if is_dir:
         raise InputError(parameter, f"'{p}' is a directory, not a file")
+    _not_special(p, exists, parameter)
     _existing_ancestor(p.parent if exists else p, parameter)
     return p
+
+
+def _not_special(p: Path, exists: bool, parameter: str) -> None:
+    """A device, FIFO or socket is refused: the atomic write would replace it by a regular file (/dev/null!)."""
+    if exists and not p.is_file():
+        raise InputError(parameter, f"'{p}' is not a regular file (a device, FIFO or socket); results are written as files")
 
 
 def check_output_dir(path: str | Path, parameter: str = "output") -> Path:
@@ -284,8 +291,10 @@ def write_bytes(path: str | Path, data: bytes, parameter: str = "output") -> Pat
     """Write data to path atomically: into a temporary file beside it, renamed over path once complete. On any
     failure (disk full, a file-size limit, Ctrl-C) the temporary file is removed and path is untouched."""
     p = _nonempty(path, parameter)
-    if _look(p, parameter)[1]:
+    exists, is_dir = _look(p, parameter)
+    if is_dir:
         raise InputError(parameter, f"'{p}' is a directory, not a file")
+    _not_special(p, exists, parameter)
     parent_abs = p.absolute().parent
     made = [a for a in (parent_abs, *parent_abs.parents) if not _exists(a)]  # parents this call creates, innermost first
     parent = ensure_dir(p.parent if str(p.parent) else ".", parameter)

@@ -356,3 +356,11 @@ def test_every_command_is_in_the_top_help_and_every_option_in_its_own(capsys):
         for a in sub._actions:
             assert all(o in text for o in a.option_strings), (name, a.option_strings)
             assert a.help is None or a.help == "==SUPPRESS==" or a.option_strings == ["-h", "--help"] or a.help.strip(), (name, a.dest)
+
+
+def test_a_recording_command_prints_nothing_on_stderr(tmp_path):
+    """Drake announces its Meshcat server on stderr (`INFO:drake:Meshcat listening for connections at ...`); nobody is
+    meant to connect to it, so a recording command's stderr stays empty (a new process: the server is made once)."""
+    p = subprocess.run([sys.executable, "-m", "tsdtm_drake.cli", "animate", "--units", "1", "-o", "a.html"], capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)), cwd=tmp_path, timeout=300)
+    assert p.returncode == 0 and p.stderr == "" and (tmp_path / "a.html").is_file()

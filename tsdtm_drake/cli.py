@@ -397,12 +397,12 @@ exit status:
   4    a result could not be written (disk full, a file-size limit, the folder made unwritable during the run):
        one line naming --output; the temporary files are removed and an earlier result stays as it was
   130  interrupted (Ctrl-C): one line `tsdtm: interrupted`      143  SIGTERM: one line `tsdtm: terminated`
-Output is strict JSON (no NaN or Infinity: null). Nothing is written before there are results; a command writing a
-directory fills a hidden temporary directory beside it (.NAME.partial-PID-...) and moves it into place at the end,
-replacing its own files of an earlier run there (and only those); an interrupted or failed run leaves nothing, and
-the leftovers of runs killed outright are removed by the next run writing beside them. Every JSON written records
-the design (SI). A deploy run is refused up front when its plant steps would exceed data/deployment.json's
-run_limits; modal refuses a --hinge-stiffness outside the range its model resolves.
+Output is strict JSON (no NaN or Infinity: null). Nothing is written before there are results. A command writing a
+directory fills a hidden temporary directory (.NAME.partial-PID-..., inside the folder when it exists) and moves the
+files into place at the end, replacing its own files of an earlier run there and only those; an interrupted or
+failed run leaves nothing, and leftovers of runs killed outright are removed by the next run writing there. Every
+JSON written records the design (SI). deploy refuses a run whose plant steps exceed run_limits in
+data/deployment.json; modal refuses a --hinge-stiffness outside the range its model resolves.
 
 quick (seconds): geometry, sdf, mobility, animate, modal --units 1, materials (without --ring), thermal.
 long: deploy (a single unit about a minute; a 12-unit ring's --cycle several minutes), modal of a ring at the

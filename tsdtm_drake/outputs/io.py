@@ -2,13 +2,12 @@
 
 Nothing is created before there is something to write: `check_output_file` / `check_output_dir` only look,
 so a run refused for bad input or interrupted leaves no empty directory. A command that writes several
-files writes them into a hidden temporary directory beside the target (`result_dir`) and moves them into
-place at the end, replacing its own files of an earlier run in that folder (and only its own); JSON is
+files writes them into a hidden temporary directory (`result_dir`) and moves them into place at the end, replacing its own files of an earlier run in that folder (and only its own); JSON is
 strict (NaN and infinities become null).
 
-Every temporary name is `.<target>.partial-<pid>-<random>`: a run removes its own on any failure, Ctrl-C or
-SIGTERM, and the leftovers of earlier runs that were killed outright (their process is gone) the next time it
-writes beside them. A write that fails (disk full, a file-size limit) raises `OutputError` naming the option,
+Every temporary name is `.<target>.partial-<pid>-<random>` (beside a new target, inside an existing result
+folder): a run removes its own on any failure, Ctrl-C or SIGTERM, and the leftovers of earlier runs that were killed
+outright (their process is gone) the next time it writes there. A write that fails (disk full, a file-size limit) raises `OutputError` naming the option,
 after removing what it had begun.
 """
 
@@ -214,16 +213,19 @@ def _remove(p: Path) -> None:
 
 @contextmanager
 def result_dir(path: str | Path, parameter: str = "output", owns: tuple[str, ...] | list[str] = ()) -> Iterator[Path]:
-    """Write a result set into the yielded temporary directory; on success it becomes `path`. Into an existing
-    folder each file or folder the run wrote replaces the one of that name, and the names in `owns` that this run did
+    """Write a result set into the yielded temporary directory (beside a new `path`, inside an existing one); on
+    success it becomes `path`. Into an existing folder each file or folder the run wrote replaces the one of that name, and the names in `owns` that this run did
     not write (an optional file of an earlier run, e.g. a recording) are removed; everything else there is kept. On
     any failure, Ctrl-C or SIGTERM the temporary directory is removed, so no half-written set is ever visible under
     `path`. A failed write raises OutputError."""
     final = check_output_dir(path, parameter)
     absolute = final.absolute()
     made = [a for a in (absolute, *absolute.parents) if not a.exists()][1:]  # parents this call creates
-    parent = ensure_dir(absolute.parent, parameter)
-    remove_stale(parent, absolute.name)
+    # Staged inside an existing folder (writable: checked; the same file system, also behind a symbolic link), else
+    # beside the new one, in its parent (made if need be).
+    parent = absolute if absolute.is_dir() else ensure_dir(absolute.parent, parameter)
+    for where in {parent, absolute.parent}:
+        remove_stale(where, absolute.name)
     try:
         tmp = Path(tempfile.mkdtemp(prefix=_tmp_prefix(absolute.name), dir=parent))
     except OSError as e:
@@ -233,7 +235,7 @@ def result_dir(path: str | Path, parameter: str = "output", owns: tuple[str, ...
         yield tmp
         with _signals_deferred():
             os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700; give the directory the mode mkdir would
-            if absolute.exists():
+            if tmp.parent == absolute:
                 written = {e.name for e in tmp.iterdir()}
                 for name in sorted(set(owns) - written):
                     _remove(absolute / name)

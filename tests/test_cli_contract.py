@@ -66,6 +66,9 @@ BAD = [
     (["deploy", "--units", "1", "--time-step", "1e-9", "--no-recording", "-o", "d"], "--time-step", "plant steps"),
     (["deploy", "--units", "1", "--time-step", "1e-300", "--no-recording", "-o", "d"], "--time-step", "plant steps"),
     (["deploy", "WARN", "--units", "1", "--speed", "1e-300", "--no-recording", "-o", "d"], "--speed", "plant steps"),
+    (["modal", "--units", "1", "--segments", "100000", "-o", "m"], "--segments", "degrees of freedom"),  # a model too big to build
+    (["sdf", "--segments", "5000", "-o", "s.sdf"], "--segments", "degrees of freedom"),
+    (["materials", "--ring", "--segments", "100000", "-o", "m"], "--segments", "degrees of freedom"),
     # misspellings: the closest option, choice or command
     (["geometry", "--apertre", "5"], "--apertre", "did you mean --aperture?"),
     (["modal", "--units", "1", "--hinge-stifness", "5"], "--hinge-stifness", "did you mean --hinge-stiffness?"),

@@ -141,6 +141,24 @@ def _print_json(obj) -> None:
     print(json_text(obj))
 
 
+def _check_model_size(mech, segments: int | None, option: str = "--segments") -> None:
+    """Refuse a structural model larger than data/structure.json's max_dof before it is built (building one is the
+    slow part): 6 DoF per rigid body, k + 1 bodies per tube (links and posts) and one per collar."""
+    from tsdtm_drake.config import load_structure
+
+    data = load_structure()
+    k = int(data["segments"]) if segments is None else segments
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        return  # the model's own check names it
+    tubes = sum(1 for b in mech.bodies.values() if b.kind in ("link", "post"))
+    collars = sum(1 for b in mech.bodies.values() if b.kind == "collar")
+    dof = 6 * (tubes * (k + 1) + collars)
+    if dof > data["max_dof"]:
+        k_max = max(1, (data["max_dof"] // 6 - collars) // tubes - 1)
+        raise InputError(option, f"k = {k} makes a structural model of about {dof:.3g} degrees of freedom, more than the {data['max_dof']:g} "
+                                 f"this machine is given (max_dof in data/structure.json); k <= {k_max} fits for this design")
+
+
 def cmd_geometry(args) -> None:
     from tsdtm_drake.model.envelope import storage
 
@@ -162,6 +180,8 @@ def cmd_sdf(args) -> None:
     spec = _spec(args)
     check_output_file(args.output, OUT)
     mech = Mechanism(spec)
+    if args.segments is not None:
+        _check_model_size(mech, args.segments)
     if args.segments is None:
         text = generate_sdf(mech, args.closure)
     else:
@@ -289,6 +309,7 @@ def cmd_modal(args) -> None:
     if args.output is not None:
         check_output_dir(args.output, OUT)
     mech = Mechanism(spec)
+    _check_model_size(mech, args.segments)
     js = JointStiffness.default(hinge_torsion=args.hinge_stiffness)
     structure = build_structure(mech, args.segments, args.boundary, js)  # seconds at most; the plant and K are the long part
     lo, hi = hinge_torsion_range(structure)
@@ -451,6 +472,10 @@ def cmd_materials(args) -> None:
 
     if args.segments is not None and args.segments < 1:
         raise InputError("--segments", f"must be >= 1, got {args.segments}")
+    if args.ring:
+        from tsdtm_drake.model.mechanism import Mechanism
+
+        _check_model_size(Mechanism(RingSpec()), args.segments)
     rows = list(materials().values())
     out = check_output_dir(args.output, OUT) if args.output is not None else None
     full, paper, lenient = select(rows), select([m for m in rows if m.paper_row]), select(rows, unknown_passes=True)

@@ -2,13 +2,13 @@
 
 Nothing is created before there is something to write: `check_output_file` / `check_output_dir` only look,
 so a run refused for bad input or interrupted leaves no empty directory. A command that writes several
-files writes them into a hidden temporary directory (`result_dir`) and moves them into place at the end, replacing its own files of an earlier run in that folder (and only its own); JSON is
-strict (NaN and infinities become null).
+files writes them into a hidden temporary directory (`result_dir`) and moves them into place at the end,
+replacing its own files of an earlier run in that folder (and only its own); JSON is strict (NaN and infinities become null).
 
 Every temporary name is `.<target>.partial-<pid>-<random>` (beside a new target, inside an existing result
 folder): a run removes its own on any failure, Ctrl-C or SIGTERM, and the leftovers of earlier runs that were killed
-outright (their process is gone) the next time it writes there. A write that fails (disk full, a file-size limit) raises `OutputError` naming the option,
-after removing what it had begun.
+outright (their process is gone) the next time it writes there. A write that fails (disk full, a file-size
+limit) raises `OutputError` naming the option, after removing what it had begun.
 """
 
 from __future__ import annotations
@@ -214,10 +214,10 @@ def _remove(p: Path) -> None:
 @contextmanager
 def result_dir(path: str | Path, parameter: str = "output", owns: tuple[str, ...] | list[str] = ()) -> Iterator[Path]:
     """Write a result set into the yielded temporary directory (beside a new `path`, inside an existing one); on
-    success it becomes `path`. Into an existing folder each file or folder the run wrote replaces the one of that name, and the names in `owns` that this run did
-    not write (an optional file of an earlier run, e.g. a recording) are removed; everything else there is kept. On
-    any failure, Ctrl-C or SIGTERM the temporary directory is removed, so no half-written set is ever visible under
-    `path`. A failed write raises OutputError."""
+    success it becomes `path`. Into an existing folder each file or folder the run wrote replaces the one of that
+    name, and the names in `owns` that this run did not write (an optional file of an earlier run, e.g. a
+    recording) are removed; everything else there is kept. On any failure, Ctrl-C or SIGTERM the temporary
+    directory is removed, so no half-written set is ever visible under `path`. A failed write raises OutputError."""
     final = check_output_dir(path, parameter)
     absolute = final.absolute()
     made = [a for a in (absolute, *absolute.parents) if not a.exists()][1:]  # parents this call creates

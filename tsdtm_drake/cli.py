@@ -22,7 +22,7 @@ import sys
 from collections.abc import Sequence
 
 from tsdtm_drake import __version__
-from tsdtm_drake.errors import InputError, OutputError, SolveError, Terminated
+from tsdtm_drake.errors import InputError, OutputError, SolveError
 
 PROG = "tsdtm"
 OUT = "--output"
@@ -787,18 +787,26 @@ def _add_optimize_design(sub) -> None:
 
 
 _signals_seen: list[int] = []
+_handler_pid: list[int] = []  # the process whose main installed the handlers
 
 
 def _on_signal(signum, _frame) -> None:
-    """Ctrl-C and SIGTERM raise at once, so every `finally` and cleanup of the run (staging directories) runs."""
+    """Ctrl-C and SIGTERM raise KeyboardInterrupt at once (what Drake's solver callbacks and every cleanup already
+    handle), so every `finally` of the run (staging directories) runs; which one came decides the exit status. A
+    forked worker that inherited the handler ends as the signal's default does, without a traceback of its own."""
+    if _handler_pid and os.getpid() != _handler_pid[-1]:
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+        return
     _signals_seen.append(signum)
-    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 def _install_signal_handlers() -> dict:
     """Our handler for SIGINT and SIGTERM (one that was inherited as ignored stays ignored: nohup, a background job);
     returns the previous ones."""
     old = {}
+    _handler_pid.append(os.getpid())
     if threading_main():
         for s in (signal.SIGINT, signal.SIGTERM):
             h = signal.getsignal(s)
@@ -814,7 +822,7 @@ def threading_main() -> bool:
 
 
 def _interrupted(e: BaseException) -> int:
-    term = isinstance(e, Terminated) or (_signals_seen and _signals_seen[-1] == signal.SIGTERM)
+    term = bool(_signals_seen) and _signals_seen[-1] == signal.SIGTERM
     print(f"{PROG}: {'terminated' if term else 'interrupted'}", file=sys.stderr)
     return EXIT_SIGTERM if term else EXIT_SIGINT
 
@@ -873,6 +881,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+        _handler_pid.pop()
 
 
 if __name__ == "__main__":

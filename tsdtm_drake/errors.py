@@ -21,6 +21,3 @@ class OutputError(Exception):
         self.parameter = parameter
         super().__init__(f"{parameter}: {message}")
 
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised like Ctrl-C so that every cleanup that handles KeyboardInterrupt handles it too (CLI exit 143)."""

@@ -367,3 +367,22 @@ def test_a_recording_command_prints_nothing_on_stderr(tmp_path):
     p = subprocess.run([sys.executable, "-m", "tsdtm_drake.cli", "animate", "--units", "1", "-o", "a.html"], capture_output=True, text=True,
                        env=dict(os.environ, PYTHONPATH=str(ROOT)), cwd=tmp_path, timeout=300)
     assert p.returncode == 0 and p.stderr == "" and (tmp_path / "a.html").is_file()
+
+
+def test_leftovers_of_killed_runs_are_removed_by_the_next_run(tmp_path, monkeypatch, capsys):
+    """A run killed outright (SIGKILL: no cleanup) leaves `.NAME.partial-PID-*`; the next run writing there removes
+    those whose process is gone, beside a single file, beside a new folder and inside an existing one, and keeps a
+    live run's and everything else."""
+    monkeypatch.chdir(tmp_path)
+    dead, live = "partial-999999999-abcdefgh", f"partial-{os.getpid()}-abcdefgh"
+    (tmp_path / f".u.sdf.{dead}").write_text("half")
+    (tmp_path / f".u.sdf.{live}").write_text("busy")
+    (tmp_path / "m").mkdir()
+    (tmp_path / "m" / f".m.{dead}").mkdir()
+    (tmp_path / f".m.{dead}").mkdir()
+    (tmp_path / ".other.partial-1-x").write_text("not a leftover of these targets")
+    assert run(["sdf", "--units", "1", "-o", "u.sdf"]) == 0
+    assert run(["modal", "--units", "1", "--segments", "1", "--modes", "2", "--no-recording", "-o", "m"]) == 0
+    capsys.readouterr()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".other.partial-1-x", f".u.sdf.{live}", "m", "u.sdf"]
+    assert sorted(p.name for p in (tmp_path / "m").iterdir()) == ["mode_shapes.png", "modes.csv", "modes.json", "modes.md"]

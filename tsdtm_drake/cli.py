@@ -13,7 +13,6 @@ package loads is handled too.
 from __future__ import annotations
 
 import argparse
-import difflib
 import math
 import os
 import re
@@ -47,6 +46,8 @@ def _say_error(param: str | None, message: str) -> None:
 
 def _suggest(word: str, candidates) -> str:
     """'; did you mean X?' for the closest candidate, or ''."""
+    import difflib
+
     close = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
     return f"; did you mean {close[0]}?" if close else ""
 
@@ -242,7 +243,7 @@ def _check_run_size(dep, args) -> None:
     if args.time_step is not None and (args.speed is None or (math.isfinite(default_steps) and default_steps <= limit)):
         raise InputError("--time-step", f"{dt:g} s makes {steps:.3g} plant steps to the run's {bound:.4g} s bound of simulated time, more "
                                         f"than the {limit:.3g} this machine is given (run_limits in data/deployment.json)")
-    raise InputError("--speed", f"{args.speed:g} m/s makes the run's bound of simulated time {bound:.3g} s, {steps:.3g} plant steps at "
+    raise InputError("--speed", f"{seq.speed:g} m/s makes the run's bound of simulated time {bound:.3g} s, {steps:.3g} plant steps at "
                                 f"{dt:g} s, more than the {limit:.3g} this machine is given (run_limits in data/deployment.json)")
 
 
@@ -622,7 +623,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="cantilever: base post clamped to the spacecraft; free: free-free, 6 rigid-body modes reported apart")
     mo.add_argument("--hinge-stiffness", type=_finite_float, default=None, help="latched-hinge stiffness about every hinge axis, N m/rad "
                     "(default: data/structure.json); must lie within 1/sqrt(eps) = 6.7e7 of the model's other rotational springs "
-                    "(about 0.15 N m/rad to 1e11-1e12 for the default ring; the error names the range; docs/modal.md)")
+                    "(0.149 N m/rad to 3e11 at k = 4, 2.4e12 at k = 32 for the default ring; the error names the range; docs/modal.md)")
     mo.add_argument("--check-fe", action="store_true", help="also solve the PyNite frame FE model and compare")
     mo.add_argument("--json", action="store_true", help="one JSON object on stdout")
     mo.add_argument("--no-recording", action="store_true", help="with -o: skip the Meshcat mode-shape HTML")
@@ -807,7 +808,7 @@ def _install_signal_handlers() -> dict:
     returns the previous ones."""
     old = {}
     _handler_pid.append(os.getpid())
-    if threading_main():
+    if _threading_main():
         for s in (signal.SIGINT, signal.SIGTERM):
             h = signal.getsignal(s)
             if h is not signal.SIG_IGN:
@@ -815,7 +816,7 @@ def _install_signal_handlers() -> dict:
     return old
 
 
-def threading_main() -> bool:
+def _threading_main() -> bool:
     import threading
 
     return threading.current_thread() is threading.main_thread()

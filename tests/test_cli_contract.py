@@ -132,8 +132,10 @@ def test_a_warned_design_that_runs_still_warns(capsys):
 
 def test_hinge_stiffness_range_is_where_the_model_is_right(capsys):
     """Accepted at both ends of the range: frequencies positive, and the physics of each end. Soft end: the two hinge
-    modes of the cantilevered unit go as sqrt(k_h) (x100 in k_h -> x10 in f; measured 10 * (1 - 3e-7)). Stiff end: the
-    hinges are rigid, f no longer moves with k_h (1e2 apart: the same to 1e-8, measured 3e-9)."""
+    modes of the cantilevered unit go as sqrt(k_h) (x100 in k_h -> x10 in f), up to their coupling to the "rigid"
+    1e7 N m/rad off-axis springs, of order k_h / 1e7 = 1.5e-6 at 100 x the lower bound (measured 3e-7; rel 1e-5).
+    Stiff end: the hinges are rigid, f no longer moves with k_h; what is left is the round-off the bound admits,
+    eps x the 1/sqrt(eps) spread = sqrt(eps) = 1.5e-8 relative in lambda (measured 3e-9 in f; rel 1e-7)."""
     from tsdtm_drake.model.mechanism import Mechanism, RingSpec
     from tsdtm_drake.structure.elements import build_structure, hinge_torsion_range
 

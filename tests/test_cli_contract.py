@@ -75,6 +75,9 @@ BAD = [
     (["modl", "--units", "1"], "COMMAND", "did you mean modal?"),
     (["deploy", "--cable-force", "implict", "-o", "d"], "--cable-force", "did you mean implicit?"),
     (["geometry", "stray"], "stray", "unexpected argument"),
+    (["geometry", "--variant", "wthout-links"], "--variant", "did you mean without-links?"),
+    (["geometry", "--section", "cfrp_tube_40x1"], "--section", "did you mean cfrp_tube_40x1.5?"),
+    (["geometry", "--collars", "shard"], "--collars", "did you mean shared?"),
     # paths refused up front (not as a traceback after the run)
     (["modal", "--units", "1", "--segments", "1", "-o", "LINK"], "--output", "symbolic link"),
     (["deploy", "--units", "1", "--no-recording", "-o", "LINK"], "--output", "symbolic link"),

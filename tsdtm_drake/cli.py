@@ -834,6 +834,15 @@ def _option(parameter: str) -> str:
     return param if param.startswith("-") or ":" in param else "--" + param.replace("_", "-")
 
 
+def _with_suggestion(message: str) -> str:
+    """A library's 'unknown X 'name' (known: a, b)' or 'must be one of a, b, got 'name'' with the closest name offered."""
+    m = re.search(r"unknown [\w ]+ '([^']*)' \(known: ([^)]*)\)", message) or re.search(r"must be one of (.*), got '([^']*)'", message)
+    if m is None or "did you mean" in message:
+        return message
+    word, known = (m[1], m[2]) if message[m.start():].startswith("unknown") else (m[2], m[1])
+    return message + _suggest(word, [k.strip() for k in known.split(",")])
+
+
 def _pending_warnings(args) -> None:
     """The design's warnings of a run that succeeded, if the command has not printed them yet (a failed run prints its
     one error line only)."""
@@ -855,7 +864,7 @@ def _run(argv: Sequence[str] | None) -> int:
             return EXIT_INPUT
         args.func(args)
     except InputError as e:  # one line only: the design's warnings of a refused run are not printed
-        _say_error(_option(e.parameter), str(e).split(": ", 1)[1])
+        _say_error(_option(e.parameter), _with_suggestion(str(e).split(": ", 1)[1]))
         return EXIT_INPUT
     except SolveError as e:
         _say_error(None, f"solve failed: {e}")

@@ -227,19 +227,26 @@ DEPLOY_FILES = ("summary.json", "timeseries.csv", "kinematics_unit0.csv", "kinem
                 "deployment.html")  # what `deploy -o` owns in its folder
 
 
-def _check_run_size(dep, args) -> None:
-    """Refuse a run the machine cannot finish: the plant steps to the simulated-time bound run_deployment advances to
-    (per half cycle max_time_factor x the profile's stroke time + max_time_margin) over data/deployment.json's
-    run_limits.max_plant_steps; blamed on --time-step when the default step would do, else on --speed."""
-    seq = dep.config.sequence
+def _check_run_size(mech, cfg, args) -> None:
+    """Refuse, before the plant is built, a run the machine cannot finish: the plant steps to the simulated-time bound
+    run_deployment advances to (per half cycle max_time_factor x the reel profile's stroke time + max_time_margin)
+    over data/deployment.json's run_limits.max_plant_steps; blamed on --time-step when the default step would do,
+    else on --speed."""
+    import numpy as np
+
+    from tsdtm_drake.deployment.diagram import speed_profile
+
+    seq = cfg.sequence
     limit = float(load_deployment()["run_limits"]["max_plant_steps"])
-    halves = 2 if args.cycle else 1
-    bound = halves * (seq.max_time_factor * dep.plan.profile_stroke_time + seq.max_time_margin)
-    dt = dep.parts.plant.time_step() or dep.config.time_step
+    with np.errstate(all="ignore"):  # a speed near the smallest float: the stroke time overflows to inf, refused below
+        lp, vp = speed_profile(mech, cfg, seq.speed)
+        stroke_time = float(np.sum(np.diff(lp) / (0.5 * (vp[1:] + vp[:-1]))))  # as DeploymentPlan.profile_stroke_time
+    bound = (2 if args.cycle else 1) * (seq.max_time_factor * stroke_time + seq.max_time_margin)
+    dt = cfg.time_step if args.time_step is None else args.time_step
     steps = bound / dt
     if math.isfinite(steps) and steps <= limit:
         return
-    default_steps = bound / dep.config.time_step
+    default_steps = bound / cfg.time_step
     if args.time_step is not None and (args.speed is None or (math.isfinite(default_steps) and default_steps <= limit)):
         raise InputError("--time-step", f"{dt:g} s makes {steps:.3g} plant steps to the run's {bound:.4g} s bound of simulated time, more "
                                         f"than the {limit:.3g} this machine is given (run_limits in data/deployment.json)")
@@ -270,10 +277,10 @@ def cmd_deploy(args) -> None:
         cfg = cfg.with_speed(args.speed)
     if args.time_step is not None and not 0 < args.time_step <= 0.1:
         raise InputError("--time-step", f"must be > 0 and <= 0.1 s, got {args.time_step:g}")
+    _check_run_size(mech, cfg, args)
     meshcat = None if args.no_recording else prepare_meshcat(mech)
     dep = build_deployment(mech, cfg, gravity=args.gravity, meshcat=meshcat, time_step=args.time_step,
                            visual_radius=0.0 if meshcat is None else visual_radius(mech))
-    _check_run_size(dep, args)
     _warn(args)
     with progress.using(progress.Reporter()):
         res = run_deployment(dep, cycle=args.cycle)

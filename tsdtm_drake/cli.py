@@ -235,7 +235,11 @@ def _check_run_size(mech, cfg, args) -> None:
     import numpy as np
 
     from tsdtm_drake.deployment.diagram import speed_profile
+    from tsdtm_drake.deployment.path import unit_hinges
 
+    if "cable" not in mech.unit.topo or "chord_hinges" not in mech.unit.topo:
+        return  # no cable to reel: build_deployment says so
+    unit_hinges(mech)  # a variant the chord cable cannot deploy: refused here as build_deployment would, naming --variant
     seq = cfg.sequence
     limit = float(load_deployment()["run_limits"]["max_plant_steps"])
     with np.errstate(all="ignore"):  # a speed near the smallest float: the stroke time overflows to inf, refused below

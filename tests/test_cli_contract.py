@@ -285,6 +285,10 @@ SIGNALLED = [  # (when, where, signal, argv, exit status, line)
     ("import", "tsdtm_drake.config", "SIGINT", ["geometry"], 130, "tsdtm: interrupted"),
     ("import", "pydrake", "SIGINT", ["mobility", "--units", "1"], 130, "tsdtm: interrupted"),
     ("import", "pydrake", "SIGTERM", ["mobility", "--units", "1"], 143, "tsdtm: terminated"),
+    # while pydrake.common's native module initialises (it imports these from C++): raised there, the interrupt came
+    # out as `ImportError: initialization failed` or ended the process by SIGINT after the run; it waits for the import
+    ("import", "pydrake.common.cpp_template", "SIGINT", ["mobility", "--units", "1"], 130, "tsdtm: interrupted"),
+    ("import", "pydrake.common.cpp_template", "SIGTERM", ["mobility", "--units", "1"], 143, "tsdtm: terminated"),
     ("call", "tsdtm_drake.outputs.modal.mode_sheet", "SIGTERM", ["modal", "--units", "1", "--segments", "1", "--no-recording", "-o", "out/m"],
      143, "tsdtm: terminated"),
     ("call", "tsdtm_drake.outputs.modal.mode_sheet", "SIGINT", ["modal", "--units", "1", "--segments", "1", "--no-recording", "-o", "out/m"],

@@ -802,16 +802,51 @@ _signals_seen: list[int] = []
 _handler_pid: list[int] = []  # the process whose main installed the handlers
 
 
-def _on_signal(signum, _frame) -> None:
+_IMPORTING = "<frozen importlib._bootstrap"
+_RETRY_S, _DEFER_MAX_S = 0.02, 2.0  # while a module loads: look again every 20 ms, raise anyway after 2 s
+
+
+def _importing(frame) -> bool:
+    """Whether this frame runs inside an import (a module's code, or a native module's initialisation, on the stack)."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith(_IMPORTING):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _on_signal(signum, frame) -> None:
     """Ctrl-C and SIGTERM raise KeyboardInterrupt at once (what Drake's solver callbacks and every cleanup already
-    handle), so every `finally` of the run (staging directories) runs; which one came decides the exit status. A
-    forked worker that inherited the handler ends as the signal's default does, without a traceback of its own."""
+    handle), so every `finally` of the run (staging directories) runs; which one came decides the exit status.
+
+    Not inside an import: an exception raised while a native module initialises (pydrake's run Python code as they
+    load) comes out as `ImportError: initialization failed`, or is swallowed and ends the process by SIGINT after
+    the run, so the interrupt waits until the import has finished (looked at again every 20 ms, for at most 2 s).
+    A forked worker that inherited the handler ends as the signal's default does, without a traceback of its own."""
+    import time
+
     if _handler_pid and os.getpid() != _handler_pid[-1]:
         signal.signal(signum, signal.SIG_DFL)
         os.kill(os.getpid(), signum)
         return
     _signals_seen.append(signum)
-    raise KeyboardInterrupt(signal.Signals(signum).name)
+    _deferred_since.append(time.monotonic())
+    _raise_when_imported(frame)
+
+
+def _raise_when_imported(frame) -> None:
+    import time
+
+    if _importing(frame) and time.monotonic() - _deferred_since[0] < _DEFER_MAX_S:
+        signal.signal(signal.SIGALRM, lambda _s, f: _raise_when_imported(f))
+        signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+        return
+    signal.setitimer(signal.ITIMER_REAL, 0)
+    _deferred_since.clear()
+    raise KeyboardInterrupt(signal.Signals(_signals_seen[-1]).name)
+
+
+_deferred_since: list[float] = []
 
 
 def _install_signal_handlers() -> dict:
@@ -824,6 +859,8 @@ def _install_signal_handlers() -> dict:
             h = signal.getsignal(s)
             if h is not signal.SIG_IGN:
                 old[s] = signal.signal(s, _on_signal)
+        if old:
+            old[signal.SIGALRM] = signal.getsignal(signal.SIGALRM)  # _raise_when_imported's timer
     return old
 
 
@@ -883,13 +920,18 @@ def _run(argv: Sequence[str] | None) -> int:
     except OutputError as e:
         _say_error(_option(e.parameter), str(e).split(": ", 1)[1])
         return EXIT_OUTPUT
+    if _deferred_since:  # a signal that came while a module loaded, not raised before the run ended: still an interrupt
+        raise KeyboardInterrupt(signal.Signals(_signals_seen[-1]).name)
     _pending_warnings(args)
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The `tsdtm` command (also `python -m tsdtm_drake.cli`): the exit status of EPILOG. The signal handlers go in
-    first, so an interrupt while the package and Drake load is one line too; they are restored on return."""
+    first, so an interrupt while the package and Drake load is one line too. Called with an argv (in-process use,
+    the tests) the previous handlers are restored on return; called as the program (argv None: the console script,
+    `python -m`), Ctrl-C and SIGTERM are ignored once the exit status is decided, so that the interpreter's
+    shutdown keeps it (a signal then would end the process with no line after a complete run)."""
     old = _install_signal_handlers()
     _signals_seen.clear()
     try:
@@ -900,9 +942,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as e:  # a second one while the first was being reported
         return _interrupted(e)
     finally:
+        if signal.SIGALRM in old:
+            signal.setitimer(signal.ITIMER_REAL, 0)
         for s, h in old.items():
-            signal.signal(s, h)
+            signal.signal(s, signal.SIG_IGN if argv is None and s != signal.SIGALRM else h)
         _handler_pid.pop()
+        _deferred_since.clear()
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""GA-SQP-NN (optimize/kinematic_fit.py): exact gradient, and the SQP stage refines the GA's weights."""
+"""GA-SQP-NN (optimize/design/kinematic_fit.py): exact gradient, and the SQP stage refines the GA's weights."""
 
 import numpy as np
 import pytest

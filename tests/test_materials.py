@@ -1,4 +1,4 @@
-"""Materials database and the paper's selection pipeline (optimize/materials.py)."""
+"""Materials database and the paper's selection pipeline (optimize/design/materials.py)."""
 
 import csv
 import json

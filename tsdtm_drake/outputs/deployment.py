@@ -132,6 +132,10 @@ def energy_figure(res: DeploymentResult, path: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="center left")
     _events([ax], res, label_ax=ax)
+    s = res.summary
+    gap = float(np.max(np.abs(w - e))) if len(t) else math.nan
+    fig.suptitle(f"Energy balance of the deployment, {s['units']} unit(s), {s['speed_m_s']:g} m/s\ncable work against the change "
+                 f"in kinetic + spring energy; largest difference {gap:.3g} J", fontsize=10)
     save_figure(fig, path)
     plt.close(fig)
     return path
@@ -230,8 +234,9 @@ def comparison_rows(summary: dict) -> list[dict]:
     return out
 
 
-def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, recording: bool = True) -> dict[str, Path]:
-    """Write what the run computed (series, kinematic cross-check, summary): nothing is computed here."""
+def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, recording: bool = True, design: dict | None = None) -> dict[str, Path]:
+    """Write what the run computed (series, kinematic cross-check, summary): nothing is computed here. `design` (the
+    RingSpec as data, outputs.io.design_record) goes into summary.json."""
     out = ensure_dir(out_dir, "-o/--output")
     files: dict[str, Path] = {}
     files["timeseries"] = write_csv(out / "timeseries.csv", timeseries_rows(res))
@@ -248,6 +253,8 @@ def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, r
     summary["events_s"] = res.events
     summary["paper_table3"] = {"values_quoted_not_computed": paper_values()["table3_deployment_s"]}
     summary["comparison"] = comparison_rows(summary)
+    if design is not None:
+        summary["design"] = design
     if recording and dep.meshcat is not None:
         files["recording"] = write_text(out / "deployment.html", dep.meshcat.StaticHtml())
     files["summary"] = write_json(out / "summary.json", summary)

@@ -181,8 +181,8 @@ def _file_size_limit(limit: int):
                                                       ("geometry", 30_000, "2")])
 def test_a_failed_write_leaves_the_previous_report_and_no_temporary_file(tmp_path: Path, only: str, limit: int, workers: str):
     """A file-size limit (as a full disk): a figure exceeds it (in a section), or only the index (44 kB; while the report
-    is put together). One line, exit 2, the previous report byte for byte, and nothing else in the folder (no staging
-    folder, no temporary file)."""
+    is put together). One line, exit 4 (a failed write), the previous report byte for byte, and nothing else in the
+    folder (no staging folder, no temporary file)."""
     out = tmp_path / "out"
     report.run_report(out, OPTS, only="geometry", workers=1, reporter=QUIET)
     before = _tree(out)
@@ -190,7 +190,7 @@ def test_a_failed_write_leaves_the_previous_report_and_no_temporary_file(tmp_pat
     proc = _cli(["--units", "3", "--aperture", "12", "--only", only, "--workers", workers, "--quiet", "-o", str(out)],
                 preexec_fn=_file_size_limit(limit), cwd=tmp_path)
     stdout, stderr = proc.communicate(timeout=300)
-    assert proc.returncode == 2, stderr
+    assert proc.returncode == 4, stderr
     assert len(stderr.strip().splitlines()) == 1 and stderr.startswith("tsdtm: error: --output: cannot write"), stderr
     assert _tree(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
@@ -261,8 +261,8 @@ def test_sigterm_ends_the_workers_and_leaves_nothing(tmp_path: Path, moment: str
         _wait(lambda: any((out / f".staging-{proc.pid}").glob("*")) or proc.poll() is not None, 120, "a section writing")
     os.kill(proc.pid, signal.SIGTERM)
     stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode in (130, 143), stderr  # 143 where main() maps SIGTERM itself; the runner alone reports an interrupt
-    assert stderr.strip().splitlines()[-1] == "tsdtm: interrupted" and "Traceback" not in stderr + stdout, stderr
+    assert proc.returncode == 143, stderr  # main() maps SIGTERM to its own status and line
+    assert stderr.strip().splitlines() == ["tsdtm: terminated"] and "Traceback" not in stdout, stderr
     _wait(lambda: not _session_processes(proc.pid), 30, "the workers to end")
     assert not out.exists() and list(tmp_path.iterdir()) == []
 

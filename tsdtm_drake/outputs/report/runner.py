@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tsdtm_drake import progress
-from tsdtm_drake.errors import InputError, SolveError
+from tsdtm_drake.errors import InputError, OutputError, SolveError
 from tsdtm_drake.outputs.io import check_output_dir, ensure_dir, write_json
 from tsdtm_drake.outputs.report import cache as section_cache
 from tsdtm_drake.outputs.report.display import Display, InlineReporter, PipeReporter
@@ -66,6 +66,8 @@ def stamp_design(sec: Section) -> None:
 
 def _is_output_failure(exc: BaseException) -> bool:
     """A failed write of the report's files (not the section's own fault)."""
+    if isinstance(exc, OutputError):
+        return True
     if isinstance(exc, InputError):
         return exc.parameter in ("output", "-o/--output")
     return isinstance(exc, OSError) and exc.errno in OUTPUT_ERRNOS
@@ -195,7 +197,7 @@ class _Outcomes:
             return
         err = msg[2]
         if err["output"]:  # the output cannot take the report: end the run, nothing is published
-            raise InputError("-o/--output", err["message"].split(": ", 1)[-1])
+            raise OutputError("-o/--output", err["message"].split(": ", 1)[-1])
         self.failures[name] = f"{err['type']}: {err['message']}"
         self.display.done(name, f"{name}: FAILED ({self.failures[name]})")
 
@@ -361,7 +363,7 @@ def _run(out: Path, cache: Path | None, entries: list[ReportSection], opts: Repo
         try:
             index = swap_in(out, staging, previous_outputs(out))
         except OSError as e:
-            raise InputError("-o/--output", f"cannot put the report in place in '{out}': {e.strerror or e}") from None
+            raise OutputError("-o/--output", f"cannot put the report in place in '{out}': {e.strerror or e}") from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     total = time.perf_counter() - t_start

@@ -39,7 +39,10 @@ def section_design(out: Path, opts: ReportOptions) -> Section:
     if misfit:  # the envelope is the geometry's, which the sizing keeps: size the members for the rest, and say so
         waived = (f" This geometry does not fit the fairing ({'; '.join(misfit)}; {cfg.fairing.name}), whatever the members: "
                   "they are sized here without the fairing requirement (`tsdtm optimize-design` chooses N and the geometry).")
-        design = design_for_spec(spec, config=cfg.with_(fairing={"diameter_m": math.inf, "height_m": math.inf}))
+        geo = design.geometry(v0[0], v0[1])  # a fairing twice the bundle (plus margin): the requirement never binds here
+        margin = cfg.fairing.stowed_margin_m
+        roomy = {"diameter_m": 2.0 * geo.stowed_diameter + margin, "height_m": 2.0 * geo.stowed_height + margin}
+        design = design_for_spec(spec, config=cfg.with_(fairing=roomy))
     sec = Section("Design optimisation", "", design=design_label(spec))
     sol = solve_refined(design, Problem(fix_geometry=True), kv, kv, v0=v0)
     result, history, files = sol.as_dict(), None, []

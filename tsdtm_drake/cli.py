@@ -1,13 +1,14 @@
-"""The `tsdtm` command line: geometry, sdf, mobility, animate, deploy, modal, report.
+"""The `tsdtm` command line: geometry, sdf, mobility, animate, deploy, modal, optimize-deployment, optimize-design,
+report, materials, thermal.
 
 Contract (EPILOG below, README "Exit status"): bad input is one line `tsdtm: error: --PARAM: what` on stderr
 and exit 2 (argparse's own errors included, a misspelled option or command with a suggestion), every input
-check before any warning; a failed solve exit 3; a result that could not be written (disk full, a file-size
-limit) exit 4; Ctrl-C one line `tsdtm: interrupted` and exit 130, SIGTERM `tsdtm: terminated` and exit 143,
-from the first instruction of main on. Nothing is created on disk before there are results, and a result
-directory appears whole or not at all. Defaults come from the package data (tsdtm_drake/data/), never from
-literals here. The module imports only the standard library at the top, so that an interrupt while the
-package loads is handled too.
+check before any warning; a failed solve, or an optimisation where no design meets the requirements, exit 3;
+a result that could not be written (disk full, a file-size limit) exit 4; Ctrl-C one line `tsdtm: interrupted`
+and exit 130, SIGTERM `tsdtm: terminated` and exit 143, from the first instruction of main on. Nothing is
+created on disk before there are results, and a result directory appears whole or not at all. Defaults come
+from the package data (tsdtm_drake/data/), never from literals here. The module imports only the standard
+library at the top, so that an interrupt while the package loads is handled too.
 """
 
 from __future__ import annotations
@@ -433,7 +434,8 @@ exit status:
   0    done (the design's warnings, if any, one line each on stderr)
   2    bad input: one line `tsdtm: error: --OPTION: what` (a misspelled option or command with the closest one),
        before any warning and before anything is written
-  3    a solve failed: one line `tsdtm: error: solve failed: ...`
+  3    a solve failed: one line `tsdtm: error: solve failed: ...`; or optimize-design found that no design meets the
+       requirements: one line `tsdtm: no design meets the requirements: ...` naming the binding one (--json: the status)
   4    a result could not be written (disk full, a file-size limit, the folder made unwritable during the run):
        one line naming --output; the temporary files are removed and an earlier result stays as it was
   130  interrupted (Ctrl-C): one line `tsdtm: interrupted`      143  SIGTERM: one line `tsdtm: terminated`

@@ -117,3 +117,30 @@ def test_readme_python_example_prints_what_the_readme_says():
     assert len(got) == len(printed) == 6
     for p, g in zip(printed, got, strict=True):
         assert _same_to_printed_digits(p, g), (p, g)
+
+
+# ---- the README as a reference -----------------------------------------------------------------------------------
+def _readme() -> str:
+    return (DOCS.parent / "README.md").read_text(encoding="utf-8")
+
+
+def test_readme_command_table_names_every_command_of_the_parser():
+    from tsdtm_drake.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    table = {r[0].split()[1].strip("`") for r in _rows(_readme(), "| command | what it does | docs |")}
+    assert table == set(sub.choices)
+
+
+def test_readme_links_every_docs_page():
+    linked = set(re.findall(r"\]\((docs/[a-z_]+\.md)\)", _readme()))
+    assert linked == {f"docs/{p.name}" for p in DOCS.glob("*.md")}
+
+
+def test_readme_report_estimate_is_the_registrys():
+    """The run-time estimate in the README's table is the one `tsdtm report --help` prints (data/report.json)."""
+    from tsdtm_drake.outputs.report.registry import estimate_wall_s
+    from tsdtm_drake.progress import fmt_seconds
+
+    row = next(r for r in _rows(_readme(), "| what | wall | CPU | peak RSS |") if "estimate" in r[0])
+    assert row[1] == fmt_seconds(estimate_wall_s())

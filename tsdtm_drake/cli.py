@@ -456,7 +456,7 @@ sections:  {sections}
 """
 
 
-# ---- materials and thermal (issue 11) ----------------------------------------------------------
+# ---- materials and thermal ----------------------------------------------------------------------
 def _ring_results(name: str, args) -> dict:
     """Ring mass for one database row; with --ring also f1 (Drake structural model) and the free-ring thermal distortion."""
     from tsdtm_drake.model.mechanism import Mechanism, RingSpec

@@ -6,7 +6,7 @@ Two decompositions (``TREES``):
   tree; each post's collars hang from it by their slides, and each link joins the tree of the
   post it is fewest hinges from (ties go to its unit's left post), so the cuts fall between links
   inside the units. SAP treats each tree as a block, so a closure couples two small trees instead
-  of filling a dense row over the whole ring (issue 12: 2.5x to 11x cheaper per step for 12 to 48
+  of filling a dense row over the whole ring (measured: 2.5x to 11x cheaper per step for 12 to 48
   units). Cutting at the posts and collars instead (one tree per unit) lets the units drift out of
   step as the ring grows, so that decomposition is not offered.
 """

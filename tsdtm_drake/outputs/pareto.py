@@ -1,5 +1,5 @@
 """Files of the minimum-time Pareto sweeps (analyses/trajopt_pareto.py): the CSV of every point and one figure per
-swept limit, today's profile marked where it sits."""
+swept limit, the deployment driver's profile marked where it sits."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ TODAY_X = {"max_tension_N": "peak_tension_deploy_N", "lockup_speed_rad_s": "lock
 
 def pareto_plot(rows: list[dict], sweep: str, today: dict[int, dict], path: Path) -> Path:
     """Minimum deployment time against one limit, one curve per ring (DirectCollocation solid, TOPP-RA crosses);
-    today's profile as a star at (its peak tension or lock-up closing speed, its lock-up time)."""
+    the driver's profile as a star at (its peak tension or lock-up closing speed, its lock-up time)."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4.2))

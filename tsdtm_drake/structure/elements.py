@@ -2,8 +2,8 @@
 
 Every link and post is discretised by the rigid finite element method with k elements
 (`segments`): each element's flexibility is lumped into one 6-DoF coupling at its centre, so a
-tube becomes k + 1 rigid bodies (half elements at both ends, whole elements between); k = 1 keeps
-today's rigid links (one body, no coupling). Each body is free; *every* connection is a bushing
+tube becomes k + 1 rigid bodies (half elements at both ends, whole elements between); k = 1 is
+the rigid link (one body, no coupling). Each body is free; *every* connection is a bushing
 (Drake's LinearBushingRollPitchYaw):
 
 * beam couplings at element centres, frame x along the tube: torque stiffness (GJ/l, EI/l, EI/l),

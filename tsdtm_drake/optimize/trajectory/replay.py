@@ -4,7 +4,7 @@ The full Diagram is the deployment's own: add_deployment (plant, SceneGraph, rop
 DeploymentSupervisor (its latch decisions applied by latch_monitor, a Simulator monitor) and the standard
 loggers. The command is a TrajectorySource of the profile; a LimitSwitch passes it to the exported
 `winch_command` port while the supervisor is deploying and the supervisor's own command after (at lock-up the
-motor stops at once, the limit switch of today's sequence). The run ends `after_lock` seconds after lock-up
+motor stops at once, the limit switch of the driver's sequence). The run ends `after_lock` seconds after lock-up
 (the monitor), so the lock-up shock is measured as run_deployment measures it (deployment/metrics.py).
 """
 
@@ -72,7 +72,7 @@ class LimitSwitch(LeafSystem):
 def build_replay(mech, command: PiecewisePolynomial | None, config: DeploymentConfig | None = None, meshcat=None,
                  visual_radius: float = 0.0) -> Deployment:
     """The deployment Diagram with `command` (reel-in surface speed, m/s, over time) on its winch_command port
-    (None: the supervisor's own, today's profile), the command logged at every step beside the standard loggers
+    (None: the supervisor's own, the driver's profile), the command logged at every step beside the standard loggers
     (tubes drawn at least `visual_radius` thick in a recording)."""
     cfg = DeploymentConfig.load() if config is None else config
     builder = DiagramBuilder()
@@ -138,9 +138,9 @@ def _series(dep: Deployment, root) -> dict[str, np.ndarray]:
 
 def simulate_full(mech, command: PiecewisePolynomial | None, fold_stowed: float, after_lock: float = 1.0, horizon: float | None = None,
                   meshcat=None, config: DeploymentConfig | None = None, visual_radius: float = 0.0) -> Run:
-    """Drive the full Diagram with command(t) (None: today's profile, the supervisor's) from stowed: to `horizon` if
+    """Drive the full Diagram with command(t) (None: the driver's profile, the supervisor's) from stowed: to `horizon` if
     given (lock-up not needed), else until `after_lock` s after lock-up (SolveError if the ring has not locked by the
-    command's end + the sequence's margin; today's profile: by the deployment driver's limit).
+    command's end + the sequence's margin; the driver's profile: by the deployment driver's limit).
     `fold_stowed` maps the largest fold to the path coordinate s = fold_stowed - fold."""
     from tsdtm_drake.deployment.metrics import metrics
 

@@ -1,5 +1,5 @@
 """The minimum-time deployment study behind `tsdtm optimize-deployment`: reduced model, DirectCollocation, the
-TOPP-RA check on equal terms, today's profile as the baseline, and the replay in the full SAP Diagram.
+TOPP-RA check on equal terms, the deployment driver's profile as the baseline, and the replay in the full SAP Diagram.
 
 Two collocation solves for a deployment: the problem TOPP-RA also solves (the tension may step at t = 0), the
 check; and from its solution the one that is replayed, whose tension starts at the spring-equilibrium tension
@@ -60,7 +60,7 @@ def optimize_deployment(mech, min_tension=None, max_tension=None, lockup_speed=N
                         replay: bool = True, knots: int | None = None, tension_rate: float | None = None,
                         meshcat: Callable[[], object] | None = None, full_coordinate: bool = False,
                         visual_radius: float = 0.0) -> MinTimeStudy:
-    """Reduced model, DirectCollocation, TOPP-RA check and (deploy, `replay`) today's profile and the replay;
+    """Reduced model, DirectCollocation, TOPP-RA check and (deploy, `replay`) the driver's profile and the replay;
     `meshcat` makes the Meshcat the replay records to (called only once the limits have been accepted);
     `full_coordinate` (one unit, deploy): also the full-coordinate DirectCollocation against the reduced one at its knots."""
     from tsdtm_drake.optimize.trajectory.toppra_check import toppra_min_time
@@ -97,7 +97,7 @@ def optimize_deployment(mech, min_tension=None, max_tension=None, lockup_speed=N
 
 def _summarise(mech, model: ReducedModel, lim, prof: Profile, series: dict, check, top, build_s: float, stow: bool, replay: bool,
                meshcat, full_coordinate: bool, visual_radius: float, step, steps: list[str]) -> tuple[dict, Run | None, object]:
-    """The study's summary, with the full-coordinate check, today's profile and the replay run as asked."""
+    """The study's summary, with the full-coordinate check, the driver's profile and the replay run as asked."""
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
 
     summary = {

@@ -1,7 +1,7 @@
 """The `tsdtm report` section of the minimum-time deployment: one unit's optimised profile (reduced-model
-DirectCollocation, checked by TOPP-RA) beside today's profile and the paper's printed time.
+DirectCollocation, checked by TOPP-RA) beside the deployment driver's profile and the paper's printed time.
 
-Today's lock-up time and peak tension are read from the unit_deployment section's summary.json when it ran in the
+The driver's lock-up time and peak tension are read from the unit_deployment section's summary.json when it ran in the
 same report (registry `after`), never recomputed here: the section stays under a minute of CPU (reduced model
 ~2 s, DirectCollocation at 61 knots, TOPP-RA ~2 s). The replay in the full SAP Diagram is not run here
 (`tsdtm optimize-deployment` does it).

@@ -490,3 +490,25 @@ def test_correction_steps_back_from_an_infeasible_raised_requirement(monkeypatch
     steps = sol.verified["corrections"]
     assert "infeasible" in steps[1] and steps[1]["requirement_sqp_hz"] > 0.15
     assert sol.verified["meets_f_min"] and 0.13 <= sol.v[0] <= 0.15
+
+
+def test_every_resized_body_has_the_inertia_of_its_own_tube_the_welded_post_included():
+    """Resized to a uniform 50 x 2 mm section, the baseline (40 x 1.5 mm) Structure's tube bodies equal those built with
+    50 x 2 mm directly, in mass, centre and rotational inertia, the cantilever's base post (welded to the world, no block
+    in M) included: it kept the baseline tube's inertia before (0.664 against 1.104 kg m^2 transverse here, at 1.62 kg)."""
+    from tsdtm_drake.optimize.design.sizing import resized_structure
+
+    base = Mechanism(RingSpec(aperture=6.0, units=3))
+    other = Mechanism(RingSpec(aperture=6.0, units=3, section="cfrp_tube_50x2"))
+    am = affine_structure(build_structure(base, 2, "cantilever"))
+    st = resized_structure(am, GroupSizing.uniform(other.sec.outer_diameter, other.sec.wall, other.mat))
+    ref = build_structure(other, 2, "cantilever")
+    assert [n for n in ref.welded if ref.segments[n].group == "post"], "the cantilever welds a post to the world"
+    tubes = [n for n, s in ref.segments.items() if s.group in am.groups]
+    assert set(ref.welded) & set(tubes)
+    for n in tubes:
+        a, b = st.segments[n], ref.segments[n]
+        scale = max(b.mass * b.length**2, 1e-12)  # inertia scale of the body
+        assert a.mass == pytest.approx(b.mass, rel=1e-12), n
+        assert np.allclose(a.com, b.com, rtol=0, atol=1e-12 * b.length), n
+        assert np.abs(a.inertia - b.inertia).max() <= 1e-10 * scale, n  # the fixed part is a difference (round-off ~1e-13)

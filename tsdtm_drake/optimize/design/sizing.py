@@ -26,7 +26,7 @@ gradients with central differences.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -86,6 +86,9 @@ class AffineStructure:
     group_max_length: np.ndarray  # longest single member per group, m
     fixed_mass: float  # hinge nodes, collars
     groups: tuple[str, ...] = SIZED_GROUPS
+    # bodies welded to the world (no DoF, so not in M) of a sized group: name -> (group index, fixed part, per unit rho A,
+    # per unit rho I) of their spatial inertia, as the free bodies' blocks of M (for `resized_structure`)
+    welded_inertia: dict[str, tuple[int, np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     @property
     def boundary(self) -> str:
@@ -223,8 +226,9 @@ def affine_structure(st: Structure, groups: tuple[str, ...] = SIZED_GROUPS) -> A
         c = (6 * idx[:, None, None] + d[None, None, :]).repeat(6, axis=1)
         return sp.csr_matrix((val.ravel(), (r.ravel(), c.ravel())), shape=(n, n))
 
+    welded = {segs[i].name: (int(gidx[i]), rest[i], s_a[i], s_i[i]) for i in np.flatnonzero(sized & ~free_mask)}
     return AffineStructure(st, free, G, k0, B, assemble(blocks0), [assemble(b) for b in blocks_j], s_c, s_d, group_length, group_max, fixed,
-                           tuple(groups))
+                           tuple(groups), welded)
 
 
 # ---- constants of a sizing and their derivatives ---------------------------------------------
@@ -386,9 +390,10 @@ def geometry_sensitivity(e: Eigen, model: AffineStructure, plus: AffineStructure
 def resized_structure(model: AffineStructure, sizing: GroupSizing) -> Structure:
     """The Structure of `model` with per-group tube sections (for the SDF and the mode recording of an optimum).
 
-    Exactly the affine K and M of `sizing`: every coupling's six springs are k0 + B c, every free body's mass,
-    centre and inertia are read back from its spatial inertia block of M(c). A welded tube piece (no DoF) gets its
-    new tube mass and keeps its baseline centre and inertia; the visual radius is od / 2.
+    Exactly the affine K and M of `sizing`: every coupling's six springs are k0 + B c, every body's mass, centre and
+    inertia are read back from its spatial inertia block of M(c) (a body welded to the world, such as the cantilever's
+    base post, has no DoF and no block in M: its block is built the same way, `welded_inertia`); the visual radius is
+    od / 2.
     """
     from dataclasses import replace
 
@@ -398,23 +403,24 @@ def resized_structure(model: AffineStructure, sizing: GroupSizing) -> Structure:
     couplings = [replace(c, torque_stiffness=k[i, :3].copy(), force_stiffness=k[i, 3:].copy()) for i, c in enumerate(st.couplings)]
     m = model.mass(cm).tocsr()
     od = dict(zip(model.groups, sizing.od, strict=True))
-    rho_a0 = st.mat.density * st.sec.area
     segments = {}
     index = {n: i for i, n in enumerate(model.free)}
     for name, seg in st.segments.items():
         new = seg
+        blk = None
         if name in index:
             i0 = 6 * index[name]
             blk = m[i0:i0 + 6, i0:i0 + 6].toarray()
+        elif name in model.welded_inertia:  # welded to the world: its own block, built as M's
+            gi, rest, s_a, s_i = model.welded_inertia[name]
+            blk = rest + cm[2 * gi] * s_a + cm[2 * gi + 1] * s_i
+        if blk is not None:
             mass = float(blk[3, 3])
             s = blk[:3, 3:] / mass  # skew(com_W)
             com_w = np.array([s[2, 1], s[0, 2], s[1, 0]])
             i_com_w = blk[:3, :3] - mass * (float(com_w @ com_w) * np.eye(3) - np.outer(com_w, com_w))
             r = seg.pose.R
             new = replace(seg, mass=mass, com=r.T @ com_w, inertia=r.T @ i_com_w @ r)
-        elif seg.group in od:
-            gi = model.groups.index(seg.group)
-            new = replace(seg, mass=seg.mass + (cm[2 * gi] - rho_a0) * seg.length)
         if seg.group in od:
             new = replace(new, radius=float(od[seg.group]) / 2)
         segments[name] = new

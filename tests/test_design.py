@@ -245,11 +245,15 @@ def test_resized_structure_is_the_affine_model(tmp_path):
     assert np.allclose(f, e.frequencies_hz, rtol=1e-7)  # measured 3e-9
     assert st.total_mass == pytest.approx(am.total_mass(d.sizing(v).constants()[1][0::2]), rel=1e-12)
     assert st.total_mass < 0.9 * am.structure.total_mass  # thinner tubes than the 40 x 1.5 mm baseline
-    (sdf,) = write_optimum_model(tmp_path, d, v, record=False)
+    (sdf,) = write_optimum_model(tmp_path, d, v, segments=d.segments, record=False)
     plant = MultibodyPlant(0.0)
     Parser(plant).AddModels(file_contents=sdf.read_text(), file_type="sdf")
     plant.Finalize()
     assert plant.num_bodies() == len(st.segments) + 1  # + world
+    # by default the file is the verification model: the finer k of the pair its f1 is extrapolated from
+    kv = 2 * d.config.segments.verify
+    (sdf_v,) = write_optimum_model(tmp_path / "v", d, v, record=False)
+    assert sdf_v.read_text().count("<link ") == len(d.geometry(v[0], v[1], kv).model.structure.segments)
     assert "<radius>0.01</radius>" in sdf.read_text()  # main scissors: od 20 mm
 
 
@@ -278,9 +282,11 @@ def test_correction_meets_f_min_on_the_finer_model():
 
 
 def test_sizing_on_the_verification_model_is_lighter_than_the_corrected_coarse_optimum():
-    """Re-sized on the k = 6 model itself (the default route, segments.refine = verify), the optimum meets f_min there
-    with no correction, and, being the k = 6 optimum, is no heavier than the corrected k = 3 optimum, which is only a
-    feasible point of the k = 6 problem (measured: 0.05 % lighter on this stocky ring; 7.8 % for the N = 20 ring)."""
+    """Re-sized on the k = 6 model itself (the default route, segments.refine = verify), the first sizing meets
+    f_min (1 + margin) on k = 6 but not on the converged f1 (0.4963 Hz), so the sizing SQP is repeated with a raised
+    requirement until the converged f1 is in the band (measured: 3 steps, 0.50057 Hz); being a k = 6 optimum, it is no
+    heavier than the corrected k = 3 optimum, which is only a feasible point of that problem (measured: 0.09 % lighter
+    on this stocky ring)."""
     from tsdtm_drake.optimize.design.refine import correct_to_verified, solve_refined
     from tsdtm_drake.optimize.design.sqp import Problem, solve
 
@@ -289,7 +295,10 @@ def test_sizing_on_the_verification_model_is_lighter_than_the_corrected_coarse_o
     corrected = correct_to_verified(d, solve(d, problem), problem, 6)
     refined = solve_refined(d, problem, refine_segments=6, verify_segments=6)
     ver = refined.verified
-    assert ver["segments"] == 6 and ver["meets_f_min"] and ver["within_tolerance"] and len(ver["corrections"]) == 1
+    assert ver["segments"] == 6 and ver["meets_f_min"] and ver["within_tolerance"] and ver["converged"]
+    first = ver["corrections"][0]
+    assert first["frequencies_sqp_k_hz"][0] >= 0.5 > first["frequencies_verified_hz"][0]  # met on k = 6, not converged
+    assert 2 <= len(ver["corrections"]) <= d.config.defaults.max_corrections + 1
     assert ver["coarse"]["segments"] == 3
     # the history holds both stages, in order, one entry per model evaluation
     assert [h["segments"] for h in refined.history] == sorted(h["segments"] for h in refined.history)
@@ -311,7 +320,8 @@ def test_pareto_sweep_points_meet_f_min_on_the_fine_model_and_mass_grows():
     rows, curves = pareto_sweep([3], [0.3, 0.5], lambda n: d, route, geometry=(6.0, math.radians(50.0)))
     assert [r["meets_f_min_verified"] for r in rows] == [True, True]
     for r in rows:
-        assert r["f_min_hz"] <= r["f1_k6_hz"] <= r["f_min_hz"] * (1 + d.config.segments.verify_overshoot)
+        assert r["f_min_hz"] <= r["f1_converged_hz"] <= r["f_min_hz"] * (1 + d.config.segments.verify_overshoot)
+        assert r["f1_k6_hz"] > r["f1_converged_hz"]  # the k = 6 model overrates f1
     assert curves[3][0][1] < curves[3][1][1]
     d = _small_ring_design(3, fairing={"height_m": 1.0})
     rows, curves = pareto_sweep([3], [0.3], lambda n: d, route, geometry=(6.0, math.radians(50.0)))
@@ -512,3 +522,45 @@ def test_every_resized_body_has_the_inertia_of_its_own_tube_the_welded_post_incl
         assert a.mass == pytest.approx(b.mass, rel=1e-12), n
         assert np.allclose(a.com, b.com, rtol=0, atol=1e-12 * b.length), n
         assert np.abs(a.inertia - b.inertia).max() <= 1e-10 * scale, n  # the fixed part is a difference (round-off ~1e-13)
+
+
+def test_extrapolated_f1_is_closer_to_the_fine_model_than_the_verification_k():
+    """On a 3-unit ring, the verification's f1 (Richardson's extrapolation of k = 16 and 32, order 2) is closer to the
+    k = 128 model's than k = 16 is, by more than 4x (measured: 4.2e-5 against 5.7e-4 relative, 13.7x, baseline tubes; the
+    remaining gap is mostly the k = 128 model's extra segment-shear compliance, which grows with k: docs/design.md), and its
+    error estimate (measured 2.0e-5) is below design.json's converged_rtol. The one-k verification returned f16 itself."""
+    from tsdtm_drake.optimize.design.model import frequencies_on, verify
+
+    d = _small_ring_design()
+    v = d.baseline()
+    ver = verify(d, v, 16)
+    f16, f_ref = ver["frequencies_by_k_hz"]["16"][0], frequencies_on(d, v, 128)[0][0]
+    f_ext = ver["frequencies_hz"][0]
+    assert ver["extrapolated_from"] == [16, 32] and ver["converged"]
+    assert ver["relative_error_estimate"] <= d.config.segments.converged_rtol
+    assert abs(f_ext - f_ref) < 0.25 * abs(f16 - f_ref)
+    assert f16 > f_ext  # the rigid-element model converges from above here
+
+
+def test_verification_rejects_a_design_that_meets_f_min_only_on_the_verification_k():
+    """A design whose f1 meets f_min on the k = 16 model but not on the converged f1 (f_min set between the two) is
+    not verified: no correction allowed, the result is infeasible and names the converged model. The one-k
+    verification accepted it."""
+    import math
+
+    from tsdtm_drake.optimize.design.model import verify
+    from tsdtm_drake.optimize.design.refine import correct_to_verified
+    from tsdtm_drake.optimize.design.sqp import Problem, solve
+
+    d = _small_ring_design(3, **TALL_FAIRING)
+    sol = solve(d, Problem(f_min=0.5, fix_geometry=True))
+    ver = verify(d, sol.v, 16)
+    f16, f_conv = ver["frequencies_by_k_hz"]["16"][0], ver["frequencies_hz"][0]
+    assert f16 > f_conv * (1 + 1e-5) and ver["converged"]  # measured 7.9e-4 apart
+    f_min = math.sqrt(f16 * f_conv)
+    out = correct_to_verified(d, sol, Problem(f_min=f_min, fix_geometry=True), 16, max_corrections=0)
+    assert not out.verified["meets_f_min"] and out.infeasible and out.binding == "f1 >= f_min"
+    assert "k = 16, 32 extrapolated" in out.message
+    # two eigensolves of one model agree to ~4e-9 relative (the random start vector): 1e-7
+    assert out.as_dict()["frequency_hz"] == pytest.approx(f_conv, rel=1e-7)
+    assert out.as_dict()["frequency_k16_hz"] == pytest.approx(f16, rel=1e-7) and f16 >= f_min

@@ -102,8 +102,9 @@ def write_pareto(rows: list[dict], csv_path: str | Path, png_path: str | Path) -
         n, f = int(r["units"]), float(r["f_min_hz"])
         if str(r.get("meets_f_min_verified")) == "True":
             curves.setdefault(n, []).append((f, float(r["mass_kg"])))
-            achieved.setdefault(n, []).append((min(float(r[f"f1_k{k}_hz"]) for k in ks if r.get(f"f1_k{k}_hz") not in (None, "")),
-                                               float(r["mass_kg"])))
+            f_got = (float(r["f1_converged_hz"]) if r.get("f1_converged_hz") not in (None, "") else  # older rows: one k only
+                     min(float(r[f"f1_k{k}_hz"]) for k in ks if r.get(f"f1_k{k}_hz") not in (None, "")))
+            achieved.setdefault(n, []).append((f_got, float(r["mass_kg"])))
         elif m := re.search(r"best f1 reached ([0-9.eE+-]+) Hz", str(r.get("infeasible", ""))):
             limits[n] = max(limits.get(n, 0.0), float(m.group(1)))
         elif m := re.search(r"infeasible at any sizing: (.*?) \(", str(r.get("infeasible", ""))):
@@ -111,7 +112,9 @@ def write_pareto(rows: list[dict], csv_path: str | Path, png_path: str | Path) -
     geo = sorted({(float(r["aperture_m"]), float(r["deployed_angle_deg"])) for r in rows if r.get("aperture_m") not in (None, "")})
     fixed = all("fix" in str(r.get("geometry", "fixed")) for r in rows)
     title = ("; ".join(f"D = {a:g} m, angle {b:g} deg fixed" for a, b in geo) if fixed and geo else "geometry free per point")
-    title += f", each point verified on k = {', '.join(ks)}" if ks else ""
+    conv = any(r.get("f1_converged_hz") not in (None, "") for r in rows)
+    title += (f", each point verified on f1 converged from k = {', '.join(ks)} up" if conv else f", each point verified on k = {', '.join(ks)}"
+              ) if ks else ""
     return [write_csv(csv_path, [{k: r.get(k) for k in keys} for r in rows]),
             pareto_figure(curves, Path(png_path), limits, title, achieved, [notes[n] for n in sorted(notes)])]
 
@@ -136,12 +139,15 @@ def write_design_outputs(out_dir: str | Path, result: dict, rows: list[dict], hi
 
 def write_optimum_model(out_dir: str | Path, design, v, segments: int | None = None, modes: int = 3, record: bool = True) -> list[Path]:
     """The optimum v of `design` (optimize/design/model.RingDesign) as SDF (per-group tube sections, k elements per tube) and a
-    Meshcat HTML of its lowest modes (mode 1 first), both from `optimize.design.sizing.resized_structure`."""
+    Meshcat HTML of its lowest modes (mode 1 first), both from `optimize.design.sizing.resized_structure`. None: the
+    verification model, the finer k of the pair its f1 is extrapolated from (2 x design.json segments.verify; the SQP's
+    k when verify = 0)."""
     from tsdtm_drake.optimize.design.sizing import resized_structure
     from tsdtm_drake.structure.sdf import structure_sdf
 
     out = ensure_dir(out_dir)
-    k = design.segments if segments is None else segments
+    kv = design.config.segments.verify
+    k = (2 * kv if kv else design.segments) if segments is None else segments
     st = resized_structure(design.geometry(v[0], v[1], None if k == design.segments else k).model, design.sizing(v))
     files = [write_text(out / "design_optimum.sdf", structure_sdf(st), "output")]
     if record:

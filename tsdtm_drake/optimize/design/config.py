@@ -74,9 +74,12 @@ class Buckling:
 class Segments:
     optimise: int  # elements per tube during the SQP
     refine: int  # of the re-sizing SQP (0: none)
-    verify: int  # of the verification model (0: none)
+    verify: int  # of the verification model (0: none): f1 extrapolated from it and 2 verify, checked against 4 verify
     verify_margin: float
     verify_overshoot: float
+    richardson_order: int  # the rigid-finite-element discretisation's order in 1 / k
+    converged_rtol: float  # the verified f1's relative error estimate must be below this
+    verify_max: int  # the finest k the verification may refine to
 
 
 @dataclass(frozen=True)

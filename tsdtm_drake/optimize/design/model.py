@@ -390,10 +390,62 @@ def smallest_fitting_units(design: RingDesign, aperture: float, angle: float) ->
     return None
 
 
-def verify(design: RingDesign, v: np.ndarray, segments: int) -> dict:
-    """f1.. and mass of design v on a rebuilt model with `segments` elements per tube."""
-    t0 = time.perf_counter()
+def frequencies_on(design: RingDesign, v: np.ndarray, segments: int) -> tuple[np.ndarray, int, float]:
+    """(f1.. in Hz, DoF, mass in kg) of design v on a rebuilt model with `segments` elements per tube."""
     geo = design.geometry(v[0], v[1], segments)
-    e = eigen(geo.model, design.sizing(v), design.n_modes)
-    return {"segments": segments, "frequencies_hz": e.frequencies_hz.tolist(), "n_dof": geo.model.n_dof,
-            "mass_kg": geo.model.total_mass(design.sizing(v).constants()[1][0::2]), "time_s": time.perf_counter() - t0}
+    sz = design.sizing(v)
+    e = eigen(geo.model, sz, design.n_modes)
+    return e.frequencies_hz, geo.model.n_dof, geo.model.total_mass(sz.constants()[1][0::2])
+
+
+def richardson(f_k: np.ndarray, f_2k: np.ndarray, order: float) -> np.ndarray:
+    """Richardson's extrapolation to k -> inf of values at k and 2 k elements per tube, error ~ (1 / k)^order."""
+    return f_2k + (f_2k - f_k) / (2.0**order - 1.0)
+
+
+def observed_order(f_k: np.ndarray, f_2k: np.ndarray, f_4k: np.ndarray) -> np.ndarray:
+    """log2 of the ratio of successive differences per mode (nan where they are not of one sign)."""
+    d1, d2 = np.asarray(f_k) - np.asarray(f_2k), np.asarray(f_2k) - np.asarray(f_4k)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(d1 * d2 > 0, np.log2(np.abs(d1) / np.maximum(np.abs(d2), 1e-300)), np.nan)
+
+
+def verify(design: RingDesign, v: np.ndarray, segments: int) -> dict:
+    """f1.. of design v converged in the elements per tube: the acceptance value of the verification.
+
+    Solved at k = segments, 2 k and 4 k; `frequencies_hz` is Richardson's extrapolation of k and 2 k with the
+    discretisation's known order (design.json segments.richardson_order), `error_estimate_hz` its distance to the
+    extrapolation of 2 k and 4 k. When the lowest mode's relative estimate exceeds segments.converged_rtol the ladder
+    moves up one k (8 k, ...: extrapolated from 2 k and 4 k) while k <= segments.verify_max; `converged` says whether it
+    ended below. `model_segments` is the finer k of the pair extrapolated (the model design_optimum.sdf is written on);
+    `frequencies_by_k_hz` holds every k solved, `observed_order` the order the three k of the last step show."""
+    t0 = time.perf_counter()
+    sg = design.config.segments
+    p, tol = sg.richardson_order, sg.converged_rtol
+    ks = [segments, 2 * segments, 4 * segments]
+    f, dof = {}, {}
+    for k in ks:
+        f[k], dof[k], mass = frequencies_on(design, v, k)
+    while True:
+        a, b, c = ks[-3:]
+        ext, nxt = richardson(f[a], f[b], p), richardson(f[b], f[c], p)
+        err = np.abs(nxt - ext)
+        i = int(np.argmin(ext))
+        rel = float(err[i] / ext[i])
+        if rel <= tol or 2 * c > sg.verify_max:
+            break
+        ks.append(2 * c)
+        f[2 * c], dof[2 * c], mass = frequencies_on(design, v, 2 * c)
+    return {"segments": segments, "extrapolated_from": [a, b], "model_segments": b, "error_check_segments": c,
+            "frequencies_hz": ext.tolist(), "frequencies_by_k_hz": {str(k): f[k].tolist() for k in ks},
+            "error_estimate_hz": err.tolist(), "relative_error_estimate": rel, "converged": rel <= tol, "converged_rtol": tol,
+            "richardson_order": p, "observed_order": observed_order(f[a], f[b], f[c]).tolist(), "n_dof": dof[b], "mass_kg": mass,
+            "time_s": time.perf_counter() - t0}
+
+
+def verification_label(ver: dict) -> str:
+    """Where a verified f1 comes from: 'k = a, b extrapolated', or 'k = K' for a one-k verification (a stand-in's)."""
+    if "extrapolated_from" in ver:
+        a, b = ver["extrapolated_from"]
+        return f"k = {a}, {b} extrapolated"
+    return f"k = {ver.get('segments')}"

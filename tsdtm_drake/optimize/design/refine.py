@@ -1,8 +1,11 @@
-"""Verification and refinement: an SQP optimum on the coarse model made to meet f_min on the converged (fine) model.
+"""Verification and refinement: an SQP optimum on the coarse model made to meet f_min on the converged model.
 
-Min-mass is solved on a coarse model (k elements per tube) with the geometry free, then the members are re-sized on
-the fine model itself (`solve_refined`, the default route); `correct_to_verified` instead repeats the coarse SQP with
-a raised requirement q until its optimum meets f_min on the fine model (max-aperture, and min-mass with refine = 0).
+The verification (model.verify) is f1 converged in the elements per tube: Richardson's extrapolation of k = verify and
+2 verify with the discretisation's known order, its error estimated from 4 verify. Min-mass is solved on a coarse
+model (k elements per tube) with the geometry free, then the members are re-sized on the k = verify model
+(`solve_refined`, the default route), and that sizing SQP is repeated with a raised requirement q until the
+converged f1 meets f_min (`correct_to_verified`: the fixed point q -> q f_target / f_converged(q), then a secant and
+Brent's method); for max-aperture, and min-mass with refine = 0, the raised-q SQP is the coarse one.
 q is the root of a function that costs an SQP per value; `brent_step` gives the next q of Brent's method
 (scipy.optimize.brentq) once the root is bracketed. See docs/design.md, *Elements per tube*.
 """
@@ -15,7 +18,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import brentq
 
-from tsdtm_drake.optimize.design.model import RingDesign, constraint_names, constraint_values, verify
+from tsdtm_drake.optimize.design.model import RingDesign, constraint_names, constraint_values, verification_label, verify
 from tsdtm_drake.optimize.design.sqp import FEASIBLE_TOL, Problem, Solution, mark_infeasible, outcome, solve
 
 F_RTOL = 1e-9  # f1 >= f_min (1 - F_RTOL) meets f_min: the eigensolver's relative accuracy
@@ -89,7 +92,7 @@ def correct_to_verified(design: RingDesign, sol: Solution, problem: Problem, ver
     while True:
         ver, within = c.check(sol, q)
         if within:
-            stop = f"f1 on k = {verify_segments} within [f_min, f_min (1 + {band.over:g})]"
+            stop = f"f1 on {verification_label(ver)} within [f_min, f_min (1 + {band.over:g})]"
             break
         if c.n_corr >= c.max_corrections:
             stop = f"{c.max_corrections} corrections"
@@ -101,7 +104,8 @@ def correct_to_verified(design: RingDesign, sol: Solution, problem: Problem, ver
         new, q = c.raised(sol, log_q)
         if new is None:
             if c.steps[-1].get("within_tolerance"):
-                stop = f"the least-infeasible point for the raised requirement {q:.5g} Hz has f1 on k = {verify_segments} within the band"
+                stop = (f"the least-infeasible point for the raised requirement {q:.5g} Hz has f1 on {verification_label(ver)} within "
+                        "the band")
             else:
                 stop = (f"the SQP for the raised requirement {q:.5g} Hz is infeasible" if c.failed is not None else
                         f"{c.max_corrections} corrections")
@@ -140,7 +144,8 @@ class _Correction:
         """Verify the SQP optimum for requirement q on the fine model and record the step: (verification, accepted)."""
         ver = verify(self.design, sol.v, self.k)
         f_fine = float(min(ver["frequencies_hz"]))
-        ok, within = self.band.meets(f_fine), self.band.within(f_fine)
+        converged = bool(ver.get("converged", True))  # an f1 not converged to segments.converged_rtol verifies nothing
+        ok, within = self.band.meets(f_fine) and converged, self.band.within(f_fine) and converged
         self.steps.append({"step": len(self.steps), "requirement_sqp_hz": q, "mass_kg": sol.responses.mass,
                            "frequencies_sqp_k_hz": sol.responses.freq.tolist(), "frequencies_verified_hz": list(ver["frequencies_hz"]),
                            "evaluations": sol.evaluations, "iterations": sol.iterations, "solve_time_s": sol.solve_time_s,
@@ -197,7 +202,7 @@ class _Correction:
             f_li = list(ver_li["frequencies_hz"])
             # the least-infeasible point is a candidate design when the fine model's f1 meets f_min and it misses
             # nothing else (only the coarse model's raised frequency requirement)
-            li_ok = band.meets(min(f_li)) and li.other_violation <= FEASIBLE_TOL
+            li_ok = band.meets(min(f_li)) and li.other_violation <= FEASIBLE_TOL and bool(ver_li.get("converged", True))
             li_within = li_ok and band.within(min(f_li))
             self.steps.append({"step": len(self.steps), "requirement_sqp_hz": q, "infeasible": li.message, "frequencies_verified_hz": f_li,
                                "meets_f_min": li_ok, "within_tolerance": li_within,
@@ -238,8 +243,10 @@ class _Correction:
                         "corrections": self.steps, "stop": stop}
         out.solve_time_s, out.evaluations, out.iterations = self.total_s, self.total_ev, self.total_it
         if not out.infeasible and not ok:
-            mark_infeasible(out, "f1 >= f_min", f"'f1 >= f_min' is not met on the k = {self.k} model: f1 {f_fine:.4g} Hz there at the "
-                                                f"last correction (required {f_req:g} Hz; {len(self.steps) - 1} corrections, stop: {stop})",
+            why = ("" if ver.get("converged", True) else
+                   f", not converged to {ver['converged_rtol']:g} (estimate {ver['relative_error_estimate']:.2g})")
+            mark_infeasible(out, "f1 >= f_min", f"'f1 >= f_min' is not met on {verification_label(ver)}: f1 {f_fine:.4g} Hz there{why} at "
+                                                f"the last correction (required {f_req:g} Hz; {len(self.steps) - 1} corrections, stop: {stop})",
                             "sqp-optimum")
         return out
 
@@ -251,15 +258,16 @@ def infeasible_on_fine(design: RingDesign, li: Solution, verify_segments: int, f
     that f1 meets f_min the binding requirement is the other constraint that fails there."""
     if li.binding and not li.binding.startswith("f"):  # a fairing, buckling or budget requirement: as the coarse SQP found it
         return li
-    f16 = max(f_fine_best, float(min(verify(design, li.v, verify_segments)["frequencies_hz"])))
+    ver = verify(design, li.v, verify_segments)
+    f16, on = max(f_fine_best, float(min(ver["frequencies_hz"]))), verification_label(ver)
     q = f_req if q is None else q
     raised = f"the raised requirement {q:.4g} Hz" if q > f_req * (1 + F_RTOL) else "the requirement"
     if f16 >= f_req * (1 - F_RTOL):  # the frequency is reached, but only where another constraint fails: name that one
         return mark_infeasible(li, li.other_worst, f"'{li.other_worst}' fails (margin {-li.other_violation:+.3g}) at every design found "
-                                                   f"that meets f_min = {f_req:g} Hz on the k = {verify_segments} model (best f1 reached "
+                                                   f"that meets f_min = {f_req:g} Hz on {on} (best f1 reached "
                                                    f"{f16:.4g} Hz there; {raised} is infeasible on k = {design.segments})")
-    return mark_infeasible(li, "f1 >= f_min", f"'f1 >= f_min' cannot be met on the k = {verify_segments} model within the bounds (best f1 "
-                                              f"reached {f16:.4g} Hz on k = {verify_segments} (required {f_req:g} Hz); {raised} is "
+    return mark_infeasible(li, "f1 >= f_min", f"'f1 >= f_min' cannot be met on {on} within the bounds (best f1 "
+                                              f"reached {f16:.4g} Hz on {on} (required {f_req:g} Hz); {raised} is "
                                               f"infeasible on k = {design.segments}, {float(li.responses.freq[0]):.4g} Hz there at SNOPT's "
                                               f"least-infeasible point)")
 
@@ -267,16 +275,18 @@ def infeasible_on_fine(design: RingDesign, li: Solution, verify_segments: int, f
 def solve_refined(design: RingDesign, problem: Problem | None = None, refine_segments: int | None = None, verify_segments: int | None = None,
                   max_corrections: int | None = None, v0: np.ndarray | None = None) -> Solution:
     """SQP at the design's (small) k, optionally re-sized at `refine_segments` (min-mass only: the geometry fixed at the
-    coarse optimum, the members sized on the finer model), then checked, and corrected if needed, until it meets f_min at
-    `verify_segments` (`correct_to_verified`). Refined on the verification model itself (the default, design.json
-    segments.refine = verify), the sizing SQP aims f_min (1 + verify_margin), so the check accepts it as it is (no
-    correction; SNOPT's ~1e-4 stall at a coalesced pair stays above f_min). The coarse stage is kept in
-    `verified["coarse"]` when refined. None of refine / verify: no such stage."""
+    coarse optimum, the members sized on the finer model), then checked on the converged f1 of the `verify_segments`
+    ladder (model.verify), and corrected until it meets f_min there (`correct_to_verified`: the sizing SQP repeated
+    with a raised requirement). The first sizing SQP aims f_min (1 + verify_margin); the k = verify model's f1 is
+    above the converged one (0.4 % for the default N = 20 optimum), so the first correction raises the requirement by
+    the measured ratio f_target / f_converged, and the next steps (secant, Brent) reach the band
+    [f_min, f_min (1 + verify_overshoot)]. The coarse stage is kept in `verified["coarse"]` when refined. None of
+    refine / verify: no such stage."""
     problem = Problem() if problem is None else problem
     f_req = problem.f_required(design)
     coarse = solve(design, problem, v0=v0)
     if coarse.infeasible:
-        if verify_segments and verify_segments != design.segments and coarse.binding.startswith("f"):
+        if verify_segments and coarse.binding.startswith("f"):
             return infeasible_on_fine(design, coarse, verify_segments, f_req)
         return coarse
     sol, model = coarse, design
@@ -301,7 +311,7 @@ def solve_refined(design: RingDesign, problem: Problem | None = None, refine_seg
         sol.max_violation, sol.worst = float(max(0.0, -g.min())), constraint_names(model)[int(np.argmin(g))]
         sol.feasible = sol.max_violation <= FEASIBLE_TOL
         sol.status = outcome(sol)
-    if verify_segments and (verify_segments != model.segments or refine):
+    if verify_segments:
         sol = correct_to_verified(model, sol, replace(problem, f_min=f_req) if refine else problem, verify_segments, max_corrections)
     if sol is not coarse:
         sol.verified["coarse"] = {"segments": design.segments, "mass_kg": coarse.responses.mass, "frequencies_hz": coarse.responses.freq.tolist(),

@@ -36,6 +36,7 @@ from tsdtm_drake.optimize.design.model import (
     constraint_values,
     fairing_misfit,
     smallest_fitting_units,
+    verification_label,
 )
 from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS
 from tsdtm_drake.optimize.snopt import solve_counted
@@ -132,8 +133,9 @@ class Solution:
             return f"no design meets the requirements: {self.message}"
         ver = self.verified or {}
         if ver and not ver.get("meets_f_min", True):
-            return (f"f1 on the k = {ver['segments']} model is {ver['frequencies_hz'][0]:.5g} Hz, short of f_min: the design does not meet "
-                    f"the requirement there")
+            conv = "" if ver.get("converged", True) else " and not converged"
+            return (f"f1 on {verification_label(ver)} is {min(ver['frequencies_hz']):.5g} Hz{conv}, short of f_min: the design does not "
+                    f"meet the requirement there")
         miss = ""
         if not self.feasible:  # below INFEASIBLE_TOL: re-evaluated at v (forces re-linearised, f_min itself) a little short
             why = (f"within the member forces' linearisation accuracy FORCE_TOL = {FORCE_TOL:g}" if "buckling" in self.worst
@@ -147,11 +149,29 @@ class Solution:
         return (f"SNOPT stopped with '{self.solver_status}' (info {self.info}): the point {meets} but is not proven a local minimum; "
                 f"the {what}{miss}")
 
+    def frequency_keys(self) -> dict:
+        """`frequency_hz` / `frequencies_hz`: the verified (converged) f1.. when there is a verification, else the SQP model's; beside it f1 on
+        the verification's base k (`frequency_k16_hz` by default), the estimate of the converged value's error, and
+        `frequency_sqp_hz` (the model the members were sized on)."""
+        r, ver = self.responses, self.verified or {}
+        f_sqp = float(r.freq[0])
+        if not ver.get("frequencies_hz"):
+            return {"frequency_hz": f_sqp, "frequencies_hz": r.freq.tolist(), "frequency_sqp_hz": f_sqp}
+        i = int(np.argmin(ver["frequencies_hz"]))
+        out = {"frequency_hz": float(ver["frequencies_hz"][i]), "frequencies_hz": list(ver["frequencies_hz"])}
+        if "frequencies_by_k_hz" in ver:
+            k = ver["segments"]
+            out[f"frequency_k{k}_hz"] = float(min(ver["frequencies_by_k_hz"][str(k)]))
+            out["frequency_error_estimate_hz"] = float(ver["error_estimate_hz"][i])
+            out["frequency_converged"] = bool(ver["converged"])
+        out["frequency_sqp_hz"] = f_sqp
+        return out
+
     def as_dict(self) -> dict:
         r = self.responses
         return {"problem": self.problem, "status": self.status, "status_note": self.status_note(),
                 **({"binding_requirement": self.binding, "message": self.message, "point": self.point} if self.infeasible else {}),
-                "design": self.design(), "frequency_hz": float(r.freq[0]), "frequencies_hz": r.freq.tolist(),
+                "design": self.design(), **self.frequency_keys(), "frequencies_sqp_hz": r.freq.tolist(),
                 "mass_kg": r.mass, "stowed_diameter_m": float(r.envelope[0]), "stowed_height_m": float(r.envelope[1]),
                 "deployed_height_m": float(r.envelope[2]), "euler_margin": dict(zip(SIZED_GROUPS, r.euler_margin.tolist(), strict=True)),
                 "shell_margin": dict(zip(SIZED_GROUPS, r.shell_margin.tolist(), strict=True)), "active_constraints": self.active,
@@ -159,7 +179,7 @@ class Solution:
                 "evaluations": self.evaluations, "sqp_solves": self.sqp_solves, "load_errors": self.load_errors,
                 "loads_converged": self.loads_converged, "solve_time_s": self.solve_time_s, "feasible": self.feasible,
                 "max_violation": self.max_violation, "verified": self.verified,
-                "verified_frequency_hz": self.verified["frequencies_hz"][0] if self.verified.get("frequencies_hz") else None,
+                "verified_frequency_hz": min(self.verified["frequencies_hz"]) if self.verified.get("frequencies_hz") else None,
                 "verified_segments": self.verified.get("segments") if self.verified else None,
                 "meets_f_min_verified": self.verified.get("meets_f_min") if self.verified else None}
 

@@ -32,6 +32,6 @@ for case in args.cases:
     v0[0], v0[1] = args.aperture, math.radians(args.angle)
     s = solve_refined(d, Problem(f_min=args.f_min, fix_geometry=True), 16, 16, v0=v0)
     tubes = ", ".join(f"{1e3 * s.v[2 + 2 * i]:.1f} x {1e3 * s.v[3 + 2 * i]:.2f}" for i in range(len(SIZED_GROUPS)))
-    print(f"tension {tension:g} N, shock {shock:g} N: {s.responses.mass:.2f} kg, f1 {s.verified['frequencies_hz'][0]:.5f} Hz on k = 16, "
+    print(f"tension {tension:g} N, shock {shock:g} N: {s.responses.mass:.2f} kg, f1 {min(s.verified['frequencies_hz']):.5f} Hz converged, "
           f"max_violation {s.max_violation:.1e}; Euler margins {dict(zip(SIZED_GROUPS, s.responses.euler_margin.round(3).tolist(), strict=True))}; "
           f"tubes {tubes} mm; active: {', '.join(s.active)}", flush=True)

@@ -53,7 +53,8 @@ for name in candidate_materials(args.materials, DEFAULT.split(",")[0]):
         coarse = ver.get("coarse", {"segments": args.segments, "frequencies_hz": sol.responses.freq.tolist()})
         row.update({"mass_kg": round(sol.responses.mass, 2), f"f1_k{coarse['segments']}_hz_coarse_stage": round(coarse["frequencies_hz"][0], 5),
                     "sized_on_k": ver["sqp_segments"],
-                    f"f1_k{args.verify_segments}_hz": round(ver["frequencies_hz"][0], 5), "meets_f_min_verified": ver["meets_f_min"],
+                    f"f1_k{args.verify_segments}_hz": round(min(ver["frequencies_by_k_hz"][str(ver["segments"])]), 5),
+                    "f1_converged_hz": round(min(ver["frequencies_hz"]), 5), "meets_f_min_verified": ver["meets_f_min"],
                     "corrections": len(ver["corrections"]) - 1, "solver_status": sol.solver_status, "evaluations": sol.evaluations,
                     "time_s": round(sol.solve_time_s, 1), "active_constraints": "; ".join(sol.active)})
         row.update({f"{g}_od_x_wall_mm": f"{1e3 * sol.v[2 + 2 * i]:.1f} x {1e3 * sol.v[3 + 2 * i]:.2f}" for i, g in enumerate(SIZED_GROUPS)})

@@ -48,7 +48,8 @@ for r in rows:
 
 def verified_text(s) -> str:
     v = s.verified
-    return (f"verified f1 {v['frequencies_hz'][0]:.5f} Hz at k = {v['segments']} ({'meets' if v['meets_f_min'] else 'MISSES'} f_min after "
+    return (f"verified f1 {min(v['frequencies_hz']):.5f} Hz converged from k = {v['segments']} "
+            f"({'meets' if v['meets_f_min'] else 'MISSES'} f_min after "
             f"{len(v['corrections']) - 1} correction(s))") if v else "not verified"
 
 

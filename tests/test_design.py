@@ -284,7 +284,7 @@ def test_correction_meets_f_min_on_the_finer_model():
 def test_sizing_on_the_verification_model_is_lighter_than_the_corrected_coarse_optimum():
     """Re-sized on the k = 6 model itself (the default route, segments.refine = verify), the first sizing meets
     f_min (1 + margin) on k = 6 but not on the converged f1 (0.4963 Hz), so the sizing SQP is repeated with a raised
-    requirement until the converged f1 is in the band (measured: 3 steps, 0.50057 Hz); being a k = 6 optimum, it is no
+    requirement until the converged f1 is in the band (measured: 2 steps, 0.50050 Hz); being a k = 6 optimum, it is no
     heavier than the corrected k = 3 optimum, which is only a feasible point of that problem (measured: 0.09 % lighter
     on this stocky ring)."""
     from tsdtm_drake.optimize.design.refine import correct_to_verified, solve_refined

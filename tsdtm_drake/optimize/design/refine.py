@@ -64,7 +64,7 @@ class _Band:
 
 
 def correct_to_verified(design: RingDesign, sol: Solution, problem: Problem, verify_segments: int,
-                        max_corrections: int | None = None) -> Solution:
+                        max_corrections: int | None = None, requirement: float | None = None) -> Solution:
     """Make the optimum `sol` of `problem` meet f_min on the model with `verify_segments` elements per tube, without overshoot.
 
     The discretisation error is design-dependent (k = 4 is within 0.3 % of k = 16 for the baseline tubes, ~10 % off
@@ -82,13 +82,14 @@ def correct_to_verified(design: RingDesign, sol: Solution, problem: Problem, ver
     below LOG_Q_TOL. The result is the accepted step, else the lightest step that meets f_min on the fine model
     (`verified["within_tolerance"]` False); when no step meets f_min and a raised q was infeasible, an infeasible
     Solution naming the best f1 reached on the fine model; else the last step (`verified["meets_f_min"]` False). Every
-    step is in `verified["corrections"]`, the reason it stopped in `verified["stop"]`.
+    step is in `verified["corrections"]`, the reason it stopped in `verified["stop"]`. `requirement`: the one `sol` was
+    solved for (None: f_min), the first step's q.
     """
     cfg = design.config
     band = _Band(problem.f_required(design), cfg.segments.verify_margin, cfg.segments.verify_overshoot)
     c = _Correction(design, replace(problem, fix_geometry=problem.kind == "min-mass"), band, verify_segments,
                     cfg.defaults.max_corrections if max_corrections is None else max_corrections, sol)
-    q = band.f_req
+    q = band.f_req if requirement is None else requirement  # the requirement `sol` was solved for
     while True:
         ver, within = c.check(sol, q)
         if within:
@@ -289,13 +290,14 @@ def solve_refined(design: RingDesign, problem: Problem | None = None, refine_seg
         if verify_segments and coarse.binding.startswith("f"):
             return infeasible_on_fine(design, coarse, verify_segments, f_req)
         return coarse
-    sol, model = coarse, design
+    sol, model, q0 = coarse, design, None
     refine = bool(refine_segments) and refine_segments != design.segments and problem.kind == "min-mass"
     if refine:
         model = RingDesign(design.units, refine_segments, design.boundary, design.mat.name, design.config, design.spec)
         aim = replace(problem, fix_geometry=True)
         if verify_segments == refine_segments:
             aim = replace(aim, f_min=f_req * (1 + design.config.segments.verify_margin))
+            q0 = aim.f_min
         sol = solve(model, aim, v0=coarse.v)
         if sol.infeasible:
             if sol.binding.startswith("f"):
@@ -312,7 +314,7 @@ def solve_refined(design: RingDesign, problem: Problem | None = None, refine_seg
         sol.feasible = sol.max_violation <= FEASIBLE_TOL
         sol.status = outcome(sol)
     if verify_segments:
-        sol = correct_to_verified(model, sol, replace(problem, f_min=f_req) if refine else problem, verify_segments, max_corrections)
+        sol = correct_to_verified(model, sol, replace(problem, f_min=f_req) if refine else problem, verify_segments, max_corrections, q0)
     if sol is not coarse:
         sol.verified["coarse"] = {"segments": design.segments, "mass_kg": coarse.responses.mass, "frequencies_hz": coarse.responses.freq.tolist(),
                                   "evaluations": coarse.evaluations, "solve_time_s": coarse.solve_time_s, "status": coarse.solver_status,

@@ -802,8 +802,9 @@ def cmd_optimize_design(args) -> None:
     elif args.problem == "pareto":
         for p in result["points"]:
             k = p.get("verified_segments")
-            print(f"N = {p['units']}, f_min {p['f_min_hz']:g} Hz: " + (f"{p['mass_kg']:.2f} kg, f1 {p['verified_frequency_hz']:.5f} Hz on k = {k}"
-                                                                       if "mass_kg" in p else p.get("infeasible", "")))
+            got = (f"{p['mass_kg']:.2f} kg, converged f1 {p['verified_frequency_hz']:.5f} Hz (from k = {k})" if "mass_kg" in p
+                   else p.get("infeasible", ""))
+            print(f"N = {p['units']}, f_min {p['f_min_hz']:g} Hz: " + got)
     else:
         from tsdtm_drake.outputs.io import json_text
 

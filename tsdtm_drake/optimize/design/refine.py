@@ -65,7 +65,7 @@ class _Band:
 
 def correct_to_verified(design: RingDesign, sol: Solution, problem: Problem, verify_segments: int,
                         max_corrections: int | None = None, requirement: float | None = None) -> Solution:
-    """Make the optimum `sol` of `problem` meet f_min on the model with `verify_segments` elements per tube, without overshoot.
+    """Make the optimum `sol` of `problem` meet f_min on the converged f1 from `verify_segments` up (model.verify), without overshoot.
 
     The discretisation error is design-dependent (k = 4 is within 0.3 % of k = 16 for the baseline tubes, ~10 % off
     for slender optimised ones). The SQP stays on the coarse model with a requirement q on its constrained modes; q is

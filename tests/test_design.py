@@ -529,16 +529,16 @@ def test_extrapolated_f1_is_closer_to_the_fine_model_than_the_verification_k():
     k = 128 model's than k = 16 is, by more than 4x (measured: 4.2e-5 against 5.7e-4 relative, 13.7x, baseline tubes; the
     remaining gap is mostly the k = 128 model's extra segment-shear compliance, which grows with k: docs/design.md), and its
     error estimate (measured 2.0e-5) is below design.json's converged_rtol. The one-k verification returned f16 itself."""
-    from tsdtm_drake.optimize.design.model import frequencies_on, verify
+    from tsdtm_drake.optimize.design.model import verify
 
     d = _small_ring_design()
     v = d.baseline()
+    f16, f_ref = (float(eigen(d.geometry(v[0], v[1], k).model, d.sizing(v), 1).frequencies_hz[0]) for k in (16, 128))
     ver = verify(d, v, 16)
-    f16, f_ref = ver["frequencies_by_k_hz"]["16"][0], frequencies_on(d, v, 128)[0][0]
     f_ext = ver["frequencies_hz"][0]
+    assert abs(f_ext - f_ref) < 0.25 * abs(f16 - f_ref)
     assert ver["extrapolated_from"] == [16, 32] and ver["converged"]
     assert ver["relative_error_estimate"] <= d.config.segments.converged_rtol
-    assert abs(f_ext - f_ref) < 0.25 * abs(f16 - f_ref)
     assert f16 > f_ext  # the rigid-element model converges from above here
 
 
@@ -548,15 +548,14 @@ def test_verification_rejects_a_design_that_meets_f_min_only_on_the_verification
     verification accepted it."""
     import math
 
-    from tsdtm_drake.optimize.design.model import verify
     from tsdtm_drake.optimize.design.refine import correct_to_verified
     from tsdtm_drake.optimize.design.sqp import Problem, solve
 
     d = _small_ring_design(3, **TALL_FAIRING)
     sol = solve(d, Problem(f_min=0.5, fix_geometry=True))
-    ver = verify(d, sol.v, 16)
-    f16, f_conv = ver["frequencies_by_k_hz"]["16"][0], ver["frequencies_hz"][0]
-    assert f16 > f_conv * (1 + 1e-5) and ver["converged"]  # measured 7.9e-4 apart
+    f16, f32 = (float(eigen(d.geometry(sol.v[0], sol.v[1], k).model, d.sizing(sol.v), 1).frequencies_hz[0]) for k in (16, 32))
+    f_conv = f32 + (f32 - f16) / 3  # Richardson, order 2
+    assert f16 > f_conv * (1 + 1e-5)  # measured 7.9e-4 apart
     f_min = math.sqrt(f16 * f_conv)
     out = correct_to_verified(d, sol, Problem(f_min=f_min, fix_geometry=True), 16, max_corrections=0)
     assert not out.verified["meets_f_min"] and out.infeasible and out.binding == "f1 >= f_min"

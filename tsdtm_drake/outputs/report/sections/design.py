@@ -19,7 +19,7 @@ def section_design(out: Path, opts: ReportOptions) -> Section:
     """Design optimisation of opts.spec (units, aperture, deployed angle, material): the paper's designs beside ours."""
     import math
 
-    from tsdtm_drake.optimize.design.model import design_for_spec, fairing_misfit
+    from tsdtm_drake.optimize.design.model import design_for_spec, fairing_misfit, verification_label
     from tsdtm_drake.optimize.design.paper import paper_designs, solution_row
     from tsdtm_drake.optimize.design.refine import solve_refined
     from tsdtm_drake.optimize.design.sqp import Problem
@@ -55,8 +55,8 @@ def section_design(out: Path, opts: ReportOptions) -> Section:
         f1v, co = ver["frequencies_hz"][0], ver.get("coarse", {})
         coarse = (f"; the k = {co['segments']} stage, its start, {co['mass_kg']:.1f} kg" if co else "")
         summary = (f"Minimum mass with f1..f{cfg.requirements.modes_constrained} >= {f_min:g} Hz, members sized at {where} on the "
-                   f"k = {ver['sqp_segments']} model: {sol.responses.mass:.1f} kg, f1 {f1v:.4f} Hz "
-                   f"({'meets' if ver['meets_f_min'] else 'MISSES'} f_min{coarse}). SNOPT: {sol.solver_status}, {sol.iterations} major "
+                   f"k = {ver['sqp_segments']} model: {sol.responses.mass:.1f} kg, converged f1 {f1v:.4f} Hz ({verification_label(ver)}; "
+                   f"{'meets' if ver['meets_f_min'] else 'MISSES'} f_min{coarse}). SNOPT: {sol.solver_status}, {sol.iterations} major "
                    f"iterations, {sol.evaluations} evaluations, {sol.solve_time_s:.0f} s. Active: {', '.join(sol.active)}.")
         files = write_optimum_model(d, design, sol.v, record=False)
     title = f"SQP convergence: min-mass sizing, {where}"

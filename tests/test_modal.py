@@ -14,7 +14,17 @@ from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.outputs.modal import modes_markdown
 from tsdtm_drake.structure.elements import JointStiffness, build_structure, cantilever_tube, rotated
-from tsdtm_drake.structure.modal import ModalProblem, describe, load_structural_plant, mass_matrix, solve_eigen, stiffness_matrix
+from tsdtm_drake.structure.modal import (
+    ModalProblem,
+    canonical_basis,
+    describe,
+    eigen_clusters,
+    eigen_floor,
+    load_structural_plant,
+    mass_matrix,
+    solve_eigen,
+    stiffness_matrix,
+)
 from tsdtm_drake.structure.paper_model import PaperOneDof, compare_toy, coupling_energies, deployment_mode, one_dof_frequency
 from tsdtm_drake.structure.sdf import structure_sdf
 from tsdtm_drake.structure.studies import fe_check
@@ -301,3 +311,66 @@ def test_model_bank_evicts_through_the_problems_public_release():
     assert released == [True]
     _, k_after, _ = a.matrices()
     assert k_after is not k_before and (k_after != k_before).nnz == 0
+
+
+@pytest.fixture(scope="module")
+def free_ring():
+    """The free-free three-unit ring at k = 4 (1.3k DoF): cyclically symmetric, so its wave modes come in pairs."""
+    p = ModalProblem(Mechanism(RingSpec(units=3)), 4, "free")
+    m, k, _ = p.matrices()
+    return k, m
+
+
+def _subspace_bound(k, m, lam, phi, cl, lam_all):
+    """Davis-Kahan sin(theta) bound of a computed cluster's span: ||K Phi - M Phi Lambda||_{M^-1} / gap to the rest."""
+    r = k @ phi[:, cl] - (m @ phi[:, cl]) * lam[cl]
+    lu = sla.splu(m.tocsc())
+    norm = math.sqrt(float(np.einsum("ij,ij->", r, lu.solve(r))))
+    others = np.delete(lam_all, cl)
+    return norm / np.min(np.abs(others[:, None] - lam[cl][None, :]))
+
+
+def test_modal_solve_is_deterministic_and_canonical(free_ring):
+    """Same inputs, same bits; another Lanczos start vector moves eigenvalues by less than their rounding floor
+    and the canonical shapes (pairs included) by less than the Davis-Kahan bound of the two solves."""
+    k, m = free_ring
+    n = 10
+    lam, phi, rb = solve_eigen(k, m, n, "free")
+    lam2, phi2, rb2 = solve_eigen(k, m, n, "free")
+    assert np.array_equal(lam, lam2) and np.array_equal(phi, phi2) and np.array_equal(rb, rb2)  # a fixed start: exact
+    floor = eigen_floor(k, m, phi)
+    clusters = eigen_clusters(lam, floor)
+    assert sum(len(c) == 2 for c in clusters) >= 3  # wave-number pairs (n = 1, 2, ...): the canonical path is exercised
+    lam_x, _, _ = solve_eigen(k, m, n + 1, "free")  # one more, for the last cluster's gap
+    rng = np.random.default_rng(19)
+    for _ in range(2):
+        lam_b, phi_b, _ = solve_eigen(k, m, n, "free", v0=rng.standard_normal(k.shape[0]))
+        # The floor is the first-order change for one rounding of every entry of K; measured 0.002-0.06 floors.
+        assert np.all(np.abs(lam_b - lam) <= floor + eigen_floor(k, m, phi_b))
+        for cl in clusters:
+            s = _subspace_bound(k, m, lam, phi, cl, lam_x) + _subspace_bound(k, m, lam_b, phi_b, cl, lam_x)
+            c = phi[:, cl].T @ (m @ np.random.default_rng([1, 0]).uniform(-1, 1, (k.shape[0], len(cl))))  # the probe (PROBE_SEED)
+            # QR's first-order sensitivity: a span tilted by s moves the canonical basis by (1 + sqrt(2) kappa(C)) s
+            tol = (1 + math.sqrt(2) * np.linalg.cond(c)) * s
+            d = phi_b[:, cl] - phi[:, cl]
+            assert math.sqrt(float(np.einsum("ij,ij->", d, m @ d))) <= tol  # measured ~1e-8 against a bound of ~1e-6
+
+
+def test_canonical_basis_depends_on_the_span_only(free_ring):
+    """Any rotation (and reflection) of a pair's basis gives the same canonical pair, to QR's round-off."""
+    k, m = free_ring
+    lam, phi, _ = solve_eigen(k, m, 10, "free")
+    cl = next(c for c in eigen_clusters(lam, eigen_floor(k, m, phi)) if len(c) == 2)
+    pair = phi[:, cl]
+    probe = np.random.default_rng(7).uniform(-1, 1, (k.shape[0], 2))
+    ref = canonical_basis(pair, m, probe)
+    kappa = np.linalg.cond(pair.T @ (m @ probe))
+    rng, u_round = np.random.default_rng(3), np.finfo(float).eps / 2
+    for _ in range(5):
+        u, _ = np.linalg.qr(rng.standard_normal((2, 2)))
+        got = canonical_basis(pair @ u, m, probe)
+        # C = Phi^T M W is n-term inner products (error gamma_n = n u / (1 - n u) relative, Higham 3.1), kappa(C) carries it
+        # through the QR to the basis; measured 3 kappa u
+        gamma = k.shape[0] * u_round / (1 - k.shape[0] * u_round)
+        assert np.abs(got - ref).max() <= kappa * gamma * np.abs(ref).max()
+    assert np.abs(ref.T @ (m @ ref) - np.eye(2)).max() <= 2 * gamma  # still M-orthonormal (eigsh's and our n-term products)

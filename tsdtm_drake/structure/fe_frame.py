@@ -381,7 +381,9 @@ def solve_modes(model: FEModel3D, info: dict[str, Any], n_modes: int = 10) -> di
         # Any sigma < 0 keeps K - sigma M definite and the ordering; |sigma| ~ (2 pi 1 Hz)^2 rather than
         # ~0 keeps it well conditioned (a 0.05 Hz shift cost 1e-4 relative in the elastic frequencies).
         sigma = -((2 * math.pi * 1.0) ** 2)
-        lam = np.sort(sla.eigsh(k, k=n_modes + 6, M=m, sigma=sigma, which="LM", return_eigenvectors=False))
+        # A fixed start vector (PCG64 numbers: the same on every machine): the same K and M give the same bits every run.
+        v0 = np.random.default_rng(0).uniform(-1.0, 1.0, k.shape[0])
+        lam = np.sort(sla.eigsh(k, k=n_modes + 6, M=m, sigma=sigma, which="LM", v0=v0, return_eigenvectors=False))
         hz = np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * math.pi)
         rigid_hz, freqs = [float(f) for f in hz[:6]], [float(f) for f in hz[6:]]
     _check_unsplit(model)

@@ -340,18 +340,74 @@ class ModalResult:
                 "timings_s": self.timings_s, "stiffness": self.stiffness_info}
 
 
-def solve_eigen(k: sp.spmatrix, m: sp.spmatrix, n: int, boundary: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(elastic eigenvalues, shapes, rigid-body eigenvalues) of K phi = lambda M phi, n elastic."""
+U_ROUND = np.finfo(float).eps / 2  # unit round-off
+START_SEED, PROBE_SEED = 0, 1  # PCG64 streams (numpy's specified bit generator: the same numbers on every machine)
+
+
+def eigen_floor(k: sp.spmatrix, m: sp.spmatrix, phi: np.ndarray) -> np.ndarray:
+    """Per mode, how far its eigenvalue can move when every entry of K moves by one rounding: u phi^T |K| phi / phi^T M phi.
+
+    This is the eigenvalue's first-order change under |dK| <= u |K| (componentwise, Bauer-Fike for a symmetric pencil).
+    It is far above u lambda for a soft mode of a ring of stiff bushings (|K| does not cancel where K does), and it bounds
+    what two solves of the same K can agree to: two start vectors, two BLAS kernels (K's own assembly differs between
+    kernels at u |K|)."""
+    gen = np.einsum("ij,ij->j", phi, m @ phi)
+    return U_ROUND * np.einsum("ij,ij->j", phi, abs(k) @ phi) / gen
+
+
+def eigen_clusters(lam: np.ndarray, floor: np.ndarray) -> list[list[int]]:
+    """Runs of sorted eigenvalues that K's rounding cannot tell apart (neighbours closer than the sum of their floors)."""
+    out: list[list[int]] = []
+    for i, v in enumerate(lam):
+        if out and v - lam[out[-1][-1]] <= floor[i] + floor[out[-1][-1]]:
+            out[-1].append(i)
+        else:
+            out.append([i])
+    return out
+
+
+def canonical_basis(phi: np.ndarray, m: sp.spmatrix, probe: np.ndarray) -> np.ndarray:
+    """The M-orthonormal basis of span(phi) fixed by the probe vectors w_1, w_2, ...: psi_1 is the unit vector of the
+    span closest to w_1 (w_1^T M psi_1 > 0, a maximum), psi_2 the one M-orthogonal to w_1 closest to w_2, and so on
+    (QR of phi^T M W with a positive diagonal). It depends on the span only, not on the basis an eigensolver returned;
+    for one mode it fixes the sign."""
+    c = phi.T @ (m @ probe[:, :phi.shape[1]])
+    q, r = np.linalg.qr(c)
+    return phi @ (q * np.where(np.diag(r) < 0, -1.0, 1.0)[None, :])
+
+
+def solve_eigen(k: sp.spmatrix, m: sp.spmatrix, n: int, boundary: str, v0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(elastic eigenvalues, shapes, rigid-body eigenvalues) of K phi = lambda M phi, n elastic; shapes M-orthonormal.
+
+    Deterministic and canonical: Lanczos starts from a fixed vector (`v0`, by default PCG64 numbers seeded START_SEED,
+    so the same K and M give the same bits on every run); within each run of eigenvalues that K's rounding cannot
+    separate (`eigen_clusters`, e.g. a cyclic ring's wave-number pairs, split only by round-off) the basis is
+    `canonical_basis` against fixed probe vectors, and every mode's sign is fixed the same way. One mode more than asked
+    is solved so that a pair at the end is seen whole. What is left differs between start vectors or BLAS kernels by at
+    most `eigen_floor` (eigenvalues) and floor / gap (shapes).
+    """
     extra = N_RIGID if boundary == "free" else 0
-    nev = min(n + extra, k.shape[0] - 1)
+    size = k.shape[0]
+    want = min(n + extra, size - 1)
+    nev = min(want + 1, size - 1)
+    start = np.random.default_rng(START_SEED).uniform(-1.0, 1.0, size) if v0 is None else v0
     # A negative shift keeps K - sigma M definite even with rigid-body modes; (2 pi 1 Hz)^2 keeps it well scaled.
     sigma = -((2 * math.pi * 1.0) ** 2)
+    # tol = eps: ARPACK stops at |Ritz residual| <= tol |nu|, nu = 1 / (lambda - sigma), an eigenvalue error of eps
+    # (lambda - sigma), below eigen_floor (>= u lambda, and ~1e-7 lambda for the ring's soft modes): the floor, not the
+    # stopping test, sets what the outputs can resolve.
     try:
-        lam, vec = sla.eigsh(k.tocsc(), k=nev, M=m.tocsc(), sigma=sigma, which="LM")
+        lam, vec = sla.eigsh(k.tocsc(), k=nev, M=m.tocsc(), sigma=sigma, which="LM", v0=start, tol=np.finfo(float).eps)
     except (sla.ArpackError, RuntimeError) as e:
         raise SolveError(f"eigensolver (ARPACK shift-invert) failed: {e}") from None
     order = np.argsort(lam)
     lam, vec = lam[order], vec[:, order]
+    vec = vec / np.sqrt(np.einsum("ij,ij->j", vec, m @ vec))[None, :]
+    clusters = eigen_clusters(lam, eigen_floor(k, m, vec))
+    probe = np.column_stack([np.random.default_rng([PROBE_SEED, j]).uniform(-1.0, 1.0, size) for j in range(max(map(len, clusters)))])
+    for cl in clusters:
+        vec[:, cl] = canonical_basis(vec[:, cl], m, probe)
+    lam, vec = lam[:want], vec[:, :want]
     if boundary == "free":
         return lam[extra:], vec[:, extra:], lam[:extra]
     return lam, vec, np.zeros(0)

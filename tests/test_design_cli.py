@@ -174,3 +174,35 @@ def test_ctrl_c_inside_the_snopt_solve_is_one_line_exit_130_and_progress_has_an_
     assert all(ln.startswith("SQP, ") for ln in lines[:-1])  # the progress line(s), then the one line
     assert "ETA" in text
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_reused_output_folder_gets_this_runs_files_only_and_the_json_records_the_design(tmp_path, monkeypatch, capsys):
+    """Into a folder of an earlier run: the files optimize-design writes are replaced, those of its own it did not write
+    this time (a Pareto sweep's, a recording after --no-recording) are removed, anything else stays; design.json records
+    the optimum's design and what was asked."""
+    import json
+
+    from tsdtm_drake.optimize.design import sweeps
+    from tsdtm_drake.outputs import design as out_design
+
+    best = _feasible_solution()
+    monkeypatch.setattr(sweeps, "best_over_materials", lambda mats, units, make, route: (best, {mats[0]: {20: best}}))
+    monkeypatch.setattr("tsdtm_drake.optimize.design.paper.paper_designs", lambda segments=None, config=None: [])
+    def sdf_only(out, design, v, record=True):  # the optimum's SDF without building its model
+        return [out_design.write_text(out / "design_optimum.sdf", "<sdf/>")]
+
+    monkeypatch.setattr(out_design, "write_optimum_model", sdf_only)
+    out = tmp_path / "d"
+    out.mkdir()
+    stale = {"design.json": "{}", "design_pareto.csv": "old", "design_pareto.png": "old", "design_optimum_modes.html": "old"}
+    for name, text in stale.items():
+        (out / name).write_text(text)
+    (out / "notes.txt").write_text("mine")
+    assert run(["optimize-design", "--units", "20", "--no-recording", "-o", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert names.isdisjoint({"design_pareto.csv", "design_pareto.png", "design_optimum_modes.html"})
+    assert {"design.json", "design_optimum.sdf", "design_convergence.png", "notes.txt"} <= names
+    assert (out / "notes.txt").read_text() == "mine"
+    d = json.loads((out / "design.json").read_text())
+    assert d["design"] == best.design() and d["design_problem"]["units"] == [20] and d["design_problem"]["problem"] == "min-mass"
+    assert d["design_problem"]["materials"] == [best.material]

@@ -139,3 +139,30 @@ def test_ctrl_c_inside_the_snopt_solve(tmp_path):
     assert "Traceback" not in seen and "Error" not in seen, seen
     assert "SNOPT info" not in seen, "the solve had ended before the signal arrived"
     assert list(work.iterdir()) == [] and list(tmp.iterdir()) == []
+
+
+def test_a_reused_output_folder_gets_this_runs_files_only_and_the_summary_records_the_design(tmp_path, monkeypatch, capsys):
+    """Into a folder of an earlier run: optimize-deployment's own files of that run which this one does not write (a
+    replay's, after --no-replay) are removed, the rest replaced, anything else kept; summary.json records the design."""
+    import json
+    from types import SimpleNamespace
+
+    from tsdtm_drake.optimize.trajectory import study
+    from tsdtm_drake.outputs import io, trajopt
+
+    def fake_write(out, st):  # what write_outputs does without a replay: the profile files and summary.json naming them
+        files = {"profile_csv": io.write_csv(out / "profile.csv", [{"time": 0.0}]).name}
+        io.write_json(out / "summary.json", st.summary | {"files": files})
+        return files
+
+    monkeypatch.setattr(study, "optimize_deployment", lambda *a, **k: SimpleNamespace(summary={"units": 1}))
+    monkeypatch.setattr(trajopt, "write_outputs", fake_write)
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("summary.json", "profile.csv", "replay.png", "replay.csv", "replay_tension.csv", "replay.html"):
+        (out / name).write_text("old")
+    (out / "notes.txt").write_text("mine")
+    assert run(["optimize-deployment", "--units", "1", "--no-recording", "--no-replay", "--aperture", "20", "--json", "-o", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} == {"summary.json", "profile.csv", "notes.txt"}
+    d = json.loads((out / "summary.json").read_text())
+    assert d["design"]["units"] == 1 and d["design"]["aperture"] == 20.0 and (out / "notes.txt").read_text() == "mine"

@@ -366,19 +366,24 @@ def cmd_modal(args) -> None:
         print(f"wrote {d['files']['json']}")
 
 
+TRAJOPT_FILES = ("summary.json", "profile.csv", "profile.png", "table3.csv", "replay.png", "replay.csv", "replay_tension.csv",
+                 "replay.html")  # what `optimize-deployment -o` owns in its folder (outputs/trajopt.write_outputs)
+
+
 def cmd_optimize_deployment(args) -> None:
     from pathlib import Path
 
     from tsdtm_drake import progress
     from tsdtm_drake.model.mechanism import Mechanism
     from tsdtm_drake.optimize.trajectory.study import optimize_deployment
-    from tsdtm_drake.outputs.io import check_output_dir, result_dir
+    from tsdtm_drake.outputs.io import check_output_dir, design_record, result_dir
     from tsdtm_drake.outputs.trajopt import write_outputs
 
     # the output path, the design and every limit are checked before the solves (the limits inside optimize_deployment,
     # each naming its own option); nothing is written until the end, and then all at once
     check_output_dir(args.output, OUT)
-    mech = Mechanism(_spec(args))
+    spec = _spec(args)
+    mech = Mechanism(spec)
     meshcat = None
     if not args.no_recording:
         from tsdtm_drake.outputs.animate import prepare_meshcat, visual_radius
@@ -390,7 +395,8 @@ def cmd_optimize_deployment(args) -> None:
                                     replay=not args.no_replay, meshcat=meshcat, full_coordinate=args.full_coordinate,
                                     visual_radius=0.0 if args.no_recording else visual_radius(mech))
     _warn(args)
-    with result_dir(args.output, OUT) as tmp:
+    study.summary["design"] = design_record(spec)  # summary.json records the design it is about
+    with result_dir(args.output, OUT, owns=TRAJOPT_FILES) as tmp:
         files = write_outputs(tmp, study)
     d = study.summary | {"files": {k: str(Path(args.output) / v) for k, v in files.items()}}
     if args.json:
@@ -714,6 +720,22 @@ def _no_design(text: str, status: dict, as_json: bool) -> None:
     raise SystemExit(3)
 
 
+DESIGN_FILES = ("design.json", "design_table.md", "design_table.csv", "design_convergence.png", "design_pareto.png", "design_pareto.json",
+                "design_pareto.csv", "design_optimum.sdf", "design_optimum_modes.html")  # what `optimize-design -o` owns in its folder
+
+
+def _design_problem(args, cfg, kind: str, units: list[int], mats: list[str]) -> dict:
+    """What optimize-design was asked (SI): the problem, the candidate units and materials, the requirements and the models;
+    with the optimum's own `design` (a Pareto point's, per point) it records the design design.json is about."""
+    from tsdtm_drake.outputs.io import strict
+
+    return strict({"problem": args.problem, "kind": kind, "method": args.method, "units": list(units), "materials": list(mats),
+                   "f_min_hz": cfg.requirements.f_min_hz if args.f_min is None else args.f_min, "mass_budget_kg": args.mass_budget,
+                   "boundary": cfg.requirements.boundary if args.boundary is None else args.boundary, "fix_geometry": args.fix_geometry,
+                   "segments": args.segments, "refine_segments": args.refine_segments, "verify_segments": args.verify_segments,
+                   "space": args.space if args.method == "surrogate" else None})
+
+
 def cmd_optimize_design(args) -> None:
     """Exit 0 with a design, 2 for bad input, 3 when no design meets the requirements (one line naming the binding one)."""
     from tsdtm_drake import progress
@@ -785,12 +807,13 @@ def cmd_optimize_design(args) -> None:
             result["per_material"] = per
         rows = paper_designs(args.segments) + [solution_row("optimum", best)]
         history, pareto = best.history, None
+    result["design_problem"] = _design_problem(args, cfg, kind, units, mats)
     if args.output is not None:
         from tsdtm_drake.outputs.design import write_design_outputs, write_optimum_model, write_pareto
 
         f_req = cfg.requirements.f_min_hz if args.f_min is None else args.f_min
         title = (f"SQP convergence: {args.problem}, N = {best.units}, {best.material}" if best is not None else None)
-        with result_dir(args.output, OUT) as tmp:
+        with result_dir(args.output, OUT, owns=DESIGN_FILES) as tmp:
             write_design_outputs(tmp, result, rows, history, pareto if args.problem != "pareto" else None, f_min=f_req, title=title)
             if args.problem == "pareto":
                 write_pareto(pareto_rows, tmp / "design_pareto.csv", tmp / "design_pareto.png")

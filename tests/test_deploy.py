@@ -83,7 +83,11 @@ def test_slack_cable_carries_no_tension(unit, config):
 
 
 def test_closure_holds_throughout(run):
-    assert run[1].summary["max_closure_residual_m"] < 1e-5  # measured 1.3e-6 m
+    """Small against what the latches resolve: a closure error d on the shortest link tilts it by d / L, which must stay
+    below the latch's engage angle (0.05 deg: 1.9e-3 m on the 2.2 m links of the default unit); measured 1.3e-6 m."""
+    dep, res = run
+    shortest = min(dep.mech.unit.link_lengths[k] for k in dep.mech.unit.active_links)
+    assert res.summary["max_closure_residual_m"] < dep.config.latch.engage_angle * shortest
 
 
 def test_locks_and_holds_without_the_motor(run):

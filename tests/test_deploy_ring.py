@@ -29,21 +29,28 @@ def test_ring_locks_with_synchronised_latches(ring):
 
 
 def test_ring_units_fold_together(ring):
-    """Every unit's chords fold alike all the way (one drum, equal cables, cyclic symmetry)."""
+    """Every unit's chords fold alike all the way (one drum, equal cables, cyclic symmetry).
+
+    Folds: within the latch's engage angle of each other at every sample, so that the chords latch together (0.05 deg;
+    measured 0.0027 deg). Tensions: equal cables paid out by one drum differ only by their path lengths, so at every
+    sample the spread is at most EA dL / L (the rope's hysteresis, 1 % damping, adds to each alike); measured 0.54 of it."""
     dep, res = ring
     S, t = res.series, res.series["time"]
     moving = (t > 2.0) & (t < res.events["lockup"])
     fold = np.abs(S["fold"][moving])
     assert fold.max() > math.radians(30)
-    assert np.max(fold.max(axis=1) - fold.min(axis=1)) < math.radians(0.005)  # measured 0.0028 deg
-    tension = S["tension"][moving]
-    assert np.max(tension.max(axis=1) - tension.min(axis=1)) < 0.005 * tension.max()  # measured 0.26 %
+    assert np.max(fold.max(axis=1) - fold.min(axis=1)) < dep.config.latch.engage_angle
+    tension, path = S["tension"][moving], S["cable_length"][moving]
+    stretch_spread = dep.config.cable.axial_stiffness * (path.max(axis=1) - path.min(axis=1)) / path.mean(axis=1)
+    assert np.all(tension.max(axis=1) - tension.min(axis=1) <= stretch_spread)
 
 
 def test_ring_post_speed_cap_and_closure(ring):
     dep, res = ring
     assert res.summary["peak_post_speed_m_s"] < 1.02 * dep.config.sequence.max_post_speed
-    assert res.summary["max_closure_residual_m"] < 1e-5  # measured 2.7e-6 m
+    # a closure error d on the shortest link tilts it by d / L, below the latch's engage angle (0.05 deg); measured 2.7e-6 m
+    shortest = min(dep.mech.unit.link_lengths[k] for k in dep.mech.unit.active_links)
+    assert res.summary["max_closure_residual_m"] < dep.config.latch.engage_angle * shortest
     assert res.events["lockup"] < 1.2 * dep.plan.profile_stroke_time  # measured 29.8 s against a 27.7 s profile
 
 

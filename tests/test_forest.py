@@ -1,5 +1,7 @@
 """The spanning forest (one tree per post) against the single tree: same mechanism, same motion, same accuracy."""
 
+import math
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -12,8 +14,8 @@ from tsdtm_drake.multibody.plant import load_plant
 from tsdtm_drake.multibody.topology_graph import post_distances, spanning_forest
 
 
-def _released(mech: Mechanism, tree: str, dt: float, window: float) -> np.ndarray:
-    """Body positions after the hinge springs alone have moved the mechanism from 60 % deployed for `window` s."""
+def _released(mech: Mechanism, tree: str, dt: float, window: float) -> tuple[np.ndarray, float]:
+    """(body positions, closure residual) after the hinge springs alone have moved the mechanism from 60 % deployed for `window` s."""
     sp = DeploymentConfig.load().springs
     hs = hinges(mech, mech.unit.topo["chord_hinges"]["nodes"])
     def springs(plant, inst):
@@ -24,21 +26,33 @@ def _released(mech: Mechanism, tree: str, dt: float, window: float) -> np.ndarra
     ctx = sim.get_mutable_context()
     rp.plant.SetPositions(ctx, rp.q_from_geometry(0.6))
     sim.AdvanceTo(window)
-    assert rp.closure_residual(ctx) < 2e-5  # SAP holds the closures (measured 7e-6 for one unit, 7e-8 for three)
     poses = rp.plant.get_body_poses_output_port().Eval(ctx)
-    return np.array([poses[int(rp.body(n).index())].translation() for n in mech.bodies])
+    return np.array([poses[int(rp.body(n).index())].translation() for n in mech.bodies]), rp.closure_residual(ctx)
 
 
-@pytest.mark.parametrize("units,same,moved", [(1, 5e-5, 1e-3), (3, 5e-7, 1e-4)])
-def test_forest_follows_the_single_tree(units, same, moved):
-    """At the deployment step both trees follow the same motion (measured 1.6e-5 m for one unit, 7e-8 m for three),
-    and the forest is as close as the single tree to a 2 ms reference."""
+def _order(e_coarse: float, e_fine: float, h_coarse: float, h_fine: float) -> float:
+    return math.log(e_coarse / e_fine) / math.log(h_coarse / h_fine)
+
+
+@pytest.mark.parametrize("units", [1, 3])
+def test_forest_follows_the_single_tree(units):
+    """Both trees converge at first order (SAP's step) to the same motion, and agree with each other within either's
+    time-stepping error; their closure residuals are SAP's near-rigid constraint compliance, a (beta h / 2 pi)^2 for a
+    closure acceleration a: second order in h.
+
+    Orders are observed from steps of 10 and 5 ms against a 2 ms reference (errors e(h) = c (h - h0) to first order)
+    and classified: the nearest integer must be the scheme's (measured 1.00 / 1.00 for the motion, 1.98 / 2.00 for the
+    residual). Forest against single tree: measured 0.006 (one unit) and 4e-4 (three) of the single tree's error."""
     mech = Mechanism(RingSpec(units=units))
-    ref = _released(mech, "single", 2e-3, 0.5)
-    single, forest = _released(mech, "single", 1e-2, 0.5), _released(mech, "forest", 1e-2, 0.5)
-    assert np.abs(single - ref).max() > moved  # the window is long enough for the step size to show
-    assert np.abs(forest - single).max() < same
-    assert np.abs(forest - ref).max() < 1.02 * np.abs(single - ref).max()
+    h0, h1, h2 = 2e-3, 5e-3, 1e-2
+    ref, _ = _released(mech, "single", h0, 0.5)
+    for tree in ("single", "forest"):
+        (x1, r1), (x2, r2) = _released(mech, tree, h1, 0.5), _released(mech, tree, h2, 0.5)
+        assert round(_order(np.abs(x2 - ref).max(), np.abs(x1 - ref).max(), h2 - h0, h1 - h0)) == 1  # to the single tree's limit
+        assert round(_order(r2, r1, h2, h1)) == 2
+        if tree == "single":
+            single, err = x2, np.abs(x2 - ref).max()
+    assert np.abs(x2 - single).max() < err  # forest - single at 10 ms, within the time-stepping error
 
 
 def test_links_join_their_nearest_post():

@@ -192,12 +192,22 @@ def _scissor_angle(dep, q) -> float:
     return math.acos(float(np.clip(a @ b, -1, 1)))
 
 
-def test_kinematic_cross_check(run):
-    """Velocities and accelerations from the plant against the exact tangent and curvature of the closed loop."""
+def test_kinematic_cross_check(run, unit):
+    """Velocities and accelerations from the plant against the exact tangent and curvature of the closed loop.
+
+    What differs is the plant's time stepping (SAP is first order), so the disagreement vanishes with the step: at half
+    the step (deployment only, the same check) the velocity agreement's observed order rounds to 1 (measured 0.70 % ->
+    0.33 %, order 1.07), which also says the h -> 0 limit is ~0 (a model difference would leave a floor: order -> 0); the
+    accelerations converge at least as fast (measured 0.36 % -> 0.057 %)."""
     dep, res = run
     assert len(res.kinematics.time) > 200
-    assert res.summary["kinematic_velocity_agreement"] < 0.01  # measured 0.70 %
-    assert res.summary["kinematic_acceleration_agreement"] < 0.01  # measured 0.36 %
+    h = dep.rp.plant.time_step()
+    fine = build_deployment(unit, time_step=h / 2)
+    half = run_deployment(fine, progress=False, kinematics=False)
+    kinematic_check(fine, half, stride=4)
+    for key in ("kinematic_velocity_agreement", "kinematic_acceleration_agreement"):
+        order = math.log(res.summary[key] / half.summary[key]) / math.log(2.0)
+        assert round(order) == 1 if key == "kinematic_velocity_agreement" else round(order) >= 1, (key, order)
 
 
 def test_outputs_only_write(run, tmp_path):

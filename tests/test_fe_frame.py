@@ -42,13 +42,27 @@ def test_unit_fe_mass_equals_mechanism_mass(unit_mech, hinge_stiffness):
     assert all(f > 0 for f in out["frequencies_hz"])
 
 
+def _stiffness_condition(model, supported: list[str]) -> float:
+    """kappa_2 of PyNite's assembled K on the unsupported degrees of freedom (dense: a unit is ~600 of them)."""
+    from Pynite import Analysis
+
+    Analysis._prepare_model(model)
+    k = model.Ke(fe_frame.MASS_CASE, check_stability=False, sparse=True).toarray()
+    keep = [6 * node.ID + d for name, node in model.nodes.items() if name not in supported for d in range(6)]
+    return float(np.linalg.cond(k[np.ix_(keep, keep)]))
+
+
 def test_frequencies_invariant_under_rotation_about_z(unit_mech, monkeypatch):
-    # The penalty connectors leave ~1e-6 of LU round-off at the default RIGID_RATIO (1e4); the
-    # formulation is what is tested here, so use milder connectors (round-off ~1e-7).
+    # The penalty connectors set K's conditioning; the formulation is what is tested here, so milder connectors
+    # (RIGID_RATIO 1e3 instead of 1e4: kappa(K) 3e10 instead of 3e11). A rotation changes K's rounding only, so the
+    # eigenvalues move by at most kappa(K) u relative (normwise; the frequencies by half that); measured 6.5e-8 against
+    # a bound of 3.4e-6.
     monkeypatch.setattr(fe_frame, "RIGID_RATIO", 1e3)
-    base = solve_modes(*build_frame(unit_mech), n_modes=6)["frequencies_hz"]
+    model, info = build_frame(unit_mech)
+    base = solve_modes(model, info, n_modes=6)["frequencies_hz"]
     rotated = solve_modes(*build_frame(unit_mech, rotate_z=0.7), n_modes=6)["frequencies_hz"]
-    assert np.allclose(rotated, base, rtol=1e-6, atol=0)
+    kappa = _stiffness_condition(build_frame(unit_mech)[0], info["supported_nodes"])
+    assert np.allclose(rotated, base, rtol=kappa * np.finfo(float).eps / 2, atol=0)
 
 
 def test_free_unit_has_six_rigid_body_modes(unit_mech):

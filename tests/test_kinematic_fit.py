@@ -19,6 +19,10 @@ def test_ga_sqp_fits_a_decaying_oscillation_on_held_out_times():
     t = np.linspace(0.0, 5.0, 48)
     y = np.exp(-t) * np.sin(3 * t)
     rep, pred = fit_curve(t, y, hidden=5, ga_popsize=8, ga_maxiter=15, sqp_maxiter=400, mlp_maxiter=50)
-    assert rep.ga_sqp_rms_train < 0.5 * rep.ga_rms_train  # SQP refines the GA's best
-    assert rep.ga_sqp_rms_test < 0.05 * rep.curve_rms  # measured 0.013 of the curve RMS
+    assert rep.ga_sqp_rms_train < rep.ga_rms_train  # SQP starts from the GA's best and descends (measured 0.0012 vs 0.16)
+    # On the held-out times, better than the piecewise-linear interpolant of the same training samples (a second-order
+    # method: error <= h^2 / 8 max|y''|); measured 0.0016 against its 0.014
+    test = pred["test_mask"]
+    linear = np.interp(t[test], t[~test], y[~test])
+    assert rep.ga_sqp_rms_test < np.sqrt(np.mean((linear - y[test]) ** 2))
     assert pred["test_mask"].sum() == rep.n_test == 12

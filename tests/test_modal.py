@@ -34,6 +34,12 @@ def _hz(lam):
     return np.sqrt(np.abs(lam)) / (2 * math.pi)
 
 
+def _floor(p: ModalProblem, r) -> np.ndarray:
+    """Per mode, the relative uncertainty of a frequency that K's rounding allows (eigen_floor / lambda, halved for f)."""
+    m, k, _ = p.matrices()
+    return 0.5 * eigen_floor(k, m, r.shapes) / (2 * math.pi * np.asarray(r.frequencies_hz)) ** 2
+
+
 def test_cantilever_tube_matches_euler_bernoulli():
     mat, sec, length = material("M55J/954-6"), section("cfrp_tube_40x1.5"), 3.0
     f_eb = 1.8751041**2 / (2 * math.pi * length**2) * math.sqrt(mat.youngs_modulus * sec.second_moment / (mat.density * sec.area))
@@ -103,9 +109,10 @@ def test_frequencies_invariant_under_rigid_rotation_of_the_ring():
     a, b = 0.7, 0.4
     rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
     rx = np.array([[1, 0, 0], [0, math.cos(b), -math.sin(b)], [0, math.sin(b), math.cos(b)]])
-    f0 = ModalProblem(mech, structure=st).solve(6, describe_modes=False).frequencies_hz
-    f1 = ModalProblem(mech, structure=rotated(st, rx @ rz, [3.0, -2.0, 1.0])).solve(6, describe_modes=False).frequencies_hz
-    np.testing.assert_allclose(f1, f0, rtol=1e-6)
+    p0, p1 = ModalProblem(mech, structure=st), ModalProblem(mech, structure=rotated(st, rx @ rz, [3.0, -2.0, 1.0]))
+    r0, r1 = p0.solve(6, describe_modes=False), p1.solve(6, describe_modes=False)
+    # a rigid motion changes K's rounding only: each frequency moves within the two models' rounding floors (measured 0.1 of them)
+    assert np.all(np.abs(np.array(r1.frequencies_hz) / r0.frequencies_hz - 1) <= _floor(p0, r0) + _floor(p1, r1))
 
 
 def test_linearize_of_the_diagram_agrees_with_m_and_k():
@@ -139,13 +146,17 @@ def test_drake_and_fe_agree_on_a_small_ring():
 def test_hinge_stiffness_in_the_context_equals_a_rebuilt_plant():
     mech = Mechanism(RingSpec(units=1))
     p = ModalProblem(mech, 4)
-    f_soft = p.solve(4, describe_modes=False).frequencies_hz
+    r_soft = p.solve(4, describe_modes=False)
+    soft_floor = _floor(p, r_soft)
     p.set_hinge_torsion(1e6)
-    f_stiff = p.solve(4, describe_modes=False).frequencies_hz
-    fresh = ModalProblem(mech, 4, stiffness=JointStiffness.default(hinge_torsion=1e6)).solve(4, describe_modes=False).frequencies_hz
-    np.testing.assert_allclose(f_stiff, fresh, rtol=1e-9)
-    # stiffer hinges never lower a frequency (f1, f2 barely move: +1e-9, at ARPACK's run-to-run noise, hence the relative margin)
-    assert all(b >= a * (1 - 1e-8) for a, b in zip(f_soft, f_stiff, strict=True))
+    r_stiff = p.solve(4, describe_modes=False)
+    stiff_floor = _floor(p, r_stiff)
+    pf = ModalProblem(mech, 4, stiffness=JointStiffness.default(hinge_torsion=1e6))
+    fresh = pf.solve(4, describe_modes=False)
+    f_soft, f_stiff = np.array(r_soft.frequencies_hz), np.array(r_stiff.frequencies_hz)
+    assert np.all(np.abs(f_stiff / fresh.frequencies_hz - 1) <= stiff_floor + _floor(pf, fresh))  # the same K up to rounding
+    # stiffer hinges never lower a frequency (f1, f2 barely move: +1e-9, within the rounding floors)
+    assert np.all(f_stiff >= f_soft * (1 - soft_floor - stiff_floor))
 
 
 def test_structural_sdf_counts_and_mass():
@@ -196,7 +207,7 @@ def test_cli_modal_json_and_errors(capsys):
     d = json.loads(capsys.readouterr().out)
     p = ModalProblem(Mechanism(RingSpec(units=1)), 4)
     r = p.solve(4)
-    np.testing.assert_allclose(d["frequencies_hz"], r.frequencies_hz, rtol=1e-8)  # ARPACK start vectors: ~1e-10
+    assert d["frequencies_hz"] == r.frequencies_hz  # the same K and M, a fixed start vector: the same bits
     fe = fe_check(p, r)
     # Two shift-invert ARPACK solves of the same FE model, from different random start vectors: each lambda is good to
     # kappa(K) u (the factorisation's round-off; kappa_1 = 6.6e11 for the penalty connectors, 7.3e-5), f to half that,
@@ -257,9 +268,10 @@ def test_structure_config_is_one_explicit_value():
     mech = Mechanism(RingSpec(units=1))
     via_config = ModalProblem(mech, config=stiff)
     assert via_config.structure.segments_per_tube == 2 and load_structure_config() is cfg  # the packaged value is untouched
-    f_cfg = via_config.solve(4, describe_modes=False).frequencies_hz
-    f_js = ModalProblem(mech, 2, stiffness=JointStiffness.default(hinge_torsion=1e6)).solve(4, describe_modes=False).frequencies_hz
-    np.testing.assert_allclose(f_cfg, f_js, rtol=1e-8)
+    r_cfg = via_config.solve(4, describe_modes=False)
+    p_js = ModalProblem(mech, 2, stiffness=JointStiffness.default(hinge_torsion=1e6))
+    r_js = p_js.solve(4, describe_modes=False)
+    assert np.all(np.abs(np.array(r_cfg.frequencies_hz) / r_js.frequencies_hz - 1) <= _floor(via_config, r_cfg) + _floor(p_js, r_js))
     for bad, param in (({"segments": 0}, "segments"), ({"hinge_torsion": -1.0}, "hinge-torsion"), ({"collar_slide": float("nan")}, "collar-slide")):
         with pytest.raises(InputError) as e:
             dataclasses.replace(cfg, **bad)

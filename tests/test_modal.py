@@ -47,9 +47,10 @@ def test_cantilever_tube_matches_euler_bernoulli():
     for k in (4, 8):
         spl = load_structural_plant(cantilever_tube(mat, sec, length, k))
         ctx = spl.plant.CreateDefaultContext()
-        lam, _, _ = solve_eigen(stiffness_matrix(spl, ctx)[0], mass_matrix(spl, ctx), 2, "cantilever")
+        k_mat, m_mat = stiffness_matrix(spl, ctx)[0], mass_matrix(spl, ctx)
+        lam, phi, _ = solve_eigen(k_mat, m_mat, 2, "cantilever")
         f = _hz(lam)
-        assert f[1] == pytest.approx(f[0], rel=1e-9)  # round tube: both bending planes alike
+        assert abs(lam[1] - lam[0]) <= eigen_floor(k_mat, m_mat, phi).sum()  # round tube: both bending planes alike, to K's rounding
         errs.append(abs(f[0] / f_eb - 1))
     assert errs[1] < 0.005  # measured +0.35 % at k = 8 (docs/modal.md)
     assert errs[1] < errs[0] / 3  # second-order convergence in k

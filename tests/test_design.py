@@ -233,7 +233,7 @@ def test_resized_structure_is_the_affine_model(tmp_path):
 
     from tsdtm_drake.optimize.design.sizing import resized_structure
     from tsdtm_drake.outputs.design import write_optimum_model
-    from tsdtm_drake.structure.modal import ModalProblem
+    from tsdtm_drake.structure.modal import ModalProblem, eigen_floor
 
     d = _small_ring_design()
     v = d.baseline()
@@ -241,8 +241,14 @@ def test_resized_structure_is_the_affine_model(tmp_path):
     am = d.geometry(v[0], v[1]).model
     e = eigen(am, d.sizing(v), 4)
     st = resized_structure(am, d.sizing(v))
-    f = ModalProblem(st.mech, structure=st).solve(4, describe_modes=False).frequencies_hz[:4]
-    assert np.allclose(f, e.frequencies_hz, rtol=1e-7)  # measured 3e-9
+    problem = ModalProblem(st.mech, structure=st)
+    res = problem.solve(4, describe_modes=False)
+    f = res.frequencies_hz[:4]
+    # two assemblies of the same K (affine pieces and the resized plant): each eigenvalue within the rounding floor of
+    # either (eigen_floor, twice; f by half of it); measured 3e-9
+    m_mat, k_mat, _ = problem.matrices()
+    floor = eigen_floor(k_mat, m_mat, res.shapes) / (2 * np.pi * np.asarray(f)) ** 2
+    assert np.all(np.abs(np.asarray(f) / e.frequencies_hz - 1) <= floor)
     assert st.total_mass == pytest.approx(am.total_mass(d.sizing(v).constants()[1][0::2]), rel=1e-12)
     assert st.total_mass < 0.9 * am.structure.total_mass  # thinner tubes than the 40 x 1.5 mm baseline
     (sdf,) = write_optimum_model(tmp_path, d, v, record=False)

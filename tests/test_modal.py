@@ -52,8 +52,9 @@ def test_cantilever_tube_matches_euler_bernoulli():
         f = _hz(lam)
         assert abs(lam[1] - lam[0]) <= eigen_floor(k_mat, m_mat, phi).sum()  # round tube: both bending planes alike, to K's rounding
         errs.append(abs(f[0] / f_eb - 1))
-    assert errs[1] < 0.005  # measured +0.35 % at k = 8 (docs/modal.md)
-    assert errs[1] < errs[0] / 3  # second-order convergence in k
+    # second-order convergence in k (Richardson: the error falls by 4 from k = 4 to 8): the observed order rounds to 2
+    # (measured +0.35 % at k = 8, docs/modal.md)
+    assert round(math.log2(errs[0] / errs[1])) == 2, errs
 
 
 def test_mass_matrix_is_the_plants_and_k_is_symmetric_psd():

@@ -138,7 +138,9 @@ def test_full_coordinate_solution_closes_and_matches_the_reduced_time(model, pro
     red = min_time(model, lim, knots=SOLVE_KNOTS)
     r = min_time_full(model, lim, knots=SOLVE_KNOTS, initial=red, problem=problem, options={"Major iterations limit": 300})
     assert r.success and r.knots == SOLVE_KNOTS
-    assert r.max_constraint_violation < 1e-8  # measured 3.6e-11 (1.5e-8 at 21 knots; SNOPT's feasibility tolerance is 1e-6)
+    # SNOPT reports success only with every constraint within its Major feasibility tolerance (its default, 1e-6: no
+    # option here sets it); measured 3.6e-11 (1.5e-8 at 21 knots)
+    assert r.max_constraint_violation <= 1e-6
     # Baumgarte-stabilised closures: the collocation drifts off the loop by its discretisation error only
     assert r.closure_residual_knots < 4e-4  # measured 0.25 mm
     assert r.closure_residual_midpoints < 2.5e-3  # measured 1.72 mm

@@ -14,7 +14,17 @@ from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.outputs.modal import modes_markdown
 from tsdtm_drake.structure.elements import JointStiffness, build_structure, cantilever_tube, rotated
-from tsdtm_drake.structure.modal import ModalProblem, describe, load_structural_plant, mass_matrix, solve_eigen, stiffness_matrix
+from tsdtm_drake.structure.modal import (
+    ModalProblem,
+    canonical_basis,
+    describe,
+    eigen_clusters,
+    eigen_floor,
+    load_structural_plant,
+    mass_matrix,
+    solve_eigen,
+    stiffness_matrix,
+)
 from tsdtm_drake.structure.paper_model import PaperOneDof, compare_toy, coupling_energies, deployment_mode, one_dof_frequency
 from tsdtm_drake.structure.sdf import structure_sdf
 from tsdtm_drake.structure.studies import fe_check
@@ -24,6 +34,12 @@ def _hz(lam):
     return np.sqrt(np.abs(lam)) / (2 * math.pi)
 
 
+def _floor(p: ModalProblem, r) -> np.ndarray:
+    """Per mode, the relative uncertainty of a frequency that K's rounding allows (eigen_floor / lambda, halved for f)."""
+    m, k, _ = p.matrices()
+    return 0.5 * eigen_floor(k, m, r.shapes) / (2 * math.pi * np.asarray(r.frequencies_hz)) ** 2
+
+
 def test_cantilever_tube_matches_euler_bernoulli():
     mat, sec, length = material("M55J/954-6"), section("cfrp_tube_40x1.5"), 3.0
     f_eb = 1.8751041**2 / (2 * math.pi * length**2) * math.sqrt(mat.youngs_modulus * sec.second_moment / (mat.density * sec.area))
@@ -31,12 +47,14 @@ def test_cantilever_tube_matches_euler_bernoulli():
     for k in (4, 8):
         spl = load_structural_plant(cantilever_tube(mat, sec, length, k))
         ctx = spl.plant.CreateDefaultContext()
-        lam, _, _ = solve_eigen(stiffness_matrix(spl, ctx)[0], mass_matrix(spl, ctx), 2, "cantilever")
+        k_mat, m_mat = stiffness_matrix(spl, ctx)[0], mass_matrix(spl, ctx)
+        lam, phi, _ = solve_eigen(k_mat, m_mat, 2, "cantilever")
         f = _hz(lam)
-        assert f[1] == pytest.approx(f[0], rel=1e-9)  # round tube: both bending planes alike
+        assert abs(lam[1] - lam[0]) <= eigen_floor(k_mat, m_mat, phi).sum()  # round tube: both bending planes alike, to K's rounding
         errs.append(abs(f[0] / f_eb - 1))
-    assert errs[1] < 0.005  # measured +0.35 % at k = 8 (docs/modal.md)
-    assert errs[1] < errs[0] / 3  # second-order convergence in k
+    # second-order convergence in k (Richardson: the error falls by 4 from k = 4 to 8): the observed order rounds to 2
+    # (measured +0.35 % at k = 8, docs/modal.md)
+    assert round(math.log2(errs[0] / errs[1])) == 2, errs
 
 
 def test_mass_matrix_is_the_plants_and_k_is_symmetric_psd():
@@ -93,9 +111,10 @@ def test_frequencies_invariant_under_rigid_rotation_of_the_ring():
     a, b = 0.7, 0.4
     rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
     rx = np.array([[1, 0, 0], [0, math.cos(b), -math.sin(b)], [0, math.sin(b), math.cos(b)]])
-    f0 = ModalProblem(mech, structure=st).solve(6, describe_modes=False).frequencies_hz
-    f1 = ModalProblem(mech, structure=rotated(st, rx @ rz, [3.0, -2.0, 1.0])).solve(6, describe_modes=False).frequencies_hz
-    np.testing.assert_allclose(f1, f0, rtol=1e-6)
+    p0, p1 = ModalProblem(mech, structure=st), ModalProblem(mech, structure=rotated(st, rx @ rz, [3.0, -2.0, 1.0]))
+    r0, r1 = p0.solve(6, describe_modes=False), p1.solve(6, describe_modes=False)
+    # a rigid motion changes K's rounding only: each frequency moves within the two models' rounding floors (measured 0.1 of them)
+    assert np.all(np.abs(np.array(r1.frequencies_hz) / r0.frequencies_hz - 1) <= _floor(p0, r0) + _floor(p1, r1))
 
 
 def test_linearize_of_the_diagram_agrees_with_m_and_k():
@@ -129,13 +148,17 @@ def test_drake_and_fe_agree_on_a_small_ring():
 def test_hinge_stiffness_in_the_context_equals_a_rebuilt_plant():
     mech = Mechanism(RingSpec(units=1))
     p = ModalProblem(mech, 4)
-    f_soft = p.solve(4, describe_modes=False).frequencies_hz
+    r_soft = p.solve(4, describe_modes=False)
+    soft_floor = _floor(p, r_soft)
     p.set_hinge_torsion(1e6)
-    f_stiff = p.solve(4, describe_modes=False).frequencies_hz
-    fresh = ModalProblem(mech, 4, stiffness=JointStiffness.default(hinge_torsion=1e6)).solve(4, describe_modes=False).frequencies_hz
-    np.testing.assert_allclose(f_stiff, fresh, rtol=1e-9)
-    # stiffer hinges never lower a frequency (f1, f2 barely move: +1e-9, at ARPACK's run-to-run noise, hence the relative margin)
-    assert all(b >= a * (1 - 1e-8) for a, b in zip(f_soft, f_stiff, strict=True))
+    r_stiff = p.solve(4, describe_modes=False)
+    stiff_floor = _floor(p, r_stiff)
+    pf = ModalProblem(mech, 4, stiffness=JointStiffness.default(hinge_torsion=1e6))
+    fresh = pf.solve(4, describe_modes=False)
+    f_soft, f_stiff = np.array(r_soft.frequencies_hz), np.array(r_stiff.frequencies_hz)
+    assert np.all(np.abs(f_stiff / fresh.frequencies_hz - 1) <= stiff_floor + _floor(pf, fresh))  # the same K up to rounding
+    # stiffer hinges never lower a frequency (f1, f2 barely move: +1e-9, within the rounding floors)
+    assert np.all(f_stiff >= f_soft * (1 - soft_floor - stiff_floor))
 
 
 def test_structural_sdf_counts_and_mass():
@@ -186,7 +209,7 @@ def test_cli_modal_json_and_errors(capsys):
     d = json.loads(capsys.readouterr().out)
     p = ModalProblem(Mechanism(RingSpec(units=1)), 4)
     r = p.solve(4)
-    np.testing.assert_allclose(d["frequencies_hz"], r.frequencies_hz, rtol=1e-8)  # ARPACK start vectors: ~1e-10
+    assert d["frequencies_hz"] == r.frequencies_hz  # the same K and M, a fixed start vector: the same bits
     fe = fe_check(p, r)
     # Two shift-invert ARPACK solves of the same FE model, from different random start vectors: each lambda is good to
     # kappa(K) u (the factorisation's round-off; kappa_1 = 6.6e11 for the penalty connectors, 7.3e-5), f to half that,
@@ -247,9 +270,10 @@ def test_structure_config_is_one_explicit_value():
     mech = Mechanism(RingSpec(units=1))
     via_config = ModalProblem(mech, config=stiff)
     assert via_config.structure.segments_per_tube == 2 and load_structure_config() is cfg  # the packaged value is untouched
-    f_cfg = via_config.solve(4, describe_modes=False).frequencies_hz
-    f_js = ModalProblem(mech, 2, stiffness=JointStiffness.default(hinge_torsion=1e6)).solve(4, describe_modes=False).frequencies_hz
-    np.testing.assert_allclose(f_cfg, f_js, rtol=1e-8)
+    r_cfg = via_config.solve(4, describe_modes=False)
+    p_js = ModalProblem(mech, 2, stiffness=JointStiffness.default(hinge_torsion=1e6))
+    r_js = p_js.solve(4, describe_modes=False)
+    assert np.all(np.abs(np.array(r_cfg.frequencies_hz) / r_js.frequencies_hz - 1) <= _floor(via_config, r_cfg) + _floor(p_js, r_js))
     for bad, param in (({"segments": 0}, "segments"), ({"hinge_torsion": -1.0}, "hinge-torsion"), ({"collar_slide": float("nan")}, "collar-slide")):
         with pytest.raises(InputError) as e:
             dataclasses.replace(cfg, **bad)
@@ -301,3 +325,66 @@ def test_model_bank_evicts_through_the_problems_public_release():
     assert released == [True]
     _, k_after, _ = a.matrices()
     assert k_after is not k_before and (k_after != k_before).nnz == 0
+
+
+@pytest.fixture(scope="module")
+def free_ring():
+    """The free-free three-unit ring at k = 4 (1.3k DoF): cyclically symmetric, so its wave modes come in pairs."""
+    p = ModalProblem(Mechanism(RingSpec(units=3)), 4, "free")
+    m, k, _ = p.matrices()
+    return k, m
+
+
+def _subspace_bound(k, m, lam, phi, cl, lam_all):
+    """Davis-Kahan sin(theta) bound of a computed cluster's span: ||K Phi - M Phi Lambda||_{M^-1} / gap to the rest."""
+    r = k @ phi[:, cl] - (m @ phi[:, cl]) * lam[cl]
+    lu = sla.splu(m.tocsc())
+    norm = math.sqrt(float(np.einsum("ij,ij->", r, lu.solve(r))))
+    others = np.delete(lam_all, cl)
+    return norm / np.min(np.abs(others[:, None] - lam[cl][None, :]))
+
+
+def test_modal_solve_is_deterministic_and_canonical(free_ring):
+    """Same inputs, same bits; another Lanczos start vector moves eigenvalues by less than their rounding floor
+    and the canonical shapes (pairs included) by less than the Davis-Kahan bound of the two solves."""
+    k, m = free_ring
+    n = 10
+    lam, phi, rb = solve_eigen(k, m, n, "free")
+    lam2, phi2, rb2 = solve_eigen(k, m, n, "free")
+    assert np.array_equal(lam, lam2) and np.array_equal(phi, phi2) and np.array_equal(rb, rb2)  # a fixed start: exact
+    floor = eigen_floor(k, m, phi)
+    clusters = eigen_clusters(lam, floor)
+    assert sum(len(c) == 2 for c in clusters) >= 3  # wave-number pairs (n = 1, 2, ...): the canonical path is exercised
+    lam_x, _, _ = solve_eigen(k, m, n + 1, "free")  # one more, for the last cluster's gap
+    rng = np.random.default_rng(19)
+    for _ in range(2):
+        lam_b, phi_b, _ = solve_eigen(k, m, n, "free", v0=rng.standard_normal(k.shape[0]))
+        # The floor is the first-order change for one rounding of every entry of K; measured 0.002-0.06 floors.
+        assert np.all(np.abs(lam_b - lam) <= floor + eigen_floor(k, m, phi_b))
+        for cl in clusters:
+            s = _subspace_bound(k, m, lam, phi, cl, lam_x) + _subspace_bound(k, m, lam_b, phi_b, cl, lam_x)
+            c = phi[:, cl].T @ (m @ np.random.default_rng([1, 0]).uniform(-1, 1, (k.shape[0], len(cl))))  # the probe (PROBE_SEED)
+            # QR's first-order sensitivity: a span tilted by s moves the canonical basis by (1 + sqrt(2) kappa(C)) s
+            tol = (1 + math.sqrt(2) * np.linalg.cond(c)) * s
+            d = phi_b[:, cl] - phi[:, cl]
+            assert math.sqrt(float(np.einsum("ij,ij->", d, m @ d))) <= tol  # measured ~1e-8 against a bound of ~1e-6
+
+
+def test_canonical_basis_depends_on_the_span_only(free_ring):
+    """Any rotation (and reflection) of a pair's basis gives the same canonical pair, to QR's round-off."""
+    k, m = free_ring
+    lam, phi, _ = solve_eigen(k, m, 10, "free")
+    cl = next(c for c in eigen_clusters(lam, eigen_floor(k, m, phi)) if len(c) == 2)
+    pair = phi[:, cl]
+    probe = np.random.default_rng(7).uniform(-1, 1, (k.shape[0], 2))
+    ref = canonical_basis(pair, m, probe)
+    kappa = np.linalg.cond(pair.T @ (m @ probe))
+    rng, u_round = np.random.default_rng(3), np.finfo(float).eps / 2
+    for _ in range(5):
+        u, _ = np.linalg.qr(rng.standard_normal((2, 2)))
+        got = canonical_basis(pair @ u, m, probe)
+        # C = Phi^T M W is n-term inner products (error gamma_n = n u / (1 - n u) relative, Higham 3.1), kappa(C) carries it
+        # through the QR to the basis; measured 3 kappa u
+        gamma = k.shape[0] * u_round / (1 - k.shape[0] * u_round)
+        assert np.abs(got - ref).max() <= kappa * gamma * np.abs(ref).max()
+    assert np.abs(ref.T @ (m @ ref) - np.eye(2)).max() <= 2 * gamma  # still M-orthonormal (eigsh's and our n-term products)

@@ -74,4 +74,4 @@ def test_replay_locks_and_follows_the_profile(study):
     assert s["replay_min_tension_N"] > 0.0  # measured 8.4 N (T_min 1 N; the cap keeps the tension off it)
     assert abs(s["replay_peak_tension_error_percent"]) < 5.0  # the bound; measured -0.17 %
     assert s["replay_max_closure_residual_m"] < 1e-4
-    assert s["baseline_lockup_time_s"] > s["replay_lockup_time_s"]  # today's profile is slower
+    assert s["baseline_lockup_time_s"] > s["replay_lockup_time_s"]  # the driver's profile is slower

@@ -412,7 +412,7 @@ def cmd_optimize_deployment(args) -> None:
               f"{d['full_coordinate_closure_residual_knots_m']:.1e} m at knots, {d['full_coordinate_closure_residual_midpoints_m']:.1e} m between")
     if d["replay_lockup_time_s"] is not None:
         print(f"replay lock-up {d['replay_lockup_time_s']:.2f} s, tension {d['replay_min_tension_N']:.1f}-{d['replay_peak_tension_N']:.1f} N, "
-              f"shock {d['replay_lockup_shock_N']:.1f} N; today's profile {d['baseline_lockup_time_s']:.2f} s")
+              f"shock {d['replay_lockup_shock_N']:.1f} N; the driver's profile {d['baseline_lockup_time_s']:.2f} s")
     print(f"wrote {Path(args.output) / 'summary.json'}")
 
 
@@ -662,9 +662,9 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--min-tension", type=_finite_float, default=None, help="per-cable taut limit, N (default data/trajopt.json)")
     o.add_argument("--max-tension", type=_finite_float, default=None, help="per-cable rating, N (default: winch torque over the cables)")
     o.add_argument("--lockup-speed", type=_finite_float, default=None, help="chord-hinge closing speed at latching, rad/s")
-    o.add_argument("--max-post-speed", type=_finite_float, default=None, help="cap on the fastest post, m/s (default none; today's 0.25)")
+    o.add_argument("--max-post-speed", type=_finite_float, default=None, help="cap on the fastest post, m/s (default none; the driver: 0.25)")
     o.add_argument("--stow", action="store_true", help="minimum-time stow instead (springs drive, cable restrains)")
-    o.add_argument("--no-replay", action="store_true", help="skip the full-Diagram replay and today's-profile baseline")
+    o.add_argument("--no-replay", action="store_true", help="skip the full-Diagram replay and the driver's-profile baseline")
     o.add_argument("--full-coordinate", action="store_true",
                    help="one unit: also the full-coordinate DirectCollocation (the unit's tree, closure forces eliminated), "
                         "against the reduced one at its knots (about a CPU minute more)")

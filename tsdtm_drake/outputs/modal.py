@@ -115,12 +115,14 @@ def mode_sheet(problem: ModalProblem, result: ModalResult, path: str | Path, n: 
         ax.set_title(f"mode {j + 1}: {result.frequencies_hz[j]:.4f} Hz\n{result.descriptions[j].split(';')[0]}", fontsize=9)
     drawn = {g for *_, g in base}  # a variant without some links gets no legend entry for them
     handles = [Line2D([], [], color=c, lw=3, label=g.replace("_", " ")) for g, c in colours.items() if g in drawn]
-    handles += [Line2D([], [], color="0.82", lw=2, label="undeformed"), Line2D([], [], color="k", marker="s", ls="none", label="clamped base post")]
+    handles += [Line2D([], [], color="0.82", lw=2, label="undeformed")]
+    if clamp:  # a free-free ring has no clamped post
+        handles += [Line2D([], [], color="k", marker="s", ls="none", label="clamped base post")]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=9, frameon=False)
     fig.subplots_adjust(bottom=0.08)
     fig.suptitle(f"{problem.mech.spec.aperture:g} m, {problem.mech.n_units} unit(s), {problem.mech.spec.variant}, "
                  f"{result.boundary}, k = {result.segments}: mode shapes (largest displacement drawn at {100 * fraction:.0f} % of the span; "
-                 "grey undeformed; black square: clamped base post)", fontsize=10)
+                 f"grey undeformed{'; black square: clamped base post' if clamp else ''})", fontsize=10)
     return _save(fig, path)
 
 

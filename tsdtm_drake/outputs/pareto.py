@@ -27,7 +27,7 @@ def pareto_plot(rows: list[dict], sweep: str, today: dict[int, dict], path: Path
         t = today.get(units)
         if t is not None and t.get(TODAY_X[sweep]) is not None:
             ax.plot([t[TODAY_X[sweep]]], [t["deploy_time_s"]], "*", color=col, ms=14, mec="k",
-                    label=f"{units} unit(s): today's profile ({t['deploy_time_s']:.1f} s)")
+                    label=f"{units} unit(s): the driver's profile ({t['deploy_time_s']:.1f} s)")
     ax.set_xscale("log")
     ax.set_xlabel(SWEEP_LABELS[sweep])
     ax.set_ylabel("deployment time, stowed to lock-up (s)")

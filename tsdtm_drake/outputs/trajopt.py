@@ -103,7 +103,7 @@ def pareto_figure(rows: list[dict], key: str, label: str, baseline: float | None
     if any(r.get("toppra_time_s") is not None for r in rows):
         ax.plot(x, [r.get("toppra_time_s") for r in rows], "x--", label="TOPP-RA")
     if baseline is not None:
-        ax.axhline(baseline, color="k", ls=":", label="today's profile")
+        ax.axhline(baseline, color="k", ls=":", label="the driver's profile")
     ax.set_xlabel(label)
     ax.set_ylabel("deployment time (s)")
     ax.grid(alpha=0.3)

@@ -74,7 +74,7 @@ def optimize_deployment(mech, min_tension=None, max_tension=None, lockup_speed=N
     build_s = time.perf_counter() - t0
     lim = limits(model, min_tension, max_tension, lockup_speed, max_post_speed, stow=stow, tension_rate=tension_rate, knots=knots)
     steps = (["DirectCollocation on TOPP-RA's terms", "TOPP-RA"] if not stow else []) + ["DirectCollocation"] + \
-        (["full-coordinate DirectCollocation"] if full_coordinate else []) + (["today's profile", "replay"] if replay and not stow else [])
+        (["full-coordinate DirectCollocation"] if full_coordinate else []) + (["the driver's profile", "replay"] if replay and not stow else [])
     with progress.current().stage("optimize-deployment", total=len(steps), unit="step") as st:
         def step(k: int) -> None:
             st.update(k, note=steps[k] if k < len(steps) else "")
@@ -123,7 +123,7 @@ def _summarise(mech, model: ReducedModel, lim, prof: Profile, series: dict, chec
     run = viewer = None
     if replay and not stow:
         viewer = None if meshcat is None else meshcat()
-        step(steps.index("today's profile"))
+        step(steps.index("the driver's profile"))
         base = run_deployment(build_deployment(mech), progress=False, kinematics=False).summary
         summary.update(baseline_lockup_time_s=base["deploy_time_s"], baseline_peak_tension_N=base["peak_tension_deploy_N"],
                        baseline_lockup_shock_N=base.get("lockup_shock_N"))

@@ -44,7 +44,7 @@ def section_trajopt(out: Path, opts: ReportOptions) -> Section:
         return "not run in this report" if x is None else fmt.format(x)
 
     md = [f"### Deployment time, one unit ({design_label(spec)})", "",
-          "| | paper Table 3 (printed, triple-scissor ring; not computed) | today's profile (SAP simulation) | optimised (DirectCollocation) "
+          "| | paper Table 3 (printed, triple-scissor ring; not computed) | the driver's profile (SAP simulation) | optimised (DirectCollocation) "
           "| TOPP-RA |",
           "|---|---:|---:|---:|---:|",
           f"| stowed to lock-up (s) | {paper:g} | {cell(today and today['deploy_time_s'])} | {prof.duration:.2f} | {top.duration:.2f} |",

@@ -84,6 +84,20 @@ def _rot(psi: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
+@dataclass(frozen=True)
+class _ClosureRows:
+    """The pin equations as arrays: entry e adds sign[e] * (world position of point[e] on link[e]) to rows row[e],
+    row[e] + 1; entries come in pairs (first body at a pin, then another), then the driver node's one."""
+
+    link: np.ndarray  # link index into z / 3
+    point: np.ndarray  # (e, 2) link-local point
+    sign: np.ndarray
+    row: np.ndarray
+    n_pairs: int
+    psi_a: int  # z index of the driver links' angles
+    psi_b: int
+
+
 @dataclass
 class UnitLinkage:
     """A unit topology instantiated at a size: link lengths, local node coordinates, solver."""
@@ -163,49 +177,69 @@ class UnitLinkage:
         names = list(links)
         return names, {k: i for i, k in enumerate(names)}, self._pins(links)
 
+    def _rows(self, links: dict[str, dict]) -> _ClosureRows:
+        """The closure equations of `links` as index arrays (built once per links mapping)."""
+        cache = self.__dict__.setdefault("_rows_cache", {})
+        hit = cache.get(id(links))
+        if hit is not None and hit[0] is links:
+            return hit[1]
+        _, idx, pins = self._closure(links)
+        drv = self.topo["driver"]
+        la, lb = drv["links"]
+        local = self.local_nodes
+        link, point, sign = [], [], []
+        for n, ls in pins:
+            for other in ls[1:]:
+                link += [idx[ls[0]], idx[other]]
+                point += [local[ls[0]][n], local[other][n]]
+                sign += [1.0, -1.0]
+        n_pairs = len(link) // 2
+        link.append(idx[la])
+        point.append(local[la][drv["node"]])
+        sign.append(1.0)
+        rows = _ClosureRows(np.array(link, dtype=int), np.array(point, dtype=float).reshape(-1, 2), np.array(sign),
+                            np.repeat(np.arange(n_pairs + 1), [2] * n_pairs + [1]) * 2, n_pairs, 3 * idx[la] + 2, 3 * idx[lb] + 2)
+        cache[id(links)] = (links, rows)  # the mapping is kept with its entry, so its id cannot be reused
+        return rows
+
     def _residual(self, z: np.ndarray, theta: float, links: dict[str, dict]) -> tuple[np.ndarray, np.ndarray]:
         """Closure equations r(z, theta) = 0 and their Jacobian dr/dz.
 
         Rows: every extra body at a pin coincides with the first (2 each), the driver node at the origin (2),
         and the driver links at psi = pi/2 -+ theta/2 (1 each); theta enters only those last two rows."""
-        names, idx, pins = self._closure(links)
-        drv = self.topo["driver"]
-        la, lb = drv["links"]
-        local = self.local_nodes
-        nrow = 2 * sum(len(ls) - 1 for _, ls in pins) + 4
+        c = self._rows(links)
+        nrow = 2 * c.n_pairs + 4
         r = np.zeros(nrow)
         jac = np.zeros((nrow, z.size))
-        row = 0
-        for n, ls in pins:
-            for other in ls[1:]:
-                self._add_point(r, jac, z, idx[ls[0]], local[ls[0]][n], row, 1.0)
-                self._add_point(r, jac, z, idx[other], local[other][n], row, -1.0)
-                row += 2
-        self._add_point(r, jac, z, idx[la], local[la][drv["node"]], row, 1.0)
-        row += 2
-        r[row] = z[3 * idx[la] + 2] - (math.pi / 2 - theta / 2)
-        jac[row, 3 * idx[la] + 2] = 1.0
-        r[row + 1] = z[3 * idx[lb] + 2] - (math.pi / 2 + theta / 2)
-        jac[row + 1, 3 * idx[lb] + 2] = 1.0
+        k = 3 * c.link
+        psi = z[k + 2]
+        px, py = c.point[:, 0], c.point[:, 1]
+        cos, sin = np.cos(psi), np.sin(psi)
+        cq, sq = np.cos(psi + math.pi / 2), np.sin(psi + math.pi / 2)  # d(R p)/dpsi = R(psi + pi/2) p
+        np.add.at(r, c.row, c.sign * (z[k] + (cos * px - sin * py)))
+        np.add.at(r, c.row + 1, c.sign * (z[k + 1] + (sin * px + cos * py)))
+        np.add.at(jac, (c.row, k), c.sign)
+        np.add.at(jac, (c.row + 1, k + 1), c.sign)
+        np.add.at(jac, (c.row, k + 2), c.sign * (cq * px - sq * py))
+        np.add.at(jac, (c.row + 1, k + 2), c.sign * (sq * px + cq * py))
+        row = 2 * c.n_pairs + 2
+        r[row] = z[c.psi_a] - (math.pi / 2 - theta / 2)
+        jac[row, c.psi_a] = 1.0
+        r[row + 1] = z[c.psi_b] - (math.pi / 2 + theta / 2)
+        jac[row + 1, c.psi_b] = 1.0
         return r, jac
 
     def _curvature_rhs(self, z: np.ndarray, zdot: np.ndarray, links: dict[str, dict]) -> np.ndarray:
         """d2r/dz2 [zdot, zdot]: the only second-order terms are -R(psi) p_local psi_dot^2 at each pin point."""
-        _, idx, pins = self._closure(links)
-        drv = self.topo["driver"]
-        la = drv["links"][0]
-        local = self.local_nodes
-        out = []
-
-        def centripetal(i: int, p_local: np.ndarray) -> np.ndarray:
-            return -(_rot(z[3 * i + 2]) @ p_local) * zdot[3 * i + 2] ** 2
-
-        for n, ls in pins:
-            for other in ls[1:]:
-                out.append(centripetal(idx[ls[0]], local[ls[0]][n]) - centripetal(idx[other], local[other][n]))
-        out.append(centripetal(idx[la], local[la][drv["node"]]))
-        out.append(np.zeros(2))
-        return np.concatenate(out)
+        c = self._rows(links)
+        out = np.zeros(2 * c.n_pairs + 4)
+        k = 3 * c.link
+        psi, w2 = z[k + 2], zdot[k + 2] ** 2
+        px, py = c.point[:, 0], c.point[:, 1]
+        cos, sin = np.cos(psi), np.sin(psi)
+        np.add.at(out, c.row, c.sign * (-(cos * px - sin * py) * w2))
+        np.add.at(out, c.row + 1, c.sign * (-(sin * px + cos * py) * w2))
+        return out
 
     def _pose_vector(self, cfg: UnitConfig, links: dict[str, dict]) -> np.ndarray:
         return np.concatenate([cfg.poses[k] for k in links])
@@ -213,7 +247,7 @@ class UnitLinkage:
     def solve(self, theta: float, links: dict[str, dict] | None = None) -> UnitConfig:
         """Solve the loop closures at scissor angle theta (rad)."""
         links = self.active_links if links is None else links
-        names, idx, pins = self._closure(links)
+        names, idx, _ = self._closure(links)
         psi_a = math.pi / 2 - theta / 2
         local = self.local_nodes
 
@@ -247,7 +281,8 @@ class UnitLinkage:
         for k in names:
             for n in links[k]["nodes"]:
                 nodes.setdefault(n, point(z, k, n))
-        resid = max((np.linalg.norm(point(z, ls[0], n) - point(z, o, n)) for n, ls in pins for o in ls[1:]), default=0.0)
+        pairs = r[: 2 * self._rows(links).n_pairs].reshape(-1, 2)  # r at the solution: first minus other body at each pin
+        resid = float(np.max(np.linalg.norm(pairs, axis=1))) if len(pairs) else 0.0
         return UnitConfig(theta=theta, poses=poses, nodes=nodes, residual=float(resid))
 
     def tangent(self, cfg: UnitConfig, links: dict[str, dict] | None = None) -> UnitRates:
@@ -282,14 +317,6 @@ class UnitLinkage:
             nodes=d_nodes,
             nodes2=dd_nodes,
         )
-
-    @staticmethod
-    def _add_point(r: np.ndarray, jac: np.ndarray, z: np.ndarray, i: int, p_local: np.ndarray, row: int, sign: float) -> None:
-        """Add sign * (world position of a link-local point) and its Jacobian to rows row, row + 1."""
-        k = 3 * i
-        r[row : row + 2] += sign * (z[k : k + 2] + _rot(z[k + 2]) @ p_local)
-        jac[row : row + 2, k : k + 2] += sign * np.eye(2)
-        jac[row : row + 2, k + 2] += sign * (_rot(z[k + 2] + math.pi / 2) @ p_local)
 
     # ---- deployment range -------------------------------------------------
     def fold_angle(self, cfg: UnitConfig) -> float:

@@ -92,18 +92,41 @@ class RingPlant:
                         self.body_index[c.body_b], np.column_stack([pb - half * nb, pb + half * nb])))
         return out
 
+    @cached_property
+    def _closure_arrays(self) -> tuple[list[int], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """_closure_local stacked: the bodies it reads, and per closing hinge the slots of A and B in that list and
+        their (3, 2) local points."""
+        bodies = sorted({i for ia, _, ib, _ in self._closure_local for i in (ia, ib)})
+        slot = {b: k for k, b in enumerate(bodies)}
+        a = np.array([slot[ia] for ia, _, _, _ in self._closure_local], dtype=int)
+        b = np.array([slot[ib] for _, _, ib, _ in self._closure_local], dtype=int)
+        pa = np.array([x for _, x, _, _ in self._closure_local]).reshape(-1, 3, 2)
+        pb = np.array([x for _, _, _, x in self._closure_local]).reshape(-1, 3, 2)
+        return bodies, a, b, pa, pb
+
+    def closure_points_from_poses(self, poses) -> tuple[np.ndarray, np.ndarray]:
+        """World positions of both sides of each closing pin from the plant's body poses: two (n, 3) arrays, the
+        pins' two points along the axis in turn (A side, B side)."""
+        bodies, a, b, pa, pb = self._closure_arrays
+        if not len(a):
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        X = np.array([poses[i].GetAsMatrix34() for i in bodies])
+        wa = X[a, :, :3] @ pa + X[a, :, 3:]
+        wb = X[b, :, :3] @ pb + X[b, :, 3:]
+        return wa.transpose(0, 2, 1).reshape(-1, 3), wb.transpose(0, 2, 1).reshape(-1, 3)
+
     def closure_points(self, context) -> list[tuple[np.ndarray, np.ndarray]]:
         """World positions, from the plant, of both sides of each closing pin (two points along the axis)."""
-        poses = self.plant.get_body_poses_output_port().Eval(context)
-        out = []
-        for ia, pa, ib, pb in self._closure_local:
-            wa, wb = poses[ia].multiply(pa), poses[ib].multiply(pb)
-            out.extend([(wa[:, 0], wb[:, 0]), (wa[:, 1], wb[:, 1])])
-        return out
+        wa, wb = self.closure_points_from_poses(self.plant.get_body_poses_output_port().Eval(context))
+        return list(zip(wa, wb, strict=True))
+
+    def closure_residual_from_poses(self, poses) -> float:
+        """Largest pin mismatch (m) over the closing hinges, from the plant's body poses."""
+        wa, wb = self.closure_points_from_poses(poses)
+        return float(np.max(np.linalg.norm(wa - wb, axis=1))) if len(wa) else 0.0
 
     def closure_residual(self, context) -> float:
-        pts = self.closure_points(context)
-        return max((float(np.linalg.norm(a - b)) for a, b in pts), default=0.0)
+        return self.closure_residual_from_poses(self.plant.get_body_poses_output_port().Eval(context))
 
 
 def floating_joint_name(root: str) -> str:

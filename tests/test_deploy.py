@@ -402,3 +402,64 @@ def test_deployment_modules_import_each_other_without_a_circle():
 
     circles = sorted(m for m in graph if reaches(m, m))
     assert circles == [], f"import circles through {circles}"
+
+
+def _scissor_angle(rp, q) -> float:
+    """The unit-0 scissor angle L1-L2 of plant positions q (as unit_kinematics measures it, unsigned)."""
+    ctx = rp.plant.CreateDefaultContext()
+    rp.plant.SetPositions(ctx, q)
+    a, b = (rp.plant.EvalBodyPoseInWorld(ctx, rp.body(f"u00_{k}")).rotation().matrix()[:, 0] for k in ("L1", "L2"))
+    return math.acos(float(np.clip(a @ b, -1, 1)))
+
+
+def test_kinematics_past_the_dead_centre_is_off_path_not_a_failed_solve(unit_mech, unit_plant):
+    """A simulated state whose scissor angle is past the dead centre (closures yielded: one unit of the 24-unit ring at
+    40 deg and 10 m at the 10 ms step reaches 104 deg against 100) has no closed-loop counterpart: it is counted off the
+    path with NaN geometry, and the on-path samples still agree with the exact tangent (the closure solve's 1e-11 m)."""
+    from tsdtm_drake.deployment.kinematics import unit_kinematics
+
+    rp, unit = unit_plant, unit_mech.unit
+    theta_dot = 0.02  # rad/s
+    states = []
+    for s in (0.4, 0.7):
+        cfg = unit.config(s)
+        v = rp.v_from_geometry(unit_mech.body_velocities(cfg)) * theta_dot
+        states.append(np.concatenate([rp.q_from_geometry(cfg), v]))
+    # deployed, with the scissor opened 1e-6 rad further at the pivot joint of L1 (whichever sign opens it)
+    q1 = rp.q_from_geometry(1.0)
+    i = rp.plant.GetJointByName("j_u00_L1", rp.model_instance).position_start()
+    past = max((q1 + d * np.eye(len(q1))[i] for d in (1e-6, -1e-6)), key=lambda q: _scissor_angle(rp, q))
+    assert _scissor_angle(rp, past) > unit.deployed_theta + 5e-7
+    states.append(np.concatenate([past, np.zeros(rp.plant.num_velocities())]))
+    k = unit_kinematics(rp, np.array([10.0, 11.0, 12.0]), np.array(states))  # the old code: SolveError at theta = 80.0001 deg
+    assert list(k.off_path) == [False, False, True]
+    assert np.isnan(k.v_geo[2]).all() and np.isnan(k.w_geo[2]).all() and not np.isnan(k.v_geo[:2]).any()
+    assert k.velocity_agreement() < 1e-7  # two exact velocity maps on the closed loop; measured 6.2e-13
+
+
+def test_kinematic_window_uses_the_checked_units_own_fold():
+    """The dead-centre window is the checked unit's: samples where unit 0 is near straight are left out even while
+    another unit is still folded (the old rule, the largest fold over all units, kept them)."""
+    from tsdtm_drake.deployment.result import DeploymentResult
+
+    mech = Mechanism(RingSpec(units=3))
+    dep = build_deployment(mech)
+    rp, cfg = dep.rp, dep.config
+    t0 = cfg.sequence.ramp + cfg.analysis.kinematics_delay
+    times = t0 + np.arange(1.0, 7.0)
+    fracs = np.linspace(0.3, 0.8, len(times))
+    states = []
+    for s in fracs:
+        c = mech.unit.config(s)
+        states.append(np.concatenate([rp.q_from_geometry(c), rp.v_from_geometry(mech.body_velocities(c)) * 0.02]))
+    units = np.array([h.unit for h in dep.parts.hinges])
+    fold = np.full((len(times), len(units)), 2 * cfg.analysis.kinematics_fold_acc)
+    near = np.array([False, True, False, True, False, False])  # unit 0 within the dead-centre band, the others folded
+    fold[np.ix_(near, units == 0)] = 0.5 * cfg.analysis.kinematics_fold
+    vdot = np.full((len(times), rp.plant.num_velocities()), 1e-3)  # any: the accelerations are not what is checked here
+    series = {"time": times, "state": np.array(states), "vdot": vdot, "fold": fold}
+    res = DeploymentResult({}, series, {"lockup": times[-1] + 1.0})
+    kinematic_check(dep, res)
+    assert np.array_equal(res.kinematics.time, times[~near])
+    assert res.summary["kinematic_samples_off_path"] == 0
+    assert res.summary["kinematic_velocity_agreement"] < 1e-7  # geometry states: exact agreement (measured 7e-13)

@@ -6,10 +6,15 @@ geometry side is the exact tangent and curvature of the closed loop (UnitLinkage
 v_n = dp_n/dtheta * theta_dot, with theta and theta_dot (scissor angle L1-L2 and its rate) read from
 the simulation, and a_n = d2p_n/dtheta2 * theta_dot^2 + dp_n/dtheta * theta_ddot, theta_ddot and the
 simulated accelerations from the plant's generalized accelerations (body accelerations from vdot).
+
+There is no closed loop past the dead centre (theta > the deployed theta): a simulated state there has left the
+mechanism's path (its closure constraints have yielded, e.g. at a plant step too coarse for a small unit) and has no
+geometric counterpart. Such samples are kept with NaN geometry and counted (`off_path`), not solved.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,9 +24,13 @@ from tsdtm_drake.multibody.plant import RingPlant
 
 def _agreement(lin_sim: np.ndarray, lin_geo: np.ndarray, ang_sim: np.ndarray, ang_geo: np.ndarray, floor: float,
                where: np.ndarray | None = None) -> float:
-    """Largest relative error, linear (per node) and angular (per link), where the magnitude is not negligible."""
-    if where is not None:
-        lin_sim, lin_geo, ang_sim, ang_geo = lin_sim[where], lin_geo[where], ang_sim[where], ang_geo[where]
+    """Largest relative error, linear (per node) and angular (per link), where the magnitude is not negligible, over
+    the samples in `where` that have a geometric counterpart (NaN if there are none)."""
+    on_path = ~np.isnan(lin_geo).any(axis=(1, 2))
+    keep = on_path if where is None else on_path & np.asarray(where, bool)
+    lin_sim, lin_geo, ang_sim, ang_geo = lin_sim[keep], lin_geo[keep], ang_sim[keep], ang_geo[keep]
+    if not keep.any():
+        return math.nan
     worst = 0.0
     for sim, geo in ((np.linalg.norm(lin_sim, axis=2), np.linalg.norm(lin_sim - lin_geo, axis=2)),
                      (np.abs(ang_sim), np.abs(ang_sim - ang_geo))):
@@ -45,6 +54,11 @@ class UnitKinematics:
     w_geo: np.ndarray
     alpha_sim: np.ndarray
     alpha_geo: np.ndarray
+
+    @property
+    def off_path(self) -> np.ndarray:
+        """Samples past the dead centre (theta > the deployed theta), whose geometry is NaN: no closed loop there."""
+        return np.isnan(self.v_geo).any(axis=(1, 2))
 
     def velocity_agreement(self, floor: float = 0.05) -> float:
         """Largest relative velocity error over samples whose speed exceeds floor * the peak speed."""
@@ -91,7 +105,8 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
     """Kinematics of `unit` along logged plant states (rows of [q, v]).
 
     With the plant's logged generalized accelerations `vdots`, accelerations come from the plant
-    (body spatial accelerations from vdot) and theta_ddot from the same; otherwise by differencing.
+    (body spatial accelerations from vdot) and theta_ddot from the same; otherwise by differencing. Samples past the
+    dead centre get NaN geometry (UnitKinematics.off_path).
     """
     mech, plant = rp.mech, rp.plant
     ctx = plant.CreateDefaultContext()
@@ -136,16 +151,17 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
         theta[k] = np.arctan2(normal @ _cross(da, db), da @ db)
         theta_dot[k] = (vels[lb].rotational() - vels[la].rotational()) @ normal
 
-    # geometry: the exact tangent and curvature of the closed loop at the simulated theta
-    v_geo = np.zeros_like(v_sim)
-    a_geo = np.zeros_like(v_sim)
-    w_geo = np.zeros_like(w_sim)
-    alpha_geo = np.zeros_like(w_sim)
+    # geometry: the exact tangent and curvature of the closed loop at the simulated theta, where there is one
+    v_geo = np.full_like(v_sim, np.nan)
+    a_geo = np.full_like(v_sim, np.nan)
+    w_geo = np.full_like(w_sim, np.nan)
+    alpha_geo = np.full_like(w_sim, np.nan)
     if vdots is None:
         theta_ddot = np.gradient(theta_dot, time)
         a_sim = np.gradient(v_sim, time, axis=0)
         alpha_sim = np.gradient(w_sim, time, axis=0)
-    for k, th in enumerate(theta):
+    for k in np.nonzero(theta <= mech.unit.deployed_theta)[0]:
+        th = theta[k]
         r = mech.unit.tangent(mech.unit.solve(th))
         d1 = np.array([r.nodes[n] - r.nodes["O"] for n in names])
         d2 = np.array([r.nodes2[n] - r.nodes2["O"] for n in names])

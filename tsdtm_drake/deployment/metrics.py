@@ -45,13 +45,15 @@ def _replay(dep: Deployment, states: np.ndarray) -> dict[str, np.ndarray]:
     ctx = plant.CreateDefaultContext()
     posts = [parts.body_index[n] for n, b in dep.mech.bodies.items() if b.kind == "post"]
     folds, ke, residual, post_speed = [], [], [], []
+    poses_port, vels_port = plant.get_body_poses_output_port(), plant.get_body_spatial_velocities_output_port()
     for x in states:
         plant.SetPositionsAndVelocities(ctx, x)
-        folds.append(parts.gauge(plant.get_body_poses_output_port().Eval(ctx)))
+        poses = poses_port.Eval(ctx)
+        folds.append(parts.gauge(poses))
         ke.append(plant.CalcKineticEnergy(ctx))
-        residual.append(rp.closure_residual(ctx))
-        vels = plant.get_body_spatial_velocities_output_port().Eval(ctx)
-        post_speed.append(max(float(np.linalg.norm(vels[i].translational())) for i in posts))
+        residual.append(rp.closure_residual_from_poses(poses))
+        vels = vels_port.Eval(ctx)
+        post_speed.append(float(np.max(np.linalg.norm([vels[i].translational() for i in posts], axis=1))))
     folds = np.array(folds)
     return {"fold": folds, "spring_energy": parts.spring_energy(folds), "kinetic_energy": np.array(ke),
             "closure_residual": np.array(residual), "post_speed": np.array(post_speed)}
@@ -142,19 +144,24 @@ def latch_metrics(dep: Deployment, S: dict[str, np.ndarray], final: SupervisorSt
     return out
 
 
-def kinematic_check(dep: Deployment, res: DeploymentResult, stride: int = 1) -> None:
-    """The paper's Fig. 7 cross-check of unit 0 (simulation against the closed-loop geometry) into the result:
-    from the start ramp + kinematics_delay to lock-up, away from the dead centre, on every stride-th log sample."""
+def kinematic_check(dep: Deployment, res: DeploymentResult, stride: int = 1, unit: int = 0) -> None:
+    """The paper's Fig. 7 cross-check of `unit` (simulation against the closed-loop geometry) into the result:
+    from the start ramp + kinematics_delay to lock-up, away from the dead centre (the unit's own largest chord fold
+    above kinematics_fold: the singularity is the unit's, and another unit may still be folded when it has latched),
+    on every stride-th log sample. kinematic_samples_off_path counts the samples past the dead centre, where the
+    simulated unit has left the closed loop (no geometry to compare: see kinematics.py); 0 on a sound run."""
     S, t, a = res.series, res.series["time"], dep.config.analysis
-    fold = np.max(np.abs(S["fold"]), axis=1)
+    own = [k for k, h in enumerate(dep.parts.hinges) if h.unit == unit]
+    fold = np.max(np.abs(S["fold"][:, own]), axis=1)
     mask = (t > dep.config.sequence.ramp + a.kinematics_delay) & (t < res.events["lockup"]) & (fold > a.kinematics_fold)
     if stride > 1:
         keep = np.zeros_like(mask)
         keep[np.nonzero(mask)[0][::stride]] = True
         mask = keep
-    kin = unit_kinematics(dep.rp, t[mask], S["state"][mask], vdots=S["vdot"][mask])
+    kin = unit_kinematics(dep.rp, t[mask], S["state"][mask], unit=unit, vdots=S["vdot"][mask])
     # second derivatives diverge like (theta_d - theta)^-3/2 at the dead centre: accelerations are compared further from it
     res.acc_where = fold[mask] > a.kinematics_fold_acc
     res.kinematics = kin
     res.summary["kinematic_velocity_agreement"] = kin.velocity_agreement()
     res.summary["kinematic_acceleration_agreement"] = kin.acceleration_agreement(where=res.acc_where)
+    res.summary["kinematic_samples_off_path"] = int(np.count_nonzero(kin.off_path))

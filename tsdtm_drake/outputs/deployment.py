@@ -172,6 +172,7 @@ def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"),
     fig, ax = plt.subplots(4, 2, figsize=(12, 11), sharex=True, layout="constrained", height_ratios=[2.2, 1, 2.2, 1])
     links = [x for x in ("L1", "L3", "L7", "L11") if x in k.links]
     acc_ok = np.ones(len(k.time), bool) if acc_where is None else np.asarray(acc_where, bool)
+    off = k.off_path
     for n in [x for x in nodes if x in k.nodes]:
         j = k.nodes.index(n)
         line, = ax[0, 0].plot(k.time, np.linalg.norm(k.v_sim[:, j], axis=1), lw=1.6, label=f"{n} simulation")
@@ -219,7 +220,9 @@ def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"),
     fig.legend(handles=extra, loc="outside lower center", ncol=3, fontsize=8)
     fig.suptitle(f"Unit kinematics during deployment (paper Fig. 7): simulation vs closed-loop geometry; velocities within "
                  f"{100 * k.velocity_agreement():.2f} %, accelerations within {100 * k.acceleration_agreement(where=acc_where):.2f} %"
-                 + (f"\n{window}" if window else ""), fontsize=10)
+                 + (f"\n{window}" if window else "")
+                 + (f"\n{int(off.sum())} sample(s) past the dead centre (theta > theta_d): off the closed loop, not compared" if off.any() else ""),
+                 fontsize=10)
     save_figure(fig, path)
     plt.close(fig)
     return path
@@ -244,7 +247,7 @@ def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, r
         files["kinematics"] = write_csv(out / "kinematics_unit0.csv", res.kinematics.rows())
         a, seq = dep.config.analysis, dep.config.sequence
         window = (f"compared from {seq.ramp + a.kinematics_delay:g} s (start ramp {seq.ramp:g} s + {a.kinematics_delay:g} s: the start-up "
-                  f"transient is left out) to lock-up, where the largest chord fold > {math.degrees(a.kinematics_fold):g} deg; accelerations "
+                  f"transient is left out) to lock-up, where unit 0's largest chord fold > {math.degrees(a.kinematics_fold):g} deg; accelerations "
                   f"where it is > {math.degrees(a.kinematics_fold_acc):g} deg (shaded: not compared)")
         files["kinematics_png"] = kinematics_figure(res.kinematics, out / "kinematics_unit0.png", acc_where=res.acc_where, window=window)
     files["history_png"] = history_figure(res, out / "deployment_history.png", dep.config.winch.reel_radius)

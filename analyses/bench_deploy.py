@@ -1,7 +1,7 @@
 """Cost per SAP step of the deployment plant, single tree against the spanning forest, and the full driver's speed.
 
     python analyses/bench_deploy.py [--units 1 12 24 48] [--steps 100] [--repeat 2] [--driver-time 10] [--accuracy]
-                                     [--implicit-steps 0.02 0.04]
+                                     [--implicit-steps 0.02 0.04] [--split 1 12]
 
 Plant part: the deployment plant (hinge springs, latch welds off, no cable) released at 60 % deployed and
 stepped at the default step; CPU ms per step (process time, best of --repeat, the two trees interleaved in
@@ -13,12 +13,17 @@ and rope reeling at constant speed, the same with the standard loggers, and `run
 latch monitor, loggers): CPU ms per step and the full driver's real-time factor per CPU second.
 --implicit-steps adds the full driver with the implicit cable at larger plant steps (docs/deployment.md: the times hold,
 the lock-up transients do not). Targets (issue 12): 12-unit driver >= 3x real time, one unit >= 50x, growth <= N^2
-between 12 and 48.
+between 12 and 48. Split part (`--split` without values skips it): what `tsdtm deploy --no-recording` spends around
+the simulation, one full run to lock-up per design, in process CPU s: build (Mechanism, plant, plan, Diagram), the
+simulation (summary.json's cpu_time_s), metrics over the logs, the kinematic cross-check, and the files (CSV, three
+figures, summary.json) into a temporary folder. Target (issue 20): everything but the simulation < 10 CPU s for the
+12-unit ring.
 """
 
 import argparse
 import contextlib
 import math
+import tempfile
 import time
 from dataclasses import replace
 
@@ -45,6 +50,8 @@ parser.add_argument("--driver-time", type=float, default=10.0, help="simulated s
 parser.add_argument("--accuracy", action="store_true")
 parser.add_argument("--implicit-steps", type=float, nargs="*", default=[0.02, 0.04],
                     help="plant steps, s, at which the full driver also runs with the implicit cable (none: skip)")
+parser.add_argument("--split", type=int, nargs="*", default=[1, 12],
+                    help="units of the designs whose build / simulate / post-process split is measured (none: skip)")
 args = parser.parse_args()
 cfg = DeploymentConfig.load()
 dt = cfg.time_step
@@ -183,3 +190,35 @@ if args.driver_time > 0:
             cost = best[f"implicit {step * 1e3:g} ms"]
             print(f"{'':>5} full driver, implicit cable at {step * 1e3:g} ms: {cost * step * 1e3:.3f} ms per step, "
                   f"{1 / cost:.2f}x real time")
+
+
+def split(units: int) -> dict[str, float]:
+    """CPU s of each part of one deployment to lock-up, as `tsdtm deploy --no-recording` runs it."""
+    from tsdtm_drake.deployment.metrics import kinematic_check
+    from tsdtm_drake.outputs.deployment import write_outputs
+
+    c0 = time.process_time()
+    mech = Mechanism(RingSpec(units=units))
+    dep = build_deployment(mech)
+    c1 = time.process_time()
+    res = run_deployment(dep, progress=False, kinematics=False)
+    c2 = time.process_time()
+    kinematic_check(dep, res)
+    c3 = time.process_time()
+    with tempfile.TemporaryDirectory() as tmp:
+        write_outputs(dep, res, tmp, recording=False)
+    c4 = time.process_time()
+    sim = res.summary["cpu_time_s"]
+    return {"build": c1 - c0, "simulate": sim, "metrics": c2 - c1 - sim, "kinematics": c3 - c2, "files": c4 - c3,
+            "simulated": res.summary["simulated_time_s"]}
+
+
+if args.split:
+    print("\nsplit of one run to lock-up (process CPU s): build / simulate / metrics / kinematic check / files")
+    print(f"{'units':>5} {'build':>7} {'simulate':>9} {'metrics':>8} {'kinematic':>9} {'files':>7} {'around sim':>10} "
+          f"{'sim/CPU sim':>11} {'sim/CPU all':>11}")
+    for units in args.split:
+        r = split(units)
+        around = r["build"] + r["metrics"] + r["kinematics"] + r["files"]
+        print(f"{units:>5} {r['build']:>7.2f} {r['simulate']:>9.2f} {r['metrics']:>8.2f} {r['kinematics']:>9.2f} {r['files']:>7.2f} "
+              f"{around:>10.2f} {r['simulated'] / r['simulate']:>10.2f}x {r['simulated'] / (r['simulate'] + around):>10.2f}x")

@@ -84,6 +84,12 @@ def _rot(psi: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
+def _rots(psi: np.ndarray) -> np.ndarray:
+    """_rot of each angle, stacked (n, 2, 2) (numpy's cos / sin give math's to the bit on the machines measured)."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.stack([np.stack([c, -s], axis=-1), np.stack([s, c], axis=-1)], axis=-2)
+
+
 @dataclass(frozen=True)
 class _ClosureRows:
     """The pin equations as arrays: entry e adds sign[e] * (world position of point[e] on link[e]) to rows row[e],
@@ -213,15 +219,15 @@ class UnitLinkage:
         jac = np.zeros((nrow, z.size))
         k = 3 * c.link
         psi = z[k + 2]
-        px, py = c.point[:, 0], c.point[:, 1]
-        cos, sin = np.cos(psi), np.sin(psi)
-        cq, sq = np.cos(psi + math.pi / 2), np.sin(psi + math.pi / 2)  # d(R p)/dpsi = R(psi + pi/2) p
-        np.add.at(r, c.row, c.sign * (z[k] + (cos * px - sin * py)))
-        np.add.at(r, c.row + 1, c.sign * (z[k + 1] + (sin * px + cos * py)))
+        # R p as a stack of the same 2x2 products as _rot(psi) @ p, so the result is the same to the bit
+        Rp = np.matmul(_rots(psi), c.point[:, :, None])[:, :, 0]
+        dRp = np.matmul(_rots(psi + math.pi / 2), c.point[:, :, None])[:, :, 0]  # d(R p)/dpsi = R(psi + pi/2) p
+        np.add.at(r, c.row, c.sign * (z[k] + Rp[:, 0]))
+        np.add.at(r, c.row + 1, c.sign * (z[k + 1] + Rp[:, 1]))
         np.add.at(jac, (c.row, k), c.sign)
         np.add.at(jac, (c.row + 1, k + 1), c.sign)
-        np.add.at(jac, (c.row, k + 2), c.sign * (cq * px - sq * py))
-        np.add.at(jac, (c.row + 1, k + 2), c.sign * (sq * px + cq * py))
+        np.add.at(jac, (c.row, k + 2), c.sign * dRp[:, 0])
+        np.add.at(jac, (c.row + 1, k + 2), c.sign * dRp[:, 1])
         row = 2 * c.n_pairs + 2
         r[row] = z[c.psi_a] - (math.pi / 2 - theta / 2)
         jac[row, c.psi_a] = 1.0
@@ -234,11 +240,10 @@ class UnitLinkage:
         c = self._rows(links)
         out = np.zeros(2 * c.n_pairs + 4)
         k = 3 * c.link
-        psi, w2 = z[k + 2], zdot[k + 2] ** 2
-        px, py = c.point[:, 0], c.point[:, 1]
-        cos, sin = np.cos(psi), np.sin(psi)
-        np.add.at(out, c.row, c.sign * (-(cos * px - sin * py) * w2))
-        np.add.at(out, c.row + 1, c.sign * (-(sin * px + cos * py) * w2))
+        w2 = np.float_power(zdot[k + 2], 2.0)  # pow, as the scalar ** 2 of the per-point form (an array's ** 2 is x * x)
+        cent = -np.matmul(_rots(z[k + 2]), c.point[:, :, None])[:, :, 0] * w2[:, None]
+        np.add.at(out, c.row, c.sign * cent[:, 0])
+        np.add.at(out, c.row + 1, c.sign * cent[:, 1])
         return out
 
     def _pose_vector(self, cfg: UnitConfig, links: dict[str, dict]) -> np.ndarray:
@@ -282,7 +287,7 @@ class UnitLinkage:
             for n in links[k]["nodes"]:
                 nodes.setdefault(n, point(z, k, n))
         pairs = r[: 2 * self._rows(links).n_pairs].reshape(-1, 2)  # r at the solution: first minus other body at each pin
-        resid = float(np.max(np.linalg.norm(pairs, axis=1))) if len(pairs) else 0.0
+        resid = max((np.linalg.norm(d) for d in pairs), default=0.0)
         return UnitConfig(theta=theta, poses=poses, nodes=nodes, residual=float(resid))
 
     def tangent(self, cfg: UnitConfig, links: dict[str, dict] | None = None) -> UnitRates:

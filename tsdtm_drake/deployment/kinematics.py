@@ -89,17 +89,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def _point_velocity(poses, vels, i: int, p: np.ndarray) -> np.ndarray:
-    r = poses[i].rotation().matrix() @ p
-    return vels[i].translational() + _cross(vels[i].rotational(), r)
-
-
-def _point_acceleration(poses, vels, accs, i: int, p: np.ndarray) -> np.ndarray:
-    r = poses[i].rotation().matrix() @ p
-    w = vels[i].rotational()
-    return accs[i].translational() + _cross(accs[i].rotational(), r) + _cross(w, _cross(w, r))
-
-
 def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: int = 0,
                     vdots: np.ndarray | None = None) -> UnitKinematics:
     """Kinematics of `unit` along logged plant states (rows of [q, v]).
@@ -120,36 +109,41 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
     link_index = [index[mech.link_body(unit, k)] for k in links]
     la, lb = (index[mech.link_body(unit, k)] for k in mech.unit.topo["driver"]["links"])
     o_index, o_p = nodes["O"]
-    v_sim = np.zeros((len(time), len(names), 2))
-    w_sim = np.zeros((len(time), len(links)))
-    theta, theta_dot = np.zeros(len(time)), np.zeros(len(time))
+    # the bodies read, once per sample as arrays: every node point (O first), every link, the driver links
+    point_body = [o_index] + [nodes[n][0] for n in names]
+    bodies = sorted(set(point_body) | set(link_index) | {la, lb})
+    slot = {i: j for j, i in enumerate(bodies)}
+    ps, ls, sa, sb = [slot[i] for i in point_body], [slot[i] for i in link_index], slot[la], slot[lb]
+    P = np.array([o_p] + [nodes[n][1] for n in names])  # (points, 3) in their bodies
+    E = np.column_stack([e1, e3])  # in-plane axes
+    n_t = len(time)
+    v_sim = np.zeros((n_t, len(names), 2))
+    w_sim = np.zeros((n_t, len(links)))
+    theta, theta_dot = np.zeros(n_t), np.zeros(n_t)
     a_sim = np.zeros_like(v_sim)
     alpha_sim = np.zeros_like(w_sim)
-    theta_ddot = np.zeros(len(time))
+    theta_ddot = np.zeros(n_t)
+    poses_port, vels_port = plant.get_body_poses_output_port(), plant.get_body_spatial_velocities_output_port()
     for k, x in enumerate(states):
         plant.SetPositionsAndVelocities(ctx, x)
-        poses = plant.get_body_poses_output_port().Eval(ctx)
-        vels = plant.get_body_spatial_velocities_output_port().Eval(ctx)
+        poses, vels = poses_port.Eval(ctx), vels_port.Eval(ctx)
+        R = np.array([poses[i].rotation().matrix() for i in bodies])
+        V = np.array([vels[i].get_coeffs() for i in bodies])  # [w, v] per body
+        r = np.einsum("pij,pj->pi", R[ps], P)  # node points from their body origins, world
+        w = V[ps, :3]
+        vel = V[ps, 3:] + np.cross(w, r)
+        v_sim[k] = (vel[1:] - vel[0]) @ E
+        w_sim[k] = V[ls, :3] @ normal
         if vdots is not None:
             accs = plant.CalcSpatialAccelerationsFromVdot(ctx, vdots[k])
-            ao = _point_acceleration(poses, vels, accs, o_index, o_p)
-            for j, n in enumerate(names):
-                da = _point_acceleration(poses, vels, accs, *nodes[n]) - ao
-                a_sim[k, j] = [da @ e1, da @ e3]
-            for j, i in enumerate(link_index):
-                alpha_sim[k, j] = accs[i].rotational() @ normal
-            theta_ddot[k] = (accs[lb].rotational() - accs[la].rotational()) @ normal
-
-        vo = _point_velocity(poses, vels, o_index, o_p)
-        for j, n in enumerate(names):
-            dv = _point_velocity(poses, vels, *nodes[n]) - vo
-            v_sim[k, j] = [dv @ e1, dv @ e3]
-        for j, i in enumerate(link_index):
-            w_sim[k, j] = vels[i].rotational() @ normal
-        da = poses[la].rotation().matrix()[:, 0]
-        db = poses[lb].rotation().matrix()[:, 0]
+            A = np.array([accs[i].get_coeffs() for i in bodies])
+            acc = A[ps, 3:] + np.cross(A[ps, :3], r) + np.cross(w, np.cross(w, r))
+            a_sim[k] = (acc[1:] - acc[0]) @ E
+            alpha_sim[k] = A[ls, :3] @ normal
+            theta_ddot[k] = (A[sb, :3] - A[sa, :3]) @ normal
+        da, db = R[sa][:, 0], R[sb][:, 0]
         theta[k] = np.arctan2(normal @ _cross(da, db), da @ db)
-        theta_dot[k] = (vels[lb].rotational() - vels[la].rotational()) @ normal
+        theta_dot[k] = (V[sb, :3] - V[sa, :3]) @ normal
 
     # geometry: the exact tangent and curvature of the closed loop at the simulated theta, where there is one
     v_geo = np.full_like(v_sim, np.nan)

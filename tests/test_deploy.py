@@ -404,7 +404,7 @@ def test_deployment_modules_import_each_other_without_a_circle():
     assert circles == [], f"import circles through {circles}"
 
 
-def _scissor_angle(rp, q) -> float:
+def _plant_scissor_angle(rp, q) -> float:
     """The unit-0 scissor angle L1-L2 of plant positions q (as unit_kinematics measures it, unsigned)."""
     ctx = rp.plant.CreateDefaultContext()
     rp.plant.SetPositions(ctx, q)
@@ -414,7 +414,7 @@ def _scissor_angle(rp, q) -> float:
 
 def test_kinematics_past_the_dead_centre_is_off_path_not_a_failed_solve(unit_mech, unit_plant):
     """A simulated state whose scissor angle is past the dead centre (closures yielded: one unit of the 24-unit ring at
-    40 deg and 10 m at the 10 ms step reaches 104 deg against 100) has no closed-loop counterpart: it is counted off the
+    40 deg and 10 m at the 10 ms step reaches 105 deg against 100) has no closed-loop counterpart: it is counted off the
     path with NaN geometry, and the on-path samples still agree with the exact tangent (the closure solve's 1e-11 m)."""
     from tsdtm_drake.deployment.kinematics import unit_kinematics
 
@@ -428,8 +428,8 @@ def test_kinematics_past_the_dead_centre_is_off_path_not_a_failed_solve(unit_mec
     # deployed, with the scissor opened 1e-6 rad further at the pivot joint of L1 (whichever sign opens it)
     q1 = rp.q_from_geometry(1.0)
     i = rp.plant.GetJointByName("j_u00_L1", rp.model_instance).position_start()
-    past = max((q1 + d * np.eye(len(q1))[i] for d in (1e-6, -1e-6)), key=lambda q: _scissor_angle(rp, q))
-    assert _scissor_angle(rp, past) > unit.deployed_theta + 5e-7
+    past = max((q1 + d * np.eye(len(q1))[i] for d in (1e-6, -1e-6)), key=lambda q: _plant_scissor_angle(rp, q))
+    assert _plant_scissor_angle(rp, past) > unit.deployed_theta + 5e-7
     states.append(np.concatenate([past, np.zeros(rp.plant.num_velocities())]))
     k = unit_kinematics(rp, np.array([10.0, 11.0, 12.0]), np.array(states))  # the old code: SolveError at theta = 80.0001 deg
     assert list(k.off_path) == [False, False, True]

@@ -6,10 +6,15 @@ geometry side is the exact tangent and curvature of the closed loop (UnitLinkage
 v_n = dp_n/dtheta * theta_dot, with theta and theta_dot (scissor angle L1-L2 and its rate) read from
 the simulation, and a_n = d2p_n/dtheta2 * theta_dot^2 + dp_n/dtheta * theta_ddot, theta_ddot and the
 simulated accelerations from the plant's generalized accelerations (body accelerations from vdot).
+
+There is no closed loop past the dead centre (theta > the deployed theta): a simulated state there has left the
+mechanism's path (its closure constraints have yielded, e.g. at a plant step too coarse for a small unit) and has no
+geometric counterpart. Such samples are kept with NaN geometry and counted (`off_path`), not solved.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,9 +24,13 @@ from tsdtm_drake.multibody.plant import RingPlant
 
 def _agreement(lin_sim: np.ndarray, lin_geo: np.ndarray, ang_sim: np.ndarray, ang_geo: np.ndarray, floor: float,
                where: np.ndarray | None = None) -> float:
-    """Largest relative error, linear (per node) and angular (per link), where the magnitude is not negligible."""
-    if where is not None:
-        lin_sim, lin_geo, ang_sim, ang_geo = lin_sim[where], lin_geo[where], ang_sim[where], ang_geo[where]
+    """Largest relative error, linear (per node) and angular (per link), where the magnitude is not negligible, over
+    the samples in `where` that have a geometric counterpart (NaN if there are none)."""
+    on_path = ~np.isnan(lin_geo).any(axis=(1, 2))
+    keep = on_path if where is None else on_path & np.asarray(where, bool)
+    lin_sim, lin_geo, ang_sim, ang_geo = lin_sim[keep], lin_geo[keep], ang_sim[keep], ang_geo[keep]
+    if not keep.any():
+        return math.nan
     worst = 0.0
     for sim, geo in ((np.linalg.norm(lin_sim, axis=2), np.linalg.norm(lin_sim - lin_geo, axis=2)),
                      (np.abs(ang_sim), np.abs(ang_sim - ang_geo))):
@@ -45,6 +54,11 @@ class UnitKinematics:
     w_geo: np.ndarray
     alpha_sim: np.ndarray
     alpha_geo: np.ndarray
+
+    @property
+    def off_path(self) -> np.ndarray:
+        """Samples past the dead centre (theta > the deployed theta), whose geometry is NaN: no closed loop there."""
+        return np.isnan(self.v_geo).any(axis=(1, 2))
 
     def velocity_agreement(self, floor: float = 0.05) -> float:
         """Largest relative velocity error over samples whose speed exceeds floor * the peak speed."""
@@ -75,23 +89,13 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def _point_velocity(poses, vels, i: int, p: np.ndarray) -> np.ndarray:
-    r = poses[i].rotation().matrix() @ p
-    return vels[i].translational() + _cross(vels[i].rotational(), r)
-
-
-def _point_acceleration(poses, vels, accs, i: int, p: np.ndarray) -> np.ndarray:
-    r = poses[i].rotation().matrix() @ p
-    w = vels[i].rotational()
-    return accs[i].translational() + _cross(accs[i].rotational(), r) + _cross(w, _cross(w, r))
-
-
 def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: int = 0,
                     vdots: np.ndarray | None = None) -> UnitKinematics:
     """Kinematics of `unit` along logged plant states (rows of [q, v]).
 
     With the plant's logged generalized accelerations `vdots`, accelerations come from the plant
-    (body spatial accelerations from vdot) and theta_ddot from the same; otherwise by differencing.
+    (body spatial accelerations from vdot) and theta_ddot from the same; otherwise by differencing. Samples past the
+    dead centre get NaN geometry (UnitKinematics.off_path).
     """
     mech, plant = rp.mech, rp.plant
     ctx = plant.CreateDefaultContext()
@@ -105,47 +109,53 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
     link_index = [index[mech.link_body(unit, k)] for k in links]
     la, lb = (index[mech.link_body(unit, k)] for k in mech.unit.topo["driver"]["links"])
     o_index, o_p = nodes["O"]
-    v_sim = np.zeros((len(time), len(names), 2))
-    w_sim = np.zeros((len(time), len(links)))
-    theta, theta_dot = np.zeros(len(time)), np.zeros(len(time))
+    # the bodies read, once per sample as arrays: every node point (O first), every link, the driver links
+    point_body = [o_index] + [nodes[n][0] for n in names]
+    bodies = sorted(set(point_body) | set(link_index) | {la, lb})
+    slot = {i: j for j, i in enumerate(bodies)}
+    ps, ls, sa, sb = [slot[i] for i in point_body], [slot[i] for i in link_index], slot[la], slot[lb]
+    P = np.array([o_p] + [nodes[n][1] for n in names])  # (points, 3) in their bodies
+    E = np.column_stack([e1, e3])  # in-plane axes
+    n_t = len(time)
+    v_sim = np.zeros((n_t, len(names), 2))
+    w_sim = np.zeros((n_t, len(links)))
+    theta, theta_dot = np.zeros(n_t), np.zeros(n_t)
     a_sim = np.zeros_like(v_sim)
     alpha_sim = np.zeros_like(w_sim)
-    theta_ddot = np.zeros(len(time))
+    theta_ddot = np.zeros(n_t)
+    poses_port, vels_port = plant.get_body_poses_output_port(), plant.get_body_spatial_velocities_output_port()
     for k, x in enumerate(states):
         plant.SetPositionsAndVelocities(ctx, x)
-        poses = plant.get_body_poses_output_port().Eval(ctx)
-        vels = plant.get_body_spatial_velocities_output_port().Eval(ctx)
+        poses, vels = poses_port.Eval(ctx), vels_port.Eval(ctx)
+        R = np.array([poses[i].rotation().matrix() for i in bodies])
+        V = np.array([vels[i].get_coeffs() for i in bodies])  # [w, v] per body
+        r = np.einsum("pij,pj->pi", R[ps], P)  # node points from their body origins, world
+        w = V[ps, :3]
+        vel = V[ps, 3:] + np.cross(w, r)
+        v_sim[k] = (vel[1:] - vel[0]) @ E
+        w_sim[k] = V[ls, :3] @ normal
         if vdots is not None:
             accs = plant.CalcSpatialAccelerationsFromVdot(ctx, vdots[k])
-            ao = _point_acceleration(poses, vels, accs, o_index, o_p)
-            for j, n in enumerate(names):
-                da = _point_acceleration(poses, vels, accs, *nodes[n]) - ao
-                a_sim[k, j] = [da @ e1, da @ e3]
-            for j, i in enumerate(link_index):
-                alpha_sim[k, j] = accs[i].rotational() @ normal
-            theta_ddot[k] = (accs[lb].rotational() - accs[la].rotational()) @ normal
-
-        vo = _point_velocity(poses, vels, o_index, o_p)
-        for j, n in enumerate(names):
-            dv = _point_velocity(poses, vels, *nodes[n]) - vo
-            v_sim[k, j] = [dv @ e1, dv @ e3]
-        for j, i in enumerate(link_index):
-            w_sim[k, j] = vels[i].rotational() @ normal
-        da = poses[la].rotation().matrix()[:, 0]
-        db = poses[lb].rotation().matrix()[:, 0]
+            A = np.array([accs[i].get_coeffs() for i in bodies])
+            acc = A[ps, 3:] + np.cross(A[ps, :3], r) + np.cross(w, np.cross(w, r))
+            a_sim[k] = (acc[1:] - acc[0]) @ E
+            alpha_sim[k] = A[ls, :3] @ normal
+            theta_ddot[k] = (A[sb, :3] - A[sa, :3]) @ normal
+        da, db = R[sa][:, 0], R[sb][:, 0]
         theta[k] = np.arctan2(normal @ _cross(da, db), da @ db)
-        theta_dot[k] = (vels[lb].rotational() - vels[la].rotational()) @ normal
+        theta_dot[k] = (V[sb, :3] - V[sa, :3]) @ normal
 
-    # geometry: the exact tangent and curvature of the closed loop at the simulated theta
-    v_geo = np.zeros_like(v_sim)
-    a_geo = np.zeros_like(v_sim)
-    w_geo = np.zeros_like(w_sim)
-    alpha_geo = np.zeros_like(w_sim)
+    # geometry: the exact tangent and curvature of the closed loop at the simulated theta, where there is one
+    v_geo = np.full_like(v_sim, np.nan)
+    a_geo = np.full_like(v_sim, np.nan)
+    w_geo = np.full_like(w_sim, np.nan)
+    alpha_geo = np.full_like(w_sim, np.nan)
     if vdots is None:
         theta_ddot = np.gradient(theta_dot, time)
         a_sim = np.gradient(v_sim, time, axis=0)
         alpha_sim = np.gradient(w_sim, time, axis=0)
-    for k, th in enumerate(theta):
+    for k in np.nonzero(theta <= mech.unit.deployed_theta)[0]:
+        th = theta[k]
         r = mech.unit.tangent(mech.unit.solve(th))
         d1 = np.array([r.nodes[n] - r.nodes["O"] for n in names])
         d2 = np.array([r.nodes2[n] - r.nodes2["O"] for n in names])

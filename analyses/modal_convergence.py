@@ -8,12 +8,16 @@ a plot, and says which k first changed the first six by less than 1 % (the defau
 """
 
 import argparse
+import sys
 from dataclasses import replace
 
+from tsdtm_drake import progress
 from tsdtm_drake.model.mechanism import RingSpec
 from tsdtm_drake.outputs.io import ensure_dir, write_csv, write_text
 from tsdtm_drake.outputs.modal import plot_convergence
 from tsdtm_drake.structure.studies import ConvergenceStudy, convergence
+
+progress.install(progress.Reporter(sys.stdout))  # the studies' steps, one line each
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("-o", "--output", default="out/modal_convergence")
@@ -24,7 +28,7 @@ out = ensure_dir(args.output)
 spec = RingSpec()
 study = ConvergenceStudy(())
 for s in (spec, replace(spec, variant="without-links"), replace(spec, units=1)):
-    sub = convergence(s, args.ks, progress=print)
+    sub = convergence(s, args.ks)
     print(f"-> {s.variant}, {s.units} unit(s): first k with < 1 % change: {sub.converged_segments(s.variant, s.units)}")
     study = study + sub
 write_csv(out / "convergence.csv", study.csv_rows())

@@ -12,11 +12,15 @@ and which factor on the tubes' bending stiffness, would put f1 at the paper's va
 """
 
 import argparse
+import sys
 
+from tsdtm_drake import progress
 from tsdtm_drake.model.mechanism import RingSpec
 from tsdtm_drake.outputs.io import ensure_dir, write_csv, write_json, write_text
 from tsdtm_drake.outputs.modal import plot_hinge_sweep
 from tsdtm_drake.structure.studies import sensitivity
+
+progress.install(progress.Reporter(sys.stdout))  # the studies' steps, one line each
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("-o", "--output", default="out/modal_sensitivity")
@@ -24,7 +28,7 @@ parser.add_argument("--segments", type=int, default=None)
 args = parser.parse_args()
 out = ensure_dir(args.output)
 
-study = sensitivity(RingSpec(), segments=args.segments, progress=print)
+study = sensitivity(RingSpec(), segments=args.segments)
 write_csv(out / "hinge_sweep.csv", [r.as_dict() for r in study.hinge])
 write_csv(out / "section_sweep.csv", [r.as_dict() for r in study.sections])
 write_csv(out / "joint_choices.csv", [r.as_dict() for r in study.choices])

@@ -8,7 +8,9 @@ and the paper's energy formula with its own inputs (paper_values.json) and with 
 """
 
 import argparse
+import sys
 
+from tsdtm_drake import progress
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.outputs.io import ensure_dir, write_csv, write_json, write_text
 from tsdtm_drake.outputs.modal import plot_sizes
@@ -16,13 +18,15 @@ from tsdtm_drake.structure.modal import ModalProblem
 from tsdtm_drake.structure.paper_model import compare_toy
 from tsdtm_drake.structure.studies import size_table
 
+progress.install(progress.Reporter(sys.stdout))  # the studies' steps, one line each
+
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("-o", "--output", default="out/modal_table")
 parser.add_argument("--segments", type=int, default=None)
 args = parser.parse_args()
 out = ensure_dir(args.output)
 
-table = size_table(segments=args.segments, progress=print)
+table = size_table(segments=args.segments)
 write_csv(out / "modal_sizes.csv", table.csv_rows())
 write_json(out / "modal_alpha.json", table.fit_dicts())
 write_text(out / "modal_sizes.md", table.markdown())

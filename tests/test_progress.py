@@ -50,3 +50,22 @@ def test_a_paper_match_reads_as_one_line_not_a_repr():
     text = f"match with-links: {m}"
     assert "PaperMatch(" not in text and "\n" not in text
     assert "0.57 Hz" in text and "0.62 Hz" in text and "1.2e+04 N m/rad" in text
+
+
+def test_note_steps_the_innermost_open_stage_and_grows_an_estimate():
+    """Library code deep in a study calls progress.note: a step of the innermost open stage of the current reporter
+    (its estimated total grows rather than being passed), or a message when no stage is open."""
+    import io
+
+    from tsdtm_drake import progress
+
+    buf = io.StringIO()
+    rep = progress.Reporter(buf, live=False)
+    with progress.using(rep):
+        progress.note("before any stage")
+        with rep.stage("outer", total=5) as outer, rep.stage("inner", total=2) as inner:
+            for k in range(3):
+                progress.note(f"step {k}")
+        assert (inner.done, inner.total, inner.note) == (3.0, 3.0, "step 2") and outer.done == 0.0
+        assert rep.open_stages == []
+    assert buf.getvalue().splitlines()[0] == "before any stage"

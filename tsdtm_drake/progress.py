@@ -10,6 +10,10 @@ opens a stage on it::
             ...
             st.advance(note=f"k_h = {k:.0e}")
 
+Code deep inside a study that should not know who shows its steps calls `progress.note("k_h = 1e4: f1 0.1 Hz")`:
+one step of the innermost stage open on the current reporter, with that note (the stage's estimated total grows
+if needed), or a message line when no stage is open.
+
 The default reporter is silent, so library calls print nothing unless a caller installs one (the CLI and the
 report do, with `using`). On a terminal the stage is one live line redrawn in place; otherwise one line per stage
 when it ends (plus, for a stage still running, a line every `heartbeat_s`, so a log shows it has not hung).
@@ -108,10 +112,12 @@ class Reporter:
         self.min_interval_s, self.heartbeat_s = min_interval_s, heartbeat_s
         self._last_draw = 0.0
         self._last_beat: dict[int, float] = {}
+        self.open_stages: list[Stage] = []  # innermost last
 
     @contextlib.contextmanager
     def stage(self, name: str, total: float | None = None, unit: str = "step") -> Iterator[Stage]:
         st = Stage(name, total, unit, _sink=self.show)
+        self.open_stages.append(st)
         try:
             yield st
         except BaseException:  # a failed or interrupted stage is not "done": end a live line, say nothing else
@@ -120,6 +126,8 @@ class Reporter:
                 self.stream.write("\n")
                 self.stream.flush()
             raise
+        finally:
+            self.open_stages.remove(st)
         self.show(st, True)
 
     def show(self, st: Stage, final: bool) -> None:
@@ -165,6 +173,24 @@ _active: list[Reporter] = []
 def current() -> Reporter:
     """The reporter installed by the innermost `using`, else a silent one."""
     return _active[-1] if _active else Silent()
+
+
+def note(text: str) -> None:
+    """One step of the current reporter's innermost open stage, noted `text`; a message line when none is open."""
+    rep = current()
+    if rep.open_stages:
+        st = rep.open_stages[-1]
+        if st.total is not None and st.done + 1 > st.total:  # an estimated total grows with what is done
+            st.total = st.done + 1
+        st.advance(note=text)
+    else:
+        rep.message(text)
+
+
+def install(reporter: Reporter) -> Reporter:
+    """`reporter` for the rest of the process (a script's top level; library code uses `using`)."""
+    _active.append(reporter)
+    return reporter
 
 
 @contextlib.contextmanager

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 from scipy.optimize import brentq
 
+from tsdtm_drake import progress
 from tsdtm_drake.config import paper_values
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.compare import ring_label
@@ -26,12 +27,6 @@ from tsdtm_drake.structure.paper_model import ToyComparison, compare_toy
 VARIANTS = ("with-links", "without-links")
 BOUNDARIES = ("cantilever", "free")
 FE_COMPARED_MODES = 6
-Progress = Callable[[str], None] | None
-
-
-def _say(progress: Progress, text: str) -> None:
-    if progress is not None:
-        progress(text)
 
 
 def _freq_columns(freqs: tuple[float, ...]) -> dict[str, float]:
@@ -249,7 +244,7 @@ class ConvergenceStudy:
         return "\n".join(md) + "\n"
 
 
-def convergence(spec: RingSpec, ks=(1, 2, 4, 8, 16, 32), n: int = 6, progress: Progress = None,
+def convergence(spec: RingSpec, ks=(1, 2, 4, 8, 16, 32), n: int = 6,
                 config: StructureConfig | None = None, bank: ModelBank | None = None) -> ConvergenceStudy:
     """First n frequencies for each k, and the largest relative change from the previous k."""
     bank = ModelBank(config) if bank is None else bank
@@ -259,7 +254,7 @@ def convergence(spec: RingSpec, ks=(1, 2, 4, 8, 16, 32), n: int = 6, progress: P
         f = np.array(r.frequencies_hz)
         change = None if prev is None else float(np.max(np.abs(f / prev - 1.0)))
         rows.append(ConvergenceRow(spec.variant, spec.units, k, r.n_dof, tuple(float(x) for x in f), change, r.timings_s["total"]))
-        _say(progress, f"convergence {spec.variant} k={k}: f1..f{n} = {' '.join(f'{x:.4f}' for x in f)} Hz"
+        progress.note(f"convergence {spec.variant} k={k}: f1..f{n} = {' '.join(f'{x:.4f}' for x in f)} Hz"
              + ("" if change is None else f", max change {100 * change:.2f} %"))
         prev = f
     return ConvergenceStudy(tuple(rows))
@@ -316,7 +311,7 @@ class SizeTable:
         return "\n".join(md) + "\n"
 
 
-def size_table(apertures=(6.0, 15.0, 25.0, 30.0), segments: int | None = None, progress: Progress = None, spec: RingSpec | None = None,
+def size_table(apertures=(6.0, 15.0, 25.0, 30.0), segments: int | None = None, spec: RingSpec | None = None,
                variants=VARIANTS, config: StructureConfig | None = None, bank: ModelBank | None = None) -> SizeTable:
     """f1 (cantilever) for each aperture and variant beside the paper's ANSYS values; fitted f ~ D^alpha."""
     spec = RingSpec() if spec is None else spec
@@ -327,7 +322,7 @@ def size_table(apertures=(6.0, 15.0, 25.0, 30.0), segments: int | None = None, p
             r = bank.solve(replace(spec, aperture=d, variant=variant), segments, "cantilever", 3)
             paper = paper_f1(variant, d, spec.units)
             rows.append(SizeRow(variant, d, r.total_mass_kg, r.frequencies_hz[0], r.frequencies_hz[1], paper))
-            _say(progress, f"size {variant} D={d:g} m: f1 {r.frequencies_hz[0]:.4f} Hz (paper {paper})")
+            progress.note(f"size {variant} D={d:g} m: f1 {r.frequencies_hz[0]:.4f} Hz (paper {paper})")
     fits = []
     for variant in variants:
         sub = [r for r in rows if r.variant == variant]
@@ -357,26 +352,26 @@ class FrequencyCase:
 
 
 def hinge_sweep(spec: RingSpec, values=(1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8), segments: int | None = None, n: int = 3,
-                progress: Progress = None, config: StructureConfig | None = None, bank: ModelBank | None = None) -> list[FrequencyCase]:
+                config: StructureConfig | None = None, bank: ModelBank | None = None) -> list[FrequencyCase]:
     """f1..fn over the latched-hinge stiffness (one plant; K is linear in the hinge stiffness, so two K serve the sweep)."""
     bank = ModelBank(config) if bank is None else bank
     rows = []
     for k, r in zip(values, bank.sweep(spec, segments, lambda t: (replace(bank.base, hinge_torsion=t), 1.0), values, n), strict=True):
         rows.append(FrequencyCase(spec.variant, f"hinge stiffness {k:.0e} N m/rad", (("hinge_stiffness_Nm_per_rad", k),),
                                   tuple(r.frequencies_hz)))
-        _say(progress, f"hinge sweep {spec.variant} k_h={k:.0e}: f1 {r.frequencies_hz[0]:.4f} Hz")
+        progress.note(f"hinge sweep {spec.variant} k_h={k:.0e}: f1 {r.frequencies_hz[0]:.4f} Hz")
     return rows
 
 
 def section_sweep(spec: RingSpec, sections=("cfrp_tube_30x1", "cfrp_tube_40x1.5", "cfrp_tube_50x2"), segments: int | None = None,
-                  progress: Progress = None, config: StructureConfig | None = None, bank: ModelBank | None = None) -> list[FrequencyCase]:
+                  config: StructureConfig | None = None, bank: ModelBank | None = None) -> list[FrequencyCase]:
     bank = ModelBank(config) if bank is None else bank
     rows = []
     for s in sections:
         r = bank.solve(replace(spec, section=s), segments, "cantilever", 3)
         rows.append(FrequencyCase(spec.variant, f"section {s} ({r.total_mass_kg:.0f} kg)", (("section", s), ("mass_kg", r.total_mass_kg)),
                                   tuple(r.frequencies_hz)))
-        _say(progress, f"section {spec.variant} {s}: f1 {r.frequencies_hz[0]:.4f} Hz, {r.total_mass_kg:.1f} kg")
+        progress.note(f"section {spec.variant} {s}: f1 {r.frequencies_hz[0]:.4f} Hz, {r.total_mass_kg:.1f} kg")
     return rows
 
 
@@ -400,22 +395,22 @@ def stiffness_cases(base: JointStiffness) -> list[tuple[str, JointStiffness]]:
 SPLIT_CASES = 3  # stiffness_cases()[2:5]: the three softenings that the convergence in k is shown for
 
 
-def modelling_choices(spec: RingSpec, segments: int | None = None, progress: Progress = None,
+def modelling_choices(spec: RingSpec, segments: int | None = None,
                       config: StructureConfig | None = None, bank: ModelBank | None = None) -> list[FrequencyCase]:
     """f1..f6 under the documented joint choices and their alternatives (how much each choice matters)."""
     bank = ModelBank(config) if bank is None else bank
     base = bank.base
-    rows = [_choice_row(spec, label, bank.solve(spec, segments, "cantilever", 6, stiffness=js), progress) for label, js in stiffness_cases(base)]
+    rows = [_choice_row(spec, label, bank.solve(spec, segments, "cantilever", 6, stiffness=js)) for label, js in stiffness_cases(base)]
     rows.append(_choice_row(spec, "pins of three sprung to the post or collar (clevis) instead of the first link (star)",
-                            bank.solve(spec, segments, "cantilever", 6, pin_centre="post"), progress))
+                            bank.solve(spec, segments, "cantilever", 6, pin_centre="post")))
     itf = replace(base, interface=(1e7, 1e6))  # adds a spacecraft body: its own plant
-    rows.append(_choice_row(spec, "spacecraft interface 1e7 N/m, 1e6 N m/rad", bank.solve(spec, segments, "cantilever", 6, stiffness=itf), progress))
-    rows.append(_choice_row(spec, "free-free (no spacecraft)", bank.solve(spec, segments, "free", 6), progress))
+    rows.append(_choice_row(spec, "spacecraft interface 1e7 N/m, 1e6 N m/rad", bank.solve(spec, segments, "cantilever", 6, stiffness=itf)))
+    rows.append(_choice_row(spec, "free-free (no spacecraft)", bank.solve(spec, segments, "free", 6)))
     return rows
 
 
-def _choice_row(spec: RingSpec, label: str, r: ModalResult, progress: Progress) -> FrequencyCase:
-    _say(progress, f"choice {spec.variant} {label}: f1 {r.frequencies_hz[0]:.4f} Hz")
+def _choice_row(spec: RingSpec, label: str, r: ModalResult) -> FrequencyCase:
+    progress.note(f"choice {spec.variant} {label}: f1 {r.frequencies_hz[0]:.4f} Hz")
     return FrequencyCase(spec.variant, label, (("case", label),), tuple(r.frequencies_hz))
 
 
@@ -442,7 +437,7 @@ class CaseConvergence:
         return "\n".join(md) + "\n"
 
 
-def case_convergence(spec: RingSpec, ks=(8, 16, 32), progress: Progress = None, config: StructureConfig | None = None,
+def case_convergence(spec: RingSpec, ks=(8, 16, 32), config: StructureConfig | None = None,
                      bank: ModelBank | None = None) -> CaseConvergence:
     """f1..f3 of the documented model and of each of the three softenings alone, at each k (the largest last)."""
     bank = ModelBank(config) if bank is None else bank
@@ -452,7 +447,7 @@ def case_convergence(spec: RingSpec, ks=(8, 16, 32), progress: Progress = None, 
         for label, js in cases:
             r = bank.solve(spec, k, "cantilever", 6, stiffness=js)  # 6: the convergence study reuses the documented case
             rows.append(FrequencyCase(spec.variant, label, (("case", label), ("segments", k)), tuple(r.frequencies_hz[:3])))
-        _say(progress, f"softenings {spec.variant} k={k}")
+        progress.note(f"softenings {spec.variant} k={k}")
     rows.sort(key=lambda r: (r.variant, [c for c, _ in cases].index(r.label), dict(r.columns)["segments"]))
     return CaseConvergence(tuple(rows))
 
@@ -587,7 +582,7 @@ class SensitivityStudy:
 
 
 def sensitivity(spec: RingSpec, variants=VARIANTS, segments: int | None = None, hinge_values=(1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8),
-                sections=("cfrp_tube_30x1", "cfrp_tube_40x1.5", "cfrp_tube_50x2"), progress: Progress = None,
+                sections=("cfrp_tube_30x1", "cfrp_tube_40x1.5", "cfrp_tube_50x2"),
                 config: StructureConfig | None = None, bank: ModelBank | None = None, softening_ks=(8, 16, 32)) -> SensitivityStudy:
     """Hinge sweep, joint choices, the paper match, section sweep and the softenings against k, per variant; one model per
     case shared through `bank` (the documented model's solves are reused by every study that asks for them)."""
@@ -596,16 +591,16 @@ def sensitivity(spec: RingSpec, variants=VARIANTS, segments: int | None = None, 
     k = bank.segments(segments)
     for v in variants:
         s = replace(spec, variant=v)
-        hinge += hinge_sweep(s, hinge_values, segments, progress=progress, bank=bank)
-        choices += modelling_choices(s, segments, progress=progress, bank=bank)
+        hinge += hinge_sweep(s, hinge_values, segments, bank=bank)
+        choices += modelling_choices(s, segments, bank=bank)
         target = paper_f1(v, spec.aperture, spec.units)
         if target is not None:
             matches.append(match_paper(s, target, segments, bank=bank))
-            _say(progress, f"match {v}: {matches[-1]}")
-        secs += section_sweep(s, sections, segments, progress=progress, bank=bank)
+            progress.note(f"match {v}: {matches[-1]}")
+        secs += section_sweep(s, sections, segments, bank=bank)
         ks = tuple(sorted({x for x in softening_ks if x <= k} | {k}, reverse=True))  # the shared k first: its model is built
         if len(ks) > 1:
-            soft += case_convergence(s, ks, progress, bank=bank).rows
+            soft += case_convergence(s, ks, bank=bank).rows
     return SensitivityStudy(ring_label(spec), tuple(hinge), tuple(secs), tuple(choices), tuple(matches), CaseConvergence(tuple(soft)))
 
 
@@ -685,7 +680,7 @@ class ModalStudy:
         return "\n".join(md) + "\n"
 
 
-def modal_study(plan: ModalStudyPlan | None = None, progress: Progress = None, config: StructureConfig | None = None,
+def modal_study(plan: ModalStudyPlan | None = None, config: StructureConfig | None = None,
                 bank: ModelBank | None = None) -> ModalStudy:
     """Everything the report's modal section shows: modes and FE check per variant/boundary, the paper's 1-DoF
     model, convergence in k, the size table and the sensitivity study.
@@ -705,16 +700,16 @@ def modal_study(plan: ModalStudyPlan | None = None, progress: Progress = None, c
             res = bank.solve(spec, k, boundary, plan.n_modes, describe=True)
             prob = bank.problem(spec, k, boundary)
             cases.append(ModalCase(variant, boundary, prob, res, fe_check(prob, res) if plan.check_fe else None))
-            _say(progress, f"modes {variant} {boundary}: f1 {res.frequencies_hz[0]:.4f} Hz")
+            progress.note(f"modes {variant} {boundary}: f1 {res.frequencies_hz[0]:.4f} Hz")
         if variant == toy_variant:  # the 1-DoF model is of the cantilevered ring, also if the plan asked only for free-free
             toy = compare_toy(bank.problem(spec, k), bank.solve(spec, k, "cantilever", 1).frequencies_hz[0])
         # this variant's studies together, so its models are still built when the next study asks (bank.dof_budget)
-        parts.append((sensitivity(plan.spec, (variant,), k, plan.hinge_values, plan.sections, progress, bank=bank),
-                      convergence(spec, plan.convergence_ks, progress=progress, bank=bank),
-                      size_table(plan.apertures, k, progress, plan.spec, (variant,), bank=bank)))
+        parts.append((sensitivity(plan.spec, (variant,), k, plan.hinge_values, plan.sections, bank=bank),
+                      convergence(spec, plan.convergence_ks, bank=bank),
+                      size_table(plan.apertures, k, spec=plan.spec, variants=(variant,), bank=bank)))
     joined = (tuple(x for p in parts for x in getattr(p[0], f)) for f in ("hinge", "sections", "choices", "matches"))
     sens = SensitivityStudy(ring_label(plan.spec), *joined, CaseConvergence(tuple(r for p in parts for r in p[0].softenings.rows)))
     conv = ConvergenceStudy(tuple(r for p in parts for r in p[1].rows))
     sizes = SizeTable(plan.spec.units, tuple(r for p in parts for r in p[2].rows), tuple(f for p in parts for f in p[2].fits))
-    _say(progress, f"modal study: {bank.builds} models built, {bank.solves} solves, {bank.reused} reused")
+    progress.note(f"modal study: {bank.builds} models built, {bank.solves} solves, {bank.reused} reused")
     return ModalStudy(plan, k, tuple(cases), toy, conv, sizes, sens)

@@ -36,12 +36,8 @@ def section_modal(out: Path, opts: ReportOptions | None = None, plan=None, recor
 
     opts = ReportOptions() if opts is None else opts
     plan = ModalStudyPlan(spec=opts.spec, segments=opts.segments, n_modes=opts.modes) if plan is None else plan
-    with progress.current().stage("modal", total=_modal_steps(plan), unit="solve") as st:
-        def say(text: str) -> None:  # the study's messages as the stage's note (the total grows if the estimate was short)
-            st.total = max(st.total or 0, st.done + 1)
-            st.advance(note=str(text))
-
-        study = modal_study(plan, progress=say)
+    with progress.current().stage("modal", total=_modal_steps(plan), unit="solve"):  # the study's progress.note steps
+        study = modal_study(plan)
     return write_modal_section(study, out, opts.recordings if recording is None else recording)
 
 

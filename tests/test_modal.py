@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.sparse.linalg as sla
 from pydrake.systems.primitives import Linearize
 
@@ -126,10 +127,18 @@ def test_linearize_of_the_diagram_agrees_with_m_and_k():
     lin = Linearize(plant, ctx, input_port_index=plant.get_applied_generalized_force_input_port().get_index(),
                     output_port_index=plant.get_state_output_port().get_index(),
                     equilibrium_check_tolerance=1.0)  # round-off of the 1e10 N/m joints leaves ~1e-3 m/s^2 at rest
-    w = np.abs(np.linalg.eigvals(lin.A()).imag)
-    lin_hz = np.unique(np.round(w[w > 1e-3] / (2 * math.pi), 6))[:4]
-    ours = p.solve(4, describe_modes=False).frequencies_hz
-    np.testing.assert_allclose(lin_hz, ours[:4], rtol=1e-5)
+    a = lin.A()
+    lam, vl, vr = scipy.linalg.eig(a, left=True, right=True)
+    osc = np.argsort(np.where(lam.imag > 1e-3, lam.imag, np.inf))[:4]  # one of each conjugate pair, lowest first
+    lam, vl, vr = lam[osc], vl[:, osc], vr[:, osc]
+    r = p.solve(4, describe_modes=False)
+    rel = lam.imag / (2 * math.pi * np.asarray(r.frequencies_hz[:4])) - 1
+    # A's eigenvalues to first order (Bauer-Fike for a simple eigenvalue): |d lambda| <= cond * ||A v - lambda v|| / ||v||,
+    # cond = ||y|| ||v|| / |y^H v|; A carries the 1e10 N/m joints, so this allows 1.5e-6 .. 4.4e-6 relative (cond 150 .. 4e3),
+    # plus the M, K eigenproblem's rounding floor (<= 1.1e-11). Measured |rel| <= 5.3e-11.
+    cond = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.abs(np.einsum("ij,ij->j", vl.conj(), vr))
+    resid = np.linalg.norm(a @ vr - vr * lam, axis=0) / np.linalg.norm(vr, axis=0)
+    assert np.all(np.abs(rel) <= cond * resid / np.abs(lam) + _floor(p, r)), rel
 
 
 def test_drake_and_fe_agree_on_a_small_ring():

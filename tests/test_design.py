@@ -34,7 +34,15 @@ def test_combined_matrices_equal_rebuilt_plant(boundary):
     # collars keep the baseline section's radius (a fixed mass), so compare the tube bodies exactly
     tubes = np.concatenate([6 * i + np.arange(6) for i, n in enumerate(am.free) if not n.startswith("collar")])
     dm = (am.mass(cm) - md)[tubes][:, tubes]
-    assert abs(dm).max() <= 1e-11 * abs(md).max()  # measured 2e-12: the fixed part is a difference
+    # rounding of the sums that build each entry on both sides: the fixed part rest = M_full - rho A0 S_a - rho I0 S_i,
+    # M(c) = rest + c_a S_a + c_i S_i, the spatial-inertia shifts here and in the plant: at most 12 rounded operations,
+    # so gamma_12 = 12 u times the largest sum of the terms' magnitudes (|M0| + sum |c_j| |M_j| + |M_plant|, 2.0 max|M|):
+    # 2.7e-15 max|M|. Measured 1.8e-15 max|M| (both boundaries).
+    terms = abs(am.M0)
+    for c, mj in zip(cm, am.Mj, strict=True):
+        terms = terms + abs(c) * abs(mj)
+    terms = (terms + abs(md))[tubes][:, tubes]
+    assert abs(dm).max() <= 12 * np.finfo(float).eps / 2 * terms.max()
     assert am.total_mass(cm[0::2]) == pytest.approx(mp.structure.total_mass, rel=1e-12)
 
 

@@ -91,8 +91,15 @@ def test_collocation_limits_hold_between_knots_and_at_lockup(model, deploy):
     v = deploy.max_violation
     assert deploy.success
     assert v["min_tension"] <= 1e-9 and v["max_tension"] <= 1e-9
-    assert v["reel_speed"] < 0.01 * lim.reel_speed
-    assert v["motor_torque"] < 0.01 * lim.motor_torque and v["direction"] <= 1e-6
+    # the reel speed and motor torque are held at the knots and each interval's collocation point (h/2 apart); between
+    # them they rise by at most the linear-interpolation allowance of their dense samples, plus SNOPT's feasibility
+    # tolerance (its default 1e-6). Measured: reel speed 1.2e-3 m/s over its limit (allowance 1.2e-2), torque 85 N m under.
+    x = deploy.sample(model, 20001)
+    h = deploy.duration / (deploy.knots - 1)
+    for key in ("reel_speed", "motor_torque"):
+        bound = getattr(lim, key)
+        assert v[key] <= _interpolation_allowance(x["time"], x[key], h / 2) + 1e-6 * bound, key
+    assert v["direction"] <= 1e-6  # SNOPT's feasibility tolerance
     end = deploy.state.value(deploy.duration)[:, 0]
     assert end[0] == pytest.approx(model.s_end) and 0.0 <= end[1] <= lim.lockup_speed + 1e-9
     # the reel-speed limit is what sets the time here: the stroke at 0.2 m/s takes at least this long
@@ -102,11 +109,23 @@ def test_collocation_limits_hold_between_knots_and_at_lockup(model, deploy):
 
 def test_collocation_is_within_one_percent_of_toppra(model, equal_terms, deploy):
     top = toppra_min_time(model, equal_terms.limits)
-    assert equal_terms.duration == pytest.approx(top.duration, rel=0.01)
-    assert equal_terms.duration >= top.duration * (1 - 2e-3)  # TOPP-RA is the global optimum (up to its grid)
+    assert equal_terms.duration == pytest.approx(top.duration, rel=0.01)  # the issue's requirement; measured +0.9 %
+    # TOPP-RA is the global optimum of the same path and limits: the collocation is slower by at most about one knot
+    # step h (its first-order-hold tension ramps over the first step; the deceleration into lock-up is resolved to a
+    # step) and faster only by what it gains exceeding the reel-speed limit between knots, a fraction eps of the time
+    h = equal_terms.duration / (equal_terms.knots - 1)
+    eps = max(0.0, equal_terms.max_violation["reel_speed"]) / equal_terms.limits.reel_speed
+    assert -eps * top.duration <= equal_terms.duration - top.duration <= h  # measured +0.51 h (eps 0.35 %)
     # the continuous start costs time (a ramp of one knot step instead of a step) but holds T(0) at rest
     assert deploy.tension.value(0.0)[0, 0] == pytest.approx(model.equilibrium_tension(0.0), rel=1e-6)
-    assert equal_terms.duration < deploy.duration < 1.03 * equal_terms.duration  # measured +1.2 %
+    assert equal_terms.duration < deploy.duration <= equal_terms.duration + h  # measured +0.37 s (0.74 h)
+
+
+def _interpolation_allowance(t: np.ndarray, g: np.ndarray, spacing: float) -> float:
+    """How far a function held <= B at points `spacing` apart can rise above B between them: (spacing^2 / 8) max|g''|
+    (the error of its linear interpolant), g'' by second differences of the dense samples."""
+    d2 = np.diff(g, 2) / np.diff(t)[:-1] ** 2
+    return spacing**2 / 8.0 * float(np.max(np.abs(d2)))
 
 
 def _s_curve(v: float, ramp: float) -> PiecewisePolynomial:
@@ -168,13 +187,29 @@ def test_reduced_winch_saturates_like_the_full_winch(unit, model):
     assert ds.max() < 0.035 * full.s.max()  # measured 2.4 %
 
 
+def _lockup_allowance(model, profile) -> float:
+    """How far a replay's lock-up may fall from the optimum's time T: the latch's engage window crossed at the optimum's
+    closing speed s'(T), the cable's extra stretch at lock over the reel speed, and one plant step."""
+    cfg = DeploymentConfig.load()
+    t_end = profile.duration
+    sd = float(profile.state.value(t_end)[1, 0])
+    stretch = [float(profile.tension.value(t)[0, 0]) * (float(model.ell(s)) + cfg.cable.routing_length) / cfg.cable.axial_stiffness
+               for t, s in ((0.0, 0.0), (t_end, model.s_end))]
+    reel = sd * abs(float(model.dell(model.s_end)))
+    return cfg.latch.engage_angle / sd + abs(stretch[1] - stretch[0]) / reel + cfg.time_step
+
+
 def test_replay_of_one_unit_meets_the_optimum(unit, model, deploy):
     """The optimised drum command through the full SAP Diagram (elastic cable, winch, latches): lock-up within 2 %,
     peak tension within 5 %, the cable never slack (issue bounds; tolerances here nearer what was measured)."""
     run = simulate_full(unit, deploy.reel_command(model), model.fold_stowed)
     opt_peak = float(deploy.sample(model, 2000)["tension"].max())
     dep = run.deploying()
-    assert run.lockup_time == pytest.approx(deploy.duration, rel=0.005)  # measured +0.03 %
+    # the replay locks off the optimum's time by what the optimum leaves out: the latch engages within engage_angle of
+    # the straight chord (engage / s'(T) early), the elastic cable stretches by dT U / EA more at lock than stowed (that
+    # much more reel, late by it over the reel speed), and the event falls on a plant step: 17.5 + 15.7 + 10 ms = 43 ms
+    # (0.14 %). Measured +9.2 ms (+0.03 %).
+    assert abs(run.lockup_time - deploy.duration) <= _lockup_allowance(model, deploy)
     assert float(run.tension_max[dep].max()) == pytest.approx(opt_peak, rel=0.02)  # measured +0.3 %
     # the optimum rides T_min = 1 N; measured 0.87 N (0.33 N with a cubic through speed samples, 0 with the collocation's
     # cubic path instead of the motion under the tension)

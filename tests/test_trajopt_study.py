@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.optimize.trajectory.study import optimize_deployment
 
@@ -70,7 +71,16 @@ def test_replay_locks_and_follows_the_profile(study):
     within the issue's 2 % of the optimum's time, the cable never slack, the loops closed."""
     s, run = study.summary, study.run
     assert run is not None and math.isfinite(run.lockup_time)
-    assert s["replay_lockup_time_s"] == pytest.approx(s["optimal_time_s"], rel=0.02)  # measured +0.06 %
+    assert s["replay_lockup_time_s"] == pytest.approx(s["optimal_time_s"], rel=0.02)  # the issue's bound
+    # derived: the replay locks off the optimum's time by what the optimum leaves out, the latch engaging within
+    # engage_angle of the straight chord (engage / s'(T) early), the cable's extra stretch at lock (dT U / EA more reel,
+    # late by it over the reel speed) and the event's plant step: allowance 43 ms, measured +18 ms (+0.06 %)
+    prof, model, cfg = study.profile, study.model, DeploymentConfig.load()
+    sd = float(prof.state.value(prof.duration)[1, 0])
+    stretch = [float(prof.tension.value(t)[0, 0]) * (float(model.ell(x)) + cfg.cable.routing_length) / cfg.cable.axial_stiffness
+               for t, x in ((0.0, 0.0), (prof.duration, model.s_end))]
+    allow = cfg.latch.engage_angle / sd + abs(stretch[1] - stretch[0]) / (sd * abs(float(model.dell(model.s_end)))) + cfg.time_step
+    assert abs(s["replay_lockup_time_s"] - s["optimal_time_s"]) <= allow, allow
     assert s["replay_min_tension_N"] > 0.0  # measured 8.4 N (T_min 1 N; the cap keeps the tension off it)
     assert abs(s["replay_peak_tension_error_percent"]) < 5.0  # the issue's bound; measured -0.17 %
     assert s["replay_max_closure_residual_m"] < 1e-4

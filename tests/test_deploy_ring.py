@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from tsdtm_drake.deployment.diagram import unit_cable_length
 from tsdtm_drake.deployment.run import build_deployment, run_deployment
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 
@@ -45,13 +46,49 @@ def test_ring_units_fold_together(ring):
     assert np.all(tension.max(axis=1) - tension.min(axis=1) <= stretch_spread)
 
 
+def _profile_time(plan) -> float:
+    """The stroke's time at the reel-speed cap, exactly for a cap piecewise linear in the cable length:
+    sum dl ln(v1 / v0) / (v1 - v0) (profile_stroke_time is its trapezoid, sum dl / mean v)."""
+    lp, vp = plan.profile
+    dl, v0, v1 = np.diff(lp), vp[:-1], vp[1:]
+    same = np.isclose(v0, v1)
+    return float(np.sum(np.where(same, dl / v0, dl * np.log(v1 / np.where(same, 2 * v1, v0)) / np.where(same, 1.0, v1 - v0))))
+
+
 def test_ring_post_speed_cap_and_closure(ring):
     dep, res = ring
-    assert res.summary["peak_post_speed_m_s"] < 1.02 * dep.config.sequence.max_post_speed
+    cfg, plan, S, t = dep.config, dep.plan, res.series, res.series["time"]
+    # the cap is set from secants of the post travel over the cable length on 81 samples; between them the local ratio
+    # dp/dl is higher, and the cable's stretch rate adds to the reel's: the post speed the cap allows is at most the cap
+    # times the local dp/dl (2000 samples) plus the largest stretch rate times dp/dl. Allowance 0.273 m/s (1.09 cap),
+    # measured 0.248 m/s (0.991 cap)
+    posts = [n for n, b in dep.mech.bodies.items() if b.kind == "post"]
+    cfgs = [dep.mech.unit.config(x) for x in np.linspace(0.0, 1.0, 2001)]
+    length = np.array([unit_cable_length(dep.mech, c) for c in cfgs])
+    poses = [dep.mech.poses(c) for c in cfgs]
+    dp = np.array([max(float(np.linalg.norm(b[p].p - a[p].p)) for p in posts) for a, b in zip(poses, poses[1:], strict=False)])
+    ratio = dp / np.abs(np.diff(length))
+    cap = np.array([plan.speed_cap(x) for x in 0.5 * (length[1:] + length[:-1])])
+    moving = (t > 0) & (t <= res.events["lockup"])
+    stretch = S["tension"][moving].mean(axis=1) * (S["cable_length"][moving].mean(axis=1) + cfg.cable.routing_length) / cfg.cable.axial_stiffness
+    stretch_rate = float(np.max(np.abs(np.diff(stretch) / np.diff(t[moving]))))
+    assert res.summary["peak_post_speed_m_s"] <= float(np.max(cap * ratio)) + stretch_rate * float(ratio.max())
     # a closure error d on the shortest link tilts it by d / L, below the latch's engage angle (0.05 deg); measured 2.7e-6 m
     shortest = min(dep.mech.unit.link_lengths[k] for k in dep.mech.unit.active_links)
     assert res.summary["max_closure_residual_m"] < dep.config.latch.engage_angle * shortest
-    assert res.events["lockup"] < 1.2 * dep.plan.profile_stroke_time  # measured 29.8 s against a 27.7 s profile
+    # lock-up: the profile's time, plus half the S-curve soft start (it runs at S(t / r) of the cap: r / 2 lost), plus the
+    # speed loop's deficit (the drum runs sum T r^2 / K behind its command), plus the extra stretch at lock over the last
+    # reel speed; within one plant step and the latch's engage window crossed at the closing fold rate. Predicted
+    # 27.713 + 2.000 + 0.061 + 0.010 = 29.783 s within 10 + 7.5 ms (closing at 0.116 rad/s), measured 29.80 s (+16.5 ms)
+    moving = (t > 0) & (t <= res.events["lockup"])
+    v = np.minimum(cfg.sequence.speed, np.array([plan.speed_cap(x) for x in S["cable_length"][moving][:, 0]]))
+    deficit = float(np.trapezoid(S["tension"][moving].sum(axis=1) * cfg.winch.reel_radius**2 / cfg.winch.speed_gain / v, t[moving]))
+    extra_stretch = (plan.lock_tension * (plan.deployed_length + cfg.cable.routing_length)
+                     - plan.stowed_tension * (plan.stowed_length + cfg.cable.routing_length)) / cfg.cable.axial_stiffness
+    predicted = _profile_time(plan) + plan.start_ramp / 2 + deficit + extra_stretch / plan.profile[1][0]
+    before = np.flatnonzero(S["load_time"] < res.events["lockup"])[-1]  # the last load sample (every step) before lock-up
+    closing = float(np.min(np.abs(S["fold_rate"][before])))  # rad/s, the slowest chord's closing rate (measured 0.1)
+    assert abs(res.events["lockup"] - predicted) <= dep.rp.plant.time_step() + cfg.latch.engage_angle / closing
 
 
 # ---- the 25 m / 12-unit ring with the implicit cable at four times the default step (docs/deployment.md) ------------

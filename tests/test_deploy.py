@@ -155,14 +155,26 @@ def test_post_speed_cap_holds(run):
 
 def test_quasi_static_tension_matches_virtual_work(unit, run):
     """Simulated tension mid-deployment against the spring torques mapped through the closed-loop geometry."""
+    from tsdtm_drake.optimize.trajectory.reduced import reduced_model
+
     dep, res = run
     S, t = res.series, res.series["time"]
+    # what the quasi-static balance leaves out is the motion's own terms along the fold s (the reduced model's m, m', c):
+    # |T - T_eq| <= (|m s''| + |m'| s'^2 / 2 + |c s'|) / (N |dl/ds|), s', s'' from the logged fold (deploying half only: the
+    # stow half passes the same cable lengths). Allowance 0.9 % / 2.4 %, measured +0.44 % / +0.34 %
+    red = reduced_model(unit)
+    s_fold = red.fold_stowed - np.abs(S["fold"]).max(axis=1)
+    sd = np.gradient(s_fold, t)
+    sdd = np.gradient(sd, t)
     for frac in (0.3, 0.6):
-        k = np.argmin(np.abs(S["cable_length"][:, 0] - (dep.plan.stowed_length - frac * dep.plan.stroke)))
+        k = np.argmin(np.where(t < res.events["lockup"], np.abs(S["cable_length"][:, 0] - (dep.plan.stowed_length - frac * dep.plan.stroke)), np.inf))
         assert t[k] > 8.0
         th = _scissor_angle(dep, S["q"][k])
         s = (th - unit.unit.stowed_theta) / (unit.unit.deployed_theta - unit.unit.stowed_theta)
-        assert S["tension"][k, 0] == pytest.approx(equilibrium_tension(unit, dep.config, s), rel=0.05)
+        x = float(s_fold[k])
+        terms = abs(float(red.m(x)) * sdd[k]) + 0.5 * abs(float(red.dm(x))) * sd[k] ** 2 + abs(float(red.c(x)) * sd[k])
+        allow = terms / (red.cables * abs(float(red.dell(x))))
+        assert abs(S["tension"][k, 0] - equilibrium_tension(unit, dep.config, s)) <= allow
 
 
 def test_equilibrium_tension_against_finite_differences(unit, config):

@@ -79,7 +79,8 @@ def test_ring_post_speed_cap_and_closure(ring):
     # lock-up: the profile's time, plus half the S-curve soft start (it runs at S(t / r) of the cap: r / 2 lost), plus the
     # speed loop's deficit (the drum runs sum T r^2 / K behind its command), plus the extra stretch at lock over the last
     # reel speed; within one plant step and the latch's engage window crossed at the closing fold rate. Predicted
-    # 27.713 + 2.000 + 0.061 + 0.010 = 29.783 s within 10 + 7.5 ms (closing at 0.116 rad/s), measured 29.80 s (+16.5 ms)
+    # 27.713 + 2.000 + 0.061 + 0.010 = 29.783 s within 10 + 7.5 ms (closing at 0.116 rad/s), measured 29.80 s (+16.5 ms:
+    # signed, the window is 7.5 ms early / 10 ms late, so 6.5 ms is left to what the prediction omits, SAP's first-order step)
     moving = (t > 0) & (t <= res.events["lockup"])
     v = np.minimum(cfg.sequence.speed, np.array([plan.speed_cap(x) for x in S["cable_length"][moving][:, 0]]))
     deficit = float(np.trapezoid(S["tension"][moving].sum(axis=1) * cfg.winch.reel_radius**2 / cfg.winch.speed_gain / v, t[moving]))

@@ -326,7 +326,7 @@ def test_the_handlers_are_restored_after_main(capsys):
 
 def test_an_interrupt_while_loading_is_caught_in_process(monkeypatch, capsys):
     """A KeyboardInterrupt from the first thing main does (building the parser reads the package data) is the one line."""
-    import tsdtm_drake.cli as cli
+    import tsdtm_drake.cli as cli  # main's module: the name it calls build_parser by
 
     def interrupted():
         raise KeyboardInterrupt
@@ -336,13 +336,15 @@ def test_an_interrupt_while_loading_is_caught_in_process(monkeypatch, capsys):
     assert capsys.readouterr().err == "tsdtm: interrupted\n"
 
 
-def test_the_cli_module_imports_only_the_standard_library_at_the_top():
-    """So that an interrupt while `tsdtm` starts is inside main, where it is handled: importing the module loads no
-    package module but the version and the error types."""
-    code = ("import sys; import tsdtm_drake.cli; "
+def test_every_cli_module_imports_only_the_standard_library_at_the_top():
+    """So that an interrupt while `tsdtm` starts is inside main, where it is handled: importing every module of the cli
+    package loads no package module but the version, the error types and the cli package itself (no Drake, no NumPy)."""
+    cli_modules = sorted(f"tsdtm_drake.cli.{f.stem}" for f in (ROOT / "tsdtm_drake" / "cli").glob("*.py") if f.stem != "__init__")
+    assert len(cli_modules) > 1, cli_modules
+    code = (f"import importlib, sys; [importlib.import_module(m) for m in {cli_modules!r}]; "
             "print(sorted(m for m in sys.modules if m.startswith(('tsdtm_drake', 'pydrake', 'numpy'))))")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=120)
-    assert p.stdout.strip() == str(sorted(["tsdtm_drake", "tsdtm_drake.cli", "tsdtm_drake.errors"]))
+    assert p.stdout.strip() == str(sorted(["tsdtm_drake", "tsdtm_drake.cli", "tsdtm_drake.errors", *cli_modules])), p.stderr
 
 
 # ---- help (issue 19, section 6) ---------------------------------------------------------------------------------------

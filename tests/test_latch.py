@@ -181,14 +181,25 @@ def test_latch_holds_the_springs_torque_on_its_lever_arm(mech):
     latch to about a quarter (3.0 / 4.8 kN at 0.21 / 0.33 deg), see docs/deployment.md."""
     parts, cfg, omega, h, logs = _ring_down(mech, 55.0, 0.0, step=0.005)  # ~2 s: the ring-down (zeta = 0.05) has decayed
     assert logs["state"][0][-1] > 1.9
-    torque = cfg.springs.stiffness * cfg.springs.free_angle  # at the straight chord; the 0.075 deg fold changes it by 0.04 %
+    torque = cfg.springs.stiffness * cfg.springs.free_angle  # at the straight chord
     ctx = parts.plant.CreateDefaultContext()
     parts.plant.SetPositionsAndVelocities(ctx, logs["state"][1][-1])
     fold = parts.gauge(parts.plant.get_body_poses_output_port().Eval(ctx))
-    # 2e-3: measured 1.1e-3 (force) and 1.3e-3 (fold) relative, of the order of the fold itself (1.3e-3 rad), where the
-    # lever geometry's second-order terms enter
-    assert np.abs(logs["force"][1][-1]) == pytest.approx(np.full(2, torque / cfg.latch.pawl_radius), rel=2e-3)
-    assert fold == pytest.approx(np.full(2, torque / cfg.latch.rotational_stiffness), rel=2e-3)
+    force = np.abs(logs["force"][1][-1])
+    # The pair's mean holds the springs' torque at the held fold, k (free - fold) (0.04 % under the straight chord's),
+    # to the lever geometry's second-order terms (the couple's arm ~ cos fold, the pair's stretch ~ sin fold, the gauge's
+    # angle: each fold^2 / 2 or less, 2 fold^2 = 3.4e-6 in all). The 2.5 ms step moves these by 4e-8: no SAP term.
+    # Measured 1.3e-6 (force) and 2.0e-6 (fold) relative.
+    held = cfg.springs.stiffness * (cfg.springs.free_angle - fold.mean())
+    second_order = 2 * float(np.max(fold)) ** 2
+    assert float(force.mean()) * cfg.latch.pawl_radius == pytest.approx(held, rel=second_order)
+    assert float(fold.mean()) * cfg.latch.rotational_stiffness == pytest.approx(held, rel=second_order)
+    # Each latch: the torque change (fold / free) plus a split between the two of first order in the fold (the loop of
+    # one unit closes on itself, so the pair of latched hinges is statically indeterminate; not derived here, bounded by
+    # the fold in rad, 1.3e-3). Measured 1.1e-3 (force) and 1.4e-3 (fold) relative, step-independent to 1.5e-5.
+    each = float(np.max(fold)) / cfg.springs.free_angle + float(np.max(fold))
+    assert force == pytest.approx(np.full(2, torque / cfg.latch.pawl_radius), rel=each)
+    assert fold == pytest.approx(np.full(2, torque / cfg.latch.rotational_stiffness), rel=each)
     assert parts.rp.closure_residual(ctx) < 1e-7
 
 

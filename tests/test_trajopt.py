@@ -144,10 +144,27 @@ def test_reduced_model_matches_the_full_sap_simulation(unit, model):
     assert math.isnan(full.lockup_time) and math.isnan(red.lockup_time)
     travelled = float(full.s.max())
     assert travelled > 0.1 * model.s_end
-    ds = np.abs(np.interp(full.time, red.time, red.s) - full.s)
-    assert ds.max() < 0.004 * travelled  # measured 0.13 % (issue: 1 %)
+    # The gap is SAP's first-order step error: the full run at 5, 10 and 20 ms (each log interpolated onto the 10 ms one)
+    # gives the order of the gap, and Richardson's 2 s(h) - s(2h) the h -> 0 limit, which the reduced model meets to
+    # better than the finest run's own step error |s(h/2) - s(h)|. The O(h^2) term and the reduced model's own error
+    # (both within |red - limit|, 7 % of that step error) shift the observed order by less than log2(1.1) = 0.14; the
+    # 10 ms gap is its step error |s(h) - s(2h)| plus that remainder, bounded by the finest step error.
+    # Measured: gap 0.128 % of the travel against 0.125 % + 0.063 %; orders 0.99 / 0.97; |red - limit| 0.0045 %.
+    cfg = DeploymentConfig.load()
+    runs = {h: full if h == cfg.time_step else simulate_full(unit, cmd, model.fold_stowed, horizon=horizon, config=replace(cfg, time_step=h))
+            for h in (cfg.time_step / 2, cfg.time_step, 2 * cfg.time_step)}
+    t = full.time
+    s_h = {h: np.interp(t, r.time, r.s) for h, r in runs.items()}
+    gap = {h: float(np.max(np.abs(np.interp(t, red.time, red.s) - v))) for h, v in s_h.items()}
+    fine, mid, coarse = sorted(runs)
+    for a, b in ((fine, mid), (mid, coarse)):
+        assert abs(math.log2(gap[b] / gap[a]) - 1.0) < math.log2(1.1), (a, b, gap)
+    limit = 2 * s_h[mid] - s_h[coarse]
+    step_error = {h: float(np.max(np.abs(s_h[h] - s_h[b]))) for h, b in ((fine, mid), (mid, coarse))}
+    assert float(np.max(np.abs(np.interp(t, red.time, red.s) - limit))) < step_error[fine]
+    assert float(np.max(np.abs(np.interp(t, red.time, red.s) - full.s))) < step_error[mid] + step_error[fine]
     dT = np.abs(np.interp(full.load_time, red.time, red.tension) - full.tension)
-    assert dT.max() < 0.015 * full.tension.max()  # measured 0.66 % (issue: 3 %)
+    assert dT.max() < 0.015 * full.tension.max()  # measured 0.66 % (issue: 3 %); its order from the three steps, 0.8, is not clean
 
 
 def test_reduced_model_follows_todays_profile(unit, model):

@@ -393,15 +393,25 @@ def test_implicit_cable_applies_the_end_of_step_tension(unit, config):
 def test_implicit_cable_at_a_large_step_keeps_the_deployment_times(unit, config, run):
     """Deployed by the implicit rope at 40 ms (the explicit one does not lock beyond ~15 ms), the lock-up and
     intermediate times are the 10 ms run's within 0.5 % (measured +0.06 % / +0.1 %) and the deploying peak tension
-    within 1 % (measured +0.04 %); logging on whole steps, the simulator takes no steps between the plant's."""
+    within its rate at lock-up over the lock-up shift and a step (measured +0.04 %); logging on whole steps, the
+    simulator takes no steps between the plant's."""
     from dataclasses import replace
 
     cfg = replace(config, cable=replace(config.cable, force_model="implicit"))
-    big = run_deployment(build_deployment(unit, cfg, time_step=0.04), progress=False, kinematics=False).summary
+    big_step = 0.04
+    big = run_deployment(build_deployment(unit, cfg, time_step=big_step), progress=False, kinematics=False).summary
     ref = run[1].summary
     assert big["deploy_time_s"] == pytest.approx(ref["deploy_time_s"], rel=0.005)
     assert big["intermediate_time_s"] == pytest.approx(ref["intermediate_time_s"], rel=0.005)
-    assert big["peak_tension_deploy_N"] == pytest.approx(ref["peak_tension_deploy_N"], rel=0.01)
+    # The deploying peak is the tension at lock-up, still rising: the runs read it at their lock-ups, which lie
+    # |d deploy_time| apart, each on its own step grid (one 40 ms step more), so they differ by at most the tension's
+    # largest rate over the last second before lock-up times that: 0.9 N/s x 80 ms = 0.07 N (0.28 %). Measured 0.011 N.
+    S = run[1].series
+    tl, T = S["load_time"], np.asarray(S["tension_load"]).reshape(len(S["load_time"]), -1).max(axis=1)
+    near = (tl > run[1].events["lockup"] - 1.0) & (tl <= run[1].events["lockup"])
+    rate = float(np.max(np.abs(np.diff(T[near]) / np.diff(tl[near]))))
+    shift = abs(big["deploy_time_s"] - ref["deploy_time_s"]) + big_step
+    assert abs(big["peak_tension_deploy_N"] - ref["peak_tension_deploy_N"]) <= rate * shift
     assert big["simulator_steps"] <= big["steps"] + 1
 
 

@@ -54,6 +54,8 @@ def test_energy_balance_undamped(undamped):
     work = S["cable_work"][m][-1, 0] - S["cable_work"][m][0, 0]
     energy = S["kinetic_energy"][m] + S["spring_energy"][m]
     assert S["kinetic_energy"][m].max() > 0.2  # the start-up transient makes it more than quasi-static
+    # Not a numerics-derived bound: the imbalance is 3.1e-4 / 6.6e-4 / 3.9e-4 at 10 / 5 / 2.5 ms, so it does not
+    # converge in the step and its source is not isolated; 0.2 % is the acceptance bound of the energy check.
     assert work == pytest.approx(energy[-1] - energy[0], rel=0.002)
 
 
@@ -385,6 +387,8 @@ def test_implicit_cable_applies_the_end_of_step_tension(unit, config):
     (measured 0.17 %); the explicit rope's start-of-step tension misses it by 19 % even at 10 ms (the drum reels
     0.5 mm in the step and the structure yields only part of it) and is refused above 12 ms."""
     applied, end = _one_step_tensions(unit, config, "implicit")
+    # Acceptance bound, not derived: the response table's linearisation over the step is the candidate source of the
+    # 0.17 %; the explicit rope's 19 % miss below is what the check separates it from.
     assert applied == pytest.approx(end, rel=0.01)
     applied, end = _one_step_tensions(unit, config, "explicit", h=0.01)  # the largest step it is allowed (< 12 ms)
     assert abs(applied - end) > 0.1 * end
@@ -401,6 +405,9 @@ def test_implicit_cable_at_a_large_step_keeps_the_deployment_times(unit, config,
     big_step = 0.04
     big = run_deployment(build_deployment(unit, cfg, time_step=big_step), progress=False, kinematics=False).summary
     ref = run[1].summary
+    # Acceptance bound, not derived: lock-up shifts by exactly one 40 ms step (61.88 / 61.90 / 61.92 s at 10 / 20 /
+    # 40 ms) but the intermediate time shows an observed order of 0.3 (33.0295 / 33.0448 / 33.0637 s), so no step
+    # error model covers both; 0.5 % is the agreement the implicit cable is accepted on.
     assert big["deploy_time_s"] == pytest.approx(ref["deploy_time_s"], rel=0.005)
     assert big["intermediate_time_s"] == pytest.approx(ref["intermediate_time_s"], rel=0.005)
     # The deploying peak is the tension at lock-up, still rising: the runs read it at their lock-ups, which lie

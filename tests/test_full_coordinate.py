@@ -142,6 +142,10 @@ def test_full_coordinate_solution_closes_and_matches_the_reduced_time(model, pro
     # option here sets it); measured 3.6e-11 (1.5e-8 at 21 knots)
     assert r.max_constraint_violation <= 1e-6
     # Baumgarte-stabilised closures: the collocation drifts off the loop by its discretisation error only
+    # Acceptance bounds, not derived: the closures are Baumgarte-stabilised, not constraints at the knots, so SNOPT's
+    # feasibility does not bound them, and the Hermite interpolation error through the closure Jacobian (0.15 mm
+    # signed, 7.8 mm component-wise) neither matches nor bounds the 1.72 mm between knots; 11-41 knots are not
+    # in the asymptotic regime (observed orders 1.9, 2.6), so a convergence-order check does not hold either.
     assert r.closure_residual_knots < 4e-4  # measured 0.25 mm
     assert r.closure_residual_midpoints < 2.5e-3  # measured 1.72 mm
     assert r.duration == pytest.approx(red.duration, rel=2.5e-3)  # measured -0.10 %

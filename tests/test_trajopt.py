@@ -168,7 +168,7 @@ def test_reduced_model_matches_the_full_sap_simulation(unit, model):
 
 
 def test_reduced_model_follows_todays_profile(unit, model):
-    """Today's profile (the supervisor's stretched S-curve start and post-speed cap) drives the full SAP Diagram; its
+    """The driver's profile (the supervisor's stretched S-curve start and post-speed cap) drives the full SAP Diagram; its
     command, logged every step, drives the reduced model open-loop. Over the first 6 s s(t) agrees within 0.1 % of the
     travel: the full run's s is read from the state at every step (the 50 ms log put some samples a step ahead, 0.24 %)."""
     horizon = 6.0
@@ -179,6 +179,8 @@ def test_reduced_model_follows_todays_profile(unit, model):
     travelled = float(full.s.max())
     assert travelled > 0.05 * model.s_end
     ds = np.abs(np.interp(full.time, red.time, red.s) - full.s)
+    # Acceptance bound (the issue asks 1 %; 0.1 % held here), not derived: the command comes from the closed-loop
+    # supervisor, so a run at another step replays another command and no step-error estimate separates the two.
     assert ds.max() < 1e-3 * travelled  # measured 0.035 % (issue: 1 %)
     dT = np.abs(np.interp(full.load_time, red.time, red.tension) - full.tension)
     assert dT.max() < 0.005 * full.tension.max()  # measured 0.13 % (issue: 3 %)
@@ -201,6 +203,8 @@ def test_reduced_winch_saturates_like_the_full_winch(unit, model):
     lag = np.array([cmd.value(t)[0, 0] for t in red.time[at_limit]]) - red.reel_speed[at_limit]
     assert lag.max() > 0.02 and lag.min() > 0.0  # the drum falls behind its command (by up to 36 mm/s)
     ds = np.abs(np.interp(full.time, red.time, red.s) - full.s)
+    # A model-difference bound, not step error: the gap is 2.30 / 2.41 / 2.65 % at 5 / 10 / 20 ms with a Richardson
+    # limit of 2.16 % (the quasi-static winch and the torque clip of the reduced model); 3.5 % is its acceptance.
     assert ds.max() < 0.035 * full.s.max()  # measured 2.4 %
 
 
@@ -227,6 +231,8 @@ def test_replay_of_one_unit_meets_the_optimum(unit, model, deploy):
     # much more reel, late by it over the reel speed), and the event falls on a plant step: 17.5 + 15.7 + 10 ms = 43 ms
     # (0.14 %). Measured +9.2 ms (+0.03 %).
     assert abs(run.lockup_time - deploy.duration) <= _lockup_allowance(model, deploy)
+    # Model-difference bounds: the replay's step error is about 0.02 % (+0.28 % / +0.30 % at 5 / 10 ms); the rest is
+    # the reduced model against the SAP plant, accepted within 2 % (peak) and above 0.5 N (slack-free, 0.87 N).
     assert float(run.tension_max[dep].max()) == pytest.approx(opt_peak, rel=0.02)  # measured +0.3 %
     # the optimum rides T_min = 1 N; measured 0.87 N (0.33 N with a cubic through speed samples, 0 with the collocation's
     # cubic path instead of the motion under the tension)

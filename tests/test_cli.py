@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import run, strict_loads
 
 from tsdtm_drake import __version__
 from tsdtm_drake.cli import main
@@ -24,21 +25,7 @@ GEOMETRY_KEYS = {"link_lengths_m", "stretched_length_m", "deployed_height_m", "s
                  "storage_ratio_height", "storage_ratio_volume", "deployed_angle_deg", "stowed_angle_deg"}
 
 
-def _refuse_constant(c):
-    raise ValueError(f"non-standard JSON constant {c}")
 
-
-def strict_loads(text: str):
-    """json.loads that rejects NaN / Infinity, as strict parsers do."""
-    return json.loads(text, parse_constant=_refuse_constant)
-
-
-def run(argv: list[str]) -> int:
-    """Exit code of the CLI, whether it returns or exits."""
-    try:
-        return main(argv)
-    except SystemExit as e:
-        return int(e.code or 0)
 
 
 def test_geometry_json(capsys):

@@ -11,7 +11,6 @@ Most cases run in-process through cli.main(argv); the signal and file-size cases
 from __future__ import annotations
 
 import errno
-import json
 import os
 import signal
 import subprocess
@@ -20,6 +19,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from cli_helpers import run, strict_loads
 
 from tsdtm_drake.cli import build_parser, main
 
@@ -27,20 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 LONG = "a" * 300  # one path component longer than any file system's NAME_MAX (255 bytes)
 
 
-def _refuse_constant(c):
-    raise ValueError(f"non-standard JSON constant {c}")
 
-
-def strict_loads(text: str):
-    """json.loads that rejects NaN / Infinity, as strict parsers do."""
-    return json.loads(text, parse_constant=_refuse_constant)
-
-
-def run(argv: list[str]) -> int:
-    try:
-        return main(argv)
-    except SystemExit as e:
-        return int(e.code or 0)
 
 
 def everything_under(d: Path) -> list[str]:

@@ -146,7 +146,8 @@ def _tmp_prefix(name: str) -> str:
     return f".{name}.partial-{os.getpid()}-"
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process `pid` exists (a leftover whose writer is gone may be removed)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -169,7 +170,7 @@ def remove_stale(parent: Path, name: str) -> list[Path]:
         if not e.name.startswith(prefix):
             continue
         pid = e.name[len(prefix):].split("-", 1)[0]
-        if not pid.isdigit() or int(pid) == os.getpid() or _alive(int(pid)):
+        if not pid.isdigit() or int(pid) == os.getpid() or process_alive(int(pid)):
             continue  # not ours, this run's own (it removes them itself) or a live run's
         if e.is_dir() and not e.is_symlink():
             shutil.rmtree(e, ignore_errors=True)

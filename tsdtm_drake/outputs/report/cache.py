@@ -21,7 +21,7 @@ import shutil
 from functools import cache
 from pathlib import Path, PurePosixPath
 
-from tsdtm_drake.outputs.io import json_text, write_text
+from tsdtm_drake.outputs.io import json_text, process_alive, write_text
 from tsdtm_drake.outputs.report.options import ReportOptions
 from tsdtm_drake.outputs.report.registry import ReportSection, registry
 from tsdtm_drake.outputs.report.section import Section
@@ -171,15 +171,7 @@ def remove_leftovers(cache_dir: Path) -> None:
     """Temporary entries of runs that ended without cleaning up (their process is gone)."""
     for p in cache_dir.glob(".tmp-*"):
         pid = p.name.split("-")[1]
-        if pid.isdigit() and not _alive(int(pid)):
+        if pid.isdigit() and not process_alive(int(pid)):
             shutil.rmtree(p, ignore_errors=True)
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True

@@ -36,7 +36,7 @@ from pathlib import Path
 
 from tsdtm_drake import progress
 from tsdtm_drake.errors import InputError, OutputError, SolveError
-from tsdtm_drake.outputs.io import check_output_dir, ensure_dir, write_json
+from tsdtm_drake.outputs.io import check_output_dir, ensure_dir, process_alive, write_json
 from tsdtm_drake.outputs.report import cache as section_cache
 from tsdtm_drake.outputs.report.display import Display, InlineReporter, PipeReporter
 from tsdtm_drake.outputs.report.options import ReportOptions, design_label
@@ -283,21 +283,11 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def remove_leftovers(out: Path) -> None:
     """Staging and set-aside folders of earlier runs (killed before their clean-up) whose process is gone."""
     for p in [*out.glob(".staging-*"), *out.glob(".old-*")]:
         pid = p.name.split("-", 1)[1]
-        if pid.isdigit() and not _alive(int(pid)):
+        if pid.isdigit() and not process_alive(int(pid)):
             shutil.rmtree(p, ignore_errors=True)
 
 

@@ -13,17 +13,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from tsdtm_drake.cli import main
+from cli_helpers import run
 
 ROOT = Path(__file__).resolve().parent.parent
 
-
-def run(argv: list[str]) -> int:
-    try:
-        return main(argv)
-    except SystemExit as e:
-        return int(e.code or 0)
 
 
 @pytest.fixture

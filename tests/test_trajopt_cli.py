@@ -14,17 +14,10 @@ import time
 from pathlib import Path
 
 import pytest
-
-from tsdtm_drake.cli import main
+from cli_helpers import run
 
 REPO = Path(__file__).resolve().parent.parent
 
-
-def run(argv: list[str]) -> int:
-    try:
-        return main(argv)
-    except SystemExit as e:
-        return int(e.code or 0)
 
 
 OD = ["optimize-deployment", "--units", "1", "--no-recording", "-o", "out"]

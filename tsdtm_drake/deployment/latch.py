@@ -32,7 +32,7 @@ def closure_jacobian(rp: RingPlant, ctx) -> np.ndarray:
     """Rows: the relative translational velocity of both points of every closing pin (the ball constraints), nv columns."""
     plant, W = rp.plant, rp.plant.world_frame()
     rows = []
-    for ia, pa, ib, pb in rp._closure_local:
+    for ia, pa, ib, pb in rp.closure_local:
         fa, fb = plant.get_body(BodyIndex(ia)).body_frame(), plant.get_body(BodyIndex(ib)).body_frame()
         for k in range(pa.shape[1]):
             rows.append(plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, fa, pa[:, k], W, W)

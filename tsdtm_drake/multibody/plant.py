@@ -80,8 +80,9 @@ class RingPlant:
         return v
 
     @cached_property
-    def _closure_local(self) -> list[tuple[int, np.ndarray, int, np.ndarray]]:
-        """(body A index, 3x2 points in A, body B index, 3x2 points in B) for each closing hinge."""
+    def closure_local(self) -> list[tuple[int, np.ndarray, int, np.ndarray]]:
+        """(body A index, 3x2 points in A, body B index, 3x2 points in B) for each closing hinge: the pin's two
+        points half a pin length either side of its centre, along its axis."""
         half = self.mech.pin_length / 2
         ref = self.mech.poses(1.0)
         out = []
@@ -94,14 +95,14 @@ class RingPlant:
 
     @cached_property
     def _closure_arrays(self) -> tuple[list[int], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """_closure_local stacked: the bodies it reads, and per closing hinge the slots of A and B in that list and
+        """closure_local stacked: the bodies it reads, and per closing hinge the slots of A and B in that list and
         their (3, 2) local points."""
-        bodies = sorted({i for ia, _, ib, _ in self._closure_local for i in (ia, ib)})
+        bodies = sorted({i for ia, _, ib, _ in self.closure_local for i in (ia, ib)})
         slot = {b: k for k, b in enumerate(bodies)}
-        a = np.array([slot[ia] for ia, _, _, _ in self._closure_local], dtype=int)
-        b = np.array([slot[ib] for _, _, ib, _ in self._closure_local], dtype=int)
-        pa = np.array([x for _, x, _, _ in self._closure_local]).reshape(-1, 3, 2)
-        pb = np.array([x for _, _, _, x in self._closure_local]).reshape(-1, 3, 2)
+        a = np.array([slot[ia] for ia, _, _, _ in self.closure_local], dtype=int)
+        b = np.array([slot[ib] for _, _, ib, _ in self.closure_local], dtype=int)
+        pa = np.array([x for _, x, _, _ in self.closure_local]).reshape(-1, 3, 2)
+        pb = np.array([x for _, _, _, x in self.closure_local]).reshape(-1, 3, 2)
         return bodies, a, b, pa, pb
 
     def closure_points_from_poses(self, poses) -> tuple[np.ndarray, np.ndarray]:

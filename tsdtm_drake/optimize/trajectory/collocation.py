@@ -250,7 +250,8 @@ def _midpoint_constraint(model: ReducedModel, quantity: str | None, sign: float)
 def _dense_violation(model: ReducedModel, lim: Limits, stow: bool, prof_state, prof_u, duration: float, n: int) -> dict[str, float]:
     t = np.linspace(0.0, duration, n)
     z = [np.r_[prof_state.value(ti)[:, 0], prof_u.value(ti)[0, 0]] for ti in t]
-    out = {name: max(sign * model.partials(*zi)[q][0] for zi in z) - b for name, q, sign, b in _path_constraints(model, lim, stow)}
+    P = [model.partials(*zi) for zi in z]  # every quantity of a sample at once
+    out = {name: max(sign * p[q][0] for p in P) - b for name, q, sign, b in _path_constraints(model, lim, stow)}
     T = np.array([zi[2] for zi in z])
     out["min_tension"] = float(lim.min_tension - T.min())
     out["max_tension"] = float(T.max() - lim.max_tension)
@@ -270,7 +271,10 @@ def min_time(model: ReducedModel, lim: Limits, knots: int | None = None, stow: b
     if knots < 3:
         raise InputError("knots", f"need at least 3 knots, got {knots}")
     system = ReducedDeployment(model)
-    backoff = {c[0]: 0.0 for c in _path_constraints(model, lim, stow)}
+    constraints = _path_constraints(model, lim, stow)
+    bounds = {c[0]: c[3] for c in constraints}
+    backoff = dict.fromkeys(bounds, 0.0)
+    end_lo, end_hi = (-trajopt_config().limits.stow_end_speed, 0.0) if stow else (0.0, lim.lockup_speed)
     wall0 = time.perf_counter()
     guess = initial
     for rounds in range(1, cfg.backoff_iterations + 2):
@@ -295,9 +299,8 @@ def min_time(model: ReducedModel, lim: Limits, knots: int | None = None, stow: b
                 prog.AddLinearConstraint(-du - lim.tension_rate * h <= 0)
         s0, s1 = (model.s_end, 0.0) if stow else (0.0, model.s_end)
         prog.AddBoundingBoxConstraint([s0, 0.0], [s0, 0.0], dc.initial_state())
-        end_lo, end_hi = (-trajopt_config().limits.stow_end_speed, 0.0) if stow else (0.0, lim.lockup_speed)
         prog.AddBoundingBoxConstraint([s1, end_lo], [s1, end_hi], dc.final_state())
-        for name, q, sign, bound in _path_constraints(model, lim, stow):
+        for name, q, sign, bound in constraints:
             g = _knot_constraint(model, q, sign)
             gm = _midpoint_constraint(model, q, sign)
             for k in range(knots):
@@ -329,7 +332,6 @@ def min_time(model: ReducedModel, lim: Limits, knots: int | None = None, stow: b
         duration = float(tension.end_time() - tension.start_time())
         viol = _dense_violation(model, lim, stow, state, tension, duration, cfg.dense_check_samples)
         guess = Profile(duration, state, tension, solved.solver, solved.status, True, 0.0, knots, rounds, viol, lim, stow)
-        bounds = {c[0]: c[3] for c in _path_constraints(model, lim, stow)}
         over = {k: v for k, v in viol.items() if k in backoff and v > cfg.tolerance * bounds[k]}
         if not over:
             break

@@ -179,10 +179,7 @@ def note(text: str) -> None:
     """One step of the current reporter's innermost open stage, noted `text`; a message line when none is open."""
     rep = current()
     if rep.open_stages:
-        st = rep.open_stages[-1]
-        if st.total is not None and st.done + 1 > st.total:  # an estimated total grows with what is done
-            st.total = st.done + 1
-        st.advance(note=text)
+        rep.open_stages[-1].advance(note=text)  # an estimated total grows with what is done (Stage.update)
     else:
         rep.message(text)
 

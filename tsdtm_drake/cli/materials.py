@@ -49,7 +49,8 @@ def cmd_materials(args) -> None:
     rows = list(materials().values())
     out = check_output_dir(args.output, OUT) if args.output is not None else None
     full, paper, lenient = select(rows), select([m for m in rows if m.paper_row]), select(rows, unknown_passes=True)
-    idx = {r["name"]: r for r in index_table(rows)}
+    indices = index_table(rows)
+    idx = {r["name"]: r for r in indices}
     d = as_dict(full)
     for r in d["materials"]:
         r.update({k: v for k, v in idx[r["name"]].items() if k not in ("name", "class")}, **_ring_results(r["name"], args))
@@ -58,12 +59,11 @@ def cmd_materials(args) -> None:
              selected_if_unknown_max_temperature_passes=lenient.selected,
              label_rule={"specific_modulus_min_m2_s2": SPECIFIC_MODULUS_MIN, "abs_cte_max_per_K": CTE_MAX})
     if out is not None:
-        from tsdtm_drake.optimize.design.materials import index_table as _it
         from tsdtm_drake.outputs.materials import ashby_plot, svm_boundary_plot
 
         with result_dir(out, OUT, owns=MATERIALS_FILES) as tmp:
             write_csv(tmp / "materials.csv", d["materials"])
-            ashby_plot(rows, _it(rows), tmp / "ashby_pareto.png", full.selected)
+            ashby_plot(rows, indices, tmp / "ashby_pareto.png", full.selected)
             svm_boundary_plot(rows, tmp / "svm_boundary.png", SPECIFIC_MODULUS_MIN, CTE_MAX)
             d["files"] = {k: str(out / f) for k, f in (("json", "materials.json"), ("csv", "materials.csv"), ("ashby_png", "ashby_pareto.png"),
                                                        ("svm_png", "svm_boundary.png"))}

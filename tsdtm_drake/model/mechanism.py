@@ -185,8 +185,8 @@ def composite_inertia(pts: list[tuple[float, np.ndarray, np.ndarray]]) -> tuple[
 
 
 def frame_from_axis(axis: np.ndarray, index: int) -> np.ndarray:
-    """A rotation matrix whose column `index` is the unit vector along `axis` (numpy; in Drake code use
-    RotationMatrix.MakeFromOneVector).
+    """A rotation matrix whose column `index` is the unit vector along `axis` (numpy; also the frame the SDF and the
+    mobility Jacobian use, since its one threshold, |u_z| = 0.9, never sits on the ring's structured axes).
 
     The next column is perpendicular to the world z axis (to world x for a near-vertical axis), so frames
     built on a ring turn with it: sector i's frames are sector 0's turned about z, which the structural

@@ -116,11 +116,6 @@ class RingPlant:
         wb = X[b, :, :3] @ pb + X[b, :, 3:]
         return wa.transpose(0, 2, 1).reshape(-1, 3), wb.transpose(0, 2, 1).reshape(-1, 3)
 
-    def closure_points(self, context) -> list[tuple[np.ndarray, np.ndarray]]:
-        """World positions, from the plant, of both sides of each closing pin (two points along the axis)."""
-        wa, wb = self.closure_points_from_poses(self.plant.get_body_poses_output_port().Eval(context))
-        return list(zip(wa, wb, strict=True))
-
     def closure_residual_from_poses(self, poses) -> float:
         """Largest pin mismatch (m) over the closing hinges, from the plant's body poses."""
         wa, wb = self.closure_points_from_poses(poses)

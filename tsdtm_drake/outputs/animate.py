@@ -131,7 +131,7 @@ def record_sweep(mech: Mechanism, path: str | Path, frames: int = 60, duration: 
     Frames are evenly spaced in time over [0, duration]; the deployment fraction follows
     s = (1 - cos(2 pi t / duration)) / 2, so the motion eases in and out at both ends (an odd frame count
     samples s = 1 exactly; the viewer interpolates between keyframes). The file is written atomically;
-    an unwritable destination raises ``InputError("output", ...)``. Returns path, frames, duration_s, bytes.
+    an unwritable destination raises ``OutputError`` (CLI exit 4). Returns path, frames, duration_s, bytes.
     """
     if isinstance(frames, bool) or not isinstance(frames, int) or frames < 3:
         raise InputError("frames", f"must be an integer >= 3 (stowed, deployed, stowed), got {frames}")

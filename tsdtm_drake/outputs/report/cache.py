@@ -21,6 +21,7 @@ import shutil
 from functools import cache
 from pathlib import Path, PurePosixPath
 
+from tsdtm_drake.errors import OutputError
 from tsdtm_drake.outputs.io import json_text, process_alive, write_text
 from tsdtm_drake.outputs.report.options import ReportOptions
 from tsdtm_drake.outputs.report.registry import ReportSection, registry
@@ -111,9 +112,7 @@ def load(cache_dir: Path, key: str, staging: Path) -> Section | None:
                 dst.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(src, dst)
             except OSError as e:  # the report's folder cannot take the file (disk full, a size limit): not the entry's fault
-                from tsdtm_drake.errors import InputError
-
-                raise InputError("-o/--output", f"cannot write '{dst}': {e.strerror or e}") from None
+                raise OutputError("-o/--output", f"cannot write '{dst}': {e.strerror or e}") from None
             copied.append(dst)
             if _sha256(dst) != meta["files"][str(rel)]:  # changed while being copied
                 raise ValueError(f"content hash mismatch: {rel}")
@@ -160,9 +159,7 @@ def store(cache_dir: Path, key: str, staging: Path, sec: Section) -> None:
             if e.errno not in (errno.EEXIST, errno.ENOTEMPTY):
                 raise  # else another run stored the same key first
     except OSError as e:
-        from tsdtm_drake.errors import InputError
-
-        raise InputError("--cache", f"cannot write '{cache_dir / key}': {e.strerror or e}") from None
+        raise OutputError("--cache", f"cannot write '{cache_dir / key}': {e.strerror or e}") from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -68,8 +68,6 @@ def _is_output_failure(exc: BaseException) -> bool:
     """A failed write of the report's files (not the section's own fault)."""
     if isinstance(exc, OutputError):
         return True
-    if isinstance(exc, InputError):
-        return exc.parameter in ("output", "-o/--output")
     return isinstance(exc, OSError) and exc.errno in OUTPUT_ERRNOS
 
 

@@ -431,6 +431,11 @@ class SdfColours(Mapping[str, str]):
         return len(self._table())
 
 
+def load_design(data_dir: Path | None = None) -> dict:
+    """Design-optimisation requirements, bounds and solver settings (tsdtm_drake/data/design.json): a fresh copy per call."""
+    return _json(_folder(data_dir) / "design.json")
+
+
 def load_trajopt(data_dir: Path | None = None) -> dict:
     """Minimum-time deployment limits and solver defaults (tsdtm_drake/data/trajopt.json): a fresh copy per call."""
     return _json(_folder(data_dir) / "trajopt.json")

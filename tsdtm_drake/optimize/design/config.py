@@ -7,12 +7,11 @@ changes. The meaning and provenance of every entry are the `*_about` texts of de
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, fields, replace
 from functools import cache
 
-from tsdtm_drake.config import data_root
+from tsdtm_drake.config import load_design
 from tsdtm_drake.errors import InputError
 
 
@@ -172,4 +171,4 @@ def _as(value, typ: str):
 @cache
 def load_design_config() -> DesignConfig:
     """The packaged design.json (cached: the value is immutable)."""
-    return DesignConfig.from_dict(json.loads((data_root() / "design.json").read_text(encoding="utf-8")))
+    return DesignConfig.from_dict(load_design())

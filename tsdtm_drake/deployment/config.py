@@ -22,7 +22,7 @@ def _section(cls, raw: dict, name: str, rename: dict[str, str] | None = None, de
         if key not in raw:
             raise InputError(f"deployment.json:{name}.{key}", "missing")
         v = raw[key]
-        values[f.name] = math.radians(float(v)) if key in degrees else (float(v) if isinstance(v, int | float) else v)
+        values[f.name] = math.radians(float(v)) if key in degrees else (float(v) if isinstance(v, int | float) and not isinstance(v, bool) else v)
     return cls(**values)
 
 
@@ -114,6 +114,20 @@ class AnalysisConfig:
 
 
 @dataclass(frozen=True)
+class WindowConfig:
+    """The multi-rate lock-up window (deployment/window.py): a fine plant step around each engagement and release."""
+
+    enabled: bool
+    omega_h: float  # the fine step resolves the fastest lock-up mode (latch, cable on the structure) at omega h = this
+    open_fold: float  # rad: the window opens when the straightest chord's fold falls below this (deploying)
+    settle: float  # s after lock-up (and after the release) the fine step is kept
+
+    def __post_init__(self) -> None:
+        if not (self.omega_h > 0 and self.open_fold > 0 and self.settle >= 0):
+            raise InputError("deployment.json:window", "needs omega_h > 0, open_fold_deg > 0 and settle_s >= 0")
+
+
+@dataclass(frozen=True)
 class DeploymentConfig:
     cable: CableConfig
     winch: WinchConfig
@@ -121,7 +135,8 @@ class DeploymentConfig:
     latch: LatchConfig
     sequence: SequenceConfig
     analysis: AnalysisConfig
-    time_step: float  # s, discrete SAP plant
+    time_step: float  # s, discrete SAP plant (the coarse step outside the lock-up window)
+    window: WindowConfig
 
     @classmethod
     def load(cls) -> DeploymentConfig:
@@ -149,6 +164,8 @@ class DeploymentConfig:
                                                                   "kinematics_fold_acc": "kinematics_fold_acc_deg"},
                               degrees=("kinematics_fold_deg", "kinematics_fold_acc_deg")),
             time_step=float(sim["time_step_s"]),
+            window=_section(WindowConfig, raw["window"], "window", {"omega_h": "omega_h", "open_fold": "open_fold_deg", "settle": "settle_s"},
+                            degrees=("open_fold_deg",)),
         )
 
     def with_speed(self, speed: float) -> DeploymentConfig:
@@ -158,6 +175,9 @@ class DeploymentConfig:
 
     def with_latch(self, model: str) -> DeploymentConfig:
         return replace(self, latch=replace(self.latch, model=model))
+
+    def with_window(self, enabled: bool) -> DeploymentConfig:
+        return replace(self, window=replace(self.window, enabled=bool(enabled)))
 
     def with_damping(self, cable: float | None = None, hinge: float | None = None) -> DeploymentConfig:
         out = self

@@ -237,6 +237,7 @@ class DeploymentParts:
     gauge: FoldGauge
     latch_springs: tuple[LatchSpring, ...] = ()  # the compliant latches (empty for welds)
     latch_damping: np.ndarray | None = None  # N m s/rad per hinge, compliant latches: from the plant's inertia along the hinge
+    hold_welds: tuple = ()  # compliant latches in a lock-up window: per hinge a weld at the latch's static fold (held_fold)
 
     @property
     def plant(self):
@@ -256,7 +257,7 @@ class DeploymentParts:
         """Stowed configuration with the latches open (the cable's free length was set for stowed)."""
         pctx = self.rp.plant.GetMyMutableContextFromRoot(root)
         self.rp.plant.SetPositions(pctx, self.rp.q_from_geometry(0.0))
-        for ids in self.latches:
+        for ids in self.latches + self.hold_welds:
             for cid in ids if isinstance(ids, tuple) else (ids,):
                 self.rp.plant.SetConstraintActiveStatus(pctx, cid, False)
         if self.latch_springs:
@@ -269,11 +270,13 @@ class DeploymentParts:
 
 def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConfig, time_step: float | None = None,
                    gravity: bool = False, name: str = "deployment_plant", tree: str | None = None,
-                   visual_radius: float = 0.0) -> DeploymentParts:
+                   visual_radius: float = 0.0, hold_welds: bool = False) -> DeploymentParts:
     """Add the deployment plant (starting geometry stowed) to `builder`; its input port "winch_command" is the
     reel-in surface speed, m/s. ``time_step=0`` gives the continuous-time plant (bushing closures, no latches).
     ``tree`` picks the kinematic tree decomposition ("single" | "forest"; None = the plant's default for the closure).
-    ``visual_radius``: tubes drawn at least this thick (recordings only; the dynamics keep the true radius)."""
+    ``visual_radius``: tubes drawn at least this thick (recordings only; the dynamics keep the true radius).
+    ``hold_welds`` (compliant latches): also a weld per hinge at the latch's static fold (`held_fold`), for the coarse
+    step of the lock-up window (window.py) to hold a rung-down latch with."""
     _require_cable(mech)
     dt = cfg.time_step if time_step is None else float(time_step)
     if not (math.isfinite(dt) and dt >= 0):
@@ -286,7 +289,8 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
         if dt == 0:
             return []
         if cfg.latch.model == "compliant":
-            return add_latch_springs(plant, inst, mech, hs, cfg.latch.pawl_radius)
+            springs = add_latch_springs(plant, inst, mech, hs, cfg.latch.pawl_radius)
+            return springs + (add_latch_welds(plant, inst, mech, hs, held_fold(cfg)) if hold_welds else [])
         return add_latch_welds(plant, inst, mech, hs)
 
     closure = "constraint" if dt > 0 else "bushing"
@@ -336,8 +340,16 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     body_index = rp.body_index
     springs = tuple(s for s in rp.extra if isinstance(s, LatchSpring))
     latches = tuple(s.constraints for s in springs) if springs else tuple(rp.extra)
+    welds = tuple(x for x in rp.extra if not isinstance(x, LatchSpring)) if springs else ()
     damping = latch_damping(cfg.latch.rotational_stiffness, hinge_inertia(rp, hs), cfg.latch.damping_ratio) if springs else None
-    return DeploymentParts(mech, cfg, plan, system, rp, rope, tuple(hs), latches, body_index, FoldGauge(hs, body_index), springs, damping)
+    return DeploymentParts(mech, cfg, plan, system, rp, rope, tuple(hs), latches, body_index, FoldGauge(hs, body_index), springs, damping,
+                           welds)
+
+
+def held_fold(cfg: DeploymentConfig) -> float:
+    """The compliant latch's static fold (rad) under the hinge spring alone (cable slack): k_theta f = k (free - f)."""
+    sp = cfg.springs
+    return sp.stiffness * sp.free_angle / (cfg.latch.rotational_stiffness + sp.stiffness)
 
 
 def on_steps(period: float, step: float) -> float:
@@ -348,7 +360,7 @@ def on_steps(period: float, step: float) -> float:
 
 def add_standard_loggers(builder: DiagramBuilder, parts: DeploymentParts) -> dict[str, VectorLogSink]:
     """Loggers of the signals the metrics are computed from: state, energies and winch at the log period; tensions
-    and joint reactions (peaks, lock-up shock) at the load log period."""
+    and joint reactions (peaks, lock-up shock) every plant step (a continuous plant: at the load log period)."""
     a = parts.config.analysis
     loggers = {}
     signals = [(n, parts.port(p), a.log_period) for n, p in (("state", "state"), ("vdot", "generalized_acceleration"),
@@ -368,6 +380,8 @@ def add_standard_loggers(builder: DiagramBuilder, parts: DeploymentParts) -> dic
             signals.append(("latch_force", loads.GetOutputPort("latch_force"), a.load_log_period))
     signals.append(("tension", parts.port("tension"), a.load_log_period))
     step = parts.plant.time_step()
+    if step > 0:  # a discrete plant's loads are logged every plant step (the peaks and the lock-up shock last a few)
+        signals = [(n, port, step if period == a.load_log_period else period) for n, port, period in signals]
     for n, port, period in signals:
         log = builder.AddNamedSystem(f"log_{n}", VectorLogSink(port.size(), on_steps(period, step)))
         builder.Connect(port, log.get_input_port())

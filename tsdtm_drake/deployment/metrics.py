@@ -28,13 +28,17 @@ def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
     return float(t[k - 1] + (t[k] - t[k - 1]) * (y[k - 1] - level) / (y[k - 1] - y[k]))
 
 
-def _logs(dep: Deployment, root) -> dict[str, np.ndarray]:
+def _logs(dep: Deployment, root, logs: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> dict[str, np.ndarray]:
+    """The loggers' series from `root`, or from `logs` (name: (times, rows), a run's merged logs)."""
     out = {}
     for name, log in dep.loggers.items():
-        data = log.FindLog(root)
-        key = "load_time" if name in LOAD_LOGS else "time"
-        out[key] = data.sample_times()
-        out[name] = data.data().T
+        if logs is None:
+            data = log.FindLog(root)
+            times, rows = data.sample_times(), data.data().T
+        else:
+            times, rows = logs[name]
+        out["load_time" if name in LOAD_LOGS else "time"] = times
+        out[name] = rows
     return out
 
 
@@ -59,9 +63,9 @@ def _replay(dep: Deployment, states: np.ndarray) -> dict[str, np.ndarray]:
             "closure_residual": np.array(residual), "post_speed": np.array(post_speed)}
 
 
-def metrics(dep: Deployment, root, final: SupervisorState, cycle: bool) -> DeploymentResult:
-    """Series and summary of a finished run."""
-    S = _logs(dep, root)
+def metrics(dep: Deployment, root, final: SupervisorState, cycle: bool, logs: dict | None = None) -> DeploymentResult:
+    """Series and summary of a finished run (from the loggers in `root`, or the merged `logs` of a multi-rate run)."""
+    S = _logs(dep, root, logs)
     S.update(_replay(dep, S["state"]))
     S["q"] = S["state"][:, : dep.rp.plant.num_positions()]
     t, tl = S["time"], S["load_time"]

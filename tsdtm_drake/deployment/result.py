@@ -29,6 +29,13 @@ class Deployment:
     meshcat: object = None
     visualizer: object = None
     last_root: object = None  # the context of the last run, kept so a failed run can still be inspected
+    fine: Deployment | None = None  # the lock-up window's Diagram, built identically with the fine plant step (window.py)
+    hold: tuple = ()  # constraint ids that hold an engaged latch on this Diagram instead of parts.latches (the coarse step's welds)
+
+    @property
+    def latch_ids(self) -> tuple:
+        """Per hinge, the constraint(s) an engaged latch activates on this Diagram."""
+        return self.hold or self.parts.latches
 
     @property
     def mech(self) -> Mechanism:

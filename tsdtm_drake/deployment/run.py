@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from tsdtm_drake import progress as progress_report
 from tsdtm_drake.deployment.config import DeploymentConfig
@@ -22,21 +22,42 @@ from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers,
 from tsdtm_drake.deployment.metrics import kinematic_check, metrics
 from tsdtm_drake.deployment.result import Deployment, DeploymentResult
 from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, Phase, SupervisorState, SupervisorTargets, latch_monitor
+from tsdtm_drake.deployment.window import WindowRule, fine_step, lockup_omega, merge_logs, project_closures
 from tsdtm_drake.errors import SolveError
 from tsdtm_drake.model.mechanism import Mechanism
 
 
 def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, speed: float | None = None,
                      gravity: bool = False, time_step: float | None = None, meshcat=None, cable_damping: float | None = None,
-                     hinge_damping: float | None = None, tree: str | None = None, visual_radius: float = 0.0) -> Deployment:
+                     hinge_damping: float | None = None, tree: str | None = None, visual_radius: float = 0.0,
+                     window: bool | None = None) -> Deployment:
     """Assemble plant, supervisor and loggers for a run from stowed; with a Meshcat, a visualizer records to it
-    (tubes drawn at least `visual_radius` thick)."""
+    (tubes drawn at least `visual_radius` thick). With the lock-up window (`window`, None: deployment.json's
+    window.enabled) a second Diagram is built with the fine step (window.py) unless the plant step already resolves
+    the lock-up modes; `time_step` is then the coarse step."""
     cfg = DeploymentConfig.load() if config is None else config
     if speed is not None:
         cfg = cfg.with_speed(speed)
     cfg = cfg.with_damping(cable_damping, hinge_damping)
+    step = cfg.time_step if time_step is None else time_step
+    windowed = (cfg.window.enabled if window is None else window) and step > 0
+    welds = windowed and cfg.latch.model == "compliant"
+    dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, welds)
+    if windowed:
+        h = fine_step(step, max(lockup_omega(dep.parts).values()), cfg.window.omega_h)
+        if h < step:
+            dep.fine = _build(mech, cfg, gravity, h, meshcat, tree, visual_radius, welds)
+            dep.hold = dep.parts.hold_welds  # outside the window a rung-down latch is held by its weld at its static fold
+        elif welds:  # the step resolves the lock-up: no window, no welds
+            dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, False)
+    return dep
+
+
+def _build(mech: Mechanism, cfg: DeploymentConfig, gravity: bool, time_step: float | None, meshcat, tree: str | None,
+           visual_radius: float, hold_welds: bool = False) -> Deployment:
     builder = DiagramBuilder()
-    parts = add_deployment(builder, mech, cfg, time_step=time_step, gravity=gravity, tree=tree, visual_radius=visual_radius)
+    parts = add_deployment(builder, mech, cfg, time_step=time_step, gravity=gravity, tree=tree, visual_radius=visual_radius,
+                           hold_welds=hold_welds)
     plan = parts.plan
     targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length, plan.watch_length)
     period = parts.plant.time_step() or cfg.time_step
@@ -77,48 +98,113 @@ def _reporter(show: bool | None) -> progress_report.Reporter:
     return progress_report.Reporter() if show else progress_report.Silent()
 
 
+def _constraint_ids(ids) -> tuple:
+    return ids if isinstance(ids, tuple) else (ids,)
+
+
+def _handover(src: Deployment, src_root, dst: Deployment, dst_root, dst_params, project: bool) -> None:
+    """Move time, state and parameters from one Diagram's context to the other's (built identically but for the plant
+    step): the plant's parameters stay the destination's own (`dst_params`, saved stowed: its constraint ids, every latch
+    open), and each engaged latch is engaged on the destination by its own constraints (`Deployment.latch_ids`)."""
+    dst_root.SetTimeStateAndParametersFrom(src_root)
+    ps, pd = src.parts.plant.GetMyContextFromRoot(src_root), dst.parts.plant.GetMyMutableContextFromRoot(dst_root)
+    pd.get_mutable_parameters().SetFrom(dst_params)
+    if project:  # into the window: back on the closures (window.project_closures)
+        project_closures(dst.parts.rp, pd)
+    for a_ids, b_ids in zip(src.latch_ids, dst.latch_ids, strict=True):
+        if any(src.parts.plant.GetConstraintActiveStatus(ps, a) for a in _constraint_ids(a_ids)):
+            for b in _constraint_ids(b_ids):
+                dst.parts.plant.SetConstraintActiveStatus(pd, b, True)
+
+
 def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None = None, max_time: float | None = None,
                    kinematics: bool = True) -> DeploymentResult:
     """Simulate the sequence to its end (lock-up and hold; for a cycle, stowed again), then compute the metrics
-    from the logs and (kinematics) the kinematic cross-check against the closed-loop geometry."""
+    from the logs and (kinematics) the kinematic cross-check against the closed-loop geometry. With a fine Diagram
+    (`dep.fine`, the lock-up window) the run hands its context over between the two (window.WindowRule) and the
+    metrics read their merged logs."""
     parts, plan, seq = dep.parts, dep.plan, dep.config.sequence
     halves = 2 if cycle else 1
     expected = plan.profile_stroke_time
     max_time = halves * (seq.max_time_factor * expected + seq.max_time_margin) if max_time is None else max_time
-    simulator = Simulator(dep.diagram)
-    root = simulator.get_mutable_context()
-    parts.set_stowed(root)
-    sctx = dep.supervisor.GetMyMutableContextFromRoot(root)
-    dep.supervisor.set_cycle(sctx, cycle)
-    monitor = latch_monitor(simulator, dep.supervisor, parts.plant, list(parts.latches), parts.rope)
+    deps = [dep] if dep.fine is None else [dep, dep.fine]
+    sims = [Simulator(d.diagram) for d in deps]
+    roots = [sim.get_mutable_context() for sim in sims]
+    for d, r in zip(deps, roots, strict=True):
+        d.parts.set_stowed(r)
+    dep.supervisor.set_cycle(dep.supervisor.GetMyMutableContextFromRoot(roots[0]), cycle)
+    # each plant's own parameters: its constraint ids are its own, so a handover restores them and maps the latches' status
+    own = [d.parts.plant.GetMyContextFromRoot(r).get_parameters().Clone() for d, r in zip(deps, roots, strict=True)]
+    rule = WindowRule(dep.config.window.open_fold, dep.config.window.settle, parts.plant.time_step())
+    handover = [False]
+
+    def monitor_for(k: int):
+        d, sim = deps[k], sims[k]
+        sctx = d.supervisor.GetMyContextFromRoot(roots[k])
+        latches = latch_monitor(sim, d.supervisor, d.parts.plant, list(d.latch_ids), d.parts.rope)
+
+        def monitor(context):
+            status = latches(context)
+            if status.severity() == EventStatus.Severity.kReachedTermination or len(deps) == 1:
+                return status
+            if rule.switch(k, d.supervisor.decision(sctx), context.get_time()):
+                handover[0] = True
+                return EventStatus.ReachedTermination(d.supervisor, "lock-up window")
+            return status
+
+        return monitor
+
     if dep.visualizer is not None:
         dep.visualizer.StartRecording(set_transforms_while_recording=False)
     with _reporter(progress).stage("deployment " + ("cycle" if cycle else "to lock-up"), total=halves * expected + seq.hold,
                                        unit="s simulated") as stage:
-        simulator.set_monitor(_progress_monitor(monitor, stage, dep.supervisor, sctx))
+        current = 0
+        for k, sim in enumerate(sims):
+            sctx = deps[k].supervisor.GetMyContextFromRoot(roots[k])
+            sim.set_monitor(_progress_monitor(monitor_for(k), stage, deps[k].supervisor, sctx))
         wall0, cpu0 = time.perf_counter(), time.process_time()
-        simulator.Initialize()
-        simulator.AdvanceTo(max_time)
+        sims[0].Initialize()
+        steps = simulator_steps = 0  # a simulator's counts restart at its Initialize
+        while True:
+            handover[0] = False
+            sims[current].AdvanceTo(max_time)
+            steps += sims[current].get_num_discrete_updates()
+            simulator_steps += sims[current].get_num_steps_taken()
+            if not handover[0]:
+                break
+            nxt = 1 - current
+            _handover(deps[current], roots[current], deps[nxt], roots[nxt], own[nxt], project=nxt == 1)
+            sims[nxt].set_monitor(_progress_monitor(monitor_for(nxt), stage, deps[nxt].supervisor,
+                                                    deps[nxt].supervisor.GetMyContextFromRoot(roots[nxt])))
+            sims[nxt].Initialize()
+            current = nxt
         wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+        root = roots[current]
         stage.update(root.get_time(), note=f"{root.get_time() / wall:.2f}x real time")
     if dep.visualizer is not None:
         dep.visualizer.StopRecording()
         dep.visualizer.PublishRecording()
+    last = deps[current]
     dep.last_root = root
-    final: SupervisorState = dep.supervisor.decision(sctx)
+    final: SupervisorState = last.supervisor.decision(last.supervisor.GetMyContextFromRoot(root))
     events = dict(final.events)
     if "lockup" not in events:
-        folds = np.abs(parts.gauge(parts.port("body_poses").Eval(parts.system.GetMyContextFromRoot(root))))
+        folds = np.abs(last.parts.gauge(last.parts.port("body_poses").Eval(last.parts.system.GetMyContextFromRoot(root))))
         raise SolveError(f"the ring did not reach lock-up within {max_time:.0f} s of simulated time "
                          f"(fold angles still {math.degrees(float(np.max(folds))):.2f} deg)")
     if cycle and final.phase != Phase.DONE:
         raise SolveError(f"the ring did not stow again within {max_time:.0f} s of simulated time")
-    res = metrics(dep, root, final, cycle)
+    logs = None
+    if len(deps) > 1:
+        logs = {name: merge_logs([(d.loggers[name].FindLog(r).sample_times(), d.loggers[name].FindLog(r).data().T)
+                                  for d, r in zip(deps, roots, strict=True)]) for name in dep.loggers}
+    res = metrics(dep, root, final, cycle, logs=logs)
     # steps: plant steps (discrete updates); the simulator takes a few more where a log time falls a rounding
     # error away from a step time
-    res.summary.update({"simulated_time_s": root.get_time(), "wall_time_s": wall, "steps": simulator.get_num_discrete_updates(),
-                        "simulator_steps": simulator.get_num_steps_taken(), "realtime_factor": root.get_time() / wall,
-                        "cpu_time_s": cpu, "time_step_s": parts.plant.time_step(), "cable_force": parts.rope.force_model})
+    res.summary.update({"simulated_time_s": root.get_time(), "wall_time_s": wall,
+                        "steps": steps, "simulator_steps": simulator_steps, "realtime_factor": root.get_time() / wall,
+                        "cpu_time_s": cpu, "time_step_s": parts.plant.time_step(), "cable_force": parts.rope.force_model,
+                        "fine_step_s": dep.fine.parts.plant.time_step() if dep.fine is not None else None})
     if kinematics:
         kinematic_check(dep, res)
     return res

@@ -150,13 +150,15 @@ def add_hinge_springs(plant, instance, mech: Mechanism, hs: list[Hinge], stiffne
     return out
 
 
-def add_latch_welds(plant, instance, mech: Mechanism, hs: list[Hinge]) -> list:
-    """Weld constraints that lock each chord hinge straight; the driver activates them at lock-up."""
+def add_latch_welds(plant, instance, mech: Mechanism, hs: list[Hinge], fold: float = 0.0) -> list:
+    """Weld constraints that lock each chord hinge at `fold` (rad, signed as the fold gauge; 0: straight); the driver
+    activates them at lock-up."""
     ids = []
     ref = mech.poses(mech.ref)
     for h in hs:
         X_AP = _hinge_frame(mech, h, h.body_a, ref)
-        X_BQ = _hinge_frame(mech, h, h.body_b, ref)
+        # at fold f, A's hinge frame is B's turned by sign * f about the hinge axis (the fold rate is sign * axis . (w_A - w_B))
+        X_BQ = _hinge_frame(mech, h, h.body_b, ref) @ RigidTransform(RotationMatrix.MakeZRotation(h.sign * fold))
         ids.append(plant.AddWeldConstraint(plant.GetBodyByName(h.body_a, instance), X_AP,
                                            plant.GetBodyByName(h.body_b, instance), X_BQ))
     return ids

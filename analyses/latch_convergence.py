@@ -1,12 +1,13 @@
 """Lock-up loads against the plant step, rigid weld and compliant latch (docs/deployment.md, 'The latch').
 
     python analyses/latch_convergence.py [--units 1] [--steps 0.04 0.02 0.01 0.005 0.0025] [--latches weld compliant]
-                                         [--cable-force implicit] [--rotational-stiffness K] [--json out.json]
+                                         [--cable-force implicit] [--rotational-stiffness K] [--window] [--json out.json]
 
 Each run is `run_deployment` from stowed to lock-up and hold. Printed per latch model and step: the lock-up shock, the
 peak latch load (compliant only: the weld's constraint force is not reported by the plant), the peak joint reaction,
 the engagement speed, the latch load held at the end of the hold, the largest closure residual and CPU s, and each
-load's change against the finest step of that latch model.
+load's change against the finest step of that latch model. With --window the steps are the coarse steps of the
+lock-up window (deployment/window.py: a fine step from the plant around engagement and release).
 """
 
 import argparse
@@ -27,6 +28,7 @@ parser.add_argument("--latches", nargs="+", default=["weld", "compliant"], choic
 parser.add_argument("--cable-force", default="implicit", choices=["implicit", "explicit"])
 parser.add_argument("--rotational-stiffness", type=float, default=None,
                     help="compliant latch k_theta, N m/rad (default: deployment.json's pawl stiffness x radius^2)")
+parser.add_argument("--window", action="store_true", help="the multi-rate lock-up window on (the steps are its coarse steps)")
 parser.add_argument("--json", default=None, help="also write the rows to this file")
 args = parser.parse_args()
 
@@ -42,7 +44,7 @@ print(f"{args.units}-unit ring, {args.cable_force} cable, to lock-up and hold")
 for latch in args.latches:
     out = []
     for step in sorted(args.steps, reverse=True):
-        dep = build_deployment(mech, base.with_latch(latch), time_step=step)
+        dep = build_deployment(mech, base.with_latch(latch), time_step=step, window=args.window)
         res = run_deployment(dep, progress=False, kinematics=False)
         s = dict(res.summary)
         force = res.series["latch_force"]
@@ -51,7 +53,7 @@ for latch in args.latches:
             on = res.series["load_time"] >= min(t for t in res.events.values())
             against = np.max(np.maximum(0.0, -np.sign(force[-1]) * force[on]))
             s["over_centre_deg"] = float(np.degrees(against * dep.config.latch.pawl_radius / dep.config.latch.rotational_stiffness))
-        row = {"latch": latch, "time_step_s": step, **{k: s.get(k) for k in LOADS},
+        row = {"latch": latch, "time_step_s": step, "fine_step_s": s.get("fine_step_s"), **{k: s.get(k) for k in LOADS},
                "max_closure_residual_m": s["max_closure_residual_m"], "cpu_time_s": s["cpu_time_s"]}
         out.append(row)
         print(f"  {latch} {1e3 * step:5.2f} ms: " + ", ".join(f"{label} {row[k]:.4g}" for k, label in LOADS.items() if row[k] is not None)

@@ -5,6 +5,7 @@ latch'). One unit throughout."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -161,15 +162,66 @@ def test_summary_reports_latch_step_cable_and_cpu(mech, compliant_run):
     assert s["latch_hold_deflection_ratio"] > 2.0
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open (issue 20): at the 10 ms default SAP's near-rigid cap for distance constraints "
-                   "(beta = 0.1) softens the latch, whose load then reads 4.8 kN against 1.1 kN at 2.5 ms; the lock-up shock "
-                   "does not converge either (the cable mode at 166 rad/s); docs/deployment.md, 'The latch'")
-def test_lockup_loads_converge_with_the_step(mech, compliant_run):
-    """Peak latch load, lock-up shock and peak joint reaction within 3 % between the default step and a 4x finer one."""
-    fine = _deploy(mech, "compliant", DeploymentConfig.load().time_step / 4).summary
+def _windowed(step: float, window: bool = True) -> DeploymentConfig:
+    cfg = DeploymentConfig.load().with_latch("compliant").with_window(window)
+    return replace(cfg, cable=replace(cfg.cable, force_model="implicit"), time_step=step)
+
+
+def test_fine_step_divides_the_coarse_step_and_resolves_the_lockup_modes(mech):
+    """The window's fine step: a whole divisor of the coarse step, the largest with omega h <= window.omega_h for the
+    fastest lock-up mode from the plant (latch 170 rad/s, cable on the structure 166 rad/s for one unit)."""
+    from tsdtm_drake.deployment.window import fine_step, lockup_omega
+
+    cfg = _windowed(0.04)
+    parts = add_deployment(DiagramBuilder(), mech, cfg)
+    omega = lockup_omega(parts)
+    assert set(omega) == {"latch", "cable"} and 100 < min(omega.values())
+    w = max(omega.values())
+    for coarse in (0.01, 0.02, 0.04):
+        h = fine_step(coarse, w, cfg.window.omega_h)
+        n = round(coarse / h)
+        assert coarse == pytest.approx(n * h, rel=1e-12)
+        assert w * h <= cfg.window.omega_h * (1 + 1e-12) < w * coarse / (n - 1)
+
+
+def test_handover_to_an_identical_diagram_changes_nothing(mech):
+    """The window's handover (run._handover: state and parameters across, each plant's own constraint ids, closures
+    projected on entry) between two Diagrams built with the same step gives the run without a handover: times to the
+    step, loads within the projection's change of the state (the pins' SAP mismatch, ~1e-6 m at 10 ms, moves the joint
+    reactions by that over the step squared; measured 4e-5 relative)."""
+    from tsdtm_drake.deployment.run import _build, build_deployment, run_deployment
+
+    cfg = _windowed(0.01, window=False)
+    plain = run_deployment(build_deployment(mech, cfg), progress=False, kinematics=False).summary
+    dep = build_deployment(mech, cfg)
+    dep.fine = _build(mech, cfg, False, cfg.time_step, None, None, 0.0, False)
+    switched = run_deployment(dep, progress=False, kinematics=False).summary
+    assert switched["fine_step_s"] == cfg.time_step and plain["fine_step_s"] is None
+    assert switched["deploy_time_s"] == pytest.approx(plain["deploy_time_s"], abs=1e-9)
+    assert switched["steps"] == plain["steps"]
+    for key in ("peak_tension_N", "peak_latch_load_N", "engage_speed_rad_s"):
+        assert switched[key] == pytest.approx(plain[key], rel=1e-3), key
+
+
+def test_lockup_loads_converge_with_the_step(mech):
+    """With the lock-up window (a fine step around engagement from the plant's lock-up modes, the coarse step elsewhere)
+    peak latch load, lock-up shock and peak joint reaction within 3 % (issue 20) between a 40 ms and a 4x finer 10 ms
+    coarse step; the times within the coarse step (measured 0.029 / 0.034 s), the deploying tension and the engagement
+    speed within 0.1 %.
+    Measured: shock 10.62 / 10.81 N (-1.7 %), latch 1125.9 / 1111.3 N (+1.3 %), joint 20.04 / 20.03 N (+0.07 %)."""
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    runs = [run_deployment(build_deployment(mech, _windowed(h)), progress=False, kinematics=False).summary for h in (0.04, 0.01)]
+    coarse, fine = runs
+    assert coarse["fine_step_s"] < 0.0012 and fine["fine_step_s"] < 0.0012
     for key in ("peak_latch_load_N", "lockup_shock_N", "peak_joint_force_N"):
-        assert compliant_run.summary[key] == pytest.approx(fine[key], rel=0.03), key
+        assert coarse[key] == pytest.approx(fine[key], rel=0.03), key
+    for key in ("deploy_time_s", "intermediate_time_s"):  # the discrete winch acts on its command a step late
+        assert coarse[key] == pytest.approx(fine[key], abs=0.04), key
+    for key in ("peak_tension_deploy_N", "engage_speed_rad_s"):  # measured 1e-6 and 2e-5 relative
+        assert coarse[key] == pytest.approx(fine[key], rel=1e-3), key
+    # the compliant latch is resolved where it is loaded: its held fold is the springs' over k_theta (not SAP's cap)
+    assert coarse["latch_hold_deflection_ratio"] == pytest.approx(1.0, abs=0.03)
 
 
 def test_latch_holds_the_springs_torque_on_its_lever_arm(mech):

@@ -147,7 +147,8 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
             status = latches(context)
             if status.severity() == EventStatus.Severity.kReachedTermination or len(deps) == 1:
                 return status
-            if rule.switch(k, d.supervisor.decision(sctx), context.get_time()):
+            taut = bool(np.max(d.parts.port("tension").Eval(d.parts.system.GetMyContextFromRoot(roots[k]))) > 0)
+            if rule.switch(k, d.supervisor.decision(sctx), context.get_time(), taut):
                 handover[0] = True
                 return EventStatus.ReachedTermination(d.supervisor, "lock-up window")
             return status

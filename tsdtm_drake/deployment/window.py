@@ -8,8 +8,11 @@ it divides the coarse step and resolves the fastest lock-up mode, the latch on t
 (latch.latch_frequency) or the cables on the structure's mass along them (the explicit cable's stability bound,
 diagram.explicit_step_limit, is omega h = 2 of that mode), at omega h <= window.omega_h.
 
-The window opens, deploying, once the straightest chord's fold is below window.open_fold, and when the re-tension
-before the release starts; it closes window.settle after lock-up (or after the release), on a step of the coarse grid.
+The window opens, deploying, once the straightest chord's fold is below window.open_fold, and in the re-tension before
+the release once a cable is taut again; it closes window.settle after lock-up (or after the release) once the cables are
+slack (HOLD) or the latches released (STOW), on a step of the coarse grid. Outside it a compliant latch that has rung
+down is held by a weld at its static fold under the hinge spring (diagram.held_fold), which is its fold while the
+cable is slack: the coarse step does not resolve the latch's 170 rad/s, and SAP's near-rigid cap would soften it.
 """
 
 from __future__ import annotations
@@ -52,18 +55,19 @@ class WindowRule:
     def __init__(self, open_fold: float, settle: float, coarse: float):
         self.open_fold, self.settle, self.coarse = open_fold, settle, coarse
 
-    def wants_fine(self, st: SupervisorState, t: float) -> bool:
+    def wants_fine(self, st: SupervisorState, t: float, taut: bool) -> bool:
+        """`taut`: a cable carries tension (the re-tension has taken up the slack and loads the latched ring)."""
         if st.phase == Phase.DEPLOY:
             return bool(st.folds) and float(np.min(np.abs(st.folds))) < self.open_fold
         if st.phase == Phase.RETENSION:
-            return True
+            return taut
         anchor = st.event("release") if math.isfinite(st.event("release")) else st.event("lockup")
         # a latch is held by its weld at the springs' static fold only once the cable is slack (HOLD) or released (STOW)
         return t < anchor + self.settle or st.phase in (Phase.STOP, Phase.SLACK)
 
-    def switch(self, current: int, st: SupervisorState, t: float) -> bool:
+    def switch(self, current: int, st: SupervisorState, t: float, taut: bool) -> bool:
         """Whether the run on Diagram `current` should hand over to the other one after the step that ended at t."""
-        fine = self.wants_fine(st, t)
+        fine = self.wants_fine(st, t, taut)
         if current == 0:
             return fine
         return not fine and on_grid(t, self.coarse)

@@ -186,11 +186,14 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         dep.visualizer.StopRecording()
         dep.visualizer.PublishRecording()
     last = deps[current]
-    dep.last_root = root
     final: SupervisorState = last.supervisor.decision(last.supervisor.GetMyContextFromRoot(root))
+    if current:  # the run ended in the window: its end state back into dep.diagram's context, which the caller holds
+        _handover(last, root, dep, roots[0], own[0], project=False)
+        root = roots[0]
+    dep.last_root = root
     events = dict(final.events)
     if "lockup" not in events:
-        folds = np.abs(last.parts.gauge(last.parts.port("body_poses").Eval(last.parts.system.GetMyContextFromRoot(root))))
+        folds = np.abs(parts.gauge(parts.port("body_poses").Eval(parts.system.GetMyContextFromRoot(root))))
         raise SolveError(f"the ring did not reach lock-up within {max_time:.0f} s of simulated time "
                          f"(fold angles still {math.degrees(float(np.max(folds))):.2f} deg)")
     if cycle and final.phase != Phase.DONE:

@@ -203,12 +203,13 @@ def test_handover_to_an_identical_diagram_changes_nothing(mech):
         assert switched[key] == pytest.approx(plain[key], rel=1e-3), key
 
 
-def test_lockup_loads_converge_with_the_step(mech):
+def test_lockup_loads_do_not_depend_on_the_coarse_step(mech):
     """With the lock-up window (a fine step around engagement from the plant's lock-up modes, the coarse step elsewhere)
-    peak latch load, lock-up shock and peak joint reaction within 3 % (issue 20) between a 40 ms and a 4x finer 10 ms
-    coarse step; the times within the coarse step (measured 0.029 / 0.034 s), the deploying tension and the engagement
-    speed within 0.1 %.
-    Measured: shock 10.62 / 10.81 N (-1.7 %), latch 1125.9 / 1111.3 N (+1.3 %), joint 20.04 / 20.03 N (+0.07 %)."""
+    peak latch load, lock-up shock and peak joint reaction within 3 % (issue 20's bound) between a 40 ms and a 4x finer
+    10 ms coarse step; the times within the coarse step (measured 0.029 / 0.034 s), the deploying tension and the
+    engagement speed within 0.1 %. Measured: shock 10.62 / 10.81 N (-1.7 %), latch 1125.9 / 1111.3 N (+1.3 %), joint
+    20.04 / 20.03 N (+0.07 %). Without the window the compliant latch's loads at 40 ms are 1.5e5 N (SAP's cap). What this
+    does not show is convergence in the fine step itself (`test_lockup_loads_converge_with_the_fine_step`)."""
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
 
     runs = [run_deployment(build_deployment(mech, _windowed(h)), progress=False, kinematics=False).summary for h in (0.04, 0.01)]
@@ -222,6 +223,24 @@ def test_lockup_loads_converge_with_the_step(mech):
         assert coarse[key] == pytest.approx(fine[key], rel=1e-3), key
     # the compliant latch is resolved where it is loaded: its held fold is the springs' over k_theta (not SAP's cap)
     assert coarse["latch_hold_deflection_ratio"] == pytest.approx(1.0, abs=0.03)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="open (issue 20): the lock-up shock and peak joint reaction grow as the fine step "
+                   "shrinks (omega h 0.2 / 0.05 / 0.025 / 0.0125: shock 10.8 / 15.2 / 17.3 / 39.0 N, joint 20.0 / 20.8 / 20.7 / "
+                   "34.3 N; the latch load converges, 1111.3 / 1112.0 / 1112.3 / 1112.6 N); docs/deployment.md, 'The lock-up window'")
+def test_lockup_loads_converge_with_the_fine_step(mech):
+    """Peak latch load, lock-up shock and peak joint reaction within 3 % between the window's fine step at omega h = 0.05
+    and a 4x finer one (10 ms coarse step)."""
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    runs = []
+    for omega_h in (0.05, 0.0125):
+        cfg = _windowed(0.01)
+        cfg = replace(cfg, window=replace(cfg.window, omega_h=omega_h))
+        runs.append(run_deployment(build_deployment(mech, cfg), progress=False, kinematics=False).summary)
+    for key in ("peak_latch_load_N", "lockup_shock_N", "peak_joint_force_N"):
+        assert runs[0][key] == pytest.approx(runs[1][key], rel=0.03), key
 
 
 def test_latch_holds_the_springs_torque_on_its_lever_arm(mech):

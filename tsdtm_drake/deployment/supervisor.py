@@ -160,8 +160,8 @@ class DeploymentSupervisor(LeafSystem):
                 return replace(st, folds=tuple(folds.tolist()))
             times = tuple(t if on and not was else old for on, was, old in zip(latched, st.latched, st.latch_times, strict=True))
             st = replace(st, latched=latched, latch_times=times, folds=tuple(folds.tolist()))
-            if all(latched):
-                return replace(enter(Phase.STOP, Ramp(t, 0.0, 0.0, 0.0), mark=float(self._paid.Eval(context)[0])),
+            if all(latched):  # the motor stops at the limit switch: at once, or along the drive's stop ramp
+                return replace(enter(Phase.STOP, ramp_to(0.0, seq.stop_ramp), mark=float(self._paid.Eval(context)[0])),
                                events=st.events + (("lockup", t),))
             return st
         if st.phase == Phase.STOP and t - st.event("lockup") >= seq.stop_dwell:

@@ -25,8 +25,11 @@ ALLOWED = {
     # the two optimisation pipelines: each may use the shared optimize/ modules (solver layer), never the other pipeline
     "optimize.trajectory": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
     "optimize.design": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
-    "outputs": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design"},
-    "cli": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design", "outputs"},
+    "reliability": BASE | {"config", "model", "multibody", "deployment"},
+    "outputs": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design",
+                       "reliability"},
+    "cli": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design", "outputs",
+                   "reliability"},
 }
 VIEWER_ONLY = ("matplotlib", "mpl_toolkits", "pydrake.geometry.Meshcat")
 

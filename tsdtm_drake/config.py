@@ -439,3 +439,13 @@ def load_design(data_dir: Path | None = None) -> dict:
 def load_trajopt(data_dir: Path | None = None) -> dict:
     """Minimum-time deployment limits and solver defaults (tsdtm_drake/data/trajopt.json): a fresh copy per call."""
     return _json(_folder(data_dir) / "trajopt.json")
+
+
+def load_reliability(data_dir: Path | None = None) -> dict:
+    """Deployment-reliability inputs, faults, cases and outcome detection (tsdtm_drake/data/reliability.json): a fresh copy per call."""
+    return _json(_folder(data_dir) / "reliability.json")
+
+
+def load_thermal(data_dir: Path | None = None) -> dict:
+    """The thermal load cases (tsdtm_drake/data/thermal.json): a fresh copy per call."""
+    return _json(_folder(data_dir) / "thermal.json")

@@ -53,6 +53,11 @@ def cmd_deploy(args) -> None:
     from tsdtm_drake.outputs.deployment import write_outputs
     from tsdtm_drake.outputs.io import check_output_dir, design_record, moved, result_dir
 
+    if getattr(args, "replay_sample", None):
+        from tsdtm_drake.cli.reliability import replay_sample
+
+        replay_sample(args, args.replay_sample)
+        return
     # the design, the output path, the speed and the run's size are checked before the long simulation; nothing is
     # written until the end
     spec = _spec(args)

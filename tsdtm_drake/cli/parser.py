@@ -12,6 +12,7 @@ from tsdtm_drake.cli.modal import cmd_modal
 from tsdtm_drake.cli.model import cmd_animate, cmd_geometry, cmd_mobility, cmd_sdf
 from tsdtm_drake.cli.optimize_deployment import cmd_optimize_deployment
 from tsdtm_drake.cli.optimize_design import _add_optimize_design
+from tsdtm_drake.cli.reliability import add_reliability_parser
 from tsdtm_drake.cli.report import cmd_report
 
 EPILOG = """\
@@ -91,6 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="cable tension at the end (implicit) or the start (explicit) of each plant step "
                         f"(default {deployment['cable']['force_model']}); see docs/deployment.md")
     d.add_argument("--no-recording", action="store_true", help="skip the Meshcat HTML recording")
+    d.add_argument("--replay-sample", default=None, metavar="DIR:I", help="re-run sample I of the reliability study in DIR exactly "
+                   "(its design and inputs; the model options are ignored): sample.json and its recording")
     d.add_argument("-o", "--output", required=True, help="output directory: summary.json, timeseries.csv, kinematics_unit0.csv, "
                    "kinematics_unit0.png, deployment_history.png, energy.png, deployment.html (unless --no-recording)")
     d.set_defaults(func=cmd_deploy)
@@ -152,4 +155,5 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_report)
     _add_materials_parsers(sub)
     _add_optimize_design(sub)
+    add_reliability_parser(sub)
     return p

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, LeafSystem, OutputPort
 from pydrake.systems.primitives import VectorLogSink
 
@@ -269,11 +270,13 @@ class DeploymentParts:
 
 def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConfig, time_step: float | None = None,
                    gravity: bool = False, name: str = "deployment_plant", tree: str | None = None,
-                   visual_radius: float = 0.0) -> DeploymentParts:
+                   visual_radius: float = 0.0, extra_forces=None) -> DeploymentParts:
     """Add the deployment plant (starting geometry stowed) to `builder`; its input port "winch_command" is the
     reel-in surface speed, m/s. ``time_step=0`` gives the continuous-time plant (bushing closures, no latches).
     ``tree`` picks the kinematic tree decomposition ("single" | "forest"; None = the plant's default for the closure).
-    ``visual_radius``: tubes drawn at least this thick (recordings only; the dynamics keep the true radius)."""
+    ``visual_radius``: tubes drawn at least this thick (recordings only; the dynamics keep the true radius).
+    ``extra_forces(inner_builder, rp, hinges, rope)``: adds systems to the plant's builder and returns output ports of
+    applied spatial forces, summed with the rope's into the plant (e.g. deployment.friction.add_friction)."""
     _require_cable(mech)
     dt = cfg.time_step if time_step is None else float(time_step)
     if not (math.isfinite(dt) and dt >= 0):
@@ -325,7 +328,14 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
                                                      [free0] * len(routes), dt, response))
     inner.Connect(plant.get_body_poses_output_port(), rope.GetInputPort("body_poses"))
     inner.Connect(plant.get_body_spatial_velocities_output_port(), rope.GetInputPort("body_spatial_velocities"))
-    inner.Connect(rope.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
+    extra = [] if extra_forces is None else list(extra_forces(inner, rp, hs, rope))
+    if extra:
+        mux = inner.AddNamedSystem("applied_forces", ExternallyAppliedSpatialForceMultiplexer(1 + len(extra)))
+        for k, port in enumerate([rope.GetOutputPort("spatial_forces"), *extra]):
+            inner.Connect(port, mux.get_input_port(k))
+        inner.Connect(mux.get_output_port(), plant.get_applied_spatial_force_input_port())
+    else:
+        inner.Connect(rope.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
     inner.ExportInput(rope.GetInputPort("speed_command"), "winch_command")
     for port_name, getter in PLANT_OUTPUTS.items():
         inner.ExportOutput(getattr(plant, getter)(), port_name)

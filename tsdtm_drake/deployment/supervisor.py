@@ -90,12 +90,18 @@ class DeploymentSupervisor(LeafSystem):
     """Inputs body_poses, cable_length, tension, paid_out_length; outputs winch_command (reel-in surface speed,
     m/s), latch (1 where the latch is engaged) and phase."""
 
-    def __init__(self, seq: SequenceConfig, targets: SupervisorTargets, gauge: FoldGauge, engage_angle: float,
-                 n_cables: int, period: float):
+    def __init__(self, seq: SequenceConfig, targets: SupervisorTargets, gauge: FoldGauge, engage_angle,
+                 n_cables: int, period: float, engages=None):
+        """`engage_angle`: rad, one for every latch or one per latch; `engages`: per latch, False where its pawl never engages
+        (a failed latch; default all engage)."""
         super().__init__()
         self.seq, self.targets, self.gauge = seq, targets, gauge
-        self.engage_angle = float(engage_angle)
         n_latch = len(gauge.sign)
+        self.engage_angle = float(engage_angle) if np.ndim(engage_angle) == 0 else np.asarray(engage_angle, dtype=float)
+        self._windows = tuple(np.broadcast_to(np.asarray(engage_angle, dtype=float), (n_latch,)).tolist())
+        self._engages = (True,) * n_latch if engages is None else tuple(bool(e) for e in engages)
+        if len(self._engages) != n_latch:
+            raise ValueError(f"engages: {len(self._engages)} flags for {n_latch} latches")
         self._cycle = self.DeclareNumericParameter(BasicVector([0.0]))  # 1: stow again after the hold
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._length = self.DeclareVectorInputPort("cable_length", n_cables)
@@ -155,7 +161,8 @@ class DeploymentSupervisor(LeafSystem):
             # unit's chord closes fast enough near lock-up to pass through the window inside one step (one unit of the
             # 20-unit ring at 40 deg: through straight, then folded back to 179.5 deg against the winch's 2 kN stall)
             prev = st.folds or (math.nan,) * len(folds)
-            latched = tuple(bool(a or abs(f) < self.engage_angle or f * p < 0.0) for a, f, p in zip(st.latched, folds, prev, strict=True))
+            latched = tuple(bool(a or (e and (abs(f) < w or f * p < 0.0)))
+                            for a, f, p, w, e in zip(st.latched, folds, prev, self._windows, self._engages, strict=True))
             if latched == st.latched:
                 return replace(st, folds=tuple(folds.tolist()))
             times = tuple(t if on and not was else old for on, was, old in zip(latched, st.latched, st.latch_times, strict=True))

@@ -1,0 +1,170 @@
+"""The uncertain inputs of a deployment sample and the faults, drawn from data/reliability.json.
+
+One sample is a plain value (`Sample`): its index, its named scalar inputs (a per-hinge input as `name[i]`, per cable
+`name[k]`), its fault and the case. It is drawn from its own generator, seeded by (study seed, sample index) through
+numpy's SeedSequence, so a sample does not depend on which process draws it, on the order samples are drawn in, or
+on how many samples the study has: serial, local and distributed runs, and a resumed run, draw the same samples.
+The inputs and the fault draw from separate child streams, so adding a fault leaves a sample's scatter unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tsdtm_drake.config import load_reliability
+from tsdtm_drake.errors import InputError
+
+FAULTS = ("latch-fails", "latch-sticks", "spring-broken", "motor-stall", "pulley-snag")
+CASES = ("nominal", "cold", "hot")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A named fault with its argument (motor-stall: stroke fraction; pulley-snag: friction factor) and the probability
+    that a sample has it (1: every sample)."""
+
+    name: str
+    arg: float | None = None
+    probability: float = 1.0
+
+    @classmethod
+    def parse(cls, text: str, data: dict | None = None) -> Fault:
+        """'NAME[:ARG][@P]', e.g. 'latch-fails', 'motor-stall:0.6', 'pulley-snag:20@0.1'."""
+        faults = (load_reliability() if data is None else data)["faults"]
+        body, _, prob = text.partition("@")
+        name, _, arg = body.partition(":")
+        if name not in FAULTS:
+            raise InputError("--fault", f"unknown fault '{name}' (known: {', '.join(FAULTS)})")
+        value = None
+        if name in ("motor-stall", "pulley-snag"):
+            try:
+                value = float(arg) if arg else float(faults[name]["default"])
+            except ValueError:
+                raise InputError("--fault", f"{name}: not a number: '{arg}'") from None
+            ok = 0.0 < value < 1.0 if name == "motor-stall" else value >= 1.0 and math.isfinite(value)
+            if not ok:
+                raise InputError("--fault", f"{name}: " + ("X must lie in (0, 1)" if name == "motor-stall" else "K must be >= 1") + f", got {arg}")
+        elif arg:
+            raise InputError("--fault", f"{name} takes no argument, got '{arg}'")
+        p = 1.0
+        if prob:
+            try:
+                p = float(prob)
+            except ValueError:
+                raise InputError("--fault", f"probability not a number: '{prob}'") from None
+            if not 0.0 <= p <= 1.0:
+                raise InputError("--fault", f"probability must lie in [0, 1], got {prob}")
+        return cls(name, value, p)
+
+    @property
+    def label(self) -> str:
+        return self.name + ("" if self.arg is None else f":{self.arg:g}") + ("" if self.probability == 1.0 else f"@{self.probability:g}")
+
+
+@dataclass(frozen=True)
+class Sample:
+    index: int
+    inputs: dict[str, float]  # name (name[i] per hinge or cable) -> value, SI (latch window in rad)
+    case: str = "nominal"
+    faults: tuple[tuple[str, float | None, int], ...] = ()  # active faults: (name, arg, target hinge or cable index)
+    meta: dict = field(default_factory=dict)
+
+    def values(self, name: str) -> np.ndarray:
+        """The values of an input: one for a per-ring input, one per hinge or cable otherwise."""
+        if name in self.inputs:
+            return np.array([self.inputs[name]])
+        vals, k = [], 0
+        while f"{name}[{k}]" in self.inputs:
+            vals.append(self.inputs[f"{name}[{k}]"])
+            k += 1
+        return np.array(vals)
+
+    def fault(self, name: str) -> tuple[float | None, int] | None:
+        """(arg, target) of the active fault `name`, or None."""
+        return next(((a, t) for n, a, t in self.faults if n == name), None)
+
+    @property
+    def fault_label(self) -> str:
+        return ";".join(n + ("" if a is None else f":{a:g}") + f"#{t}" for n, a, t in self.faults)
+
+
+def _nominal(spec: dict) -> float:
+    kind = spec["distribution"]
+    if "nominal" in spec:
+        return float(spec["nominal"])
+    return float(spec["mean"] if kind == "normal" else spec["median"] if kind == "lognormal" else 0.5 * (spec["low"] + spec["high"]))
+
+
+def _draw(rng: np.random.Generator, spec: dict, n: int) -> np.ndarray:
+    kind = spec["distribution"]
+    if kind == "normal":
+        lo, hi = spec.get("low", -math.inf), spec.get("high", math.inf)
+        out = np.empty(n)
+        for i in range(n):  # truncated by rejection, one value at a time (the stream does not depend on n's batching)
+            x = rng.normal(spec["mean"], spec["sd"])
+            while not lo <= x <= hi:
+                x = rng.normal(spec["mean"], spec["sd"])
+            out[i] = x
+        return out
+    if kind == "lognormal":
+        return spec["median"] * np.exp(spec["sigma_log"] * rng.standard_normal(n))
+    if kind == "uniform":
+        return rng.uniform(spec["low"], spec["high"], n)
+    raise InputError("reliability.json:inputs", f"unknown distribution '{kind}'")
+
+
+def input_names(n_hinges: int, n_cables: int, data: dict | None = None) -> list[str]:
+    """The CSV's input columns, in the order they are drawn."""
+    names = []
+    for name, spec in (load_reliability() if data is None else data)["inputs"].items():
+        per = spec["per"]
+        count = {"ring": 0, "hinge": n_hinges, "cable": n_cables}[per]
+        names += [name] if per == "ring" else [f"{name}[{i}]" for i in range(count)]
+    return names
+
+
+def draw_sample(seed: int, index: int, n_hinges: int, n_cables: int, scatter: bool = True, faults: tuple[Fault, ...] = (),
+                case: str = "nominal", data: dict | None = None) -> Sample:
+    """Sample `index` of the study with `seed`: every input from its distribution (scatter) or at its nominal value
+    (the mean, median or the data's `nominal`), and each fault with its probability, its target drawn uniformly."""
+    d = load_reliability() if data is None else data
+    if case not in CASES:
+        raise InputError("--case", f"must be one of {', '.join(CASES)}, got '{case}'")
+    s_inputs, s_faults = np.random.SeedSequence([int(seed), int(index)]).spawn(2)
+    rng, frng = np.random.default_rng(s_inputs), np.random.default_rng(s_faults)
+    inputs: dict[str, float] = {}
+    for name, spec in d["inputs"].items():
+        per = spec["per"]
+        n = {"ring": 1, "hinge": n_hinges, "cable": n_cables}[per]
+        vals = _draw(rng, spec, n) if scatter else np.full(n, _nominal(spec))
+        if name.endswith("_deg"):
+            name, vals = name[:-4] + "_rad", np.radians(vals)
+        if per == "ring":
+            inputs[name] = float(vals[0])
+        else:
+            inputs.update({f"{name}[{i}]": float(v) for i, v in enumerate(vals)})
+    active = []
+    for f in faults:
+        u, t = frng.random(), frng.random()  # both drawn for every fault, so one fault's draw does not shift another's
+        if u < f.probability:
+            n = n_cables if f.name == "pulley-snag" else n_hinges
+            active.append((f.name, f.arg, min(int(t * n), n - 1)))
+    return Sample(int(index), inputs, case, tuple(active))
+
+
+def case_factors(case: str, data: dict | None = None) -> dict[str, float]:
+    """Multipliers of the spring torque, the Coulomb and the viscous friction for a thermal case (1 at nominal)."""
+    d = (load_reliability() if data is None else data)["cases"]
+    if case == "nominal":
+        return {"spring": 1.0, "coulomb": 1.0, "viscous": 1.0, "temperature_C": math.nan}
+    from tsdtm_drake.config import load_thermal
+
+    th = load_thermal()
+    c = th["cases"][d[case]["thermal_case"]]
+    dT = float(c["T_C"]) - float(th["assembly_C"])
+    floor = float(d["floor"])
+    return {"spring": 1.0 + d["spring_torque_per_K"] * dT, "coulomb": max(floor, 1.0 + d["coulomb_per_K"] * dT),
+            "viscous": max(floor, 1.0 + d["viscous_per_K"] * dT), "temperature_C": float(c["T_C"])}

@@ -1,0 +1,197 @@
+"""Run one sample to its outcome: a value (a row of samples.csv), never an exception.
+
+The sample's Diagram (reliability/plant.py) is simulated as deployment.run.run_deployment does (stowed start, the
+latch monitor, the supervisor's sequence to lock-up and the hold; with `cycle` the stow as well). A monitor around
+the latch monitor checks the run every `check_period` simulated seconds (data/reliability.json `outcomes`) and ends
+it early on:
+
+- stalled: deploying, the shortest cable shortened by less than `stall_progress` over the last `stall_window` and the
+  motor torque is within `torque_limit_fraction` of its limit (the winch can pull no harder);
+- closure-failure: a loop-closure pin is open by more than `closure_residual`.
+
+Otherwise the run ends locked (the sequence done; with `cycle`, stowed again) or timed-out (the deployment's time
+bound passed). A run that raises is the outcome `error` with its message. Each outcome names a unit and hinge: the
+last latch to engage (locked) or the open hinge furthest from straight (otherwise), or the fault's target.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
+
+from tsdtm_drake.config import load_reliability
+from tsdtm_drake.deployment.result import Deployment
+from tsdtm_drake.deployment.supervisor import Phase, latch_monitor
+from tsdtm_drake.model.mechanism import Mechanism
+from tsdtm_drake.reliability.inputs import Sample
+
+OUTCOMES = ("locked", "stalled", "timed-out", "closure-failure", "error")
+RESULT_COLUMNS = ("index", "case", "faults", "outcome", "unit", "hinge", "phase", "time_s", "end_time_s", "cycle_time_s", "peak_tension_N",
+                  "peak_latch_load_N", "peak_joint_force_N", "peak_motor_torque_Nm", "latch_spread_s", "message")
+
+
+def _monitor(dep: Deployment, simulator: Simulator, stuck: int | None, det: dict, verdict: dict):
+    parts, sup = dep.parts, dep.supervisor
+    root = simulator.get_mutable_context()
+    inner = latch_monitor(simulator, sup, parts.plant, list(parts.latches), parts.rope)
+    sctx = sup.GetMyContextFromRoot(root)
+    pctx = parts.plant.GetMyMutableContextFromRoot(root)
+    sys_ctx = parts.system.GetMyContextFromRoot(root)
+    length_port, torque_port, poses_port = parts.port("cable_length"), parts.port("motor_torque"), parts.port("body_poses")
+    limit = dep.config.winch.torque_limit
+    period, window = float(det["check_period_s"]), float(det["stall_window_s"])
+    history: deque = deque()
+    last = [-math.inf]
+
+    def monitor(context) -> EventStatus:
+        status = inner(context)
+        if status.severity() == EventStatus.Severity.kReachedTermination:
+            return status
+        if stuck is not None:  # latch-sticks: the stuck pawl stays in once the supervisor released the latches
+            st = sup.decision(sctx)
+            if not st.latched[stuck] and math.isfinite(st.latch_times[stuck]):
+                ids = parts.latches[stuck]
+                for cid in ids if isinstance(ids, tuple) else (ids,):
+                    if not parts.plant.GetConstraintActiveStatus(pctx, cid):
+                        parts.plant.SetConstraintActiveStatus(pctx, cid, True)
+        t = context.get_time()
+        if t - last[0] < period - 1e-12:
+            return status
+        last[0] = t
+        if dep.rp.closure_residual_from_poses(poses_port.Eval(sys_ctx)) > det["closure_residual_m"]:
+            verdict["outcome"] = "closure-failure"
+            return EventStatus.ReachedTermination(sup, "closure failure")
+        if sup.state(sctx).phase != Phase.DEPLOY:
+            history.clear()
+            return status
+        shortest = float(np.min(length_port.Eval(sys_ctx)))
+        history.append((t, shortest))
+        while history and history[0][0] < t - window - 1e-9:
+            history.popleft()
+        if history[-1][0] - history[0][0] >= window - 1e-9 and history[0][1] - shortest < det["stall_progress_m"]:
+            tau = abs(float(torque_port.Eval(sys_ctx)[0]))
+            if tau >= det["torque_limit_fraction"] * limit:
+                verdict["outcome"] = "stalled"
+                verdict["motor_torque_Nm"] = tau
+                return EventStatus.ReachedTermination(sup, "stalled at the winch's torque limit")
+        return status
+
+    return monitor
+
+
+def _peaks(dep: Deployment, root, final) -> dict:
+    out = {}
+    logs = {name: log.FindLog(root) for name, log in dep.loggers.items()}
+    if "tension" in logs and logs["tension"].num_samples():
+        out["peak_tension_N"] = float(np.max(logs["tension"].data()))
+    if "joint_force" in logs and logs["joint_force"].num_samples():
+        f = logs["joint_force"].data().T.reshape(logs["joint_force"].num_samples(), -1, 3)
+        out["peak_joint_force_N"] = float(np.max(np.linalg.norm(f, axis=2)))
+    if "motor_torque" in logs and logs["motor_torque"].num_samples():
+        out["peak_motor_torque_Nm"] = float(np.max(np.abs(logs["motor_torque"].data())))
+    if "latch_force" in logs and logs["latch_force"].num_samples():
+        t, F = logs["latch_force"].sample_times(), np.abs(logs["latch_force"].data())
+        loads = [float(np.max(F[i, t > t_on])) for i, t_on in enumerate(final.latch_times) if math.isfinite(t_on) and np.any(t > t_on)]
+        out["peak_latch_load_N"] = max(loads) if loads else math.nan
+    return out
+
+
+def _series(dep: Deployment, root) -> dict[str, np.ndarray]:
+    """A compact time history for the figures: time, mean cable length, largest fold, tension (largest cable)."""
+    st, ln = dep.loggers["state"].FindLog(root), dep.loggers["cable_length"].FindLog(root)
+    tl = dep.loggers["tension"].FindLog(root)
+    plant, parts = dep.rp.plant, dep.parts
+    ctx = plant.CreateDefaultContext()
+    folds = []
+    for x in st.data().T:
+        plant.SetPositionsAndVelocities(ctx, x)
+        folds.append(float(np.max(np.abs(parts.gauge(plant.get_body_poses_output_port().Eval(ctx))))))
+    return {"time": st.sample_times(), "fold_rad": np.array(folds), "cable_length_m": ln.data().mean(axis=0),
+            "tension_time": tl.sample_times(), "tension_N": tl.data().max(axis=0)}
+
+
+def error_row(sample: Sample, message: str) -> dict:
+    """The row of a sample whose run raised (or whose worker was lost): outcome `error`, its message, its inputs."""
+    row = {c: math.nan for c in RESULT_COLUMNS}
+    row.update(index=sample.index, case=sample.case, faults=sample.fault_label, outcome="error", unit="", hinge="", phase="",
+               message=message[:300])
+    row.update(sample.inputs)
+    return row
+
+
+def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: dict | None = None, meshcat=None, visual_radius: float = 0.0,
+                    series: bool = False, regularisation: float = 1.0, friction: bool = True) -> tuple[dict, dict | None]:
+    """(row, series): the sample's outcome and results (RESULT_COLUMNS, then its inputs), and with `series` its time
+    history. Never raises for a failed run: the exception is the outcome `error`."""
+    from tsdtm_drake.reliability.plant import build_sample
+
+    d = load_reliability() if data is None else data
+    det = d["outcomes"]
+    row: dict = {"index": sample.index, "case": sample.case, "faults": sample.fault_label, "outcome": "error", "unit": "", "hinge": "",
+                 "phase": "", "time_s": math.nan, "end_time_s": math.nan, "cycle_time_s": math.nan, "peak_tension_N": math.nan,
+                 "peak_latch_load_N": math.nan, "peak_joint_force_N": math.nan, "peak_motor_torque_Nm": math.nan, "latch_spread_s": math.nan,
+                 "message": ""}
+    hist = None
+    dep = None
+    try:
+        dep = build_sample(mech, sample, meshcat=meshcat, visual_radius=visual_radius, data=d, regularisation=regularisation,
+                           friction=friction)
+        parts, seq = dep.parts, dep.config.sequence
+        max_time = (2 if cycle else 1) * (seq.max_time_factor * parts.plan.profile_stroke_time + seq.max_time_margin)
+        simulator = Simulator(dep.diagram)
+        root = simulator.get_mutable_context()
+        parts.set_stowed(root)
+        sctx = dep.supervisor.GetMyMutableContextFromRoot(root)
+        dep.supervisor.set_cycle(sctx, cycle)
+        sticks = sample.fault("latch-sticks")
+        verdict: dict = {}
+        simulator.set_monitor(_monitor(dep, simulator, None if sticks is None else sticks[1], det, verdict))
+        if dep.visualizer is not None:
+            dep.visualizer.StartRecording(set_transforms_while_recording=False)
+        simulator.Initialize()
+        simulator.AdvanceTo(max_time)
+        if dep.visualizer is not None:
+            dep.visualizer.StopRecording()
+            dep.visualizer.PublishRecording()
+        dep.last_root = root
+        final = dep.supervisor.decision(sctx)
+        events = dict(final.events)
+        done = final.phase == Phase.DONE
+        outcome = verdict.get("outcome") or ("locked" if done else "timed-out")
+        row.update(outcome=outcome, phase=final.phase.name.lower(), end_time_s=root.get_time(), time_s=events.get("lockup", math.nan),
+                   cycle_time_s=events.get("stowed", math.nan))
+        times = np.array(final.latch_times)
+        if np.isfinite(times).any():
+            row["latch_spread_s"] = float(np.nanmax(times) - np.nanmin(times))
+        hs = parts.hinges
+        if outcome == "locked":
+            k = int(np.nanargmax(times))
+        else:
+            poses = parts.port("body_poses").Eval(parts.system.GetMyContextFromRoot(root))
+            folds = np.abs(np.array(final.folds)) if final.folds else np.abs(parts.gauge(poses))
+            open_ = [i for i in range(len(hs)) if not final.latched[i]] or list(range(len(hs)))
+            k = max(open_, key=lambda i: folds[i])
+            if sticks is not None and outcome != "locked":
+                k = sticks[1]
+        row.update(unit=hs[k].unit, hinge=hs[k].node)
+        row.update(_peaks(dep, root, final))
+        if "motor_torque_Nm" in verdict:
+            row["message"] = f"motor at {verdict['motor_torque_Nm']:.4g} N m of {dep.config.winch.torque_limit:.4g}"
+        if series:
+            hist = _series(dep, root)
+    except Exception as e:  # noqa: BLE001 - a sample that raises is an outcome, not a crash of the study
+        row.update(outcome="error", message=f"{type(e).__name__}: {e}"[:300])
+    row.update(sample.inputs)
+    return row, hist
+
+
+def run_sample_task(spec, sample: Sample, cycle: bool = False) -> tuple[dict, float]:
+    """The work of one sample on a worker: the mechanism rebuilt from the design value; (row, CPU seconds)."""
+    cpu0 = time.process_time()
+    row, _ = simulate_sample(Mechanism(spec), sample, cycle)
+    return row, time.process_time() - cpu0

@@ -82,6 +82,12 @@ BAD = [
     (["modal", "WARN", "--units", "1", "--modes", "0"], "--modes", ""),
     (["sdf", "WARN", "--units", "1", "-o", ""], "--output", "empty"),
     (["thermal", "--scale", "0", "-o", "t"], "--scale", "> 0"),
+    (["reliability", "--units", "1", "--fault", "latch-snaps", "-o", "d"], "--fault", "did you mean latch-fails?"),
+    (["reliability", "--units", "1", "--fault", "motor-stall:2", "-o", "d"], "--fault", "(0, 1)"),
+    (["reliability", "WARN", "--units", "1", "--samples", "0", "-o", "d"], "--samples", ">= 1"),
+    (["reliability", "WARN", "--units", "1", "--resume", "-o", "d"], "--resume", "no study"),
+    (["reliability", "--units", "1", "-o", "LINK"], "--output", "symbolic link"),
+    (["deploy", "--replay-sample", "nowhere:3", "-o", "d"], "--replay-sample", "no study"),
 ]
 
 
@@ -348,7 +354,7 @@ def test_every_command_is_in_the_top_help_and_every_option_in_its_own(capsys):
     assert run(["--help"]) == 0
     top = capsys.readouterr().out
     assert set(subs) == {"geometry", "sdf", "mobility", "animate", "deploy", "modal", "optimize-deployment", "report", "materials",
-                         "thermal", "optimize-design"}
+                         "thermal", "optimize-design", "reliability"}
     assert all(f"    {name} " in top or f"    {name}\n" in top for name in subs)
     for name, sub in subs.items():
         assert run([name, "--help"]) == 0, name

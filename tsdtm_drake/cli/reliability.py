@@ -47,7 +47,7 @@ def _design_args(args) -> dict:
 def cmd_reliability(args) -> None:
     from tsdtm_drake import progress
     from tsdtm_drake.model.mechanism import Mechanism
-    from tsdtm_drake.outputs.io import check_output_dir, json_text
+    from tsdtm_drake.outputs.io import check_output_dir, design_record, json_text
     from tsdtm_drake.outputs.reliability import StudyFiles
     from tsdtm_drake.reliability.inputs import Fault
     from tsdtm_drake.reliability.study import StudyPlan, run_study
@@ -64,9 +64,9 @@ def cmd_reliability(args) -> None:
     check_output_dir(args.output, OUT)
     plan = StudyPlan(_design_args(args), args.samples, args.seed, faults, bool(args.scatter), args.case, args.cycle)
     store = StudyFiles(args.output, _option(OUT))
-    _warn(args)
     with progress.using(progress.Reporter()):
-        summary = run_study(plan, store, workers=args.workers, scheduler=args.scheduler, resume=args.resume)
+        summary = run_study(plan, store, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                            design_record=design_record(spec), on_ready=lambda: _warn(args))
     if not args.no_figures:
         summary["figures"] = {k: str(v) for k, v in _figures(plan, mech, store).items()}
     store.write_summary(summary)

@@ -122,6 +122,7 @@ def input_names(n_hinges: int, n_cables: int, data: dict | None = None) -> list[
     for name, spec in (load_reliability() if data is None else data)["inputs"].items():
         per = spec["per"]
         count = {"ring": 0, "hinge": n_hinges, "cable": n_cables}[per]
+        name = name[:-4] + "_rad" if name.endswith("_deg") else name  # SI inside: drawn in degrees, kept in rad
         names += [name] if per == "ring" else [f"{name}[{i}]" for i in range(count)]
     return names
 

@@ -139,8 +139,10 @@ def _executor(todo: list[Sample], spec, cycle: bool, workers: int, scheduler: st
             cluster.close()
 
 
-def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: str | None = None, resume: bool = False) -> dict:
-    """Run (or continue) the study into `store`; returns the summary."""
+def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: str | None = None, resume: bool = False,
+              design_record: dict | None = None, on_ready=None) -> dict:
+    """Run (or continue) the study into `store`; returns the summary. `design_record` goes into study.json and the summary;
+    `on_ready()` is called once the study is checked, before the first sample runs (the CLI's warnings)."""
     spec = plan.spec()
     n_h, n_c = _dims(spec)
     columns = [*RESULT_COLUMNS, *input_names(n_h, n_c)]
@@ -166,6 +168,8 @@ def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: s
             raise InputError("--output", "the folder holds a study already: continue it with --resume, or choose another folder")
         written = 0
     todo = [sample_of(plan, i, n_h, n_c) for i in range(plan.samples) if i not in done]
+    if on_ready is not None:
+        on_ready()
     wall0 = time.perf_counter()
     cpu_total = 0.0
     finished = 0
@@ -178,7 +182,8 @@ def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: s
             written += 1
         if chunk:
             if not started:
-                store.start({"identity": plan.identity(), "plan": asdict(plan), "columns": columns}, ",".join(columns) + "\n")
+                store.start({"identity": plan.identity(), "plan": asdict(plan), "columns": columns, "design": design_record},
+                            ",".join(columns) + "\n")
                 started = True
             store.append(chunk)
 
@@ -203,7 +208,7 @@ def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: s
     rows = read_rows(store.read()[1] or "")[: plan.samples]
     summary = summarise(rows, columns[len(RESULT_COLUMNS):])
     summary.update({"seed": plan.seed, "faults": list(plan.faults), "scatter": plan.scatter, "case": plan.case, "cycle": plan.cycle,
-                    "design": plan.design, "wall_time_s": time.perf_counter() - wall0, "cpu_time_s": cpu_total,
+                    "study_design": plan.design, "design": design_record, "wall_time_s": time.perf_counter() - wall0, "cpu_time_s": cpu_total,
                     "samples_run_now": finished, "scheduler": scheduler or ("LocalCluster" if workers else "serial"),
                     "workers": workers})
     return summary

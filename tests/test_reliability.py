@@ -1,0 +1,223 @@
+"""The deployment reliability study (issue 21) on one unit: statistics, sampling, outcomes, friction, Dask and resume."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tsdtm_drake.model.mechanism import Mechanism, RingSpec
+from tsdtm_drake.reliability.inputs import Fault, draw_sample
+from tsdtm_drake.reliability.stats import clopper_pearson
+from tsdtm_drake.reliability.study import SAMPLES_CSV, StudyPlan, read_rows, run_study
+
+ROOT = Path(__file__).resolve().parent.parent
+ONE_UNIT = {"units": 1}
+
+
+def _files(folder):
+    from tsdtm_drake.outputs.reliability import StudyFiles
+
+    return StudyFiles(folder)
+
+
+@pytest.fixture(scope="module")
+def one_unit() -> Mechanism:
+    return Mechanism(RingSpec(units=1))
+
+
+# ---- statistics and sampling (no simulation) ------------------------------------------------------------------------
+@pytest.mark.parametrize("k,n", [(0, 1), (1, 1), (0, 10), (3, 10), (10, 10), (197, 200), (1, 1000), (500, 1000)])
+def test_clopper_pearson_matches_scipy_binomtest(k, n):
+    from scipy.stats import binomtest
+
+    ref = binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
+    lo, hi = clopper_pearson(k, n)
+    # both are beta quantiles; scipy's own may come from a root find on the binomial tails (xtol ~1e-12)
+    assert lo == pytest.approx(ref.low, abs=1e-10) and hi == pytest.approx(ref.high, abs=1e-10)
+
+
+def test_a_sample_depends_on_the_seed_and_its_index_only_and_a_fault_leaves_its_scatter():
+    a = draw_sample(7, 5, 2, 1)
+    assert a == draw_sample(7, 5, 2, 1)
+    assert a.inputs != draw_sample(7, 6, 2, 1).inputs and a.inputs != draw_sample(8, 5, 2, 1).inputs
+    faulty = draw_sample(7, 5, 2, 1, faults=(Fault.parse("spring-broken"),))
+    assert faulty.inputs == a.inputs and faulty.faults[0][0] == "spring-broken"
+    nominal = draw_sample(7, 5, 2, 1, scatter=False)
+    assert nominal.inputs["spring_relaxation"] == 0.0 and nominal.inputs["motor_torque_factor"] == 1.0
+    assert nominal.inputs["latch_window_rad[0]"] == pytest.approx(math.radians(0.05), rel=1e-15)
+
+
+def test_fault_names_and_arguments_are_checked():
+    from tsdtm_drake.errors import InputError
+
+    assert Fault.parse("motor-stall:0.6").arg == 0.6 and Fault.parse("pulley-snag:20@0.1").probability == 0.1
+    for bad in ("latch-snaps", "motor-stall:1.5", "pulley-snag:0.5", "latch-fails:3", "spring-broken@2"):
+        with pytest.raises(InputError):
+            Fault.parse(bad)
+
+
+# ---- the friction system's forces ------------------------------------------------------------------------------------
+def test_a_broken_spring_error_cancels_the_hinge_bushing_exactly(one_unit):
+    """The spring-torque error delta = -1 on every hinge, mapped to body torques, is minus the hinge bushings' generalized
+    force at an arbitrary pose: the fold-torque convention is the bushing's (no friction at zero velocity)."""
+    from pydrake.multibody.tree import MultibodyForces
+    from pydrake.systems.framework import DiagramBuilder
+
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.deployment.diagram import add_deployment
+    from tsdtm_drake.deployment.friction import FrictionParams, add_friction
+
+    cfg = DeploymentConfig.load()
+    params = FrictionParams(np.full(2, 0.3), np.full(2, -1.0), np.zeros((1, 1)), 0.01, 0.01, cfg.springs.stiffness, cfg.springs.free_angle)
+    builder = DiagramBuilder()
+    parts = add_deployment(builder, one_unit, cfg, extra_forces=add_friction(params))
+    diagram = builder.Build()
+    root = diagram.CreateDefaultContext()
+    plant = parts.plant
+    pctx = plant.GetMyMutableContextFromRoot(root)
+    plant.SetPositions(pctx, parts.rp.q_from_geometry(0.37))
+    fric = parts.system.GetSubsystemByName("friction")
+    fctx = fric.GetMyContextFromRoot(root)
+    applied = fric.GetOutputPort("spatial_forces").Eval(fctx)
+    mine = MultibodyForces(plant)
+    for F in applied:
+        plant.get_body(F.body_index).AddInForce(pctx, F.p_BoBq_B, F.F_Bq_W, plant.world_frame(), mine)
+    bushings = MultibodyForces(plant)
+    plant.CalcForceElementsContribution(pctx, bushings)
+    g_mine, g_bush = plant.CalcGeneralizedForces(pctx, mine), plant.CalcGeneralizedForces(pctx, bushings)
+    assert np.linalg.norm(g_bush) > 1.0
+    # the fold from the poses and the bushing's yaw agree to the closure's ~1e-11 m over ~0.3 m links
+    assert np.linalg.norm(g_mine + g_bush) < 1e-8 * np.linalg.norm(g_bush)
+
+
+# ---- outcomes (one-unit runs: ~5 CPU s each) -------------------------------------------------------------------------
+def test_zero_scatter_is_the_nominal_deployment(tmp_path):
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    ref = run_deployment(build_deployment(Mechanism(RingSpec(units=1))), progress=False, kinematics=False).summary["deploy_time_s"]
+    summary = run_study(StudyPlan(ONE_UNIT, 2, 11, scatter=False), _files(tmp_path), workers=0)
+    times = [float(r["time_s"]) for r in read_rows((tmp_path / SAMPLES_CSV).read_text())]
+    assert summary["lockups"] == 2
+    # the nominal inputs add the median Coulomb pin friction and pulley friction to the deploy plant: the lock-up comes at
+    # the winch's profile, within a few steps (0.06 s of 61.9 s measured)
+    assert abs(np.mean(times) - ref) < 0.005 * ref
+    assert np.ptp(times) < 0.001 * np.mean(times)
+
+
+def test_a_failed_latch_never_reports_lock_up(one_unit):
+    for i in range(2):
+        s = draw_sample(3, i, 2, 1, faults=(Fault.parse("latch-fails"),))
+        from tsdtm_drake.reliability.runner import simulate_sample
+
+        row, _ = simulate_sample(one_unit, s)
+        target = s.fault("latch-fails")[1]
+        assert row["outcome"] not in ("locked", "error"), row
+        assert not math.isfinite(row["time_s"])
+        assert row["hinge"] == ("E", "F")[target] and row["unit"] == 0
+
+
+def test_a_stalled_motor_is_a_stall_not_a_timeout(one_unit):
+    from tsdtm_drake.deployment.diagram import unit_cable_length
+    from tsdtm_drake.reliability.plant import build_sample
+    from tsdtm_drake.reliability.runner import simulate_sample
+
+    s = draw_sample(3, 0, 2, 1, scatter=False, faults=(Fault.parse("motor-stall:0.5"),))
+    row, series = simulate_sample(one_unit, s, series=True)
+    dep = build_sample(one_unit, s)
+    seq = dep.config.sequence
+    assert row["outcome"] == "stalled", row
+    assert "of" in row["message"] and row["phase"] == "deploy"
+    bound = seq.max_time_factor * dep.plan.profile_stroke_time + seq.max_time_margin
+    assert row["end_time_s"] < 0.5 * bound  # ended by the detection, long before the time bound
+    # stalled where the motor's capability holds the springs: half of the stroke, to the tension's dynamic part
+    l0, l1 = (unit_cable_length(one_unit, one_unit.unit.config(x)) for x in (0.0, 1.0))
+    reeled = (l0 - series["cable_length_m"][-1]) / (l0 - l1)
+    assert abs(reeled - 0.5) < 0.05, reeled
+
+
+def test_friction_regularisation_is_converged(one_unit):
+    """Halving both regularisations (hinge fold rate, pulley slip) of a sample with 4x the median friction moves its lock-up
+    by less than one plant step and its peak tension by less than 1 %."""
+    from tsdtm_drake.reliability.runner import simulate_sample
+
+    s = draw_sample(5, 0, 2, 1)
+    s = replace(s, inputs={**s.inputs, "pin_coulomb_Nm[0]": 0.3, "pin_coulomb_Nm[1]": 0.3, "pulley_mu[0]": 0.12})
+    a, _ = simulate_sample(one_unit, s)
+    b, _ = simulate_sample(one_unit, s, regularisation=0.5)
+    assert a["outcome"] == b["outcome"] == "locked"
+    assert abs(a["time_s"] - b["time_s"]) <= 0.01 + 1e-9
+    assert abs(a["peak_tension_N"] - b["peak_tension_N"]) < 0.01 * a["peak_tension_N"]
+
+
+# ---- the study: serial, distributed, resume ------------------------------------------------------------------------
+PLAN = StudyPlan(ONE_UNIT, 3, 4)
+
+
+@pytest.fixture(scope="module")
+def serial_csv(tmp_path_factory) -> bytes:
+    out = tmp_path_factory.mktemp("serial")
+    run_study(PLAN, _files(out), workers=0)
+    return (out / SAMPLES_CSV).read_bytes()
+
+
+class _InterruptAfter:
+    """A store that raises KeyboardInterrupt (a Ctrl-C) once `n` rows are on disk."""
+
+    def __init__(self, inner, n: int):
+        self.inner, self.n, self.rows = inner, n, 0
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def append(self, text: str) -> None:
+        self.inner.append(text)
+        self.rows += text.count("\n")
+        if self.rows >= self.n:
+            raise KeyboardInterrupt
+
+
+def test_resume_after_an_interrupt_gives_the_uninterrupted_file(serial_csv, tmp_path):
+    with pytest.raises(KeyboardInterrupt):
+        run_study(PLAN, _InterruptAfter(_files(tmp_path), 1), workers=0)
+    assert len(read_rows((tmp_path / SAMPLES_CSV).read_text())) == 1
+    summary = run_study(PLAN, _files(tmp_path), workers=0, resume=True)
+    assert summary["samples_run_now"] == 2
+    assert (tmp_path / SAMPLES_CSV).read_bytes() == serial_csv
+
+
+def test_serial_and_distributed_write_the_same_samples_csv(serial_csv, tmp_path):
+    """A real `dask scheduler` and `dask worker` (two processes, one thread each) on localhost."""
+    from dask.distributed import Client
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--no-dashboard", "--scheduler-file", str(sched_file)], env=env, cwd=tmp_path,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", str(sched_file),
+                                       "--nworkers", "2", "--nthreads", "1", "--no-dashboard"], env=env, cwd=tmp_path,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        with Client(scheduler_file=str(sched_file), timeout=120) as client:
+            client.wait_for_workers(2, timeout=120)
+            address = client.scheduler.address
+        out = tmp_path / "distributed"
+        summary = run_study(PLAN, _files(out), scheduler=address)
+        assert summary["scheduler"] == address
+        assert (out / SAMPLES_CSV).read_bytes() == serial_csv
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+            p.wait(timeout=60)
+
+
+def test_local_cluster_writes_the_same_samples_csv(serial_csv, tmp_path):
+    run_study(PLAN, _files(tmp_path), workers=2)
+    assert (tmp_path / SAMPLES_CSV).read_bytes() == serial_csv

@@ -155,6 +155,7 @@ JSON_RUNS = [
     ["modal", "--units", "1", "--segments", "1", "--modes", "3", "--no-recording", "--json", "-o", "out"],
     ["thermal", "--json", "-o", "out"],
     ["materials", "--json", "-o", "out"],
+    ["reliability", "--units", "1", "--samples", "1", "--workers", "0", "--no-figures", "--json", "-o", "out"],
 ]
 
 

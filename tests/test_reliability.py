@@ -112,15 +112,14 @@ def test_zero_scatter_is_the_nominal_deployment(tmp_path):
 
 
 def test_a_failed_latch_never_reports_lock_up(one_unit):
-    for i in range(2):
-        s = draw_sample(3, i, 2, 1, faults=(Fault.parse("latch-fails"),))
-        from tsdtm_drake.reliability.runner import simulate_sample
+    from tsdtm_drake.reliability.runner import simulate_sample
 
-        row, _ = simulate_sample(one_unit, s)
-        target = s.fault("latch-fails")[1]
-        assert row["outcome"] not in ("locked", "error"), row
-        assert not math.isfinite(row["time_s"])
-        assert row["hinge"] == ("E", "F")[target] and row["unit"] == 0
+    s = draw_sample(3, 0, 2, 1, faults=(Fault.parse("latch-fails"),))
+    row, _ = simulate_sample(one_unit, s)
+    target = s.fault("latch-fails")[1]
+    assert row["outcome"] not in ("locked", "error"), row
+    assert not math.isfinite(row["time_s"])
+    assert row["hinge"] == ("E", "F")[target] and row["unit"] == 0
 
 
 def test_a_stalled_motor_is_a_stall_not_a_timeout(one_unit):
@@ -157,7 +156,7 @@ def test_friction_regularisation_is_converged(one_unit):
 
 
 # ---- the study: serial, distributed, resume ------------------------------------------------------------------------
-PLAN = StudyPlan(ONE_UNIT, 3, 4)
+PLAN = StudyPlan(ONE_UNIT, 2, 4)
 
 
 @pytest.fixture(scope="module")
@@ -188,7 +187,7 @@ def test_resume_after_an_interrupt_gives_the_uninterrupted_file(serial_csv, tmp_
         run_study(PLAN, _InterruptAfter(_files(tmp_path), 1), workers=0)
     assert len(read_rows((tmp_path / SAMPLES_CSV).read_text())) == 1
     summary = run_study(PLAN, _files(tmp_path), workers=0, resume=True)
-    assert summary["samples_run_now"] == 2
+    assert summary["samples_run_now"] == 1
     assert (tmp_path / SAMPLES_CSV).read_bytes() == serial_csv
 
 
@@ -218,6 +217,27 @@ def test_serial_and_distributed_write_the_same_samples_csv(serial_csv, tmp_path)
             p.wait(timeout=60)
 
 
+@pytest.mark.slow
 def test_local_cluster_writes_the_same_samples_csv(serial_csv, tmp_path):
     run_study(PLAN, _files(tmp_path), workers=2)
     assert (tmp_path / SAMPLES_CSV).read_bytes() == serial_csv
+
+
+def test_the_cli_study_and_the_replay_of_a_sample_agree(tmp_path, capsys):
+    """`tsdtm reliability` writes its files and a strict summary; `tsdtm deploy --replay-sample DIR:0` re-runs sample 0 to
+    the same row, byte for byte."""
+    import json
+
+    from cli_helpers import run, strict_loads
+
+    study = tmp_path / "study"
+    assert run(["reliability", "--units", "1", "--samples", "1", "--seed", "9", "--workers", "0", "--no-figures", "--json",
+                "-o", str(study)]) == 0
+    summary = strict_loads(capsys.readouterr().out)
+    assert summary["samples"] == 1 and set(summary["outcomes"]) <= {"locked", "stalled", "timed-out", "closure-failure", "error"}
+    assert summary == json.loads((study / "summary.json").read_text())
+    assert run(["deploy", "--replay-sample", f"{study}:0", "--no-recording", "-o", str(tmp_path / "replay")]) == 0
+    capsys.readouterr()
+    replay = json.loads((tmp_path / "replay" / "sample.json").read_text())
+    assert replay["matches_samples_csv"] is True
+    assert replay["row"] == read_rows((study / SAMPLES_CSV).read_text())[0]

@@ -54,6 +54,21 @@ def test_a_sample_depends_on_the_seed_and_its_index_only_and_a_fault_leaves_its_
     assert nominal.inputs["latch_window_rad[0]"] == pytest.approx(math.radians(0.05), rel=1e-15)
 
 
+def test_the_cold_and_hot_cases_take_the_thermal_soaks():
+    from tsdtm_drake.config import load_reliability, load_thermal
+    from tsdtm_drake.reliability.inputs import case_factors
+
+    th, c = load_thermal(), load_reliability()["cases"]
+    for case, soak in (("cold", "soak-cold"), ("hot", "soak-hot")):
+        f = case_factors(case)
+        dT = th["cases"][soak]["T_C"] - th["assembly_C"]
+        assert f["temperature_C"] == th["cases"][soak]["T_C"]
+        assert f["spring"] == pytest.approx(1 + c["spring_torque_per_K"] * dT, rel=1e-15)
+    cold, hot = case_factors("cold"), case_factors("hot")
+    assert cold["spring"] > 1 > hot["spring"] and cold["coulomb"] > 1 > hot["coulomb"] and cold["viscous"] > 1
+    assert case_factors("nominal")["spring"] == 1.0
+
+
 def test_fault_names_and_arguments_are_checked():
     from tsdtm_drake.errors import InputError
 
@@ -109,6 +124,15 @@ def test_zero_scatter_is_the_nominal_deployment(tmp_path):
     # the winch's profile, within a few steps (0.06 s of 61.9 s measured)
     assert abs(np.mean(times) - ref) < 0.005 * ref
     assert np.ptp(times) < 0.001 * np.mean(times)
+
+
+def test_a_sample_that_raises_is_an_outcome(one_unit):
+    from tsdtm_drake.reliability.runner import RESULT_COLUMNS, simulate_sample
+
+    s = draw_sample(3, 0, 2, 1)
+    broken = replace(s, inputs={k: v for k, v in s.inputs.items() if k != "cable_stiffness_factor"})
+    row, _ = simulate_sample(one_unit, broken)
+    assert row["outcome"] == "error" and "cable_stiffness_factor" in row["message"] and set(RESULT_COLUMNS) <= set(row)
 
 
 def test_a_failed_latch_never_reports_lock_up(one_unit):

@@ -68,7 +68,7 @@ def cmd_reliability(args) -> None:
         summary = run_study(plan, store, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                             design_record=design_record(spec), on_ready=lambda: _warn(args))
     if not args.no_figures:
-        summary["figures"] = {k: str(v) for k, v in _figures(plan, mech, store).items()}
+        summary["figures"] = {k: str(v) for k, v in _figures(plan, mech, store, summary).items()}
     store.write_summary(summary)
     if args.json:
         print(json_text(summary))
@@ -80,34 +80,22 @@ def cmd_reliability(args) -> None:
         print(f"wrote {args.output}/samples.csv, summary.json")
 
 
-def _figures(plan, mech, store) -> dict:
-    """The figures, with the nominal sample and the worst one (the latest lock-up, or the first that did not lock) re-run."""
+def _figures(plan, mech, store, summary: dict) -> dict:
+    """The figures, with the nominal sample and the worst one (the first that did not lock, else the latest lock-up) re-run."""
     from dataclasses import replace
 
     from tsdtm_drake.outputs.reliability import figures
     from tsdtm_drake.reliability.runner import simulate_sample
-    from tsdtm_drake.reliability.stats import summarise
     from tsdtm_drake.reliability.study import read_rows, sample_of
 
     _, text, _ = store.read()
     rows = read_rows(text or "")[: plan.samples]
-    summary = summarise(rows, [])
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
     failed = [r for r in rows if r["outcome"] != "locked"]
     worst = failed[0] if failed else max(rows, key=lambda r: float(r["time_s"]))
-    w_row, w_series = simulate_sample(mech, sample_of(plan, int(worst["index"]), n_h, mech.n_units), plan.cycle, series=True)
-    nominal = sample_of(replace(plan, scatter=False, faults=()), 0, n_h, mech.n_units)
-    n_row, n_series = simulate_sample(mech, nominal, plan.cycle, series=True)
-    return figures(rows, {**summary, "sensitivity": _summary_sensitivity(rows, plan, mech)}, store.folder, (w_row, w_series),
-                   (n_row, n_series))
-
-
-def _summary_sensitivity(rows, plan, mech):
-    from tsdtm_drake.reliability.inputs import input_names
-    from tsdtm_drake.reliability.stats import sensitivity
-
-    n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
-    return sensitivity(rows, input_names(n_h, mech.n_units))
+    w = simulate_sample(mech, sample_of(plan, int(worst["index"]), n_h, mech.n_units), plan.cycle, series=True)
+    nominal = simulate_sample(mech, sample_of(replace(plan, scatter=False, faults=()), 0, n_h, mech.n_units), plan.cycle, series=True)
+    return figures(rows, summary, store.folder, w, nominal)
 
 
 def replay_sample(args, target: str) -> None:

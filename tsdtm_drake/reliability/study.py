@@ -115,7 +115,10 @@ def _executor(todo: list[Sample], spec, cycle: bool, workers: int, scheduler: st
 
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+        import logging
+
+        # silence_logs: the nannies' shutdown warnings are not the study's output
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
     else:
         try:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -30,11 +31,12 @@ from tsdtm_drake.model.mechanism import Mechanism
 def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, speed: float | None = None,
                      gravity: bool = False, time_step: float | None = None, meshcat=None, cable_damping: float | None = None,
                      hinge_damping: float | None = None, tree: str | None = None, visual_radius: float = 0.0,
-                     window: bool | None = None) -> Deployment:
+                     window: bool | None = None, extra_forces=None, engage_angle=None, engages=None) -> Deployment:
     """Assemble plant, supervisor and loggers for a run from stowed; with a Meshcat, a visualizer records to it
     (tubes drawn at least `visual_radius` thick). With the lock-up window (`window`, None: deployment.json's
     window.enabled) a second Diagram is built with the fine step (window.py) unless the plant step already resolves
-    the lock-up modes; `time_step` is then the coarse step."""
+    the lock-up modes; `time_step` is then the coarse step. `extra_forces` (diagram.add_deployment), `engage_angle`
+    (per latch or one value; None: the config's) and `engages` (per latch, False: never engages) go to every Diagram."""
     cfg = DeploymentConfig.load() if config is None else config
     if speed is not None:
         cfg = cfg.with_speed(speed)
@@ -42,27 +44,29 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
     step = cfg.time_step if time_step is None else time_step
     windowed = (cfg.window.enabled if window is None else window) and step > 0
     welds = windowed and cfg.latch.model == "compliant"
-    dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, welds)
+    hooks = {"extra_forces": extra_forces, "engage_angle": engage_angle, "engages": engages}
+    dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, welds, **hooks)
     if windowed:
         h = fine_step(step, max(lockup_omega(dep.parts).values()), cfg.window.omega_h)
         if h < step:
-            dep.fine = _build(mech, cfg, gravity, h, meshcat, tree, visual_radius, welds)
+            dep.fine = _build(mech, cfg, gravity, h, meshcat, tree, visual_radius, welds, **hooks)
             dep.hold = dep.parts.hold_welds  # outside the window a rung-down latch is held by its weld at its static fold
         elif welds:  # the step resolves the lock-up: no window, no welds
-            dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, False)
+            dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, False, **hooks)
     return dep
 
 
 def _build(mech: Mechanism, cfg: DeploymentConfig, gravity: bool, time_step: float | None, meshcat, tree: str | None,
-           visual_radius: float, hold_welds: bool = False) -> Deployment:
+           visual_radius: float, hold_welds: bool = False, extra_forces=None, engage_angle=None, engages=None) -> Deployment:
     builder = DiagramBuilder()
     parts = add_deployment(builder, mech, cfg, time_step=time_step, gravity=gravity, tree=tree, visual_radius=visual_radius,
-                           hold_welds=hold_welds)
+                           hold_welds=hold_welds, extra_forces=extra_forces)
     plan = parts.plan
     targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length, plan.watch_length)
     period = parts.plant.time_step() or cfg.time_step
-    sup = builder.AddNamedSystem("supervisor", DeploymentSupervisor(cfg.sequence, targets, parts.gauge, cfg.latch.engage_angle,
-                                                                    mech.n_units, period))
+    angle = cfg.latch.engage_angle if engage_angle is None else engage_angle
+    sup = builder.AddNamedSystem("supervisor", DeploymentSupervisor(cfg.sequence, targets, parts.gauge, angle, mech.n_units, period,
+                                                                    engages=engages))
     for port in ("body_poses", "cable_length", "tension", "paid_out_length"):
         builder.Connect(parts.port(port), sup.GetInputPort(port))
     builder.Connect(sup.GetOutputPort("winch_command"), parts.winch_command)
@@ -117,12 +121,50 @@ def _handover(src: Deployment, src_root, dst: Deployment, dst_root, dst_params, 
                 dst.parts.plant.SetConstraintActiveStatus(pd, b, True)
 
 
-def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None = None, max_time: float | None = None,
-                   kinematics: bool = True) -> DeploymentResult:
-    """Simulate the sequence to its end (lock-up and hold; for a cycle, stowed again), then compute the metrics
-    from the logs and (kinematics) the kinematic cross-check against the closed-loop geometry. With a fine Diagram
-    (`dep.fine`, the lock-up window) the run hands its context over between the two (window.WindowRule) and the
-    metrics read their merged logs."""
+@dataclass
+class Simulated:
+    """A finished simulation of a deployment (`simulate`): the context it ended in (dep.diagram's), the supervisor's
+    final state, the Diagrams it ran and their contexts, and its cost."""
+
+    dep: Deployment
+    root: object
+    final: SupervisorState
+    deps: list[Deployment]
+    roots: list
+    max_time: float
+    wall: float
+    cpu: float
+    steps: int
+    simulator_steps: int
+    _merged: dict | None = field(default=None, repr=False)
+
+    def logs(self) -> dict[str, tuple[np.ndarray, np.ndarray]] | None:
+        """The loggers' merged (times, rows) over both Diagrams of a windowed run (merged once); None for a single
+        Diagram (read the loggers in `root`)."""
+        if len(self.deps) == 1:
+            return None
+        if self._merged is None:
+            self._merged = {name: merge_logs([(d.loggers[name].FindLog(r).sample_times(), d.loggers[name].FindLog(r).data().T)
+                                              for d, r in zip(self.deps, self.roots, strict=True)]) for name in self.dep.loggers}
+        return self._merged
+
+    def log(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """One logger's (times, data with a column per sample), merged over a windowed run's Diagrams."""
+        merged = self.logs()
+        if merged is None:
+            log = self.dep.loggers[name].FindLog(self.root)
+            return log.sample_times(), log.data()
+        t, rows = merged[name]
+        return t, rows.T
+
+
+def simulate(dep: Deployment, cycle: bool = False, progress: bool | None = None, max_time: float | None = None,
+             watch=None) -> Simulated:
+    """Simulate the sequence from stowed to its end (lock-up and hold; for a cycle, stowed again) or to `max_time`,
+    whichever is first, without judging the outcome. With a fine Diagram (`dep.fine`, the lock-up window) the run hands
+    its context over between the two (window.WindowRule). `watch(d, simulator, root)`, called once per Diagram, returns
+    a check `f(context) -> EventStatus | None` run every step after the latch monitor (a ReachedTermination ends the
+    run)."""
     parts, plan, seq = dep.parts, dep.plan, dep.config.sequence
     halves = 2 if cycle else 1
     expected = plan.profile_stroke_time
@@ -142,10 +184,17 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         d, sim = deps[k], sims[k]
         sctx = d.supervisor.GetMyContextFromRoot(roots[k])
         latches = latch_monitor(sim, d.supervisor, d.parts.plant, list(d.latch_ids), d.parts.rope)
+        check = None if watch is None else watch(d, sim, roots[k])
 
         def monitor(context):
             status = latches(context)
-            if status.severity() == EventStatus.Severity.kReachedTermination or len(deps) == 1:
+            if status.severity() == EventStatus.Severity.kReachedTermination:
+                return status
+            if check is not None:
+                verdict = check(context)
+                if verdict is not None and verdict.severity() == EventStatus.Severity.kReachedTermination:
+                    return verdict
+            if len(deps) == 1:
                 return status
             taut = bool(np.max(d.parts.port("tension").Eval(d.parts.system.GetMyContextFromRoot(roots[k]))) > 0)
             if rule.switch(k, d.supervisor.decision(sctx), context.get_time(), taut):
@@ -191,23 +240,29 @@ def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None =
         _handover(last, root, dep, roots[0], own[0], project=False)
         root = roots[0]
     dep.last_root = root
+    return Simulated(dep, root, final, deps, roots, max_time, wall, cpu, steps, simulator_steps)
+
+
+def run_deployment(dep: Deployment, cycle: bool = False, progress: bool | None = None, max_time: float | None = None,
+                   kinematics: bool = True) -> DeploymentResult:
+    """Simulate the sequence to its end (`simulate`), then compute the metrics from the logs (merged over the lock-up
+    window's Diagrams) and (kinematics) the kinematic cross-check against the closed-loop geometry. A run that does not
+    lock (or, for a cycle, stow again) within `max_time` raises SolveError."""
+    sim = simulate(dep, cycle, progress, max_time)
+    parts, root, final = dep.parts, sim.root, sim.final
     events = dict(final.events)
     if "lockup" not in events:
         folds = np.abs(parts.gauge(parts.port("body_poses").Eval(parts.system.GetMyContextFromRoot(root))))
-        raise SolveError(f"the ring did not reach lock-up within {max_time:.0f} s of simulated time "
+        raise SolveError(f"the ring did not reach lock-up within {sim.max_time:.0f} s of simulated time "
                          f"(fold angles still {math.degrees(float(np.max(folds))):.2f} deg)")
     if cycle and final.phase != Phase.DONE:
-        raise SolveError(f"the ring did not stow again within {max_time:.0f} s of simulated time")
-    logs = None
-    if len(deps) > 1:
-        logs = {name: merge_logs([(d.loggers[name].FindLog(r).sample_times(), d.loggers[name].FindLog(r).data().T)
-                                  for d, r in zip(deps, roots, strict=True)]) for name in dep.loggers}
-    res = metrics(dep, root, final, cycle, logs=logs)
+        raise SolveError(f"the ring did not stow again within {sim.max_time:.0f} s of simulated time")
+    res = metrics(dep, root, final, cycle, logs=sim.logs())
     # steps: plant steps (discrete updates); the simulator takes a few more where a log time falls a rounding
     # error away from a step time
-    res.summary.update({"simulated_time_s": root.get_time(), "wall_time_s": wall,
-                        "steps": steps, "simulator_steps": simulator_steps, "realtime_factor": root.get_time() / wall,
-                        "cpu_time_s": cpu, "time_step_s": parts.plant.time_step(), "cable_force": parts.rope.force_model,
+    res.summary.update({"simulated_time_s": root.get_time(), "wall_time_s": sim.wall,
+                        "steps": sim.steps, "simulator_steps": sim.simulator_steps, "realtime_factor": root.get_time() / sim.wall,
+                        "cpu_time_s": sim.cpu, "time_step_s": parts.plant.time_step(), "cable_force": parts.rope.force_model,
                         "fine_step_s": dep.fine.parts.plant.time_step() if dep.fine is not None else None})
     if kinematics:
         kinematic_check(dep, res)

@@ -3,8 +3,8 @@
 The sample's global inputs change the DeploymentConfig (spring torque and its relaxation, viscous friction, cable EA,
 motor torque, pawl stiffness, the thermal case); its per-hinge and per-cable inputs and the faults go into the
 friction system (deployment/friction.py: Coulomb pin friction, the spring-torque error, capstan loss at the pulleys)
-and the supervisor (each latch's engagement window; a latch that never engages). Assembled as
-deployment.run.build_deployment does (plant, supervisor, the standard loggers, an optional Meshcat).
+and the supervisor (each latch's engagement window; a latch that never engages), through
+deployment.run.build_deployment's hooks.
 """
 
 from __future__ import annotations
@@ -12,14 +12,13 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from pydrake.systems.framework import DiagramBuilder
 
 from tsdtm_drake.config import load_reliability
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers, equilibrium_tension, on_steps, unit_cable_length
+from tsdtm_drake.deployment.diagram import equilibrium_tension, unit_cable_length
 from tsdtm_drake.deployment.friction import FrictionParams, add_friction
 from tsdtm_drake.deployment.result import Deployment
-from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, SupervisorTargets
+from tsdtm_drake.deployment.run import build_deployment
 from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.reliability.inputs import Sample, case_factors
 
@@ -81,27 +80,10 @@ def build_sample(mech: Mechanism, sample: Sample, base: DeploymentConfig | None 
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
     pulleys = len(mech.unit.topo["cable"]["path"]) - 2
     hook = add_friction(friction_params(sample, cfg, n_h, mech.n_units, pulleys, data, regularisation)) if friction else None
-    builder = DiagramBuilder()
-    parts = add_deployment(builder, mech, cfg, visual_radius=visual_radius, extra_forces=hook)
-    plan = parts.plan
-    targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length, plan.watch_length)
-    window = sample.values("latch_window_rad")
-    engages = np.ones(len(parts.hinges), dtype=bool)
+    engages = np.ones(n_h, dtype=bool)
     failed = sample.fault("latch-fails")
     if failed is not None:
         engages[failed[1]] = False
-    period = parts.plant.time_step() or cfg.time_step
-    sup = builder.AddNamedSystem("supervisor", DeploymentSupervisor(cfg.sequence, targets, parts.gauge, np.broadcast_to(window, (len(parts.hinges),)),
-                                                                    mech.n_units, period, engages=engages))
-    for port in ("body_poses", "cable_length", "tension", "paid_out_length"):
-        builder.Connect(parts.port(port), sup.GetInputPort(port))
-    builder.Connect(sup.GetOutputPort("winch_command"), parts.winch_command)
-    loggers = add_standard_loggers(builder, parts)
-    visualizer = None
-    if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba
-
-        vis = MeshcatVisualizerParams(publish_period=on_steps(cfg.analysis.recording_period, parts.plant.time_step()),
-                                      default_color=Rgba(0.7, 0.7, 0.7, 1))
-        visualizer = MeshcatVisualizer.AddToBuilder(builder, parts.port("query_object"), meshcat, vis)
-    return Deployment(parts, builder.Build(), sup, loggers, meshcat, visualizer)
+    window = np.broadcast_to(sample.values("latch_window_rad"), (n_h,))
+    return build_deployment(mech, cfg, meshcat=meshcat, visual_radius=visual_radius, extra_forces=hook, engage_angle=window,
+                            engages=engages)

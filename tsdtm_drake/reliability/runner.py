@@ -1,9 +1,9 @@
 """Run one sample to its outcome: a value (a row of samples.csv), never an exception.
 
-The sample's Diagram (reliability/plant.py) is simulated as deployment.run.run_deployment does (stowed start, the
-latch monitor, the supervisor's sequence to lock-up and the hold; with `cycle` the stow as well). A monitor around
-the latch monitor checks the run every `check_period` simulated seconds (data/reliability.json `outcomes`) and ends
-it early on:
+The sample's Diagram (reliability/plant.py) is simulated by deployment.run.simulate (stowed start, the latch
+monitor, the lock-up window if on, the supervisor's sequence to lock-up and the hold; with `cycle` the stow as well).
+Its `watch` checks the run every `check_period` simulated seconds (data/reliability.json `outcomes`) and ends it
+early on:
 
 - stalled: deploying, the shortest cable shortened by less than `stall_progress` over the last `stall_window` and the
   motor torque is within `torque_limit_fraction` of its limit (the winch can pull no harder);
@@ -21,12 +21,12 @@ import time
 from collections import deque
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
 from tsdtm_drake.config import load_reliability
 from tsdtm_drake.deployment.result import Deployment
-from tsdtm_drake.deployment.supervisor import Phase, latch_monitor
+from tsdtm_drake.deployment.run import Simulated, simulate
+from tsdtm_drake.deployment.supervisor import Phase
 from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.reliability.inputs import Sample
 
@@ -35,84 +35,87 @@ RESULT_COLUMNS = ("index", "case", "faults", "outcome", "unit", "hinge", "phase"
                   "peak_latch_load_N", "peak_joint_force_N", "peak_motor_torque_Nm", "latch_spread_s", "message")
 
 
-def _monitor(dep: Deployment, simulator: Simulator, stuck: int | None, det: dict, verdict: dict):
-    parts, sup = dep.parts, dep.supervisor
-    root = simulator.get_mutable_context()
-    inner = latch_monitor(simulator, sup, parts.plant, list(parts.latches), parts.rope)
-    sctx = sup.GetMyContextFromRoot(root)
-    pctx = parts.plant.GetMyMutableContextFromRoot(root)
-    sys_ctx = parts.system.GetMyContextFromRoot(root)
-    length_port, torque_port, poses_port = parts.port("cable_length"), parts.port("motor_torque"), parts.port("body_poses")
-    limit = dep.config.winch.torque_limit
+def _watch(stuck: int | None, det: dict, verdict: dict):
+    """The study's checks, as deployment.run.simulate's `watch`: one check per Diagram of the run, sharing the stall
+    history across a lock-up window's handovers."""
     period, window = float(det["check_period_s"]), float(det["stall_window_s"])
     history: deque = deque()
     last = [-math.inf]
 
-    def monitor(context) -> EventStatus:
-        status = inner(context)
-        if status.severity() == EventStatus.Severity.kReachedTermination:
-            return status
-        if stuck is not None:  # latch-sticks: the stuck pawl stays in once the supervisor released the latches
-            st = sup.decision(sctx)
-            if not st.latched[stuck] and math.isfinite(st.latch_times[stuck]):
-                ids = parts.latches[stuck]
-                for cid in ids if isinstance(ids, tuple) else (ids,):
-                    if not parts.plant.GetConstraintActiveStatus(pctx, cid):
-                        parts.plant.SetConstraintActiveStatus(pctx, cid, True)
-        t = context.get_time()
-        if t - last[0] < period - 1e-12:
-            return status
-        last[0] = t
-        if dep.rp.closure_residual_from_poses(poses_port.Eval(sys_ctx)) > det["closure_residual_m"]:
-            verdict["outcome"] = "closure-failure"
-            return EventStatus.ReachedTermination(sup, "closure failure")
-        if sup.state(sctx).phase != Phase.DEPLOY:
-            history.clear()
-            return status
-        shortest = float(np.min(length_port.Eval(sys_ctx)))
-        history.append((t, shortest))
-        while history and history[0][0] < t - window - 1e-9:
-            history.popleft()
-        if history[-1][0] - history[0][0] >= window - 1e-9 and history[0][1] - shortest < det["stall_progress_m"]:
-            tau = abs(float(torque_port.Eval(sys_ctx)[0]))
-            if tau >= det["torque_limit_fraction"] * limit:
-                verdict["outcome"] = "stalled"
-                verdict["motor_torque_Nm"] = tau
-                return EventStatus.ReachedTermination(sup, "stalled at the winch's torque limit")
-        return status
+    def watch(dep: Deployment, simulator, root):
+        parts, sup = dep.parts, dep.supervisor
+        sctx = sup.GetMyContextFromRoot(root)
+        pctx = parts.plant.GetMyMutableContextFromRoot(root)
+        sys_ctx = parts.system.GetMyContextFromRoot(root)
+        length_port, torque_port, poses_port = parts.port("cable_length"), parts.port("motor_torque"), parts.port("body_poses")
+        limit = dep.config.winch.torque_limit
 
-    return monitor
+        def check(context) -> EventStatus | None:
+            if stuck is not None:  # latch-sticks: the stuck pawl stays in once the supervisor released the latches
+                st = sup.decision(sctx)
+                if not st.latched[stuck] and math.isfinite(st.latch_times[stuck]):
+                    ids = dep.latch_ids[stuck]
+                    for cid in ids if isinstance(ids, tuple) else (ids,):
+                        if not parts.plant.GetConstraintActiveStatus(pctx, cid):
+                            parts.plant.SetConstraintActiveStatus(pctx, cid, True)
+            t = context.get_time()
+            if t - last[0] < period - 1e-12:
+                return None
+            last[0] = t
+            if dep.rp.closure_residual_from_poses(poses_port.Eval(sys_ctx)) > det["closure_residual_m"]:
+                verdict["outcome"] = "closure-failure"
+                return EventStatus.ReachedTermination(sup, "closure failure")
+            if sup.state(sctx).phase != Phase.DEPLOY:
+                history.clear()
+                return None
+            shortest = float(np.min(length_port.Eval(sys_ctx)))
+            history.append((t, shortest))
+            while history and history[0][0] < t - window - 1e-9:
+                history.popleft()
+            if history[-1][0] - history[0][0] >= window - 1e-9 and history[0][1] - shortest < det["stall_progress_m"]:
+                tau = abs(float(torque_port.Eval(sys_ctx)[0]))
+                if tau >= det["torque_limit_fraction"] * limit:
+                    verdict["outcome"] = "stalled"
+                    verdict["motor_torque_Nm"] = tau
+                    return EventStatus.ReachedTermination(sup, "stalled at the winch's torque limit")
+            return None
+
+        return check
+
+    return watch
 
 
-def _peaks(dep: Deployment, root, final) -> dict:
+def _peaks(sim: Simulated) -> dict:
     out = {}
-    logs = {name: log.FindLog(root) for name, log in dep.loggers.items()}
-    if "tension" in logs and logs["tension"].num_samples():
-        out["peak_tension_N"] = float(np.max(logs["tension"].data()))
-    if "joint_force" in logs and logs["joint_force"].num_samples():
-        f = logs["joint_force"].data().T.reshape(logs["joint_force"].num_samples(), -1, 3)
+    names = sim.dep.loggers
+    if "tension" in names and sim.log("tension")[0].size:
+        out["peak_tension_N"] = float(np.max(sim.log("tension")[1]))
+    if "joint_force" in names and sim.log("joint_force")[0].size:
+        data = sim.log("joint_force")[1]
+        f = data.T.reshape(data.shape[1], -1, 3)
         out["peak_joint_force_N"] = float(np.max(np.linalg.norm(f, axis=2)))
-    if "motor_torque" in logs and logs["motor_torque"].num_samples():
-        out["peak_motor_torque_Nm"] = float(np.max(np.abs(logs["motor_torque"].data())))
-    if "latch_force" in logs and logs["latch_force"].num_samples():
-        t, F = logs["latch_force"].sample_times(), np.abs(logs["latch_force"].data())
-        loads = [float(np.max(F[i, t > t_on])) for i, t_on in enumerate(final.latch_times) if math.isfinite(t_on) and np.any(t > t_on)]
+    if "motor_torque" in names and sim.log("motor_torque")[0].size:
+        out["peak_motor_torque_Nm"] = float(np.max(np.abs(sim.log("motor_torque")[1])))
+    if "latch_force" in names and sim.log("latch_force")[0].size:
+        t, data = sim.log("latch_force")
+        F = np.abs(data)
+        loads = [float(np.max(F[i, t > t_on])) for i, t_on in enumerate(sim.final.latch_times) if math.isfinite(t_on) and np.any(t > t_on)]
         out["peak_latch_load_N"] = max(loads) if loads else math.nan
     return out
 
 
-def _series(dep: Deployment, root) -> dict[str, np.ndarray]:
+def _series(sim: Simulated) -> dict[str, np.ndarray]:
     """A compact time history for the figures: time, mean cable length, largest fold, tension (largest cable)."""
-    st, ln = dep.loggers["state"].FindLog(root), dep.loggers["cable_length"].FindLog(root)
-    tl = dep.loggers["tension"].FindLog(root)
+    dep = sim.dep
+    (ts, st), (_, ln), (tt, tl) = sim.log("state"), sim.log("cable_length"), sim.log("tension")
     plant, parts = dep.rp.plant, dep.parts
     ctx = plant.CreateDefaultContext()
     folds = []
-    for x in st.data().T:
+    for x in st.T:
         plant.SetPositionsAndVelocities(ctx, x)
         folds.append(float(np.max(np.abs(parts.gauge(plant.get_body_poses_output_port().Eval(ctx))))))
-    return {"time": st.sample_times(), "fold_rad": np.array(folds), "cable_length_m": ln.data().mean(axis=0),
-            "tension_time": tl.sample_times(), "tension_N": tl.data().max(axis=0)}
+    return {"time": ts, "fold_rad": np.array(folds), "cable_length_m": ln.mean(axis=0),
+            "tension_time": tt, "tension_N": tl.max(axis=0)}
 
 
 def error_row(sample: Sample, message: str) -> dict:
@@ -141,25 +144,11 @@ def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: 
     try:
         dep = build_sample(mech, sample, meshcat=meshcat, visual_radius=visual_radius, data=d, regularisation=regularisation,
                            friction=friction)
-        parts, seq = dep.parts, dep.config.sequence
-        max_time = (2 if cycle else 1) * (seq.max_time_factor * parts.plan.profile_stroke_time + seq.max_time_margin)
-        simulator = Simulator(dep.diagram)
-        root = simulator.get_mutable_context()
-        parts.set_stowed(root)
-        sctx = dep.supervisor.GetMyMutableContextFromRoot(root)
-        dep.supervisor.set_cycle(sctx, cycle)
+        parts = dep.parts
         sticks = sample.fault("latch-sticks")
         verdict: dict = {}
-        simulator.set_monitor(_monitor(dep, simulator, None if sticks is None else sticks[1], det, verdict))
-        if dep.visualizer is not None:
-            dep.visualizer.StartRecording(set_transforms_while_recording=False)
-        simulator.Initialize()
-        simulator.AdvanceTo(max_time)
-        if dep.visualizer is not None:
-            dep.visualizer.StopRecording()
-            dep.visualizer.PublishRecording()
-        dep.last_root = root
-        final = dep.supervisor.decision(sctx)
+        sim = simulate(dep, cycle, progress=False, watch=_watch(None if sticks is None else sticks[1], det, verdict))
+        root, final = sim.root, sim.final
         events = dict(final.events)
         done = final.phase == Phase.DONE
         outcome = verdict.get("outcome") or ("locked" if done else "timed-out")
@@ -179,11 +168,11 @@ def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: 
             if sticks is not None and outcome != "locked":
                 k = sticks[1]
         row.update(unit=hs[k].unit, hinge=hs[k].node)
-        row.update(_peaks(dep, root, final))
+        row.update(_peaks(sim))
         if "motor_torque_Nm" in verdict:
             row["message"] = f"motor at {verdict['motor_torque_Nm']:.4g} N m of {dep.config.winch.torque_limit:.4g}"
         if series:
-            hist = _series(dep, root)
+            hist = _series(sim)
     except Exception as e:  # noqa: BLE001 - a sample that raises is an outcome, not a crash of the study
         row.update(outcome="error", message=f"{type(e).__name__}: {e}"[:300])
     row.update(sample.inputs)

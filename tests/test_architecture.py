@@ -25,8 +25,12 @@ ALLOWED = {
     # the two optimisation pipelines: each may use the shared optimize/ modules (solver layer), never the other pipeline
     "optimize.trajectory": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
     "optimize.design": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
-    "outputs": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design"},
-    "cli": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design", "outputs"},
+    # frequency under uncertainty: the design's structural model as a function of uncertain inputs, and its propagation
+    "uncertainty": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.design"},
+    "outputs": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design",
+                       "uncertainty"},
+    "cli": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design", "outputs",
+                   "uncertainty"},
 }
 VIEWER_ONLY = ("matplotlib", "mpl_toolkits", "pydrake.geometry.Meshcat")
 

@@ -436,6 +436,11 @@ def load_design(data_dir: Path | None = None) -> dict:
     return _json(_folder(data_dir) / "design.json")
 
 
+def load_uncertainty(data_dir: Path | None = None) -> dict:
+    """Uncertain structural inputs and their distributions (tsdtm_drake/data/uncertainty.json): a fresh copy per call."""
+    return _json(_folder(data_dir) / "uncertainty.json")
+
+
 def load_trajopt(data_dir: Path | None = None) -> dict:
     """Minimum-time deployment limits and solver defaults (tsdtm_drake/data/trajopt.json): a fresh copy per call."""
     return _json(_folder(data_dir) / "trajopt.json")

@@ -4,6 +4,7 @@ propagation methods against each other and the CLI's input errors."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -98,3 +99,115 @@ def test_derivative_matrices_give_the_gradient(small):
         # times the sqrt(n) ~ 1e2 growth of a sum over ~1e4 springs, x10; measured 4.8 eps
         scale = (np.abs(dk_springs[:, j]) @ gabs**2) + np.abs(s.lam) * np.einsum("ij,ij->j", np.abs(s.phi), abs(dm) @ np.abs(s.phi))
         assert np.all(np.abs(got - s.grad[:, j]) <= 1e3 * np.finfo(float).eps * scale), us.inputs.names[j]
+
+
+# ---- propagation --------------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def small2():
+    """The 3-unit ring at k = 2 (810 DoF, ~13 ms per evaluation) with a recipe, for the propagation tests."""
+    from tsdtm_drake.optimize.design.model import RingDesign
+    from tsdtm_drake.uncertainty.structural import recipe_for
+
+    d = RingDesign(3, 2, spec=RingSpec(aperture=6.0, units=3))
+    return d, recipe_for(d, d.baseline(), load_inputs()).build()
+
+
+def test_zero_scatter_gives_zero_std_and_modal_f1(small2, capsys):
+    """--scatter 0: every sample at the nominal inputs, so std 0 and the mean is `tsdtm modal`'s f1 at the same model
+    settings (k, boundary, structure.json joints, the default section): the plant's AutoDiff K against the affine K,
+    equal to round-off of the eigenvalues (~1e-12 relative with 1e9 joint springs); 1e-9 leaves margin."""
+    from dataclasses import replace
+
+    from tsdtm_drake.cli import main
+    from tsdtm_drake.uncertainty import first_order, mc
+
+    d, us = small2
+    us0 = replace(us, inputs=us.inputs.without_scatter(), _reference=None)
+    res, _ = mc.run(us0, 6, 1, 1.0)
+    assert res["f1_std_hz"] == 0.0
+    fo = first_order.run(us0, 1.0)
+    assert fo["f1_std_hz"] == 0.0
+    assert main(["modal", "--aperture", "6", "--units", "3", "--segments", "2", "--modes", "3", "--json"]) == 0
+    f1_modal = json.loads(capsys.readouterr().out)["frequencies_hz"][0]
+    assert res["f1_mean_hz"] == pytest.approx(f1_modal, rel=1e-9)
+    assert fo["f1_mean_hz"] == pytest.approx(f1_modal, rel=1e-9)
+
+
+def test_first_order_matches_monte_carlo_for_small_scatter(small2):
+    """Spreads x 0.1: the linearisation's error is second order, (sigma_f / f)^2 ~ 5e-6 relative, far below the Monte
+    Carlo's sampling error, so the first-order mean and std must be within 3 standard errors of the Monte Carlo's (400
+    samples: se of the mean sigma / 20, of the std sigma / sqrt(2 (n - 1)))."""
+    from dataclasses import replace
+
+    from tsdtm_drake.uncertainty import first_order, mc
+
+    _, us = small2
+    small = replace(us, inputs=us.inputs.scaled(0.1), _reference=None)
+    m, _ = mc.run(small, 400, 11, 1.0)
+    fo = first_order.run(small, 1.0)
+    assert abs(fo["f1_mean_hz"] - m["f1_mean_hz"]) <= 3 * m["f1_mean_se_hz"]
+    assert abs(fo["f1_std_hz"] - m["f1_std_hz"]) <= 3 * m["f1_std_se_hz"]
+
+
+@pytest.fixture(scope="module")
+def chaos(small2):
+    from tsdtm_drake.uncertainty import pce
+
+    _, us = small2
+    f_min = 0.97 * float(us.reference().f_hz[0])  # a requirement a few per cent of the rings miss
+    return pce.run(us, 3, f_min), f_min
+
+
+@pytest.mark.slow  # 2,000 evaluations: ~30 s of CPU
+def test_chaos_matches_monte_carlo_on_a_three_unit_ring(small2, chaos):
+    """Issue 22's acceptance: mean within 0.5 %, std within 5 %, P(f1 < f_min) inside the 2,000-sample Monte Carlo's 95 %
+    Clopper-Pearson interval, with at most 200 model evaluations. (The Monte Carlo's own errors: 0.05 % on the mean and
+    1.6 % on the std, one standard error, so the bounds test the expansion, not the sampling.)"""
+    from tsdtm_drake.uncertainty import mc
+
+    ch, f_min = chaos
+    m = mc.run(small2[1], 2000, 5, f_min)[0]
+    s = ch.summary
+    assert s["model_evaluations"] <= 200
+    assert s["f1_mean_hz"] == pytest.approx(m["f1_mean_hz"], rel=0.005)
+    assert s["f1_std_hz"] == pytest.approx(m["f1_std_hz"], rel=0.05)
+    lo, hi = m["p_below_f_min_ci95"]
+    assert lo <= s["p_below_f_min"] <= hi
+
+
+def test_sobol_indices_are_fractions(chaos):
+    """First and total indices in [0, 1], first <= total, and the first-order ones sum to <= 1: exact properties of a
+    chaos expansion's indices (sums of squared coefficients over the variance), up to the estimator's tolerance the
+    result states (round-off, 1e-12, for the analytic indices; ~4 standard errors for pick-freeze)."""
+    s = chaos[0].summary
+    tol = s["sobol_tolerance"]
+    first, total = np.array(list(s["sobol_first"].values())), np.array(list(s["sobol_total"].values()))
+    assert np.all(first >= -tol) and np.all(total <= 1 + tol) and np.all(first <= total + tol)
+    assert first.sum() <= 1 + tol
+    assert max(s["sobol_total"], key=s["sobol_total"].get) == "tube_modulus"  # the stiffness of every tube: f ~ sqrt(E)
+
+
+def test_minimum_of_two_modes_matches_sampling():
+    """Clark's moments of min(A, B) for jointly normal A, B (the first-order f1 at a crossing) against 1e6 samples."""
+    from tsdtm_drake.uncertainty.first_order import _min_of_two
+
+    rng = np.random.default_rng(0)
+    for mu_b, rho in ((1.0, 0.3), (1.02, 0.9), (0.97, -0.5)):
+        sa, sb = 0.03, 0.02
+        a = rng.standard_normal(10**6)
+        b = rho * a + np.sqrt(1 - rho**2) * rng.standard_normal(10**6)
+        x = np.minimum(1.0 + sa * a, mu_b + sb * b)
+        m, s, _ = _min_of_two(1.0, mu_b, sa, sb, rho)
+        assert m == pytest.approx(x.mean(), abs=4 * x.std() / 1e3)
+        assert s == pytest.approx(x.std(), rel=4 / math.sqrt(2e6) * 3)
+
+
+def test_monte_carlo_is_the_same_serial_and_on_dask(small2):
+    """Each sample depends on its input vector only: the same seed gives the same f1, serially and on two Dask workers."""
+    from tsdtm_drake.uncertainty import mc
+
+    _, us = small2
+    a, ea = mc.run(us, 8, 3, 1.0)
+    b, eb = mc.run(us, 8, 3, 1.0, workers=2)
+    assert eb.workers == 2
+    assert np.array_equal(ea.f_hz, eb.f_hz)

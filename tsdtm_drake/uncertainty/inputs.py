@@ -123,6 +123,17 @@ class InputSet:
             p[:, j] = self.inputs[j].from_normal(z[:, c])
         return p
 
+    def scaled(self, s: float) -> InputSet:
+        """Every spread times s (normal std, lognormal log_std, uniform half-width; centres kept): s = 0 is `without_scatter`."""
+        out = []
+        for i in self.inputs:
+            if i.distribution == "uniform":
+                c, h = i.nominal, 0.5 * (i.b - i.a) * s
+                out.append(UncertainInput(i.name, i.kind, "uniform", c - h, c + h, i.about))
+            else:
+                out.append(UncertainInput(i.name, i.kind, i.distribution, i.a, i.b * s, i.about))
+        return InputSet(tuple(out), f"{self.source} (spreads x {s:g})")
+
     def without_scatter(self) -> InputSet:
         """Every input fixed at its nominal value (--scatter 0)."""
         fixed = []

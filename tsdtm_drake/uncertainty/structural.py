@@ -21,8 +21,9 @@ on every unit alike, so it keeps the symmetry and the pair a pair) gets the trac
 
 The deployed-angle error d enters to first order: K is not affine in the angle (the frames rotate), so
 lambda_i(p, d) = lambda_i(p, 0) + d s_i with s_i = phi_i^T (dK_theta - lambda_i dM_theta) phi_i at the nominal inputs,
-computed once with the design code's pencil form (`sizing.geometry_sensitivity`, central differences of G, k and M on
-the models rebuilt at angle +- h, no eigensolve there). Its gradient is s_i, exact for that model; `derivative_matrices`
+computed once in the design code's pencil form (as `sizing.geometry_sensitivity`: dK_theta from central differences of G
+and k, not of K, on the models rebuilt at angle +- h; no eigensolve there), s of the nominal mode each sample's mode is
+matched to (MAC, `sample`). Its gradient is s_i, exact for that model; `derivative_matrices`
 gives dK_theta, dM_theta at p in the same form (M' at the nominal fitting masses), `assemble` leaves the angle out (K, M at
 the design's geometry).
 """
@@ -42,11 +43,9 @@ from tsdtm_drake.optimize.design.model import GEOMETRY_STEP, RingDesign
 from tsdtm_drake.optimize.design.sizing import (
     CLUSTER_RTOL,
     AffineStructure,
-    Eigen,
     GroupSizing,
     affine_structure,
     clusters_of,
-    geometry_sensitivity,
     tube_section,
 )
 from tsdtm_drake.structure.elements import build_structure
@@ -60,6 +59,7 @@ JOINT_INPUTS = {  # input -> (coupling kind, spring directions) of the joint spr
     "collar_lock_stiffness": ("slide", (0, 1, 2, 3, 4, 5)),
 }
 ANGLE = "deployed_angle_error"
+MIX_SEED = 2022  # the fixed generic combination of the inputs that turns a cluster's basis (`_solve`)
 
 
 @dataclass
@@ -72,6 +72,7 @@ class ModalSample:
     clusters: list[list[int]] = field(default_factory=list)
     cluster_spread: float = 0.0  # largest anisotropy of a cluster's sensitivity matrices relative to their trace (0: simple)
     phi: np.ndarray | None = None
+    branch: np.ndarray | None = None  # index of the reference mode each mode matches (`UncertainStructure.sample`)
 
     @property
     def f_hz(self) -> np.ndarray:
@@ -100,7 +101,8 @@ class UncertainStructure:
     angle_models: tuple[AffineStructure, AffineStructure, float] | None = None  # models at angle +- h, h (rad)
     n_modes: int = 3
     build_s: float = 0.0
-    _angle_s: np.ndarray | None = None
+    track: bool = True  # match each sample's modes to the nominal ones (MAC), `sample`
+    _reference: ModalSample | None = None
 
     def __post_init__(self) -> None:
         names = self.inputs.names
@@ -263,67 +265,140 @@ class UncertainStructure:
         return dkk, dm.tocsr()
 
     # ---- modes ----
-    def angle_sensitivity(self) -> np.ndarray:
-        """s_i = d lambda_i / d(angle) at the nominal inputs (zeros without the angle input), cached."""
-        if self._angle_s is None:
-            if ANGLE not in self.index:
-                self._angle_s = np.zeros(self.n_modes)
-            else:
-                s = self.sample(self.inputs.nominal, with_angle=False, keep_shapes=True)
-                ck, cm, _, _ = self.constants(self.inputs.nominal)
-                plus, minus, h = self.angle_models
-                e = Eigen(s.lam, s.phi, s.grad, [c for c in s.clusters if len(c) > 1], s.cluster_spread)
-                self._angle_s = geometry_sensitivity(e, self.model, plus, minus, h, ck, cm)
-        return self._angle_s
+    def _solve(self, p: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, list[list[int]], sp.csr_matrix]:
+        """(lam, phi, d lam / dp without the angle, cluster residual, clusters, M) of the lowest n + 1 modes at p.
 
-    def sample(self, p: np.ndarray, n_modes: int | None = None, with_angle: bool = True, keep_shapes: bool = False) -> ModalSample:
-        """The lowest `n_modes` elastic modes at p and d lambda / dp (exact: module docstring)."""
-        p = np.asarray(p, float)
-        n = self.n_modes if n_modes is None else n_modes
+        Within a cluster (eigenvalues within CLUSTER_RTOL) the basis is turned to the eigenvectors of one generic
+        combination of the inputs' r x r sensitivity matrices S_x = Phi^T (dK_x - lam dM_x) Phi. Every input acts on every
+        unit alike, so it keeps the ring's symmetries and the S_x commute: a cyclic pair has S_x = multiple of I (the basis is
+        free, both get the trace / r), two modes of different symmetry that coincide (the optimiser's f1 = f2) get their own
+        branch gradients diag(Q^T S_x Q). The residual is the largest off-diagonal left, relative to the largest S_x entry.
+        """
         kk, m = self.assemble(p)
         extra = N_RIGID if self.model.boundary == "free" else 0
         n_ask = min(n + 1, self.model.n_dof - 1 - extra)  # one more, so a pair at the end is seen whole
         lam, phi, _ = solve_eigen(kk, m, n_ask, self.model.boundary)
-        _, cm, _, dcm = self.constants(p)
+        _, _, _, dcm = self.constants(p)
         _, dk = self.springs(p)
-        gphi = self.model.G @ phi
-        q = np.array([np.einsum("ij,ij->j", phi, mj @ phi) for mj in self.model.Mj])  # constants x modes: phi^T M_j phi
-        dm_modal = q.T @ dcm  # modes x inputs
         parts = self.mass_parts(p)
-        for j, part in parts:
-            dm_modal[:, j] += np.einsum("ij,ij->j", phi, part @ phi)
-        grad = (gphi**2).T @ dk - lam[:, None] * dm_modal
         clusters = clusters_of(lam, CLUSTER_RTOL)
-        spread = 0.0
+        resid = 0.0
         for cl in clusters:
             if len(cl) < 2:
                 continue
-            gp, pp = gphi[:, cl], phi[:, cl]
+            gp, pp = self.model.G @ phi[:, cl], phi[:, cl]
             lam_c = float(np.mean(lam[cl]))
             sk = np.einsum("si,sj,sx->xij", gp, gp, dk)
             sm = np.einsum("cij,cx->xij", np.array([pp.T @ (mj @ pp) for mj in self.model.Mj]), dcm)
             for j, part in parts:
                 sm[j] += pp.T @ (part @ pp)
             s_x = sk - lam_c * sm
-            tr = np.trace(s_x, axis1=1, axis2=2) / len(cl)
-            aniso = s_x - tr[:, None, None] * np.eye(len(cl))[None]
-            scale = float(np.max(np.abs(tr))) or 1.0
-            spread = max(spread, float(np.max(np.abs(aniso)) / scale))
-            grad[cl] = tr[None, :]
-        lam, grad, phi = lam[:n], grad[:n], phi[:, :n]
-        if with_angle and ANGLE in self.index:
-            s = self.angle_sensitivity()[:n]
-            lam = lam + float(p[self.index[ANGLE]]) * s
-            grad[:, self.index[ANGLE]] = s
-            order = np.argsort(lam, kind="stable")
-            lam, grad, phi = lam[order], grad[order], phi[:, order]
-        kept = [[i for i in cl if i < n] for cl in clusters]
-        return ModalSample(p, lam, grad, [c for c in kept if c], spread, phi if keep_shapes else None)
+            scale = float(np.max(np.abs(s_x))) or 1.0
+            w = np.random.default_rng(MIX_SEED).uniform(0.5, 1.5, len(p)) * np.array([max(i.slope_at_nominal, 1e-3) for i in self.inputs.inputs])
+            _, q = np.linalg.eigh(np.einsum("x,xij->ij", w, s_x))
+            phi[:, cl] = pp @ q
+            rot = np.einsum("ia,xij,jb->xab", q, s_x, q)
+            off = rot - np.einsum("xaa->xa", rot)[:, :, None] * np.eye(len(cl))[None]
+            resid = max(resid, float(np.max(np.abs(off))) / scale)
+        gphi = self.model.G @ phi
+        q_m = np.array([np.einsum("ij,ij->j", phi, mj @ phi) for mj in self.model.Mj])  # constants x modes: phi^T M_j phi
+        dm_modal = q_m.T @ dcm  # modes x inputs
+        for j, part in parts:
+            dm_modal[:, j] += np.einsum("ij,ij->j", phi, part @ phi)
+        grad = (gphi**2).T @ dk - lam[:, None] * dm_modal
+        return lam, phi, grad, resid, clusters, m
 
-    def frequencies(self, p: np.ndarray, n_modes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def reference(self) -> ModalSample:
+        """The nominal modes (cluster bases turned as in `_solve`) that `sample` tracks its modes against; `grad`'s angle
+        column is s_i = phi_i^T (dK_theta - lambda_i dM_theta) phi_i = d lambda_i / d(angle) per mode. Cached."""
+        if self._reference is None:
+            p0 = self.inputs.nominal
+            lam, phi, grad, resid, clusters, _ = self._solve(p0, self.n_modes)
+            if ANGLE in self.index:
+                # the angle keeps the symmetries too, so its matrix is diagonal in the turned cluster bases of _solve
+                dk_t, dm_t = self._angle_matrices(p0)
+                j = self.index[ANGLE]
+                s = np.einsum("ij,ij->j", phi, dk_t @ phi) - lam * np.einsum("ij,ij->j", phi, dm_t @ phi)
+                grad[:, j] = s
+            self._reference = ModalSample(p0, lam[:self.n_modes], grad[:self.n_modes], [c for c in clusters if len(c) > 1 and c[0] < self.n_modes],
+                                          resid, phi[:, :self.n_modes])
+        return self._reference
+
+    def angle_sensitivity(self) -> np.ndarray:
+        """s_i = d lambda_i / d(angle) at the nominal inputs per reference mode (zeros without the angle input)."""
+        if ANGLE not in self.index:
+            return np.zeros(self.n_modes)
+        return self.reference().grad[:, self.index[ANGLE]]
+
+    def sample(self, p: np.ndarray, keep_shapes: bool = False) -> ModalSample:
+        """The lowest `n_modes` elastic modes at p, ascending, and d lambda / dp (exact: module docstring).
+
+        Each mode is matched to a reference mode (`reference`) by the largest MAC (phi_ref^T M phi)^2 (one-to-one); `branch`
+        gives the match, `tracked` the eigenvalues in the reference's order (smooth branches for an expansion per mode,
+        f1 = their minimum). The deployed-angle error adds d s_branch to each eigenvalue."""
+        from scipy.optimize import linear_sum_assignment
+
+        p = np.asarray(p, float)
+        n = self.n_modes
+        lam, phi, grad, resid, clusters, m = self._solve(p, n)
+        ref = self.reference() if (ANGLE in self.index or self.track) else None
+        branch = np.arange(len(lam))
+        if ref is not None:
+            mac = (ref.phi.T @ (m @ phi)) ** 2  # reference x modes
+            rows, cols = linear_sum_assignment(-mac)
+            branch = np.full(len(lam), -1)
+            branch[cols] = rows
+            keep = branch >= 0
+            lam, phi, grad, branch = lam[keep], phi[:, keep], grad[keep], branch[keep]
+            if ANGLE in self.index:
+                s = ref.grad[branch, self.index[ANGLE]]
+                lam = lam + float(p[self.index[ANGLE]]) * s
+                grad[:, self.index[ANGLE]] = s
+        order = np.argsort(lam, kind="stable")[:n]
+        lam, phi, grad, branch = lam[order], phi[:, order], grad[order], branch[order]
+        kept = [[int(np.flatnonzero(order == i)[0]) for i in cl if i in order] for cl in clusters]
+        out = ModalSample(p, lam, grad, [c for c in kept if len(c) > 1], resid, phi if keep_shapes else None)
+        out.branch = branch
+        return out
+
+    def tracked(self, p: np.ndarray) -> np.ndarray:
+        """Eigenvalues of the reference modes at p (reference order: smooth in p through a crossing)."""
+        s = self.sample(p)
+        out = np.full(self.n_modes, np.nan)
+        out[s.branch] = s.lam
+        return out
+
+    def frequencies(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(f_i in Hz, d f_i / d p_j): the lowest elastic modes at p and their exact gradients (f1 = f[0], the minimum)."""
-        s = self.sample(p, n_modes)
+        s = self.sample(p)
         return s.f_hz, s.dfdp
 
     def f1(self, p: np.ndarray) -> float:
         return float(self.sample(p).f_hz[0])
+
+
+# ---- a model that a worker process can rebuild ----------------------------------------------
+@dataclass(frozen=True)
+class ModelRecipe:
+    """What `UncertainStructure.from_design` needs, as plain values (a Dask worker builds its own model from it once)."""
+
+    spec: object  # RingSpec of the design (units, material, baseline geometry)
+    v: tuple[float, ...]  # design vector (optimize/design/model.py VARIABLES)
+    segments: int
+    boundary: str
+    inputs: InputSet
+    n_modes: int
+    config: object = None  # DesignConfig (None: design.json's)
+
+    def design(self) -> RingDesign:
+        return RingDesign(self.spec.units, self.segments, boundary=self.boundary, config=self.config, spec=self.spec)
+
+    def build(self) -> UncertainStructure:
+        us = UncertainStructure.from_design(self.design(), np.array(self.v), self.inputs, self.segments, self.n_modes)
+        us.recipe = self
+        return us
+
+
+def recipe_for(design: RingDesign, v: np.ndarray, inputs: InputSet, segments: int | None = None, n_modes: int | None = None) -> ModelRecipe:
+    return ModelRecipe(design.spec, tuple(float(x) for x in v), design.segments if segments is None else int(segments), design.boundary,
+                       inputs, design.n_modes if n_modes is None else int(n_modes), design.config)

@@ -211,3 +211,47 @@ def test_monte_carlo_is_the_same_serial_and_on_dask(small2):
     b, eb = mc.run(us, 8, 3, 1.0, workers=2)
     assert eb.workers == 2
     assert np.array_equal(ea.f_hz, eb.f_hz)
+
+
+# ---- the command line ---------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("entry, param", [
+    ({"tube_modulus": {"distribution": "normal", "mean": 1.0, "std": -0.1}}, "tube_modulus.std"),
+    ({"tube_modulus": {"distribution": "gamma", "mean": 1.0, "std": 0.1}}, "tube_modulus.distribution"),
+    ({"tube_modulls": {"distribution": "normal", "mean": 1.0, "std": 0.1}}, "tube_modulls"),
+])
+def test_cli_bad_inputs_file_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, entry, param):
+    from tsdtm_drake.cli import main
+
+    f = tmp_path / "u.json"
+    f.write_text(json.dumps({"inputs": entry}))
+    out = tmp_path / "out"
+    rc = main(["uncertainty", "--units", "3", "--aperture", "6", "--inputs", str(f), "-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and err[0].startswith(f"tsdtm: error: u.json:{param}:")
+    assert not out.exists()
+
+
+def test_cli_reads_an_optimize_design_result_and_writes_its_files(tmp_path, capsys):
+    """--design DIR: the design of an optimize-design result folder (design.json's `design` entry, as outputs write it)."""
+    from tsdtm_drake.cli import main
+    from tsdtm_drake.optimize.design.model import RingDesign
+    from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS
+
+    d = RingDesign(3, 2, spec=RingSpec(aperture=6.0, units=3))
+    v = d.baseline()
+    v[2::2] *= 1.2  # not the baseline: the record's sections must be the ones used
+    rec = {"design": {"aperture_m": 6.0, "deployed_angle_deg": math.degrees(v[1]), "units": 3, "material": d.mat.name,
+                      **{f"{g}_{q}": float(v[2 + 2 * i + j]) for i, g in enumerate(SIZED_GROUPS) for j, q in enumerate(("od_m", "wall_m"))}},
+           "design_problem": {"boundary": "cantilever"}, "mass_kg": 1.0}
+    (tmp_path / "opt").mkdir()
+    (tmp_path / "opt" / "design.json").write_text(json.dumps(rec))
+    out = tmp_path / "unc"
+    assert main(["uncertainty", "--design", str(tmp_path / "opt"), "--segments", "2", "--method", "first-order", "--json", "-o", str(out)]) == 0
+    r = json.loads(capsys.readouterr().out)
+    f_design = d.responses(v, with_grad=False).freq  # the design model at the record's v, same k
+    assert r["nominal_f_hz"] == pytest.approx(f_design.tolist(), rel=1e-9)
+    for key in ("f1_mean_hz", "f1_std_hz", "f1_p1_hz", "f1_p5_hz", "p_below_f_min", "sobol_first", "sobol_total", "method",
+                "model_evaluations", "wall_time_s", "cpu_time_s"):
+        assert key in r
+    assert {p.name for p in out.iterdir()} == {"uncertainty.json", "f1_samples.csv", "f1_histogram.png", "sobol.png"}

@@ -13,6 +13,7 @@ from tsdtm_drake.cli.model import cmd_animate, cmd_geometry, cmd_mobility, cmd_s
 from tsdtm_drake.cli.optimize_deployment import cmd_optimize_deployment
 from tsdtm_drake.cli.optimize_design import _add_optimize_design
 from tsdtm_drake.cli.report import cmd_report
+from tsdtm_drake.cli.uncertainty import _add_uncertainty
 
 EPILOG = """\
 exit status:
@@ -152,4 +153,5 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_report)
     _add_materials_parsers(sub)
     _add_optimize_design(sub)
+    _add_uncertainty(sub)
     return p

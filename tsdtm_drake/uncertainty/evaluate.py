@@ -34,7 +34,7 @@ class Evaluations:
 
     f_hz: np.ndarray  # samples x modes
     tracked_hz: np.ndarray  # samples x modes, reference order
-    cpu_s: float  # CPU time of the evaluations (all processes)
+    worker_cpu_s: float  # CPU time of the evaluations in the Dask workers (0 when evaluated in this process)
     wall_s: float
     workers: int
     scheduler: str
@@ -61,7 +61,7 @@ def evaluate(model: UncertainStructure, p: np.ndarray, workers: int | None = Non
     """f of every row of p: serially in this process (workers None or 0, no scheduler), else on Dask (a progress stage)."""
     p = np.atleast_2d(np.asarray(p, float))
     n = len(p)
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0 = time.perf_counter()
     f, tr = np.zeros((n, model.n_modes)), np.full((n, model.n_modes), np.nan)
     if not workers and scheduler is None:
         from threadpoolctl import threadpool_limits
@@ -74,7 +74,7 @@ def evaluate(model: UncertainStructure, p: np.ndarray, workers: int | None = Non
                 f[i0:i0 + chunk], tr[i0:i0 + chunk] = a, b
                 cpu += c
                 st.advance(len(a))
-        return Evaluations(f, tr, time.process_time() - c0, time.perf_counter() - t0, 1, "serial")
+        return Evaluations(f, tr, 0.0, time.perf_counter() - t0, 1, "serial")
     recipe = getattr(model, "recipe", None)
     if recipe is None:
         raise InputError("workers", "this model has no recipe a worker can rebuild it from (build it with ModelRecipe.build)")
@@ -107,4 +107,4 @@ def evaluate(model: UncertainStructure, p: np.ndarray, workers: int | None = Non
         if cluster is not None:
             cluster.close()
     # the workers' CPU covers their evaluations; a worker's one model build is not counted (it is in the wall time)
-    return Evaluations(f, tr, cpu + time.process_time() - c0, time.perf_counter() - t0, n_workers, scheduler or "LocalCluster")
+    return Evaluations(f, tr, cpu, time.perf_counter() - t0, n_workers, scheduler or "LocalCluster")

@@ -47,10 +47,11 @@ def summary(f1: np.ndarray, f_min: float) -> dict:
 def run(model: UncertainStructure, n: int, seed: int, f_min: float, workers: int | None = None,
         scheduler: str | None = None) -> tuple[dict, Evaluations]:
     """The Monte Carlo of f1 with n samples (result dict, the evaluations)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     p = model.inputs.from_normal(standard_normals(model.inputs, n, seed))
     ev = evaluate(model, p, workers, scheduler, label="Monte Carlo samples")
     out = {"method": "mc", "seed": seed, **summary(ev.f1_hz, f_min), "model_evaluations": n, "wall_time_s": time.perf_counter() - t0,
-           "cpu_time_s": ev.cpu_s, "workers": ev.workers, "scheduler": ev.scheduler,
+           "cpu_time_s": time.process_time() - c0 + ev.worker_cpu_s, "worker_cpu_s": ev.worker_cpu_s,
+           "workers": ev.workers, "scheduler": ev.scheduler,
            "sobol_first": None, "sobol_total": None, "sobol_about": "not estimated by the Monte Carlo (see --method pce)"}
     return out, ev

@@ -91,7 +91,7 @@ def run(model: UncertainStructure, seed: int, f_min: float, samples: int | None 
     """The expansion of f1 (module docstring); `samples` fixes the experimental design's size instead of the rounds."""
     import openturns as ot
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     from tsdtm_drake.uncertainty.first_order import branch_statistics
 
     inputs = model.inputs
@@ -113,7 +113,7 @@ def run(model: UncertainStructure, seed: int, f_min: float, samples: int | None 
         new = z_all[len(f_all):n]
         ev = evaluate(model, inputs.from_normal(new), workers, scheduler, label=f"chaos design ({n} points)")
         f_all, tr_all = np.vstack([f_all, ev.f_hz]), np.vstack([tr_all, ev.tracked_hz])
-        cpu += ev.cpu_s
+        cpu += ev.worker_cpu_s
         y = tr_all[:, cand]
         tracked = bool(np.all(np.isfinite(y)))
         if not tracked:  # a candidate mode left the lowest ones somewhere: expand the sorted f1 alone
@@ -160,7 +160,8 @@ def run(model: UncertainStructure, seed: int, f_min: float, samples: int | None 
     out = {"method": "pce", "seed": seed, **{k: v for k, v in s.items() if k not in mc_only},
            "sobol_first": dict(zip(inputs.names, first.tolist(), strict=True)), "sobol_total": dict(zip(inputs.names, total.tolist(), strict=True)),
            "sobol_method": sobol_method, "sobol_tolerance": tol, "model_evaluations": len(f_all), "wall_time_s": time.perf_counter() - t0,
-           "cpu_time_s": cpu, "expanded_modes": [int(c) + 1 for c in cand] if tracked else [1], "tracked_modes": tracked,
+           "cpu_time_s": time.process_time() - c0 + cpu, "worker_cpu_s": cpu,
+           "expanded_modes": [int(c) + 1 for c in cand] if tracked else [1], "tracked_modes": tracked,
            "f1_mode_share": {str(int(cand[i]) + 1 if tracked else 1): float(counts[i] / len(which)) for i in range(len(counts))},
            "degree": DEGREE, "q2_loo": rounds[-1]["q2"], "terms": rounds[-1]["terms"], "rounds": rounds,
            "metamodel_samples": METAMODEL_SAMPLES, "reference_f_hz": ref.f_hz.tolist()}

@@ -8,6 +8,8 @@ from __future__ import annotations
 import hashlib
 import pickle
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,55 +58,69 @@ def _chunk(recipe: ModelRecipe, p: np.ndarray, model: UncertainStructure | None 
     return f, tr, time.process_time() - t0
 
 
-def evaluate(model: UncertainStructure, p: np.ndarray, workers: int | None = None, scheduler: str | None = None, chunk: int = 4,
-             label: str = "structural samples") -> Evaluations:
-    """f of every row of p: serially in this process (workers None or 0, no scheduler), else on Dask (a progress stage)."""
-    p = np.atleast_2d(np.asarray(p, float))
-    n = len(p)
-    t0 = time.perf_counter()
-    f, tr = np.zeros((n, model.n_modes)), np.full((n, model.n_modes), np.nan)
+@contextmanager
+def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterator[object | None]:
+    """A Dask client for `evaluate` (a LocalCluster of `workers` single-threaded processes, or `scheduler`'s), closed on
+    exit; None (evaluate in this process) when neither is given."""
     if not workers and scheduler is None:
-        from threadpoolctl import threadpool_limits
+        yield None
+        return
+    from dask.distributed import Client, LocalCluster
 
-        cpu = 0.0
-        # one BLAS thread, as a Dask worker has: the small dense steps of ARPACK only contend on shared cores (4x slower here)
-        with threadpool_limits(1), progress.current().stage(label, total=n, unit="samples") as st:
-            for i0 in range(0, n, chunk):
-                a, b, c = _chunk(None, p[i0:i0 + chunk], model)
-                f[i0:i0 + chunk], tr[i0:i0 + chunk] = a, b
-                cpu += c
-                st.advance(len(a))
-        return Evaluations(f, tr, 0.0, time.perf_counter() - t0, 1, "serial")
-    recipe = getattr(model, "recipe", None)
-    if recipe is None:
-        raise InputError("workers", "this model has no recipe a worker can rebuild it from (build it with ModelRecipe.build)")
-    from dask.distributed import Client, LocalCluster, as_completed
-
-    cluster = None
+    local = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
-        client = Client(cluster)
+        local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+        client = Client(local)
     else:
         try:
             client = Client(scheduler, timeout=10)
         except (OSError, TimeoutError) as e:
             raise InputError("scheduler", f"cannot reach the Dask scheduler at '{scheduler}': {e}") from None
-    cpu = 0.0  # the workers'
     try:
-        starts = list(range(0, n, chunk))
-        futures = [client.submit(_chunk, recipe, p[i0:i0 + chunk], pure=False) for i0 in starts]
-        index = {fut.key: i0 for fut, i0 in zip(futures, starts, strict=True)}
-        with progress.current().stage(label, total=n, unit="samples") as st:
-            for fut in as_completed(futures):
-                a, b, c = fut.result()
-                i0 = index[fut.key]
-                f[i0:i0 + len(a)], tr[i0:i0 + len(a)] = a, b
-                cpu += c
-                st.advance(len(a))
-        n_workers = len(client.scheduler_info().get("workers", {}))
+        yield client
     finally:
         client.close()
-        if cluster is not None:
-            cluster.close()
+        if local is not None:
+            local.close()
+
+
+def evaluate(model: UncertainStructure, p: np.ndarray, workers: int | None = None, scheduler: str | None = None, chunk: int = 4,
+             label: str = "structural samples", client=None) -> Evaluations:
+    """f of every row of p: serially in this process (no client, workers None or 0, no scheduler), else on Dask (`client`, or
+    a cluster opened for this call); a progress stage."""
+    if client is None and (workers or scheduler is not None):
+        with cluster(workers, scheduler) as c:
+            return evaluate(model, p, chunk=chunk, label=label, client=c)
+    p = np.atleast_2d(np.asarray(p, float))
+    n = len(p)
+    t0 = time.perf_counter()
+    f, tr = np.zeros((n, model.n_modes)), np.full((n, model.n_modes), np.nan)
+    if client is None:
+        from threadpoolctl import threadpool_limits
+
+        # one BLAS thread, as a Dask worker has: the small dense steps of ARPACK only contend on shared cores (4x slower here)
+        with threadpool_limits(1), progress.current().stage(label, total=n, unit="samples") as st:
+            for i0 in range(0, n, chunk):
+                a, b, _ = _chunk(None, p[i0:i0 + chunk], model)
+                f[i0:i0 + chunk], tr[i0:i0 + chunk] = a, b
+                st.advance(len(a))
+        return Evaluations(f, tr, 0.0, time.perf_counter() - t0, 1, "serial")
+    recipe = getattr(model, "recipe", None)
+    if recipe is None:
+        raise InputError("workers", "this model has no recipe a worker can rebuild it from (build it with ModelRecipe.build)")
+    from dask.distributed import as_completed
+
+    cpu = 0.0  # the workers'
+    starts = list(range(0, n, chunk))
+    futures = [client.submit(_chunk, recipe, p[i0:i0 + chunk], pure=False) for i0 in starts]
+    index = {fut.key: i0 for fut, i0 in zip(futures, starts, strict=True)}
+    with progress.current().stage(label, total=n, unit="samples") as st:
+        for fut in as_completed(futures):
+            a, b, c = fut.result()
+            i0 = index[fut.key]
+            f[i0:i0 + len(a)], tr[i0:i0 + len(a)] = a, b
+            cpu += c
+            st.advance(len(a))
+    n_workers = len(client.scheduler_info().get("workers", {}))
     # the workers' CPU covers their evaluations; a worker's one model build is not counted (it is in the wall time)
-    return Evaluations(f, tr, cpu, time.perf_counter() - t0, n_workers, scheduler or "LocalCluster")
+    return Evaluations(f, tr, cpu, time.perf_counter() - t0, n_workers, str(client.scheduler.address))

@@ -15,7 +15,7 @@ metamodel: `METAMODEL_SAMPLES` points, seeded), which gives its mean, standard d
 Expanded are the modes that can be the lowest: those whose nominal frequency is within `CANDIDATE_SIGMAS` first-order
 standard deviations of f1's. Sobol indices of f1: analytic from its mode's expansion (OpenTURNS
 FunctionalChaosSobolIndices) when one mode is the minimum in all but `MIN_SWITCH_FRACTION` of the metamodel sample,
-otherwise pick-freeze estimates (Saltelli) on the minimum of the expansions (`SOBOL_BASE` base points: cheap, the
+otherwise pick-freeze estimates (Martinez' correlation estimator) on the minimum of the expansions (`SOBOL_BASE` base points: cheap, the
 expansions are polynomials), with a tolerance of about four standard errors in `sobol_tolerance`.
 """
 
@@ -29,7 +29,7 @@ import numpy as np
 from scipy.special import ndtri
 from scipy.stats import qmc
 
-from tsdtm_drake.uncertainty.evaluate import evaluate
+from tsdtm_drake.uncertainty.evaluate import cluster, evaluate
 from tsdtm_drake.uncertainty.mc import summary
 from tsdtm_drake.uncertainty.structural import UncertainStructure
 
@@ -37,7 +37,7 @@ MAX_EVALUATIONS = 200  # issue 22's budget
 ROUNDS = (50, 100, 200)  # experimental design sizes tried in turn (nested: the first N Sobol' points)
 DEGREE = 3  # total degree of the candidate basis (LARS keeps a sparse subset)
 METAMODEL_SAMPLES = 2**17  # f1's distribution from the expansions: sampling error of P(1 %) ~ 3e-4
-SOBOL_BASE = 2**14
+SOBOL_BASE = 2**16
 CANDIDATE_SIGMAS = 8.0
 MIN_SWITCH_FRACTION = 1e-3
 MEAN_RTOL, STD_RTOL, Q2_MIN = 1e-4, 0.01, 0.999  # round-to-round agreement that stops the rounds
@@ -109,27 +109,29 @@ def run(model: UncertainStructure, seed: int, f_min: float, samples: int | None 
     zm = np.random.default_rng(seed).standard_normal((METAMODEL_SAMPLES, d))
     rounds: list[dict] = []
     prev = None
-    for n in sizes:
-        new = z_all[len(f_all):n]
-        ev = evaluate(model, inputs.from_normal(new), workers, scheduler, label=f"chaos design ({n} points)")
-        f_all, tr_all = np.vstack([f_all, ev.f_hz]), np.vstack([tr_all, ev.tracked_hz])
-        cpu += ev.worker_cpu_s
-        y = tr_all[:, cand]
-        tracked = bool(np.all(np.isfinite(y)))
-        if not tracked:  # a candidate mode left the lowest ones somewhere: expand the sorted f1 alone
-            y = f_all[:, :1]
-        fits = [_fit(z_all[:n], y[:, j]) for j in range(y.shape[1])]
-        ym = _metamodel([f[0] for f in fits], zm)
-        f1m = ym.min(axis=1)
-        s = summary(f1m, f_min)
-        row = {"evaluations": n, "q2": [f[1] for f in fits], "terms": [f[2] for f in fits], "f1_mean_hz": s["f1_mean_hz"],
-               "f1_std_hz": s["f1_std_hz"]}
-        rounds.append(row)
-        done = prev is not None and min(row["q2"]) >= Q2_MIN and abs(s["f1_mean_hz"] - prev["f1_mean_hz"]) <= MEAN_RTOL * abs(prev["f1_mean_hz"]) \
-            and abs(s["f1_std_hz"] - prev["f1_std_hz"]) <= STD_RTOL * max(prev["f1_std_hz"], 1e-300)
-        prev = row
-        if done:
-            break
+    with cluster(workers, scheduler) as client:  # one cluster for every round
+        for n in sizes:
+            new = z_all[len(f_all):n]
+            ev = evaluate(model, inputs.from_normal(new), label=f"chaos design ({n} points)", client=client)
+            f_all, tr_all = np.vstack([f_all, ev.f_hz]), np.vstack([tr_all, ev.tracked_hz])
+            cpu += ev.worker_cpu_s
+            y = tr_all[:, cand]
+            tracked = bool(np.all(np.isfinite(y)))
+            if not tracked:  # a candidate mode left the lowest ones somewhere: expand the sorted f1 alone
+                y = f_all[:, :1]
+            fits = [_fit(z_all[:n], y[:, j]) for j in range(y.shape[1])]
+            ym = _metamodel([f[0] for f in fits], zm)
+            f1m = ym.min(axis=1)
+            s = summary(f1m, f_min)
+            row = {"evaluations": n, "q2": [f[1] for f in fits], "terms": [f[2] for f in fits], "f1_mean_hz": s["f1_mean_hz"],
+                   "f1_std_hz": s["f1_std_hz"]}
+            rounds.append(row)
+            done = (prev is not None and min(row["q2"]) >= Q2_MIN
+                    and abs(s["f1_mean_hz"] - prev["f1_mean_hz"]) <= MEAN_RTOL * abs(prev["f1_mean_hz"])
+                    and abs(s["f1_std_hz"] - prev["f1_std_hz"]) <= STD_RTOL * max(prev["f1_std_hz"], 1e-300))
+            prev = row
+            if done:
+                break
     # Sobol indices of f1
     which = ym.argmin(axis=1)
     counts = np.bincount(which, minlength=ym.shape[1])
@@ -150,11 +152,11 @@ def run(model: UncertainStructure, seed: int, f_min: float, samples: int | None 
         ot.RandomGenerator.SetSeed(int(seed) % (2**31))
         dist = ot.JointDistribution([ot.Normal()] * d)
         xd = ot.SobolIndicesExperiment(dist, SOBOL_BASE).generate()
-        alg = ot.SaltelliSensitivityAlgorithm(xd, fun(xd), SOBOL_BASE)
+        alg = ot.MartinezSensitivityAlgorithm(xd, fun(xd), SOBOL_BASE)
         fo, to = np.asarray(alg.getFirstOrderIndices()), np.asarray(alg.getTotalOrderIndices())
         for c, j in enumerate(ridx):
             first[j], total[j] = fo[c], to[c]
-        sobol_method = f"pick-freeze (Saltelli, {SOBOL_BASE} base points) on the minimum of the mode expansions: modes swap as f1"
+        sobol_method = f"pick-freeze (Martinez, {SOBOL_BASE} base points) on the minimum of the mode expansions: modes swap as f1"
         tol = 4.0 / math.sqrt(SOBOL_BASE)  # ~4 standard errors of an estimator of a [0, 1] quantity with O(1) variance
     mc_only = ("f1_mean_se_hz", "f1_std_se_hz", "samples", "p_below_f_min_ci95")
     out = {"method": "pce", "seed": seed, **{k: v for k, v in s.items() if k not in mc_only},

@@ -27,6 +27,7 @@ from tsdtm_drake.outputs.report.sections.design import section_design
 from tsdtm_drake.outputs.report.sections.materials import section_materials
 from tsdtm_drake.outputs.report.sections.modal import section_modal
 from tsdtm_drake.outputs.report.sections.trajopt import section_trajopt
+from tsdtm_drake.outputs.report.sections.uncertainty import section_uncertainty
 
 
 @cache
@@ -68,6 +69,7 @@ SECTIONS: list[ReportSection] = [
     ReportSection("materials", section_materials, "minutes", ("design",), after=("unit_deployment",)),
     ReportSection("trajopt", section_trajopt, "seconds", ("design",), after=("unit_deployment",)),
     ReportSection("design", section_design, "minutes", ("design",)),
+    ReportSection("uncertainty", section_uncertainty, "minutes", ("design",)),
 ]
 
 

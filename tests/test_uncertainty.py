@@ -255,3 +255,14 @@ def test_cli_reads_an_optimize_design_result_and_writes_its_files(tmp_path, caps
                 "model_evaluations", "wall_time_s", "cpu_time_s"):
         assert key in r
     assert {p.name for p in out.iterdir()} == {"uncertainty.json", "f1_samples.csv", "f1_histogram.png", "sobol.png"}
+
+
+def test_zero_scatter_chaos_is_one_evaluation(small2):
+    from dataclasses import replace
+
+    from tsdtm_drake.uncertainty import pce
+
+    _, us = small2
+    r = pce.run(replace(us, inputs=us.inputs.without_scatter(), _reference=None), 0, 1.0).summary
+    assert r["f1_std_hz"] == 0.0 and r["model_evaluations"] == 1
+    assert r["f1_mean_hz"] == pytest.approx(float(us.reference().f_hz[0]), rel=1e-12)

@@ -97,6 +97,13 @@ def run(model: UncertainStructure, seed: int, f_min: float, samples: int | None 
     inputs = model.inputs
     ridx = inputs.random_index
     d = len(ridx)
+    if d == 0:  # nothing scatters (--scatter 0): f1 is the nominal value, one evaluation
+        f1 = float(model.reference().f_hz[0])
+        s = summary(np.array([f1, f1]), f_min)
+        out = {"method": "pce", "seed": seed, "f1_mean_hz": f1, "f1_std_hz": 0.0, "f1_p1_hz": f1, "f1_p5_hz": f1, "p_below_f_min": s["p_below_f_min"],
+               "f_min_hz": f_min, "sobol_first": None, "sobol_total": None, "sobol_method": "no input scatters", "model_evaluations": 1,
+               "wall_time_s": time.perf_counter() - t0, "cpu_time_s": time.process_time() - c0, "worker_cpu_s": 0.0, "converged": True}
+        return ChaosResult(out, np.array([f1]), np.array([f1]))
     ref = model.reference()
     mu, sd = branch_statistics(model)
     f1_0 = float(np.min(mu))

@@ -368,10 +368,14 @@ class UncertainStructure:
         out[s.branch] = s.lam
         return out
 
-    def frequencies(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(f_i in Hz, d f_i / d p_j): the lowest elastic modes at p and their exact gradients (f1 = f[0], the minimum)."""
+    def frequencies(self, p: np.ndarray, n_modes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(f_i in Hz, d f_i / d p_j): the lowest `n_modes` (<= the model's n_modes; None: all) elastic modes at p and their exact
+        gradients (f1 = f[0], the minimum)."""
+        n = self.n_modes if n_modes is None else int(n_modes)
+        if not 1 <= n <= self.n_modes:
+            raise InputError("n_modes", f"must be 1 .. {self.n_modes} (the modes this model tracks), got {n}")
         s = self.sample(p)
-        return s.f_hz, s.dfdp
+        return s.f_hz[:n], s.dfdp[:n]
 
     def f1(self, p: np.ndarray) -> float:
         return float(self.sample(p).f_hz[0])

@@ -266,3 +266,26 @@ def test_zero_scatter_chaos_is_one_evaluation(small2):
     r = pce.run(replace(us, inputs=us.inputs.without_scatter(), _reference=None), 0, 1.0).summary
     assert r["f1_std_hz"] == 0.0 and r["model_evaluations"] == 1
     assert r["f1_mean_hz"] == pytest.approx(float(us.reference().f_hz[0]), rel=1e-12)
+
+
+def test_cyclic_pairs_of_the_free_ring_keep_their_gradient():
+    """Free-free, the 3-unit ring's modes come in wave-number pairs (clusters_of); every input acts on every unit alike, so
+    a pair stays a pair and both modes get the trace / r of the pair's sensitivity matrices, which is then each mode's
+    derivative: central differences of each (sorted) mode agree, as in the cantilever test (bound 1e-5 of the largest
+    gradient, 21 Hz per unit here; measured 2.3e-6 Hz)."""
+    from tsdtm_drake.optimize.design.model import RingDesign
+    from tsdtm_drake.uncertainty.structural import UncertainStructure
+
+    d = RingDesign(3, 2, boundary="free", spec=RingSpec(aperture=6.0, units=3))
+    us = UncertainStructure.from_design(d, d.baseline(), load_inputs(), n_modes=4)
+    p0 = us.inputs.nominal
+    s = us.sample(p0)
+    assert s.clusters == [[0, 1], [2, 3]] and s.cluster_spread < 1e-8
+    f, df = us.frequencies(p0)
+    for j, name in enumerate(us.inputs.names):
+        h = 1e-5 if name == "deployed_angle_error" else 1e-3
+        pp, pm = p0.copy(), p0.copy()
+        pp[j] += h
+        pm[j] -= h
+        fd = (us.frequencies(pp)[0] - us.frequencies(pm)[0]) / (2 * h)
+        assert np.all(np.abs(fd - df[:, j]) <= 1e-5 * np.abs(df).max()), name

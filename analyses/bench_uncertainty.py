@@ -1,12 +1,12 @@
 """Benchmark of `tsdtm uncertainty` (issue 22, Performance): CPU and wall time of the polynomial chaos and of a Monte Carlo.
 
-    python analyses/bench_uncertainty.py [--design docs/data/design_default_optimum.json] [--segments 16] [--workers 2]
+    PYTHONPATH=. python analyses/bench_uncertainty.py [--design docs/data/design_default_optimum.json] [--segments 16] [--workers 2]
                                          [--mc-samples 2000] [--skip-pce] [--skip-mc]
 
 On the default optimum (20 units) at k = 16: one structural evaluation with its exact gradient (the model at p, the
 eigensolve, the 14 input derivatives), the chaos (its rounds, at most 200 evaluations; target <= 3 min on 2 cores) and
 a Monte Carlo of --mc-samples (target <= 30 min for 2,000 on 2 cores) on --workers Dask workers. CPU time counts this
-process and the workers' evaluations (not a worker's one model build). On a shared machine the wall time depends on
+process and the workers' (their evaluations and each worker's one model build). On a shared machine the wall time depends on
 the load: the CPU time and the CPU per evaluation are what compare; the load average is printed beside them.
 """
 
@@ -41,9 +41,12 @@ def main() -> None:
           f"{time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU")
     model.reference()
     p = model.inputs.from_normal(np.random.default_rng(0).standard_normal((3, len(model.inputs.random_index))))
+    from threadpoolctl import threadpool_limits
+
     c0, t0 = time.process_time(), time.perf_counter()
-    for row in p:
-        model.sample(row)
+    with threadpool_limits(1):  # as in a Dask worker
+        for row in p:
+            model.sample(row)
     print(f"one evaluation with its exact gradient ({len(model.inputs.names)} inputs): {(time.process_time() - c0) / len(p):.2f} s CPU, "
           f"{(time.perf_counter() - t0) / len(p):.2f} s wall (mean of {len(p)}; load average {os.getloadavg()[0]:.1f})")
     if not args.skip_pce:

@@ -36,7 +36,7 @@ class Evaluations:
 
     f_hz: np.ndarray  # samples x modes
     tracked_hz: np.ndarray  # samples x modes, reference order
-    worker_cpu_s: float  # CPU time of the evaluations in the Dask workers (0 when evaluated in this process)
+    worker_cpu_s: float  # CPU time in the Dask workers: evaluations and each worker's one model build (0 in this process)
     wall_s: float
     workers: int
     scheduler: str
@@ -122,5 +122,5 @@ def evaluate(model: UncertainStructure, p: np.ndarray, workers: int | None = Non
             cpu += c
             st.advance(len(a))
     n_workers = len(client.scheduler_info().get("workers", {}))
-    # the workers' CPU covers their evaluations; a worker's one model build is not counted (it is in the wall time)
+    # the workers' CPU covers their evaluations and each worker's one model build (in its first chunk)
     return Evaluations(f, tr, cpu, time.perf_counter() - t0, n_workers, str(client.scheduler.address))

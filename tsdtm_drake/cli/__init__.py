@@ -1,5 +1,5 @@
 """The `tsdtm` command line: geometry, sdf, mobility, animate, deploy, modal, optimize-deployment, optimize-design,
-report, materials, thermal.
+report, materials, thermal, uncertainty.
 
 Contract (EPILOG in `parser`, README "Exit status"): bad input is one line `tsdtm: error: --PARAM: what` on stderr
 and exit 2 (argparse's own errors included, a misspelled option or command with a suggestion), every input
@@ -12,7 +12,7 @@ from the package data (tsdtm_drake/data/), never from literals here.
 The package's parts: `contract` (exit codes, the error line, the parser class, shared option types and checks,
 the signal handlers), `parser` (build_parser, EPILOG) and one module per command group: `model` (geometry, sdf,
 mobility, animate), `deploy`, `modal`, `optimize_deployment`, `optimize_design`, `report`, `materials` (materials,
-thermal); `main` is here. Every module imports only the standard library at the top (and the package's version and
+thermal), `uncertainty`; `main` is here. Every module imports only the standard library at the top (and the package's version and
 error types), so that an interrupt while the package loads is handled too.
 """
 

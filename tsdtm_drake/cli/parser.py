@@ -35,7 +35,8 @@ data/deployment.json; modal refuses a --hinge-stiffness outside the range its mo
 quick (seconds): geometry, sdf, mobility, animate, modal --units 1, materials (without --ring), thermal.
 long: deploy (a single unit about a minute; a 12-unit ring's --cycle several minutes), modal of a ring at the
 default --segments (a minute or more; --check-fe adds the PyNite solve), materials --ring (a structural model
-per material), report (its estimate: `tsdtm report --help`).
+per material), report (its estimate: `tsdtm report --help`), uncertainty (a 3-unit ring seconds to a minute; the
+20-unit ring's chaos or Monte Carlo minutes, docs/uncertainty.md).
 
 materials: {materials}
 sections:  {sections}

@@ -26,10 +26,12 @@ ALLOWED = {
     "optimize.trajectory": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
     "optimize.design": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
     "reliability": BASE | {"config", "model", "multibody", "deployment"},
+    # frequency under uncertainty: the design's structural model as a function of uncertain inputs, and its propagation
+    "uncertainty": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.design"},
     "outputs": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design",
-                       "reliability"},
+                       "reliability", "uncertainty"},
     "cli": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design", "outputs",
-                   "reliability"},
+                   "reliability", "uncertainty"},
 }
 VIEWER_ONLY = ("matplotlib", "mpl_toolkits", "pydrake.geometry.Meshcat")
 

@@ -14,6 +14,7 @@ from tsdtm_drake.cli.optimize_deployment import cmd_optimize_deployment
 from tsdtm_drake.cli.optimize_design import _add_optimize_design
 from tsdtm_drake.cli.reliability import add_reliability_parser
 from tsdtm_drake.cli.report import cmd_report
+from tsdtm_drake.cli.uncertainty import _add_uncertainty
 
 EPILOG = """\
 exit status:
@@ -35,7 +36,8 @@ data/deployment.json; modal refuses a --hinge-stiffness outside the range its mo
 quick (seconds): geometry, sdf, mobility, animate, modal --units 1, materials (without --ring), thermal.
 long: deploy (a single unit about a minute; a 12-unit ring's --cycle several minutes), modal of a ring at the
 default --segments (a minute or more; --check-fe adds the PyNite solve), materials --ring (a structural model
-per material), report (its estimate: `tsdtm report --help`).
+per material), report (its estimate: `tsdtm report --help`), uncertainty (a 3-unit ring seconds to a minute; the
+20-unit ring's chaos or Monte Carlo minutes, docs/uncertainty.md).
 
 materials: {materials}
 sections:  {sections}
@@ -156,4 +158,5 @@ def build_parser() -> argparse.ArgumentParser:
     _add_materials_parsers(sub)
     _add_optimize_design(sub)
     add_reliability_parser(sub)
+    _add_uncertainty(sub)
     return p

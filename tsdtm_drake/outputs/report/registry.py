@@ -28,6 +28,7 @@ from tsdtm_drake.outputs.report.sections.materials import section_materials
 from tsdtm_drake.outputs.report.sections.modal import section_modal
 from tsdtm_drake.outputs.report.sections.reliability import section_reliability
 from tsdtm_drake.outputs.report.sections.trajopt import section_trajopt
+from tsdtm_drake.outputs.report.sections.uncertainty import section_uncertainty
 
 
 @cache
@@ -70,6 +71,7 @@ SECTIONS: list[ReportSection] = [
     ReportSection("trajopt", section_trajopt, "seconds", ("design",), after=("unit_deployment",)),
     ReportSection("design", section_design, "minutes", ("design",)),
     ReportSection("reliability", section_reliability, "minutes", ("design",)),
+    ReportSection("uncertainty", section_uncertainty, "minutes", ("design",)),
 ]
 
 

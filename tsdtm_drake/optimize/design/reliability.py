@@ -1,0 +1,327 @@
+"""Reliability of the frequency requirement: first-order mean and standard deviation of the lowest frequencies under
+scattered structural inputs, the constraint mean - beta sigma >= f_min and its exact gradient in the sizing.
+
+Every scattered input q multiplies one part of the affine model (optimize/design/sizing.py) by a factor 1 + p_q
+(E[p_q] = 0, std s_q): joint springs (a mask of k0), the tube modulus (EA and EI of the beam springs), the tube
+density (the per-group mass matrices), the tube wall (t -> t (1 + p): A and I through tube_section) or the fixed
+masses (hinge nodes, collars: body blocks of M0). So at design x
+
+    k(x, p) = k0 (1 + sum_q p_q m_q) + B c(x, p),    M(x, p) = M0 (1 + sum_q p_q w_q) + sum_g e_g(x, p) M_g,
+
+and the first-order (mean-value) moments of an eigenvalue lambda_i are mu = lambda_i(x, 0) and
+sigma^2 = sum_q s_q^2 (d lambda_i / d p_q)^2 with d lambda / d p_q = (G phi)^T diag(dk/dp_q) (G phi) - lambda phi^T dM/dp_q phi.
+f = sqrt(lambda) / 2 pi carries them to Hz. The reliability constraint is mu_f - beta sigma_f >= f_min,
+beta = Phi^-1(target): exact for a Gaussian f, which first order makes it.
+
+The gradient of sigma in the sizing needs the mixed second derivatives d^2 lambda / d p_q d x_j; their weighted sum
+over q (the weights s_q^2 d lambda / d p_q) needs one adjoint solve per mode instead of Nelson's eigenvector derivative
+per variable: with r = sum_q w_q (dK/dp_q - lambda dM/dp_q) phi and (K - lambda M) a = r - (phi^T r) M phi, a M-orthogonal
+to the mode (a bordered system, factorised once per mode),
+
+    sum_q w_q d^2 lambda / d p_q d x_j = explicit terms - 2 a^T (dK/dx_j - lambda dM/dx_j) phi - (phi^T r) phi^T dM/dx_j phi.
+
+A repeated eigenvalue (a cluster within sizing.CLUSTER_RTOL, the ring's symmetric pairs) gets the cluster's trace / r of
+its r x r sensitivity matrices, as `sizing.eigen` does, and its adjoint is M-orthogonal to the whole cluster. See
+docs/design.md, *Reliability-based design*.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+from scipy.stats import norm
+
+from tsdtm_drake.errors import InputError
+from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS, AffineStructure, GroupSizing, clusters_of
+from tsdtm_drake.structure.modal import solve_eigen
+
+KINDS = ("joint", "modulus", "density", "wall", "fixed_mass")
+COUPLING_KINDS = ("hinge", "slide", "interface")
+MODULUS_CONSTANTS = np.tile([1.0, 1.0, 0.0], len(SIZED_GROUPS))  # the tube modulus E1 scales EA and EI, not GJ (the shear modulus)
+SPRING_DIRECTIONS = {"rotation": (0, 1, 2), "translation": (3, 4, 5), "off_axis_rotation": (0, 1), "axis_rotation": (2,), "all": tuple(range(6))}
+
+
+@dataclass(frozen=True)
+class ScatterInput:
+    """One scattered input: the factor 1 + p on a part of the model, p with standard deviation `std` (relative).
+
+    kind joint: `couplings` (hinge | slide | interface) and `directions` (SPRING_DIRECTIONS) of k0; modulus, density, wall:
+    `groups` (sized groups, empty = all); fixed_mass: `bodies` (body groups of M0: a sized group's hinge nodes, 'collar')."""
+
+    name: str
+    kind: str
+    std: float
+    couplings: tuple[str, ...] = ()
+    directions: str = "all"
+    groups: tuple[str, ...] = ()
+    bodies: tuple[str, ...] = ()
+    distribution: str = "normal"  # normal | lognormal (of the factor 1 + p, mean 1) | uniform (mean 1, this std)
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise InputError("uncertainty", f"input '{self.name}': kind must be one of {', '.join(KINDS)}, got '{self.kind}'")
+        if not (math.isfinite(self.std) and self.std >= 0):
+            raise InputError("uncertainty", f"input '{self.name}': the standard deviation must be finite and >= 0, got {self.std}")
+        if self.directions not in SPRING_DIRECTIONS:
+            raise InputError("uncertainty", f"input '{self.name}': directions must be one of {', '.join(SPRING_DIRECTIONS)}")
+        if self.distribution not in ("normal", "lognormal", "uniform"):
+            raise InputError("uncertainty", f"input '{self.name}': unknown distribution '{self.distribution}'")
+        bad = [c for c in self.couplings if c not in COUPLING_KINDS]
+        if bad:
+            raise InputError("uncertainty", f"input '{self.name}': unknown coupling kind '{bad[0]}'")
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """n draws of p (the factor minus 1)."""
+        s = self.std
+        if s == 0:
+            return np.zeros(n)
+        if self.distribution == "normal":
+            return rng.normal(0.0, s, n)
+        if self.distribution == "uniform":
+            h = math.sqrt(3.0) * s
+            return rng.uniform(-h, h, n)
+        sig = math.sqrt(math.log1p(s * s))  # lognormal factor with mean 1 and std s
+        return np.exp(rng.normal(-0.5 * sig * sig, sig, n)) - 1.0
+
+
+def beta_of(target: float) -> float:
+    """beta = Phi^-1(target) of a reliability target 0 < target < 1."""
+    if not (isinstance(target, float | int) and math.isfinite(target) and 0.0 < target < 1.0):
+        raise InputError("reliability", f"must be a probability strictly between 0 and 1, got {target}")
+    return float(norm.ppf(target))
+
+
+# ---- the inputs on one affine model ------------------------------------------------------------
+@dataclass
+class Tangents:
+    """The inputs' first derivatives of k and M at one sizing (p = 0), and their derivatives in the sizing x.
+
+    Per input q: dk/dp_q = B c[q] + k0 * m[q]; dM/dp_q = sum_g e[q, g] M_g + M0 restricted to the bodies w[q];
+    dc[q] = d c[q] / dx (3 ng x nx), de[q] = d e[q] / dx (2 ng x nx)."""
+
+    std: np.ndarray
+    c: np.ndarray  # (nq, 3 ng)
+    dc: np.ndarray  # (nq, 3 ng, nx)
+    m: np.ndarray  # (nq, springs)
+    e: np.ndarray  # (nq, 2 ng)
+    de: np.ndarray  # (nq, 2 ng, nx)
+    w: np.ndarray  # (nq, bodies) 0/1 on M0's body blocks
+
+
+def _wall_terms(sizing: GroupSizing) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """t d(cK)/dt and t d(cM)/dt per group (the relative wall tangent) and their derivatives in x = (od, wall) per group."""
+    mat = sizing.material
+    od, t = np.asarray(sizing.od, float), np.asarray(sizing.wall, float)
+    e, g, rho = mat.youngs_modulus, mat.shear_modulus, mat.density
+    di = od - 2 * t
+    ta = math.pi * t * di  # t dA/dt
+    ti = math.pi / 8 * t * di**3  # t dI/dt
+    dta = np.stack([math.pi * t, math.pi * (od - 4 * t)], axis=-1)  # d(t dA/dt)/d(od, t)
+    dti = np.stack([math.pi / 8 * 3 * t * di**2, math.pi / 8 * (di**3 - 6 * t * di**2)], axis=-1)
+    ng = len(od)
+    ck, cm = np.zeros(3 * ng), np.zeros(2 * ng)
+    dck, dcm = np.zeros((3 * ng, 2 * ng)), np.zeros((2 * ng, 2 * ng))
+    ck[0::3], ck[1::3], ck[2::3] = e * ta, e * ti, 2 * g * ti
+    cm[0::2], cm[1::2] = rho * ta, rho * ti
+    for gi in range(ng):
+        sl = slice(2 * gi, 2 * gi + 2)
+        dck[3 * gi, sl], dck[3 * gi + 1, sl], dck[3 * gi + 2, sl] = e * dta[gi], e * dti[gi], 2 * g * dti[gi]
+        dcm[2 * gi, sl], dcm[2 * gi + 1, sl] = rho * dta[gi], rho * dti[gi]
+    return ck, cm, dck, dcm
+
+
+def _group_mask(model: AffineStructure, groups: tuple[str, ...], per: int) -> np.ndarray:
+    unknown = [g for g in groups if g not in model.groups]
+    if unknown:
+        raise InputError("uncertainty", f"unknown member group '{unknown[0]}' (one of {', '.join(model.groups)})")
+    sel = np.array([not groups or g in groups for g in model.groups], float)
+    return np.repeat(sel, per)
+
+
+def _body_groups(model: AffineStructure) -> np.ndarray:
+    return np.array([model.structure.segments[n].group for n in model.free])
+
+
+def tangents(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput]) -> Tangents:
+    ck, cm, dck, dcm = sizing.constants()
+    wk, wm, dwk, dwm = _wall_terms(sizing)
+    ns, nq, nx = model.G.shape[0], len(inputs), dck.shape[1]
+    ng = len(model.groups)
+    out = Tangents(np.array([i.std for i in inputs], float), np.zeros((nq, 3 * ng)), np.zeros((nq, 3 * ng, nx)), np.zeros((nq, ns)),
+                   np.zeros((nq, 2 * ng)), np.zeros((nq, 2 * ng, nx)), np.zeros((nq, len(model.free))))
+    kinds = np.array([c.kind for c in model.structure.couplings])[model.spring_coupling]
+    bodies = _body_groups(model)
+    for q, inp in enumerate(inputs):
+        if inp.kind == "joint":
+            sel = np.isin(kinds, inp.couplings or COUPLING_KINDS) & np.isin(model.spring_direction, SPRING_DIRECTIONS[inp.directions])
+            out.m[q] = sel.astype(float)
+        elif inp.kind == "modulus":
+            mk = _group_mask(model, inp.groups, 3) * MODULUS_CONSTANTS
+            out.c[q], out.dc[q] = ck * mk, dck * mk[:, None]
+        elif inp.kind == "density":
+            mm = _group_mask(model, inp.groups, 2)
+            out.e[q], out.de[q] = cm * mm, dcm * mm[:, None]
+        elif inp.kind == "wall":
+            mk, mm = _group_mask(model, inp.groups, 3), _group_mask(model, inp.groups, 2)
+            out.c[q], out.dc[q], out.e[q], out.de[q] = wk * mk, dwk * mk[:, None], wm * mm, dwm * mm[:, None]
+        else:  # fixed_mass
+            known = set(bodies) - {"spacecraft"}
+            bad = [b for b in inp.bodies if b not in known]
+            if bad:
+                raise InputError("uncertainty", f"unknown body group '{bad[0]}' (one of {', '.join(sorted(known))})")
+            out.w[q] = np.isin(bodies, inp.bodies or sorted(known)).astype(float)
+    return out
+
+
+def perturbed(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], p: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """K and M of the model with every input's factor 1 + p_q applied exactly (the wall through the section, not linearised)."""
+    p = np.asarray(p, float)
+    wall_f = np.ones(len(model.groups))
+    e_f, rho_f = np.ones(3 * len(model.groups)), np.ones(2 * len(model.groups))
+    k0 = model.k0.copy()
+    kinds = np.array([c.kind for c in model.structure.couplings])[model.spring_coupling]
+    bodies = _body_groups(model)
+    m0_f = np.ones(len(model.free))
+    for q, inp in enumerate(inputs):
+        if inp.kind == "joint":
+            sel = np.isin(kinds, inp.couplings or COUPLING_KINDS) & np.isin(model.spring_direction, SPRING_DIRECTIONS[inp.directions])
+            k0 = k0 * np.where(sel, 1.0 + p[q], 1.0)
+        elif inp.kind == "modulus":
+            e_f = e_f * (1.0 + p[q] * _group_mask(model, inp.groups, 3) * MODULUS_CONSTANTS)
+        elif inp.kind == "density":
+            rho_f = rho_f * (1.0 + p[q] * _group_mask(model, inp.groups, 2))
+        elif inp.kind == "wall":
+            wall_f = wall_f * (1.0 + p[q] * _group_mask(model, inp.groups, 1))
+        else:
+            known = sorted(set(bodies) - {"spacecraft"})
+            m0_f = m0_f * np.where(np.isin(bodies, inp.bodies or known), 1.0 + p[q], 1.0)
+    sz = GroupSizing(sizing.od, np.asarray(sizing.wall, float) * wall_f, sizing.material)
+    ck, cm, _, _ = sz.constants()
+    k = (model.G.T @ sp.diags(k0 + model.B @ (ck * e_f)) @ model.G).tocsr()
+    d = sp.diags(np.repeat(np.sqrt(m0_f), 6))
+    m = d @ model.M0 @ d
+    for c, mj in zip(cm * rho_f, model.Mj, strict=True):
+        m = m + c * mj
+    return k, m.tocsr()
+
+
+# ---- first-order moments and the reliability constraint ---------------------------------------
+@dataclass
+class Moments:
+    """First-order moments of the lowest frequencies at one design (Hz) and the reliability margin with its gradient."""
+
+    freq: np.ndarray  # mu_f per mode (the nominal frequencies)
+    std: np.ndarray  # sigma_f per mode
+    dfdp: np.ndarray  # d f_i / d p_q (modes x inputs)
+    d_freq: np.ndarray | None = None  # d mu_f / dx (modes x nx)
+    d_std: np.ndarray | None = None  # d sigma_f / dx
+    clusters: list[list[int]] = field(default_factory=list)
+
+    def margin(self, beta: float) -> np.ndarray:
+        return self.freq - beta * self.std
+
+    def d_margin(self, beta: float) -> np.ndarray:
+        return self.d_freq - beta * self.d_std
+
+
+def moments(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], n_modes: int, with_grad: bool = True) -> Moments:
+    """Mean, standard deviation and (with_grad) their exact derivatives in the sizing x of the lowest n_modes frequencies."""
+    if model.boundary != "cantilever":
+        raise InputError("boundary", "the reliability constraint is implemented for the cantilevered ring (its stiffness matrix has no rigid modes)")
+    ck, cm, dck, dcm = sizing.constants()
+    k, m = model.stiffness(ck), model.mass(cm)
+    lam, phi, _ = solve_eigen(k, m, min(n_modes + 1, model.n_dof - 1), model.boundary)
+    phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, m @ phi))[None, :]
+    tg = tangents(model, sizing, inputs)
+    nq, nx = len(inputs), dck.shape[1]
+    B = model.B
+    mj = model.Mj
+    nb = len(model.free)
+    gphi = model.G @ phi
+    clusters = clusters_of(lam)
+    slam = np.zeros((len(lam), nq))  # d lambda / d p
+    dlam = np.zeros((len(lam), nx))
+    d_slam_w = np.zeros((len(lam), nx))  # sum_q w_q d^2 lambda / dp_q dx
+    for cl in clusters:
+        if cl[0] >= n_modes:
+            break
+        P = phi[:, cl]
+        gp = gphi[:, cl]
+        lam_c = float(np.mean(lam[cl]))
+        r_ = len(cl)
+        mp = [mg @ P for mg in mj]  # M_g Phi
+        sm = np.array([P.T @ x for x in mp])  # (2ng, r, r)
+        m0p = model.M0 @ P
+        pb = np.einsum("di,dj->dij", P, m0p).reshape(nb, 6, r_, r_).sum(axis=1)  # per body block of Phi^T M0 Phi
+        pb = 0.5 * (pb + np.transpose(pb, (0, 2, 1)))
+        gg = np.einsum("si,sj->sij", gp, gp)  # (springs, r, r)
+        bgg = np.einsum("sc,sij->cij", B.toarray(), gg) if r_ > 1 else (B.T @ gp[:, 0] ** 2)[:, None, None]
+        k0gg = np.einsum("s,sij->sij", model.k0, gg)
+        # sensitivity matrices (r x r) of the inputs and of the sizing, trace / r
+        s_q = (np.einsum("qc,cij->qij", tg.c, bgg) + np.einsum("qs,sij->qij", tg.m, k0gg)
+               - lam_c * (np.einsum("qg,gij->qij", tg.e, sm) + np.einsum("qb,bij->qij", tg.w, pb)))
+        s_x = np.einsum("cx,cij->xij", dck, bgg) - lam_c * np.einsum("gx,gij->xij", dcm, sm)
+        sq = np.trace(s_q, axis1=1, axis2=2) / r_
+        lx = np.trace(s_x, axis1=1, axis2=2) / r_
+        for i in cl:
+            slam[i], dlam[i] = sq, lx
+        if not with_grad:
+            continue
+        wq = tg.std**2 * sq  # weights of d(sigma_lambda^2)/2
+        cbar, mbar, ebar, wbar = wq @ tg.c, wq @ tg.m, wq @ tg.e, wq @ tg.w
+        dcbar, debar = np.einsum("q,qcx->cx", wq, tg.dc), np.einsum("q,qgx->gx", wq, tg.de)
+        # explicit terms, per cluster member (trace / r)
+        expl = (np.einsum("cx,cii->x", dcbar, bgg) - lx * (np.einsum("g,gii->", ebar, sm) + np.einsum("b,bii->", wbar, pb))
+                - lam_c * np.einsum("gx,gii->x", debar, sm)) / r_
+        # adjoint: (K - lam M) a_i = r_i - M Phi (Phi^T r_i), a_i M-orthogonal to the cluster
+        dk_bar = B @ cbar + model.k0 * mbar
+        w6 = np.repeat(wbar, 6)
+        R = model.G.T @ (dk_bar[:, None] * gp) - lam_c * (sum(e_ * x for e_, x in zip(ebar, mp, strict=True)) + w6[:, None] * m0p)
+        mP = m @ P
+        R_perp = R - mP @ (P.T @ R)
+        n = k.shape[0]
+        bord = sp.bmat([[(k - lam_c * m).tocsc(), sp.csc_matrix(mP)], [sp.csc_matrix(mP.T), None]], format="csc")
+        lu = sla.splu(bord)
+        A = lu.solve(np.vstack([R_perp, np.zeros((r_, r_))]))[:n]
+        ga = model.G @ A
+        # term 2 phi_j^T r_i summed over the cluster members, / r
+        ak = np.einsum("si,si->s", ga, gp)  # sum_i (G a_i)(G phi_i)
+        am = np.array([np.einsum("di,di->", A, x) for x in mp])  # sum_i a_i^T M_g phi_i
+        pr = P.T @ R  # (Phi^T r_i): the normalisation Phi^T M Phi = I gives -tr(Phi^T dM/dx_j Phi  Phi^T R)
+        adj = -2.0 * (B.T @ ak @ dck - lam_c * am @ dcm) - np.einsum("gik,ki,gx->x", sm, pr, dcm)
+        for i in cl:
+            d_slam_w[i] = expl + adj / r_
+    keep = slice(0, n_modes)
+    lam, slam, dlam, d_slam_w = lam[keep], slam[keep], dlam[keep], d_slam_w[keep]
+    f = np.sqrt(np.maximum(lam, 0.0)) / (2 * math.pi)
+    c8 = 8 * math.pi**2 * np.maximum(f, 1e-300)
+    var_l = (slam**2) @ (tg.std**2)
+    sig_l = np.sqrt(var_l)
+    out = Moments(f, sig_l / c8, slam / c8[:, None], clusters=[c for c in clusters if len(c) > 1 and c[0] < n_modes])
+    if with_grad:
+        df = dlam / c8[:, None]
+        dsig_l = np.where(sig_l[:, None] > 0, d_slam_w / np.maximum(sig_l, 1e-300)[:, None], 0.0)
+        out.d_freq = df
+        out.d_std = dsig_l / c8[:, None] - (sig_l / c8)[:, None] * df / np.maximum(f, 1e-300)[:, None]
+    return out
+
+
+def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Exact (Clopper-Pearson) interval of a binomial proportion k / n."""
+    from scipy.stats import beta as beta_dist
+
+    a = 1.0 - level
+    lo = 0.0 if k == 0 else float(beta_dist.ppf(a / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta_dist.ppf(1 - a / 2, k + 1, n - k))
+    return lo, hi
+
+
+def sample_frequencies(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], p: np.ndarray, n_modes: int) -> np.ndarray:
+    """The lowest n_modes frequencies (Hz) of the model with the inputs' factors p applied (one sample)."""
+    k, m = perturbed(model, sizing, inputs, p)
+    lam, _, _ = solve_eigen(k, m, n_modes, model.boundary)
+    return np.sqrt(np.maximum(lam[:n_modes], 0.0)) / (2 * math.pi)

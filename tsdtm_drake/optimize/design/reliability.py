@@ -2,7 +2,7 @@
 scattered structural inputs, the constraint mean - beta sigma >= f_min and its exact gradient in the sizing.
 
 Every scattered input q multiplies one part of the affine model (optimize/design/sizing.py) by a factor 1 + p_q
-(E[p_q] = 0, std s_q): joint springs (a mask of k0), the tube modulus (EA and EI of the beam springs), the tube
+(E[p_q] = 0, std s_q): joint springs (a mask of k0), the tube modulus (EA, EI and GJ of the beam springs: E and G together), the tube
 density (the per-group mass matrices), the tube wall (t -> t (1 + p): A and I through tube_section) or the fixed
 masses (hinge nodes, collars: body blocks of M0). So at design x
 
@@ -41,7 +41,7 @@ from tsdtm_drake.structure.modal import solve_eigen
 
 KINDS = ("joint", "modulus", "density", "wall", "fixed_mass")
 COUPLING_KINDS = ("hinge", "slide", "interface")
-MODULUS_CONSTANTS = np.tile([1.0, 1.0, 0.0], len(SIZED_GROUPS))  # the tube modulus E1 scales EA and EI, not GJ (the shear modulus)
+MODULUS_CONSTANTS = np.ones(3 * len(SIZED_GROUPS))  # the tube modulus scales EA, EI and GJ (E and G = E / (2 (1 + nu)) together)
 SPRING_DIRECTIONS = {"rotation": (0, 1, 2), "translation": (3, 4, 5), "off_axis_rotation": (0, 1), "axis_rotation": (2,), "all": tuple(range(6))}
 
 
@@ -228,8 +228,22 @@ class Moments:
         return self.d_freq - beta * self.d_std
 
 
-def moments(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], n_modes: int, with_grad: bool = True) -> Moments:
-    """Mean, standard deviation and (with_grad) their exact derivatives in the sizing x of the lowest n_modes frequencies."""
+@dataclass(frozen=True)
+class AngleScatter:
+    """The deployed-angle error (an offset in rad, std `std`) through the models at angle +- h (same spring and body order):
+    dK/dtheta = G'^T diag(k) G + G^T diag(k) G' + G^T diag(k') G, dM/dtheta = M', with G', k' (= k0' + B' cK) and M' by central
+    differences of the affine pieces (sizing.geometry_sensitivity's pencil form), so affine in the sizing like the others."""
+
+    plus: AffineStructure
+    minus: AffineStructure
+    h: float
+    std: float
+
+
+def moments(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], n_modes: int, with_grad: bool = True,
+            angle: AngleScatter | None = None) -> Moments:
+    """Mean, standard deviation and (with_grad) their exact derivatives in the sizing x of the lowest n_modes frequencies;
+    `angle` adds the deployed-angle error as one more input (its column last in `dfdp`)."""
     if model.boundary != "cantilever":
         raise InputError("boundary", "the reliability constraint is implemented for the cantilevered ring (its stiffness matrix has no rigid modes)")
     ck, cm, dck, dcm = sizing.constants()
@@ -238,12 +252,25 @@ def moments(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInp
     phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, m @ phi))[None, :]
     tg = tangents(model, sizing, inputs)
     nq, nx = len(inputs), dck.shape[1]
-    B = model.B
+    std = tg.std if angle is None else np.r_[tg.std, angle.std]
+    B, G = model.B, model.G
+    kvec = model.k0 + B @ ck
     mj = model.Mj
     nb = len(model.free)
-    gphi = model.G @ phi
+    if angle is not None:
+        h2 = 2 * angle.h
+        dG = (angle.plus.G - angle.minus.G) / h2
+        dk0, dB = (angle.plus.k0 - angle.minus.k0) / h2, (angle.plus.B - angle.minus.B) / h2
+        dM0 = (angle.plus.M0 - angle.minus.M0) / h2
+        dMj = [(a - b) / h2 for a, b in zip(angle.plus.Mj, angle.minus.Mj, strict=True)]
+        dkvec = dk0 + dB @ ck
+        dMfull = dM0
+        for c, x in zip(cm, dMj, strict=True):
+            dMfull = dMfull + c * x
+    gphi = G @ phi
     clusters = clusters_of(lam)
-    slam = np.zeros((len(lam), nq))  # d lambda / d p
+    nt = len(std)
+    slam = np.zeros((len(lam), nt))  # d lambda / d p
     dlam = np.zeros((len(lam), nx))
     d_slam_w = np.zeros((len(lam), nx))  # sum_q w_q d^2 lambda / dp_q dx
     for cl in clusters:
@@ -253,45 +280,61 @@ def moments(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInp
         gp = gphi[:, cl]
         lam_c = float(np.mean(lam[cl]))
         r_ = len(cl)
-        mp = [mg @ P for mg in mj]  # M_g Phi
+        mp = [x @ P for x in mj]  # M_g Phi
         sm = np.array([P.T @ x for x in mp])  # (2ng, r, r)
         m0p = model.M0 @ P
         pb = np.einsum("di,dj->dij", P, m0p).reshape(nb, 6, r_, r_).sum(axis=1)  # per body block of Phi^T M0 Phi
         pb = 0.5 * (pb + np.transpose(pb, (0, 2, 1)))
         gg = np.einsum("si,sj->sij", gp, gp)  # (springs, r, r)
-        bgg = np.einsum("sc,sij->cij", B.toarray(), gg) if r_ > 1 else (B.T @ gp[:, 0] ** 2)[:, None, None]
-        k0gg = np.einsum("s,sij->sij", model.k0, gg)
+        bgg = np.asarray(B.T @ gg.reshape(len(gg), -1)).reshape(-1, r_, r_)  # (3 ng, r, r)
+        k0gg = model.k0[:, None, None] * gg
         # sensitivity matrices (r x r) of the inputs and of the sizing, trace / r
         s_q = (np.einsum("qc,cij->qij", tg.c, bgg) + np.einsum("qs,sij->qij", tg.m, k0gg)
                - lam_c * (np.einsum("qg,gij->qij", tg.e, sm) + np.einsum("qb,bij->qij", tg.w, pb)))
         s_x = np.einsum("cx,cij->xij", dck, bgg) - lam_c * np.einsum("gx,gij->xij", dcm, sm)
         sq = np.trace(s_q, axis1=1, axis2=2) / r_
         lx = np.trace(s_x, axis1=1, axis2=2) / r_
+        if angle is not None:
+            dgp = dG @ P
+            cross = np.einsum("si,sj->sij", gp, dgp)
+            cross = cross + np.transpose(cross, (0, 2, 1))  # (G phi_i)(G' phi_j) + (G' phi_i)(G phi_j)
+            dmp = [x @ P for x in dMj]
+            s_t = (np.einsum("s,sij->ij", kvec, cross) + np.einsum("s,sij->ij", dkvec, gg) - lam_c * (P.T @ (dMfull @ P)))
+            sq = np.r_[sq, np.trace(s_t) / r_]
         for i in cl:
             slam[i], dlam[i] = sq, lx
         if not with_grad:
             continue
-        wq = tg.std**2 * sq  # weights of d(sigma_lambda^2)/2
+        wq = std**2 * sq  # weights of d(sigma_lambda^2) / 2
+        wa = wq[nq:]
+        wq = wq[:nq]
         cbar, mbar, ebar, wbar = wq @ tg.c, wq @ tg.m, wq @ tg.e, wq @ tg.w
         dcbar, debar = np.einsum("q,qcx->cx", wq, tg.dc), np.einsum("q,qgx->gx", wq, tg.de)
-        # explicit terms, per cluster member (trace / r)
-        expl = (np.einsum("cx,cii->x", dcbar, bgg) - lx * (np.einsum("g,gii->", ebar, sm) + np.einsum("b,bii->", wbar, pb))
-                - lam_c * np.einsum("gx,gii->x", debar, sm)) / r_
-        # adjoint: (K - lam M) a_i = r_i - M Phi (Phi^T r_i), a_i M-orthogonal to the cluster
-        dk_bar = B @ cbar + model.k0 * mbar
-        w6 = np.repeat(wbar, 6)
-        R = model.G.T @ (dk_bar[:, None] * gp) - lam_c * (sum(e_ * x for e_, x in zip(ebar, mp, strict=True)) + w6[:, None] * m0p)
+        # explicit terms (trace / r)
+        lin_m = np.einsum("g,gii->", ebar, sm) + np.einsum("b,bii->", wbar, pb)
+        expl = np.einsum("cx,cii->x", dcbar, bgg) - lx * lin_m - lam_c * np.einsum("gx,gii->x", debar, sm)
+        # the adjoint's right-hand sides r_i = sum_q w_q (dK_q - lam dM_q) phi_i
+        R = G.T @ ((B @ cbar + model.k0 * mbar)[:, None] * gp) - lam_c * (sum(e_ * x for e_, x in zip(ebar, mp, strict=True))
+                                                                          + np.repeat(wbar, 6)[:, None] * m0p)
+        if angle is not None:
+            wt = float(wa[0])
+            dBgg = np.asarray(dB.T @ gg.reshape(len(gg), -1)).reshape(-1, r_, r_)
+            bcross = np.asarray(B.T @ cross.reshape(len(cross), -1)).reshape(-1, r_, r_)
+            smd = np.array([P.T @ x for x in dmp])
+            expl = expl + wt * (np.einsum("cx,cii->x", dck, bcross + dBgg) - lx * np.trace(P.T @ (dMfull @ P))
+                                - lam_c * np.einsum("gx,gii->x", dcm, smd))
+            R = R + wt * (dG.T @ (kvec[:, None] * gp) + G.T @ (kvec[:, None] * dgp) + G.T @ (dkvec[:, None] * gp) - lam_c * (dMfull @ P))
+        expl = expl / r_
+        # (K - lam M) a_i = r_i - M Phi (Phi^T r_i), a_i M-orthogonal to the cluster: one bordered factorisation
         mP = m @ P
         R_perp = R - mP @ (P.T @ R)
         n = k.shape[0]
         bord = sp.bmat([[(k - lam_c * m).tocsc(), sp.csc_matrix(mP)], [sp.csc_matrix(mP.T), None]], format="csc")
-        lu = sla.splu(bord)
-        A = lu.solve(np.vstack([R_perp, np.zeros((r_, r_))]))[:n]
-        ga = model.G @ A
-        # term 2 phi_j^T r_i summed over the cluster members, / r
+        A = sla.splu(bord).solve(np.vstack([R_perp, np.zeros((r_, r_))]))[:n]
+        ga = G @ A
         ak = np.einsum("si,si->s", ga, gp)  # sum_i (G a_i)(G phi_i)
         am = np.array([np.einsum("di,di->", A, x) for x in mp])  # sum_i a_i^T M_g phi_i
-        pr = P.T @ R  # (Phi^T r_i): the normalisation Phi^T M Phi = I gives -tr(Phi^T dM/dx_j Phi  Phi^T R)
+        pr = P.T @ R  # the normalisation Phi^T M Phi = I adds -tr(Phi^T dM/dx_j Phi  Phi^T R)
         adj = -2.0 * (B.T @ ak @ dck - lam_c * am @ dcm) - np.einsum("gik,ki,gx->x", sm, pr, dcm)
         for i in cl:
             d_slam_w[i] = expl + adj / r_
@@ -299,8 +342,7 @@ def moments(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInp
     lam, slam, dlam, d_slam_w = lam[keep], slam[keep], dlam[keep], d_slam_w[keep]
     f = np.sqrt(np.maximum(lam, 0.0)) / (2 * math.pi)
     c8 = 8 * math.pi**2 * np.maximum(f, 1e-300)
-    var_l = (slam**2) @ (tg.std**2)
-    sig_l = np.sqrt(var_l)
+    sig_l = np.sqrt((slam**2) @ (std**2))
     out = Moments(f, sig_l / c8, slam / c8[:, None], clusters=[c for c in clusters if len(c) > 1 and c[0] < n_modes])
     if with_grad:
         df = dlam / c8[:, None]

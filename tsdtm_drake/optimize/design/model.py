@@ -81,6 +81,7 @@ class Responses:
     shell_margin: np.ndarray
     d_shell: np.ndarray
     clusters: list[list[int]] = field(default_factory=list)
+    eigen: object | None = None  # the sizing.Eigen the frequencies come from (modes and shapes), for the reliability constraint
 
 
 class RingDesign:
@@ -268,7 +269,7 @@ class RingDesign:
         eu, sh = self._buckling(v, lengths)
         nv = len(v)
         r = Responses(v, mass, np.zeros(nv), e.frequencies_hz, np.zeros((self.n_modes, nv)), env, np.zeros((3, nv)),
-                      eu, np.zeros((N_GROUPS, nv)), sh, np.zeros((N_GROUPS, nv)), e.clusters)
+                      eu, np.zeros((N_GROUPS, nv)), sh, np.zeros((N_GROUPS, nv)), e.clusters, e)
         if not with_grad:
             return r
         r.d_mass[2:] = d_mass_s

@@ -241,15 +241,19 @@ class AngleScatter:
 
 
 def moments(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], n_modes: int, with_grad: bool = True,
-            angle: AngleScatter | None = None) -> Moments:
+            angle: AngleScatter | None = None, eig: tuple[np.ndarray, np.ndarray] | None = None) -> Moments:
     """Mean, standard deviation and (with_grad) their exact derivatives in the sizing x of the lowest n_modes frequencies;
-    `angle` adds the deployed-angle error as one more input (its column last in `dfdp`)."""
+    `angle` adds the deployed-angle error as one more input (its column last in `dfdp`); `eig`: the lowest eigenpairs
+    (lam, M-normalised phi) of this model and sizing when already solved (sizing.eigen's), else solved here (one more)."""
     if model.boundary != "cantilever":
         raise InputError("boundary", "the reliability constraint is implemented for the cantilevered ring (its stiffness matrix has no rigid modes)")
     ck, cm, dck, dcm = sizing.constants()
     k, m = model.stiffness(ck), model.mass(cm)
-    lam, phi, _ = solve_eigen(k, m, min(n_modes + 1, model.n_dof - 1), model.boundary)
-    phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, m @ phi))[None, :]
+    if eig is None:
+        lam, phi, _ = solve_eigen(k, m, min(n_modes + 1, model.n_dof - 1), model.boundary)
+        phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, m @ phi))[None, :]
+    else:
+        lam, phi = eig
     tg = tangents(model, sizing, inputs)
     nq, nx = len(inputs), dck.shape[1]
     std = tg.std if angle is None else np.r_[tg.std, angle.std]
@@ -367,3 +371,90 @@ def sample_frequencies(model: AffineStructure, sizing: GroupSizing, inputs: list
     k, m = perturbed(model, sizing, inputs, p)
     lam, _, _ = solve_eigen(k, m, n_modes, model.boundary)
     return np.sqrt(np.maximum(lam[:n_modes], 0.0)) / (2 * math.pi)
+
+
+# ---- a reduced model for the Monte Carlo ------------------------------------------------------
+class ReducedModel:
+    """K(p), M(p) of `perturbed` projected on a fixed basis V (Rayleigh-Ritz): the lowest `n_basis_modes` nominal modes
+    and, for each of the lowest n_modes, the static responses K^-1 (dK/dp_q - lambda dM/dp_q) phi of every input (the
+    directions the inputs move the mode in, to first order). K(p) and M(p) are affine in the joint factors, the group
+    constants cK(p), cM(p) and the fixed-mass factors, so V^T K(p) V is a sum of precomputed r x r parts and one sample
+    costs an r x r eigenproblem. The Ritz values are upper bounds whose error is second order in the modes' distance to
+    span(V); `frequencies` is checked against full solves of samples (tests, docs/design.md). The deployed-angle error
+    enters to first order, lambda_i + d s_i (as uncertainty/structural.py's model), s_i from `moments`."""
+
+    def __init__(self, model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], n_modes: int,
+                 angle_slope: np.ndarray | None = None, n_basis_modes: int = 8) -> None:
+        import scipy.linalg as la
+
+        self.model, self.sizing, self.inputs, self.n_modes = model, sizing, list(inputs), n_modes
+        self.angle_slope = None if angle_slope is None else np.asarray(angle_slope, float)
+        ck, cm, _, _ = sizing.constants()
+        k, m = model.stiffness(ck), model.mass(cm)
+        lam, phi, _ = solve_eigen(k, m, max(n_basis_modes, n_modes), model.boundary)
+        phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, m @ phi))[None, :]
+        tg = tangents(model, sizing, self.inputs)
+        lu = sla.splu(k.tocsc())
+        cols = [phi]
+        mp = [mj @ phi[:, :n_modes] for mj in model.Mj]
+        m0p = model.M0 @ phi[:, :n_modes]
+        gp = model.G @ phi[:, :n_modes]
+        for q in range(len(self.inputs)):
+            dk = model.B @ tg.c[q] + model.k0 * tg.m[q]
+            rhs = model.G.T @ (dk[:, None] * gp) - lam[None, :n_modes] * (sum(e_ * x for e_, x in zip(tg.e[q], mp, strict=True))
+                                                                          + np.repeat(tg.w[q], 6)[:, None] * m0p)
+            if np.any(rhs):
+                cols.append(lu.solve(np.asarray(rhs)))
+        V, _ = la.qr(np.hstack(cols), mode="economic")
+        self.V = V
+        gv = model.G @ V
+        kinds = np.array([c.kind for c in model.structure.couplings])[model.spring_coupling]
+        self._joint = [np.isin(kinds, i.couplings or COUPLING_KINDS) & np.isin(model.spring_direction, SPRING_DIRECTIONS[i.directions])
+                       if i.kind == "joint" else None for i in self.inputs]
+
+        def kr(springs: np.ndarray) -> np.ndarray:
+            return (gv * springs[:, None]).T @ gv
+
+        bodies = _body_groups(model)
+        self._kb = [kr(np.asarray(model.B[:, i].toarray()).ravel()) for i in range(model.B.shape[1])]
+        self._mj = [V.T @ (mj @ V) for mj in model.Mj]
+        self._fixed_mass = [np.isin(bodies, i.bodies or sorted(set(bodies) - {"spacecraft"})) if i.kind == "fixed_mass" else None
+                            for i in self.inputs]
+        # k0 and M0 split into the parts the factors multiply (joint masks and body sets may overlap: products of factors)
+        self._k0_parts, self._m0_parts = {}, {}
+        keys = np.array([sum(1 << q for q, msk in enumerate(self._joint) if msk is not None and msk[s]) for s in range(len(model.k0))])
+        for key in np.unique(keys):
+            self._k0_parts[int(key)] = kr(np.where(keys == key, model.k0, 0.0))
+        bkeys = np.array([sum(1 << q for q, msk in enumerate(self._fixed_mass) if msk is not None and msk[b]) for b in range(len(bodies))])
+        for key in np.unique(bkeys):
+            d = sp.diags(np.repeat((bkeys == key).astype(float), 6))
+            self._m0_parts[int(key)] = V.T @ (d @ model.M0 @ V)
+
+    def frequencies(self, p: np.ndarray, angle_offset: float = 0.0) -> np.ndarray:
+        """The lowest n_modes frequencies (Hz) at factors 1 + p (and the angle offset, rad), sorted."""
+        import scipy.linalg as la
+
+        p = np.asarray(p, float)
+        wall_f = np.ones(len(self.model.groups))
+        e_f, rho_f = np.ones(3 * len(self.model.groups)), np.ones(2 * len(self.model.groups))
+        for q, inp in enumerate(self.inputs):
+            if inp.kind == "modulus":
+                e_f = e_f * (1.0 + p[q] * _group_mask(self.model, inp.groups, 3) * MODULUS_CONSTANTS)
+            elif inp.kind == "density":
+                rho_f = rho_f * (1.0 + p[q] * _group_mask(self.model, inp.groups, 2))
+            elif inp.kind == "wall":
+                wall_f = wall_f * (1.0 + p[q] * _group_mask(self.model, inp.groups, 1))
+        sz = GroupSizing(self.sizing.od, np.asarray(self.sizing.wall, float) * wall_f, self.sizing.material)
+        ck, cm, _, _ = sz.constants()
+
+        def factor(key: int) -> float:
+            return float(np.prod([1.0 + p[q] for q in range(len(self.inputs)) if key >> q & 1]))
+
+        kr = sum(factor(key) * part for key, part in self._k0_parts.items())
+        kr = kr + sum(c * part for c, part in zip(ck * e_f, self._kb, strict=True))
+        mr = sum(factor(key) * part for key, part in self._m0_parts.items())
+        mr = mr + sum(c * part for c, part in zip(cm * rho_f, self._mj, strict=True))
+        lam = la.eigh(0.5 * (kr + kr.T), 0.5 * (mr + mr.T), eigvals_only=True, subset_by_index=[0, self.n_modes - 1])
+        if self.angle_slope is not None and angle_offset:
+            lam = np.sort(lam + angle_offset * self.angle_slope[:self.n_modes])
+        return np.sqrt(np.maximum(lam, 0.0)) / (2 * math.pi)

@@ -38,6 +38,7 @@ from tsdtm_drake.optimize.design.model import (
     smallest_fitting_units,
     verification_label,
 )
+from tsdtm_drake.optimize.design.reliability import AngleScatter, Moments, beta_of, moments
 from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS
 from tsdtm_drake.optimize.snopt import solve_counted
 
@@ -69,6 +70,11 @@ class Problem:
     f_min: float | None = None
     mass_budget: float | None = None
     fix_geometry: bool = False
+    # reliability-based: P(f_i >= f_min) >= reliability for the lowest modes, as mu - beta sigma >= f_min (first order in
+    # the scattered inputs `scatter`, reliability.ScatterInput, plus the deployed-angle error of std `angle_std` rad)
+    reliability: float | None = None
+    scatter: tuple = ()
+    angle_std: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in PROBLEMS:
@@ -77,6 +83,14 @@ class Problem:
             raise InputError("f-min", f"must be a finite frequency > 0 Hz, got {self.f_min}")
         if self.kind == "max-aperture" and not (self.mass_budget is not None and math.isfinite(self.mass_budget) and self.mass_budget > 0):
             raise InputError("mass-budget", "max-aperture needs a finite mass budget > 0 kg")
+        if self.reliability is not None:
+            beta_of(self.reliability)
+            if self.kind != "min-mass" or not self.fix_geometry:
+                raise InputError("reliability", "the reliability-based design is a min-mass sizing at a fixed geometry")
+
+    @property
+    def beta(self) -> float:
+        return beta_of(self.reliability)
 
     def f_required(self, design: RingDesign) -> float:
         return design.config.requirements.f_min_hz if self.f_min is None else float(self.f_min)
@@ -115,6 +129,7 @@ class Solution:
     # "least-infeasible" (SNOPT minimised the infeasibility: the requirements cannot all be met on the SQP's model)
     point: str = "sqp-optimum"
     worst: str = ""  # the constraint with the smallest margin at v (violated by max_violation when that is > 0)
+    reliability: dict = field(default_factory=dict)  # reliability-based: target, beta and the first-order moments at v
 
     @property
     def infeasible(self) -> bool:
@@ -181,7 +196,8 @@ class Solution:
                 "max_violation": self.max_violation, "verified": self.verified,
                 "verified_frequency_hz": min(self.verified["frequencies_hz"]) if self.verified.get("frequencies_hz") else None,
                 "verified_segments": self.verified.get("segments") if self.verified else None,
-                "meets_f_min_verified": self.verified.get("meets_f_min") if self.verified else None}
+                "meets_f_min_verified": self.verified.get("meets_f_min") if self.verified else None,
+                **({"reliability": self.reliability} if self.reliability else {})}
 
 
 class Evaluator:
@@ -192,6 +208,8 @@ class Evaluator:
         self.design, self.scale, self.geometry_grad, self.stage = design, scale, geometry_grad, stage
         self._key: bytes | None = None
         self._r: Responses | None = None
+        self._mkey: bytes | None = None
+        self._m: Moments | None = None
         self.history: list[dict] = []
         self.t0 = time.perf_counter()
 
@@ -206,6 +224,14 @@ class Evaluator:
                 n = len(self.history)
                 self.stage.update(n, total=max(self.stage.total or 0, n + 1), note=f"mass {self._r.mass:.2f} kg, f1 {self._r.freq[0]:.5f} Hz")
         return self._r
+
+    def moments(self, z: np.ndarray, problem: Problem) -> Moments:
+        """The first-order moments of the reliability constraint at z (cached like the responses)."""
+        key = np.asarray(z, float).tobytes()
+        if key != self._mkey:
+            self._m = reliability_moments(self.design, problem, np.asarray(z, float) * self.scale, self(z))
+            self._mkey = key
+        return self._m
 
     def invalidate(self) -> None:
         self._key = None
@@ -271,6 +297,8 @@ def sqp_program(design: RingDesign, problem: Problem, v: np.ndarray, lo: np.ndar
     def con(zz):
         r = ev(zz)
         g, jac = constraint_values(design, r, f_min)
+        if problem.reliability is not None:
+            g, jac = with_reliability(design, problem, ev.moments(zz, problem), g, jac, f_min)
         if problem.kind == "max-aperture":
             g = np.r_[g, 1.0 - r.mass / problem.mass_budget]
             jac = np.vstack([jac, -r.d_mass / problem.mass_budget])
@@ -280,6 +308,38 @@ def sqp_program(design: RingDesign, problem: Problem, v: np.ndarray, lo: np.ndar
     binding = prog.AddConstraint(ad_evaluator(con), np.zeros(n_con), np.full(n_con, np.inf), z)
     prog.SetInitialGuess(z, v / scale)
     return SqpProgram(prog, z, scale, bb, linear, binding, cost, con)
+
+
+def reliability_moments(design: RingDesign, problem: Problem, v: np.ndarray, r: Responses | None = None) -> Moments:
+    """First-order moments of the lowest frequencies of design v under `problem`'s scatter (reliability.moments), on the
+    design's model at v's geometry; `r`: v's responses (their eigenpairs are reused)."""
+    from tsdtm_drake.optimize.design.model import GEOMETRY_STEP
+
+    geo = design.geometry(v[0], v[1])
+    angle = None
+    if problem.angle_std > 0:
+        h = GEOMETRY_STEP * max(abs(v[1]), 1e-3)
+        angle = AngleScatter(design.geometry(v[0], v[1] + h).model, design.geometry(v[0], v[1] - h).model, h, problem.angle_std)
+    eig = (r.eigen.lam, r.eigen.phi) if r is not None and r.eigen is not None else None
+    return moments(geo.model, design.sizing(v), list(problem.scatter), design.n_modes, angle=angle, eig=eig)
+
+
+def with_reliability(design: RingDesign, problem: Problem, mo: Moments, g: np.ndarray, jac: np.ndarray | None, f_min: float):
+    """g and its Jacobian with the frequency rows replaced by (mu - beta sigma) / f_min - 1 (the sizing columns exact; the
+    geometry is fixed)."""
+    n, beta = design.n_modes, problem.beta
+    g = g.copy()
+    g[:n] = mo.margin(beta) / f_min - 1.0
+    if jac is None:
+        return g, None
+    jac = jac.copy()
+    jac[:n] = 0.0
+    jac[:n, 2:] = mo.d_margin(beta) / f_min
+    return g, jac
+
+
+def reliability_names(design: RingDesign) -> list[str]:
+    return [f"f{i + 1} - beta sigma >= f_min" for i in range(design.n_modes)]
 
 
 def snopt_options(snopt: Snopt):
@@ -338,6 +398,13 @@ def solve(design: RingDesign, problem: Problem | None = None, v0: np.ndarray | N
     iterations = sum(major) if major and None not in major else None
     r = design.responses(v, geometry_grad=not problem.fix_geometry)
     g, _ = constraint_values(design, r, f_min)
+    rel = {}
+    if problem.reliability is not None:
+        mo = reliability_moments(design, problem, v, r)
+        g, _ = with_reliability(design, problem, mo, g, None, f_min)
+        names = reliability_names(design) + names[design.n_modes:]
+        rel = {"target": problem.reliability, "beta": problem.beta, "requirement_hz": f_min, "segments": design.segments,
+               "f_mean_hz": mo.freq.tolist(), "f_std_hz": mo.std.tolist(), "margin_hz": mo.margin(problem.beta).tolist()}
     if problem.kind == "max-aperture":
         g = np.r_[g, 1.0 - r.mass / problem.mass_budget]
         names = names + ["mass <= budget"]
@@ -349,11 +416,12 @@ def solve(design: RingDesign, problem: Problem | None = None, v0: np.ndarray | N
                    _active(design, problem, v, g, names), ev.history, feasible=viol <= FEASIBLE_TOL, max_violation=viol,
                    sqp_solves=n_solves, material=design.mat.name, load_errors=load_errors,
                    loads_converged=bool(load_errors and load_errors[-1] < FORCE_TOL), other_violation=other_viol, other_worst=other_worst,
-                   worst=names[int(np.argmin(g))])
+                   worst=names[int(np.argmin(g))], reliability=rel)
     sol.status = outcome(sol)
     if viol > INFEASIBLE_TOL:
         worst = int(np.argmin(g))
-        best = {0: f"best f1 reached {r.freq[0]:.4g} Hz (required {f_min:g} Hz)"}.get(worst, f"its margin reached {g[worst]:+.3g}")
+        f_best = f"{(g[0] + 1) * f_min:.4g} Hz for f1 - beta sigma" if problem.reliability is not None else f"{r.freq[0]:.4g} Hz"
+        best = {0: f"best f1 reached {f_best} (required {f_min:g} Hz)"}.get(worst, f"its margin reached {g[worst]:+.3g}")
         mark_infeasible(sol, names[worst], f"'{names[worst]}' cannot be met within the bounds ({best}; SNOPT: {solver_status})")
     return sol
 

@@ -30,7 +30,8 @@ def _no_design(text: str, status: dict, as_json: bool) -> None:
 
 
 DESIGN_FILES = ("design.json", "design_table.md", "design_table.csv", "design_convergence.png", "design_pareto.png", "design_pareto.json",
-                "design_pareto.csv", "design_optimum.sdf", "design_optimum_modes.html")  # what `optimize-design -o` owns in its folder
+                "design_pareto.csv", "design_optimum.sdf", "design_optimum_modes.html",
+                "design_reliability.png")  # what `optimize-design -o` owns in its folder
 
 
 def _design_problem(args, cfg, kind: str, units: list[int], mats: list[str]) -> dict:
@@ -64,6 +65,7 @@ def cmd_optimize_design(args) -> None:
     _count(args.refine_segments, "--refine-segments", 0)
     _count(args.verify_segments, "--verify-segments", 0)
     _count(args.samples, "--samples", 4)
+    reliability = _reliability_inputs(args)
     f_list = _f_sweep(args.f_sweep) if args.problem == "pareto" else None
     kind = "min-mass" if args.problem == "pareto" else args.problem
     problem = Problem(kind, args.f_min, args.mass_budget, args.fix_geometry)
@@ -116,6 +118,11 @@ def cmd_optimize_design(args) -> None:
             result["per_material"] = per
         rows = paper_designs(args.segments) + [solution_row("optimum", best)]
         history, pareto = best.history, None
+        if reliability is not None:
+            with progress.using(progress.Reporter()):
+                best, result, figure = _reliability_design(args, cfg, route, best, result, reliability)
+            rows.append(solution_row(f"reliability-based optimum (P >= {args.reliability:g})", best))
+            history = best.history
     result["design_problem"] = _design_problem(args, cfg, kind, units, mats)
     if args.output is not None:
         from tsdtm_drake.outputs.design import write_design_outputs, write_optimum_model, write_pareto
@@ -126,6 +133,10 @@ def cmd_optimize_design(args) -> None:
             write_design_outputs(tmp, result, rows, history, pareto if args.problem != "pareto" else None, f_min=f_req, title=title)
             if args.problem == "pareto":
                 write_pareto(pareto_rows, tmp / "design_pareto.csv", tmp / "design_pareto.png")
+            if reliability is not None:
+                from tsdtm_drake.outputs.design_reliability import reliability_figure
+
+                reliability_figure(*figure, tmp / "design_reliability.png", args.reliability)
             if best is not None:
                 write_optimum_model(tmp, RingDesign(best.units, args.segments, boundary=args.boundary, material_name=best.material),
                                     best.v, record=not args.no_recording)
@@ -142,6 +153,62 @@ def cmd_optimize_design(args) -> None:
 
         keys = ("problem", "status", "status_note", "design", "frequency_hz", "mass_kg", "solver_status", "active_constraints")
         print(json_text({k: result.get(k) for k in keys if k in result}, indent=1))
+
+
+def _reliability_inputs(args):
+    """--reliability P: checked (0 < P < 1, min-mass on the model) with the uncertain inputs (data/uncertainty.json) before any
+    work; None without it."""
+    if args.reliability is None:
+        if args.reliability_samples is not None:
+            raise InputError("--reliability-samples", "needs --reliability")
+        return None
+    if not 0.0 < args.reliability < 1.0:
+        raise InputError("--reliability", f"must be a probability strictly between 0 and 1, got {args.reliability:g}")
+    if args.problem != "min-mass" or args.method != "model":
+        raise InputError("--reliability", "needs --problem min-mass and --method model")
+    if (args.boundary or "cantilever") != "cantilever":
+        raise InputError("--reliability", "is implemented for the cantilevered ring (--boundary cantilever)")
+    _count(args.reliability_samples, "--reliability-samples", 100)
+    from tsdtm_drake.uncertainty.design_reliability import scatter_of
+    from tsdtm_drake.uncertainty.inputs import load_inputs
+
+    inputs = load_inputs()
+    return inputs, *scatter_of(inputs)
+
+
+def _reliability_design(args, cfg, route, det, det_result: dict, reliability):
+    """The reliability-based optimum from the deterministic one `det` (optimize/design/rbdo.py) and its Monte Carlo check:
+    (its Solution, the result, the figure's data). An infeasible one is exit 3 like a deterministic one."""
+    from tsdtm_drake.optimize.design.model import RingDesign
+    from tsdtm_drake.optimize.design.rbdo import solve_reliability
+    from tsdtm_drake.optimize.design.sqp import Problem
+    from tsdtm_drake.uncertainty.design_reliability import mc_check
+
+    inputs, scatter, angle_std = reliability
+    k = route.refine_segments or (cfg.segments.optimise if args.segments is None else args.segments)
+    k_ver = route.verify_segments or k
+    design = RingDesign(det.units, k, boundary=args.boundary, material_name=det.material)
+    f_req = cfg.requirements.f_min_hz if args.f_min is None else args.f_min
+    problem = Problem("min-mass", args.f_min, fix_geometry=True, reliability=args.reliability, scatter=scatter, angle_std=angle_std)
+    sol = solve_reliability(design, problem, det.v, verify_segments=k_ver)
+    if sol.infeasible:
+        _no_design(sol.message, sol.as_dict(), args.json)
+    rc = cfg.reliability
+    n = rc.mc_samples if args.reliability_samples is None else args.reliability_samples
+    mc = mc_check(design, sol.v, inputs, f_req, n, rc.seed, rc.check_samples, k_ver, show_progress=not args.json)
+    figure = None
+    if args.output is not None:  # the deterministic optimum's distribution beside it (same samples)
+        mc_det = mc_check(design, det.v, inputs, f_req, n, rc.seed, 0, k_ver, show_progress=not args.json)
+        figure = ({"mass_kg": det.responses.mass, "mc": mc_det}, {"mass_kg": sol.responses.mass, "mc": mc})
+    m_det = det.responses.mass
+    lo, hi = mc["p_meets_f_min_ci95"]
+    result = {**sol.as_dict(), "reliability_target": args.reliability, "p_meets_f_min": mc["p_meets_f_min"], "p_meets_f_min_ci95": [lo, hi],
+              "meets_reliability": hi >= args.reliability, "f1_mean_hz": mc["f1_mean_hz"], "f1_std_hz": mc["f1_std_hz"],
+              "f1_first_order": mc["first_order"], "mass_penalty_kg": sol.responses.mass - m_det, "mass_penalty_rel": sol.responses.mass / m_det - 1,
+              "deterministic": {k_: det_result[k_] for k_ in ("status", "design", "mass_kg", "frequency_hz") if k_ in det_result},
+              "reliability_mc": {k_: v for k_, v in mc.items() if k_ != "f1_hz"}}
+    result["per_units"] = det_result.get("per_units")
+    return sol, result, figure
 
 
 def _f_sweep(text: str | None) -> list[float]:
@@ -183,6 +250,11 @@ def _add_optimize_design(sub) -> None:
     o.add_argument("--materials", "--material", dest="materials", default=None, metavar="A,B,...|all-suitable",
                    help="tube materials to try (one min-mass per material, the lightest wins; default: tsdtm_drake/data/defaults.json's); "
                         "all-suitable: the materials.csv rows with E, density and Poisson's ratio that pass the thermal filter")
+    o.add_argument("--reliability", type=_finite_float, default=None, metavar="P",
+                   help="reliability-based min-mass: P(f1 >= f_min) >= P (0 < P < 1) under tsdtm_drake/data/uncertainty.json's inputs, "
+                        "as f1 - beta sigma >= f_min (first order), re-sizing the deterministic optimum; checked by a Monte Carlo")
+    o.add_argument("--reliability-samples", type=_int, default=None, metavar="N",
+                   help="--reliability: Monte Carlo samples of the check (default: design.json reliability.mc_samples)")
     o.add_argument("--no-recording", action="store_true", help="with -o: write the optimum's SDF but not its mode recording (HTML)")
     o.add_argument("--json", action="store_true", help="one JSON object on stdout")
     o.add_argument("-o", "--output", default=None, help="output directory")

@@ -118,6 +118,13 @@ class Defaults:
 
 
 @dataclass(frozen=True)
+class Reliability:
+    mc_samples: int
+    seed: int
+    check_samples: int
+
+
+@dataclass(frozen=True)
 class DesignConfig:
     """design.json as a value (module docstring)."""
 
@@ -131,6 +138,7 @@ class DesignConfig:
     surrogate: Surrogate
     snopt: Snopt
     defaults: Defaults
+    reliability: Reliability
 
     def __post_init__(self) -> None:
         pos = {"f_min_hz": self.requirements.f_min_hz, "fairing diameter_m": self.fairing.diameter_m, "fairing height_m": self.fairing.height_m,
@@ -157,7 +165,8 @@ class DesignConfig:
 
 
 _SECTION = {"requirements": Requirements, "bounds": Bounds, "manufacturing": Manufacturing, "fairing": Fairing, "load_case": LoadCase,
-            "buckling": Buckling, "segments": Segments, "surrogate": Surrogate, "snopt": Snopt, "defaults": Defaults}
+            "buckling": Buckling, "segments": Segments, "surrogate": Surrogate, "snopt": Snopt, "defaults": Defaults,
+            "reliability": Reliability}
 
 
 def _as(value, typ: str):

@@ -1,0 +1,165 @@
+"""The reliability-based design: the first-order sigma's exact sizing gradient against central differences, the inputs'
+sensitivities against the exactly perturbed model, the reduced model against full solves, the reliability optimum of a
+small ring checked by a Monte Carlo, and bad --reliability values refused (exit 2) before any work."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from cli_helpers import run
+
+from tsdtm_drake.model.mechanism import RingSpec
+
+
+def _small_ring(segments: int = 3):
+    """A 3-unit 6 m ring under a tall fairing (a three-unit ring stows tall): one SQP in seconds."""
+    from tsdtm_drake.optimize.design.config import load_design_config
+    from tsdtm_drake.optimize.design.model import RingDesign
+
+    cfg = load_design_config().with_(requirements={"aperture_min_m": 6.0}, bounds={"aperture_m": (6.0, 8.0)}, fairing={"height_m": 50.0})
+    return RingDesign(3, segments, spec=RingSpec(aperture=6.0, units=3), config=cfg)
+
+
+def _scatter():
+    from tsdtm_drake.uncertainty.design_reliability import scatter_of
+    from tsdtm_drake.uncertainty.inputs import load_inputs
+
+    return scatter_of(load_inputs())
+
+
+def _uneven(d):
+    """The baseline sizing made uneven across the groups (no two groups alike: every column of the gradient differs)."""
+    v = d.baseline()
+    v[2::2] *= np.linspace(0.7, 1.3, 5)
+    v[3::2] *= np.linspace(1.2, 0.8, 5)
+    return v
+
+
+def test_sigma_gradient_in_the_sizing_is_exact_against_central_differences():
+    """d sigma_i / d x (the adjoint of the mixed second derivatives, every input of uncertainty.json and the deployed-angle
+    error) against central differences of sigma at steps h and 2 h (relative 1e-4, 2e-4). A central difference has the
+    error C h^2, so |D(h) - D(2 h)| = 3 C h^2 estimates it; the tolerance is that estimate times 3 plus the round-off
+    of sigma (its eigenvalues to ~1e-12 relative, divided by h). Measured: exact vs D(h) within 2e-5 relative, the
+    truncation estimate of the same size."""
+    from tsdtm_drake.optimize.design.model import GEOMETRY_STEP
+    from tsdtm_drake.optimize.design.reliability import AngleScatter, moments
+
+    d = _small_ring()
+    v = _uneven(d)
+    scatter, angle_std = _scatter()
+    am, sz = d.geometry(v[0], v[1]).model, d.sizing(v)
+    h_a = GEOMETRY_STEP * v[1]
+    angle = AngleScatter(d.geometry(v[0], v[1] + h_a).model, d.geometry(v[0], v[1] - h_a).model, h_a, angle_std)
+    mo = moments(am, sz, list(scatter), 3, angle=angle)
+    assert np.all(mo.std > 0) and mo.d_std.shape == (3, 10)
+    x = sz.x
+    for j in range(len(x)):
+        def sig(h, j=j):
+            e = np.zeros(len(x))
+            e[j] = h
+            return moments(am, sz.with_x(x + e), list(scatter), 3, with_grad=False, angle=angle).std
+
+        h = 1e-4 * x[j]
+        d1 = (sig(h) - sig(-h)) / (2 * h)
+        d2 = (sig(2 * h) - sig(-2 * h)) / (4 * h)
+        tol = 3 * np.abs(d1 - d2) + 1e-12 * mo.std / h + 1e-9 * np.abs(d1).max()
+        assert np.all(np.abs(mo.d_std[:, j] - d1) <= tol), (j, mo.d_std[:, j], d1, tol)
+
+
+def test_input_sensitivities_match_the_exactly_perturbed_model():
+    """d f / d p_q of `moments` against central differences of the model with the factors applied exactly (`perturbed`:
+    the wall through the tube section, not linearised), step 1e-3; the tolerance is the central difference's truncation
+    |D(h) - D(2 h)| times 3 plus the eigensolver's floor over h. The joints of the model are nearly rigid, so their
+    sensitivities are tiny (1e-6 Hz) and only the floor term bounds them."""
+    from tsdtm_drake.optimize.design.reliability import moments, sample_frequencies
+
+    d = _small_ring()
+    v = _uneven(d)
+    scatter, _ = _scatter()
+    am, sz = d.geometry(v[0], v[1]).model, d.sizing(v)
+    mo = moments(am, sz, list(scatter), 3, with_grad=False)
+    for q in range(len(scatter)):
+        def f(h, q=q):
+            p = np.zeros(len(scatter))
+            p[q] = h
+            return sample_frequencies(am, sz, list(scatter), p, 3)
+
+        h = 1e-3
+        d1, d2 = (f(h) - f(-h)) / (2 * h), (f(2 * h) - f(-2 * h)) / (4 * h)
+        tol = 3 * np.abs(d1 - d2) + 1e-9 * mo.freq / h
+        assert np.all(np.abs(mo.dfdp[:, q] - d1) <= tol), (scatter[q].name, mo.dfdp[:, q], d1, tol)
+
+
+def test_zero_scatter_gives_zero_sigma_and_the_nominal_frequencies():
+    from dataclasses import replace
+
+    from tsdtm_drake.optimize.design.reliability import moments
+
+    d = _small_ring()
+    v = _uneven(d)
+    scatter, _ = _scatter()
+    mo = moments(d.geometry(v[0], v[1]).model, d.sizing(v), [replace(s, std=0.0) for s in scatter], 3)
+    r = d.responses(v, geometry_grad=False)
+    assert np.all(mo.std == 0) and np.all(mo.d_std == 0)
+    np.testing.assert_allclose(mo.freq, r.freq, rtol=1e-12)
+    np.testing.assert_allclose(mo.margin(2.3), r.freq, rtol=1e-12)
+
+
+def test_reliability_optimum_of_a_small_ring_meets_its_target_in_a_monte_carlo():
+    """min-mass with P(f1 >= 0.5 Hz) >= 0.99 on the 3-unit ring (SQP at k = 3, converged from k = 4, 8): a status, heavier
+    than the deterministic optimum, and a 2,000-sample Monte Carlo on the converged model (the reduced k = 4 model times
+    the Richardson ratio) does not reject P >= 0.99 (the target is inside or below its 95 % interval). The reduced model's
+    error against full solves of uncertainty/structural.py's model is below 1e-5 relative (measured 2e-7), the ratio's
+    spread over the samples below 1e-2 (measured 6e-4), and the first-order mean and sigma agree with the sample's within
+    its standard errors plus the second-order terms first order drops (measured: mean 2e-5, sigma 1.4 % apart)."""
+    from tsdtm_drake.optimize.design.rbdo import solve_reliability
+    from tsdtm_drake.optimize.design.sqp import Problem, solve
+    from tsdtm_drake.uncertainty.design_reliability import mc_check
+    from tsdtm_drake.uncertainty.inputs import load_inputs
+
+    d = _small_ring()
+    scatter, angle_std = _scatter()
+    det = solve(d, Problem(f_min=0.5, fix_geometry=True))
+    target = 0.99
+    sol = solve_reliability(d, Problem(f_min=0.5, fix_geometry=True, reliability=target, scatter=scatter, angle_std=angle_std), det.v,
+                            verify_segments=4)
+    assert sol.status in ("optimal", "feasible") and sol.reliability["within_tolerance"]
+    assert sol.responses.mass > det.responses.mass
+    n = 2000
+    mc = mc_check(d, sol.v, load_inputs(), 0.5, n, seed=0, check_samples=2, verify_segments=4, show_progress=False)
+    lo, hi = mc["p_meets_f_min_ci95"]
+    assert lo <= mc["p_meets_f_min"] <= hi and hi >= target
+    assert max(mc["reduced_model_rel_error"]) < 1e-5 and mc["ratio_spread"] < 1e-2
+    fo = mc["first_order"]
+    se_mean, se_std = mc["f1_std_hz"] / math.sqrt(n), mc["f1_std_hz"] / math.sqrt(2 * (n - 1))
+    assert abs(mc["f1_mean_hz"] - fo["f1_mean_hz"]) <= 3 * se_mean + 0.05 * fo["f1_std_hz"]
+    assert abs(mc["f1_std_hz"] - fo["f1_std_hz"]) <= 3 * se_std + 0.05 * fo["f1_std_hz"]
+
+
+@pytest.fixture
+def no_solve(monkeypatch):
+    from tsdtm_drake.optimize.design import sweeps
+
+    def boom(*a, **k):
+        raise AssertionError("the optimisation started before the inputs were checked")
+
+    monkeypatch.setattr(sweeps, "best_over_materials", boom)
+    monkeypatch.setattr(sweeps, "pareto_sweep", boom)
+
+
+BAD = [(["--reliability", "0"], "--reliability"), (["--reliability", "1"], "--reliability"), (["--reliability", "1.5"], "--reliability"),
+       (["--reliability", "-0.2"], "--reliability"), (["--reliability", "nan"], "--reliability"), (["--reliability", "x"], "--reliability"),
+       (["--reliability", "0.99", "--problem", "pareto"], "--reliability"), (["--reliability", "0.99", "--method", "surrogate"], "--reliability"),
+       (["--reliability", "0.99", "--boundary", "free"], "--reliability"), (["--reliability-samples", "500"], "--reliability-samples"),
+       (["--reliability", "0.99", "--reliability-samples", "10"], "--reliability-samples")]
+
+
+@pytest.mark.parametrize("argv,param", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_reliability_is_one_line_exit_2_before_any_work(argv, param, tmp_path, monkeypatch, capsys, no_solve):
+    monkeypatch.chdir(tmp_path)
+    assert run(["optimize-design", *argv, "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"tsdtm: error: {param}: ")
+    assert list(tmp_path.iterdir()) == []

@@ -68,6 +68,66 @@ def test_sigma_gradient_in_the_sizing_is_exact_against_central_differences():
         assert np.all(np.abs(mo.d_std[:, j] - d1) <= tol), (j, mo.d_std[:, j], d1, tol)
 
 
+def _pair_fd_check(d, v, steps: tuple[float, float], cols) -> list[tuple[float, float, float]]:
+    """(exact, central difference at h, at 2 h) of the pair margin's derivative in the sizing columns `cols`."""
+    from tsdtm_drake.optimize.design.model import GEOMETRY_STEP
+    from tsdtm_drake.optimize.design.reliability import AngleScatter, moments, pair_margin
+    from tsdtm_drake.optimize.design.sizing import eigen
+
+    scatter, angle_std = _scatter()
+    am, sz = d.geometry(v[0], v[1]).model, d.sizing(v)
+    h_a = GEOMETRY_STEP * v[1]
+    angle = AngleScatter(d.geometry(v[0], v[1] + h_a).model, d.geometry(v[0], v[1] - h_a).model, h_a, angle_std)
+
+    def pm(s, grad=False):
+        e = eigen(am, s, 3)
+        return pair_margin(am, s, list(scatter), 2.3263, (e.lam, e.phi), with_grad=grad, angle=angle)
+
+    exact = pm(sz, True)
+    x, out = sz.x, []
+    for j in cols:
+        fd = []
+        for rel in steps:
+            e = np.zeros(len(x))
+            e[j] = rel * x[j]
+            fd.append((pm(sz.with_x(x + e)).value - pm(sz.with_x(x - e)).value) / (2 * e[j]))
+        out.append((float(exact.grad[j]), *fd))
+    return out, exact, moments(am, sz, list(scatter), 3, with_grad=False, angle=angle)
+
+
+def test_pair_margin_gradient_is_exact_on_a_separated_pair():
+    """f1 - beta sigma of the lowest pair (min over its subspace) on the small ring, whose f1 and f2 are far apart: the
+    minimum is at mode 1 (theta ~ 0) and equals mode 1's mu - beta sigma; its gradient against central differences
+    (tolerance from the h / 2 h truncation estimate as above; measured within 3e-4 relative)."""
+    d = _small_ring()
+    v = _uneven(d)
+    rows, exact, mo = _pair_fd_check(d, v, (1e-4, 2e-4), range(10))
+    assert abs(math.sin(exact.theta)) < 1e-6
+    assert exact.std_hz == pytest.approx(float(mo.std[0]), rel=1e-9)
+    for g, d1, d2 in rows:
+        assert abs(g - d1) <= 3 * abs(d1 - d2) + 1e-6 * abs(d1), (g, d1, d2)
+
+
+@pytest.mark.slow
+def test_pair_margin_gradient_is_exact_at_the_coalesced_pair_of_the_default_optimum():
+    """At the deterministic optimum of the default ring (docs/data/design_default_optimum.json, k = 16) f1 and f2 coincide to
+    7e-7: the minimum over the pair is a mixture (theta ~ 0.73 rad) and per-mode sigmas are undefined, but the pair margin
+    is smooth. The eigenbasis swings by ~90 deg between x - h and x + h (a conical point), so only steps well above the
+    eigensolver's floor resolve the derivative: at relative steps 3e-3 and 1e-2 the central differences are 6.71 and 6.69
+    against 6.68 exact (wall of the chord links); the tolerance is their difference times 3 plus 1 %."""
+    import json
+    from pathlib import Path
+
+    from tsdtm_drake.optimize.design.model import VARIABLES, RingDesign
+
+    dd = json.loads((Path(__file__).resolve().parent.parent / "docs/data/design_default_optimum.json").read_text())["design"]
+    v = np.array([math.radians(dd["deployed_angle_deg"]) if n == "deployed_angle_rad" else dd[n] for n in VARIABLES])
+    rows, exact, _ = _pair_fd_check(RingDesign(20, 16), v, (3e-3, 1e-2), [3])
+    assert 0.1 < exact.theta < math.pi / 2 - 0.1
+    for g, d1, d2 in rows:
+        assert abs(g - d1) <= 3 * abs(d1 - d2) + 0.01 * abs(d1), (g, d1, d2)
+
+
 def test_input_sensitivities_match_the_exactly_perturbed_model():
     """d f / d p_q of `moments` against central differences of the model with the factors applied exactly (`perturbed`:
     the wall through the tube section, not linearised), step 1e-3; the tolerance is the central difference's truncation

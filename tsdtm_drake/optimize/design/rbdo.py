@@ -55,7 +55,7 @@ def solve_reliability(design: RingDesign, problem: Problem, v0: np.ndarray, veri
         sol, v = trial, trial.v
         ver = verify(design, v, k) if k else None
         rho = discretisation_ratio(ver, trial.responses.freq) if ver else 1.0
-        m_k = float(min(trial.reliability["margin_hz"]))
+        m_k = float(trial.reliability["margin_hz"])
         m_conv = rho * m_k
         ok = f_req <= m_conv <= f_req * (1 + over)
         steps.append({"requirement_sqp_hz": q, "mass_kg": trial.responses.mass, "margin_sqp_hz": m_k, "ratio": rho,
@@ -67,7 +67,7 @@ def solve_reliability(design: RingDesign, problem: Problem, v0: np.ndarray, veri
     if not sol.infeasible:
         sol.verified = {**(ver or {}), "f_min_hz": f_req, "meets_f_min": bool(ver is None or min(ver["frequencies_hz"]) >= f_req)}
         rel = sol.reliability
-        rel.update({"ratio": rho, "margin_converged_hz": rho * float(min(rel["margin_hz"])), "f1_mean_converged_hz": rho * rel["f_mean_hz"][0],
+        rel.update({"ratio": rho, "margin_converged_hz": rho * float(rel["margin_hz"]), "f1_mean_converged_hz": rho * rel["f_mean_hz"][0],
                     "f1_std_converged_hz": rho * rel["f_std_hz"][0]})
     sol.reliability["corrections"] = steps
     sol.reliability["within_tolerance"] = bool(steps and steps[-1].get("within_tolerance"))

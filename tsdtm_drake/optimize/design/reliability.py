@@ -36,7 +36,7 @@ import scipy.sparse.linalg as sla
 from scipy.stats import norm
 
 from tsdtm_drake.errors import InputError
-from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS, AffineStructure, GroupSizing, clusters_of
+from tsdtm_drake.optimize.design.sizing import CLUSTER_RTOL, SIZED_GROUPS, AffineStructure, GroupSizing, clusters_of
 from tsdtm_drake.structure.modal import solve_eigen
 
 KINDS = ("joint", "modulus", "density", "wall", "fixed_mass")
@@ -220,6 +220,7 @@ class Moments:
     d_freq: np.ndarray | None = None  # d mu_f / dx (modes x nx)
     d_std: np.ndarray | None = None  # d sigma_f / dx
     clusters: list[list[int]] = field(default_factory=list)
+    pair: PairMargin | None = None  # f1 = min of the lowest pair: its first-order quantile (`pair_margin`), when asked
 
     def margin(self, beta: float) -> np.ndarray:
         return self.freq - beta * self.std
@@ -241,7 +242,7 @@ class AngleScatter:
 
 
 def moments(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], n_modes: int, with_grad: bool = True,
-            angle: AngleScatter | None = None, eig: tuple[np.ndarray, np.ndarray] | None = None) -> Moments:
+            angle: AngleScatter | None = None, eig: tuple[np.ndarray, np.ndarray] | None = None, cluster_rtol: float = CLUSTER_RTOL) -> Moments:
     """Mean, standard deviation and (with_grad) their exact derivatives in the sizing x of the lowest n_modes frequencies;
     `angle` adds the deployed-angle error as one more input (its column last in `dfdp`); `eig`: the lowest eigenpairs
     (lam, M-normalised phi) of this model and sizing when already solved (sizing.eigen's), else solved here (one more)."""
@@ -272,7 +273,7 @@ def moments(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInp
         for c, x in zip(cm, dMj, strict=True):
             dMfull = dMfull + c * x
     gphi = G @ phi
-    clusters = clusters_of(lam)
+    clusters = clusters_of(lam, cluster_rtol)
     nt = len(std)
     slam = np.zeros((len(lam), nt))  # d lambda / d p
     dlam = np.zeros((len(lam), nx))
@@ -458,3 +459,138 @@ class ReducedModel:
         if self.angle_slope is not None and angle_offset:
             lam = np.sort(lam + angle_offset * self.angle_slope[:self.n_modes])
         return np.sqrt(np.maximum(lam, 0.0)) / (2 * math.pi)
+
+
+# ---- the lowest pair: first-order PMA of f1 = min of the pair ------------------------------------
+@dataclass
+class PairMargin:
+    """min over unit psi in span(phi_1, phi_2) of f_psi - beta sigma_f(psi) (`pair_margin`) and its sizing gradient."""
+
+    value: float  # Hz
+    grad: np.ndarray | None  # d value / dx
+    theta: float  # psi = cos(theta) phi_1 + sin(theta) phi_2 at the minimum
+    f_hz: float  # f of psi's Rayleigh quotient
+    std_hz: float  # sigma_f(psi)
+
+
+def _pair_parts(model, sizing, inputs, angle, P):
+    """Per input q (the angle last): K_q P, M_q P (n x 2) and the 2 x 2 Phi^T K_q Phi, Phi^T M_q Phi."""
+    ck, cm, _, _ = sizing.constants()
+    tg = tangents(model, sizing, inputs)
+    G, B = model.G, model.B
+    gp = G @ P
+    mp = [x @ P for x in model.Mj]
+    m0p = model.M0 @ P
+    kq, mq = [], []
+    for q in range(len(inputs)):
+        kq.append(G.T @ ((B @ tg.c[q] + model.k0 * tg.m[q])[:, None] * gp))
+        mq.append(sum(e_ * x for e_, x in zip(tg.e[q], mp, strict=True)) + np.repeat(tg.w[q], 6)[:, None] * m0p)
+    std = tg.std
+    ang = None
+    if angle is not None:
+        h2 = 2 * angle.h
+        dG = (angle.plus.G - angle.minus.G) / h2
+        dB = (angle.plus.B - angle.minus.B) / h2
+        dkvec = (angle.plus.k0 - angle.minus.k0) / h2 + dB @ ck
+        dMj = [(a - b) / h2 for a, b in zip(angle.plus.Mj, angle.minus.Mj, strict=True)]
+        dM = (angle.plus.M0 - angle.minus.M0) / h2
+        for c, x in zip(cm, dMj, strict=True):
+            dM = dM + c * x
+        kvec = model.k0 + B @ ck
+        dgp = dG @ P
+        kq.append(dG.T @ (kvec[:, None] * gp) + G.T @ (kvec[:, None] * dgp) + G.T @ (dkvec[:, None] * gp))
+        mq.append(dM @ P)
+        std = np.r_[std, angle.std]
+        ang = (dG, dB, dMj)
+    Kq = np.array([P.T @ x for x in kq])
+    Mq = np.array([P.T @ x for x in mq])
+    return tg, std, kq, mq, 0.5 * (Kq + np.transpose(Kq, (0, 2, 1))), 0.5 * (Mq + np.transpose(Mq, (0, 2, 1))), ang
+
+
+def _f_minus_beta_sigma(theta: np.ndarray, lam2: np.ndarray, Kq: np.ndarray, Mq: np.ndarray, std: np.ndarray, beta: float):
+    w = np.stack([np.cos(theta), np.sin(theta)], axis=-1)  # (t, 2)
+    L = w[:, 0] ** 2 * lam2[0] + w[:, 1] ** 2 * lam2[1]
+    kk = np.einsum("ta,qab,tb->tq", w, Kq, w)
+    mm = np.einsum("ta,qab,tb->tq", w, Mq, w)
+    t = kk - L[:, None] * mm
+    sig_l = np.sqrt((t**2) @ (std**2))
+    f = np.sqrt(np.maximum(L, 0.0)) / (2 * math.pi)
+    return f - beta * sig_l / (8 * math.pi**2 * f), f, sig_l
+
+
+def pair_margin(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], beta: float, eig: tuple[np.ndarray, np.ndarray],
+                with_grad: bool = True, angle: AngleScatter | None = None) -> PairMargin:
+    """The first-order P-quantile of f1 = min of the lowest pair (the performance-measure form of FORM on the pair's
+    linearised model).
+
+    To first order in the inputs u (standard normal), the lowest eigenvalue of the pair is the minimum over unit psi in
+    span(phi_1, phi_2) of the perturbed Rayleigh quotient L(psi) + sum_q u_q s_q t_q(psi), t_q = psi^T (dK_q - L dM_q) psi.
+    The smallest value of f on the sphere |u| = beta is therefore min over psi of f_psi - beta sigma_f(psi),
+    sigma_f = |(s_q t_q)| / (8 pi^2 f_psi): the two minimisations commute. For a well separated pair the minimum is at
+    psi ~ phi_1 (mu - beta sigma of mode 1 plus the pair's mixing, second order); for a coalesced pair (the deterministic
+    optimum's f1 = f2) it is the worst combination, which per-mode sigmas (undefined there) miss. The value is basis-free and
+    its gradient exact by the envelope theorem: the explicit derivative at fixed psi, psi's normalisation, and psi's
+    motion out of the pair's subspace from one bordered adjoint solve per mode (K - lam_a M, bordered by M Phi)."""
+    ck, cm, dck, dcm = sizing.constants()
+    lam, phi = eig
+    P = phi[:, :2]
+    lam2 = np.asarray(lam[:2], float)
+    tg, std, kq, mq, Kq, Mq, ang = _pair_parts(model, sizing, inputs, angle, P)
+    grid = np.linspace(0.0, math.pi, 361)
+    val, _, _ = _f_minus_beta_sigma(grid, lam2, Kq, Mq, std, beta)
+    i = int(np.argmin(val))
+    from scipy.optimize import minimize_scalar
+
+    res = minimize_scalar(lambda th: float(_f_minus_beta_sigma(np.array([th]), lam2, Kq, Mq, std, beta)[0][0]),
+                          bounds=(grid[i] - grid[1], grid[i] + grid[1]), method="bounded", options={"xatol": 1e-12})
+    th = float(res.x)
+    v_, f_, sl_ = _f_minus_beta_sigma(np.array([th]), lam2, Kq, Mq, std, beta)
+    value, f_psi, sig_l = float(v_[0]), float(f_[0]), float(sl_[0])
+    c8 = 8 * math.pi**2 * f_psi
+    out = PairMargin(value, None, th, f_psi, sig_l / c8)
+    if not with_grad:
+        return out
+    w = np.array([math.cos(th), math.sin(th)])
+    psi = P @ w
+    L = float(w @ (lam2 * w))
+    G, B = model.G, model.B
+    gpsi = G @ psi
+    g2 = gpsi**2
+    kpsi = np.array([psi @ x for x in (kq_ @ w for kq_ in kq)])
+    mpsi = np.array([psi @ x for x in (mq_ @ w for mq_ in mq)])
+    t = kpsi - L * mpsi
+    c = std**2 * t  # d(sigma_l^2) / 2 = sum_q c_q dt_q
+    bg2 = B.T @ g2  # (3 ng,)
+    mgpsi = np.array([psi @ (x @ psi) for x in model.Mj])  # psi^T M_g psi
+    dL = bg2 @ dck  # explicit d L / dx at fixed psi
+    eps = -0.5 * (mgpsi @ dcm)  # the normalisation's scaling of psi
+    # explicit d t_q / dx
+    dk_q = np.einsum("c,qcx->qx", bg2, tg.dc)
+    dm_q = np.einsum("g,qgx->qx", mgpsi, tg.de)
+    if ang is not None:
+        dG, dB, dMj = ang
+        cross = 2 * (B.T @ (gpsi * (dG @ psi))) + dB.T @ g2
+        dk_q = np.vstack([dk_q, cross @ dck])
+        dm_q = np.vstack([dm_q, np.array([psi @ (x @ psi) for x in dMj]) @ dcm])
+    dt = dk_q - np.outer(mpsi, dL) - L * dm_q
+    dsum = c @ dt + (c @ (2 * t - 2 * L * mpsi)) * eps
+    # psi's motion out of span(Phi): 2 psi_perp^T r, r = sum_q c_q (K_q - L M_q) psi
+    r = sum(cq * (kq_ @ w - L * (mq_ @ w)) for cq, kq_, mq_ in zip(c, kq, mq, strict=True))
+    k, m = model.stiffness(ck), model.mass(cm)
+    mP = m @ P
+    r_perp = r - mP @ (P.T @ r)
+    n = k.shape[0]
+    out_sub = np.zeros(dck.shape[1])
+    for a in range(2):
+        bord = sp.bmat([[(k - lam2[a] * m).tocsc(), sp.csc_matrix(mP)], [sp.csc_matrix(mP.T), None]], format="csc")
+        y = sla.splu(bord).solve(np.r_[r_perp, np.zeros(2)])[:n]
+        gy, ga = G @ y, G @ P[:, a]
+        ym = np.array([y @ (x @ P[:, a]) for x in model.Mj])
+        out_sub += w[a] * -(B.T @ (gy * ga) @ dck - lam2[a] * ym @ dcm)
+    dsum = dsum + 2 * out_sub
+    dL_tot = dL + 2 * L * eps
+    dsig_l = dsum / max(sig_l, 1e-300) if sig_l > 0 else np.zeros_like(dsum)
+    df = dL_tot / c8
+    dsig_f = dsig_l / c8 - (sig_l / c8) * df / f_psi
+    out.grad = df - beta * dsig_f
+    return out

@@ -38,8 +38,8 @@ from tsdtm_drake.optimize.design.model import (
     smallest_fitting_units,
     verification_label,
 )
-from tsdtm_drake.optimize.design.reliability import AngleScatter, Moments, beta_of, moments
-from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS
+from tsdtm_drake.optimize.design.reliability import AngleScatter, Moments, beta_of, moments, pair_margin
+from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS, eigen
 from tsdtm_drake.optimize.snopt import solve_counted
 
 ACTIVE_TOL = 1e-3  # a constraint g >= 0 (scaled to O(1)) with g below this at the optimum is reported active
@@ -320,26 +320,32 @@ def reliability_moments(design: RingDesign, problem: Problem, v: np.ndarray, r: 
     if problem.angle_std > 0:
         h = GEOMETRY_STEP * max(abs(v[1]), 1e-3)
         angle = AngleScatter(design.geometry(v[0], v[1] + h).model, design.geometry(v[0], v[1] - h).model, h, problem.angle_std)
-    eig = (r.eigen.lam, r.eigen.phi) if r is not None and r.eigen is not None else None
-    return moments(geo.model, design.sizing(v), list(problem.scatter), design.n_modes, angle=angle, eig=eig)
+    sz = design.sizing(v)
+    if r is None or r.eigen is None:
+        e = eigen(geo.model, sz, design.n_modes)
+    else:
+        e = r.eigen
+    mo = moments(geo.model, sz, list(problem.scatter), design.n_modes, with_grad=False, angle=angle, eig=(e.lam, e.phi))
+    mo.pair = pair_margin(geo.model, sz, list(problem.scatter), problem.beta, (e.lam, e.phi), angle=angle)
+    return mo
 
 
 def with_reliability(design: RingDesign, problem: Problem, mo: Moments, g: np.ndarray, jac: np.ndarray | None, f_min: float):
-    """g and its Jacobian with the frequency rows replaced by (mu - beta sigma) / f_min - 1 (the sizing columns exact; the
-    geometry is fixed)."""
-    n, beta = design.n_modes, problem.beta
+    """g and its Jacobian with the f1 row replaced by (f1 - beta sigma) / f_min - 1, f1 - beta sigma the first-order quantile of
+    the lowest pair's minimum (reliability.pair_margin; the sizing columns exact, the geometry fixed); the rows of the higher
+    modes stay f_i / f_min - 1 (implied, as f_i >= f1)."""
     g = g.copy()
-    g[:n] = mo.margin(beta) / f_min - 1.0
+    g[0] = mo.pair.value / f_min - 1.0
     if jac is None:
         return g, None
     jac = jac.copy()
-    jac[:n] = 0.0
-    jac[:n, 2:] = mo.d_margin(beta) / f_min
+    jac[0] = 0.0
+    jac[0, 2:] = mo.pair.grad / f_min
     return g, jac
 
 
 def reliability_names(design: RingDesign) -> list[str]:
-    return [f"f{i + 1} - beta sigma >= f_min" for i in range(design.n_modes)]
+    return ["f1 - beta sigma >= f_min"] + [f"f{i + 1} >= f_min" for i in range(1, design.n_modes)]
 
 
 def snopt_options(snopt: Snopt):
@@ -404,7 +410,8 @@ def solve(design: RingDesign, problem: Problem | None = None, v0: np.ndarray | N
         g, _ = with_reliability(design, problem, mo, g, None, f_min)
         names = reliability_names(design) + names[design.n_modes:]
         rel = {"target": problem.reliability, "beta": problem.beta, "requirement_hz": f_min, "segments": design.segments,
-               "f_mean_hz": mo.freq.tolist(), "f_std_hz": mo.std.tolist(), "margin_hz": mo.margin(problem.beta).tolist()}
+               "f_mean_hz": mo.freq.tolist(), "f_std_hz": mo.std.tolist(), "margin_hz": mo.pair.value,
+               "per_mode_margin_hz": mo.margin(problem.beta).tolist(), "pair_theta_rad": mo.pair.theta, "pair_std_hz": mo.pair.std_hz}
     if problem.kind == "max-aperture":
         g = np.r_[g, 1.0 - r.mass / problem.mass_budget]
         names = names + ["mass <= budget"]

@@ -33,7 +33,7 @@ def reliability_figure(det: dict, rel: dict, f_min: float, path: str | Path, tar
     n = len(rel["mc"]["f1_hz"])
     ax[1].set_xlabel(f"converged f1 (Hz), Monte Carlo of {n} samples of the uncertain inputs")
     ax[1].set_ylabel("density (1/Hz)")
-    ax[1].legend(fontsize=7, loc="upper right", frameon=False)
+    ax[1].legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1, frameon=False)  # below: covers no bar
     fig.tight_layout()
     try:
         return save_figure(fig, path)

@@ -223,3 +223,31 @@ def test_bad_reliability_is_one_line_exit_2_before_any_work(argv, param, tmp_pat
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith(f"tsdtm: error: {param}: ")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_reliability_on_a_small_ring_writes_the_keys_and_the_figure(tmp_path, monkeypatch, capsys):
+    """`optimize-design --reliability 0.99 --json -o DIR` end to end with the deterministic route replaced by the small
+    ring's optimum (the default ring takes tens of minutes): the JSON has the issue's keys, the Monte Carlo's P with its
+    interval, a positive mass penalty, and the figure is written."""
+    import json
+
+    from tsdtm_drake.optimize.design import model, sweeps
+    from tsdtm_drake.optimize.design.sqp import Problem, solve
+
+    det = solve(_small_ring(), Problem(f_min=0.5, fix_geometry=True))
+    real, small = model.RingDesign, _small_ring().config
+    monkeypatch.setattr(sweeps, "best_over_materials", lambda mats, units, make, route: (det, {mats[0]: {3: det}}))
+    monkeypatch.setattr("tsdtm_drake.optimize.design.paper.paper_designs", lambda segments=None, config=None: [])
+    monkeypatch.setattr(model, "RingDesign", lambda units, segments=None, **kw: real(3, 3 if segments is None else min(segments, 4),
+                                                                                     spec=RingSpec(aperture=6.0, units=3), config=small))
+    out = tmp_path / "d"
+    argv = ["optimize-design", "--units", "20", "--f-min", "0.5", "--reliability", "0.99", "--reliability-samples", "400",
+            "--verify-segments", "4", "--refine-segments", "3", "--no-recording", "--json", "-o", str(out)]
+    assert run(argv) == 0
+    res = json.loads(capsys.readouterr().out)
+    for key in ("reliability_target", "p_meets_f_min", "p_meets_f_min_ci95", "f1_mean_hz", "f1_std_hz", "mass_penalty_kg"):
+        assert key in res, key
+    lo, hi = res["p_meets_f_min_ci95"]
+    assert res["reliability_target"] == 0.99 and lo <= res["p_meets_f_min"] <= hi and res["meets_reliability"] == (hi >= 0.99)
+    assert res["mass_penalty_kg"] > 0 and res["deterministic"]["mass_kg"] == pytest.approx(det.responses.mass)
+    assert (out / "design_reliability.png").stat().st_size > 0 and (out / "design.json").exists()

@@ -199,7 +199,7 @@ def _reliability_design(args, cfg, route, det, det_result: dict, reliability):
     figure = None
     if args.output is not None:  # the deterministic optimum's distribution beside it (same samples)
         mc_det = mc_check(design, det.v, inputs, f_req, n, rc.seed, 0, k_ver, show_progress=not args.json)
-        figure = ({"mass_kg": det.responses.mass, "mc": mc_det}, {"mass_kg": sol.responses.mass, "mc": mc})
+        figure = ({"mass_kg": det.responses.mass, "mc": mc_det}, {"mass_kg": sol.responses.mass, "mc": mc}, f_req)
     m_det = det.responses.mass
     lo, hi = mc["p_meets_f_min_ci95"]
     result = {**sol.as_dict(), "reliability_target": args.reliability, "p_meets_f_min": mc["p_meets_f_min"], "p_meets_f_min_ci95": [lo, hi],

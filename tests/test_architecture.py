@@ -11,11 +11,12 @@ from pathlib import Path
 
 PKG = Path(__file__).resolve().parent.parent / "tsdtm_drake"
 
-# stage -> the stages it may import (besides itself); errors, config and progress are the base everyone may use
-BASE = {"errors", "progress"}
+# stage -> the stages it may import (besides itself); errors, progress and the Dask client are the base everyone may use
+BASE = {"errors", "progress", "distributed"}
 ALLOWED = {
     "errors": set(),
     "progress": set(),
+    "distributed": {"errors"},
     "config": BASE,
     "model": BASE | {"config"},
     "multibody": BASE | {"config", "model"},

@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass
 from typing import Protocol
 
 from tsdtm_drake import progress
+from tsdtm_drake.distributed import dask_client
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.reliability.inputs import Fault, Sample, draw_sample, input_names
 from tsdtm_drake.reliability.runner import RESULT_COLUMNS
@@ -111,21 +112,9 @@ def _executor(todo: list[Sample], spec, cycle: bool, workers: int, scheduler: st
             row, cpu = run_sample_task(spec, s, cycle)
             yield s.index, row, cpu
         return
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import as_completed
 
-    cluster = None
-    if scheduler is None:
-        import logging
-
-        # silence_logs: the nannies' shutdown warnings are not the study's output
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout=10)
-        except (OSError, TimeoutError) as e:
-            raise InputError("--scheduler", f"cannot reach the Dask scheduler at '{scheduler}': {e}") from None
-    try:
+    with dask_client(workers, scheduler, param="--scheduler") as client:
         futures = {client.submit(run_sample_task, spec, s, cycle, pure=False): s for s in todo}
         for fut in as_completed(futures):
             s = futures[fut]
@@ -136,10 +125,6 @@ def _executor(todo: list[Sample], spec, cycle: bool, workers: int, scheduler: st
 
                 row, cpu = error_row(s, f"{type(e).__name__}: {e}"), math.nan
             yield s.index, row, cpu
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: str | None = None, resume: bool = False,

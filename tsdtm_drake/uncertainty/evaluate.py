@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tsdtm_drake import progress
+from tsdtm_drake.distributed import dask_client
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.uncertainty.structural import ModelRecipe, UncertainStructure
 
@@ -65,23 +66,8 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
     if not workers and scheduler is None:
         yield None
         return
-    from dask.distributed import Client, LocalCluster
-
-    local = None
-    if scheduler is None:
-        local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
-        client = Client(local)
-    else:
-        try:
-            client = Client(scheduler, timeout=10)
-        except (OSError, TimeoutError) as e:
-            raise InputError("scheduler", f"cannot reach the Dask scheduler at '{scheduler}': {e}") from None
-    try:
+    with dask_client(workers, scheduler) as client:
         yield client
-    finally:
-        client.close()
-        if local is not None:
-            local.close()
 
 
 def evaluate(model: UncertainStructure, p: np.ndarray, workers: int | None = None, scheduler: str | None = None, chunk: int = 4,

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tsdtm_drake import progress
+from tsdtm_drake.distributed import dask_client
 from tsdtm_drake.errors import InputError, SolveError
 from tsdtm_drake.optimize.design.config import DesignConfig, load_design_config
 from tsdtm_drake.optimize.design.model import N_GROUPS, VARIABLES, RingDesign, verify
@@ -105,19 +106,10 @@ def evaluate_dask(samples: np.ndarray, units: int, segments: int, scheduler: str
                   processes: bool = True, show_progress: bool = True, **kw) -> tuple[list[dict], dict]:
     """Evaluate samples on a Dask cluster (LocalCluster with `workers` single-threaded workers unless `scheduler`); a stage of
     the active progress reporter unless `show_progress` is False."""
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import as_completed
 
     t0 = time.perf_counter()
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes, dashboard_address=":0")
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout=10)
-        except (OSError, TimeoutError) as e:
-            raise InputError("scheduler", f"cannot reach the Dask scheduler at '{scheduler}': {e}") from None
-    try:
+    with dask_client(workers, scheduler, processes) as client:
         futures = client.map(evaluate_sample, list(samples), units=units, segments=segments, pure=False, **kw)
         index = {f.key: i for i, f in enumerate(futures)}
         out: list[dict] = [{}] * len(futures)
@@ -130,10 +122,6 @@ def evaluate_dask(samples: np.ndarray, units: int, segments: int, scheduler: str
                     out[index[fut.key]] = {"ok": False, "error": f"{type(e).__name__}: {e}"}
                 st.advance()
         n_workers = len(client.scheduler_info().get("workers", {}))
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
     return out, {"wall_s": time.perf_counter() - t0, "workers": n_workers, "scheduler": scheduler or "LocalCluster"}
 
 

@@ -14,12 +14,14 @@ DEPLOY_FILES = ("summary.json", "timeseries.csv", "kinematics_unit0.csv", "kinem
 def _check_run_size(mech, cfg, args) -> None:
     """Refuse, before the plant is built, a run the machine cannot finish: the plant steps to the simulated-time bound
     run_deployment advances to (per half cycle max_time_factor x the reel profile's stroke time + max_time_margin)
-    over data/deployment.json's run_limits.max_plant_steps; blamed on --time-step when the default step would do,
+    over data/deployment.json's run_limits.max_plant_steps; blamed on --time-step when the design's default step
+    (deployment/step.choose_step) would do,
     else on --speed."""
     import numpy as np
 
     from tsdtm_drake.deployment.diagram import speed_profile
     from tsdtm_drake.deployment.path import unit_hinges
+    from tsdtm_drake.deployment.step import choose_step
 
     if "cable" not in mech.unit.topo or "chord_hinges" not in mech.unit.topo:
         return  # no cable to reel: build_deployment says so
@@ -30,11 +32,12 @@ def _check_run_size(mech, cfg, args) -> None:
         lp, vp = speed_profile(mech, cfg, seq.speed)
         stroke_time = float(np.sum(np.diff(lp) / (0.5 * (vp[1:] + vp[:-1]))))  # as DeploymentPlan.profile_stroke_time
     bound = (2 if args.cycle else 1) * (seq.max_time_factor * stroke_time + seq.max_time_margin)
-    dt = cfg.time_step if args.time_step is None else args.time_step
+    default_dt = choose_step(mech, cfg, cfg.cable.force_model == "explicit" or args.gravity).time_step  # the design's step
+    dt = default_dt if args.time_step is None else args.time_step
     steps = bound / dt
     if math.isfinite(steps) and steps <= limit:
         return
-    default_steps = bound / cfg.time_step
+    default_steps = bound / default_dt
     if args.time_step is not None and (args.speed is None or (math.isfinite(default_steps) and default_steps <= limit)):
         raise InputError("--time-step", f"{dt:g} s makes {steps:.3g} plant steps to the run's {bound:.4g} s bound of simulated time, more "
                                         f"than the {limit:.3g} this machine is given (run_limits in data/deployment.json)")

@@ -32,6 +32,7 @@ class CableConfig:
     damping_ratio: float
     routing_length: float  # m, constant-length run back to the winch
     force_model: str  # "implicit" (tension at the end of each plant step) or "explicit" (at its start)
+    explicit_step_fraction: float  # of the explicit cable's stability limit (deployment/step.py): the plant step per design
 
     def __post_init__(self) -> None:
         if self.force_model not in ("implicit", "explicit"):

@@ -24,6 +24,7 @@ from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.latch import LatchLoads, hinge_inertia, latch_damping, set_latch_params
 from tsdtm_drake.deployment.path import path_hinges, solve_fold, stowed_fold, unit_hinges
 from tsdtm_drake.deployment.rope import CableParams, CableResponse, CableRoute, RopeActuator, WinchParams
+from tsdtm_drake.deployment.step import cable_frequency, choose_step
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.linkage import UnitConfig
 from tsdtm_drake.model.mechanism import Mechanism
@@ -273,9 +274,11 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     """Add the deployment plant (starting geometry stowed) to `builder`; its input port "winch_command" is the
     reel-in surface speed, m/s. ``time_step=0`` gives the continuous-time plant (bushing closures, no latches).
     ``tree`` picks the kinematic tree decomposition ("single" | "forest"; None = the plant's default for the closure).
-    ``visual_radius``: tubes drawn at least this thick (recordings only; the dynamics keep the true radius)."""
+    ``visual_radius``: tubes drawn at least this thick (recordings only; the dynamics keep the true radius).
+    ``time_step`` None: the step chosen for this design (deployment/step.choose_step)."""
     _require_cable(mech)
-    dt = cfg.time_step if time_step is None else float(time_step)
+    explicit_force = cfg.cable.force_model == "explicit" or gravity
+    dt = choose_step(mech, cfg, explicit_force).time_step if time_step is None else float(time_step)
     if not (math.isfinite(dt) and dt >= 0):
         raise InputError("time_step", f"must be >= 0, got {dt}")
     hs = unit_hinges(mech)
@@ -313,6 +316,8 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     implicit = c.force_model == "implicit" and not gravity
     response = None
     if dt > 0 and (implicit or dt > cfg.time_step):
+        response = cable_response(mech, rp, cfg)
+    elif dt > 0 and explicit_force and dt > 2.0 / cable_frequency(mech, cfg)[0]:  # a given step below the data's, too coarse here
         response = cable_response(mech, rp, cfg)
     if response is not None and not implicit:
         limit = explicit_step_limit(response, c.axial_stiffness, c.routing_length, mech.n_units)

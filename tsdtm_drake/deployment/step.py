@@ -1,0 +1,124 @@
+"""The bulk plant step of a deployment run, chosen from the design (docs/deployment.md, "The plant step per design").
+
+The stiffest mode the step must carry is the cables' axial stiffness on the structure's mass along them: with the
+explicit cable force (the tension and the rope's damping at the step's start) it is stable only while
+omega h < 2 (sqrt(1 + zeta^2) - zeta), omega^2 = EA / (l + U) / m_l over the mass m_l along each cable and zeta the
+rope's damping on it (`explicit_stability_limit`; `diagram.explicit_step_limit`, which refuses a given step, is its
+undamped 2 / omega). That mass shrinks with the unit: 0.32 kg per unit for the 12-unit 25 m ring, 0.20 kg for the
+24-unit one, 0.12 kg for the 24-unit 10 m ring; its limit (10.7 ms at 40 deg, 7.8 ms, 5.8 ms) falls below the data's
+10 ms step, where such a design's cable tension rings up (one unit of the 24-unit ring at 40 deg: 444 N against
+51 N quasi-static, its chord through the dead centre, 2.8 mm closure residual). So the step is not one constant: it
+is the data's step (deployment.json simulation.time_step_s) or, where that is too coarse for the design,
+cable.explicit_step_fraction of the limit.
+
+The second limit is the dead centre: the latch engages when a chord hinge is within latch.engage_angle of straight or
+its fold changed sign since the last step (supervisor.py). A chord that moves more than that window in one step
+crosses straight between two steps, past the closed loop's dead centre, where the closures yield (one unit of the
+24-unit ring at 40 deg, 10 m: 1.5 windows per step at 5.6 ms, 1.8 mm closure residual and 860 N joint reaction; 1.0
+at 3.8 ms: 2.8e-6 m, 119 N). The step is at most engage_angle over the fold rate at lock-up (`lock_up_fold_rate`:
+18.6 ms for the 12-unit 25 m ring, 9.4 ms for the 24-unit one, 3.8 ms for the 24-unit 10 m ring).
+
+omega is largest at lock-up: the mass along the cables falls towards it (the chord links alone move the cable there)
+and the stiffness rises as the cable shortens. It is computed at lock-up from the mechanism's bodies (their mass
+properties and exact velocities along the closed loop), before any plant is built: `cable_frequency`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tsdtm_drake.deployment.config import DeploymentConfig
+from tsdtm_drake.model.mechanism import Mechanism
+
+
+def two_kinetic_energy(mech: Mechanism, s: float) -> tuple[float, float]:
+    """(v^T M v of the closed-loop motion per unit scissor-angle rate, summed over the mechanism's bodies; dl/dtheta of
+    one unit's cable) at deployment fraction s, from the bodies' mass properties (no plant). At s = 1 it is taken
+    DEAD_CENTRE_OFFSET short of the dead centre, as the plan's equilibrium tension is (both diverge there, their ratio
+    stays finite)."""
+    from tsdtm_drake.deployment.diagram import _closed_loop, unit_cable_rate
+
+    ucfg, rates = _closed_loop(mech, s)
+    poses, vels = mech.poses(ucfg), mech.body_velocities(ucfg, rates)
+    two_ke = 0.0
+    for name, body in mech.bodies.items():
+        R, (w, v) = poses[name].R, vels[name]
+        c = R @ body.com  # body origin to centre of mass, world
+        v_c = v + np.cross(w, c)
+        two_ke += body.mass * float(v_c @ v_c) + float(w @ (R @ body.inertia @ R.T) @ w)
+    return two_ke, unit_cable_rate(mech, ucfg, rates.nodes)
+
+
+def mass_along_cable(mech: Mechanism, s: float = 1.0) -> float:
+    """The structure's mass seen by one cable at deployment fraction s (kg): 2 KE / (dl/dt)^2 / units (all cables move
+    together)."""
+    two_ke, dl = two_kinetic_energy(mech, s)
+    return two_ke / dl**2 / mech.n_units
+
+
+def cable_frequency(mech: Mechanism, cfg: DeploymentConfig) -> tuple[float, float]:
+    """(omega in rad/s, damping ratio) of the cables on the structure's mass along them at lock-up, where omega is largest
+    (module docstring): omega^2 = EA / (l + U) / m_l, l one unit's cable path length there and U the routing length; the
+    rope's damping c = 2 zeta_c sqrt(k m_drum) (rope.py, m_drum the drum's reflected mass) on that mass is the ratio
+    zeta = c / (2 sqrt(k m_l)) = zeta_c sqrt(m_drum / m_l)."""
+    from tsdtm_drake.deployment.diagram import _closed_loop, unit_cable_length
+
+    c, w = cfg.cable, cfg.winch
+    length = unit_cable_length(mech, _closed_loop(mech, 1.0)[0])
+    m_l = mass_along_cable(mech, 1.0)
+    return math.sqrt(c.axial_stiffness / (length + c.routing_length) / m_l), c.damping_ratio * math.sqrt(w.inertia / w.reel_radius**2 / m_l)
+
+
+def explicit_stability_limit(omega: float, zeta: float) -> float:
+    """The largest step at which an explicit spring-damper (omega, zeta) on the plant's semi-implicit Euler step is
+    stable: v+ = v - h (omega^2 x + 2 zeta omega v), x+ = x + h v+ has the characteristic polynomial
+    z^2 - (2 - 2 zeta omega h - (omega h)^2) z + (1 - 2 zeta omega h), whose roots stay in the unit disc while
+    (omega h)^2 + 4 zeta (omega h) < 4: omega h < 2 (sqrt(1 + zeta^2) - zeta) (2 undamped)."""
+    return 2.0 * (math.sqrt(1.0 + zeta * zeta) - zeta) / omega
+
+
+def lock_up_fold_rate(mech: Mechanism, cfg: DeploymentConfig) -> float:
+    """The chord hinges' largest fold rate (rad/s) as the ring reaches lock-up along the reel profile: the reel speed
+    there, min(speed, max_post_speed dl/dp) (the profile's cap, speed_profile, from the exact rates), times
+    |dfold/dl| of the closed loop at the dead centre (finite there: both rates diverge like (theta_d - theta)^-1/2)."""
+    from tsdtm_drake.deployment.diagram import _closed_loop, _springs_along_cable
+
+    ucfg, rates = _closed_loop(mech, 1.0)
+    _, dfold, dl = _springs_along_cable(mech, cfg, ucfg, rates)
+    vel = mech.body_velocities(ucfg, rates)
+    dp = max(float(np.linalg.norm(vel[n][1])) for n, b in mech.bodies.items() if b.kind == "post")
+    seq = cfg.sequence
+    speed = min(seq.speed, seq.max_post_speed * abs(dl) / dp) if dp > 0 else seq.speed
+    return speed * float(np.max(np.abs(dfold)))
+
+
+@dataclass(frozen=True)
+class StepChoice:
+    """The plant step of a run and why."""
+
+    time_step: float  # s
+    binding: str  # "data" (deployment.json's step) | "explicit cable" | "dead centre" (module docstring)
+    omega: float  # rad/s, the cables on the structure's mass along them at lock-up
+    zeta: float  # the rope's damping ratio on that mass
+    stability_limit: float  # s, the explicit cable's (inf for the implicit one)
+    dead_centre_limit: float  # s, the latch's engagement window over the fold rate at lock-up
+
+    def as_dict(self) -> dict:
+        return {"time_step_s": self.time_step, "binding": self.binding, "cable_omega_rad_s": self.omega, "cable_zeta": self.zeta,
+                "explicit_stability_limit_s": self.stability_limit, "dead_centre_limit_s": self.dead_centre_limit}
+
+
+def choose_step(mech: Mechanism, cfg: DeploymentConfig, explicit: bool | None = None) -> StepChoice:
+    """The bulk plant step for this design: the smallest of deployment.json's step, cable.explicit_step_fraction of the
+    explicit cable's stability limit (explicit cable only) and the dead-centre limit. `explicit` None: the
+    configuration's cable force model (a gravity run's cable is explicit whatever the model: pass True)."""
+    explicit = cfg.cable.force_model == "explicit" if explicit is None else explicit
+    omega, zeta = cable_frequency(mech, cfg)
+    limit = explicit_stability_limit(omega, zeta) if explicit else math.inf
+    dead_centre = cfg.latch.engage_angle / lock_up_fold_rate(mech, cfg)
+    candidates = [(cfg.time_step, "data"), (cfg.cable.explicit_step_fraction * limit, "explicit cable"), (dead_centre, "dead centre")]
+    h, binding = min(candidates, key=lambda c: c[0])  # ties: the data's step, listed first
+    return StepChoice(h, binding, omega, zeta, limit, dead_centre)

@@ -502,7 +502,7 @@ def test_member_force_fixed_point_converges_with_buckling_active():
     pe, ps = buckling_loads(v[2::2], v[3::2], d.geometry(v[0], v[1]).model.group_max_length, d.mat, 1.0)
     margin = np.minimum(pe, ps) / (d.config.buckling.factor * force) - 1.0
     assert margin.min() > -1e-4 and sol.max_violation < 1e-4
-    assert force.max() > 1.5 * d.config.load_case.deployment_N
+    assert force.max() > 1.5 * d.deployment_loads(v[0], v[1]).deployment_N
 
 
 def test_correction_steps_back_from_an_infeasible_raised_requirement(monkeypatch):

@@ -54,13 +54,16 @@ class Fairing:
 @dataclass(frozen=True)
 class LoadCase:
     design_acceleration_m_s2: float
-    peak_cable_tension_N: float
+    tension_model: str  # "per-design": each geometry's own peak cable tension (optimize/design/loads.py) | "fixed"
+    peak_cable_tension_N: float  # the "fixed" model's
     lock_up_shock_N: float
 
-    @property
-    def deployment_N(self) -> float:
-        """Compression every member carries on top of the inertial force: cable tension + lock-up shock."""
-        return self.peak_cable_tension_N + self.lock_up_shock_N
+    def __post_init__(self) -> None:
+        if self.tension_model not in TENSION_MODELS:
+            raise InputError("design.json", f"load_case.tension_model must be one of {', '.join(TENSION_MODELS)}, got {self.tension_model!r}")
+
+
+TENSION_MODELS = ("per-design", "fixed")
 
 
 @dataclass(frozen=True)

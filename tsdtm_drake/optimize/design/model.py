@@ -29,6 +29,7 @@ from tsdtm_drake.config import Material
 from tsdtm_drake.model.envelope import envelope
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.optimize.design.config import DesignConfig, load_design_config
+from tsdtm_drake.optimize.design.loads import DeploymentLoads, design_loads
 from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS, AffineStructure, GroupSizing, affine_structure, eigen, geometry_sensitivity, tube_section
 from tsdtm_drake.structure.elements import build_structure
 
@@ -149,19 +150,20 @@ class RingDesign:
 
     # ---- loads ----
     def member_forces(self, v: np.ndarray, segments: int | None = None, with_grad: bool = False, geometry_grad: bool = True):
-        """Largest axial compression per group (N): inertial design load on the cantilevered ring plus the deployment loads.
+        """Largest axial compression per group (N): inertial design load on the cantilevered ring plus the deployment loads
+        of the geometry at v (`deployment_loads`).
 
         With `with_grad`, also d(force)/dv (groups x VARIABLES): the sizing columns exact by the adjoint of K u = M r a at
         each group's largest member (f_s = k_s G_s u: df_s/dc_K = B_s G_s u - B^T((G w)(G u)), df_s/dc_M,j = w^T M_j r a with
         K w = k_s G_s^T), the geometry columns (unless `geometry_grad` is False: left zero) by central differences of the same
         members on the neighbouring models. The max over members is not smooth; the gradient is that of the member that is the
-        largest at v.
+        largest at v. The deployment loads are held at v's in the Jacobian (they do not depend on the sizing; the SQP
+        re-evaluates them at every re-linearisation, docs/design.md, Loads per design).
         """
         geo = self.geometry(v[0], v[1], segments)
         am = self._load_model(v, geo)
         out, pick, jac = self._forces_on(am, v, with_grad)
-        lc = self.config.load_case
-        out = out + lc.peak_cable_tension_N + lc.lock_up_shock_N
+        out = out + self.deployment_loads(v[0], v[1]).deployment_N
         if not with_grad:
             return out
         for j in (0, 1) if geometry_grad else ():  # the geometry moves the bodies, not the spring order: the same members at v +- h
@@ -173,6 +175,10 @@ class RingDesign:
                 vals.append(self._forces_on(self._load_model(w, self.geometry(w[0], w[1], segments)), w, False, pick)[0])
             jac[:, j] = (vals[0] - vals[1]) / (2 * h)
         return out, jac
+
+    def deployment_loads(self, aperture: float, angle: float) -> DeploymentLoads:
+        """The deployment loads of this ring at D = aperture, deployed angle `angle` (rad): optimize/design/loads.py."""
+        return design_loads(self.spec, aperture, angle, self.config.load_case)
 
     def _load_model(self, v: np.ndarray, geo: Geometry) -> AffineStructure:
         if self.boundary == "cantilever":

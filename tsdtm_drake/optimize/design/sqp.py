@@ -115,6 +115,7 @@ class Solution:
     # "least-infeasible" (SNOPT minimised the infeasibility: the requirements cannot all be met on the SQP's model)
     point: str = "sqp-optimum"
     worst: str = ""  # the constraint with the smallest margin at v (violated by max_violation when that is > 0)
+    loads: dict = field(default_factory=dict)  # the deployment loads of v's geometry the members were sized against (loads.py)
 
     @property
     def infeasible(self) -> bool:
@@ -177,7 +178,7 @@ class Solution:
                 "shell_margin": dict(zip(SIZED_GROUPS, r.shell_margin.tolist(), strict=True)), "active_constraints": self.active,
                 "solver": self.solver, "solver_status": self.solver_status, "solver_info": self.info, "iterations": self.iterations,
                 "evaluations": self.evaluations, "sqp_solves": self.sqp_solves, "load_errors": self.load_errors,
-                "loads_converged": self.loads_converged, "solve_time_s": self.solve_time_s, "feasible": self.feasible,
+                "loads_converged": self.loads_converged, "loads": self.loads, "solve_time_s": self.solve_time_s, "feasible": self.feasible,
                 "max_violation": self.max_violation, "verified": self.verified,
                 "verified_frequency_hz": min(self.verified["frequencies_hz"]) if self.verified.get("frequencies_hz") else None,
                 "verified_segments": self.verified.get("segments") if self.verified else None,
@@ -349,7 +350,7 @@ def solve(design: RingDesign, problem: Problem | None = None, v0: np.ndarray | N
                    _active(design, problem, v, g, names), ev.history, feasible=viol <= FEASIBLE_TOL, max_violation=viol,
                    sqp_solves=n_solves, material=design.mat.name, load_errors=load_errors,
                    loads_converged=bool(load_errors and load_errors[-1] < FORCE_TOL), other_violation=other_viol, other_worst=other_worst,
-                   worst=names[int(np.argmin(g))])
+                   worst=names[int(np.argmin(g))], loads=design.deployment_loads(v[0], v[1]).as_dict())
     sol.status = outcome(sol)
     if viol > INFEASIBLE_TOL:
         worst = int(np.argmin(g))
@@ -408,5 +409,6 @@ def _never_fits(design: RingDesign, problem: Problem, v: np.ndarray, lo: np.ndar
                f"({design.config.fairing.name}) {where} {at[0]:g} m, {math.degrees(at[1]):g} deg{'' if problem.fix_geometry else ')'}; "
                f"{fits}")
     sol = Solution(problem.kind, design.units, w, r, "none", "not run: no geometry fits the fairing", -1, 0, 1, 0.0, [], [],
-                   max_violation=float(-g.min()), material=design.mat.name, other_violation=float(-g.min()), other_worst=binding)
+                   max_violation=float(-g.min()), material=design.mat.name, other_violation=float(-g.min()), other_worst=binding,
+                   loads=design.deployment_loads(w[0], w[1]).as_dict())
     return mark_infeasible(sol, binding, message)

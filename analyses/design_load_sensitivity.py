@@ -3,7 +3,7 @@
     python analyses/design_load_sensitivity.py [--units 20] [--aperture 25] [--angle 40] [--f-min 0.1]
                                                [--cases 28.5:68.1 42.6:104.2 361:104.2]
 
-Each case TENSION:SHOCK (N) replaces design.json's load_case, and the members are sized at the fixed geometry by
+Each case TENSION:SHOCK (N) replaces design.json's load_case (tension_model fixed), and the members are sized at the fixed geometry by
 the default route (k = 4, then k = 16). Prints mass, f1 on k = 16, the smallest margins and what is active.
 """
 
@@ -26,7 +26,7 @@ args = parser.parse_args()
 
 for case in args.cases:
     tension, shock = (float(x) for x in case.split(":"))
-    cfg = load_design_config().with_(load_case={"peak_cable_tension_N": tension, "lock_up_shock_N": shock})
+    cfg = load_design_config().with_(load_case={"tension_model": "fixed", "peak_cable_tension_N": tension, "lock_up_shock_N": shock})
     d = RingDesign(args.units, 4, config=cfg)
     v0 = d.baseline()
     v0[0], v0[1] = args.aperture, math.radians(args.angle)

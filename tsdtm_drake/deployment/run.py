@@ -21,6 +21,7 @@ from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers, on_steps
 from tsdtm_drake.deployment.metrics import kinematic_check, metrics
 from tsdtm_drake.deployment.result import Deployment, DeploymentResult
+from tsdtm_drake.deployment.step import choose_step
 from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, Phase, SupervisorState, SupervisorTargets, latch_monitor
 from tsdtm_drake.errors import SolveError
 from tsdtm_drake.model.mechanism import Mechanism
@@ -30,11 +31,13 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
                      gravity: bool = False, time_step: float | None = None, meshcat=None, cable_damping: float | None = None,
                      hinge_damping: float | None = None, tree: str | None = None, visual_radius: float = 0.0) -> Deployment:
     """Assemble plant, supervisor and loggers for a run from stowed; with a Meshcat, a visualizer records to it
-    (tubes drawn at least `visual_radius` thick)."""
+    (tubes drawn at least `visual_radius` thick). `time_step` None: the step chosen for this design (deployment/step.py)."""
     cfg = DeploymentConfig.load() if config is None else config
     if speed is not None:
         cfg = cfg.with_speed(speed)
     cfg = cfg.with_damping(cable_damping, hinge_damping)
+    if time_step is None:  # the step this design needs (deployment/step.py)
+        time_step = choose_step(mech, cfg, cfg.cable.force_model == "explicit" or gravity).time_step
     builder = DiagramBuilder()
     parts = add_deployment(builder, mech, cfg, time_step=time_step, gravity=gravity, tree=tree, visual_radius=visual_radius)
     plan = parts.plan

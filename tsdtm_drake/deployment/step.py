@@ -20,7 +20,8 @@ at 3.8 ms: 2.8e-6 m, 119 N). The step is at most engage_angle over the fold rate
 
 omega is largest at lock-up: the mass along the cables falls towards it (the chord links alone move the cable there)
 and the stiffness rises as the cable shortens. It is computed at lock-up from the mechanism's bodies (their mass
-properties and exact velocities along the closed loop), before any plant is built: `cable_frequency`.
+properties and exact velocities along the closed loop), before any plant is built: `cable_frequency`. The run's
+builder (run.build_deployment) takes the step from here when none is given.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tsdtm_drake.deployment.config import DeploymentConfig
+from tsdtm_drake.deployment.diagram import _closed_loop, _springs_along_cable, unit_cable_length, unit_cable_rate
 from tsdtm_drake.model.mechanism import Mechanism
 
 
@@ -39,8 +41,6 @@ def two_kinetic_energy(mech: Mechanism, s: float) -> tuple[float, float]:
     one unit's cable) at deployment fraction s, from the bodies' mass properties (no plant). At s = 1 it is taken
     DEAD_CENTRE_OFFSET short of the dead centre, as the plan's equilibrium tension is (both diverge there, their ratio
     stays finite)."""
-    from tsdtm_drake.deployment.diagram import _closed_loop, unit_cable_rate
-
     ucfg, rates = _closed_loop(mech, s)
     poses, vels = mech.poses(ucfg), mech.body_velocities(ucfg, rates)
     two_ke = 0.0
@@ -64,8 +64,6 @@ def cable_frequency(mech: Mechanism, cfg: DeploymentConfig) -> tuple[float, floa
     (module docstring): omega^2 = EA / (l + U) / m_l, l one unit's cable path length there and U the routing length; the
     rope's damping c = 2 zeta_c sqrt(k m_drum) (rope.py, m_drum the drum's reflected mass) on that mass is the ratio
     zeta = c / (2 sqrt(k m_l)) = zeta_c sqrt(m_drum / m_l)."""
-    from tsdtm_drake.deployment.diagram import _closed_loop, unit_cable_length
-
     c, w = cfg.cable, cfg.winch
     length = unit_cable_length(mech, _closed_loop(mech, 1.0)[0])
     m_l = mass_along_cable(mech, 1.0)
@@ -84,8 +82,6 @@ def lock_up_fold_rate(mech: Mechanism, cfg: DeploymentConfig) -> float:
     """The chord hinges' largest fold rate (rad/s) as the ring reaches lock-up along the reel profile: the reel speed
     there, min(speed, max_post_speed dl/dp) (the profile's cap, speed_profile, from the exact rates), times
     |dfold/dl| of the closed loop at the dead centre (finite there: both rates diverge like (theta_d - theta)^-1/2)."""
-    from tsdtm_drake.deployment.diagram import _closed_loop, _springs_along_cable
-
     ucfg, rates = _closed_loop(mech, 1.0)
     _, dfold, dl = _springs_along_cable(mech, cfg, ucfg, rates)
     vel = mech.body_velocities(ucfg, rates)

@@ -47,7 +47,7 @@ def test_one_units_cycle_lies_between_the_tension_at_lock_and_the_reduced_bound(
 @pytest.mark.parametrize("units, angle", VALIDATED, ids=[f"N{n}-{a:g}deg" for n, a in VALIDATED])
 def test_reduced_peak_tension_is_the_full_rings_within_5_percent(units, angle):
     """The whole ring's cycle (deploy, hold, re-tension, stow) at its own step against the reduced model: the acceptance of
-    issue 20 is 5 % (measured +3.4 % / +1.0 % / +x % for N = 12 at 50 deg, 20 and 24 at 40 deg)."""
+    issue 20 is 5 % (measured +3.5 % / -0.4 % / +2.4 % for N = 12 at 50 deg, 20 and 24 at 40 deg)."""
     loads = _loads(units, angle)
     mech = Mechanism(RingSpec(units=units, deployed_angle=math.radians(angle)))
     s = run_deployment(build_deployment(mech, DeploymentConfig.load()), cycle=True, progress=False, kinematics=False).summary

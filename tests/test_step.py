@@ -86,3 +86,29 @@ def test_a_small_unit_deploys_on_the_closed_loop_at_its_own_step(config):
     assert s["peak_tension_deploy_N"] == pytest.approx(s["equilibrium_tension_lock_N"], rel=0.10)
     assert s["peak_post_speed_m_s"] <= config.sequence.max_post_speed
     assert s["kinematic_velocity_agreement"] < 0.05  # the 12-unit ring's unit at 10 ms: 0.7 %; measured 1.8 %
+
+
+@pytest.fixture(scope="module")
+def small_cycle(config):
+    """The full cycle of one unit of the 12-unit ring at 6 m / 40 deg (analyses/design_grid.py's smallest design), at its
+    own step (4.47 ms, dead centre)."""
+    mech = Mechanism(RingSpec(units=1, aperture=6.0, deployed_angle=math.radians(40.0)))
+    return run_deployment(build_deployment(mech, config), cycle=True, progress=False).summary
+
+
+def test_grid_design_cycle_is_on_the_closed_loop_within_the_post_cap_and_cross_check(small_cycle, config):
+    """Issue 20 §2b on the grid's smallest design: closure residual <= 1e-5 m (measured 3.1e-6), the posts within the
+    reel profile's cap (0.247 of 0.25 m/s), the velocity cross-check within 5 % (2.0 %), deploying and stowing."""
+    s = small_cycle
+    assert math.isfinite(s["cycle_time_s"])
+    assert s["max_closure_residual_m"] <= 1e-5
+    assert s["peak_post_speed_m_s"] <= config.sequence.max_post_speed
+    assert s["kinematic_velocity_agreement"] < 0.05
+
+
+@pytest.mark.xfail(strict=True, reason="not done: the reel profile caps the post speed, not the chords' fold rate at lock-up "
+                                       "(0.19 rad/s here against trajopt.json's 0.05 rad/s)")
+def test_grid_design_locks_up_below_the_lock_up_speed_limit(small_cycle):
+    from tsdtm_drake.config import load_trajopt
+
+    assert small_cycle["engage_speed_rad_s"] <= load_trajopt()["limits"]["lockup_speed_rad_s"]

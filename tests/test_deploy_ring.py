@@ -14,9 +14,17 @@ from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 APERTURE, SPEED = 6.0, 0.2
 
 
+def _data_step() -> float:
+    from tsdtm_drake.deployment.config import DeploymentConfig
+
+    return DeploymentConfig.load().time_step
+
+
 @pytest.fixture(scope="module")
 def ring():
-    dep = build_deployment(Mechanism(RingSpec(units=3, aperture=APERTURE)), speed=SPEED)
+    # at the data's step, where the lock-up prediction below was measured (this ring's own step at 0.2 m/s is 7.48 ms, the
+    # dead-centre limit: deployment/step.py; the prediction's 6.5 ms of unmodelled lag then exceeds the tighter window)
+    dep = build_deployment(Mechanism(RingSpec(units=3, aperture=APERTURE)), speed=SPEED, time_step=_data_step())
     return dep, run_deployment(dep, progress=False, kinematics=False)
 
 

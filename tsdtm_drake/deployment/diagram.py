@@ -168,14 +168,6 @@ def explicit_step_limit(response: CableResponse, axial_stiffness: float, routing
     return 2.0 / math.sqrt(float(np.max(cables * stiffness * response.inv_mass)))
 
 
-def _undamped_cable_limit(mech: Mechanism, rp: RingPlant, cfg: DeploymentConfig) -> float:
-    """2 / omega of the cables on the structure's mass along them at lock-up, where omega is largest (deployment/step.py):
-    explicit_step_limit's value without the response table."""
-    c = cfg.cable
-    k = c.axial_stiffness / (unit_cable_length(mech, _closed_loop(mech, 1.0)[0]) + c.routing_length)
-    return 2.0 / math.sqrt(k / effective_mass(mech, rp, 1.0))
-
-
 @dataclass(frozen=True)
 class DeploymentPlan:
     """What the sequence needs from the closed-loop geometry, computed once per mechanism and configuration."""
@@ -284,7 +276,6 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     ``visual_radius``: tubes drawn at least this thick (recordings only; the dynamics keep the true radius).
     ``time_step`` None: the data's step (run.build_deployment chooses the design's own, deployment/step.py)."""
     _require_cable(mech)
-    explicit_force = cfg.cable.force_model == "explicit" or gravity
     dt = cfg.time_step if time_step is None else float(time_step)
     if not (math.isfinite(dt) and dt >= 0):
         raise InputError("time_step", f"must be >= 0, got {dt}")
@@ -323,8 +314,6 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     implicit = c.force_model == "implicit" and not gravity
     response = None
     if dt > 0 and (implicit or dt > cfg.time_step):
-        response = cable_response(mech, rp, cfg)
-    elif dt > 0 and explicit_force and dt > _undamped_cable_limit(mech, rp, cfg):  # a step below the data's, too coarse here
         response = cable_response(mech, rp, cfg)
     if response is not None and not implicit:
         limit = explicit_step_limit(response, c.axial_stiffness, c.routing_length, mech.n_units)

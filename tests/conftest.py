@@ -22,3 +22,15 @@ def ring_plant(ring_mech):
 @pytest.fixture(scope="session")
 def unit_plant(unit_mech):
     return load_plant(unit_mech, "constraint")
+
+
+@pytest.fixture
+def no_solve(monkeypatch):
+    """Any optimisation reached fails the test: the checks must come first."""
+    from tsdtm_drake.optimize.design import sweeps
+
+    def boom(*a, **k):
+        raise AssertionError("the optimisation started before the inputs were checked")
+
+    monkeypatch.setattr(sweeps, "best_over_materials", boom)
+    monkeypatch.setattr(sweeps, "pareto_sweep", boom)

@@ -19,18 +19,6 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 
-@pytest.fixture
-def no_solve(monkeypatch):
-    """Any optimisation reached fails the test: the checks must come first."""
-    from tsdtm_drake.optimize.design import sweeps
-
-    def boom(*a, **k):
-        raise AssertionError("the optimisation started before the inputs were checked")
-
-    monkeypatch.setattr(sweeps, "best_over_materials", boom)
-    monkeypatch.setattr(sweeps, "pareto_sweep", boom)
-
-
 BAD = [
     (["--refine-segments", "-1"], "--refine-segments"), (["--verify-segments", "-1"], "--verify-segments"),
     (["--segments", "0"], "--segments"), (["--samples", "2", "--method", "surrogate"], "--samples"),

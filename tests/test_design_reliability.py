@@ -198,17 +198,6 @@ def test_reliability_optimum_of_a_small_ring_meets_its_target_in_a_monte_carlo()
     assert abs(mc["f1_std_hz"] - fo["f1_std_hz"]) <= 3 * se_std + 0.05 * fo["f1_std_hz"]
 
 
-@pytest.fixture
-def no_solve(monkeypatch):
-    from tsdtm_drake.optimize.design import sweeps
-
-    def boom(*a, **k):
-        raise AssertionError("the optimisation started before the inputs were checked")
-
-    monkeypatch.setattr(sweeps, "best_over_materials", boom)
-    monkeypatch.setattr(sweeps, "pareto_sweep", boom)
-
-
 BAD = [(["--reliability", "0"], "--reliability"), (["--reliability", "1"], "--reliability"), (["--reliability", "1.5"], "--reliability"),
        (["--reliability", "-0.2"], "--reliability"), (["--reliability", "nan"], "--reliability"), (["--reliability", "x"], "--reliability"),
        (["--reliability", "0.99", "--problem", "pareto"], "--reliability"), (["--reliability", "0.99", "--method", "surrogate"], "--reliability"),

@@ -62,6 +62,21 @@ def test_zero_scatter_model_is_the_design_model(small):
     assert f == pytest.approx(d.responses(v, with_grad=False).freq, rel=1e-12)
 
 
+
+def _check_input_gradient(us) -> None:
+    """Central differences of the frequencies in each input (h = 1e-3 on the factors, 1e-5 rad on the angle) against
+    the exact gradient, within 1e-5 of its largest entry (the bound's derivation: the tests below)."""
+    p0 = us.inputs.nominal
+    _, df = us.frequencies(p0)
+    for j, name in enumerate(us.inputs.names):
+        h = 1e-5 if name == "deployed_angle_error" else 1e-3
+        pp, pm = p0.copy(), p0.copy()
+        pp[j] += h
+        pm[j] -= h
+        fd = (us.frequencies(pp)[0] - us.frequencies(pm)[0]) / (2 * h)
+        assert np.all(np.abs(fd - df[:, j]) <= 1e-5 * np.abs(df).max()), name
+
+
 def test_input_gradient_matches_central_differences(small):
     """d f / d p (eigen-sensitivities, chain rule through tube_section; the angle's pencil form) against central differences.
 
@@ -69,16 +84,7 @@ def test_input_gradient_matches_central_differences(small):
     |f'''| up to a few times f (1.25 .. 6.3 Hz), round-off of the eigenvalues (~1e-12 relative: stiff 1e9 joint springs
     against 1e4 latches) / h ~ 1e-8 Hz; the bound, 1e-5 of the largest gradient (8.0 Hz per rad, the angle) = 8e-5 Hz,
     holds both; a wrong chain-rule factor is a relative error of O(1). Measured: largest difference 1.1e-6 Hz."""
-    _, _, us = small
-    p0 = us.inputs.nominal
-    f, df = us.frequencies(p0)
-    for j, name in enumerate(us.inputs.names):
-        h = 1e-5 if name == "deployed_angle_error" else 1e-3
-        pp, pm = p0.copy(), p0.copy()
-        pp[j] += h
-        pm[j] -= h
-        fd = (us.frequencies(pp)[0] - us.frequencies(pm)[0]) / (2 * h)
-        assert np.abs(fd - df[:, j]) == pytest.approx(0.0, abs=1e-5 * np.abs(df).max()), name
+    _check_input_gradient(small[2])
 
 
 def test_derivative_matrices_give_the_gradient(small):
@@ -281,11 +287,4 @@ def test_cyclic_pairs_of_the_free_ring_keep_their_gradient():
     p0 = us.inputs.nominal
     s = us.sample(p0)
     assert s.clusters == [[0, 1], [2, 3]] and s.cluster_spread < 1e-8
-    f, df = us.frequencies(p0)
-    for j, name in enumerate(us.inputs.names):
-        h = 1e-5 if name == "deployed_angle_error" else 1e-3
-        pp, pm = p0.copy(), p0.copy()
-        pp[j] += h
-        pm[j] -= h
-        fd = (us.frequencies(pp)[0] - us.frequencies(pm)[0]) / (2 * h)
-        assert np.all(np.abs(fd - df[:, j]) <= 1e-5 * np.abs(df).max()), name
+    _check_input_gradient(us)

@@ -354,6 +354,16 @@ def _json(path: Traversable) -> dict:
     return json.loads(path.read_text(encoding="utf-8"))
 
 
+def read_user_json(path: Path, param: str) -> Any:
+    """A JSON file the user named with `param`: its value, or bad input naming `param` (unreadable, not JSON)."""
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as e:
+        raise InputError(param, f"cannot read '{path}': {e.strerror or e}") from None
+    except json.JSONDecodeError as e:
+        raise InputError(param, f"'{path}' is not JSON: {e}") from None
+
+
 def _read_catalog(root: Traversable) -> Catalog:
     with (root / "materials.csv").open("r", encoding="utf-8") as f:
         mats = FrozenDict({row["name"]: _material_from_row(row) for row in csv.DictReader(f)})

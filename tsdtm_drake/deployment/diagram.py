@@ -279,7 +279,8 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     ``hold_welds`` (compliant latches): also a weld per hinge at the latch's static fold (`held_fold`), for the coarse
     step of the lock-up window (window.py) to hold a rung-down latch with.
     ``extra_forces(inner_builder, rp, hinges, rope)``: adds systems to the plant's builder and returns output ports of
-    applied spatial forces, summed with the rope's into the plant (e.g. deployment.friction.add_friction)."""
+    applied spatial forces, summed with the rope's into the plant (e.g. deployment.friction.add_friction).
+    ``time_step`` None: the data's step (run.build_deployment chooses the design's own, deployment/step.py)."""
     _require_cable(mech)
     dt = cfg.time_step if time_step is None else float(time_step)
     if not (math.isfinite(dt) and dt >= 0):

@@ -22,6 +22,7 @@ from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers, on_steps
 from tsdtm_drake.deployment.metrics import kinematic_check, metrics
 from tsdtm_drake.deployment.result import Deployment, DeploymentResult
+from tsdtm_drake.deployment.step import choose_step
 from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, Phase, SupervisorState, SupervisorTargets, latch_monitor
 from tsdtm_drake.deployment.window import WindowRule, fine_step, lockup_omega, merge_logs, project_closures
 from tsdtm_drake.errors import SolveError
@@ -33,22 +34,24 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
                      hinge_damping: float | None = None, tree: str | None = None, visual_radius: float = 0.0,
                      window: bool | None = None, extra_forces=None, engage_angle=None, engages=None) -> Deployment:
     """Assemble plant, supervisor and loggers for a run from stowed; with a Meshcat, a visualizer records to it
-    (tubes drawn at least `visual_radius` thick). With the lock-up window (`window`, None: deployment.json's
-    window.enabled) a second Diagram is built with the fine step (window.py) unless the plant step already resolves
-    the lock-up modes; `time_step` is then the coarse step. `extra_forces` (diagram.add_deployment), `engage_angle`
-    (per latch or one value; None: the config's) and `engages` (per latch, False: never engages) go to every Diagram."""
+    (tubes drawn at least `visual_radius` thick). `time_step` None: the step chosen for this design (deployment/step.py).
+    With the lock-up window (`window`, None: deployment.json's window.enabled) a second Diagram is built with the fine
+    step (window.py) unless the plant step already resolves the lock-up modes; the plant step is then the coarse step.
+    `extra_forces` (diagram.add_deployment), `engage_angle` (per latch or one value; None: the config's) and `engages`
+    (per latch, False: never engages) go to every Diagram."""
     cfg = DeploymentConfig.load() if config is None else config
     if speed is not None:
         cfg = cfg.with_speed(speed)
     cfg = cfg.with_damping(cable_damping, hinge_damping)
-    step = cfg.time_step if time_step is None else time_step
-    windowed = (cfg.window.enabled if window is None else window) and step > 0
+    if time_step is None:  # the step this design needs (deployment/step.py)
+        time_step = choose_step(mech, cfg, cfg.cable.force_model == "explicit" or gravity).time_step
+    windowed = (cfg.window.enabled if window is None else window) and time_step > 0
     welds = windowed and cfg.latch.model == "compliant"
     hooks = {"extra_forces": extra_forces, "engage_angle": engage_angle, "engages": engages}
     dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, welds, **hooks)
     if windowed:
-        h = fine_step(step, max(lockup_omega(dep.parts).values()), cfg.window.omega_h)
-        if h < step:
+        h = fine_step(time_step, max(lockup_omega(dep.parts).values()), cfg.window.omega_h)
+        if h < time_step:
             dep.fine = _build(mech, cfg, gravity, h, meshcat, tree, visual_radius, welds, **hooks)
             dep.hold = dep.parts.hold_welds  # outside the window a rung-down latch is held by its weld at its static fold
         elif welds:  # the step resolves the lock-up: no window, no welds

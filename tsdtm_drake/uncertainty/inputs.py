@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from scipy.special import ndtr
 
-from tsdtm_drake.config import load_uncertainty
+from tsdtm_drake.config import load_uncertainty, read_user_json
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS
 
@@ -193,13 +193,5 @@ def load_inputs(path: str | Path | None = None) -> InputSet:
     """The packaged uncertainty.json, or a user's file of the same form (InputError naming it if unreadable)."""
     if path is None:
         return parse_inputs(load_uncertainty(), "uncertainty.json")
-    import json
-
     p = Path(path)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise InputError("--inputs", f"cannot read '{p}': {e.strerror or e}") from None
-    except json.JSONDecodeError as e:
-        raise InputError("--inputs", f"'{p}' is not JSON: {e}") from None
-    return parse_inputs(data, p.name)
+    return parse_inputs(read_user_json(p, "--inputs"), p.name)

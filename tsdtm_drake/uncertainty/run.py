@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tsdtm_drake.config import load_uncertainty
+from tsdtm_drake.config import load_uncertainty, read_user_json
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import RingSpec
 from tsdtm_drake.optimize.design.config import load_design_config
@@ -73,16 +73,9 @@ def design_from_record(record: dict, where: str = "--design") -> tuple[RingSpec,
 
 def read_design_dir(path: str | Path) -> tuple[RingSpec, np.ndarray, str | None, dict]:
     """An optimize-design result folder (its design.json) or the design.json file itself."""
-    import json
-
     p = Path(path)
     f = p / "design.json" if p.is_dir() else p
-    try:
-        record = json.loads(f.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise InputError("--design", f"cannot read '{f}': {e.strerror or e}") from None
-    except json.JSONDecodeError as e:
-        raise InputError("--design", f"'{f}' is not JSON: {e}") from None
+    record = read_user_json(f, "--design")
     spec, v, boundary = design_from_record(record)
     return spec, v, boundary, record
 

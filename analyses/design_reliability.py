@@ -1,7 +1,8 @@
 """The reliability-based optimum of the default ring (P(f1 >= f_min) >= target under data/uncertainty.json's inputs) against
-the deterministic optimum of docs/data/design_default_optimum.json, both checked by a Monte Carlo on the converged model.
+a deterministic optimum (--design, default docs/data/design_default_optimum.json), both checked by a Monte Carlo on the converged model.
 
-    nice python analyses/design_reliability.py [--target 0.99] [--samples 2000] [--seed 0] [--out docs]
+    nice python analyses/design_reliability.py [--design docs/data/design_default_optimum.json] [--target 0.99] [--samples 2000]
+        [--seed 0] [--out docs]
 
 Writes OUT/data/design_reliability_default.json and OUT/figures/design_reliability.png (docs/design.md,
 Reliability-based design). The members are re-sized on the k = refine model at the deterministic optimum's geometry
@@ -30,9 +31,10 @@ parser.add_argument("--target", type=float, default=0.99)
 parser.add_argument("--samples", type=int, default=2000)
 parser.add_argument("--seed", type=int, default=0)
 parser.add_argument("--out", default="docs")
+parser.add_argument("--design", default="docs/data/design_default_optimum.json", help="the deterministic optimum (optimize-design JSON)")
 args = parser.parse_args()
 out = Path(args.out)
-det = json.loads((Path("docs/data/design_default_optimum.json")).read_text())
+det = json.loads(Path(args.design).read_text())
 dd = det["design"]
 v_det = np.array([math.radians(dd["deployed_angle_deg"]) if n == "deployed_angle_rad" else dd[n] for n in VARIABLES])
 inputs = load_inputs()
@@ -49,8 +51,9 @@ with progress.using(progress.Reporter()):
     mc_rel = mc_check(design, sol.v, inputs, f_min, args.samples, args.seed)
     mc_det = mc_check(design, v_det, inputs, f_min, args.samples, args.seed, check_samples=1)
 res = {"_about": "analyses/design_reliability.py: reliability-based optimum of the default ring against the deterministic one "
-                 "(docs/data/design_default_optimum.json), Monte Carlo on the converged model (docs/design.md, Reliability-based design)",
-       "command": f"nice python analyses/design_reliability.py --target {args.target:g} --samples {args.samples} --seed {args.seed}",
+                 f"({args.design}), Monte Carlo on the converged model (docs/design.md, Reliability-based design)",
+       "command": (f"nice python analyses/design_reliability.py --design {args.design} --target {args.target:g} --samples {args.samples} "
+                   f"--seed {args.seed}"),
        "reliability_target": args.target, "f_min_hz": f_min,
        "deterministic": {"mass_kg": det["mass_kg"], "frequency_hz": det["frequency_hz"], "mc": mc_det},
        "reliability_based": {**sol.as_dict(), "solve_wall_time_s": t_sqp, "mc": mc_rel},

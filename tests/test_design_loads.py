@@ -12,7 +12,9 @@ from tsdtm_drake.deployment.run import build_deployment, run_deployment
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.optimize.design.loads import reduced_loads
 
-VALIDATED = ((12, 50.0), (20, 40.0), (24, 40.0))  # (N, deployed angle deg) at 25 m: docs/design.md, Loads per design
+# (N, deployed angle deg) at 25 m. The suite runs the design optimiser's default ring; the three validated rings of
+# docs/design.md, Loads per design (N = 12 at 50 deg, 20 and 24 at 40 deg): python analyses/design_loads.py (minutes each)
+IN_SUITE = ((20, 40.0),)
 
 
 def _loads(units: int, angle: float, aperture: float = 25.0):
@@ -44,12 +46,16 @@ def test_one_units_cycle_lies_between_the_tension_at_lock_and_the_reduced_bound(
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("units, angle", VALIDATED, ids=[f"N{n}-{a:g}deg" for n, a in VALIDATED])
+@pytest.mark.parametrize("units, angle", IN_SUITE, ids=[f"N{n}-{a:g}deg" for n, a in IN_SUITE])
 def test_reduced_peak_tension_is_the_full_rings_within_5_percent(units, angle):
     """The whole ring's cycle (deploy, hold, re-tension, stow) at its own step against the reduced model: the acceptance of
-    issue 20 is 5 % (measured +3.5 % / -0.4 % / +2.4 % for N = 12 at 50 deg, 20 and 24 at 40 deg)."""
+    issue 20 is 5 % (measured +3.5 % / -0.4 % / +2.4 % for N = 12 at 50 deg, 20 and 24 at 40 deg; all three in
+    analyses/design_loads.py)."""
     loads = _loads(units, angle)
     mech = Mechanism(RingSpec(units=units, deployed_angle=math.radians(angle)))
     s = run_deployment(build_deployment(mech, DeploymentConfig.load()), cycle=True, progress=False, kinematics=False).summary
-    assert s["time_step_s"] == pytest.approx(loads.time_step_s, rel=1e-12)
+    # the reduced model takes the step from one unit's cut of the ring, the run from the whole ring: the same cable mass
+    # at lock up to the closed-loop solves' tolerance (1.1e-7 relative measured for N = 20); the step enters the load
+    # only through the 2 k v h overshoot (7 % of it), so 1e-6 here is < 1e-7 of the load against the 5 % acceptance
+    assert s["time_step_s"] == pytest.approx(loads.time_step_s, rel=1e-6)
     assert loads.peak_cable_tension_N == pytest.approx(s["peak_tension_N"], rel=0.05)

@@ -22,6 +22,14 @@ def _small_ring(segments: int = 3):
     return RingDesign(3, segments, spec=RingSpec(aperture=6.0, units=3), config=cfg)
 
 
+# Relative round-off of sigma and of the pair margin. Both are built from eigenvectors (phi^T dK phi), whose error is
+# the eigensolve's (machine epsilon, 2.2e-16) times the stiffness contrast of the model (1e9 N/m joint springs against
+# the 1e4 N m/rad latch locks: 1e5), times 10 for the shift-invert LU's growth: 2.2e-10. Measured under two OpenBLAS
+# kernels: what the two tests below need beyond their truncation estimate is 0 under Haswell and 4.8e-11 (sigma) /
+# 7.8e-11 (the margin) under Sandybridge, where the former 1e-12 / 1e-6 bounds failed.
+ROUND_OFF = 10 * 2.2e-16 * 1e5
+
+
 def _scatter():
     from tsdtm_drake.uncertainty.design_reliability import scatter_of
     from tsdtm_drake.uncertainty.inputs import load_inputs
@@ -41,8 +49,8 @@ def test_sigma_gradient_in_the_sizing_is_exact_against_central_differences():
     """d sigma_i / d x (the adjoint of the mixed second derivatives, every input of uncertainty.json and the deployed-angle
     error) against central differences of sigma at steps h and 2 h (relative 1e-4, 2e-4). A central difference has the
     error C h^2, so |D(h) - D(2 h)| = 3 C h^2 estimates it; the tolerance is that estimate times 3 plus the round-off
-    of sigma (its eigenvalues to ~1e-12 relative, divided by h). Measured: exact vs D(h) within 2e-5 relative, the
-    truncation estimate of the same size."""
+    of sigma divided by h (ROUND_OFF: sigma is built from eigenvectors, not only eigenvalues). Measured: exact vs D(h)
+    within 2e-5 relative, the truncation estimate of the same size."""
     from tsdtm_drake.optimize.design.model import GEOMETRY_STEP
     from tsdtm_drake.optimize.design.reliability import AngleScatter, moments
 
@@ -64,7 +72,7 @@ def test_sigma_gradient_in_the_sizing_is_exact_against_central_differences():
         h = 1e-4 * x[j]
         d1 = (sig(h) - sig(-h)) / (2 * h)
         d2 = (sig(2 * h) - sig(-2 * h)) / (4 * h)
-        tol = 3 * np.abs(d1 - d2) + 1e-12 * mo.std / h + 1e-9 * np.abs(d1).max()
+        tol = 3 * np.abs(d1 - d2) + ROUND_OFF * mo.std / h + 1e-9 * np.abs(d1).max()
         assert np.all(np.abs(mo.d_std[:, j] - d1) <= tol), (j, mo.d_std[:, j], d1, tol)
 
 
@@ -98,14 +106,16 @@ def _pair_fd_check(d, v, steps: tuple[float, float], cols) -> list[tuple[float, 
 def test_pair_margin_gradient_is_exact_on_a_separated_pair():
     """f1 - beta sigma of the lowest pair (min over its subspace) on the small ring, whose f1 and f2 are far apart: the
     minimum is at mode 1 (theta ~ 0) and equals mode 1's mu - beta sigma; its gradient against central differences
-    (tolerance from the h / 2 h truncation estimate as above; measured within 3e-4 relative)."""
+    (tolerance from the h / 2 h truncation estimate plus ROUND_OFF of the margin over h, as above; measured within 3e-4
+    relative)."""
     d = _small_ring()
     v = _uneven(d)
     rows, exact, mo = _pair_fd_check(d, v, (1e-4, 2e-4), range(10))
     assert abs(math.sin(exact.theta)) < 1e-6
     assert exact.std_hz == pytest.approx(float(mo.std[0]), rel=1e-9)
-    for g, d1, d2 in rows:
-        assert abs(g - d1) <= 3 * abs(d1 - d2) + 1e-6 * abs(d1), (g, d1, d2)
+    x = d.sizing(v).x
+    for j, (g, d1, d2) in zip(range(10), rows, strict=True):
+        assert abs(g - d1) <= 3 * abs(d1 - d2) + ROUND_OFF * abs(exact.value) / (1e-4 * x[j]), (g, d1, d2)
 
 
 @pytest.mark.slow

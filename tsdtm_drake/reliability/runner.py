@@ -87,17 +87,18 @@ def _watch(stuck: int | None, det: dict, verdict: dict):
 
 def _peaks(sim: Simulated) -> dict:
     out = {}
-    names = sim.dep.loggers
-    if "tension" in names and sim.log("tension")[0].size:
-        out["peak_tension_N"] = float(np.max(sim.log("tension")[1]))
-    if "joint_force" in names and sim.log("joint_force")[0].size:
-        data = sim.log("joint_force")[1]
+    logs = {name: sim.log(name) for name in ("tension", "joint_force", "motor_torque", "latch_force") if name in sim.dep.loggers}
+    logs = {name: (t, data) for name, (t, data) in logs.items() if t.size}
+    if "tension" in logs:
+        out["peak_tension_N"] = float(np.max(logs["tension"][1]))
+    if "joint_force" in logs:
+        data = logs["joint_force"][1]
         f = data.T.reshape(data.shape[1], -1, 3)
         out["peak_joint_force_N"] = float(np.max(np.linalg.norm(f, axis=2)))
-    if "motor_torque" in names and sim.log("motor_torque")[0].size:
-        out["peak_motor_torque_Nm"] = float(np.max(np.abs(sim.log("motor_torque")[1])))
-    if "latch_force" in names and sim.log("latch_force")[0].size:
-        t, data = sim.log("latch_force")
+    if "motor_torque" in logs:
+        out["peak_motor_torque_Nm"] = float(np.max(np.abs(logs["motor_torque"][1])))
+    if "latch_force" in logs:
+        t, data = logs["latch_force"]
         F = np.abs(data)
         loads = [float(np.max(F[i, t > t_on])) for i, t_on in enumerate(sim.final.latch_times) if math.isfinite(t_on) and np.any(t > t_on)]
         out["peak_latch_load_N"] = max(loads) if loads else math.nan

@@ -141,6 +141,10 @@ def test_status_says_what_an_unproven_optimum_means():
     assert sol.status == "feasible"
     note = sol.as_dict()["status_note"]
     assert "current point cannot be improved" in note and "not proven a local minimum" in note and "meets every requirement" in note
+    sol.feasible, sol.worst, sol.max_violation = False, "f1 >= f_min", 6e-4  # a little short, below INFEASIBLE_TOL
+    note = sol.status_note()
+    assert "the point is within tolerance of the requirements but is not proven" in note and "misses by 0.0006" in note
+    sol.feasible, sol.max_violation = True, 3e-6
     sol.info, sol.solver_status = 1, SNOPT_INFO[1]
     assert outcome(sol) == "optimal"
     sol.max_violation, sol.feasible = 2e-2, False

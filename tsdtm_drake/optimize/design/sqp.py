@@ -161,7 +161,8 @@ class Solution:
         if self.status == "optimal":
             return "a local minimum: SNOPT's optimality and feasibility tests passed" + miss
         what = "mass may be above the local minimum" if self.problem == "min-mass" else "aperture may be below the local maximum"
-        meets = f"meets every requirement (largest violation {self.max_violation:.1g} of the scaled constraints)" if self.feasible else "is"
+        meets = (f"meets every requirement (largest violation {self.max_violation:.1g} of the scaled constraints)" if self.feasible
+                 else "is within tolerance of the requirements")
         return (f"SNOPT stopped with '{self.solver_status}' (info {self.info}): the point {meets} but is not proven a local minimum; "
                 f"the {what}{miss}")
 

@@ -100,8 +100,9 @@ class _ClosureRows:
     sign: np.ndarray
     row: np.ndarray
     n_pairs: int
-    psi_a: int  # z index of the driver links' angles
-    psi_b: int
+    psi: np.ndarray  # z index of each driven angle (the driver links' first, then the topology's coupled angles)
+    psi0: tuple[float, ...]  # a driven angle is psi0 + rate * theta
+    rate: tuple[float, ...]
 
 
 @dataclass
@@ -117,8 +118,32 @@ class UnitLinkage:
     # ---- design -------------------------------------------------------
     @cached_property
     def active_links(self) -> dict[str, dict]:
+        """The variant's links that are bodies (a `closure_only` link stands for a post: it is solved, not built)."""
         removed = set(self.topo["variants"][self.spec.variant]["remove_groups"])
-        return {k: v for k, v in self.topo["links"].items() if v.get("group") not in removed}
+        return {k: v for k, v in self.topo["links"].items() if v.get("group") not in removed and not v.get("closure_only")}
+
+    @cached_property
+    def closure_links(self) -> dict[str, dict]:
+        """The links the closure solves: the active ones, less `telescoping` links (their length follows their end
+        nodes, so they close nothing), plus the `closure_only` ones. The active links themselves when the topology
+        has neither kind."""
+        if not any(v.get("closure_only") or v.get("telescoping") for v in self.topo["links"].values()):
+            return self.active_links
+        removed = set(self.topo["variants"][self.spec.variant]["remove_groups"])
+        return {k: v for k, v in self.topo["links"].items()
+                if not v.get("telescoping") and (v.get("closure_only") or v.get("group") not in removed)}
+
+    @cached_property
+    def full_closure_links(self) -> Mapping[str, Mapping]:
+        """Every link of the topology that the closure can solve (the full topology less its telescoping links)."""
+        if not any(v.get("telescoping") for v in self.topo["links"].values()):
+            return self.topo["links"]
+        return {k: v for k, v in self.topo["links"].items() if not v.get("telescoping")}
+
+    @cached_property
+    def telescoping_links(self) -> dict[str, dict]:
+        """Active links posed from their two end nodes after the solve (a telescoping strut, rigid at its deployed length)."""
+        return {k: v for k, v in self.active_links.items() if v.get("telescoping")}
 
     @cached_property
     def active_nodes(self) -> list[str]:
@@ -167,7 +192,21 @@ class UnitLinkage:
 
     @cached_property
     def deployed_theta(self) -> float:
-        return math.pi - 2 * self.spec.deployed_angle
+        """Driver angle when deployed: the topology's driver.deployed_theta = [c0, c1] gives c0 + c1 * deployed angle
+        (absent: pi - 2 * deployed angle, the scissor angle of the TSDTM lattice)."""
+        coef = self.topo["driver"].get("deployed_theta")
+        if coef is None:
+            return math.pi - 2 * self.spec.deployed_angle
+        return float(coef[0]) + float(coef[1]) * self.spec.deployed_angle
+
+    @cached_property
+    def driven_angles(self) -> list[tuple[str, float, float]]:
+        """(link, psi0, rate): the closure holds each link's angle at psi0 + rate * theta. The driver's two links first
+        (driver.angles, absent: pi/2 -+ theta/2, the scissor's halves about the vertical), then driver.coupled."""
+        drv = self.topo["driver"]
+        ang = drv.get("angles", ((math.pi / 2, -0.5), (math.pi / 2, 0.5)))
+        out = [(k, float(a[0]), float(a[1])) for k, a in zip(drv["links"], ang, strict=True)]
+        return out + [(str(c[0]), float(c[1]), float(c[2])) for c in drv.get("coupled", ())]
 
     @cached_property
     def node_links(self) -> dict[str, list[str]]:
@@ -191,7 +230,7 @@ class UnitLinkage:
             return hit[1]
         _, idx, pins = self._closure(links)
         drv = self.topo["driver"]
-        la, lb = drv["links"]
+        la = drv["links"][0]
         local = self.local_nodes
         link, point, sign = [], [], []
         for n, ls in pins:
@@ -203,8 +242,10 @@ class UnitLinkage:
         link.append(idx[la])
         point.append(local[la][drv["node"]])
         sign.append(1.0)
+        driven = [d for d in self.driven_angles if d[0] in idx]
         rows = _ClosureRows(np.array(link, dtype=int), np.array(point, dtype=float).reshape(-1, 2), np.array(sign),
-                            np.repeat(np.arange(n_pairs + 1), [2] * n_pairs + [1]) * 2, n_pairs, 3 * idx[la] + 2, 3 * idx[lb] + 2)
+                            np.repeat(np.arange(n_pairs + 1), [2] * n_pairs + [1]) * 2, n_pairs,
+                            np.array([3 * idx[k] + 2 for k, _, _ in driven], dtype=int), tuple(d[1] for d in driven), tuple(d[2] for d in driven))
         cache[id(links)] = (links, rows)  # the mapping is kept with its entry, so its id cannot be reused
         return rows
 
@@ -212,9 +253,9 @@ class UnitLinkage:
         """Closure equations r(z, theta) = 0 and their Jacobian dr/dz.
 
         Rows: every extra body at a pin coincides with the first (2 each), the driver node at the origin (2),
-        and the driver links at psi = pi/2 -+ theta/2 (1 each); theta enters only those last two rows."""
+        and each driven angle at psi0 + rate * theta (1 each; the TSDTM's two: pi/2 -+ theta/2); theta enters only those."""
         c = self._rows(links)
-        nrow = 2 * c.n_pairs + 4
+        nrow = 2 * c.n_pairs + 2 + len(c.psi)
         r = np.zeros(nrow)
         jac = np.zeros((nrow, z.size))
         k = 3 * c.link
@@ -229,16 +270,15 @@ class UnitLinkage:
         np.add.at(jac, (c.row, k + 2), c.sign * dRp[:, 0])
         np.add.at(jac, (c.row + 1, k + 2), c.sign * dRp[:, 1])
         row = 2 * c.n_pairs + 2
-        r[row] = z[c.psi_a] - (math.pi / 2 - theta / 2)
-        jac[row, c.psi_a] = 1.0
-        r[row + 1] = z[c.psi_b] - (math.pi / 2 + theta / 2)
-        jac[row + 1, c.psi_b] = 1.0
+        for m, (i, psi0, rate) in enumerate(zip(c.psi, c.psi0, c.rate, strict=True)):
+            r[row + m] = z[i] - (psi0 + rate * theta)  # the TSDTM's pi/2 + (-0.5 theta): pi/2 - theta/2 to the bit
+            jac[row + m, i] = 1.0
         return r, jac
 
     def _curvature_rhs(self, z: np.ndarray, zdot: np.ndarray, links: dict[str, dict]) -> np.ndarray:
         """d2r/dz2 [zdot, zdot]: the only second-order terms are -R(psi) p_local psi_dot^2 at each pin point."""
         c = self._rows(links)
-        out = np.zeros(2 * c.n_pairs + 4)
+        out = np.zeros(2 * c.n_pairs + 2 + len(c.psi))
         k = 3 * c.link
         w2 = np.float_power(zdot[k + 2], 2.0)  # pow, as the scalar ** 2 of the per-point form (an array's ** 2 is x * x)
         cent = -np.matmul(_rots(z[k + 2]), c.point[:, :, None])[:, :, 0] * w2[:, None]
@@ -251,13 +291,15 @@ class UnitLinkage:
 
     def solve(self, theta: float, links: dict[str, dict] | None = None) -> UnitConfig:
         """Solve the loop closures at scissor angle theta (rad)."""
-        links = self.active_links if links is None else links
+        links = self.closure_links if links is None else links
         names, idx, _ = self._closure(links)
         psi_a = math.pi / 2 - theta / 2
         local = self.local_nodes
 
-        # Initial guess: the lattice at the current scissor angle, nodes with a fold hint pushed out.
-        guess = self._lattice_positions(psi_a, self.scale)
+        # Initial guess: the lattice at the current scissor angle (driver.guess "deployed": at the deployed angle,
+        # for a topology whose lattice does not follow the driver), nodes with a fold hint pushed out.
+        follows = self.topo["driver"].get("guess", "driver") == "driver"
+        guess = self._lattice_positions(psi_a if follows else self.spec.deployed_angle, self.scale)
         if abs(theta - self.deployed_theta) > 1e-12:
             for n, d in self.topo["nodes"].items():
                 if "fold_hint" in d:
@@ -288,6 +330,10 @@ class UnitLinkage:
                 nodes.setdefault(n, point(z, k, n))
         pairs = r[: 2 * self._rows(links).n_pairs].reshape(-1, 2)  # r at the solution: first minus other body at each pin
         resid = max((np.linalg.norm(d) for d in pairs), default=0.0)
+        if links is self.closure_links:
+            for k, link in self.telescoping_links.items():
+                p0, p1 = nodes[link["nodes"][0]], nodes[link["nodes"][-1]]
+                poses[k] = np.array([p0[0], p0[1], math.atan2(p1[1] - p0[1], p1[0] - p0[0])])
         return UnitConfig(theta=theta, poses=poses, nodes=nodes, residual=float(resid))
 
     def tangent(self, cfg: UnitConfig, links: dict[str, dict] | None = None) -> UnitRates:
@@ -297,12 +343,13 @@ class UnitLinkage:
         in theta). J_z has full column rank on the mechanism's path (mobility 1 with theta fixed), so the
         least-squares solve of the redundant (consistent) rows is exact. Singular at the dead centre only in
         the chord hinges' fold angle, not in the poses."""
-        links = self.active_links if links is None else links
+        links = self.closure_links if links is None else links
         names, idx, _ = self._closure(links)
         z = self._pose_vector(cfg, links)
         _, jac = self._residual(z, cfg.theta, links)
         r_theta = np.zeros(jac.shape[0])
-        r_theta[-2:] = (0.5, -0.5)
+        rate = self._rows(links).rate
+        r_theta[-len(rate):] = [-x for x in rate]  # the TSDTM's (0.5, -0.5)
         dz = np.linalg.lstsq(jac, -r_theta, rcond=None)[0]
         ddz = np.linalg.lstsq(jac, -self._curvature_rhs(z, dz, links), rcond=None)[0]
         local = self.local_nodes
@@ -316,16 +363,27 @@ class UnitLinkage:
                 rp = _rot(psi + math.pi / 2) @ local[k][n]  # d(R p)/dpsi
                 d_nodes[n] = dz[i : i + 2] + rp * w
                 dd_nodes[n] = ddz[i : i + 2] + rp * a - (_rot(psi) @ local[k][n]) * w * w
-        return UnitRates(
+        out = UnitRates(
             poses={k: dz[3 * idx[k] : 3 * idx[k] + 3].copy() for k in names},
             poses2={k: ddz[3 * idx[k] : 3 * idx[k] + 3].copy() for k in names},
             nodes=d_nodes,
             nodes2=dd_nodes,
         )
+        if links is self.closure_links:
+            for k, link in self.telescoping_links.items():
+                a, b = link["nodes"][0], link["nodes"][-1]
+                d = cfg.nodes[b] - cfg.nodes[a]
+                dd, ddd = d_nodes[b] - d_nodes[a], dd_nodes[b] - dd_nodes[a]
+                q = float(d @ d)
+                w = float(d[0] * dd[1] - d[1] * dd[0]) / q  # d(atan2 d)/dtheta
+                acc = float(d[0] * ddd[1] - d[1] * ddd[0]) / q - 2.0 * float(d @ dd) * w / q
+                out.poses[k] = np.r_[d_nodes[a], w]
+                out.poses2[k] = np.r_[dd_nodes[a], acc]
+        return out
 
     # ---- deployment range -------------------------------------------------
     def fold_angle(self, cfg: UnitConfig) -> float:
-        """Interior angle at the fold node between the two fold-angle links (rad, 0..pi)."""
+        """Interior angle at the fold node between the two fold-angle links, or one link and fold_angle.reference (rad, 0..pi)."""
         fa = self.topo["fold_angle"]
         n = fa["node"]
         vecs = []
@@ -333,6 +391,8 @@ class UnitLinkage:
             others = [m for m in self.topo["links"][k]["nodes"] if m != n]
             far = others[-1] if self.topo["links"][k]["nodes"][0] == n else others[0]
             vecs.append(cfg.nodes[far] - cfg.nodes[n])
+        if "reference" in fa:  # one link against a fixed direction of the unit plane
+            vecs.append(np.asarray(fa["reference"], dtype=float))
         c = np.dot(vecs[0], vecs[1]) / (np.linalg.norm(vecs[0]) * np.linalg.norm(vecs[1]))
         return math.acos(max(-1.0, min(1.0, c)))
 
@@ -342,7 +402,7 @@ class UnitLinkage:
 
         Always measured on the full topology so that every variant shares one scissor stroke.
         """
-        full = self.topo["links"]
+        full = self.full_closure_links
         target = math.pi - self.spec.stowed_angle
 
         def f(th: float) -> float:

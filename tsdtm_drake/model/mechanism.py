@@ -254,6 +254,8 @@ class Mechanism:
         self.hinge_mass, self.collar_mass = float(spec.hinge_mass), float(spec.collar_mass)
         self.pin_length, self.post_margin = float(spec.pin_length), float(spec.post_margin)
         self.unit = UnitLinkage(spec.unit_spec)
+        # posts.sliding_collars false: the outer bottom hinges are pinned to the posts themselves (no collar bodies)
+        self.sliding_collars = bool(self.unit.topo.posts.get("sliding_collars", True))
         check_buildable(self.unit, self.sec)
         self.ref = self.unit.config(1.0)
 
@@ -298,6 +300,8 @@ class Mechanism:
         return self.collar_key(i, side).name
 
     def collars_on(self, j: int) -> list[str]:
+        if not self.sliding_collars:
+            return []
         if self.spec.collars == "shared" or self.n_units == 1:
             return [BodyKey("collar", j).name]
         return [BodyKey("collar", j, "a").name, BodyKey("collar", j, "b").name]
@@ -343,7 +347,7 @@ class Mechanism:
                                  tube_inertia(m_p, plen, ro, ri, axis=2), ro)
             rc, hc = 1.5 * ro, 0.06
             names = self.collars_on(j)
-            mc = self.collar_mass / len(names)
+            mc = self.collar_mass / max(len(names), 1)
             Ic = np.diag([mc * (3 * rc**2 + hc**2) / 12] * 2 + [0.5 * mc * rc**2])
             for c in names:
                 out[c] = Body(c, self.key_of(c), hc, mc, np.zeros(3), Ic, rc)
@@ -359,7 +363,7 @@ class Mechanism:
                 out[key.name] = key
         for j in range(self.n_posts):
             out[BodyKey("post", j).name] = BodyKey("post", j)
-            for side in ((None,) if self.spec.collars == "shared" or self.n_units == 1 else ("a", "b")):
+            for side in ((None,) if self.spec.collars == "shared" or self.n_units == 1 else ("a", "b")) if self.sliding_collars else ():
                 out[BodyKey("collar", j, side).name] = BodyKey("collar", j, side)
         return out
 
@@ -388,7 +392,7 @@ class Mechanism:
                     if n == posts[side]["pin"]:
                         bodies.append(self.post_body(j))
                     elif n == posts[side]["collar"]:
-                        bodies.append(self.collar_of(i, side))
+                        bodies.append(self.collar_of(i, side) if self.sliding_collars else self.post_body(j))
                 if len(bodies) > 1:
                     out.append(Pin(f"u{i:02d}_{n}", "revolute", tuple(bodies), i, n, axis))
         for j in range(self.n_posts):
@@ -461,7 +465,8 @@ class Mechanism:
                 col = cfg.nodes[posts[side]["collar"]]
                 axis_xy = o + (pin[0] + sgn * e) * R[:, 0]
                 out[self.post_body(j)] = Pose(np.eye(3), axis_xy + pin[1] * R[:, 2])
-                out[self.collar_of(i, side)] = Pose(np.eye(3), axis_xy + col[1] * R[:, 2])
+                if self.sliding_collars:
+                    out[self.collar_of(i, side)] = Pose(np.eye(3), axis_xy + col[1] * R[:, 2])
         return out
 
     def body_velocities(self, cfg: UnitConfig, rates: UnitRates | None = None, anchor: str = "base") -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -486,7 +491,8 @@ class Mechanism:
                 j = self.post_of(i, side)
                 dpin, dcol = rates.nodes[posts[side]["pin"]], rates.nodes[posts[side]["collar"]]
                 out[self.post_body(j)] = (np.zeros(3), do + dpin[0] * R[:, 0] + dpin[1] * R[:, 2])
-                out[self.collar_of(i, side)] = (np.zeros(3), do + dpin[0] * R[:, 0] + dcol[1] * R[:, 2])  # on the lug axis
+                if self.sliding_collars:
+                    out[self.collar_of(i, side)] = (np.zeros(3), do + dpin[0] * R[:, 0] + dcol[1] * R[:, 2])  # on the lug axis
         if anchor == "base":
             shift = out[self.base_body][1]
             out = {name: (w, v - shift) for name, (w, v) in out.items()}

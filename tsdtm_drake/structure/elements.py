@@ -213,6 +213,8 @@ def build_structure(mech: Mechanism, segments: int | None = None, boundary: str 
         elif b.kind == "post":
             top = b.com[2] + b.length / 2  # post frame: origin at the hinge height, tube from +margin down
             levels = [top] + [top - (poses[c].p[2] - pose.p[2]) for c in mech.collars_on(b.key.index)]
+            if len(levels) == 1:  # no collars (posts.sliding_collars false): flexible from the top down to the lowest pin on the post
+                levels += [top - (mech.pin_point(p, poses)[2] - pose.p[2]) for p in mech.pins if p.kind == "revolute" and name in p.bodies]
             nseg = 1 if (boundary == "cantilever" and name == mech.base_body) else k
             cut[name] = add_tube(st, name, None, pose, "post", b.length, b.radius, 2, top, -1.0, nseg, [],
                                  span=(min(levels), max(levels)))

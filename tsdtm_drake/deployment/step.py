@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import _closed_loop, _springs_along_cable, unit_cable_length, unit_cable_rate
+from tsdtm_drake.deployment.diagram import _closed_loop, _require_cable, _springs_along_cable, unit_cable_length, unit_cable_rate
 from tsdtm_drake.model.mechanism import Mechanism
 
 
@@ -111,6 +111,7 @@ def choose_step(mech: Mechanism, cfg: DeploymentConfig, explicit: bool | None = 
     """The bulk plant step for this design: the smallest of deployment.json's step, cable.explicit_step_fraction of the
     explicit cable's stability limit (explicit cable only) and the dead-centre limit. `explicit` None: the
     configuration's cable force model (a gravity run's cable is explicit whatever the model: pass True)."""
+    _require_cable(mech)  # a topology without a deployment cable is refused before its cable is measured
     explicit = cfg.cable.force_model == "explicit" if explicit is None else explicit
     omega, zeta = cable_frequency(mech, cfg)
     limit = explicit_stability_limit(omega, zeta) if explicit else math.inf

@@ -1,0 +1,159 @@
+"""The single-ring (peripheral) truss family, data/units/single_ring.json: closure, storage, mass, plant, mobility, modal.
+
+The bay's geometry has a closed form: with the upper knee E at the origin, half-longeron l, bay height h and the knee
+angle theta, B = l(-sin t, cos t), A = l(sin t, cos t) (t = theta / 2), C = B - (0, h), D = A - (0, h) and
+F = (0, 2 l cos t - h). The closure solve (Gauss-Newton on the pin equations) is checked against it.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from tsdtm_drake.errors import InputError
+from tsdtm_drake.model.envelope import storage
+from tsdtm_drake.model.linkage import CLOSURE_TOL
+from tsdtm_drake.model.mechanism import Mechanism, RingSpec
+from tsdtm_drake.multibody.mobility import mobility
+from tsdtm_drake.multibody.plant import load_plant
+from tsdtm_drake.structure.modal import ModalProblem
+from tsdtm_drake.structure.studies import fe_check
+
+VARIANTS = ("with-links", "without-links")  # the locked truss (diagonals as struts) | the mechanism (cable alone)
+
+
+def _spec(units: int = 24, variant: str = "with-links", **kw) -> RingSpec:
+    return RingSpec(aperture=25.0, units=units, topology="single_ring", variant=variant, **kw)
+
+
+def _closed_form(half: float, h: float, theta: float) -> dict[str, np.ndarray]:
+    s, c = math.sin(theta / 2), math.cos(theta / 2)
+    b, a = np.array([-half * s, half * c]), np.array([half * s, half * c])
+    return {"E": np.zeros(2), "A": a, "B": b, "C": b - [0, h], "D": a - [0, h], "F": np.array([0.0, 2 * half * c - h])}
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_closure_over_the_stroke_matches_the_closed_form(variant):
+    """Residual below the promised 1e-9 m over the stroke, nodes on the closed form (measured: residual <= 9e-15 m,
+    nodes within 1.6e-15 m; the bound is the solve's own tolerance, CLOSURE_TOL = 1e-11 m)."""
+    unit = Mechanism(_spec(variant=variant)).unit
+    half, h = unit.link_lengths["LT_R"], unit.link_lengths["V_L"]
+    assert half == pytest.approx(unit.spec.chord / 2 - unit.post_offset, rel=1e-14)  # the bay spans the chord less the two lugs
+    assert h == pytest.approx(2 * half * math.tan(unit.spec.deployed_angle), rel=1e-14)  # the lattice rectangle's height
+    for s in np.linspace(0.0, 1.0, 11):
+        cfg = unit.config(float(s))
+        assert cfg.residual <= 1e-9
+        ref = _closed_form(half, h, cfg.theta)
+        for n, p in ref.items():
+            assert np.max(np.abs(cfg.nodes[n] - p)) <= CLOSURE_TOL, (s, n)
+        # the verticals stay parallel to the ring axis, the lower knee mirrors the upper one
+        assert cfg.poses["V_L"][2] == pytest.approx(-math.pi / 2, abs=1e-12)
+        assert cfg.nodes["F"][1] < cfg.nodes["E"][1]  # the inward-folding knees never cross
+
+
+def test_stowed_angle_and_deployed_state():
+    """theta_stowed = 2 x the stowed angle (the half-longerons' tilt from the vertical), found by brentq (xtol 1e-13);
+    deployed: the knee straight (theta = pi) and the longerons horizontal."""
+    unit = Mechanism(_spec()).unit
+    assert unit.stowed_theta == pytest.approx(2 * unit.spec.stowed_angle, abs=1e-12)
+    assert unit.deployed_theta == math.pi
+    ref = unit.config(1.0)
+    for k in ("LT_R", "LB_L"):
+        assert math.remainder(ref.poses[k][2], math.pi) == pytest.approx(0.0, abs=1e-15)
+
+
+def test_tangent_matches_finite_differences():
+    """Exact d/dtheta (closure links and the telescoping diagonal posed from its nodes) against a central difference
+    (h = 1e-5 rad: truncation ~h^2 ~ 1e-10, round-off ~1e-16 / h ~ 1e-11; measured 2.5e-11;
+    second derivative: round-off ~eps |x| / h^2 ~ 1e-5, measured 1.6e-5)."""
+    unit = Mechanism(_spec()).unit
+    theta, d = 0.5 * (unit.stowed_theta + unit.deployed_theta), 1e-5
+    cfg = unit.solve(theta)
+    rates = unit.tangent(cfg)
+    hi, lo = unit.solve(theta + d), unit.solve(theta - d)
+    for k in list(unit.active_links) + ["V_L", "V_R"]:
+        fd = (hi.poses[k] - lo.poses[k]) / (2 * d)
+        assert np.max(np.abs(rates.poses[k] - fd)) < 1e-8, k
+        fd2 = (hi.poses[k] - 2 * cfg.poses[k] + lo.poses[k]) / d**2
+        assert np.max(np.abs(rates.poses2[k] - fd2)) < 1e-4, k
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_storage_envelope_closed_form(variant):
+    """Stowed and deployed diameter: the post axes at the ring's vertices plus the tube radius; the height does not
+    change (the bay's height is its verticals'), so the height ratio is 1."""
+    spec = _spec(variant=variant)
+    mech = Mechanism(spec)
+    st = storage(spec)
+    unit, ro, n = mech.unit, spec.section.outer_diameter / 2, spec.ring_units
+    half = unit.link_lengths["LT_R"]
+    for s, diameter in ((0.0, st.stowed_diameter_m), (1.0, st.deployed_diameter_m)):
+        chord = 2 * half * math.sin(unit.theta_at(s) / 2) + 2 * unit.post_offset
+        assert diameter == pytest.approx(2 * (chord / (2 * math.sin(math.pi / n)) + ro), rel=1e-12)
+    assert st.deployed_diameter_m == pytest.approx(spec.aperture + 2 * ro, rel=1e-12)
+    assert st.storage_ratio_height == pytest.approx(1.0, rel=1e-12)
+    assert st.deployed_height_m == pytest.approx(unit.link_lengths["V_L"] + 2 * spec.post_margin, rel=1e-12)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_mass_is_tubes_plus_hinges(variant):
+    """Mass two ways: the bodies' sum against tube length x rho A plus one hinge mass per node per bay (no collars)."""
+    spec = _spec(units=12, variant=variant)
+    mech = Mechanism(spec)
+    lam = spec.material.density * spec.section.area
+    unit = mech.unit
+    tubes = sum(unit.link_lengths[k] for k in unit.active_links) + unit.link_lengths["V_L"] + 2 * spec.post_margin
+    expected = spec.units * (lam * tubes + len(unit.node_links) * spec.hinge_mass)
+    assert mech.total_mass == pytest.approx(expected, rel=1e-12)
+    assert not any(b.kind == "collar" for b in mech.bodies.values())
+    assert len([b for b in mech.bodies.values() if b.kind == "link"]) == spec.units * (5 if variant == "with-links" else 4)
+
+
+def test_plant_builds_and_closes():
+    """The ring parses into a MultibodyPlant whose closures hold at the solved geometry (measured <= 2e-12 m). With the
+    diagonals as rigid struts the truss is valid deployed only: away from it their far pins open by metres."""
+    for variant, s, closed in (("without-links", 0.37, True), ("without-links", 1.0, True), ("with-links", 1.0, True),
+                               ("with-links", 0.37, False)):
+        rp = load_plant(Mechanism(_spec(units=6, variant=variant)))
+        ctx = rp.plant.CreateDefaultContext()
+        rp.plant.SetPositions(ctx, rp.q_from_geometry(s))
+        assert (rp.closure_residual(ctx) <= 1e-9) == closed, (variant, s)
+
+
+def test_one_bay_mobility_is_the_planar_count():
+    """One bay between two posts: numerical mobility = planar Gruebler. The mechanism is a six-bar loop (3: the right
+    post's planar motion); with the diagonal locked, 2 (the straight knees' first-order freedoms at dead centre)."""
+    for variant, s, expected in (("without-links", 0.37, 3), ("with-links", 1.0, 2)):
+        m = mobility(load_plant(Mechanism(_spec(units=1, variant=variant))), s)
+        assert m.numerical == m.grubler == expected, (variant, m)
+
+
+@pytest.mark.parametrize("units", [4, 6])
+def test_ring_mobility(units):
+    """The ring as built (no synchronising joints, no collars): 3N - 5 for the mechanism (each bay's six-bar loop
+    leaves its two posts three planar freedoms; closing the ring of posts removes five), 2N deployed with locked
+    diagonals (the straight knees). Measured the same for N = 3, 12, 24 at s = 0.37 and 0.8; the spatial Kutzbach
+    count is meaningless here (the bays' planar loops are over-constrained in space)."""
+    m = mobility(load_plant(Mechanism(_spec(units=units, variant="without-links"))), 0.37)
+    assert m.numerical == 3 * units - 5
+    m = mobility(load_plant(Mechanism(_spec(units=units))), 1.0)
+    assert m.numerical == 2 * units
+
+
+def test_modal_against_fe():
+    """Drake structural plant against the independent PyNite frame on a 4-bay free-free ring at k = 8, the TSDTM's
+    headline check (measured: 0.19 % over six modes at k = 8, 3.9 % at k = 4, converging from above as for the TSDTM)."""
+    p = ModalProblem(Mechanism(_spec(units=4)), 8, "free")
+    r = p.solve(6, describe_modes=False)
+    fe = fe_check(p, r)
+    assert fe.max_relative_difference < 0.01
+    assert fe.fe_total_mass_kg == pytest.approx(r.total_mass_kg, rel=1e-9)
+
+
+def test_deployment_is_refused_with_its_reason():
+    """No cable block: the rope model needs a route that shortens as the ring opens, and every corner-to-corner
+    distance of this bay grows (docs/single_ring.md). The deployment refuses the topology, naming it."""
+    from tsdtm_drake.deployment.run import build_deployment
+
+    with pytest.raises(InputError, match="single_ring"):
+        build_deployment(Mechanism(_spec(units=1)))

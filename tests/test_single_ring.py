@@ -19,7 +19,7 @@ from tsdtm_drake.multibody.plant import load_plant
 from tsdtm_drake.structure.modal import ModalProblem
 from tsdtm_drake.structure.studies import fe_check
 
-VARIANTS = ("with-links", "without-links")  # the locked truss (diagonals as struts) | the mechanism (cable alone)
+VARIANTS = ("with-links", "without-links")  # with the telescoping diagonals (sleeve and rod on a slide) | without
 
 
 def _spec(units: int = 24, variant: str = "with-links", **kw) -> RingSpec:
@@ -63,7 +63,7 @@ def test_stowed_angle_and_deployed_state():
 
 
 def test_tangent_matches_finite_differences():
-    """Exact d/dtheta (closure links and the telescoping diagonal posed from its nodes) against a central difference
+    """Exact d/dtheta (closure links and the telescoping diagonal's halves, posed from the nodes) against a central difference
     (h = 1e-5 rad: truncation ~h^2 ~ 1e-10, round-off ~1e-16 / h ~ 1e-11; measured 2.5e-11;
     second derivative: round-off ~eps |x| / h^2 ~ 1e-5, measured 1.6e-5)."""
     unit = Mechanism(_spec()).unit
@@ -97,7 +97,8 @@ def test_storage_envelope_closed_form(variant):
 
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_mass_is_tubes_plus_hinges(variant):
-    """Mass two ways: the bodies' sum against tube length x rho A plus one hinge mass per node per bay (no collars)."""
+    """Mass two ways: the bodies' sum against tube length x rho A plus one hinge mass per node per bay (no collars; the
+    diagonal's slide node carries one, its lock fitting)."""
     spec = _spec(units=12, variant=variant)
     mech = Mechanism(spec)
     lam = spec.material.density * spec.section.area
@@ -106,43 +107,53 @@ def test_mass_is_tubes_plus_hinges(variant):
     expected = spec.units * (lam * tubes + len(unit.node_links) * spec.hinge_mass)
     assert mech.total_mass == pytest.approx(expected, rel=1e-12)
     assert not any(b.kind == "collar" for b in mech.bodies.values())
-    assert len([b for b in mech.bodies.values() if b.kind == "link"]) == spec.units * (5 if variant == "with-links" else 4)
+    assert len([b for b in mech.bodies.values() if b.kind == "link"]) == spec.units * (6 if variant == "with-links" else 4)
+    assert len(unit.node_links) == (7 if variant == "with-links" else 6)
 
 
-def test_plant_builds_and_closes():
-    """The ring parses into a MultibodyPlant whose closures hold at the solved geometry (measured <= 2e-12 m). With the
-    diagonals as rigid struts the truss is valid deployed only: away from it their far pins open by metres."""
-    for variant, s, closed in (("without-links", 0.37, True), ("without-links", 1.0, True), ("with-links", 1.0, True),
-                               ("with-links", 0.37, False)):
-        rp = load_plant(Mechanism(_spec(units=6, variant=variant)))
-        ctx = rp.plant.CreateDefaultContext()
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_plant_builds_and_closes(variant):
+    """The ring parses into a MultibodyPlant whose closures hold at the solved geometry over the stroke (measured
+    <= 2e-12 m), the diagonal's rod on its slide in the sleeve; the plant's body poses are the mechanism's."""
+    mech = Mechanism(_spec(units=6, variant=variant))
+    rp = load_plant(mech)
+    ctx = rp.plant.CreateDefaultContext()
+    for s in (0.0, 0.37, 1.0):
         rp.plant.SetPositions(ctx, rp.q_from_geometry(s))
-        assert (rp.closure_residual(ctx) <= 1e-9) == closed, (variant, s)
+        assert rp.closure_residual(ctx) <= 1e-9, s
+        poses = mech.poses(s, anchor="base")
+        for name in ("u03_LD_i", "u03_LB_L", "post04") if variant == "with-links" else ("u03_LB_L", "post04"):
+            X = rp.plant.EvalBodyPoseInWorld(ctx, rp.body(name))
+            assert np.max(np.abs(X.translation() - poses[name].p)) <= 1e-9, (s, name)
+            assert np.max(np.abs(X.rotation().matrix() - poses[name].R)) <= 1e-12, (s, name)
 
 
-def test_one_bay_mobility_is_the_planar_count():
-    """One bay between two posts: numerical mobility = planar Gruebler. The mechanism is a six-bar loop (3: the right
-    post's planar motion); with the diagonal locked, 2 (the straight knees' first-order freedoms at dead centre)."""
-    for variant, s, expected in (("without-links", 0.37, 3), ("with-links", 1.0, 2)):
-        m = mobility(load_plant(Mechanism(_spec(units=1, variant=variant))), s)
-        assert m.numerical == m.grubler == expected, (variant, m)
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_one_bay_mobility_is_the_planar_count(variant):
+    """One bay between two posts: numerical mobility = planar Gruebler = 3, the six-bar loop's (the right post's planar
+    motion); the telescoping diagonal (two bodies, two pins, one slide) adds none. The family file states it."""
+    m = mobility(load_plant(Mechanism(_spec(units=1, variant=variant))))
+    assert m.numerical == m.grubler == 3, m
+    assert m.numerical == Mechanism(_spec(units=1)).unit.topo["family"]["mobility"]["unit"]
 
 
-@pytest.mark.parametrize("units", [4, 6])
+@pytest.mark.parametrize("units", [3, 4, 6])
 def test_ring_mobility(units):
-    """The ring as built (no synchronising joints, no collars): 3N - 5 for the mechanism (each bay's six-bar loop
-    leaves its two posts three planar freedoms; closing the ring of posts removes five), 2N deployed with locked
-    diagonals (the straight knees). Measured the same for N = 3, 12, 24 at s = 0.37 and 0.8; the spatial Kutzbach
-    count is meaningless here (the bays' planar loops are over-constrained in space)."""
-    m = mobility(load_plant(Mechanism(_spec(units=units, variant="without-links"))), 0.37)
-    assert m.numerical == 3 * units - 5
-    m = mobility(load_plant(Mechanism(_spec(units=units))), 1.0)
-    assert m.numerical == 2 * units
+    """The ring as built (no synchronising joints, no collars): 3N - 5 with or without the diagonals (each bay's six-bar
+    loop leaves its two posts three planar freedoms; closing the ring of posts removes five). Measured the same for
+    N = 12 and 24 at s = 0.37 and 0.8; the spatial Kutzbach count is meaningless here (the bays' planar loops are
+    over-constrained in space). The family file states the 3-bay ring's."""
+    for variant in VARIANTS:
+        m = mobility(load_plant(Mechanism(_spec(units=units, variant=variant))))
+        assert m.numerical == 3 * units - 5, (variant, m)
+    if units == 3:
+        assert 3 * units - 5 == Mechanism(_spec(units=3)).unit.topo["family"]["mobility"]["ring"]
 
 
 def test_modal_against_fe():
     """Drake structural plant against the independent PyNite frame on a 4-bay free-free ring at k = 8, the TSDTM's
-    headline check (measured: 0.19 % over six modes at k = 8, 3.9 % at k = 4, converging from above as for the TSDTM)."""
+    headline check, the diagonals' slides locked in both (measured: 0.28 % over six modes at k = 8, 1.4 % at k = 4,
+    converging from above as for the TSDTM)."""
     p = ModalProblem(Mechanism(_spec(units=4)), 8, "free")
     r = p.solve(6, describe_modes=False)
     fe = fe_check(p, r)

@@ -124,8 +124,8 @@ class UnitLinkage:
 
     @cached_property
     def closure_links(self) -> dict[str, dict]:
-        """The links the closure solves: the active ones, less `telescoping` links (their length follows their end
-        nodes, so they close nothing), plus the `closure_only` ones. The active links themselves when the topology
+        """The links the closure solves: the active ones, less `telescoping` links (a strut's two halves slide on each
+        other, so they close nothing), plus the `closure_only` ones. The active links themselves when the topology
         has neither kind."""
         if not any(v.get("closure_only") or v.get("telescoping") for v in self.topo["links"].values()):
             return self.active_links
@@ -142,7 +142,8 @@ class UnitLinkage:
 
     @cached_property
     def telescoping_links(self) -> dict[str, dict]:
-        """Active links posed from their two end nodes after the solve (a telescoping strut, rigid at its deployed length)."""
+        """Active links posed after the solve from their first node toward another (`toward`): the two halves of a
+        telescoping strut, each rigid, sliding on each other at a `slide` node."""
         return {k: v for k, v in self.active_links.items() if v.get("telescoping")}
 
     @cached_property
@@ -332,9 +333,17 @@ class UnitLinkage:
         resid = max((np.linalg.norm(d) for d in pairs), default=0.0)
         if links is self.closure_links:
             for k, link in self.telescoping_links.items():
-                p0, p1 = nodes[link["nodes"][0]], nodes[link["nodes"][-1]]
+                a, b = self._telescoping_ends(k)
+                p0, p1 = nodes[a], nodes[b]
                 poses[k] = np.array([p0[0], p0[1], math.atan2(p1[1] - p0[1], p1[0] - p0[0])])
+                for n in link["nodes"]:
+                    nodes.setdefault(n, p0 + _rot(poses[k][2]) @ local[k][n])
         return UnitConfig(theta=theta, poses=poses, nodes=nodes, residual=float(resid))
+
+    def _telescoping_ends(self, k: str) -> tuple[str, str]:
+        """A telescoping link's origin (its first node) and the node it points at (`toward`, default its last node)."""
+        link = self.topo["links"][k]
+        return link["nodes"][0], link.get("toward", link["nodes"][-1])
 
     def tangent(self, cfg: UnitConfig, links: dict[str, dict] | None = None) -> UnitRates:
         """Exact first and second derivatives of every link pose and node along the motion, d/dtheta.
@@ -371,7 +380,7 @@ class UnitLinkage:
         )
         if links is self.closure_links:
             for k, link in self.telescoping_links.items():
-                a, b = link["nodes"][0], link["nodes"][-1]
+                a, b = self._telescoping_ends(k)
                 d = cfg.nodes[b] - cfg.nodes[a]
                 dd, ddd = d_nodes[b] - d_nodes[a], dd_nodes[b] - dd_nodes[a]
                 q = float(d @ d)
@@ -379,6 +388,12 @@ class UnitLinkage:
                 acc = float(d[0] * ddd[1] - d[1] * ddd[0]) / q - 2.0 * float(d @ dd) * w / q
                 out.poses[k] = np.r_[d_nodes[a], w]
                 out.poses2[k] = np.r_[dd_nodes[a], acc]
+                psi = cfg.poses[k][2]
+                for n in link["nodes"]:
+                    if n not in d_nodes:
+                        rp = _rot(psi + math.pi / 2) @ local[k][n]
+                        d_nodes[n] = d_nodes[a] + rp * w
+                        dd_nodes[n] = dd_nodes[a] + rp * acc - (_rot(psi) @ local[k][n]) * w * w
         return out
 
     # ---- deployment range -------------------------------------------------

@@ -156,7 +156,7 @@ class Pin:
     bodies: tuple[str, ...]
     unit: int | None
     node: str | None
-    axis: np.ndarray  # world, constant for every configuration
+    axis: np.ndarray  # world in the deployed reference; constant for every configuration, but a slide between links turns with them
 
 
 @dataclass(frozen=True)
@@ -393,7 +393,9 @@ class Mechanism:
                         bodies.append(self.post_body(j))
                     elif n == posts[side]["collar"]:
                         bodies.append(self.collar_of(i, side) if self.sliding_collars else self.post_body(j))
-                if len(bodies) > 1:
+                if len(bodies) > 1 and self.unit.topo["nodes"][n].get("slide"):  # a telescoping strut's two halves
+                    out.append(Pin(f"u{i:02d}_{n}", "prismatic", tuple(bodies), i, n, self._centred_reference[bodies[0]].R[:, 0].copy()))
+                elif len(bodies) > 1:
                     out.append(Pin(f"u{i:02d}_{n}", "revolute", tuple(bodies), i, n, axis))
         for j in range(self.n_posts):
             for c in self.collars_on(j):

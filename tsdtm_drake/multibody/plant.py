@@ -56,9 +56,16 @@ class RingPlant:
             if j.pin.kind == "revolute":
                 val = poses[j.child].psi - poses[j.parent].psi
             else:
-                val = float(j.pin.axis @ (poses[j.child].p - poses[j.parent].p)) - self._slide_reference[j.child]
+                val = float(self._slide_axis(j, poses) @ (poses[j.child].p - poses[j.parent].p)) - self._slide_reference[j.child]
             q[joint.position_start()] = val
         return q
+
+    def _slide_axis(self, j, poses) -> np.ndarray:
+        """A prismatic joint's axis in the world at `poses`: fixed in its parent (a post's never turns; a telescoping
+        strut's sleeve does)."""
+        if self.mech.bodies[j.parent].kind == "post":
+            return j.pin.axis
+        return poses[j.parent].R @ (self.mech.poses(1.0)[j.parent].R.T @ j.pin.axis)
 
     @cached_property
     def _slide_reference(self) -> dict[str, float]:
@@ -66,9 +73,11 @@ class RingPlant:
         ref = self.mech.poses(self.mech.ref, anchor="base")
         return {j.child: float(j.pin.axis @ (ref[j.child].p - ref[j.parent].p)) for j in self.tree.joints if j.pin.kind != "revolute"}
 
-    def v_from_geometry(self, vel: dict[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    def v_from_geometry(self, vel: dict[str, tuple[np.ndarray, np.ndarray]], poses=None) -> np.ndarray:
         """Plant generalized velocities for body (angular, linear) world velocities (Mechanism.body_velocities):
-        q_from_geometry differentiated joint by joint, so exact wherever the body velocities are."""
+        q_from_geometry differentiated joint by joint, so exact wherever the body velocities are. A slide on a turning
+        parent (a telescoping strut) needs the bodies' `poses` too: its axis turns, and both bodies' origins lie on it,
+        so the slide rate is the turned axis times the velocity difference."""
         v = np.zeros(self.plant.num_velocities())
         for root in self.tree.floating:  # RpyFloatingJoint from world: v = [w_WB, v_WBo], as q_from_geometry sets its pose
             i0 = self.plant.GetJointByName(floating_joint_name(root), self.model_instance).velocity_start()
@@ -76,7 +85,12 @@ class RingPlant:
         for j in self.tree.joints:
             joint = self.plant.GetJointByName(f"j_{j.child}", self.model_instance)
             k = 0 if j.pin.kind == "revolute" else 1  # psi rate about the pin axis, or slide rate along it
-            v[joint.velocity_start()] = float(j.pin.axis @ (vel[j.child][k] - vel[j.parent][k]))
+            axis = j.pin.axis
+            if k == 1 and self.mech.bodies[j.parent].kind != "post":
+                if poses is None:
+                    raise ValueError(f"v_from_geometry: the slide {j.pin.name} turns with {j.parent}; pass the bodies' poses")
+                axis = self._slide_axis(j, poses)
+            v[joint.velocity_start()] = float(axis @ (vel[j.child][k] - vel[j.parent][k]))
         return v
 
     @cached_property

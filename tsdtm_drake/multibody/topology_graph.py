@@ -72,9 +72,11 @@ def _edges(mech: Mechanism) -> dict[str, list[tuple[Pin, str]]]:
 
 
 def _grow(mech: Mechanism, edges, roots: list[str], allowed) -> list[TreeJoint]:
-    """Breadth-first trees from the roots over bodies `allowed(root, body)`; a collar is only ever reached by its slide."""
+    """Breadth-first trees from the roots over bodies `allowed(root, body)`; a collar (or a telescoping strut's rod) is only
+    ever reached by its slide."""
     visited = set(roots)
     joints: list[TreeJoint] = []
+    sliders = {p.bodies[1] for p in mech.pins if p.kind == "prismatic"}  # collars, a telescoping strut's rod
     for root in roots:
         queue = deque([root])
         while queue:
@@ -83,7 +85,7 @@ def _grow(mech: Mechanism, edges, roots: list[str], allowed) -> list[TreeJoint]:
             for pin, other in sorted(edges.get(body, []), key=lambda e: e[0].kind != "prismatic"):
                 if other in visited or not allowed(root, other):
                     continue
-                if mech.bodies[other].kind == "collar" and pin.kind != "prismatic":
+                if other in sliders and pin.kind != "prismatic":
                     continue
                 visited.add(other)
                 joints.append(TreeJoint(pin, body, other))
@@ -115,7 +117,7 @@ def _closures(mech: Mechanism, joints: list[TreeJoint]) -> list[Closure]:
 
 
 def spanning_tree(mech: Mechanism) -> SpanningTree:
-    """Breadth-first tree from the base post; a collar is only ever reached by its slide."""
+    """Breadth-first tree from the base post; a collar (or a telescoping strut's rod) is only ever reached by its slide."""
     edges = _edges(mech)
     joints = _grow(mech, edges, [mech.base_body], lambda root, body: True)
     return SpanningTree(joints, _closures(mech, joints), (), "single")
@@ -159,6 +161,9 @@ def spanning_forest(mech: Mechanism) -> SpanningTree:
             right = f"post{mech.post_of(b.unit, 'right'):02d}"
             dl, dr = dist[left].get(name, 10**9), dist[right].get(name, 10**9)
             owner[name] = left if dl <= dr else right
+    for pin in mech.pins:  # a telescoping strut's rod hangs from its sleeve's tree
+        if pin.kind == "prismatic" and mech.bodies[pin.bodies[0]].kind == "link":
+            owner[pin.bodies[1]] = owner[pin.bodies[0]]
     roots = [mech.base_body] + [p for p in posts if p != mech.base_body]
     joints = _grow(mech, edges, roots, lambda root, body: owner[body] == root)
     floating = tuple(roots[1:])

@@ -232,12 +232,16 @@ def build_structure(mech: Mechanism, segments: int | None = None, boundary: str 
                 st.couplings.append(Coupling(f"{pin.name}-{b}", "hinge", segs[0], b, rc, p_w,
                                              np.array([js.torque, js.torque, js.hinge_torsion]), np.full(3, js.force)))
         else:
-            post, collar = pin.bodies
-            p_w = poses[collar].p
+            post, collar = pin.bodies  # or a telescoping strut's sleeve and rod, at their slide node
+            if pin.node is None:
+                p_w, seg_b = poses[collar].p, collar
+            else:
+                p_w = poses[post].p + poses[post].R @ np.r_[mech.unit.local_nodes[mech.bodies[post].link][pin.node], 0.0]
+                seg_b = cut[collar].segment_at(poses[collar].R.T @ (p_w - poses[collar].p))
             p_local = poses[post].R.T @ (p_w - poses[post].p)
             kc = js.collar_force_N_per_m
             axial = kc if js.collar_slide is None else js.collar_slide
-            st.couplings.append(Coupling(pin.name, "slide", cut[post].segment_at(p_local), collar, frame_from_axis(pin.axis, 2), p_w,
+            st.couplings.append(Coupling(pin.name, "slide", cut[post].segment_at(p_local), seg_b, frame_from_axis(pin.axis, 2), p_w,
                                          collar3.copy(), np.array([kc, kc, axial])))
     if boundary == "cantilever":
         base = mech.base_body

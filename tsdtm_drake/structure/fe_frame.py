@@ -241,6 +241,10 @@ def build_frame(
         for n in link["nodes"]:
             share[n] = share.get(n, 0) + 1
     pin_at = {(p.unit, p.node): p for p in revolute}
+    # A telescoping strut's slide between two links (sleeve, rod): locked, one shared node (the FE model has no slide spring for it).
+    slide_at = {(p.unit, p.node): p for p in mech.pins if p.kind == "prismatic" and p.node is not None}
+    if slide_at and interface_stiffness is not None:
+        raise InputError("collar-slide", "the FE model locks a telescoping strut's slide; it has no slide spring for it")
     for name, body in bodies.items():
         if body.kind != "link":
             continue
@@ -248,7 +252,10 @@ def build_frame(
         stations = []
         for n in sorted(mech.unit.active_links[body.link]["nodes"], key=lambda n: loc[n][0]):
             pin = pin_at.get((body.unit, n))
-            if pin is None:  # a node only this link uses: an ordinary frame node
+            slide = slide_at.get((body.unit, n))
+            if slide is not None:  # both halves share the locked slide's node
+                nd = slide.name if slide.name in fb.pos else fb.node(slide.name, pose.p + pose.R @ np.r_[loc[n], 0.0], name)
+            elif pin is None:  # a node only this link uses: an ordinary frame node
                 nd = fb.node(f"u{body.unit:02d}_{n}|{name}", pose.p + pose.R @ np.r_[loc[n], 0.0], name)
             else:
                 nd = hinge_node(pin.name, name)

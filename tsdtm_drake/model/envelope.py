@@ -50,15 +50,11 @@ class Storage:
 def _segments(mech: Mechanism, s: float):
     """(p0, p1, radius) for every tube of the ring, centred on the ring axis."""
     poses = mech.poses(s, anchor="centred")
-    tele = mech.unit.telescoping_links
-    if tele:  # a telescoping strut spans its end nodes at s, whatever its deployed length
-        nodes = mech.unit.config(s).nodes
-        span = {k: float(np.linalg.norm(nodes[v["nodes"][-1]] - nodes[v["nodes"][0]])) for k, v in tele.items()}
     for name, b in mech.bodies.items():
         P = poses[name]
         if b.kind == "link":
             p0 = P.p
-            p1 = P.p + P.R[:, 0] * (span[b.link] if b.link in tele else b.length)
+            p1 = P.p + P.R[:, 0] * b.length
         elif b.kind == "post":
             top = b.com[2] + b.length / 2
             p0, p1 = P.p + np.array([0, 0, top]), P.p + np.array([0, 0, top - b.length])

@@ -17,7 +17,7 @@ import json
 import math
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, fields
-from functools import cache
+from functools import cache, cached_property
 from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -251,6 +251,34 @@ class Topology:
         return self.raw.get(key, default)
 
 
+@dataclass(frozen=True)
+class Family:
+    """A ring family: a unit topology file that carries a top-level "family" block (data/units/NAME.json).
+
+    The block names the family (label, description), cites its geometry source (`_about`), states its mobility and
+    whether the design optimiser can size it; a family whose geometry needs a closed form has it in
+    tsdtm_drake/model/families/NAME.py (lattice families need none)."""
+
+    name: str
+    label: str
+    description: str
+    about: str
+    mobility: Mapping[str, Any]
+    sizable: bool
+    sizable_why: str
+    topology: Topology = field(repr=False)
+
+    @classmethod
+    def from_topology(cls, topo: Topology) -> Family:
+        f = topo["family"]
+        missing = [k for k in ("label", "description", "_about", "mobility", "optimizer") if k not in f]
+        if missing:
+            raise InputError("family", f"'{topo.name}': the family block lacks {', '.join(missing)}")
+        opt = f["optimizer"]
+        return cls(topo.name, str(f["label"]), str(f["description"]), str(f["_about"]), f["mobility"], bool(opt["sizable"]),
+                   str(opt.get("why", "")), topo)
+
+
 # ---- defaults -----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class DesignLimits:
@@ -340,6 +368,17 @@ class Catalog:
             raise InputError("unit", f"unknown unit topology '{name}' (known: {_known(sorted(self.topologies))})")
         return self.topologies[name]
 
+    @cached_property
+    def families(self) -> Mapping[str, Family]:
+        """Every unit topology with a "family" block, by name, sorted (the canonical order of tables and figures)."""
+        return FrozenDict({k: Family.from_topology(self.topologies[k]) for k in sorted(self.topologies) if "family" in self.topologies[k]})
+
+    def family(self, name: str) -> Family:
+        fams = self.families
+        if name not in fams:
+            raise InputError("family", f"unknown family '{name}' (known: {_known(fams)})")
+        return fams[name]
+
 
 def data_root() -> Traversable:
     """The package's data folder (inside a wheel or a source checkout alike)."""
@@ -389,6 +428,15 @@ def load_catalog(data_dir: str | Path | None = None) -> Catalog:
 # ---- thin readers kept for callers ---------------------------------------------------------
 def load_topology(name: str, data_dir: Path | None = None) -> Topology:
     return load_catalog(data_dir).topology(name)
+
+
+def families(data_dir: Path | None = None) -> Mapping[str, Family]:
+    """The ring families of a data folder (default: the package's), sorted by name."""
+    return load_catalog(data_dir).families
+
+
+def family_names(data_dir: Path | None = None) -> tuple[str, ...]:
+    return tuple(families(data_dir))
 
 
 def materials(data_dir: Path | None = None) -> Mapping[str, Material]:

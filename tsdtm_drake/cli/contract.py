@@ -92,9 +92,24 @@ def _int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: '{text}'") from None
 
 
-def _model_options(p: argparse.ArgumentParser, units_help: str = "number of units N (>= 3), or 1 for a single unit") -> None:
+def _family_option(p: argparse.ArgumentParser, help_extra: str = "") -> None:
+    """--family NAME: the ring family (a unit topology file with a "family" block); the help lists the data's families."""
+    cat = load_catalog()
+    p.add_argument("--family", default=cat.defaults.topology, metavar="NAME",
+                   help=f"ring family: {' | '.join(cat.families)} (tsdtm_drake/data/units/NAME.json; default %(default)s){help_extra}")
+
+
+def _family(args):
+    """The family the options name (bad input names --family)."""
+    return load_catalog().family(getattr(args, "family", None) or load_catalog().defaults.topology)
+
+
+def _model_options(p: argparse.ArgumentParser, units_help: str = "number of units N (>= 3), or 1 for a single unit",
+                   family: bool = False) -> None:
     cat = load_catalog()
     d = cat.defaults
+    if family:
+        _family_option(p)
     p.add_argument("--aperture", type=_finite_float, default=d.aperture, help="deployed ring diameter D, m (default %(default)s)")
     p.add_argument("--units", type=_int, default=d.units, help=f"{units_help} (default %(default)s)")
     p.add_argument("--variant", default=d.variant, help=f"{' | '.join(cat.topology(d.topology).variants)} (default %(default)s)")
@@ -111,8 +126,9 @@ def _spec(args):
     """The design from the model options (degrees only here), checked once; one that cannot be built is refused."""
     from tsdtm_drake.model.mechanism import RingSpec, design_warnings
 
+    topology = _family(args).topology if getattr(args, "family", None) is not None else None
     spec = RingSpec.from_degrees(args.deployed_angle, args.stowed_angle, aperture=args.aperture, units=args.units, variant=args.variant,
-                                 material=args.material, section=args.section, collars=args.collars)
+                                 material=args.material, section=args.section, collars=args.collars, topology=topology)
     args.warnings = design_warnings(spec, load_catalog().defaults.limits)
     return spec
 

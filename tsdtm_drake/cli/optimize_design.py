@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import sys
 
-from tsdtm_drake.cli.contract import OUT, PROG, _finite_float, _int, _print_json, load_catalog
+from tsdtm_drake.cli.contract import OUT, PROG, _family, _family_option, _finite_float, _int, _print_json, load_catalog
 from tsdtm_drake.errors import InputError
 
 INFEASIBLE_LINE = "no design meets the requirements"  # the exit-3 line of an infeasible problem
@@ -56,6 +56,9 @@ def cmd_optimize_design(args) -> None:
     from tsdtm_drake.optimize.design.sqp import Problem
     from tsdtm_drake.outputs.io import check_output_dir, result_dir
 
+    fam = _family(args)
+    if not fam.sizable:
+        raise InputError("--family", f"the design optimiser cannot size the {fam.label} ({fam.name}): {fam.sizable_why}")
     cfg = load_design_config()
     # every input is checked before the optimisation, each naming its own option; nothing is written until the end
     units = sweeps.parse_units(args.units, args.units_range, cfg.defaults.units)
@@ -231,6 +234,7 @@ def _add_optimize_design(sub) -> None:
                        epilog=f"exit status: 0 a design, 2 bad input (one line naming the option), 3 {INFEASIBLE_LINE} (one line naming "
                               "the binding requirement; with --json the status object on stdout), 130 interrupted. Defaults: "
                               "tsdtm_drake/data/design.json.")
+    _family_option(o, help_extra="; only a family the optimiser can size")
     o.add_argument("--problem", default="min-mass", choices=["min-mass", "max-aperture", "pareto"])
     o.add_argument("--f-min", type=_finite_float, default=None, help="required first frequency, Hz (default: tsdtm_drake/data/design.json)")
     o.add_argument("--f-sweep", default=None, help="pareto: comma-separated f_min values, Hz (default: design.json)")

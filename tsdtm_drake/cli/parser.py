@@ -53,12 +53,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
 
     g = sub.add_parser("geometry", help="link lengths, envelope and storage ratios (seconds)")
-    _model_options(g)
+    _model_options(g, family=True)
     g.add_argument("--json", action="store_true", help="one JSON object on stdout")
     g.set_defaults(func=cmd_geometry)
 
     s = sub.add_parser("sdf", help="write the SDFormat model (seconds)")
-    _model_options(s)
+    _model_options(s, family=True)
     s.add_argument("--closure", default="constraint", choices=["constraint", "bushing"],
                    help="loop closures as drake:ball_constraint pairs (discrete SAP) or drake:linear_bushing_rpy (continuous)")
     s.add_argument("--segments", type=_int, default=None, help="write the structural model instead: k rigid-finite-element elements per "
@@ -68,21 +68,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_sdf)
 
     m = sub.add_parser("mobility", help="Gruebler count beside the numerical mobility of the plant (seconds)")
-    _model_options(m)
+    _model_options(m, family=True)
     m.add_argument("--at", type=_finite_float, default=cat.defaults.mobility_fraction,
                    help="deployment fraction (0 stowed, 1 deployed) to evaluate at (default %(default)s)")
     m.add_argument("--json", action="store_true", help="one JSON object on stdout")
     m.set_defaults(func=cmd_mobility)
 
     a = sub.add_parser("animate", help="headless Meshcat kinematic sweep stowed -> deployed -> stowed, saved as HTML (seconds)")
-    _model_options(a)
+    _model_options(a, family=True)
     a.add_argument("-o", "--output", required=True, help="the .html file to write (one self-contained file)")
     a.set_defaults(func=cmd_animate)
 
     deployment = load_deployment()
     speed = deployment["simulation"]["speed_m_s"]
     d = sub.add_parser("deploy", help="rope-driven deployment simulation: SAP plant, winch, latches (LONG: a minute to several)")
-    _model_options(d)
+    _model_options(d, family=True)
     d.add_argument("--speed", type=_finite_float, default=None,
                    help=f"winch reel speed, m/s (default {speed:g}, tsdtm_drake/data/deployment.json)")
     d.add_argument("--cycle", action="store_true", help="also stow again after lock-up (full cycle)")
@@ -101,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_deploy)
 
     mo = sub.add_parser("modal", help="natural frequencies and mode shapes of the deployed ring (LONG for a ring at the default k)")
-    _model_options(mo)
+    _model_options(mo, family=True)
     mo.add_argument("--segments", type=_int, default=None, help="rigid-finite-element elements per tube, k >= 1 "
                     "(default: tsdtm_drake/data/structure.json)")
     mo.add_argument("--modes", type=_int, default=cat.defaults.modes, help="elastic modes to compute (default %(default)s)")
@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
              "2-core machine (data/report.json)")
     r = sub.add_parser("report", help=f"LONG ({about}): every section on one design, tables, figures, recordings and out/index.html",
                        description=f"Every section on one design: tables, figures, recordings and OUT/index.html; {about}.")
-    _model_options(r)
+    _model_options(r, family=True)
     r.add_argument("-o", "--output", default="out", help="output directory: index.html, report.md, timings.json and one folder per "
                    "section, replacing the previous report's (default %(default)s)")
     r.add_argument("--only", default=None, help=f"comma-separated sections to run: {', '.join(registry())} (default: all)")

@@ -101,7 +101,8 @@ def storage(spec: RingSpec) -> Storage:
         storage_ratio_diameter=dep.diameter / sto.diameter,
         storage_ratio_height=dep.height / sto.height,
         storage_ratio_volume=dep.volume / sto.volume,
-        deployed_angle_deg=math.degrees(unit.fold_angle(mech.ref)) if "L4" in unit.active_links else spec.deployed_angle_deg,
+        deployed_angle_deg=(math.degrees(unit.fold_angle(mech.ref)) if all(k in unit.active_links for k in unit.topo.fold_angle["links"])
+                            else spec.deployed_angle_deg),
         stowed_angle_deg=spec.stowed_angle_deg,
         stowed_scissor_angle_deg=math.degrees(unit.stowed_theta),
         post_offset_m=unit.post_offset,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tests.cli_helpers import run
+from tests.cli_helpers import run, strict_loads
 from tsdtm_drake.config import Family, families, load_catalog
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
@@ -128,3 +128,32 @@ def test_double_scissor_is_on_the_tsdtm_lattice():
     m1 = Mechanism(RingSpec(units=1, topology="double_scissor"))
     assert np.allclose(fold_angles_from_geometry(m1, m1.poses(1.0), hs), 0.0, atol=1e-9)
     assert np.all(fold_angles_from_geometry(m1, m1.poses(0.0), hs) > 0.1)
+
+
+def test_compare_json_rows_on_a_small_case(capsys, tmp_path):
+    """`compare --json` on a 5 m / 3-unit case without the deployment runs: one row per registry family, in its order, with
+    every key; the paper's values in a separate block labelled as quoted; the files written."""
+    from tsdtm_drake.outputs.family_compare import ROW_KEYS
+
+    out = tmp_path / "cmp"
+    assert run(["compare", "--aperture", "5", "--units", "3", "--no-deploy", "--segments", "2", "--json", "-o", str(out)]) == 0
+    d = strict_loads(capsys.readouterr().out)
+    assert [r["family"] for r in d["rows"]] == FAMILIES
+    for r in d["rows"]:
+        assert set(ROW_KEYS) <= set(r)
+        assert r["units"] == 3 and r["links"] == 3 * r["links_per_unit"]
+        assert r["mass_kg"] == pytest.approx(Mechanism(RingSpec(aperture=5.0, units=3, topology=r["family"])).total_mass, rel=1e-12)
+        assert r["f1_hz"] > 0 and r["stowed_diameter_m"] < 5.0 and r["storage_ratio_volume"] > 1
+        assert r["deploy_time_s"] is None and "--no-deploy" in r["deployment_status"]
+        assert r["min_mass_kg"] is None and r["min_mass_reason"]
+    assert "quoted" in d["paper"]["label"].lower() and d["paper"]["table3"] and d["paper"]["frequencies_hz"]
+    assert {p.name for p in out.iterdir()} == {"compare.json", "compare.csv", "compare.md", "shapes.png", "bars.png"}
+
+
+def test_compare_bad_input_is_one_line_exit_2(capsys, tmp_path):
+    for argv in (["compare", "--families", "nope"], ["compare", "--units-per-family", "tsdtm=two"],
+                 ["compare", "--units-per-family", "nope=12"], ["compare", "--units-per-family", "tsdtm=2"]):
+        assert run([*argv, "-o", str(tmp_path / "c")]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and ("--family" in err[0] or "--units-per-family" in err[0]), (argv, err)
+    assert not (tmp_path / "c").exists()

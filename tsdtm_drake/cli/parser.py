@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from tsdtm_drake import __version__
+from tsdtm_drake.cli.compare import add_compare_parser
 from tsdtm_drake.cli.contract import PROG, _finite_float, _int, _model_options, _Parser, load_catalog, load_deployment
 from tsdtm_drake.cli.deploy import cmd_deploy
 from tsdtm_drake.cli.materials import _add_materials_parsers
@@ -159,4 +160,5 @@ def build_parser() -> argparse.ArgumentParser:
     _add_optimize_design(sub)
     add_reliability_parser(sub)
     _add_uncertainty(sub)
+    add_compare_parser(sub)
     return p

@@ -24,6 +24,7 @@ from tsdtm_drake.outputs.report.section import Section
 from tsdtm_drake.outputs.report.sections.basic import section_figures, section_geometry, section_mobility, section_models, section_recording
 from tsdtm_drake.outputs.report.sections.deployment import section_deployment, section_unit_deployment
 from tsdtm_drake.outputs.report.sections.design import section_design
+from tsdtm_drake.outputs.report.sections.families import section_families
 from tsdtm_drake.outputs.report.sections.materials import section_materials
 from tsdtm_drake.outputs.report.sections.modal import section_modal
 from tsdtm_drake.outputs.report.sections.reliability import section_reliability
@@ -48,6 +49,7 @@ class ReportSection:
     uses: tuple[str, ...] = ("design",)
     after: tuple[str, ...] = ()
     estimate_s: float | None = None  # None: data/report.json
+    any_family: bool = False  # runs on a design of any ring family (--family); False: the TSDTM's only
 
     @property
     def estimate(self) -> float:
@@ -60,18 +62,19 @@ class ReportSection:
 
 SECTIONS: list[ReportSection] = [
     ReportSection("geometry", section_geometry, "seconds", ("design",)),
-    ReportSection("mobility", section_mobility, "seconds", ("design",)),
-    ReportSection("models", section_models, "seconds", ("design",)),
-    ReportSection("figures", section_figures, "seconds", ("design",)),
-    ReportSection("recording", section_recording, "seconds", ("design",)),
+    ReportSection("mobility", section_mobility, "seconds", ("design",), any_family=True),
+    ReportSection("models", section_models, "seconds", ("design",), any_family=True),
+    ReportSection("figures", section_figures, "seconds", ("design",), any_family=True),
+    ReportSection("recording", section_recording, "seconds", ("design",), any_family=True),
     ReportSection("modal", section_modal, "minutes", ("design", "modal", "recordings")),
-    ReportSection("unit_deployment", section_unit_deployment, "minutes", ("design", "deployment", "recordings")),
+    ReportSection("unit_deployment", section_unit_deployment, "minutes", ("design", "deployment", "recordings"), any_family=True),
     ReportSection("deployment", section_deployment, "minutes", ("design", "deployment", "recordings")),
     ReportSection("materials", section_materials, "minutes", ("design",), after=("unit_deployment",)),
     ReportSection("trajopt", section_trajopt, "seconds", ("design",), after=("unit_deployment",)),
     ReportSection("design", section_design, "minutes", ("design",)),
     ReportSection("reliability", section_reliability, "minutes", ("design",)),
     ReportSection("uncertainty", section_uncertainty, "minutes", ("design",)),
+    ReportSection("families", section_families, "minutes", ("design", "modal", "deployment"), any_family=True),
 ]
 
 
@@ -90,6 +93,19 @@ def select(only: str | list[str] | None) -> list[ReportSection]:
     if unknown or not names:
         raise InputError("--only", f"unknown section(s) {', '.join(unknown) or '(none given)'} (known: {', '.join(reg)})")
     return [reg[n] for n in reg if n in names]
+
+
+def for_family(only: str | list[str] | None, family: str, default_family: str) -> str | list[str] | None:
+    """The sections a report on a design of `family` runs: `only` as given for the default family; for another, those
+    marked any_family (all of them when `only` is None), refusing a section that runs on the TSDTM only."""
+    if family == default_family:
+        return only
+    chosen = select(only)
+    bad = [e.name for e in chosen if not e.any_family]
+    if only and bad:
+        ok = ", ".join(e.name for e in SECTIONS if e.any_family)
+        raise InputError("--only", f"section(s) {', '.join(bad)} run on the {default_family} only, not with --family {family} (these do: {ok})")
+    return [e.name for e in chosen if e.any_family]
 
 
 def work_order(entries: list[ReportSection]) -> list[ReportSection]:

@@ -1,0 +1,272 @@
+"""`tsdtm compare`: every ring family at one aperture, material, tube section, winch and speed, one row each.
+
+A row is computed through the same pipeline as the TSDTM's: mass and envelope from the Mechanism (model/envelope.py),
+f1 of the cantilevered deployed ring on the Drake structural plant with and without the family's chord links, and a
+deployment of one unit of the family's ring (its cable reeled by the same winch at the same speed) to lock-up, held,
+and stowed again. The paper's Table 3 and its frequency table are shown beside, in a block labelled as quoted
+(tsdtm_drake/data/reference/family_comparison.json), never as computed.
+
+The deployment is of one unit per family (a ring's cycle takes minutes per family): one unit's stroke time is its cable
+stroke over the reel speed plus the soft start, while a ring's is longer by its motion profile (docs/deployment.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from tsdtm_drake import progress
+from tsdtm_drake.config import Family, data_root, families, load_catalog
+from tsdtm_drake.errors import InputError, SolveError
+from tsdtm_drake.model.envelope import storage
+from tsdtm_drake.model.mechanism import Mechanism, RingSpec
+
+ROW_KEYS = ("family", "label", "units", "links", "links_per_unit", "mass_kg", "deployed_height_m", "stowed_diameter_m", "stowed_height_m",
+            "storage_ratio_diameter", "storage_ratio_height", "storage_ratio_volume", "f1_hz", "f1_without_links_hz",
+            "intermediate_time_s", "deploy_time_s", "cycle_time_s", "peak_tension_N", "deployment_units", "deployment_status",
+            "min_mass_kg", "min_mass_reason", "mobility")
+DEPLOYMENT_BASIS = ("one unit of each family's ring (units = 1, cut from the row's ring), its cable reeled at the common speed by the "
+                    "common winch, deployed to lock-up, held, and stowed again; a ring's times are longer by its motion profile "
+                    "and soft start (docs/deployment.md, docs/families.md)")
+
+
+@dataclass(frozen=True)
+class CompareCase:
+    """What every row shares: aperture, material, tube section, winch speed and the structural model's k."""
+
+    aperture: float
+    units: dict[str, int]  # family -> N
+    material: str | None = None
+    section: str | None = None
+    speed: float | None = None  # m/s; None: data/deployment.json
+    segments: int | None = None  # None: data/structure.json
+    deploy: bool = True
+    names: tuple[str, ...] = ()  # the families, in the registry's order
+
+    def spec(self, family: Family, **kw: Any) -> RingSpec:
+        base = {"aperture": self.aperture, "units": self.units[family.name], "material": self.material, "section": self.section,
+                "topology": family.topology}
+        return RingSpec(**(base | kw))
+
+
+def parse_units(items: list[str] | None, default: int) -> dict[str, int]:
+    """--units-per-family FAMILY=N ... -> {family: N} for every family (default N for those not named)."""
+    fams = families()
+    out = dict.fromkeys(fams, default)
+    for item in items or []:
+        name, sep, n = item.partition("=")
+        if not sep:
+            raise InputError("units-per-family", f"expected FAMILY=N, got '{item}'")
+        if name not in fams:
+            raise InputError("units-per-family", f"unknown family '{name}' (known: {', '.join(fams)})")
+        try:
+            out[name] = int(n)
+        except ValueError:
+            raise InputError("units-per-family", f"N must be an integer, got '{n}' for {name}") from None
+        if out[name] < 3:
+            raise InputError("units-per-family", f"a ring needs N >= 3 units, got {out[name]} for {name}")
+    return out
+
+
+def quoted_paper() -> dict:
+    """The paper's Table 3 and frequency table, as quoted (data/reference/family_comparison.json)."""
+    d = json.loads((data_root() / "reference" / "family_comparison.json").read_text(encoding="utf-8"))
+    return {"label": "QUOTED from the paper (Aamir et al.), not computed here", **d}
+
+
+def _f1(mech: Mechanism, segments: int | None) -> float:
+    from tsdtm_drake.structure.modal import ModalProblem
+
+    return float(ModalProblem(mech, segments).solve(1, describe_modes=False).frequencies_hz[0])
+
+
+def _deployment(case: CompareCase, family: Family, ring: RingSpec) -> dict:
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    keys = ("intermediate_time_s", "deploy_time_s", "cycle_time_s", "peak_tension_N")
+    if not case.deploy:
+        return dict.fromkeys(keys) | {"deployment_units": None, "deployment_status": "not run (--no-deploy)"}
+    cfg = DeploymentConfig.load()
+    if case.speed is not None:
+        cfg = cfg.with_speed(case.speed)
+    mech = Mechanism(replace(ring, units=1, ring_units=ring.units))
+    # a run that does not lock up, or does not stow again, is an outcome of the row, not an error of the command
+    try:
+        s = run_deployment(build_deployment(mech, cfg), cycle=True, progress=False, kinematics=False).summary
+        status = "locked up and stowed again"
+    except SolveError as e:
+        try:  # the deployment alone: its lock-up times stand if only the stow failed
+            s = run_deployment(build_deployment(mech, cfg), cycle=False, progress=False, kinematics=False).summary
+        except SolveError as e2:
+            return dict.fromkeys(keys) | {"deployment_units": 1, "deployment_status": f"failed: {e2}"}
+        status = f"locked up; the cycle failed: {e}"
+    return {k: s.get(k) for k in keys} | {"deployment_units": 1, "deployment_status": status}
+
+
+def family_row(case: CompareCase, family: Family) -> dict:
+    """One family's row (see ROW_KEYS)."""
+    spec = case.spec(family)
+    mech = Mechanism(spec)
+    st = storage(spec)
+    n_links = len(mech.unit.active_links)
+    row: dict[str, Any] = {"family": family.name, "label": family.label, "units": spec.units, "links": n_links * spec.units,
+                           "links_per_unit": n_links, "mass_kg": mech.total_mass, "deployed_height_m": st.deployed_height_m,
+                           "stowed_diameter_m": st.stowed_diameter_m, "stowed_height_m": st.stowed_height_m,
+                           "storage_ratio_diameter": st.storage_ratio_diameter, "storage_ratio_height": st.storage_ratio_height,
+                           "storage_ratio_volume": st.storage_ratio_volume}
+    row["f1_hz"] = _f1(mech, case.segments)
+    bare = "without-links" if "without-links" in family.topology.variants and spec.variant != "without-links" else None
+    row["f1_without_links_hz"] = _f1(Mechanism(case.spec(family, variant=bare)), case.segments) if bare else None
+    row |= _deployment(case, family, spec)
+    row["min_mass_kg"] = None
+    row["min_mass_reason"] = ("not run by compare: optimize-design sizes this family (`tsdtm optimize-design --problem min-mass --units "
+                              f"{spec.units}`), which takes minutes of SQP" if family.sizable
+                              else f"the design optimiser cannot size this family: {family.sizable_why}")
+    row["mobility"] = family.mobility["statement"]
+    return {k: row[k] for k in ROW_KEYS}
+
+
+def compare_families(case: CompareCase) -> dict:
+    """The comparison: shared inputs, one row per family (registry order), the quoted paper values beside."""
+    fams = families()
+    names = case.names or tuple(fams)
+    rows = []
+    with progress.current().stage("families", total=len(names), unit="family") as st:
+        for name in names:
+            rows.append(family_row(case, fams[name]))
+            st.advance(note=name)
+    d = load_catalog().defaults
+    from tsdtm_drake.config import load_deployment
+
+    dep = load_deployment()
+    return {"aperture_m": case.aperture, "material": case.material or d.material, "section": case.section or d.section,
+            "speed_m_s": case.speed if case.speed is not None else dep["simulation"]["speed_m_s"],
+            "winch": {k: v for k, v in dep["winch"].items() if isinstance(v, (int, float))}, "segments": case.segments,
+            "deployment_basis": DEPLOYMENT_BASIS, "families": {n: {"label": fams[n].label, "geometry_source": fams[n].about} for n in names},
+            "rows": rows, "paper": quoted_paper()}
+
+
+# ---- table and figures ------------------------------------------------------------------------
+COLUMNS = (("units", "N", "{:d}"), ("links", "links", "{:d}"), ("mass_kg", "mass (kg)", "{:.1f}"),
+           ("stowed_diameter_m", "stowed Ø (m)", "{:.3f}"), ("stowed_height_m", "stowed h (m)", "{:.3f}"),
+           ("storage_ratio_diameter", "ratio Ø", "{:.2f}"), ("storage_ratio_height", "ratio h", "{:.3f}"),
+           ("storage_ratio_volume", "ratio V", "{:.1f}"), ("f1_hz", "f1 (Hz)", "{:.4f}"), ("f1_without_links_hz", "f1 no links (Hz)", "{:.4f}"),
+           ("intermediate_time_s", "intermediate (s)", "{:.1f}"), ("deploy_time_s", "lock-up (s)", "{:.1f}"),
+           ("cycle_time_s", "cycle (s)", "{:.1f}"), ("peak_tension_N", "peak tension (N)", "{:.1f}"), ("min_mass_kg", "min mass (kg)", "{:.1f}"))
+
+
+def _cell(v: Any, fmt: str) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "—"
+    return fmt.format(v)
+
+
+def markdown(result: dict) -> str:
+    """The rows as a Markdown table, then the quoted paper values beside ours."""
+    head = "| family | " + " | ".join(c[1] for c in COLUMNS) + " |"
+    lines = [f"### Ring families at {result['aperture_m']:g} m ({result['material']}, {result['section']}, "
+             f"{result['speed_m_s']:g} m/s)", "", head, "|---|" + "---:|" * len(COLUMNS)]
+    for r in result["rows"]:
+        lines.append(f"| {r['label']} | " + " | ".join(_cell(r[k], f) for k, _, f in COLUMNS) + " |")
+    lines += ["", f"Deployment: {result['deployment_basis']}.", ""]
+    ours = {r["family"]: r for r in result["rows"]}
+    p = result["paper"]
+    lines += [f"**{p['label']}** beside ours:", "", "| paper row | aperture (m) | N | quoted intermediate / lock-up / cycle (s) | "
+              "ours: intermediate / lock-up / cycle (s), one unit |", "|---|---:|---:|---|---|"]
+    for q in p["table3"]:
+        r = ours.get(q["family"])
+        mine = " / ".join(_cell(r[k], "{:.1f}") for k in ("intermediate_time_s", "deploy_time_s", "cycle_time_s")) if r else "no such family"
+        lines.append(f"| {q['mechanism']} | {q['aperture_m']:g} | {q['units']} | "
+                     f"{' / '.join(_cell(q[k], '{:g}') for k in ('intermediate_time_s', 'deploy_time_s', 'cycle_time_s'))} | {mine} |")
+    lines += ["", f"| paper configuration | quoted f1 (Hz) | ours: f1 (Hz), {result['aperture_m']:g} m, N as above |", "|---|---:|---:|"]
+    for q in p["frequencies_hz"]:
+        r = ours.get(q["family"]) if q["family"] else None
+        lines.append(f"| {q['configuration']} | {q['f1_hz']:g} | {_cell(r['f1_hz'], '{:.4f}') if r else 'not modelled'} |")
+    return "\n".join(lines) + "\n"
+
+
+def csv_rows(result: dict) -> list[dict]:
+    return [{k: r[k] for k in ROW_KEYS} for r in result["rows"]]
+
+
+def shapes_figure(case: CompareCase, names: tuple[str, ...], path: Path) -> Path:
+    """Each family's unit deployed and stowed, in its own vertical plane, all to one scale (metres)."""
+    import matplotlib.pyplot as plt
+
+    from tsdtm_drake.outputs.figures import draw_unit
+    from tsdtm_drake.outputs.io import save_figure
+
+    fams = families()
+    fig, axes = plt.subplots(2, len(names), figsize=(3.6 * len(names), 6.4), sharex=True, sharey=True, squeeze=False)
+    for j, name in enumerate(names):
+        mech = Mechanism(case.spec(fams[name], units=1, ring_units=case.units[name]))
+        for i, (s, what) in enumerate(((1.0, "deployed"), (0.0, "stowed"))):
+            ax = axes[i][j]
+            draw_unit(ax, mech, s, labels=False)
+            ax.set_aspect("equal")
+            ax.set_title(f"{fams[name].label}, {what}", fontsize=9)
+            ax.grid(alpha=0.3)
+    for ax in axes.flat:
+        ax.set_xlabel("x along the chord (m)")
+    for row in axes:
+        row[0].set_ylabel("y (m)")
+    fig.suptitle(f"One unit of each family at {case.aperture:g} m (same scale; posts dashed)", fontsize=10)
+    fig.tight_layout()
+    out = save_figure(fig, path)
+    plt.close(fig)
+    return out
+
+
+BARS = (("mass_kg", "ring mass (kg)"), ("stowed_diameter_m", "stowed diameter (m)"), ("stowed_height_m", "stowed height (m)"),
+        ("storage_ratio_volume", "storage ratio (volume)"), ("f1_hz", "f1 with links (Hz)"), ("f1_without_links_hz", "f1 without links (Hz)"),
+        ("deploy_time_s", "lock-up, one unit (s)"), ("peak_tension_N", "peak cable tension (N)"))
+
+
+def bars_figure(result: dict, path: Path) -> Path:
+    """A bar per family for each quantity of the table (a missing value is left out and marked)."""
+    import matplotlib.pyplot as plt
+
+    from tsdtm_drake.outputs.io import save_figure
+
+    rows = result["rows"]
+    labels = [r["label"] for r in rows]
+    fig, axes = plt.subplots(2, 4, figsize=(13, 6))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, (key, title) in zip(axes.flat, BARS, strict=True):
+        vals = [r[key] for r in rows]
+        for i, v in enumerate(vals):
+            if v is None:
+                ax.text(i, 0, "n/a", ha="center", va="bottom", fontsize=8)
+            else:
+                ax.bar(i, v, color=colours[i % len(colours)])
+                ax.text(i, v, f"{v:.3g}", ha="center", va="bottom", fontsize=8)
+        if all(v is None for v in vals):
+            ax.set_ylim(0, 1)
+            ax.set_yticks([])
+        ax.set_xlim(-0.6, len(rows) - 0.4)
+        ax.set_xticks(range(len(rows)), labels, rotation=20, ha="right", fontsize=8)
+        ax.set_title(title, fontsize=9)
+        ax.margins(y=0.15)
+    fig.suptitle(f"Ring families at {result['aperture_m']:g} m, {result['material']}, {result['section']} (computed)", fontsize=10)
+    fig.tight_layout()
+    out = save_figure(fig, path)
+    plt.close(fig)
+    return out
+
+
+COMPARE_FILES = ("compare.json", "compare.csv", "compare.md", "shapes.png", "bars.png")
+
+
+def write_compare(case: CompareCase, result: dict, out_dir: Path) -> dict[str, Path]:
+    """The JSON, CSV and Markdown table and the two figures into out_dir (a result_dir's temporary folder)."""
+    from tsdtm_drake.outputs.io import write_csv, write_json, write_text
+
+    names = tuple(r["family"] for r in result["rows"])
+    files = {"csv": write_csv(out_dir / "compare.csv", csv_rows(result)), "markdown": write_text(out_dir / "compare.md", markdown(result)),
+             "shapes_png": shapes_figure(case, names, out_dir / "shapes.png"), "bars_png": bars_figure(result, out_dir / "bars.png")}
+    files["json"] = write_json(out_dir / "compare.json", result)
+    return files

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -157,3 +158,30 @@ def test_compare_bad_input_is_one_line_exit_2(capsys, tmp_path):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and ("--family" in err[0] or "--units-per-family" in err[0]), (argv, err)
     assert not (tmp_path / "c").exists()
+
+
+def test_report_with_another_family_runs_the_any_family_sections():
+    from tsdtm_drake.outputs.report.registry import SECTIONS, for_family
+
+    anyf = [e.name for e in SECTIONS if e.any_family]
+    assert "families" in anyf and "design" not in anyf
+    assert for_family(None, "double_scissor", "tsdtm") == anyf
+    assert for_family("modal", "tsdtm", "tsdtm") == "modal"
+    assert for_family("mobility,families", "double_scissor", "tsdtm") == ["mobility", "families"]
+    with pytest.raises(InputError) as e:
+        for_family("mobility,design", "double_scissor", "tsdtm")
+    assert e.value.parameter == "--only" and "design" in str(e.value)
+
+
+@pytest.mark.slow
+def test_families_report_section_on_a_small_ring(tmp_path):
+    """The report's families section: the compare table, its JSON and both figures, one row per family (measured ~40 CPU s:
+    one unit's deployment cycle per family)."""
+    from tsdtm_drake.outputs.report.options import ReportOptions
+    from tsdtm_drake.outputs.report.sections.families import section_families
+
+    sec = section_families(tmp_path, ReportOptions(spec=RingSpec(units=3), segments=2))
+    d = json.loads((tmp_path / "families" / "compare.json").read_text(encoding="utf-8"))
+    assert [r["family"] for r in d["rows"]] == FAMILIES
+    assert all(r["deploy_time_s"] is not None and r["deploy_time_s"] > 0 for r in d["rows"])
+    assert {p.name for p in sec.images} == {"shapes.png", "bars.png"} and all(p.is_file() for p in sec.paths())

@@ -35,7 +35,11 @@ def name_of(x) -> str:
 
 def design_label(spec: RingSpec) -> str:
     """'25 m / 12 units, with-links, M55J/954-6, cfrp_tube_40x1.5': which design a title or table is about."""
-    return f"{compare.ring_label(spec)}, {spec.variant}, {name_of(spec.material)}, {name_of(spec.section)}"
+    from tsdtm_drake.config import load_catalog
+
+    family = name_of(spec.topology)
+    named = "" if family == load_catalog().defaults.topology else f", {family} family"  # another ring family than the default's
+    return f"{compare.ring_label(spec)}, {spec.variant}, {name_of(spec.material)}, {name_of(spec.section)}{named}"
 
 
 def ring_part(label: str) -> str:

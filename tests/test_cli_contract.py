@@ -355,7 +355,7 @@ def test_every_command_is_in_the_top_help_and_every_option_in_its_own(capsys):
     assert run(["--help"]) == 0
     top = capsys.readouterr().out
     assert set(subs) == {"geometry", "sdf", "mobility", "animate", "deploy", "modal", "optimize-deployment", "report", "materials",
-                         "thermal", "optimize-design", "reliability", "uncertainty"}
+                         "thermal", "optimize-design", "reliability", "uncertainty", "compare"}
     assert all(f"    {name} " in top or f"    {name}\n" in top for name in subs)
     for name, sub in subs.items():
         assert run([name, "--help"]) == 0, name

@@ -94,6 +94,9 @@ def _deployment(case: CompareCase, family: Family, ring: RingSpec) -> dict:
     if case.speed is not None:
         cfg = cfg.with_speed(case.speed)
     mech = Mechanism(replace(ring, units=1, ring_units=ring.units))
+    if "cable" not in family.topology or "chord_hinges" not in family.topology:
+        return dict.fromkeys(keys) | {"deployment_units": None,
+                                      "deployment_status": "not deployable yet: its unit file defines no deployment cable or chord hinges"}
     # a run that does not lock up, or does not stow again, is an outcome of the row, not an error of the command
     try:
         s = run_deployment(build_deployment(mech, cfg), cycle=True, progress=False, kinematics=False).summary
@@ -120,13 +123,18 @@ def family_row(case: CompareCase, family: Family) -> dict:
                            "storage_ratio_volume": st.storage_ratio_volume}
     row["f1_hz"] = _f1(mech, case.segments)
     bare = "without-links" if "without-links" in family.topology.variants and spec.variant != "without-links" else None
-    row["f1_without_links_hz"] = _f1(Mechanism(case.spec(family, variant=bare)), case.segments) if bare else None
+    row["f1_without_links_hz"] = None
+    if bare:
+        try:
+            row["f1_without_links_hz"] = _f1(Mechanism(case.spec(family, variant=bare)), case.segments)
+        except SolveError:  # e.g. a variant that is a mechanism without its links: no elastic f1, a value of the row
+            pass
     row |= _deployment(case, family, spec)
     row["min_mass_kg"] = None
     row["min_mass_reason"] = ("not run by compare: optimize-design sizes this family (`tsdtm optimize-design --problem min-mass --units "
                               f"{spec.units}`), which takes minutes of SQP" if family.sizable
                               else f"the design optimiser cannot size this family: {family.sizable_why}")
-    row["mobility"] = family.mobility["statement"]
+    row["mobility"] = family.mobility.get("statement", "")
     return {k: row[k] for k in ROW_KEYS}
 
 

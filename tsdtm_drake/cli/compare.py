@@ -26,7 +26,7 @@ def cmd_compare(args) -> None:
     if args.segments is not None and args.segments < 1:
         raise InputError("--segments", f"must be >= 1, got {args.segments}")
     case = CompareCase(aperture=args.aperture, units=units, material=args.material, section=args.section, speed=args.speed,
-                       segments=args.segments, deploy=not args.no_deploy, names=names)
+                       segments=args.segments, deploy=not args.no_deploy, min_mass=args.min_mass, names=names)
     for n in names:  # every design is checked (aperture, material, section, buildable) before anything runs
         RingSpec(aperture=case.aperture, units=units[n], material=case.material, section=case.section, topology=cat.family(n).topology)
     check_output_dir(args.output, OUT)
@@ -60,6 +60,8 @@ def add_compare_parser(sub) -> None:
     c.add_argument("--speed", type=_finite_float, default=None, help=f"winch reel speed, m/s (default {speed:g})")
     c.add_argument("--segments", type=_int, default=None, help="elements per tube of the structural model (default data/structure.json)")
     c.add_argument("--no-deploy", action="store_true", help="skip the deployment runs (their columns null, with the reason)")
+    c.add_argument("--min-mass", action="store_true", help="also size each family the optimiser can (optimize-design min-mass, "
+                   "geometry fixed, f_min from data/design.json): minutes per family")
     c.add_argument("--json", action="store_true", help="one JSON object on stdout")
     c.add_argument("-o", "--output", required=True, help="output directory: " + ", ".join(
         ("compare.json", "compare.csv", "compare.md", "shapes.png", "bars.png")))

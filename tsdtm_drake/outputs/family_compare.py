@@ -44,6 +44,7 @@ class CompareCase:
     speed: float | None = None  # m/s; None: data/deployment.json
     segments: int | None = None  # None: data/structure.json
     deploy: bool = True
+    min_mass: bool = False  # run optimize-design's min-mass for the families it can size (minutes each)
     names: tuple[str, ...] = ()  # the families, in the registry's order
 
     def spec(self, family: Family, **kw: Any) -> RingSpec:
@@ -110,6 +111,30 @@ def _deployment(case: CompareCase, family: Family, ring: RingSpec) -> dict:
     return {k: s.get(k) for k in keys} | {"deployment_units": 1, "deployment_status": status}
 
 
+def _min_mass(case: CompareCase, family: Family, spec: RingSpec) -> tuple[float | None, str]:
+    """optimize-design's min-mass of the row's ring, members sized with its geometry fixed (aperture and angle), to
+    design.json's f_min with its refinement and verification; None and the reason where it is not run or finds none."""
+    if not family.sizable:
+        return None, f"the design optimiser cannot size this family: {family.sizable_why}"
+    if not case.min_mass:
+        return None, (f"not run (optimize-design min-mass takes minutes of SQP; `tsdtm compare --min-mass` or `tsdtm optimize-design "
+                      f"--problem min-mass --fix-geometry --units {spec.units}`)")
+    from tsdtm_drake.optimize.design.config import load_design_config
+    from tsdtm_drake.optimize.design.model import RingDesign
+    from tsdtm_drake.optimize.design.refine import Route
+    from tsdtm_drake.optimize.design.sqp import Problem
+
+    cfg = load_design_config()
+    problem = Problem("min-mass", None, None, fix_geometry=True)
+    sol = Route.from_config(cfg, problem).solve(RingDesign(spec.units, spec=spec, config=cfg))
+    f_min = cfg.requirements.f_min_hz
+    if sol.status == "infeasible":
+        return None, (f"optimize-design found no design meeting data/design.json's requirements (f1 >= {f_min:g} Hz, the fairing, "
+                      f"buckling) at this geometry: {sol.message}")
+    return float(sol.responses.mass), (f"optimize-design min-mass ({sol.status}), f1 >= {f_min:g} Hz (design.json), members sized "
+                                       "with the row's aperture and angle fixed")
+
+
 def family_row(case: CompareCase, family: Family) -> dict:
     """One family's row (see ROW_KEYS)."""
     spec = case.spec(family)
@@ -130,10 +155,7 @@ def family_row(case: CompareCase, family: Family) -> dict:
         except SolveError:  # e.g. a variant that is a mechanism without its links: no elastic f1, a value of the row
             pass
     row |= _deployment(case, family, spec)
-    row["min_mass_kg"] = None
-    row["min_mass_reason"] = ("not run by compare: optimize-design sizes this family (`tsdtm optimize-design --problem min-mass --units "
-                              f"{spec.units}`), which takes minutes of SQP" if family.sizable
-                              else f"the design optimiser cannot size this family: {family.sizable_why}")
+    row["min_mass_kg"], row["min_mass_reason"] = _min_mass(case, family, spec)
     row["mobility"] = family.mobility.get("statement", "")
     return {k: row[k] for k in ROW_KEYS}
 

@@ -65,7 +65,8 @@ LATCH_MODELS = ("weld", "compliant")
 
 @dataclass(frozen=True)
 class LatchConfig:
-    engage_angle: float  # rad
+    engage_angle: float  # rad, the weld's engagement window (and the dead-centre step limit, deployment/step.py)
+    compliant_engage_angle: float  # rad, the compliant pawl's (0: at its stop, the fold's sign change)
     watch_angle: float  # rad: the supervisor checks the folds once the stroke is where the geometry's fold is this
     model: str  # "weld" (rigid SAP weld) or "compliant" (a pawl spring-damper about the hinge axis, a SAP distance constraint)
     pawl_stiffness: float  # N/m, the pawl's linear stiffness at its contact (compliant)
@@ -77,6 +78,11 @@ class LatchConfig:
             raise InputError("deployment.json:latch.model", f"must be one of {', '.join(LATCH_MODELS)}, got {self.model!r}")
         if not (self.pawl_stiffness > 0 and self.pawl_radius > 0 and self.damping_ratio >= 0):
             raise InputError("deployment.json:latch", "needs pawl_stiffness_N_per_m > 0, pawl_radius_m > 0 and damping_ratio >= 0")
+
+    @property
+    def engage_window(self) -> float:
+        """The fold (rad) within which this model's latch engages (besides the fold's sign change)."""
+        return self.compliant_engage_angle if self.model == "compliant" else self.engage_angle
 
     @property
     def rotational_stiffness(self) -> float:
@@ -130,6 +136,24 @@ class WindowConfig:
 
 
 @dataclass(frozen=True)
+class ClosureConfig:
+    """The closing hinges of the discrete plant's loops (deployment/closure.py): SAP ball constraints (near-rigid, "ball")
+    or compliant pins ("compliant": each pin point held by three SAP distance constraints of length `offset` along
+    orthogonal axes, with the pin-lug stiffness and a damping ratio of the closure's modes)."""
+
+    model: str
+    stiffness: float  # N/m per pin point and direction
+    damping_ratio: float
+    offset: float  # m, length of each distance constraint
+
+    def __post_init__(self) -> None:
+        if self.model not in ("ball", "compliant"):
+            raise InputError("deployment.json:closure.model", f"must be 'ball' or 'compliant', got {self.model!r}")
+        if not (self.stiffness > 0 and self.damping_ratio >= 0 and self.offset > 0):
+            raise InputError("deployment.json:closure", "needs pin_stiffness_N_per_m > 0, damping_ratio >= 0 and offset_m > 0")
+
+
+@dataclass(frozen=True)
 class DeploymentConfig:
     cable: CableConfig
     winch: WinchConfig
@@ -139,6 +163,7 @@ class DeploymentConfig:
     analysis: AnalysisConfig
     time_step: float  # s, discrete SAP plant (the coarse step outside the lock-up window)
     window: WindowConfig
+    closure: ClosureConfig
 
     @classmethod
     def load(cls) -> DeploymentConfig:
@@ -154,9 +179,10 @@ class DeploymentConfig:
                                                                 "speed_gain": "speed_loop_gain_Nms"}),
             springs=_section(SpringConfig, raw["springs"], "springs", {"torque_at_lock": "torque_at_lock_Nm", "free_angle": "free_angle_deg",
                                                                        "damping": "damping_Nms_per_rad"}, degrees=("free_angle_deg",)),
-            latch=_section(LatchConfig, raw["latch"], "latch", {"engage_angle": "engage_angle_deg", "watch_angle": "watch_fold_deg",
+            latch=_section(LatchConfig, raw["latch"], "latch", {"engage_angle": "engage_angle_deg",
+                                                             "compliant_engage_angle": "compliant_engage_angle_deg", "watch_angle": "watch_fold_deg",
                                                              "pawl_stiffness": "pawl_stiffness_N_per_m", "pawl_radius": "pawl_radius_m"},
-                           degrees=("engage_angle_deg", "watch_fold_deg")),
+                           degrees=("engage_angle_deg", "compliant_engage_angle_deg", "watch_fold_deg")),
             sequence=_section(SequenceConfig, sim, "simulation", {"speed": "speed_m_s", "ramp": "ramp_s", "max_post_speed": "max_post_speed_m_s",
                                                                   "stop_dwell": "stop_dwell_s",
                                                                   "stop_ramp": "stop_ramp_s", "slack": "slack_m", "hold": "hold_s",
@@ -169,6 +195,7 @@ class DeploymentConfig:
             time_step=float(sim["time_step_s"]),
             window=_section(WindowConfig, raw["window"], "window", {"omega_h": "omega_h", "open_fold": "open_fold_deg", "settle": "settle_s"},
                             degrees=("open_fold_deg",)),
+            closure=_section(ClosureConfig, raw["closure"], "closure", {"stiffness": "pin_stiffness_N_per_m", "offset": "offset_m"}),
         )
 
     def with_speed(self, speed: float) -> DeploymentConfig:
@@ -181,6 +208,9 @@ class DeploymentConfig:
 
     def with_window(self, enabled: bool) -> DeploymentConfig:
         return replace(self, window=replace(self.window, enabled=bool(enabled)))
+
+    def with_closure(self, model: str) -> DeploymentConfig:
+        return replace(self, closure=replace(self.closure, model=model))
 
     def with_damping(self, cable: float | None = None, hinge: float | None = None) -> DeploymentConfig:
         out = self

@@ -21,6 +21,7 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, LeafSystem, OutputPort
 from pydrake.systems.primitives import VectorLogSink
 
+from tsdtm_drake.deployment.closure import add_compliant_closures, closure_damping, set_closure_params, without_balls
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.latch import LatchLoads, hinge_inertia, latch_damping, set_latch_params
 from tsdtm_drake.deployment.path import path_hinges, solve_fold, stowed_fold, unit_hinges
@@ -39,6 +40,7 @@ from tsdtm_drake.multibody.hinges import (
     fold_rates_from_geometry,
 )
 from tsdtm_drake.multibody.plant import RingPlant, load_plant
+from tsdtm_drake.multibody.sdf import generate_sdf, tree_for
 
 # sub-diagram ports the caller may connect or log (plant and rope outputs under one name each)
 PLANT_OUTPUTS = {"state": "get_state_output_port", "generalized_acceleration": "get_generalized_acceleration_output_port",
@@ -239,6 +241,8 @@ class DeploymentParts:
     latch_springs: tuple[LatchSpring, ...] = ()  # the compliant latches (empty for welds)
     latch_damping: np.ndarray | None = None  # N m s/rad per hinge, compliant latches: from the plant's inertia along the hinge
     hold_welds: tuple = ()  # compliant latches in a lock-up window: per hinge a weld at the latch's static fold (held_fold)
+    closures: tuple = ()  # compliant loop closures (closure.model "compliant"): (id, body A, p_AP, body B, p_BQ) per constraint
+    closure_damping: float = 0.0  # N s/m of each compliant closure constraint
 
     @property
     def plant(self):
@@ -263,6 +267,8 @@ class DeploymentParts:
                 self.rp.plant.SetConstraintActiveStatus(pctx, cid, False)
         if self.latch_springs:
             set_latch_params(self.rp.plant, pctx, list(self.latch_springs), self.config.latch.rotational_stiffness, self.latch_damping)
+        if self.closures:
+            set_closure_params(self.rp.plant, pctx, list(self.closures), self.config.closure, self.closure_damping)
 
     def spring_energy(self, fold: np.ndarray) -> np.ndarray:
         sp = self.config.springs
@@ -287,19 +293,25 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
         raise InputError("time_step", f"must be >= 0, got {dt}")
     hs = unit_hinges(mech)
     sp = cfg.springs
+    closure = "constraint" if dt > 0 else "bushing"
+    compliant = dt > 0 and cfg.closure.model == "compliant"
+    spanning = tree_for(mech, closure, tree) if compliant else tree  # the compliant closures' SDF is the balls' without them
+    sdf = without_balls(generate_sdf(mech, closure, None, spanning, visual_radius)) if compliant else None
+    pins: list = []
 
     def pre_finalize(plant, inst):
         add_hinge_springs(plant, inst, mech, hs, sp.stiffness, sp.free_angle, sp.damping)
         if dt == 0:
             return []
+        if compliant:
+            pins.extend(add_compliant_closures(plant, inst, mech, spanning, cfg.closure))
         if cfg.latch.model == "compliant":
             springs = add_latch_springs(plant, inst, mech, hs, cfg.latch.pawl_radius)
             return springs + (add_latch_welds(plant, inst, mech, hs, held_fold(cfg)) if hold_welds else [])
         return add_latch_welds(plant, inst, mech, hs)
 
-    closure = "constraint" if dt > 0 else "bushing"
-    rp = load_plant(mech, closure, time_step=dt, with_scene_graph=True, gravity=gravity, pre_finalize=pre_finalize, tree=tree,
-                    visual_radius=visual_radius)
+    rp = load_plant(mech, closure, time_step=dt, with_scene_graph=True, gravity=gravity, pre_finalize=pre_finalize,
+                    tree=spanning, visual_radius=visual_radius, sdf_text=sdf)
     inner: DiagramBuilder = rp.builder
     plant = rp.plant
 
@@ -354,7 +366,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     welds = tuple(x for x in rp.extra if not isinstance(x, LatchSpring)) if springs else ()
     damping = latch_damping(cfg.latch.rotational_stiffness, hinge_inertia(rp, hs), cfg.latch.damping_ratio) if springs else None
     return DeploymentParts(mech, cfg, plan, system, rp, rope, tuple(hs), latches, body_index, FoldGauge(hs, body_index), springs, damping,
-                           welds)
+                           welds, tuple(pins), closure_damping(rp, cfg.closure) if pins else 0.0)
 
 
 def held_fold(cfg: DeploymentConfig) -> float:

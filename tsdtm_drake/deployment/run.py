@@ -67,7 +67,7 @@ def _build(mech: Mechanism, cfg: DeploymentConfig, gravity: bool, time_step: flo
     plan = parts.plan
     targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length, plan.watch_length)
     period = parts.plant.time_step() or cfg.time_step
-    angle = cfg.latch.engage_angle if engage_angle is None else engage_angle
+    angle = cfg.latch.engage_window if engage_angle is None else engage_angle
     sup = builder.AddNamedSystem("supervisor", DeploymentSupervisor(cfg.sequence, targets, parts.gauge, angle, mech.n_units, period,
                                                                     engages=engages))
     for port in ("body_poses", "cable_length", "tension", "paid_out_length"):

@@ -21,19 +21,23 @@ import math
 
 import numpy as np
 
+from tsdtm_drake.deployment.closure import closure_frequency
 from tsdtm_drake.deployment.diagram import DeploymentParts, cable_response, explicit_step_limit
 from tsdtm_drake.deployment.latch import closure_jacobian, latch_frequency, resolving_step
 from tsdtm_drake.deployment.supervisor import Phase, SupervisorState
 
 
 def lockup_omega(parts: DeploymentParts) -> dict[str, float]:
-    """Angular frequencies (rad/s) of the lock-up modes from the plant: the compliant latch's (none for the weld) and the
-    cables' on the structure's mass along them at its smallest (near lock-up)."""
+    """Angular frequencies (rad/s) of the lock-up modes from the plant: the compliant latch's (none for the weld), the
+    cables' on the structure's mass along them at its smallest (near lock-up) and, with compliant loop closures
+    (closure.model), their stiffest mode (closure.closure_frequency; none for SAP's ball constraints)."""
     cfg = parts.config
     response = parts.rope.response if parts.rope.response is not None else cable_response(parts.mech, parts.rp, cfg)
     out = {"cable": 2.0 / explicit_step_limit(response, cfg.cable.axial_stiffness, cfg.cable.routing_length, parts.mech.n_units)}
     if parts.latch_springs:
         out["latch"] = float(latch_frequency(cfg.latch.rotational_stiffness, parts.rp, list(parts.hinges)).max())
+    if parts.closures:
+        out["closure"] = closure_frequency(parts.rp, cfg.closure)
     return out
 
 

@@ -18,6 +18,7 @@ from pydrake.multibody.plant import DistanceConstraintParams
 from pydrake.multibody.tree import BodyIndex
 
 from tsdtm_drake.deployment.config import ClosureConfig
+from tsdtm_drake.deployment.latch import closure_jacobian
 from tsdtm_drake.model.mechanism import Mechanism, frame_from_axis
 from tsdtm_drake.multibody.plant import RingPlant
 from tsdtm_drake.multibody.topology_graph import SpanningTree
@@ -52,9 +53,7 @@ def add_compliant_closures(plant, instance, mech: Mechanism, tree: SpanningTree,
 
 
 def closure_inverse_mass(rp: RingPlant, q: np.ndarray) -> float:
-    """lambda_max(J M^-1 J^T) at positions q, J the pins' relative translational velocities (N^-1 ... 1/kg)."""
-    from tsdtm_drake.deployment.latch import closure_jacobian
-
+    """lambda_max(J M^-1 J^T) at positions q (1/kg), J the pins' relative translational velocities (latch.closure_jacobian)."""
     plant = rp.plant
     ctx = plant.CreateDefaultContext()
     plant.SetPositions(ctx, q)

@@ -270,6 +270,26 @@ def test_lockup_loads_converge_with_the_fine_step(mech):
         assert runs[0][key] == pytest.approx(runs[1][key], rel=0.03), key
 
 
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="open (issue 20): the 12-unit ring at the window's omega h = 0.2 shows an 85 N shock and a "
+                   "74 N joint reaction at lock-up (one sample, j_u00_L8) against 7.3 / 21.7 N at 0.05 (10.8 / 21.4 N at 0.0125: "
+                   "the joint reaction converges below 0.05, the shock does not); the latch load agrees (1112.1 / 1112.8 / 1113.3 N); "
+                   "docs/deployment.md, 'The lock-up window'")
+def test_ring_lockup_loads_converge_with_the_fine_step():
+    """The 12-unit ring, pawls engaged at their stop: peak latch load, lock-up shock and peak joint reaction within 3 %
+    between the window's fine step at the data's omega h and a 4x finer one (10 ms coarse step; ~230 s CPU)."""
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    ring = Mechanism(RingSpec(units=12))
+    runs = []
+    for factor in (1.0, 0.25):
+        cfg = _windowed(0.01)
+        cfg = replace(cfg, window=replace(cfg.window, omega_h=factor * cfg.window.omega_h))
+        runs.append(run_deployment(build_deployment(ring, cfg), progress=False, kinematics=False).summary)
+    for key in ("peak_latch_load_N", "lockup_shock_N", "peak_joint_force_N"):
+        assert runs[0][key] == pytest.approx(runs[1][key], rel=0.03), key
+
+
 def test_latch_holds_the_springs_torque_on_its_lever_arm(mech):
     """At rest the pair of distance constraints is a couple about the hinge: each latch carries the hinge spring's torque
     at lock over the pawl radius (27.5 N m / 25 mm = 1100 N), the fold is that torque over k_theta, and the hinge pin

@@ -273,7 +273,8 @@ def test_lockup_loads_converge_with_the_fine_step(mech):
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="open (issue 20): the 12-unit ring at the window's omega h = 0.2 shows an 85 N shock and a "
                    "74 N joint reaction at lock-up (one sample, j_u00_L8) against 7.3 / 21.7 N at 0.05 (10.8 / 21.4 N at 0.0125: "
-                   "the joint reaction converges below 0.05, the shock does not); the latch load agrees (1112.1 / 1112.8 / 1113.3 N); "
+                   "the joint reaction converges below 0.05, the shock does not: at 0.05 it is at the end of the 1 s window, during "
+                   "the slack pay-out); the latch load agrees (1112.1 / 1112.8 / 1113.3 N); "
                    "docs/deployment.md, 'The lock-up window'")
 def test_ring_lockup_loads_converge_with_the_fine_step():
     """The 12-unit ring, pawls engaged at their stop: peak latch load, lock-up shock and peak joint reaction within 3 %

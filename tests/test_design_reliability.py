@@ -178,12 +178,13 @@ def test_zero_scatter_gives_zero_sigma_and_the_nominal_frequencies():
 
 
 def test_reliability_optimum_of_a_small_ring_meets_its_target_in_a_monte_carlo():
-    """min-mass with P(f1 >= 0.5 Hz) >= 0.99 on the 3-unit ring (SQP at k = 3, converged from k = 4, 8): a status, heavier
-    than the deterministic optimum, and a 2,000-sample Monte Carlo on the converged model (the reduced k = 4 model times
-    the Richardson ratio) does not reject P >= 0.99 (the target is inside or below its 95 % interval). The reduced model's
-    error against full solves of uncertainty/structural.py's model is below 1e-5 relative (measured 2e-7), the ratio's
-    spread over the samples below 1e-2 (measured 6e-4), and the first-order mean and sigma agree with the sample's within
-    its standard errors plus the second-order terms first order drops (measured: mean 2e-5, sigma 1.4 % apart)."""
+    """min-mass with P(f1 >= 0.5 Hz) >= 0.99 on the 3-unit ring (SQP at k = 3, converged from k = 4, 8): a status within
+    the converged tolerance, heavier than the deterministic optimum, and a 2,000-sample Monte Carlo on the converged model
+    (each sample extrapolated from the reduced k = 8 and 16 models) does not reject P >= 0.99 (the target is inside or
+    below its 95 % interval). The reduced models' f1 error against full solves of uncertainty/structural.py's model is
+    below 1e-5 relative (measured 2e-8 to 3e-7); the k = 16 f1 is above the extrapolated one in every sample (the
+    rigid-element model converges from above; measured 1.1e-3 relative); the first-order mean and sigma agree with the
+    sample's within its standard errors plus the second-order terms first order drops."""
     from tsdtm_drake.optimize.design.rbdo import solve_reliability
     from tsdtm_drake.optimize.design.sqp import Problem, solve
     from tsdtm_drake.uncertainty.design_reliability import mc_check
@@ -201,7 +202,7 @@ def test_reliability_optimum_of_a_small_ring_meets_its_target_in_a_monte_carlo()
     mc = mc_check(d, sol.v, load_inputs(), 0.5, n, seed=0, check_samples=2, verify_segments=4, show_progress=False)
     lo, hi = mc["p_meets_f_min_ci95"]
     assert lo <= mc["p_meets_f_min"] <= hi and hi >= target
-    assert max(mc["reduced_model_rel_error"]) < 1e-5 and mc["ratio_spread"] < 1e-2
+    assert max(mc["reduced_model_rel_error"]) < 1e-5 and mc["fine_model_excess_rel"]["min"] > 0
     fo = mc["first_order"]
     se_mean, se_std = mc["f1_std_hz"] / math.sqrt(n), mc["f1_std_hz"] / math.sqrt(2 * (n - 1))
     assert abs(mc["f1_mean_hz"] - fo["f1_mean_hz"]) <= 3 * se_mean + 0.05 * fo["f1_std_hz"]

@@ -155,6 +155,26 @@ def test_first_order_matches_monte_carlo_for_small_scatter(small2):
     assert abs(fo["f1_std_hz"] - m["f1_std_hz"]) <= 3 * m["f1_std_se_hz"]
 
 
+def test_monte_carlo_carries_the_chaos_of_its_own_samples(small2, tmp_path):
+    """A Monte Carlo also fits the chaos to its first 200 samples (no new evaluation) for the histogram's density: that
+    chaos' mean and std agree with the 400-sample Monte Carlo's within 3 of its standard errors (the expansion of this
+    ring has a leave-one-out Q2 of 0.99999: what is left is the Monte Carlo's sampling error), and its P(f1 < f_min) lies
+    inside the Monte Carlo's interval; the figure is written."""
+    from tsdtm_drake.outputs.uncertainty import histogram_figure
+    from tsdtm_drake.uncertainty.run import analyse
+
+    _, us = small2
+    f_min = 0.97 * float(us.reference().f_hz[0])
+    an = analyse(us, "mc", 7, f_min, samples=400, workers=None)
+    r, ch = an.result, an.result["chaos_of_the_samples"]
+    assert ch["evaluations"] == 200 and an.f1_density_hz is not None and an.f1_density_hz.size > 10000
+    assert abs(ch["summary"]["f1_mean_hz"] - r["f1_mean_hz"]) <= 3 * r["f1_mean_se_hz"]
+    assert abs(ch["summary"]["f1_std_hz"] - r["f1_std_hz"]) <= 3 * r["f1_std_se_hz"]
+    lo, hi = r["p_below_f_min_ci95"]
+    assert lo <= ch["summary"]["p_below_f_min"] <= hi
+    assert histogram_figure(an, tmp_path / "h.png").stat().st_size > 0
+
+
 @pytest.fixture(scope="module")
 def chaos(small2):
     from tsdtm_drake.uncertainty import pce

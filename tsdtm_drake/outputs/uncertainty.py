@@ -13,8 +13,8 @@ UNCERTAINTY_FILES = ("uncertainty.json", "f1_samples.csv", "f1_histogram.png", "
 
 
 def histogram_figure(an, path: Path, title: str | None = None) -> Path:
-    """f1 of the model evaluations as a histogram (density scale), the chaos metamodel's density (or, for a Monte Carlo,
-    the first-order normal) over it, f_min and the mean marked."""
+    """f1 of the model evaluations as a histogram (density scale), the chaos metamodel's density over it (a Monte Carlo's:
+    the chaos fitted to its first <= 200 samples, with the first-order normal too), f_min and the mean marked."""
     import matplotlib.pyplot as plt
     from scipy import stats
 
@@ -33,7 +33,9 @@ def histogram_figure(an, path: Path, title: str | None = None) -> Path:
         ax.hist(f1, bins=min(60, max(8, int(np.sqrt(f1.size)))), density=True, color="0.75", edgecolor="0.55", label=f"{what}, n = {f1.size}")
     if an.f1_density_hz is not None and np.ptp(an.f1_density_hz) > 0:
         kde = stats.gaussian_kde(an.f1_density_hz[:20000])
-        ax.plot(x, kde(x), color="C0", lw=1.8, label=f"polynomial chaos density ({an.f1_density_hz.size} metamodel points)")
+        ch = r.get("chaos_of_the_samples")
+        src = f", fitted to the first {ch['evaluations']} samples" if ch else ""
+        ax.plot(x, kde(x), color="C0", lw=1.8, label=f"polynomial chaos density ({an.f1_density_hz.size} metamodel points{src})")
     fo = an.first_order
     if r["method"] != "pce" and fo["f1_std_hz"] > 0:
         ax.plot(x, stats.norm.pdf(x, fo["f1_mean_hz"], fo["f1_std_hz"]), color="C2", lw=1.4, ls="--", label="first order (normal)")

@@ -86,6 +86,28 @@ def _metamodel(results, z: np.ndarray) -> np.ndarray:
     return np.column_stack([np.asarray(r.getMetaModel()(zs)).ravel() for r in results])
 
 
+def density_from(model: UncertainStructure, z: np.ndarray, ev, seed: int, f_min: float, budget: int = MAX_EVALUATIONS) -> dict:
+    """The chaos of f1 fitted to evaluations already made (the first `budget` of a Monte Carlo's: z its standard normals,
+    ev its Evaluations), the same per-mode expansions as `run` on a random instead of a Sobol' design, no new model
+    evaluation: {"f1_hz": f1 on the metamodel sample (for a density), "summary": its moments and P(f1 < f_min),
+    "evaluations", "q2_loo"}."""
+    from tsdtm_drake.uncertainty.first_order import branch_statistics
+
+    n = min(budget, len(z))
+    mu, sd = branch_statistics(model)
+    f1_0 = float(np.min(mu))
+    cand = np.flatnonzero(mu <= f1_0 + CANDIDATE_SIGMAS * max(float(sd[np.argmin(mu)]), 1e-12 * f1_0))
+    y = ev.tracked_hz[:n][:, cand]
+    if not np.all(np.isfinite(y)):
+        y = ev.f_hz[:n, :1]
+    fits = [_fit(z[:n], y[:, j]) for j in range(y.shape[1])]
+    zm = np.random.default_rng(seed).standard_normal((METAMODEL_SAMPLES, z.shape[1]))
+    f1m = _metamodel([f[0] for f in fits], zm).min(axis=1)
+    s = summary(f1m, f_min)
+    return {"f1_hz": f1m, "summary": {k: s[k] for k in ("f1_mean_hz", "f1_std_hz", "f1_p1_hz", "f1_p5_hz", "p_below_f_min")},
+            "evaluations": n, "q2_loo": [f[1] for f in fits], "degree": DEGREE}
+
+
 def run(model: UncertainStructure, seed: int, f_min: float, samples: int | None = None, workers: int | None = None,
         scheduler: str | None = None) -> ChaosResult:
     """The expansion of f1 (module docstring); `samples` fixes the experimental design's size instead of the rounds."""

@@ -25,6 +25,7 @@ from tsdtm_drake.uncertainty.inputs import InputSet
 from tsdtm_drake.uncertainty.structural import UncertainStructure, recipe_for
 
 METHODS = ("mc", "pce", "first-order")
+MC_CHAOS_MIN = 50  # a Monte Carlo of at least this many samples also fits the chaos on its first <= 200 (the figure's density)
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,10 @@ def analyse(model: UncertainStructure, method: str, seed: int, f_min: float, sam
         res, ev = mc.run(model, samples, seed, f_min, workers, scheduler)
         f1s = ev.f1_hz
         res["first_order"] = {k: fo[k] for k in ("f1_mean_hz", "f1_std_hz", "f1_p1_hz", "f1_p5_hz", "p_below_f_min")}
+        if samples >= MC_CHAOS_MIN and len(model.inputs.random_index):  # the chaos of the same design for the figure's density
+            ch = pce.density_from(model, mc.standard_normals(model.inputs, samples, seed), ev, seed, f_min)
+            density = ch.pop("f1_hz")
+            res["chaos_of_the_samples"] = ch
     else:
         ch = pce.run(model, seed, f_min, samples, workers, scheduler)
         res, f1s, density = ch.summary, ch.f1_design_hz, ch.f1_metamodel_hz

@@ -95,6 +95,27 @@ def beta_of(target: float) -> float:
     return float(norm.ppf(target))
 
 
+BRANCHES = 2  # the lowest pair's failure branches the reliability-based design constrains (pair_margins)
+
+
+def branch_beta(target: float, branches: int = BRANCHES) -> float:
+    """beta of each of `branches` failure branches whose probabilities add up to at most 1 - target (Bonferroni):
+    Phi^-1(1 - (1 - target) / branches); 2.576 for 0.99 and two branches."""
+    beta_of(target)
+    return beta_of(1.0 - (1.0 - target) / branches)
+
+
+def branch_axis(theta: float) -> int:
+    """The mode of the lowest pair (0 or 1) a branch at psi = cos(theta) phi_1 + sin(theta) phi_2 lies nearer to."""
+    return 0 if abs(math.cos(theta)) >= abs(math.sin(theta)) else 1
+
+
+def by_axis(branches: list) -> list:
+    """The pair's branches ordered by the mode they lie nearer to (mode 1's first; two near one mode: the nearer first),
+    so a row keeps its branch when the branches' values cross."""
+    return sorted(branches, key=lambda b: -abs(math.cos(b.theta)))
+
+
 # ---- the inputs on one affine model ------------------------------------------------------------
 @dataclass
 class Tangents:
@@ -221,6 +242,7 @@ class Moments:
     d_std: np.ndarray | None = None  # d sigma_f / dx
     clusters: list[list[int]] = field(default_factory=list)
     pair: PairMargin | None = None  # f1 = min of the lowest pair: its first-order quantile (`pair_margin`), when asked
+    branches: list[PairMargin] = field(default_factory=list)  # the pair's failure branches (`pair_margins`), when asked
 
     def margin(self, beta: float) -> np.ndarray:
         return self.freq - beta * self.std
@@ -518,6 +540,61 @@ def _f_minus_beta_sigma(theta: np.ndarray, lam2: np.ndarray, Kq: np.ndarray, Mq:
     return f - beta * sig_l / (8 * math.pi**2 * f), f, sig_l
 
 
+def _pair_minima(lam2: np.ndarray, Kq: np.ndarray, Mq: np.ndarray, std: np.ndarray, beta: float) -> list[float]:
+    """Every local minimum theta of f_psi - beta sigma_f(psi) on the pair's circle (period pi), refined to 1e-12 rad and
+    sorted by value (lowest first)."""
+    from scipy.optimize import minimize_scalar
+
+    n = 360
+    grid = np.arange(n) * (math.pi / n)
+    val = _f_minus_beta_sigma(grid, lam2, Kq, Mq, std, beta)[0]
+    idx = [i for i in range(n) if val[i] <= val[i - 1] and val[i] <= val[(i + 1) % n]]
+    out: list[tuple[float, float]] = []
+    for i in idx:
+        res = minimize_scalar(lambda th: float(_f_minus_beta_sigma(np.array([th]), lam2, Kq, Mq, std, beta)[0][0]),
+                              bounds=(grid[i] - grid[1], grid[i] + grid[1]), method="bounded", options={"xatol": 1e-12})
+        th = float(res.x) % math.pi
+        if all(abs(math.remainder(th - t, math.pi)) > 1e-6 for t, _ in out):
+            out.append((th, float(res.fun)))
+    return [t for t, _ in sorted(out, key=lambda x: x[1])]
+
+
+def pair_margins(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], beta: float, eig: tuple[np.ndarray, np.ndarray],
+                 with_grad: bool = True, angle: AngleScatter | None = None, rows: int | None = None) -> list[PairMargin]:
+    """f_psi - beta sigma_f(psi) at every local minimum over unit psi in span(phi_1, phi_2) (`pair_margin`: the lowest is the
+    first-order P-quantile of f1 = min of the pair), lowest first, each with its exact sizing gradient (the envelope theorem
+    holds at any stationary psi).
+
+    Each local minimum is one branch of the pair's failure domain (its most probable failure point on the linearised
+    model): the reliability-based design constrains every branch, so the pair's failure probability is at most the sum of
+    the branches' (Bonferroni). Where the two branches' values cross, the lowest one alone (`pair_margin`) has a kink, two
+    rows do not. `rows`: return exactly that many, when fewer local minima exist the rest are the per-mode margins of the
+    pair's other eigenvector (`moments`: mu - beta sigma, exact gradient), which lie above the lowest minimum."""
+    ck, cm, dck, dcm = sizing.constants()
+    lam, phi = eig
+    P = phi[:, :2]
+    lam2 = np.asarray(lam[:2], float)
+    tg, std, kq, mq, Kq, Mq, ang = _pair_parts(model, sizing, inputs, angle, P)
+    thetas = _pair_minima(lam2, Kq, Mq, std, beta)
+    if rows is not None:
+        thetas = thetas[:rows]
+    outs = []
+    for th in thetas:
+        v_, f_, sl_ = _f_minus_beta_sigma(np.array([th]), lam2, Kq, Mq, std, beta)
+        outs.append(PairMargin(float(v_[0]), None, th, float(f_[0]), float(sl_[0]) / (8 * math.pi**2 * float(f_[0]))))
+    if with_grad:
+        _pair_gradients(model, sizing, tg, std, kq, mq, ang, P, lam2, beta, outs)
+    if rows is not None and len(outs) < rows:
+        mo = moments(model, sizing, inputs, 2, with_grad=with_grad, angle=angle, eig=eig)
+        for th in thetas:  # the eigenvector axis farthest from the minimum found
+            a = 1 if abs(math.cos(th)) >= abs(math.sin(th)) else 0
+            outs.append(PairMargin(float(mo.margin(beta)[a]), mo.d_margin(beta)[a] if with_grad else None, a * math.pi / 2,
+                                   float(mo.freq[a]), float(mo.std[a])))
+            if len(outs) == rows:
+                break
+    return outs
+
+
 def pair_margin(model: AffineStructure, sizing: GroupSizing, inputs: list[ScatterInput], beta: float, eig: tuple[np.ndarray, np.ndarray],
                 with_grad: bool = True, angle: AngleScatter | None = None) -> PairMargin:
     """The first-order P-quantile of f1 = min of the lowest pair (the performance-measure form of FORM on the pair's
@@ -530,67 +607,67 @@ def pair_margin(model: AffineStructure, sizing: GroupSizing, inputs: list[Scatte
     psi ~ phi_1 (mu - beta sigma of mode 1 plus the pair's mixing, second order); for a coalesced pair (the deterministic
     optimum's f1 = f2) it is the worst combination, which per-mode sigmas (undefined there) miss. The value is basis-free and
     its gradient exact by the envelope theorem: the explicit derivative at fixed psi, psi's normalisation, and psi's
-    motion out of the pair's subspace from one bordered adjoint solve per mode (K - lam_a M, bordered by M Phi)."""
-    ck, cm, dck, dcm = sizing.constants()
-    lam, phi = eig
-    P = phi[:, :2]
-    lam2 = np.asarray(lam[:2], float)
-    tg, std, kq, mq, Kq, Mq, ang = _pair_parts(model, sizing, inputs, angle, P)
-    grid = np.linspace(0.0, math.pi, 361)
-    val, _, _ = _f_minus_beta_sigma(grid, lam2, Kq, Mq, std, beta)
-    i = int(np.argmin(val))
-    from scipy.optimize import minimize_scalar
+    motion out of the pair's subspace from one bordered adjoint solve per mode (K - lam_a M, bordered by M Phi). It is
+    the lowest of `pair_margins`, whose branches cross with a kink: the reliability-based SQP constrains each branch."""
+    return pair_margins(model, sizing, inputs, beta, eig, with_grad=with_grad, angle=angle, rows=1)[0]
 
-    res = minimize_scalar(lambda th: float(_f_minus_beta_sigma(np.array([th]), lam2, Kq, Mq, std, beta)[0][0]),
-                          bounds=(grid[i] - grid[1], grid[i] + grid[1]), method="bounded", options={"xatol": 1e-12})
-    th = float(res.x)
-    v_, f_, sl_ = _f_minus_beta_sigma(np.array([th]), lam2, Kq, Mq, std, beta)
-    value, f_psi, sig_l = float(v_[0]), float(f_[0]), float(sl_[0])
-    c8 = 8 * math.pi**2 * f_psi
-    out = PairMargin(value, None, th, f_psi, sig_l / c8)
-    if not with_grad:
-        return out
-    w = np.array([math.cos(th), math.sin(th)])
-    psi = P @ w
-    L = float(w @ (lam2 * w))
+
+def _pair_gradients(model, sizing, tg, std, kq, mq, ang, P, lam2, beta, outs: list[PairMargin]) -> None:
+    """The exact sizing gradient of each stationary point of the pair margin (`pair_margin`'s docstring), in place: one
+    bordered factorisation per mode of the pair for all of them."""
+    ck, cm, dck, dcm = sizing.constants()
     G, B = model.G, model.B
-    gpsi = G @ psi
-    g2 = gpsi**2
-    kpsi = np.array([psi @ x for x in (kq_ @ w for kq_ in kq)])
-    mpsi = np.array([psi @ x for x in (mq_ @ w for mq_ in mq)])
-    t = kpsi - L * mpsi
-    c = std**2 * t  # d(sigma_l^2) / 2 = sum_q c_q dt_q
-    bg2 = B.T @ g2  # (3 ng,)
-    mgpsi = np.array([psi @ (x @ psi) for x in model.Mj])  # psi^T M_g psi
-    dL = bg2 @ dck  # explicit d L / dx at fixed psi
-    eps = -0.5 * (mgpsi @ dcm)  # the normalisation's scaling of psi
-    # explicit d t_q / dx
-    dk_q = np.einsum("c,qcx->qx", bg2, tg.dc)
-    dm_q = np.einsum("g,qgx->qx", mgpsi, tg.de)
-    if ang is not None:
-        dG, dB, dMj = ang
-        cross = 2 * (B.T @ (gpsi * (dG @ psi))) + dB.T @ g2
-        dk_q = np.vstack([dk_q, cross @ dck])
-        dm_q = np.vstack([dm_q, np.array([psi @ (x @ psi) for x in dMj]) @ dcm])
-    dt = dk_q - np.outer(mpsi, dL) - L * dm_q
-    dsum = c @ dt + (c @ (2 * t - 2 * L * mpsi)) * eps
-    # psi's motion out of span(Phi): 2 psi_perp^T r, r = sum_q c_q (K_q - L M_q) psi
-    r = sum(cq * (kq_ @ w - L * (mq_ @ w)) for cq, kq_, mq_ in zip(c, kq, mq, strict=True))
     k, m = model.stiffness(ck), model.mass(cm)
     mP = m @ P
-    r_perp = r - mP @ (P.T @ r)
     n = k.shape[0]
-    out_sub = np.zeros(dck.shape[1])
-    for a in range(2):
-        bord = sp.bmat([[(k - lam2[a] * m).tocsc(), sp.csc_matrix(mP)], [sp.csc_matrix(mP.T), None]], format="csc")
-        y = sla.splu(bord).solve(np.r_[r_perp, np.zeros(2)])[:n]
-        gy, ga = G @ y, G @ P[:, a]
-        ym = np.array([y @ (x @ P[:, a]) for x in model.Mj])
-        out_sub += w[a] * -(B.T @ (gy * ga) @ dck - lam2[a] * ym @ dcm)
-    dsum = dsum + 2 * out_sub
-    dL_tot = dL + 2 * L * eps
-    dsig_l = dsum / max(sig_l, 1e-300) if sig_l > 0 else np.zeros_like(dsum)
-    df = dL_tot / c8
-    dsig_f = dsig_l / c8 - (sig_l / c8) * df / f_psi
-    out.grad = df - beta * dsig_f
-    return out
+    parts, rs = [], []
+    for o in outs:
+        th = o.theta
+        w = np.array([math.cos(th), math.sin(th)])
+        psi = P @ w
+        L = float(w @ (lam2 * w))
+        gpsi = G @ psi
+        g2 = gpsi**2
+        kpsi = np.array([psi @ x for x in (kq_ @ w for kq_ in kq)])
+        mpsi = np.array([psi @ x for x in (mq_ @ w for mq_ in mq)])
+        t = kpsi - L * mpsi
+        sig_l = float(np.sqrt((t**2) @ (std**2)))
+        c = std**2 * t  # d(sigma_l^2) / 2 = sum_q c_q dt_q
+        bg2 = B.T @ g2  # (3 ng,)
+        mgpsi = np.array([psi @ (x @ psi) for x in model.Mj])  # psi^T M_g psi
+        dL = bg2 @ dck  # explicit d L / dx at fixed psi
+        eps = -0.5 * (mgpsi @ dcm)  # the normalisation's scaling of psi
+        # explicit d t_q / dx
+        dk_q = np.einsum("c,qcx->qx", bg2, tg.dc)
+        dm_q = np.einsum("g,qgx->qx", mgpsi, tg.de)
+        if ang is not None:
+            dG, dB, dMj = ang
+            cross = 2 * (B.T @ (gpsi * (dG @ psi))) + dB.T @ g2
+            dk_q = np.vstack([dk_q, cross @ dck])
+            dm_q = np.vstack([dm_q, np.array([psi @ (x @ psi) for x in dMj]) @ dcm])
+        dt = dk_q - np.outer(mpsi, dL) - L * dm_q
+        dsum = c @ dt + (c @ (2 * t - 2 * L * mpsi)) * eps
+        # psi's motion out of span(Phi): 2 psi_perp^T r, r = sum_q c_q (K_q - L M_q) psi
+        r = sum(cq * (kq_ @ w - L * (mq_ @ w)) for cq, kq_, mq_ in zip(c, kq, mq, strict=True))
+        rs.append(r - mP @ (P.T @ r))
+        parts.append((w, L, sig_l, dL, eps, dsum))
+    out_sub = np.zeros((len(outs), dck.shape[1]))
+    if outs:
+        R = np.column_stack(rs)
+        for a in range(2):
+            bord = sp.bmat([[(k - lam2[a] * m).tocsc(), sp.csc_matrix(mP)], [sp.csc_matrix(mP.T), None]], format="csc")
+            Y = sla.splu(bord).solve(np.vstack([R, np.zeros((2, R.shape[1]))]))[:n]
+            ga = G @ P[:, a]
+            for j, (w, *_rest) in enumerate(parts):
+                y = Y[:, j]
+                ym = np.array([y @ (x @ P[:, a]) for x in model.Mj])
+                out_sub[j] += w[a] * -(B.T @ ((G @ y) * ga) @ dck - lam2[a] * ym @ dcm)
+    for j, (o, (_w, L, sig_l, dL, eps, dsum)) in enumerate(zip(outs, parts, strict=True)):
+        f_psi = o.f_hz
+        c8 = 8 * math.pi**2 * f_psi
+        dsum = dsum + 2 * out_sub[j]
+        dL_tot = dL + 2 * L * eps
+        dsig_l = dsum / sig_l if sig_l > 0 else np.zeros_like(dsum)
+        df = dL_tot / c8
+        dsig_f = dsig_l / c8 - (sig_l / c8) * df / f_psi
+        o.grad = df - beta * dsig_f

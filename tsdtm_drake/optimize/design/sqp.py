@@ -38,7 +38,7 @@ from tsdtm_drake.optimize.design.model import (
     smallest_fitting_units,
     verification_label,
 )
-from tsdtm_drake.optimize.design.reliability import AngleScatter, Moments, beta_of, moments, pair_margin
+from tsdtm_drake.optimize.design.reliability import BRANCHES, AngleScatter, Moments, beta_of, branch_axis, branch_beta, by_axis, moments, pair_margins
 from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS, eigen
 from tsdtm_drake.optimize.snopt import solve_counted
 
@@ -75,6 +75,9 @@ class Problem:
     reliability: float | None = None
     scatter: tuple = ()
     angle_std: float = 0.0
+    # the converged / SQP-model frequency ratio of the lowest pair's two modes: each branch's row is scaled by its mode's
+    # (optimize/design/rbdo.py; None = 1, the SQP model's own margins)
+    pair_ratio: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in PROBLEMS:
@@ -91,6 +94,11 @@ class Problem:
     @property
     def beta(self) -> float:
         return beta_of(self.reliability)
+
+    @property
+    def branch_beta(self) -> float:
+        """beta of each of the lowest pair's two failure branches (Bonferroni: 1 - reliability split between them)."""
+        return branch_beta(self.reliability)
 
     def f_required(self, design: RingDesign) -> float:
         return design.config.requirements.f_min_hz if self.f_min is None else float(self.f_min)
@@ -327,26 +335,33 @@ def reliability_moments(design: RingDesign, problem: Problem, v: np.ndarray, r: 
     else:
         e = r.eigen
     mo = moments(geo.model, sz, list(problem.scatter), design.n_modes, with_grad=False, angle=angle, eig=(e.lam, e.phi))
-    mo.pair = pair_margin(geo.model, sz, list(problem.scatter), problem.beta, (e.lam, e.phi), angle=angle)
+    br = pair_margins(geo.model, sz, list(problem.scatter), problem.branch_beta, (e.lam, e.phi), angle=angle, rows=BRANCHES)
+    mo.pair = br[0]
+    mo.branches = by_axis(br)
     return mo
 
 
 def with_reliability(design: RingDesign, problem: Problem, mo: Moments, g: np.ndarray, jac: np.ndarray | None, f_min: float):
-    """g and its Jacobian with the f1 row replaced by (f1 - beta sigma) / f_min - 1, f1 - beta sigma the first-order quantile of
-    the lowest pair's minimum (reliability.pair_margin; the sizing columns exact, the geometry fixed); the rows of the higher
-    modes stay f_i / f_min - 1 (implied, as f_i >= f1)."""
+    """g and its Jacobian with the f1 and f2 rows replaced by (rho_b m_b / f_min - 1) of the lowest pair's two failure branches b,
+    m_b = f - beta_b sigma at each local minimum over the pair's subspace (reliability.pair_margins, beta_b = Phi^-1(1 -
+    (1 - P) / 2): the branches' probabilities add up to at most 1 - P; the sizing columns exact, the geometry fixed; rho_b
+    the problem's pair_ratio of the mode the branch lies nearer to, a constant of the run); the rows of the higher modes
+    stay f_i / f_min - 1 (implied, as f_i >= f1)."""
     g = g.copy()
-    g[0] = mo.pair.value / f_min - 1.0
+    rho = problem.pair_ratio or (1.0, 1.0)
+    for b, br in enumerate(mo.branches):
+        g[b] = rho[branch_axis(br.theta)] * br.value / f_min - 1.0
     if jac is None:
         return g, None
     jac = jac.copy()
-    jac[0] = 0.0
-    jac[0, 2:] = mo.pair.grad / f_min
+    for b, br in enumerate(mo.branches):
+        jac[b] = 0.0
+        jac[b, 2:] = rho[branch_axis(br.theta)] * br.grad / f_min
     return g, jac
 
 
 def reliability_names(design: RingDesign) -> list[str]:
-    return ["f1 - beta sigma >= f_min"] + [f"f{i + 1} >= f_min" for i in range(1, design.n_modes)]
+    return [f"f1 - beta sigma >= f_min (branch {b + 1})" for b in range(BRANCHES)] + [f"f{i + 1} >= f_min" for i in range(BRANCHES, design.n_modes)]
 
 
 def snopt_options(snopt: Snopt):
@@ -411,8 +426,12 @@ def solve(design: RingDesign, problem: Problem | None = None, v0: np.ndarray | N
         g, _ = with_reliability(design, problem, mo, g, None, f_min)
         names = reliability_names(design) + names[design.n_modes:]
         rel = {"target": problem.reliability, "beta": problem.beta, "requirement_hz": f_min, "segments": design.segments,
-               "f_mean_hz": mo.freq.tolist(), "f_std_hz": mo.std.tolist(), "margin_hz": mo.pair.value,
-               "per_mode_margin_hz": mo.margin(problem.beta).tolist(), "pair_theta_rad": mo.pair.theta, "pair_std_hz": mo.pair.std_hz}
+               "branch_beta": problem.branch_beta,
+               "f_mean_hz": mo.freq.tolist(), "f_std_hz": mo.std.tolist(), "margin_hz": min(b.value for b in mo.branches),
+               "branch_margin_hz": [b.value for b in mo.branches], "branch_theta_rad": [b.theta for b in mo.branches],
+               "branch_std_hz": [b.std_hz for b in mo.branches], "branch_mode": [branch_axis(b.theta) for b in mo.branches],
+               "pair_ratio": list(problem.pair_ratio or (1.0, 1.0)),
+               "per_mode_margin_hz": mo.margin(problem.branch_beta).tolist(), "pair_theta_rad": mo.pair.theta, "pair_std_hz": mo.pair.std_hz}
     if problem.kind == "max-aperture":
         g = np.r_[g, 1.0 - r.mass / problem.mass_budget]
         names = names + ["mass <= budget"]

@@ -118,6 +118,45 @@ def test_pair_margin_gradient_is_exact_on_a_separated_pair():
         assert abs(g - d1) <= 3 * abs(d1 - d2) + ROUND_OFF * abs(exact.value) / (1e-4 * x[j]), (g, d1, d2)
 
 
+def test_both_failure_branches_of_a_separated_pair_are_its_modes_margins_with_exact_gradients():
+    """The reliability-based SQP's two rows (pair_margins at the Bonferroni beta, Phi^-1(1 - 0.01 / 2) = 2.5758): on the
+    small ring's separated pair they are the local minima at mode 1 and mode 2 (theta = 0 and pi / 2), each equal to that
+    mode's mu - beta sigma from `moments` (an independent computation: per-mode sensitivities, no subspace search), and
+    each one's gradient agrees with central differences (steps h, 2 h; tolerance as in the test above)."""
+    from tsdtm_drake.optimize.design.model import GEOMETRY_STEP
+    from tsdtm_drake.optimize.design.reliability import AngleScatter, branch_axis, branch_beta, by_axis, moments, pair_margins
+    from tsdtm_drake.optimize.design.sizing import eigen
+
+    d = _small_ring()
+    v = _uneven(d)
+    scatter, angle_std = _scatter()
+    am, sz = d.geometry(v[0], v[1]).model, d.sizing(v)
+    h_a = GEOMETRY_STEP * v[1]
+    angle = AngleScatter(d.geometry(v[0], v[1] + h_a).model, d.geometry(v[0], v[1] - h_a).model, h_a, angle_std)
+    beta = branch_beta(0.99)
+    assert beta == pytest.approx(2.5758293, abs=1e-6)
+
+    def rows(s, grad=False):
+        e = eigen(am, s, 3)
+        return by_axis(pair_margins(am, s, list(scatter), beta, (e.lam, e.phi), with_grad=grad, angle=angle, rows=2))
+
+    exact = rows(sz, True)
+    mo = moments(am, sz, list(scatter), 3, with_grad=False, angle=angle)
+    assert [branch_axis(b.theta) for b in exact] == [0, 1]
+    for a, b in enumerate(exact):
+        assert b.value == pytest.approx(float(mo.margin(beta)[a]), rel=1e-9)
+    x = sz.x
+    for j in range(0, 10, 3):
+        fd = []
+        for rel in (1e-4, 2e-4):
+            e = np.zeros(len(x))
+            e[j] = rel * x[j]
+            fd.append([(p.value - m.value) / (2 * e[j]) for p, m in zip(rows(sz.with_x(x + e)), rows(sz.with_x(x - e)), strict=True)])
+        for b in range(2):
+            g, d1, d2 = float(exact[b].grad[j]), fd[0][b], fd[1][b]
+            assert abs(g - d1) <= 3 * abs(d1 - d2) + ROUND_OFF * abs(exact[b].value) / (1e-4 * x[j]), (b, j, g, d1, d2)
+
+
 @pytest.mark.slow
 def test_pair_margin_gradient_is_exact_at_the_coalesced_pair_of_the_default_optimum():
     """At the deterministic optimum of the default ring (docs/data/design_default_optimum.json, k = 16) f1 and f2 coincide to

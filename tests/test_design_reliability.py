@@ -118,6 +118,45 @@ def test_pair_margin_gradient_is_exact_on_a_separated_pair():
         assert abs(g - d1) <= 3 * abs(d1 - d2) + ROUND_OFF * abs(exact.value) / (1e-4 * x[j]), (g, d1, d2)
 
 
+def test_both_failure_branches_of_a_separated_pair_are_its_modes_margins_with_exact_gradients():
+    """The reliability-based SQP's two rows (pair_margins at the Bonferroni beta, Phi^-1(1 - 0.01 / 2) = 2.5758): on the
+    small ring's separated pair they are the local minima at mode 1 and mode 2 (theta = 0 and pi / 2), each equal to that
+    mode's mu - beta sigma from `moments` (an independent computation: per-mode sensitivities, no subspace search), and
+    each one's gradient agrees with central differences (steps h, 2 h; tolerance as in the test above)."""
+    from tsdtm_drake.optimize.design.model import GEOMETRY_STEP
+    from tsdtm_drake.optimize.design.reliability import AngleScatter, branch_axis, branch_beta, by_axis, moments, pair_margins
+    from tsdtm_drake.optimize.design.sizing import eigen
+
+    d = _small_ring()
+    v = _uneven(d)
+    scatter, angle_std = _scatter()
+    am, sz = d.geometry(v[0], v[1]).model, d.sizing(v)
+    h_a = GEOMETRY_STEP * v[1]
+    angle = AngleScatter(d.geometry(v[0], v[1] + h_a).model, d.geometry(v[0], v[1] - h_a).model, h_a, angle_std)
+    beta = branch_beta(0.99)
+    assert beta == pytest.approx(2.5758293, abs=1e-6)
+
+    def rows(s, grad=False):
+        e = eigen(am, s, 3)
+        return by_axis(pair_margins(am, s, list(scatter), beta, (e.lam, e.phi), with_grad=grad, angle=angle, rows=2))
+
+    exact = rows(sz, True)
+    mo = moments(am, sz, list(scatter), 3, with_grad=False, angle=angle)
+    assert [branch_axis(b.theta) for b in exact] == [0, 1]
+    for a, b in enumerate(exact):
+        assert b.value == pytest.approx(float(mo.margin(beta)[a]), rel=1e-9)
+    x = sz.x
+    for j in range(0, 10, 3):
+        fd = []
+        for rel in (1e-4, 2e-4):
+            e = np.zeros(len(x))
+            e[j] = rel * x[j]
+            fd.append([(p.value - m.value) / (2 * e[j]) for p, m in zip(rows(sz.with_x(x + e)), rows(sz.with_x(x - e)), strict=True)])
+        for b in range(2):
+            g, d1, d2 = float(exact[b].grad[j]), fd[0][b], fd[1][b]
+            assert abs(g - d1) <= 3 * abs(d1 - d2) + ROUND_OFF * abs(exact[b].value) / (1e-4 * x[j]), (b, j, g, d1, d2)
+
+
 @pytest.mark.slow
 def test_pair_margin_gradient_is_exact_at_the_coalesced_pair_of_the_default_optimum():
     """At the deterministic optimum of the default ring (docs/data/design_default_optimum.json, k = 16) f1 and f2 coincide to
@@ -178,12 +217,13 @@ def test_zero_scatter_gives_zero_sigma_and_the_nominal_frequencies():
 
 
 def test_reliability_optimum_of_a_small_ring_meets_its_target_in_a_monte_carlo():
-    """min-mass with P(f1 >= 0.5 Hz) >= 0.99 on the 3-unit ring (SQP at k = 3, converged from k = 4, 8): a status, heavier
-    than the deterministic optimum, and a 2,000-sample Monte Carlo on the converged model (the reduced k = 4 model times
-    the Richardson ratio) does not reject P >= 0.99 (the target is inside or below its 95 % interval). The reduced model's
-    error against full solves of uncertainty/structural.py's model is below 1e-5 relative (measured 2e-7), the ratio's
-    spread over the samples below 1e-2 (measured 6e-4), and the first-order mean and sigma agree with the sample's within
-    its standard errors plus the second-order terms first order drops (measured: mean 2e-5, sigma 1.4 % apart)."""
+    """min-mass with P(f1 >= 0.5 Hz) >= 0.99 on the 3-unit ring (SQP at k = 3, converged from k = 4, 8): a status within
+    the converged tolerance, heavier than the deterministic optimum, and a 2,000-sample Monte Carlo on the converged model
+    (each sample extrapolated from the reduced k = 8 and 16 models) does not reject P >= 0.99 (the target is inside or
+    below its 95 % interval). The reduced models' f1 error against full solves of uncertainty/structural.py's model is
+    below 1e-5 relative (measured 2e-8 to 3e-7); the k = 16 f1 is above the extrapolated one in every sample (the
+    rigid-element model converges from above; measured 1.1e-3 relative); the first-order mean and sigma agree with the
+    sample's within its standard errors plus the second-order terms first order drops."""
     from tsdtm_drake.optimize.design.rbdo import solve_reliability
     from tsdtm_drake.optimize.design.sqp import Problem, solve
     from tsdtm_drake.uncertainty.design_reliability import mc_check
@@ -201,7 +241,7 @@ def test_reliability_optimum_of_a_small_ring_meets_its_target_in_a_monte_carlo()
     mc = mc_check(d, sol.v, load_inputs(), 0.5, n, seed=0, check_samples=2, verify_segments=4, show_progress=False)
     lo, hi = mc["p_meets_f_min_ci95"]
     assert lo <= mc["p_meets_f_min"] <= hi and hi >= target
-    assert max(mc["reduced_model_rel_error"]) < 1e-5 and mc["ratio_spread"] < 1e-2
+    assert max(mc["reduced_model_rel_error"]) < 1e-5 and mc["fine_model_excess_rel"]["min"] > 0
     fo = mc["first_order"]
     se_mean, se_std = mc["f1_std_hz"] / math.sqrt(n), mc["f1_std_hz"] / math.sqrt(2 * (n - 1))
     assert abs(mc["f1_mean_hz"] - fo["f1_mean_hz"]) <= 3 * se_mean + 0.05 * fo["f1_std_hz"]

@@ -52,8 +52,17 @@ class FrictionParams:
             raise ValueError("friction regularisations must be finite and > 0")
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product with np.cross's products and differences in its order (the same bits, without its ~30 us of
+    axis handling per call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 class DeploymentFriction(LeafSystem):
-    """Inputs body_poses, body_spatial_velocities, tension (the rope's, per cable); output spatial_forces."""
+    """Inputs body_poses, body_spatial_velocities, tension (the rope's, per cable); output spatial_forces.
+
+    Evaluated every plant step: the ExternallyAppliedSpatialForce records (their bodies and points fixed) are made once
+    and only their forces are set per step."""
 
     def __init__(self, hs: list[Hinge], body_index: dict[str, int], routes: list[CableRoute], params: FrictionParams):
         super().__init__()
@@ -66,6 +75,15 @@ class DeploymentFriction(LeafSystem):
         n_p = max((len(r.points) - 2 for r in self.routes), default=0)
         if params.pulley_mu.shape != (len(self.routes), n_p):
             raise ValueError(f"pulley_mu: shape {params.pulley_mu.shape}, routes need {(len(self.routes), n_p)}")
+        self._points = [[(int(b), np.asarray(p_B, dtype=float)) for b, p_B in r.points] for r in self.routes]
+        self._pulleys = bool(self.routes and params.pulley_mu.size and np.any(params.pulley_mu))
+        zero = np.zeros(3)
+        self._zero = zero
+        self._hinge_bodies = sorted(set(self.ia.tolist()) | set(self.ib.tolist()))
+        self._hinge_forces = [_force(int(body), zero) for ia, ib in zip(self.ia, self.ib, strict=True) for body in (ia, ib)]
+        # per cable, per run on the anchor side of a pulley (in run_tension_changes' order): the forces at its two ends
+        self._run_forces = [[(_force(pts[j - 1][0], pts[j - 1][1]), _force(pts[j][0], pts[j][1])) for j in range(len(pts) - 2, 0, -1)]
+                            for pts in self._points] if self._pulleys else []
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._vels = self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
         self._tension = self.DeclareVectorInputPort("tension", len(self.routes))
@@ -74,60 +92,69 @@ class DeploymentFriction(LeafSystem):
     def fold_torques(self, poses, vels) -> np.ndarray:
         """Torque about each hinge in its fold direction: Coulomb friction plus the spring-torque error, N m."""
         p = self.params
-        rate = np.array([float(a @ (vels[i].rotational() - vels[j].rotational())) for a, i, j in zip(self.axis, self.ia, self.ib, strict=True)])
+        w = {i: vels[i].rotational() for i in self._hinge_bodies}
+        rate = np.array([float(a @ (w[i] - w[j])) for a, i, j in zip(self.axis, self.ia, self.ib, strict=True)])
         fold = self.gauge(poses)
         return -p.coulomb * np.tanh(rate / p.omega_reg) + p.spring_delta * p.spring_stiffness * (p.free_angle - fold)
 
     def run_tension_changes(self, poses, vels, tensions) -> list[list[tuple[int, float]]]:
         """Per cable: (run index, tension of that run minus the rope's) for each run on the anchor side of a pulley."""
-        out = []
+        return self._tension_changes(poses, vels, tensions)[0]
+
+    def _tension_changes(self, poses, vels, tensions) -> tuple[list[list[tuple[int, float]]], list[list[np.ndarray]]]:
+        """run_tension_changes and, per cable, the unit vector of each run (from its route point towards the next)."""
+        out, directions = [], []
         mu_all = self.params.pulley_mu
-        for k, route in enumerate(self.routes):
+        reg = self.params.slip_reg
+        for k, points in enumerate(self._points):
             pts, pv = [], []
-            for b, p_B in route.points:
+            for b, p_B in points:
                 X, V = poses[b], vels[b]
-                r = X.rotation().multiply(np.asarray(p_B))
-                pts.append(X.translation() + r)
-                pv.append(V.translational() + np.cross(V.rotational(), r))
+                r = X.rotation().multiply(p_B)
+                pts.append(X.translation() + r)  # the bits of X.multiply(p_B)
+                pv.append(V.translational() + _cross(V.rotational(), r))
             runs = [(pts[i + 1] - pts[i]) for i in range(len(pts) - 1)]
-            lengths = [float(np.linalg.norm(d)) for d in runs]
-            units = [d / n for d, n in zip(runs, lengths, strict=True)]
+            units = [d / math.sqrt(float(d.dot(d))) for d in runs]  # np.linalg.norm of a vector is sqrt(x.dot(x))
             rates = [float(u @ (pv[i + 1] - pv[i])) for i, u in enumerate(units)]
-            T, changes = float(tensions[k]), []
+            T0 = float(tensions[k])
+            T, changes = T0, []
             for j in range(len(runs) - 1, 0, -1):  # pulley between run j-1 (anchor side) and run j (winch side)
                 wrap = math.acos(max(-1.0, min(1.0, float(units[j - 1] @ units[j]))))
                 slip = -sum(rates[:j])  # the cable on the anchor side shortens as it slides towards the winch
-                T = T * math.exp(-mu_all[k, j - 1] * wrap * math.tanh(slip / self.params.slip_reg))
-                changes.append((j - 1, T - float(tensions[k])))
+                T = T * math.exp(-mu_all[k, j - 1] * wrap * math.tanh(slip / reg))
+                changes.append((j - 1, T - T0))
             out.append(changes)
-        return out
+            directions.append(units)
+        return out, directions
 
     def _calc(self, context, output):
         poses, vels = self._poses.Eval(context), self._vels.Eval(context)
         torques = self.fold_torques(poses, vels)
+        zero = self._zero
         forces = []
-        zero = np.zeros(3)
-        for tau, a, ia, ib in zip(torques, self.axis, self.ia, self.ib, strict=True):
-            for body, t in ((ia, tau * a), (ib, -tau * a)):
-                F = ExternallyAppliedSpatialForce()
-                F.body_index = BodyIndex(int(body))
-                F.p_BoBq_B = zero
-                F.F_Bq_W = SpatialForce(t, zero)
-                forces.append(F)
-        if self.routes and self.params.pulley_mu.size and np.any(self.params.pulley_mu):
-            tensions = self._tension.Eval(context)
-            for route, changes in zip(self.routes, self.run_tension_changes(poses, vels, tensions), strict=True):
-                for run, dT in changes:
-                    (ba, pa), (bb, pb) = route.points[run], route.points[run + 1]
-                    d = poses[bb].multiply(np.asarray(pb)) - poses[ba].multiply(np.asarray(pa))
-                    u = d / np.linalg.norm(d)
-                    for body, p_B, f in ((ba, pa, dT * u), (bb, pb, -dT * u)):  # a run pulls its ends together
-                        F = ExternallyAppliedSpatialForce()
-                        F.body_index = BodyIndex(int(body))
-                        F.p_BoBq_B = np.asarray(p_B, dtype=float)
-                        F.F_Bq_W = SpatialForce(zero, f)
-                        forces.append(F)
+        hinge_forces = self._hinge_forces
+        for k, (tau, a) in enumerate(zip(torques, self.axis, strict=True)):
+            t = tau * a
+            Fa, Fb = hinge_forces[2 * k], hinge_forces[2 * k + 1]
+            Fa.F_Bq_W = SpatialForce(t, zero)
+            Fb.F_Bq_W = SpatialForce(-t, zero)
+            forces += (Fa, Fb)
+        if self._pulleys:
+            changes, directions = self._tension_changes(poses, vels, self._tension.Eval(context))
+            for run_forces, cable, units in zip(self._run_forces, changes, directions, strict=True):
+                for (Fa, Fb), (run, dT) in zip(run_forces, cable, strict=True):
+                    u = units[run]
+                    Fa.F_Bq_W = SpatialForce(zero, dT * u)  # a run pulls its ends together
+                    Fb.F_Bq_W = SpatialForce(zero, -dT * u)
+                    forces += (Fa, Fb)
         output.set_value(forces)
+
+
+def _force(body: int, p_B: np.ndarray) -> ExternallyAppliedSpatialForce:
+    F = ExternallyAppliedSpatialForce()
+    F.body_index = BodyIndex(int(body))
+    F.p_BoBq_B = np.asarray(p_B, dtype=float)
+    return F
 
 
 def add_friction(params: FrictionParams):

@@ -112,6 +112,96 @@ def test_a_broken_spring_error_cancels_the_hinge_bushing_exactly(one_unit):
     assert np.linalg.norm(g_mine + g_bush) < 1e-8 * np.linalg.norm(g_bush)
 
 
+def test_the_friction_forces_are_the_coulomb_and_capstan_forces_to_the_bit(one_unit):
+    """DeploymentFriction's forces (made once, set per step, scalar cross products: deployment/friction.py) equal the
+    same forces computed the plain way (np.cross, np.linalg.norm, a new record per force) bit for bit, at a random
+    state (stowed, the cable at its pretension, random velocities) with Coulomb friction, spring errors and pulley friction:
+    the study's samples stay the same."""
+    from pydrake.multibody.math import SpatialForce
+
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.reliability.plant import build_sample
+
+    cfg = DeploymentConfig.load()
+    rng = np.random.default_rng(5)
+    s = draw_sample(3, 0, 2, 1)
+    dep = build_sample(one_unit, s, base=cfg)
+    root = dep.diagram.CreateDefaultContext()
+    dep.parts.set_stowed(root)
+    plant = dep.parts.plant
+    pctx = plant.GetMyMutableContextFromRoot(root)
+    plant.SetVelocities(pctx, rng.normal(scale=0.05, size=plant.num_velocities()))
+    fric = dep.parts.system.GetSubsystemByName("friction")
+    fctx = fric.GetMyContextFromRoot(root)
+    poses, vels = fric.GetInputPort("body_poses").Eval(fctx), fric.GetInputPort("body_spatial_velocities").Eval(fctx)
+    tensions = fric.GetInputPort("tension").Eval(fctx)
+    assert np.all(tensions > 0) and np.any(fric.params.pulley_mu > 0)
+    got = fric.GetOutputPort("spatial_forces").Eval(fctx)
+    # the plain way
+    p = fric.params
+    rate = np.array([float(a @ (vels[i].rotational() - vels[j].rotational())) for a, i, j in zip(fric.axis, fric.ia, fric.ib, strict=True)])
+    tau = -p.coulomb * np.tanh(rate / p.omega_reg) + p.spring_delta * p.spring_stiffness * (p.free_angle - fric.gauge(poses))
+    want = []
+    for t, a, ia, ib in zip(tau, fric.axis, fric.ia, fric.ib, strict=True):
+        want += [(int(ia), np.zeros(3), SpatialForce(t * a, np.zeros(3))), (int(ib), np.zeros(3), SpatialForce(-t * a, np.zeros(3)))]
+    for k, route in enumerate(fric.routes):
+        pts = [poses[b].translation() + poses[b].rotation().multiply(np.asarray(q)) for b, q in route.points]
+        pv = [vels[b].translational() + np.cross(vels[b].rotational(), poses[b].rotation().multiply(np.asarray(q))) for b, q in route.points]
+        units = [(pts[i + 1] - pts[i]) / np.linalg.norm(pts[i + 1] - pts[i]) for i in range(len(pts) - 1)]
+        rates = [float(u @ (pv[i + 1] - pv[i])) for i, u in enumerate(units)]
+        T = float(tensions[k])
+        for j in range(len(units) - 1, 0, -1):
+            wrap = math.acos(max(-1.0, min(1.0, float(units[j - 1] @ units[j]))))
+            T = T * math.exp(-p.pulley_mu[k, j - 1] * wrap * math.tanh(-sum(rates[:j]) / p.slip_reg))
+            dT = T - float(tensions[k])
+            (ba, qa), (bb, qb) = route.points[j - 1], route.points[j]
+            d = poses[bb].multiply(np.asarray(qb)) - poses[ba].multiply(np.asarray(qa))
+            u = d / np.linalg.norm(d)
+            want += [(ba, np.asarray(qa), SpatialForce(np.zeros(3), dT * u)), (bb, np.asarray(qb), SpatialForce(np.zeros(3), -dT * u))]
+    assert len(got) == len(want)
+    for F, (body, point, force) in zip(got, want, strict=True):
+        assert int(F.body_index) == body
+        assert np.array_equal(F.p_BoBq_B, point)
+        assert np.array_equal(F.F_Bq_W.get_coeffs(), force.get_coeffs())
+
+
+def test_the_plant_of_a_sample_is_data_and_an_unknown_plant_is_refused(one_unit):
+    """data/reliability.json `plants`: 'full' is the deployment's plant (weld, explicit cable, no window: what every
+    earlier study ran on), 'windowed' the compliant latch and implicit cable on a coarse step with the lock-up window;
+    any other name is an InputError naming --plant."""
+    from tsdtm_drake.config import load_reliability
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.errors import InputError
+    from tsdtm_drake.reliability.plant import build_sample, plant_options
+
+    cfg, data = DeploymentConfig.load(), load_reliability()
+    s = draw_sample(1, 0, 2, 1)
+    full = build_sample(one_unit, s, plant="full")
+    assert full.fine is None and full.config.latch.model == cfg.latch.model and full.config.cable.force_model == cfg.cable.force_model
+    assert full.parts.plant.time_step() == cfg.time_step
+    opts = plant_options("windowed")
+    win = build_sample(one_unit, s, plant="windowed")
+    assert win.config.latch.model == opts["latch_model"] and win.config.cable.force_model == opts["cable_force"]
+    assert win.parts.plant.time_step() == opts["time_step_s"]
+    assert win.fine is not None and win.fine.parts.plant.time_step() < opts["time_step_s"]
+    assert plant_options() == plant_options(data["study"]["plant"])
+    with pytest.raises(InputError, match="--plant"):
+        plant_options("coarse")
+
+
+def test_a_study_on_another_plant_is_not_resumed(tmp_path):
+    """The plant is part of a study's identity; the full plant's identity is the one studies had before there was a
+    choice, so their folders still resume."""
+    from tsdtm_drake.errors import InputError
+
+    plan = StudyPlan(ONE_UNIT, 1, 2)
+    assert "plant" not in plan.identity() and replace(plan, plant="windowed").identity()["plant"] == "windowed"
+    store = _files(tmp_path)
+    store.start({"identity": plan.identity(), "plan": {}, "columns": [], "design": None}, "index\n")
+    with pytest.raises(InputError, match="--resume"):
+        run_study(replace(plan, plant="windowed"), store, workers=0, resume=True)
+
+
 # ---- outcomes (one-unit runs: ~5 CPU s each) -------------------------------------------------------------------------
 def test_zero_scatter_is_the_nominal_deployment(tmp_path):
     from tsdtm_drake.deployment.run import build_deployment, run_deployment

@@ -33,6 +33,10 @@ def add_reliability_parser(sub) -> None:
     g.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
     r.add_argument("--resume", action="store_true", help="continue the study in -o (same design, seed, faults, scatter, case)")
     r.add_argument("--cycle", action="store_true", help="run each sample through the stow as well (default: lock-up and the hold)")
+    plants = [k for k in load_reliability()["plants"] if not k.startswith("_")]
+    r.add_argument("--plant", choices=plants, default=st["plant"],
+                   help="the plant each sample runs on (data/reliability.json plants; docs/reliability.md): full = deployment.json's, "
+                        "windowed = compliant latch, implicit cable, coarse step with the lock-up window (default %(default)s)")
     r.add_argument("--no-figures", action="store_true", help="skip the figures (and the two re-runs the worst-vs-nominal figure needs)")
     r.add_argument("--json", action="store_true", help="the summary as one JSON object on stdout")
     r.add_argument("-o", "--output", required=True, help="output directory: samples.csv, study.json, summary.json, figures")
@@ -62,7 +66,7 @@ def cmd_reliability(args) -> None:
         raise InputError("--workers", f"must be >= 0, got {args.workers}")
     faults = tuple(Fault.parse(f).label for f in args.fault)
     check_output_dir(args.output, OUT)
-    plan = StudyPlan(_design_args(args), args.samples, args.seed, faults, bool(args.scatter), args.case, args.cycle)
+    plan = StudyPlan(_design_args(args), args.samples, args.seed, faults, bool(args.scatter), args.case, args.cycle, args.plant)
     store = StudyFiles(args.output, _option(OUT))
     with progress.using(progress.Reporter()):
         summary = run_study(plan, store, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
@@ -93,8 +97,9 @@ def _figures(plan, mech, store, summary: dict) -> dict:
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
     failed = [r for r in rows if r["outcome"] != "locked"]
     worst = failed[0] if failed else max(rows, key=lambda r: float(r["time_s"]))
-    w = simulate_sample(mech, sample_of(plan, int(worst["index"]), n_h, mech.n_units), plan.cycle, series=True)
-    nominal = simulate_sample(mech, sample_of(replace(plan, scatter=False, faults=()), 0, n_h, mech.n_units), plan.cycle, series=True)
+    w = simulate_sample(mech, sample_of(plan, int(worst["index"]), n_h, mech.n_units), plan.cycle, series=True, plant=plan.plant)
+    nominal = simulate_sample(mech, sample_of(replace(plan, scatter=False, faults=()), 0, n_h, mech.n_units), plan.cycle, series=True,
+                              plant=plan.plant)
     return figures(rows, summary, store.folder, w, nominal)
 
 
@@ -122,13 +127,13 @@ def replay_sample(args, target: str) -> None:
     if i not in rows:
         raise InputError("--replay-sample", f"sample {i} is not in {folder}/samples.csv ({len(rows)} samples)")
     p = study["plan"]
-    plan = StudyPlan(p["design"], p["samples"], p["seed"], tuple(p["faults"]), p["scatter"], p["case"], p["cycle"])
+    plan = StudyPlan(p["design"], p["samples"], p["seed"], tuple(p["faults"]), p["scatter"], p["case"], p["cycle"], p.get("plant", "full"))
     check_output_dir(args.output, OUT)
     mech = Mechanism(plan.spec())
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
     meshcat = None if args.no_recording else prepare_meshcat(mech)
     row, _ = simulate_sample(mech, sample_of(plan, i, n_h, mech.n_units), plan.cycle, meshcat=meshcat,
-                             visual_radius=0.0 if meshcat is None else visual_radius(mech))
+                             visual_radius=0.0 if meshcat is None else visual_radius(mech), plant=plan.plant)
     same = all(cell(row.get(c)) == rows[i][c] for c in study["columns"])
     with result_dir(args.output, OUT, owns=("sample.json", "deployment.html")) as tmp:
         write_json(tmp / "sample.json", {"study": folder, "index": i, "row": {c: cell(row.get(c)) for c in study["columns"]},

@@ -4,7 +4,8 @@ The sample's global inputs change the DeploymentConfig (spring torque and its re
 motor torque, pawl stiffness, the thermal case); its per-hinge and per-cable inputs and the faults go into the
 friction system (deployment/friction.py: Coulomb pin friction, the spring-torque error, capstan loss at the pulleys)
 and the supervisor (each latch's engagement window; a latch that never engages), through
-deployment.run.build_deployment's hooks.
+deployment.run.build_deployment's hooks. The plant itself is data/reliability.json's `plants` entry (`plant_options`):
+deployment.json's plant ('full'), or one with the latch model, cable model, coarse step and lock-up window it names.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from tsdtm_drake.deployment.diagram import equilibrium_tension, unit_cable_lengt
 from tsdtm_drake.deployment.friction import FrictionParams, add_friction
 from tsdtm_drake.deployment.result import Deployment
 from tsdtm_drake.deployment.run import build_deployment
+from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.reliability.inputs import Sample, case_factors
 
@@ -35,9 +37,29 @@ def stroke_fraction_s(mech: Mechanism, x: float, tol: float = 1e-9) -> float:
     return 0.5 * (a + b)
 
 
-def sample_config(mech: Mechanism, sample: Sample, base: DeploymentConfig | None = None, data: dict | None = None) -> DeploymentConfig:
-    """The deployment configuration of a sample: the per-ring inputs and the case on data/deployment.json."""
+def plant_options(plant: str | None = None, data: dict | None = None) -> dict:
+    """data/reliability.json's `plants` entry `plant` (None: study.plant): latch_model, cable_force, time_step_s, window
+    where it changes data/deployment.json's."""
+    d = load_reliability() if data is None else data
+    name = d["study"]["plant"] if plant is None else plant
+    plants = {k: v for k, v in d["plants"].items() if not k.startswith("_")}
+    if name not in plants:
+        raise InputError("--plant", f"must be one of {', '.join(plants)}, got {name!r}")
+    return {k: v for k, v in plants[name].items() if not k.startswith("_")}
+
+
+def sample_config(mech: Mechanism, sample: Sample, base: DeploymentConfig | None = None, data: dict | None = None,
+                  plant: str | None = None) -> DeploymentConfig:
+    """The deployment configuration of a sample: the plant (`plant_options`), the per-ring inputs and the case on
+    data/deployment.json."""
     cfg = DeploymentConfig.load() if base is None else base
+    opts = plant_options(plant, data)
+    if "latch_model" in opts:
+        cfg = cfg.with_latch(opts["latch_model"])
+    if "cable_force" in opts:
+        cfg = replace(cfg, cable=replace(cfg.cable, force_model=opts["cable_force"]))
+    if "window" in opts:
+        cfg = cfg.with_window(opts["window"])
     f = case_factors(sample.case, data)
     v = sample.inputs
     sp = cfg.springs
@@ -74,9 +96,13 @@ def friction_params(sample: Sample, cfg: DeploymentConfig, n_hinges: int, n_cabl
 
 
 def build_sample(mech: Mechanism, sample: Sample, base: DeploymentConfig | None = None, meshcat=None, visual_radius: float = 0.0,
-                 friction: bool = True, regularisation: float = 1.0, data: dict | None = None) -> Deployment:
-    """The Diagram of one sample, from stowed. friction False leaves the friction system out (the nominal plant)."""
-    cfg = sample_config(mech, sample, base, data)
+                 friction: bool = True, regularisation: float = 1.0, data: dict | None = None, plant: str | None = None,
+                 time_step: float | None = None) -> Deployment:
+    """The Diagram of one sample, from stowed. friction False leaves the friction system out (the nominal plant).
+    `time_step` (the coarse step with the window) overrides the plant's."""
+    cfg = sample_config(mech, sample, base, data, plant)
+    if time_step is None:
+        time_step = plant_options(plant, data).get("time_step_s")
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
     pulleys = len(mech.unit.topo["cable"]["path"]) - 2
     hook = add_friction(friction_params(sample, cfg, n_h, mech.n_units, pulleys, data, regularisation)) if friction else None
@@ -86,4 +112,4 @@ def build_sample(mech: Mechanism, sample: Sample, base: DeploymentConfig | None 
         engages[failed[1]] = False
     window = np.broadcast_to(sample.values("latch_window_rad"), (n_h,))
     return build_deployment(mech, cfg, meshcat=meshcat, visual_radius=visual_radius, extra_forces=hook, engage_angle=window,
-                            engages=engages)
+                            engages=engages, time_step=time_step)

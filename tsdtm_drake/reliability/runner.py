@@ -129,9 +129,11 @@ def error_row(sample: Sample, message: str) -> dict:
 
 
 def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: dict | None = None, meshcat=None, visual_radius: float = 0.0,
-                    series: bool = False, regularisation: float = 1.0, friction: bool = True) -> tuple[dict, dict | None]:
+                    series: bool = False, regularisation: float = 1.0, friction: bool = True, plant: str | None = None,
+                    time_step: float | None = None) -> tuple[dict, dict | None]:
     """(row, series): the sample's outcome and results (RESULT_COLUMNS, then its inputs), and with `series` its time
-    history. Never raises for a failed run: the exception is the outcome `error`."""
+    history, on data/reliability.json's plant `plant` (None: study.plant; `time_step` overrides its coarse step). Never
+    raises for a failed run: the exception is the outcome `error`."""
     from tsdtm_drake.reliability.plant import build_sample
 
     d = load_reliability() if data is None else data
@@ -144,7 +146,7 @@ def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: 
     dep = None
     try:
         dep = build_sample(mech, sample, meshcat=meshcat, visual_radius=visual_radius, data=d, regularisation=regularisation,
-                           friction=friction)
+                           friction=friction, plant=plant, time_step=time_step)
         parts = dep.parts
         sticks = sample.fault("latch-sticks")
         verdict: dict = {}
@@ -180,8 +182,8 @@ def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: 
     return row, hist
 
 
-def run_sample_task(spec, sample: Sample, cycle: bool = False) -> tuple[dict, float]:
+def run_sample_task(spec, sample: Sample, cycle: bool = False, plant: str | None = None) -> tuple[dict, float]:
     """The work of one sample on a worker: the mechanism rebuilt from the design value; (row, CPU seconds)."""
     cpu0 = time.process_time()
-    row, _ = simulate_sample(Mechanism(spec), sample, cycle)
+    row, _ = simulate_sample(Mechanism(spec), sample, cycle, plant=plant)
     return row, time.process_time() - cpu0

@@ -38,12 +38,16 @@ class StudyPlan:
     scatter: bool = True
     case: str = "nominal"
     cycle: bool = False
+    plant: str = "full"  # data/reliability.json `plants`
 
     def identity(self) -> dict:
-        """What must match for a resume (the sample count may grow)."""
+        """What must match for a resume (the sample count may grow); the 'full' plant is left out, as in the studies written
+        before there was a choice of plant."""
         d = asdict(self)
         d.pop("samples")
         d["faults"] = list(self.faults)
+        if d["plant"] == "full":
+            d.pop("plant")
         return d
 
     def spec(self):
@@ -103,19 +107,19 @@ def _dims(spec) -> tuple[int, int]:
     return len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units, mech.n_units
 
 
-def _executor(todo: list[Sample], spec, cycle: bool, workers: int, scheduler: str | None):
+def _executor(todo: list[Sample], spec, cycle: bool, workers: int, scheduler: str | None, plant: str = "full"):
     """Yield (sample index, row, CPU s) as samples finish: in-process (workers 0, no scheduler) or on Dask."""
     from tsdtm_drake.reliability.runner import run_sample_task
 
     if workers == 0 and scheduler is None:
         for s in todo:
-            row, cpu = run_sample_task(spec, s, cycle)
+            row, cpu = run_sample_task(spec, s, cycle, plant)
             yield s.index, row, cpu
         return
     from dask.distributed import as_completed
 
     with dask_client(workers, scheduler, param="--scheduler") as client:
-        futures = {client.submit(run_sample_task, spec, s, cycle, pure=False): s for s in todo}
+        futures = {client.submit(run_sample_task, spec, s, cycle, plant, pure=False): s for s in todo}
         for fut in as_completed(futures):
             s = futures[fut]
             try:
@@ -179,7 +183,7 @@ def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: s
         with progress.current().stage("reliability samples", total=plan.samples, unit="samples") as st:
             flush()
             st.update(len(done))
-            for index, row, cpu in _executor(todo, spec, plan.cycle, workers, scheduler):
+            for index, row, cpu in _executor(todo, spec, plan.cycle, workers, scheduler, plan.plant):
                 done[index] = {c: cell(row.get(c)) for c in columns}
                 cpu_total += cpu if math.isfinite(cpu) else 0.0
                 finished += 1
@@ -197,6 +201,6 @@ def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: s
     summary = summarise(rows, columns[len(RESULT_COLUMNS):])
     summary.update({"seed": plan.seed, "faults": list(plan.faults), "scatter": plan.scatter, "case": plan.case, "cycle": plan.cycle,
                     "study_design": plan.design, "design": design_record, "wall_time_s": time.perf_counter() - wall0, "cpu_time_s": cpu_total,
-                    "samples_run_now": finished, "scheduler": scheduler or ("LocalCluster" if workers else "serial"),
+                    "plant": plan.plant, "samples_run_now": finished, "scheduler": scheduler or ("LocalCluster" if workers else "serial"),
                     "workers": workers})
     return summary

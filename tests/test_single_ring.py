@@ -161,10 +161,77 @@ def test_modal_against_fe():
     assert fe.fe_total_mass_kg == pytest.approx(r.total_mass_kg, rel=1e-9)
 
 
-def test_deployment_is_refused_with_its_reason():
-    """No cable block: the rope model needs a route that shortens as the ring opens, and every corner-to-corner
-    distance of this bay grows (docs/single_ring.md). The deployment refuses the topology, naming it."""
+def test_one_bay_deploys_to_lockup():
+    """One bay reeled in by the cable in its diagonal (knee and corner gears as couplers, the knees' springs folding
+    towards stowed) locks up with both knees latched, the closures closed (SAP's compliant constraints at the topology's
+    1 ms step: 5.6e-7 m measured, bound 1e-5 m; 5.6e-5 m at the data's 10 ms) and the cable in tension; no faster than
+    the reel covers the stroke (measured: lock-up 72.5 s, peak tension 168 N; ~25 s of CPU)."""
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    dep = build_deployment(Mechanism(_spec(units=1)))
+    s = run_deployment(dep, progress=False, kinematics=False).summary
+    plant = dep.parts.plant
+    ctx = plant.GetMyContextFromRoot(dep.last_root)
+    assert len(dep.latch_ids) == 2 and all(plant.GetConstraintActiveStatus(ctx, c) for c in dep.latch_ids)
+    assert math.isfinite(s["deploy_time_s"]) and s["deploy_time_s"] >= s["cable_stroke_m"] / s["speed_m_s"]
+    assert s["intermediate_time_s"] < s["deploy_time_s"]
+    assert s["max_closure_residual_m"] <= 1e-5
+    assert s["peak_tension_N"] > 0 and s["equilibrium_tension_stowed_N"] > 0
+
+
+def test_couplers_give_one_bay_mobility_one():
+    """The knee gear (E/F) and the corner gear (B/C) as coupler rows on the plant's tree joints: one bay between two posts
+    goes from 3 to 1 (measured at s = 0.3 and 0.6, the smallest kept singular value ~0.4 against ~4e-13 dropped); the
+    closed-loop geometry satisfies both gears (q1 = -q0 to the closure's ~1e-11)."""
+    from tsdtm_drake.multibody.couplers import coupler_rows, couplings, pin_joint
+    from tsdtm_drake.multibody.mobility import closure_jacobian
+
+    mech = Mechanism(_spec(units=1))
+    rp = load_plant(mech, "constraint", time_step=1e-3)
+    ctx = rp.plant.CreateDefaultContext()
+    for s in (0.0, 0.3, 0.6, 1.0):
+        q = rp.q_from_geometry(s)
+        rp.plant.SetPositions(ctx, q)
+        J = np.vstack([closure_jacobian(rp, ctx), coupler_rows(rp.plant, mech)])
+        sv = np.linalg.svd(J, compute_uv=False)
+        if 0 < s < 1:
+            assert rp.plant.num_velocities() - int(np.sum(sv > 1e-9 * sv[0])) == 1, (s, sv)
+        for c in couplings(mech):
+            j0, j1 = (pin_joint(rp.plant, mech, 0, n) for n in c["pins"])
+            assert q[j1.position_start()] == pytest.approx(c["gear_ratio"] * q[j0.position_start()] + c["offset"], abs=1e-9)
+
+
+def test_cable_shortens_through_the_diagonal():
+    """The cable's run in the diagonal (sleeve mouth to the rod's inner end) is the overlap plus the bearing overlap:
+    2 L_half + beyond - |CA|, falling to `beyond` deployed; its exact rate matches a central difference (measured 4e-10)."""
+    from tsdtm_drake.deployment.diagram import unit_cable_length, unit_cable_rate
+
+    mech = Mechanism(_spec(units=1))
+    unit = mech.unit
+    beyond = unit.topo["cable"]["path"][1]["beyond_m"]
+    halves = unit.link_lengths["LD_o"] + unit.link_lengths["LD_i"]
+    lengths = []
+    for th in np.linspace(unit.stowed_theta, unit.deployed_theta - 1e-3, 7):
+        cfg = unit.solve(th)
+        lengths.append(unit_cable_length(mech, cfg))
+        assert lengths[-1] == pytest.approx(halves + beyond - np.linalg.norm(cfg.nodes["A"] - cfg.nodes["C"]), abs=1e-9)
+        h = 1e-6
+        fd = (unit_cable_length(mech, unit.solve(th + h)) - unit_cable_length(mech, unit.solve(th - h))) / (2 * h)
+        assert unit_cable_rate(mech, cfg, unit.tangent(cfg)) == pytest.approx(fd, abs=1e-6)
+    assert np.all(np.diff(lengths) < 0)
+    assert unit_cable_length(mech, unit.solve(unit.deployed_theta)) == pytest.approx(beyond, abs=1e-9)
+
+
+def test_a_unit_without_a_cable_is_refused():
+    """A topology with no cable block is bad input for the deployment, naming the topology (here the single ring's with
+    its cable removed for the test)."""
+    import json
+
+    from tsdtm_drake.config import Topology, data_root
     from tsdtm_drake.deployment.run import build_deployment
 
+    raw = json.loads((data_root() / "units" / "single_ring.json").read_text())
+    del raw["cable"]
+    mech = Mechanism(RingSpec(aperture=25.0, units=1, topology=Topology.from_json("single_ring", raw)))
     with pytest.raises(InputError, match="single_ring"):
-        build_deployment(Mechanism(_spec(units=1)))
+        build_deployment(mech)

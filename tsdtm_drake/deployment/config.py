@@ -189,3 +189,13 @@ class DeploymentConfig:
         if hinge is not None:
             out = replace(out, springs=replace(out.springs, damping=float(hinge)))
         return out
+
+    def for_unit(self, topo: dict) -> DeploymentConfig:
+        """The unit's own chord-hinge springs (its topology's `chord_hinges.springs`, in deployment.json's keys) in place
+        of the data's; unchanged for a topology without them."""
+        raw = topo.get("chord_hinges", {}).get("springs")
+        if raw is None:
+            return self
+        return replace(self, springs=_section(SpringConfig, raw, f"{topo['name']}:chord_hinges.springs",
+                                              {"torque_at_lock": "torque_at_lock_Nm", "free_angle": "free_angle_deg",
+                                               "damping": "damping_Nms_per_rad"}, degrees=("free_angle_deg",)))

@@ -21,13 +21,15 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, LeafSystem, OutputPort
 from pydrake.systems.primitives import VectorLogSink
 
+from tsdtm_drake.deployment.cable_path import body_points, path_positions, path_rates
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.latch import LatchLoads, hinge_inertia, latch_damping, set_latch_params
 from tsdtm_drake.deployment.path import path_hinges, solve_fold, stowed_fold, unit_hinges
 from tsdtm_drake.deployment.rope import CableParams, CableResponse, CableRoute, RopeActuator, WinchParams
 from tsdtm_drake.errors import InputError
-from tsdtm_drake.model.linkage import UnitConfig
+from tsdtm_drake.model.linkage import UnitConfig, UnitRates
 from tsdtm_drake.model.mechanism import Mechanism
+from tsdtm_drake.multibody.couplers import add_couplers, couplings
 from tsdtm_drake.multibody.hinges import (
     FoldGauge,
     Hinge,
@@ -54,7 +56,7 @@ def _require_cable(mech: Mechanism) -> None:
 
 
 def _cable_runs(mech: Mechanism, cfg: UnitConfig) -> list[tuple[np.ndarray, np.ndarray]]:
-    pts = [cfg.nodes[n] for n in mech.unit.topo["cable"]["path"]]
+    pts = path_positions(mech, cfg)
     return list(zip(pts[:-1], pts[1:], strict=True))
 
 
@@ -63,18 +65,23 @@ def unit_cable_length(mech: Mechanism, cfg: UnitConfig) -> float:
     return float(sum(np.linalg.norm(b - a) for a, b in _cable_runs(mech, cfg)))
 
 
-def unit_cable_rate(mech: Mechanism, cfg: UnitConfig, node_rates: dict[str, np.ndarray]) -> float:
-    """d(cable length)/dtheta from the exact node rates."""
-    path = mech.unit.topo["cable"]["path"]
+def unit_cable_rate(mech: Mechanism, cfg: UnitConfig, rates: UnitRates | dict[str, np.ndarray]) -> float:
+    """d(cable length)/dtheta from the exact rates (UnitRates; the node rates alone for a path of nodes)."""
+    rates = rates if isinstance(rates, UnitRates) else UnitRates({}, {}, rates, {})
+    pr = path_rates(mech, cfg, rates)
     out = 0.0
-    for (a, b), (na, nb) in zip(_cable_runs(mech, cfg), zip(path[:-1], path[1:], strict=True), strict=True):
+    for (a, b), (ra, rb) in zip(_cable_runs(mech, cfg), zip(pr[:-1], pr[1:], strict=True), strict=True):
         u = (b - a) / np.linalg.norm(b - a)
-        out += float(u @ (node_rates[nb] - node_rates[na]))
+        out += float(u @ (rb - ra))
     return out
 
 
 def _closed_loop(mech: Mechanism, s: float):
-    """Configuration and exact tangent at deployment fraction s (s = 1: DEAD_CENTRE_OFFSET short of the dead centre)."""
+    """Configuration and exact tangent at deployment fraction s (s = 1: DEAD_CENTRE_OFFSET short of the dead centre, or
+    at the topology's `cable.lock_fold_deg` for a cable whose length is stationary at the dead centre)."""
+    lock = mech.unit.topo["cable"].get("lock_fold_deg") if s >= 1 else None
+    if lock is not None:
+        return solve_fold(mech, math.radians(lock))
     ucfg = mech.unit.config(s) if s < 1 else mech.unit.solve(mech.unit.deployed_theta - DEAD_CENTRE_OFFSET)
     return ucfg, mech.unit.tangent(ucfg)
 
@@ -85,7 +92,7 @@ def _springs_along_cable(mech: Mechanism, cfg: DeploymentConfig, ucfg: UnitConfi
     unit0 = path_hinges(mech)
     folds = fold_angles_from_geometry(mech, mech.poses(ucfg), unit0)
     dfold = fold_rates_from_geometry(mech, mech.body_velocities(ucfg, rates), unit0)
-    dl = unit_cable_rate(mech, ucfg, rates.nodes)
+    dl = unit_cable_rate(mech, ucfg, rates)
     return float(np.sum(cfg.springs.stiffness * (cfg.springs.free_angle - folds) * dfold)) / dl, dfold / dl, dl
 
 
@@ -143,7 +150,7 @@ def effective_mass(mech: Mechanism, rp: RingPlant, s: float = 0.0) -> float:
     """Mass of the structure seen by one cable at deployment fraction s: 2 KE / (dl/dt)^2 / units along the motion."""
     ucfg, rates = _closed_loop(mech, s)
     two_ke = _two_kinetic_energy(mech, rp, rp.plant.CreateDefaultContext(), ucfg, rates)
-    return two_ke / unit_cable_rate(mech, ucfg, rates.nodes) ** 2 / mech.n_units
+    return two_ke / unit_cable_rate(mech, ucfg, rates) ** 2 / mech.n_units
 
 
 def cable_response(mech: Mechanism, rp: RingPlant, cfg: DeploymentConfig, samples: int = 61) -> CableResponse:
@@ -285,6 +292,8 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     dt = cfg.time_step if time_step is None else float(time_step)
     if not (math.isfinite(dt) and dt >= 0):
         raise InputError("time_step", f"must be >= 0, got {dt}")
+    if dt == 0 and couplings(mech):
+        raise InputError("time_step", "this topology's couplers are SAP constraints: they need a discrete plant (time_step > 0)")
     hs = unit_hinges(mech)
     sp = cfg.springs
 
@@ -292,6 +301,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
         add_hinge_springs(plant, inst, mech, hs, sp.stiffness, sp.free_angle, sp.damping)
         if dt == 0:
             return []
+        add_couplers(plant, mech)  # the topology's synchronising gears, if any (SAP constraints, always active)
         if cfg.latch.model == "compliant":
             springs = add_latch_springs(plant, inst, mech, hs, cfg.latch.pawl_radius)
             return springs + (add_latch_welds(plant, inst, mech, hs, held_fold(cfg)) if hold_welds else [])
@@ -306,10 +316,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     # cables: one per unit along the topology's path, all on one drum, free length set for stowed equilibrium
     routes = []
     for i in range(mech.n_units):
-        pts = []
-        for node in mech.unit.topo["cable"]["path"]:
-            body, p_B = mech.node_point(i, node)
-            pts.append((int(rp.body(body).index()), tuple(float(x) for x in p_B)))
+        pts = [(int(rp.body(body).index()), tuple(float(x) for x in p_B)) for body, p_B in body_points(mech, i)]
         routes.append(CableRoute(tuple(pts), cfg.cable.routing_length))
     plan = plan_deployment(mech, rp, cfg)
     c, w = cfg.cable, cfg.winch

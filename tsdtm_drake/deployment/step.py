@@ -49,7 +49,7 @@ def two_kinetic_energy(mech: Mechanism, s: float) -> tuple[float, float]:
         c = R @ body.com  # body origin to centre of mass, world
         v_c = v + np.cross(w, c)
         two_ke += body.mass * float(v_c @ v_c) + float(w @ (R @ body.inertia @ R.T) @ w)
-    return two_ke, unit_cable_rate(mech, ucfg, rates.nodes)
+    return two_ke, unit_cable_rate(mech, ucfg, rates)
 
 
 def mass_along_cable(mech: Mechanism, s: float = 1.0) -> float:

@@ -81,11 +81,7 @@ def test_one_unit_deploys_to_lockup(family):
     stroke at the commanded speed, and its closures stay closed (SAP's compliant constraints: ~1e-6 m measured)."""
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
 
-    mech = Mechanism(RingSpec(units=1, topology=family))
-    if "cable" not in mech.unit.topo:  # a family without a cable yet (its file says so) is refused as bad input
-        with pytest.raises(InputError):
-            build_deployment(mech)
-        return
+    mech = Mechanism(RingSpec(units=1, topology=family))  # every family has a cable (a unit without one: test_single_ring)
     dep = build_deployment(mech)
     s = run_deployment(dep, progress=False, kinematics=False).summary
     assert math.isfinite(s["deploy_time_s"])

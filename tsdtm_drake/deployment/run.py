@@ -43,9 +43,8 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
     if speed is not None:
         cfg = cfg.with_speed(speed)
     cfg = cfg.for_unit(mech.unit.topo).with_damping(cable_damping, hinge_damping)  # the unit's own hinge springs, if it has them
-    if time_step is None:  # the step this design needs (deployment/step.py), or the topology's own (its cable's time_step_s)
-        own = mech.unit.topo["cable"].get("time_step_s") if "cable" in mech.unit.topo else None
-        time_step = own or choose_step(mech, cfg, cfg.cable.force_model == "explicit" or gravity).time_step
+    if time_step is None:  # the step this design needs (deployment/step.py)
+        time_step = choose_step(mech, cfg, cfg.cable.force_model == "explicit" or gravity).time_step
     windowed = (cfg.window.enabled if window is None else window) and time_step > 0
     welds = windowed and cfg.latch.model == "compliant"
     hooks = {"extra_forces": extra_forces, "engage_angle": engage_angle, "engages": engages}

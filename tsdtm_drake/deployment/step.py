@@ -96,7 +96,7 @@ class StepChoice:
     """The plant step of a run and why."""
 
     time_step: float  # s
-    binding: str  # "data" (deployment.json's step) | "explicit cable" | "dead centre" (module docstring)
+    binding: str  # "data" (deployment.json's step) | "explicit cable" | "dead centre" (module docstring) | "topology" (cable.time_step_s)
     omega: float  # rad/s, the cables on the structure's mass along them at lock-up
     zeta: float  # the rope's damping ratio on that mass
     stability_limit: float  # s, the explicit cable's (inf for the implicit one)
@@ -118,4 +118,7 @@ def choose_step(mech: Mechanism, cfg: DeploymentConfig, explicit: bool | None = 
     dead_centre = cfg.latch.engage_angle / lock_up_fold_rate(mech, cfg)
     candidates = [(cfg.time_step, "data"), (cfg.cable.explicit_step_fraction * limit, "explicit cable"), (dead_centre, "dead centre")]
     h, binding = min(candidates, key=lambda c: c[0])  # ties: the data's step, listed first
+    own = mech.unit.topo["cable"].get("time_step_s")  # a topology that names its own step instead (docs/single_ring.md)
+    if own is not None:  # still within the explicit cable's stability limit
+        h, binding = min([(float(own), "topology"), candidates[1]], key=lambda c: c[0])
     return StepChoice(h, binding, omega, zeta, limit, dead_centre)

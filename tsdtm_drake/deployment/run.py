@@ -42,7 +42,7 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
     cfg = DeploymentConfig.load() if config is None else config
     if speed is not None:
         cfg = cfg.with_speed(speed)
-    cfg = cfg.with_damping(cable_damping, hinge_damping)
+    cfg = cfg.for_unit(mech.unit.topo).with_damping(cable_damping, hinge_damping)  # the unit's own hinge springs, if it has them
     if time_step is None:  # the step this design needs (deployment/step.py)
         time_step = choose_step(mech, cfg, cfg.cable.force_model == "explicit" or gravity).time_step
     windowed = (cfg.window.enabled if window is None else window) and time_step > 0

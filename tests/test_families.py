@@ -175,14 +175,18 @@ def test_report_with_another_family_runs_the_any_family_sections():
 
 
 @pytest.mark.slow
-def test_families_report_section_on_a_small_ring(tmp_path):
-    """The report's families section: the compare table, its JSON and both figures, one row per family (measured ~40 CPU s:
-    one unit's deployment cycle per family)."""
+def test_families_report_section_on_the_default_ring(tmp_path):
+    """The report's families section on the default 25 m / 12-unit ring: the compare table, its JSON and both figures, one
+    row per family, and one unit of every family deployed to lock-up and stowed again (measured ~40 CPU s on a quiet
+    machine: one unit's cycle per family). A 3-unit ring's 21.7 m bays are not used: there the single ring's one bay does
+    not reach lock-up (a row status, docs/families.md), and each cycle takes minutes."""
     from tsdtm_drake.outputs.report.options import ReportOptions
     from tsdtm_drake.outputs.report.sections.families import section_families
 
-    sec = section_families(tmp_path, ReportOptions(spec=RingSpec(units=3), segments=2))
+    sec = section_families(tmp_path, ReportOptions(spec=RingSpec(), segments=2))
     d = json.loads((tmp_path / "families" / "compare.json").read_text(encoding="utf-8"))
     assert [r["family"] for r in d["rows"]] == FAMILIES
-    assert all(r["deploy_time_s"] is not None and r["deploy_time_s"] > 0 for r in d["rows"])
+    for r in d["rows"]:
+        assert r["deployment_status"] == "locked up and stowed again", r["family"]
+        assert 0 < r["intermediate_time_s"] < r["deploy_time_s"] < r["cycle_time_s"], r["family"]
     assert {p.name for p in sec.images} == {"shapes.png", "bars.png"} and all(p.is_file() for p in sec.paths())

@@ -45,21 +45,29 @@ def _uneven(d):
     return v
 
 
+def _models(d, v):
+    """The scatter, the geometry's assembled model, the sizing at v and the deployed-angle scatter's two-sided models."""
+    from tsdtm_drake.optimize.design.model import GEOMETRY_STEP
+    from tsdtm_drake.optimize.design.reliability import AngleScatter
+
+    scatter, angle_std = _scatter()
+    am, sz = d.geometry(v[0], v[1]).model, d.sizing(v)
+    h_a = GEOMETRY_STEP * v[1]
+    angle = AngleScatter(d.geometry(v[0], v[1] + h_a).model, d.geometry(v[0], v[1] - h_a).model, h_a, angle_std)
+    return scatter, am, sz, angle
+
+
 def test_sigma_gradient_in_the_sizing_is_exact_against_central_differences():
     """d sigma_i / d x (the adjoint of the mixed second derivatives, every input of uncertainty.json and the deployed-angle
     error) against central differences of sigma at steps h and 2 h (relative 1e-4, 2e-4). A central difference has the
     error C h^2, so |D(h) - D(2 h)| = 3 C h^2 estimates it; the tolerance is that estimate times 3 plus the round-off
     of sigma divided by h (ROUND_OFF: sigma is built from eigenvectors, not only eigenvalues). Measured: exact vs D(h)
     within 2e-5 relative, the truncation estimate of the same size."""
-    from tsdtm_drake.optimize.design.model import GEOMETRY_STEP
-    from tsdtm_drake.optimize.design.reliability import AngleScatter, moments
+    from tsdtm_drake.optimize.design.reliability import moments
 
     d = _small_ring()
     v = _uneven(d)
-    scatter, angle_std = _scatter()
-    am, sz = d.geometry(v[0], v[1]).model, d.sizing(v)
-    h_a = GEOMETRY_STEP * v[1]
-    angle = AngleScatter(d.geometry(v[0], v[1] + h_a).model, d.geometry(v[0], v[1] - h_a).model, h_a, angle_std)
+    scatter, am, sz, angle = _models(d, v)
     mo = moments(am, sz, list(scatter), 3, angle=angle)
     assert np.all(mo.std > 0) and mo.d_std.shape == (3, 10)
     x = sz.x
@@ -78,14 +86,10 @@ def test_sigma_gradient_in_the_sizing_is_exact_against_central_differences():
 
 def _pair_fd_check(d, v, steps: tuple[float, float], cols) -> list[tuple[float, float, float]]:
     """(exact, central difference at h, at 2 h) of the pair margin's derivative in the sizing columns `cols`."""
-    from tsdtm_drake.optimize.design.model import GEOMETRY_STEP
-    from tsdtm_drake.optimize.design.reliability import AngleScatter, moments, pair_margin
+    from tsdtm_drake.optimize.design.reliability import moments, pair_margin
     from tsdtm_drake.optimize.design.sizing import eigen
 
-    scatter, angle_std = _scatter()
-    am, sz = d.geometry(v[0], v[1]).model, d.sizing(v)
-    h_a = GEOMETRY_STEP * v[1]
-    angle = AngleScatter(d.geometry(v[0], v[1] + h_a).model, d.geometry(v[0], v[1] - h_a).model, h_a, angle_std)
+    scatter, am, sz, angle = _models(d, v)
 
     def pm(s, grad=False):
         e = eigen(am, s, 3)
@@ -123,16 +127,12 @@ def test_both_failure_branches_of_a_separated_pair_are_its_modes_margins_with_ex
     small ring's separated pair they are the local minima at mode 1 and mode 2 (theta = 0 and pi / 2), each equal to that
     mode's mu - beta sigma from `moments` (an independent computation: per-mode sensitivities, no subspace search), and
     each one's gradient agrees with central differences (steps h, 2 h; tolerance as in the test above)."""
-    from tsdtm_drake.optimize.design.model import GEOMETRY_STEP
-    from tsdtm_drake.optimize.design.reliability import AngleScatter, branch_axis, branch_beta, by_axis, moments, pair_margins
+    from tsdtm_drake.optimize.design.reliability import branch_axis, branch_beta, by_axis, moments, pair_margins
     from tsdtm_drake.optimize.design.sizing import eigen
 
     d = _small_ring()
     v = _uneven(d)
-    scatter, angle_std = _scatter()
-    am, sz = d.geometry(v[0], v[1]).model, d.sizing(v)
-    h_a = GEOMETRY_STEP * v[1]
-    angle = AngleScatter(d.geometry(v[0], v[1] + h_a).model, d.geometry(v[0], v[1] - h_a).model, h_a, angle_std)
+    scatter, am, sz, angle = _models(d, v)
     beta = branch_beta(0.99)
     assert beta == pytest.approx(2.5758293, abs=1e-6)
 

@@ -67,9 +67,8 @@ def unit_cable_length(mech: Mechanism, cfg: UnitConfig) -> float:
     return float(sum(np.linalg.norm(b - a) for a, b in _cable_runs(mech, cfg)))
 
 
-def unit_cable_rate(mech: Mechanism, cfg: UnitConfig, rates: UnitRates | dict[str, np.ndarray]) -> float:
-    """d(cable length)/dtheta from the exact rates (UnitRates; the node rates alone for a path of nodes)."""
-    rates = rates if isinstance(rates, UnitRates) else UnitRates({}, {}, rates, {})
+def unit_cable_rate(mech: Mechanism, cfg: UnitConfig, rates: UnitRates) -> float:
+    """d(cable length)/dtheta from the exact node and pose rates."""
     pr = path_rates(mech, cfg, rates)
     out = 0.0
     for (a, b), (ra, rb) in zip(_cable_runs(mech, cfg), zip(pr[:-1], pr[1:], strict=True), strict=True):

@@ -242,7 +242,7 @@ def tabulate(mech: Mechanism, rp: RingPlant, params: dict, nodes: int = 25) -> t
         plant.SetVelocities(ctx, J)
         # with v = J: tau_id = C(q, J) J - tau_static - tau_damp(J); the bias term removes C J
         tau_v = _inverse_dynamics(plant, ctx, zero) - plant.CalcBiasTerm(ctx)
-        length, dlen = unit_cable_length(mech, cfg), unit_cable_rate(mech, cfg, rates.nodes)
+        length, dlen = unit_cable_length(mech, cfg), unit_cable_rate(mech, cfg, rates)
         out["theta"].append(th)
         out["m"].append(J @ M @ J)
         out["dV"].append(J @ tau0)

@@ -235,3 +235,26 @@ def test_a_unit_without_a_cable_is_refused():
     mech = Mechanism(RingSpec(aperture=25.0, units=1, topology=Topology.from_json("single_ring", raw)))
     with pytest.raises(InputError, match="single_ring"):
         build_deployment(mech)
+
+
+def test_kinematics_about_the_driver_node_near_the_straight_knee():
+    """The kinematic cross-check is about the topology's driver node (E here, no node O): on geometry states of one bay,
+    up to 1e-4 rad short of the straight knee (theta = pi, where arctan2 wraps), the plant's velocities agree with the
+    closure's exact tangent (two exact velocity maps; measured ~1e-12) and theta is the driver angle, none off the path.
+    The old check looked for a node O (KeyError)."""
+    from tsdtm_drake.deployment.kinematics import unit_kinematics
+
+    mech = Mechanism(_spec(units=1))
+    rp, unit = load_plant(mech), mech.unit
+    theta_dot = 0.02  # rad/s
+    thetas = [unit.stowed_theta + 0.3 * (unit.deployed_theta - unit.stowed_theta), unit.deployed_theta - 1e-4]
+    states = []
+    for th in thetas:
+        cfg = unit.solve(th)
+        v = rp.v_from_geometry(mech.body_velocities(cfg), poses=mech.poses(cfg)) * theta_dot
+        states.append(np.concatenate([rp.q_from_geometry(cfg), v]))
+    k = unit_kinematics(rp, np.array([1.0, 2.0]), np.array(states))
+    assert k.pivot == "E" and "E" not in k.nodes and not k.off_path.any()
+    assert np.allclose(k.theta, thetas, rtol=0, atol=1e-9)  # the closure solve's tolerance
+    assert np.allclose(k.theta_dot, theta_dot, rtol=1e-9)
+    assert k.velocity_agreement() < 1e-7

@@ -1,9 +1,11 @@
 """Kinematics of one unit through deployment (the paper's Fig. 7), from the simulation and from the geometry.
 
-Velocities are taken relative to the central pivot O (the paper's fixed point), in the unit plane.
+Velocities are taken relative to the pivot, the topology's driver node (O for the TSDTM: the paper's fixed point, the
+origin of the unit frame), in the unit plane.
 The simulation side uses the plant's body poses and spatial velocities along the logged motion; the
 geometry side is the exact tangent and curvature of the closed loop (UnitLinkage.tangent) along the same motion:
-v_n = dp_n/dtheta * theta_dot, with theta and theta_dot (scissor angle L1-L2 and its rate) read from
+v_n = dp_n/dtheta * theta_dot, with theta and theta_dot (the driver angle between its two links, e.g. the scissor angle
+L1-L2, and its rate) read from
 the simulation, and a_n = d2p_n/dtheta2 * theta_dot^2 + dp_n/dtheta * theta_ddot, theta_ddot and the
 simulated accelerations from the plant's generalized accelerations (body accelerations from vdot).
 
@@ -46,7 +48,7 @@ class UnitKinematics:
     theta_dot: np.ndarray
     nodes: list[str]
     links: list[str]
-    v_sim: np.ndarray  # (t, node, 2) in-plane velocity relative to O, m/s
+    v_sim: np.ndarray  # (t, node, 2) in-plane velocity relative to the pivot (the driver node), m/s
     v_geo: np.ndarray
     a_sim: np.ndarray  # m/s^2, from the plant's accelerations (or differences of v_sim)
     a_geo: np.ndarray
@@ -54,6 +56,7 @@ class UnitKinematics:
     w_geo: np.ndarray
     alpha_sim: np.ndarray
     alpha_geo: np.ndarray
+    pivot: str  # the node velocities are relative to (the topology's driver node)
 
     @property
     def off_path(self) -> np.ndarray:
@@ -104,12 +107,14 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
     normal = mech.unit_normal(unit)
     index = rp.body_index
     nodes = {n: (index[b], p) for n, (b, p) in ((n, mech.node_point(unit, n)) for n in mech.unit.active_nodes)}
-    names = [n for n in nodes if n != "O"]
+    pivot = mech.unit.topo["driver"]["node"]  # the closure's origin (linkage.py): velocities are relative to it
+    names = [n for n in nodes if n != pivot]
     links = list(mech.unit.active_links)
     link_index = [index[mech.link_body(unit, k)] for k in links]
     la, lb = (index[mech.link_body(unit, k)] for k in mech.unit.topo["driver"]["links"])
-    o_index, o_p = nodes["O"]
-    # the bodies read, once per sample as arrays: every node point (O first), every link, the driver links
+    o_index, o_p = nodes[pivot]
+    deployed = mech.unit.deployed_theta  # a straight knee (single ring) is at pi, where arctan2 wraps
+    # the bodies read, once per sample as arrays: every node point (the pivot first), every link, the driver links
     point_body = [o_index] + [nodes[n][0] for n in names]
     bodies = sorted(set(point_body) | set(link_index) | {la, lb})
     slot = {i: j for j, i in enumerate(bodies)}
@@ -142,7 +147,8 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
             alpha_sim[k] = A[ls, :3] @ normal
             theta_ddot[k] = (A[sb, :3] - A[sa, :3]) @ normal
         da, db = R[sa][:, 0], R[sb][:, 0]
-        theta[k] = np.arctan2(normal @ _cross(da, db), da @ db)
+        th = np.arctan2(normal @ _cross(da, db), da @ db)  # in (-pi, pi]: taken within pi of the deployed angle
+        theta[k] = th - 2 * math.pi if th - deployed > math.pi else th + 2 * math.pi if th - deployed <= -math.pi else th
         theta_dot[k] = (V[sb, :3] - V[sa, :3]) @ normal
 
     # geometry: the exact tangent and curvature of the closed loop at the simulated theta, where there is one
@@ -154,15 +160,15 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
         theta_ddot = np.gradient(theta_dot, time)
         a_sim = np.gradient(v_sim, time, axis=0)
         alpha_sim = np.gradient(w_sim, time, axis=0)
-    for k in np.nonzero(theta <= mech.unit.deployed_theta)[0]:
+    for k in np.nonzero(theta <= deployed)[0]:
         th = theta[k]
         r = mech.unit.tangent(mech.unit.solve(th))
-        d1 = np.array([r.nodes[n] - r.nodes["O"] for n in names])
-        d2 = np.array([r.nodes2[n] - r.nodes2["O"] for n in names])
+        d1 = np.array([r.nodes[n] - r.nodes[pivot] for n in names])
+        d2 = np.array([r.nodes2[n] - r.nodes2[pivot] for n in names])
         v_geo[k] = d1 * theta_dot[k]
         a_geo[k] = d2 * theta_dot[k] ** 2 + d1 * theta_ddot[k]
         p1 = np.array([r.poses[link][2] for link in links])
         p2 = np.array([r.poses2[link][2] for link in links])
         w_geo[k] = p1 * theta_dot[k]
         alpha_geo[k] = p2 * theta_dot[k] ** 2 + p1 * theta_ddot[k]
-    return UnitKinematics(time, theta, theta_dot, names, links, v_sim, v_geo, a_sim, a_geo, w_sim, w_geo, alpha_sim, alpha_geo)
+    return UnitKinematics(time, theta, theta_dot, names, links, v_sim, v_geo, a_sim, a_geo, w_sim, w_geo, alpha_sim, alpha_geo, pivot)

@@ -149,13 +149,12 @@ def latch_metrics(dep: Deployment, S: dict[str, np.ndarray], final: SupervisorSt
 
 
 def kinematic_check(dep: Deployment, res: DeploymentResult, stride: int = 1, unit: int = 0) -> None:
-    """The paper's Fig. 7 cross-check of `unit` (simulation against the closed-loop geometry) into the result:
+    """The paper's Fig. 7 cross-check of `unit` (simulation against the closed-loop geometry, about the topology's driver
+    node: kinematics.py) into the result:
     from the start ramp + kinematics_delay to lock-up, away from the dead centre (the unit's own largest chord fold
     above kinematics_fold: the singularity is the unit's, and another unit may still be folded when it has latched),
     on every stride-th log sample. kinematic_samples_off_path counts the samples past the dead centre, where the
     simulated unit has left the closed loop (no geometry to compare: see kinematics.py); 0 on a sound run."""
-    if "O" not in dep.mech.unit.active_nodes:  # the check follows a scissor angle at the pivot O (kinematics.py)
-        return
     S, t, a = res.series, res.series["time"], dep.config.analysis
     own = [k for k, h in enumerate(dep.parts.hinges) if h.unit == unit]
     fold = np.max(np.abs(S["fold"][:, own]), axis=1)

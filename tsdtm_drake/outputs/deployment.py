@@ -191,9 +191,9 @@ def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"),
         ax[2, 1].plot(k.time, k.alpha_sim[:, j], color=c, lw=1.6, label=f"{link} simulation")
         ax[2, 1].plot(k.time, k.alpha_geo[:, j], "--", color="k", lw=0.8)
         ax[3, 1].plot(k.time, np.where(acc_ok, _relative_residual(k.alpha_sim[:, j], k.alpha_geo[:, j]), np.nan), color=c, lw=1)
-    titles = [["(a) linear velocity relative to O [m/s]", "(b) angular velocity [rad/s]"],
+    titles = [[f"(a) linear velocity relative to {k.pivot} [m/s]", "(b) angular velocity [rad/s]"],
               ["residual of (a): |sim - geo| / |sim| [%]", "residual of (b): |sim - geo| / |sim| [%]"],
-              ["(c) linear acceleration relative to O [m/s^2]", "(d) angular acceleration [rad/s^2]"],
+              [f"(c) linear acceleration relative to {k.pivot} [m/s^2]", "(d) angular acceleration [rad/s^2]"],
               ["residual of (c) [%]", "residual of (d) [%]"]]  # where |sim| > 5 % of its largest value, as the metric
     for r in range(4):
         for c in range(2):

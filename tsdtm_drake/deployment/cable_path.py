@@ -29,39 +29,31 @@ def link_point(mech: Mechanism, entry: dict) -> tuple[str, np.ndarray]:
     return link, loc[node] + float(entry.get("beyond_m", 0.0)) * d / np.linalg.norm(d)
 
 
-def path_positions(mech: Mechanism, cfg: UnitConfig) -> list[np.ndarray]:
-    """The path's points in the unit plane at a closed-loop configuration."""
+def _path(mech: Mechanism, node, link) -> list[np.ndarray]:
+    """The path's entries mapped one by one: a node name by `node(name)`, an object entry by `link(link, point)`."""
     out = []
     for e in mech.unit.topo["cable"]["path"]:
-        if isinstance(e, str):
-            out.append(cfg.nodes[e])
-        else:
-            k, p = link_point(mech, e)
-            x, y, psi = cfg.poses[k]
-            out.append(np.array([x, y]) + _rot(psi) @ p)
+        out.append(node(e) if isinstance(e, str) else link(*link_point(mech, e)))
     return out
+
+
+def path_positions(mech: Mechanism, cfg: UnitConfig) -> list[np.ndarray]:
+    """The path's points in the unit plane at a closed-loop configuration."""
+    def at(k: str, p: np.ndarray) -> np.ndarray:
+        x, y, psi = cfg.poses[k]
+        return np.array([x, y]) + _rot(psi) @ p
+
+    return _path(mech, cfg.nodes.__getitem__, at)
 
 
 def path_rates(mech: Mechanism, cfg: UnitConfig, rates: UnitRates) -> list[np.ndarray]:
     """d/dtheta of each path point (exact: the closure's node and pose rates)."""
-    out = []
-    for e in mech.unit.topo["cable"]["path"]:
-        if isinstance(e, str):
-            out.append(rates.nodes[e])
-        else:
-            k, p = link_point(mech, e)
-            psi = cfg.poses[k][2]
-            out.append(rates.poses[k][:2] + _rot(psi + math.pi / 2) @ p * rates.poses[k][2])
-    return out
+    def rate(k: str, p: np.ndarray) -> np.ndarray:
+        return rates.poses[k][:2] + _rot(cfg.poses[k][2] + math.pi / 2) @ p * rates.poses[k][2]
+
+    return _path(mech, rates.nodes.__getitem__, rate)
 
 
 def body_points(mech: Mechanism, i: int) -> list[tuple[str, np.ndarray]]:
     """Unit i's path points as (body, point in the body frame), for the rope's route."""
-    out = []
-    for e in mech.unit.topo["cable"]["path"]:
-        if isinstance(e, str):
-            out.append(mech.node_point(i, e))
-        else:
-            k, p = link_point(mech, e)
-            out.append((mech.link_body(i, k), np.r_[p, 0.0]))
-    return out
+    return _path(mech, lambda n: mech.node_point(i, n), lambda k, p: (mech.link_body(i, k), np.r_[p, 0.0]))

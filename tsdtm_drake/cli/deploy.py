@@ -11,12 +11,13 @@ DEPLOY_FILES = ("summary.json", "timeseries.csv", "kinematics_unit0.csv", "kinem
                 "deployment.html")  # what `deploy -o` owns in its folder
 
 
-def _check_run_size(mech, cfg, args) -> None:
+def _check_run_size(mech, cfg, args):
     """Refuse, before the plant is built, a run the machine cannot finish: the plant steps to the simulated-time bound
     run_deployment advances to (per half cycle max_time_factor x the reel profile's stroke time + max_time_margin)
     over data/deployment.json's run_limits.max_plant_steps; blamed on --time-step when the design's default step
     (deployment/step.choose_step) would do,
-    else on --speed."""
+    else on --speed. Returns the reel's speed profile it computed (build_deployment's, computed once), None for a unit
+    without a cable."""
     import numpy as np
 
     from tsdtm_drake.deployment.diagram import speed_profile
@@ -24,7 +25,7 @@ def _check_run_size(mech, cfg, args) -> None:
     from tsdtm_drake.deployment.step import choose_step
 
     if "cable" not in mech.unit.topo or "chord_hinges" not in mech.unit.topo:
-        return  # no cable to reel: build_deployment says so
+        return None  # no cable to reel: build_deployment says so
     unit_hinges(mech)  # a variant the chord cable cannot deploy: refused here as build_deployment would, naming --variant
     seq = cfg.sequence
     limit = float(load_deployment()["run_limits"]["max_plant_steps"])
@@ -36,7 +37,7 @@ def _check_run_size(mech, cfg, args) -> None:
     dt = default_dt if args.time_step is None else args.time_step
     steps = bound / dt
     if math.isfinite(steps) and steps <= limit:
-        return
+        return lp, vp
     default_steps = bound / default_dt
     if args.time_step is not None and (args.speed is None or (math.isfinite(default_steps) and default_steps <= limit)):
         raise InputError("--time-step", f"{dt:g} s makes {steps:.3g} plant steps to the run's {bound:.4g} s bound of simulated time, more "
@@ -73,10 +74,10 @@ def cmd_deploy(args) -> None:
         cfg = cfg.with_speed(args.speed)
     if args.time_step is not None and not 0 < args.time_step <= 0.1:
         raise InputError("--time-step", f"must be > 0 and <= 0.1 s, got {args.time_step:g}")
-    _check_run_size(mech, cfg, args)
+    profile = _check_run_size(mech, cfg, args)
     meshcat = None if args.no_recording else prepare_meshcat(mech)
     dep = build_deployment(mech, cfg, gravity=args.gravity, meshcat=meshcat, time_step=args.time_step,
-                           visual_radius=0.0 if meshcat is None else visual_radius(mech))
+                           visual_radius=0.0 if meshcat is None else visual_radius(mech), profile=profile)
     _warn(args)
     with progress.using(progress.Reporter()):
         res = run_deployment(dep, cycle=args.cycle)

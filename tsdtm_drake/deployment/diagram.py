@@ -203,10 +203,11 @@ class DeploymentPlan:
         return float(np.interp(length, *self.profile))
 
 
-def plan_deployment(mech: Mechanism, rp: RingPlant, cfg: DeploymentConfig) -> DeploymentPlan:
+def plan_deployment(mech: Mechanism, rp: RingPlant, cfg: DeploymentConfig, profile: tuple[np.ndarray, np.ndarray] | None = None) -> DeploymentPlan:
+    """The run's plan; `profile`: speed_profile(mech, cfg, cfg.sequence.speed) if the caller has it (None: computed)."""
     seq = cfg.sequence
     l_stowed, l_deployed = unit_cable_length(mech, mech.unit.config(0.0)), unit_cable_length(mech, mech.unit.config(1.0))
-    profile = speed_profile(mech, cfg, seq.speed)
+    profile = speed_profile(mech, cfg, seq.speed) if profile is None else profile
     t0 = equilibrium_tension(mech, cfg, 0.0)
     m_eff = effective_mass(mech, rp, 0.0)
     v0 = float(np.interp(l_stowed, *profile))
@@ -283,7 +284,7 @@ class DeploymentParts:
 
 def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConfig, time_step: float | None = None,
                    gravity: bool = False, name: str = "deployment_plant", tree: str | None = None,
-                   visual_radius: float = 0.0, hold_welds: bool = False, extra_forces=None) -> DeploymentParts:
+                   visual_radius: float = 0.0, hold_welds: bool = False, extra_forces=None, profile=None) -> DeploymentParts:
     """Add the deployment plant (starting geometry stowed) to `builder`; its input port "winch_command" is the
     reel-in surface speed, m/s. ``time_step=0`` gives the continuous-time plant (bushing closures, no latches).
     ``tree`` picks the kinematic tree decomposition ("single" | "forest"; None = the plant's default for the closure).
@@ -292,7 +293,8 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     step of the lock-up window (window.py) to hold a rung-down latch with.
     ``extra_forces(inner_builder, rp, hinges, rope)``: adds systems to the plant's builder and returns output ports of
     applied spatial forces, summed with the rope's into the plant (e.g. deployment.friction.add_friction).
-    ``time_step`` None: the data's step (run.build_deployment chooses the design's own, deployment/step.py)."""
+    ``time_step`` None: the data's step (run.build_deployment chooses the design's own, deployment/step.py).
+    ``profile``: the reel's speed profile if the caller has computed it (plan_deployment)."""
     _require_cable(mech)
     dt = cfg.time_step if time_step is None else float(time_step)
     if not (math.isfinite(dt) and dt >= 0):
@@ -329,7 +331,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     for i in range(mech.n_units):
         pts = [(int(rp.body(body).index()), tuple(float(x) for x in p_B)) for body, p_B in body_points(mech, i)]
         routes.append(CableRoute(tuple(pts), cfg.cable.routing_length))
-    plan = plan_deployment(mech, rp, cfg)
+    plan = plan_deployment(mech, rp, cfg, profile)
     c, w = cfg.cable, cfg.winch
     free0 = (plan.stowed_length + c.routing_length) / (1 + plan.stowed_tension / c.axial_stiffness)
     winch = WinchParams(w.reel_radius, w.inertia, w.torque_limit, w.speed_limit, w.speed_gain)

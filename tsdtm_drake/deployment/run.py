@@ -19,7 +19,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from tsdtm_drake import progress as progress_report
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers, on_steps
+from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers, on_steps, speed_profile
 from tsdtm_drake.deployment.metrics import kinematic_check, metrics
 from tsdtm_drake.deployment.result import Deployment, DeploymentResult
 from tsdtm_drake.deployment.step import choose_step
@@ -32,13 +32,14 @@ from tsdtm_drake.model.mechanism import Mechanism
 def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, speed: float | None = None,
                      gravity: bool = False, time_step: float | None = None, meshcat=None, cable_damping: float | None = None,
                      hinge_damping: float | None = None, tree: str | None = None, visual_radius: float = 0.0,
-                     window: bool | None = None, extra_forces=None, engage_angle=None, engages=None) -> Deployment:
+                     window: bool | None = None, extra_forces=None, engage_angle=None, engages=None, profile=None) -> Deployment:
     """Assemble plant, supervisor and loggers for a run from stowed; with a Meshcat, a visualizer records to it
     (tubes drawn at least `visual_radius` thick). `time_step` None: the step chosen for this design (deployment/step.py).
     With the lock-up window (`window`, None: deployment.json's window.enabled) a second Diagram is built with the fine
     step (window.py) unless the plant step already resolves the lock-up modes; the plant step is then the coarse step.
     `extra_forces` (diagram.add_deployment), `engage_angle` (per latch or one value; None: the config's) and `engages`
-    (per latch, False: never engages) go to every Diagram."""
+    (per latch, False: never engages) go to every Diagram. `profile`: the reel's speed profile (diagram.speed_profile at
+    the run's speed) if the caller has computed it, else computed once here for every Diagram."""
     cfg = DeploymentConfig.load() if config is None else config
     if speed is not None:
         cfg = cfg.with_speed(speed)
@@ -47,7 +48,9 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
         time_step = choose_step(mech, cfg, cfg.cable.force_model == "explicit" or gravity).time_step
     windowed = (cfg.window.enabled if window is None else window) and time_step > 0
     welds = windowed and cfg.latch.model == "compliant"
-    hooks = {"extra_forces": extra_forces, "engage_angle": engage_angle, "engages": engages}
+    if profile is None:
+        profile = speed_profile(mech, cfg, cfg.sequence.speed)
+    hooks = {"extra_forces": extra_forces, "engage_angle": engage_angle, "engages": engages, "profile": profile}
     dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, welds, **hooks)
     if windowed:
         h = fine_step(time_step, max(lockup_omega(dep.parts).values()), cfg.window.omega_h)
@@ -60,10 +63,11 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
 
 
 def _build(mech: Mechanism, cfg: DeploymentConfig, gravity: bool, time_step: float | None, meshcat, tree: str | None,
-           visual_radius: float, hold_welds: bool = False, extra_forces=None, engage_angle=None, engages=None) -> Deployment:
+           visual_radius: float, hold_welds: bool = False, extra_forces=None, engage_angle=None, engages=None,
+           profile=None) -> Deployment:
     builder = DiagramBuilder()
     parts = add_deployment(builder, mech, cfg, time_step=time_step, gravity=gravity, tree=tree, visual_radius=visual_radius,
-                           hold_welds=hold_welds, extra_forces=extra_forces)
+                           hold_welds=hold_welds, extra_forces=extra_forces, profile=profile)
     plan = parts.plan
     targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length, plan.watch_length)
     period = parts.plant.time_step() or cfg.time_step

@@ -63,3 +63,19 @@ def test_a_table_heading_gets_the_design_only_where_it_does_not_say_what_it_is_a
     for line in kept:
         assert label_headings(line, d) == line
     assert label_headings("### The paper's 1-DoF energy model", d) == f"### The paper's 1-DoF energy model ({d})"
+
+
+def test_the_families_table_heading_names_its_rings_so_the_section_label_is_not_repeated():
+    """The families section (label '25 m / 12 units, ..., every family') shows compare.md's heading as written: the heading
+    names its rings' aperture and N (the old 'Ring families at 25 m (...)' got the section's label appended, repeating
+    the material and section); with N differing by family it names each N."""
+    from tsdtm_drake.outputs.family_compare import heading
+    from tsdtm_drake.outputs.report.publish import label_headings
+
+    result = {"aperture_m": 25.0, "material": "M55J/954-6", "section": "cfrp_tube_40x1.5", "speed_m_s": 0.1,
+              "rows": [{"units": 12}, {"units": 12}, {"units": 12}]}
+    h = heading(result)
+    assert h == "### Ring families at 25 m / 12 units (M55J/954-6, cfrp_tube_40x1.5, 0.1 m/s)"
+    assert label_headings(h, "25 m / 12 units, M55J/954-6, cfrp_tube_40x1.5, every family") == h
+    result["rows"][1]["units"] = 18
+    assert "25 m / 12/18 units" in heading(result)

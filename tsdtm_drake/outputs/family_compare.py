@@ -195,11 +195,18 @@ def _cell(v: Any, fmt: str) -> str:
     return fmt.format(v)
 
 
+def heading(result: dict) -> str:
+    """The table's heading: the rings it is about ('25 m / 12 units', or '25 m / 12/18 units' where N differs by family),
+    so a report section shows it as is, not with its design label appended again (report.publish.label_headings)."""
+    ns = "/".join(str(n) for n in dict.fromkeys(r["units"] for r in result["rows"]))
+    return (f"### Ring families at {result['aperture_m']:g} m / {ns} units ({result['material']}, {result['section']}, "
+            f"{result['speed_m_s']:g} m/s)")
+
+
 def markdown(result: dict) -> str:
     """The rows as a Markdown table, then the quoted paper values beside ours."""
     head = "| family | " + " | ".join(c[1] for c in COLUMNS) + " |"
-    lines = [f"### Ring families at {result['aperture_m']:g} m ({result['material']}, {result['section']}, "
-             f"{result['speed_m_s']:g} m/s)", "", head, "|---|" + "---:|" * len(COLUMNS)]
+    lines = [heading(result), "", head, "|---|" + "---:|" * len(COLUMNS)]
     for r in result["rows"]:
         lines.append(f"| {r['label']} | " + " | ".join(_cell(r[k], f) for k, _, f in COLUMNS) + " |")
     lines += ["", f"Deployment: {result['deployment_basis']}.", ""]

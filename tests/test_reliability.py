@@ -355,3 +355,24 @@ def test_the_cli_study_and_the_replay_of_a_sample_agree(tmp_path, capsys):
     replay = json.loads((tmp_path / "replay" / "sample.json").read_text())
     assert replay["matches_samples_csv"] is True
     assert replay["row"] == read_rows((study / SAMPLES_CSV).read_text())[0]
+
+
+def test_a_samples_peak_latch_load_is_the_deployments_engaged_latch_load():
+    """A sample's peaks are deployment/metrics.py's: the latch load counts a latch only while engaged, from its latch
+    time to the release (the pawl force logged after the release is what the pawl would carry, not a load; the old
+    runner counted it, 100 N here), and a latch that never engaged counts for nothing."""
+    from types import SimpleNamespace
+
+    from tsdtm_drake.reliability.runner import _peaks
+
+    t = np.arange(6.0)
+    latch = np.array([[9.0, 9.0, 5.0, 7.0, 100.0, 100.0], [50.0, 50.0, 50.0, 50.0, 50.0, 50.0]])  # a row per latch
+    joints = np.zeros((6, 6))
+    joints[:, 2] = [3.0, 0.0, 4.0, 0.0, 0.0, 0.0]
+    joints[:, 3] = [4.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # joint 0's (3, 4, 0) N at t = 0: |F| = 5 N
+    logs = {"latch_force": (t, latch), "joint_force": (t, joints)}
+    sim = SimpleNamespace(dep=SimpleNamespace(loggers=logs), log=lambda name: logs[name],
+                          final=SimpleNamespace(latch_times=[1.0, math.nan], events=[("lockup", 1.0), ("release", 3.0)]))
+    out = _peaks(sim)
+    assert out["peak_latch_load_N"] == 7.0  # latch 0 over t in (1, 3]; latch 1 never engaged
+    assert out["peak_joint_force_N"] == 5.0

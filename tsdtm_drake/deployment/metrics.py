@@ -28,6 +28,22 @@ def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
     return float(t[k - 1] + (t[k] - t[k - 1]) * (y[k - 1] - level) / (y[k - 1] - y[k]))
 
 
+def joint_force_magnitudes(rows: np.ndarray) -> np.ndarray:
+    """|F| per sample and joint from the joint_force log's rows (a row per sample: x, y, z per joint)."""
+    return np.linalg.norm(rows.reshape(len(rows), -1, 3), axis=2)
+
+
+def peak_latch_load(load_time: np.ndarray, latch_force: np.ndarray, latch_times, release: float = math.inf) -> float | None:
+    """The largest |pawl force| of a latch while it was engaged (after its latch time, up to the release; a row of
+    `latch_force` per sample, a column per latch), over the latches that engaged; None if none did."""
+    loads = []
+    for i, t_on in enumerate(latch_times):
+        on = (load_time > t_on) & (load_time <= release)
+        if math.isfinite(t_on) and on.any():
+            loads.append(float(np.max(np.abs(latch_force[on, i]))))
+    return max(loads) if loads else None
+
+
 def _logs(dep: Deployment, root, logs: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> dict[str, np.ndarray]:
     """The loggers' series from `root`, or from `logs` (name: (times, rows), a run's merged logs)."""
     out = {}
@@ -126,17 +142,10 @@ def latch_metrics(dep: Deployment, S: dict[str, np.ndarray], final: SupervisorSt
         return {}
     tl = S["load_time"]
     release = dict(final.events).get("release", math.inf)
-    speeds, loads = [], []
-    for i, t_on in enumerate(final.latch_times):
-        if not math.isfinite(t_on):
-            continue
-        k = int(np.argmin(np.abs(tl - t_on)))
-        speeds.append(abs(float(S["fold_rate"][k, i])))
-        on = (tl > t_on) & (tl <= release)
-        if "latch_force" in S and on.any():
-            loads.append(float(np.max(np.abs(S["latch_force"][on, i]))))
-    out = {"engage_speed_rad_s": max(speeds, default=math.nan), "peak_latch_load_N": max(loads) if loads else None,
-           "latch_model": dep.config.latch.model}
+    speeds = [abs(float(S["fold_rate"][int(np.argmin(np.abs(tl - t_on))), i])) for i, t_on in enumerate(final.latch_times)
+              if math.isfinite(t_on)]
+    load = peak_latch_load(tl, S["latch_force"], final.latch_times, release) if "latch_force" in S else None
+    out = {"engage_speed_rad_s": max(speeds, default=math.nan), "peak_latch_load_N": load, "latch_model": dep.config.latch.model}
     hold_end = dict(final.events).get("hold_end", math.nan)
     if dep.parts.latch_springs and math.isfinite(hold_end):
         # the held fold against the springs' torque over k_theta: 1 where SAP applies the latch's stiffness, above 1 where

@@ -24,6 +24,7 @@ import numpy as np
 from pydrake.systems.framework import EventStatus
 
 from tsdtm_drake.config import load_reliability
+from tsdtm_drake.deployment.metrics import joint_force_magnitudes, peak_latch_load
 from tsdtm_drake.deployment.result import Deployment
 from tsdtm_drake.deployment.run import Simulated, simulate
 from tsdtm_drake.deployment.supervisor import Phase
@@ -86,22 +87,21 @@ def _watch(stuck: int | None, det: dict, verdict: dict):
 
 
 def _peaks(sim: Simulated) -> dict:
+    """The run's peak loads as deployment/metrics.py defines them (the latch's while engaged, up to the release), on
+    however much of the run there is (a run ended early has no lock-up); NaN where a latch never engaged."""
     out = {}
     logs = {name: sim.log(name) for name in ("tension", "joint_force", "motor_torque", "latch_force") if name in sim.dep.loggers}
     logs = {name: (t, data) for name, (t, data) in logs.items() if t.size}
     if "tension" in logs:
         out["peak_tension_N"] = float(np.max(logs["tension"][1]))
     if "joint_force" in logs:
-        data = logs["joint_force"][1]
-        f = data.T.reshape(data.shape[1], -1, 3)
-        out["peak_joint_force_N"] = float(np.max(np.linalg.norm(f, axis=2)))
+        out["peak_joint_force_N"] = float(np.max(joint_force_magnitudes(logs["joint_force"][1].T)))
     if "motor_torque" in logs:
         out["peak_motor_torque_Nm"] = float(np.max(np.abs(logs["motor_torque"][1])))
     if "latch_force" in logs:
         t, data = logs["latch_force"]
-        F = np.abs(data)
-        loads = [float(np.max(F[i, t > t_on])) for i, t_on in enumerate(sim.final.latch_times) if math.isfinite(t_on) and np.any(t > t_on)]
-        out["peak_latch_load_N"] = max(loads) if loads else math.nan
+        load = peak_latch_load(t, data.T, sim.final.latch_times, dict(sim.final.events).get("release", math.inf))
+        out["peak_latch_load_N"] = math.nan if load is None else load
     return out
 
 

@@ -50,28 +50,25 @@ def plant_options(plant: str | None = None, data: dict | None = None) -> dict:
 
 def sample_config(mech: Mechanism, sample: Sample, base: DeploymentConfig | None = None, data: dict | None = None,
                   plant: str | None = None) -> DeploymentConfig:
-    """The deployment configuration of a sample: the plant (`plant_options`), the per-ring inputs and the case on
-    data/deployment.json."""
+    """The deployment configuration of a sample, in one construction on data/deployment.json's: the plant's models
+    (`plant_options`) and the sample's per-ring inputs and case."""
     cfg = DeploymentConfig.load() if base is None else base
     opts = plant_options(plant, data)
-    if "latch_model" in opts:
-        cfg = cfg.with_latch(opts["latch_model"])
-    if "cable_force" in opts:
-        cfg = replace(cfg, cable=replace(cfg.cable, force_model=opts["cable_force"]))
-    if "window" in opts:
-        cfg = cfg.with_window(opts["window"])
     f = case_factors(sample.case, data)
     v = sample.inputs
-    sp = cfg.springs
+    sp, ca, la, wi = cfg.springs, cfg.cable, cfg.latch, cfg.winch
     springs = replace(sp, torque_at_lock=sp.torque_at_lock * (1.0 - v["spring_relaxation"]) * f["spring"],
                       damping=sp.damping * v["pin_viscous_factor"] * f["viscous"])
-    cfg = replace(cfg, springs=springs, cable=replace(cfg.cable, axial_stiffness=cfg.cable.axial_stiffness * v["cable_stiffness_factor"]),
-                  latch=replace(cfg.latch, pawl_stiffness=cfg.latch.pawl_stiffness * v["latch_stiffness_factor"]))
-    torque = cfg.winch.torque_limit * v["motor_torque_factor"]
+    torque = wi.torque_limit * v["motor_torque_factor"]
     stall = sample.fault("motor-stall")
-    if stall is not None:  # the capability that holds the springs at X of the stroke, on every cable
-        torque = cfg.winch.reel_radius * mech.n_units * equilibrium_tension(mech, cfg, stroke_fraction_s(mech, stall[0]))
-    return replace(cfg, winch=replace(cfg.winch, torque_limit=torque))
+    if stall is not None:  # the capability that holds the sample's springs at X of the stroke, on every cable
+        torque = wi.reel_radius * mech.n_units * equilibrium_tension(mech, replace(cfg, springs=springs), stroke_fraction_s(mech, stall[0]))
+    return replace(cfg, springs=springs,
+                   cable=replace(ca, force_model=opts.get("cable_force", ca.force_model),
+                                 axial_stiffness=ca.axial_stiffness * v["cable_stiffness_factor"]),
+                   latch=replace(la, model=opts.get("latch_model", la.model), pawl_stiffness=la.pawl_stiffness * v["latch_stiffness_factor"]),
+                   window=replace(cfg.window, enabled=bool(opts["window"])) if "window" in opts else cfg.window,
+                   winch=replace(wi, torque_limit=torque))
 
 
 def friction_params(sample: Sample, cfg: DeploymentConfig, n_hinges: int, n_cables: int, pulleys: int,

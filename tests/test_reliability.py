@@ -376,3 +376,17 @@ def test_a_samples_peak_latch_load_is_the_deployments_engaged_latch_load():
     out = _peaks(sim)
     assert out["peak_latch_load_N"] == 7.0  # latch 0 over t in (1, 3]; latch 1 never engaged
     assert out["peak_joint_force_N"] == 5.0
+
+
+def test_the_sampled_latch_window_is_the_one_the_plants_latch_model_reads(one_unit):
+    """The full plant's weld engages within the sampled window (latch_window_deg scatters the weld's engage_angle); the
+    windowed plant's compliant pawl engages at its stop (compliant_engage_angle, 0), scattered relative to that: the old
+    build passed the weld's ~0.05 deg to the compliant pawl too, which then engaged short of straight."""
+    from tsdtm_drake.reliability.plant import build_sample
+
+    s = draw_sample(1, 0, 2, 1)
+    full, win = build_sample(one_unit, s, plant="full"), build_sample(one_unit, s, plant="windowed")
+    assert win.config.latch.model == "compliant"  # data/reliability.json plants.windowed
+    if full.config.latch.model == "weld":  # deployment.json's latch
+        assert np.array_equal(full.supervisor._windows, s.values("latch_window_rad"))
+    assert np.array_equal(win.supervisor._windows, [win.config.latch.engage_window] * 2) and win.config.latch.engage_window == 0.0

@@ -71,6 +71,14 @@ def sample_config(mech: Mechanism, sample: Sample, base: DeploymentConfig | None
                    winch=replace(wi, torque_limit=torque))
 
 
+def latch_windows(sample: Sample, latch, n_hinges: int) -> np.ndarray:
+    """Each latch's engagement window: the sample's latch_window_rad scatters the weld's engage_angle (its mean in
+    data/reliability.json), taken relative to the window the sample's latch model engages within (LatchConfig.engage_window:
+    the weld's engage_angle itself, the compliant pawl's compliant_engage_angle, 0 at its stop)."""
+    scale = latch.engage_window / latch.engage_angle if latch.engage_angle > 0 else 0.0
+    return np.broadcast_to(sample.values("latch_window_rad") * scale, (n_hinges,))
+
+
 def friction_params(sample: Sample, cfg: DeploymentConfig, n_hinges: int, n_cables: int, pulleys: int,
                     data: dict | None = None, regularisation: float = 1.0) -> FrictionParams:
     """The friction system's parameters of a sample (regularisation: a factor on both regularisations, for convergence
@@ -107,6 +115,6 @@ def build_sample(mech: Mechanism, sample: Sample, base: DeploymentConfig | None 
     failed = sample.fault("latch-fails")
     if failed is not None:
         engages[failed[1]] = False
-    window = np.broadcast_to(sample.values("latch_window_rad"), (n_h,))
+    window = latch_windows(sample, cfg.latch, n_h)
     return build_deployment(mech, cfg, meshcat=meshcat, visual_radius=visual_radius, extra_forces=hook, engage_angle=window,
                             engages=engages, time_step=time_step)

@@ -142,8 +142,15 @@ def check_output_dir(path: str | Path, parameter: str = "output") -> Path:
     return p
 
 
+def run_name(prefix: str, tail: str = "") -> str:
+    """The name of this run's temporary file or folder: PREFIX<pid>, then '-TAIL' if given. remove_dead removes the
+    ones whose process is gone; every staging folder of the package (result_dir's, the report's, its cache's) is
+    named so."""
+    return f"{prefix}{os.getpid()}" + (f"-{tail}" if tail else "")
+
+
 def _tmp_prefix(name: str) -> str:
-    return f".{name}.partial-{os.getpid()}-"
+    return run_name(f".{name}.partial-") + "-"  # mkdtemp/mkstemp add the random tail
 
 
 def process_alive(pid: int) -> bool:
@@ -157,17 +164,17 @@ def process_alive(pid: int) -> bool:
     return True
 
 
-def remove_stale(parent: Path, name: str) -> list[Path]:
-    """Remove the temporary files and directories of earlier runs writing `name` in `parent` whose process is gone
-    (killed outright: SIGKILL, a power cut); a live run's are left alone. Returns what was removed."""
-    gone = []
-    prefix = f".{name}.partial-"
+def remove_dead(parent: Path, prefixes: tuple[str, ...]) -> list[Path]:
+    """Remove the entries of `parent` named by run_name with one of `prefixes` (PREFIX<pid>, PREFIX<pid>-TAIL) whose
+    process is gone (killed outright: SIGKILL, a power cut); a live run's are left alone. Returns what was removed."""
+    gone: list[Path] = []
     try:
         entries = list(Path(parent).iterdir())
     except OSError:
         return gone
     for e in entries:
-        if not e.name.startswith(prefix):
+        prefix = next((p for p in prefixes if e.name.startswith(p)), None)
+        if prefix is None:
             continue
         pid = e.name[len(prefix):].split("-", 1)[0]
         if not pid.isdigit() or int(pid) == os.getpid() or process_alive(int(pid)):
@@ -179,6 +186,11 @@ def remove_stale(parent: Path, name: str) -> list[Path]:
                 e.unlink()
         gone.append(e)
     return gone
+
+
+def remove_stale(parent: Path, name: str) -> list[Path]:
+    """Remove the temporary files and directories of earlier runs writing `name` in `parent` whose process is gone."""
+    return remove_dead(parent, (f".{name}.partial-",))
 
 
 _DEFERRED = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None)) if s is not None)

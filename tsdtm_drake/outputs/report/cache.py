@@ -22,10 +22,12 @@ from functools import cache
 from pathlib import Path, PurePosixPath
 
 from tsdtm_drake.errors import OutputError
-from tsdtm_drake.outputs.io import json_text, process_alive, write_text
+from tsdtm_drake.outputs.io import json_text, remove_dead, run_name, write_text
 from tsdtm_drake.outputs.report.options import ReportOptions
 from tsdtm_drake.outputs.report.registry import ReportSection, registry
 from tsdtm_drake.outputs.report.section import Section
+
+TMP = ".tmp-"  # an entry being stored (io.run_name: .tmp-<pid>-<key>)
 
 FORMAT = 2  # section.json layout; an entry of another format is a miss
 
@@ -139,7 +141,7 @@ def store(cache_dir: Path, key: str, staging: Path, sec: Section) -> None:
     """Copy a section's files (under staging) into cache_dir/<key>/, built in a temporary folder and renamed in; any
     failure (disk full, a file-size limit) removes the temporary folder and is raised."""
     rel = sec.relative_to(staging)
-    tmp = cache_dir / f".tmp-{os.getpid()}-{key}"
+    tmp = cache_dir / run_name(TMP, key)
     try:
         files = {}
         for p in rel.paths():
@@ -166,9 +168,6 @@ def store(cache_dir: Path, key: str, staging: Path, sec: Section) -> None:
 
 def remove_leftovers(cache_dir: Path) -> None:
     """Temporary entries of runs that ended without cleaning up (their process is gone)."""
-    for p in cache_dir.glob(".tmp-*"):
-        pid = p.name.split("-")[1]
-        if pid.isdigit() and not process_alive(int(pid)):
-            shutil.rmtree(p, ignore_errors=True)
+    remove_dead(cache_dir, (TMP,))
 
 

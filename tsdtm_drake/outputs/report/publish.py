@@ -18,7 +18,7 @@ from pathlib import Path
 from markdown_it import MarkdownIt
 
 from tsdtm_drake.model.mechanism import RingSpec
-from tsdtm_drake.outputs.io import sigint_deferred, write_json, write_text
+from tsdtm_drake.outputs.io import run_name, sigint_deferred, write_json, write_text
 from tsdtm_drake.outputs.report.options import design_label, design_rows, ring_part
 from tsdtm_drake.outputs.report.section import Section
 
@@ -26,6 +26,7 @@ CITATION = ("Mamoon Aamir, Mariyam Sattar, Naveed Ur Rehman Junejo, Aqsa Zafar A
             "Novel Space Antenna Deployable Mechanism\" (Institute of Space Technology, Islamabad; The University of Lahore). "
             "The text we worked from names no journal, venue or year.")
 OWN_FILES = ("timings.json", "report.md", "index.html")  # index last
+ASIDE = ".old-"  # the previous report's entries while the new ones go in (io.run_name: .old-<pid>)
 
 
 def _markdown() -> MarkdownIt:
@@ -148,7 +149,7 @@ def write_index(staging: Path, sections: list[Section], timings: dict, spec: Rin
 def swap_in(out: Path, staging: Path, old_names: set[str]) -> Path:
     """Replace the previous report's entries in `out` by staging's, index.html last; on a failure, put back the old."""
     new = sorted((p.name for p in staging.iterdir()), key=lambda n: (n in OWN_FILES, OWN_FILES.index(n) if n in OWN_FILES else 0, n))
-    aside = out / f".old-{os.getpid()}"
+    aside = out / run_name(ASIDE)
     moved_old: list[str] = []
     moved_new: list[str] = []
     with sigint_deferred():  # a Ctrl-C now waits for the index: OUT is either the previous report or the new one

@@ -36,13 +36,15 @@ from pathlib import Path
 
 from tsdtm_drake import progress
 from tsdtm_drake.errors import InputError, OutputError, SolveError
-from tsdtm_drake.outputs.io import check_output_dir, ensure_dir, process_alive, write_json
+from tsdtm_drake.outputs.io import check_output_dir, ensure_dir, remove_dead, run_name, write_json
 from tsdtm_drake.outputs.report import cache as section_cache
 from tsdtm_drake.outputs.report.display import Display, InlineReporter, PipeReporter
 from tsdtm_drake.outputs.report.options import ReportOptions, design_label
-from tsdtm_drake.outputs.report.publish import previous_outputs, swap_in, write_index
+from tsdtm_drake.outputs.report.publish import ASIDE, previous_outputs, swap_in, write_index
 from tsdtm_drake.outputs.report.registry import ReportSection, ready, registry, report_data, schedule, select, work_order
 from tsdtm_drake.outputs.report.section import Section
+
+STAGING = ".staging-"  # the folder the sections write into (io.run_name: .staging-<pid>)
 
 OUTPUT_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS)
 
@@ -283,10 +285,7 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 
 def remove_leftovers(out: Path) -> None:
     """Staging and set-aside folders of earlier runs (killed before their clean-up) whose process is gone."""
-    for p in [*out.glob(".staging-*"), *out.glob(".old-*")]:
-        pid = p.name.split("-", 1)[1]
-        if pid.isdigit() and not process_alive(int(pid)):
-            shutil.rmtree(p, ignore_errors=True)
+    remove_dead(out, (STAGING, ASIDE))
 
 
 def run_report(out_dir: str | Path = "out", opts: ReportOptions | None = None, only: str | list[str] | None = None,
@@ -316,7 +315,7 @@ def _run(out: Path, cache: Path | None, entries: list[ReportSection], opts: Repo
     remove_leftovers(out)
     if cache is not None:
         section_cache.remove_leftovers(cache)
-    staging = out / f".staging-{os.getpid()}"
+    staging = out / run_name(STAGING)
     staging.mkdir()
     t_start = time.perf_counter()
     try:

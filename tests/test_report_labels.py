@@ -79,3 +79,25 @@ def test_the_families_table_heading_names_its_rings_so_the_section_label_is_not_
     assert label_headings(h, "25 m / 12 units, M55J/954-6, cfrp_tube_40x1.5, every family") == h
     result["rows"][1]["units"] = 18
     assert "25 m / 12/18 units" in heading(result)
+
+
+def test_stamp_design_rewrites_only_the_json_files_it_changes(tmp_path):
+    """A JSON that already carries its design first, in write_json's text, is left as it is (same inode: not rewritten);
+    one without it, or a list, is rewritten with the design (atomically, write_text). The old stamp rewrote every file."""
+    import json
+    import os
+
+    from tsdtm_drake.outputs.io import write_json
+    from tsdtm_drake.outputs.report.runner import stamp_design
+    from tsdtm_drake.outputs.report.section import Section
+
+    d = "25 m / 12 units, with-links, M55J/954-6, cfrp_tube_40x1.5"
+    done, bare, rows = (write_json(tmp_path / n, o) for n, o in (("done.json", {"design": d, "x": 1}), ("bare.json", {"x": 2}),
+                                                               ("rows.json", [1, 2])))
+    before = {p.name: os.stat(p).st_ino for p in (done, bare, rows)}
+    sec = Section("t", "s", design=d)
+    sec.files += [done, bare, rows]
+    assert sorted(p.name for p in stamp_design(sec)) == ["bare.json", "rows.json"]
+    assert os.stat(done).st_ino == before["done.json"]
+    assert json.loads(bare.read_text()) == {"design": d, "x": 2} and json.loads(rows.read_text()) == {"design": d, "rows": [1, 2]}
+    assert stamp_design(sec) == []  # stamped once: nothing changes the second time

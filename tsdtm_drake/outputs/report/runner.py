@@ -36,7 +36,7 @@ from pathlib import Path
 
 from tsdtm_drake import progress
 from tsdtm_drake.errors import InputError, OutputError, SolveError
-from tsdtm_drake.outputs.io import check_output_dir, ensure_dir, remove_dead, run_name, write_json
+from tsdtm_drake.outputs.io import check_output_dir, ensure_dir, json_text, remove_dead, run_name, write_text
 from tsdtm_drake.outputs.report import cache as section_cache
 from tsdtm_drake.outputs.report.display import Display, InlineReporter, PipeReporter
 from tsdtm_drake.outputs.report.options import ReportOptions, design_label
@@ -50,20 +50,26 @@ OUTPUT_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS)
 
 
 # ---- one section ------------------------------------------------------------------------------------------------
-def stamp_design(sec: Section) -> None:
+def stamp_design(sec: Section) -> list[Path]:
     """Record the design in every JSON file the section wrote (the file's own, else the section's; a list becomes
-    {"design": ..., "rows": [...]})."""
+    {"design": ..., "rows": [...]}). Only a file whose text changes is rewritten, atomically (io.write_text); returns
+    those."""
+    out = []
     for p in sec.paths():
         if Path(p).suffix != ".json":
             continue
         design = sec.design_of(p, sec.design)
-        obj = json.loads(Path(p).read_text(encoding="utf-8"))
+        old = Path(p).read_text(encoding="utf-8")
+        obj = json.loads(old)
         if isinstance(obj, dict):
             key = "design_label" if "design" in obj and obj["design"] != design else "design"
             obj = {key: design, **{k: v for k, v in obj.items() if k != key}}
         else:
             obj = {"design": design, "rows": obj}
-        write_json(p, obj)
+        new = json_text(obj, indent=2) + "\n"  # write_json's text
+        if new != old:
+            out.append(write_text(p, new))
+    return out
 
 
 def _is_output_failure(exc: BaseException) -> bool:

@@ -116,6 +116,11 @@ class LatchLoads(LeafSystem):
         self.hs = hs
         self.ia = [body_index[h.body_a] for h in hs]
         self.ib = [body_index[h.body_b] for h in hs]
+        # the fold rate, every step (the hot path): the bodies' angular velocities read once each, one product for all
+        self._rate_bodies = sorted(set(self.ia) | set(self.ib))
+        slot = {i: k for k, i in enumerate(self._rate_bodies)}
+        self._ja, self._jb = [slot[i] for i in self.ia], [slot[i] for i in self.ib]
+        self._signed_axes = np.array([h.sign * np.asarray(h.axis, dtype=float) for h in hs]).reshape(len(hs), 3)
         self.springs = springs or []
         self.k = [0.5 * stiffness / s.lever**2 for s in self.springs]  # each constraint of a pair
         self.c = [] if damping is None else [0.5 * float(c) / s.lever**2 for s, c in zip(self.springs, np.broadcast_to(damping, (len(self.springs),)),
@@ -128,8 +133,8 @@ class LatchLoads(LeafSystem):
 
     def _calc_rate(self, context, output):
         V = self._vels.Eval(context)
-        output.SetFromVector(np.array([h.sign * float(h.axis @ (V[a].rotational() - V[b].rotational()))
-                                       for h, a, b in zip(self.hs, self.ia, self.ib, strict=True)]))
+        w = np.array([V[i].rotational() for i in self._rate_bodies]).reshape(-1, 3)
+        output.SetFromVector(np.einsum("ij,ij->i", self._signed_axes, w[self._ja] - w[self._jb]))
 
     def _calc_force(self, context, output):
         if not self.springs:

@@ -45,3 +45,18 @@ def test_body_velocities_are_the_derivative_of_the_ring_poses(units):
         np.testing.assert_allclose(v, (plus[name].p - minus[name].p) / (2 * h), atol=1e-7)
         np.testing.assert_allclose(w, Rotation.from_matrix(plus[name].R @ minus[name].R.T).as_rotvec() / (2 * h), atol=1e-7)
     np.testing.assert_allclose(vel[mech.base_body][1], 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("topology", ["tsdtm", "double_scissor", "single_ring"])
+def test_continued_solve_is_the_cold_solve(topology):
+    """solve(theta, start=(previous config, its tangent)) along the stroke, at the kinematic check's spacing (measured
+    ~5e-4 rad of scissor angle between log samples) and at 40x it, reaches the cold (lattice-guess) solve's closed loop:
+    both converge to CLOSURE_TOL = 1e-11 m on the same branch, so nodes agree within 1e-10 m (measured <= 1e-12)."""
+    unit = Mechanism(RingSpec(units=3, topology=topology)).unit
+    lo, hi = unit.stowed_theta, unit.deployed_theta
+    for step in (5e-4, 2e-2):
+        prev = None
+        for th in np.arange(lo + 0.05 * (hi - lo), hi - 0.02 * (hi - lo), step * np.sign(hi - lo))[:60]:
+            warm, cold = unit.solve(th, start=prev), unit.solve(th)
+            prev = (warm, unit.tangent(warm))
+            assert max(float(np.max(np.abs(warm.nodes[n] - cold.nodes[n]))) for n in cold.nodes) <= 1e-10, (topology, step, th)

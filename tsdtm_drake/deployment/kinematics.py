@@ -160,9 +160,11 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
         theta_ddot = np.gradient(theta_dot, time)
         a_sim = np.gradient(v_sim, time, axis=0)
         alpha_sim = np.gradient(w_sim, time, axis=0)
+    prev = None  # the last sample's solution and tangent: each solve continues from it along the motion
     for k in np.nonzero(theta <= deployed)[0]:
-        th = theta[k]
-        r = mech.unit.tangent(mech.unit.solve(th))
+        cfg = mech.unit.solve(theta[k], start=prev)
+        r = mech.unit.tangent(cfg)
+        prev = (cfg, r)
         d1 = np.array([r.nodes[n] - r.nodes[pivot] for n in names])
         d2 = np.array([r.nodes2[n] - r.nodes2[pivot] for n in names])
         v_geo[k] = d1 * theta_dot[k]

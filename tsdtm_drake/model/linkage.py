@@ -287,20 +287,11 @@ class UnitLinkage:
         np.add.at(out, c.row + 1, c.sign * cent[:, 1])
         return out
 
-    def _pose_vector(self, cfg: UnitConfig, links: dict[str, dict]) -> np.ndarray:
-        return np.concatenate([cfg.poses[k] for k in links])
-
-    def solve(self, theta: float, links: dict[str, dict] | None = None) -> UnitConfig:
-        """Solve the loop closures at scissor angle theta (rad)."""
-        links = self.closure_links if links is None else links
-        names, idx, _ = self._closure(links)
-        psi_a = math.pi / 2 - theta / 2
-        local = self.local_nodes
-
-        # Initial guess: the lattice at the current scissor angle (driver.guess "deployed": at the deployed angle,
-        # for a topology whose lattice does not follow the driver), nodes with a fold hint pushed out.
+    def _lattice_guess(self, theta: float, links: dict[str, dict], names: list[str], idx: dict[str, int]) -> np.ndarray:
+        """Newton's cold start: the lattice at the current scissor angle (driver.guess "deployed": at the deployed angle,
+        for a topology whose lattice does not follow the driver), nodes with a fold hint pushed out."""
         follows = self.topo["driver"].get("guess", "driver") == "driver"
-        guess = self._lattice_positions(psi_a if follows else self.spec.deployed_angle, self.scale)
+        guess = self._lattice_positions(math.pi / 2 - theta / 2 if follows else self.spec.deployed_angle, self.scale)
         if abs(theta - self.deployed_theta) > 1e-12:
             for n, d in self.topo["nodes"].items():
                 if "fold_hint" in d:
@@ -310,6 +301,25 @@ class UnitLinkage:
             p0, p1 = guess[links[k]["nodes"][0]], guess[links[k]["nodes"][-1]]
             z[3 * idx[k] : 3 * idx[k] + 2] = p0
             z[3 * idx[k] + 2] = math.atan2(p1[1] - p0[1], p1[0] - p0[0])
+        return z
+
+    def _pose_vector(self, cfg: UnitConfig, links: dict[str, dict]) -> np.ndarray:
+        return np.concatenate([cfg.poses[k] for k in links])
+
+    def solve(self, theta: float, links: dict[str, dict] | None = None,
+              start: tuple[UnitConfig, UnitRates] | None = None) -> UnitConfig:
+        """Solve the loop closures at scissor angle theta (rad). `start`: a solved configuration near theta on the
+        wanted branch and its tangent (from the same `links`), whose first-order prediction at theta Newton starts from
+        (continuation along a motion: a step or two instead of the lattice guess's five or six)."""
+        links = self.closure_links if links is None else links
+        names, idx, _ = self._closure(links)
+        local = self.local_nodes
+
+        if start is not None:
+            cfg0, rates0 = start
+            z = self._pose_vector(cfg0, links) + np.concatenate([rates0.poses[k] for k in links]) * (theta - cfg0.theta)
+        else:
+            z = self._lattice_guess(theta, links, names, idx)
 
         def point(zz, k, n):
             i = 3 * idx[k]

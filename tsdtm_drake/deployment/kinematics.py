@@ -92,6 +92,14 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+_NEXT, _PREV = [1, 2, 0], [2, 0, 1]  # c_i = a_(i+1) b_(i+2) - a_(i+2) b_(i+1)
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (n, 3) arrays, as np.cross computes them (its per-call overhead is most of its cost here)."""
+    return a[:, _NEXT] * b[:, _PREV] - a[:, _PREV] * b[:, _NEXT]
+
+
 def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: int = 0,
                     vdots: np.ndarray | None = None) -> UnitKinematics:
     """Kinematics of `unit` along logged plant states (rows of [q, v]).
@@ -136,13 +144,13 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
         V = np.array([vels[i].get_coeffs() for i in bodies])  # [w, v] per body
         r = np.einsum("pij,pj->pi", R[ps], P)  # node points from their body origins, world
         w = V[ps, :3]
-        vel = V[ps, 3:] + np.cross(w, r)
+        vel = V[ps, 3:] + _cross_rows(w, r)
         v_sim[k] = (vel[1:] - vel[0]) @ E
         w_sim[k] = V[ls, :3] @ normal
         if vdots is not None:
             accs = plant.CalcSpatialAccelerationsFromVdot(ctx, vdots[k])
             A = np.array([accs[i].get_coeffs() for i in bodies])
-            acc = A[ps, 3:] + np.cross(A[ps, :3], r) + np.cross(w, np.cross(w, r))
+            acc = A[ps, 3:] + _cross_rows(A[ps, :3], r) + _cross_rows(w, _cross_rows(w, r))
             a_sim[k] = (acc[1:] - acc[0]) @ E
             alpha_sim[k] = A[ls, :3] @ normal
             theta_ddot[k] = (A[sb, :3] - A[sa, :3]) @ normal

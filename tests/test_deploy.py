@@ -506,3 +506,25 @@ def test_kinematic_window_uses_the_checked_units_own_fold():
     assert np.array_equal(res.kinematics.time, times[~near])
     assert res.summary["kinematic_samples_off_path"] == 0
     assert res.summary["kinematic_velocity_agreement"] < 1e-7  # geometry states: exact agreement (measured 7e-13)
+
+
+def test_deploy_computes_the_reel_profile_once(unit, config, monkeypatch):
+    """`tsdtm deploy`'s run-size check computes the reel's speed profile and build_deployment plans the run with that
+    one: one speed_profile for the command (the old command computed it in the check and again in the plan)."""
+    from argparse import Namespace
+
+    from tsdtm_drake.cli.deploy import _check_run_size
+    from tsdtm_drake.deployment import diagram, run
+
+    calls = []
+    inner = diagram.speed_profile
+
+    def counted(*a, **k):
+        calls.append(1)
+        return inner(*a, **k)
+
+    monkeypatch.setattr(diagram, "speed_profile", counted)
+    monkeypatch.setattr(run, "speed_profile", counted)
+    profile = _check_run_size(unit, config, Namespace(cycle=False, gravity=False, time_step=None, speed=None))
+    dep = build_deployment(unit, config, profile=profile)
+    assert len(calls) == 1 and dep.plan.profile is profile

@@ -105,6 +105,11 @@ class RingSpec:
         return self.aperture * math.sin(math.pi / self.ring_units)
 
 
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors, np.cross's arithmetic without its per-call overhead (every link body of every pose)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 class BodyKey(NamedTuple):
     """Typed identity of a mechanism body: kind (link | post | collar), its unit or post index, and the link
     name (links) or collar side (per-unit collars: 'a' right, 'b' left; None for a shared collar)."""
@@ -458,7 +463,7 @@ class Mechanism:
             for k in self.unit.active_links:
                 x, y, psi = cfg.poses[k]
                 d = math.cos(psi) * R[:, 0] + math.sin(psi) * R[:, 2]
-                Rb = np.column_stack([d, np.cross(nrm, d), nrm])
+                Rb = np.column_stack([d, _cross3(nrm, d), nrm])
                 dpsi = psi - self.ref.poses[k][2]
                 out[self.link_body(i, k)] = Pose(Rb, o + x * R[:, 0] + y * R[:, 2], dpsi)
             for side, sgn in (("left", -1.0), ("right", 1.0)):

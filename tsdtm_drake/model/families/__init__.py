@@ -3,7 +3,8 @@
 A ring family is data (tsdtm_drake/data/units/NAME.json with a "family" block, listed by config.families). A family
 on the scissor lattice (tsdtm, double_scissor) needs no code: model/linkage.py places its nodes from their lattice
 coordinates. A family whose geometry has a closed form of its own keeps it in tsdtm_drake/model/families/NAME.py;
-`closed_form(name)` returns that module, or None for a lattice family.
+`closed_form(name)` returns that module, or None for a lattice family. A spatial family (its bars in several planes,
+data/units/spatial/NAME.json, which the planar catalog does not read) is only such a module: double_ring.
 """
 
 from __future__ import annotations

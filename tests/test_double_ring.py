@@ -1,0 +1,115 @@
+"""The double-ring pantograph truss (data/units/spatial/double_ring.json, model/families/double_ring.py): closure over the
+stroke, the inner ring's proportion, numerical mobility and the storage envelope, for the module and for rings."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tsdtm_drake.errors import InputError
+from tsdtm_drake.model.families import closed_form
+from tsdtm_drake.model.families.double_ring import DoubleRing, load_data
+
+RINGS = ((1, 12), (12, 12), (1, 3), (3, 3), (6, 6))  # (units, ring bays): the module and rings
+
+
+def _stroke(dr: DoubleRing, k: int = 9) -> np.ndarray:
+    return np.linspace(dr.deployed_angle, dr.stowed_angle, k)
+
+
+def test_closed_form_hook_finds_the_module():
+    assert closed_form("double_ring").DoubleRing is DoubleRing
+    assert closed_form("tsdtm") is None
+
+
+@pytest.mark.parametrize(("units", "n"), RINGS)
+def test_closure_residual_over_the_stroke(units, n):
+    """Bar lengths, scissor pivots and hinge planes hold from deployed to stowed (the promise is 1e-9 m; measured
+    <= 2.2e-14 m on the 25 m rings, round-off of ~10 m coordinates)."""
+    dr = DoubleRing(aperture=25.0, ring_units=n, units=units)
+    assert max(dr.residual(float(t)) for t in _stroke(dr)) <= 1e-9
+
+
+def test_the_inner_ring_proportion_is_necessary():
+    """The radial bars keep their length only with L_i = L_o (1 - s) / (1 + s): 2 % off, the closure fails by
+    centimetres (measured 0.047 m at the stowed end on the 25 m / 12-bay ring)."""
+    dr = DoubleRing(aperture=25.0, units=1)
+    dr.lengths["inner"] *= 1.02
+    dr.__dict__.pop("deployed", None)
+    dr.__dict__.pop("bar_lengths", None)
+    dr.__dict__.pop("pivot_fractions", None)
+    assert dr.residual(dr.deployed_angle) <= 1e-9  # the deployed reference defines the bars
+    assert dr.residual(dr.stowed_angle) > 1e-2
+
+
+def test_dimensions():
+    """The aperture is the outer hub circle deployed; the radial bars are L_o / (1 + s) long and pivot (1 - s) / 2 from
+    their inner end; the bay scissors cross at their mid-points; every bar keeps the angle theta."""
+    dr = DoubleRing(aperture=25.0)
+    s = math.sin(math.pi / dr.ring_units)
+    p = dr.deployed
+    assert 2 * math.hypot(*p["OT00"][:2]) == pytest.approx(25.0, rel=1e-14)
+    for b in dr.bars:
+        ref = dr.lengths["radial" if b.plane == "radial" else b.group.split("_")[0]]
+        assert dr.bar_lengths[b.name] == pytest.approx(ref, rel=1e-13), b.name
+        frac = (1 - s) / 2 if b.plane == "radial" else 0.5
+        assert dr.pivot_fractions[b.name] == pytest.approx(frac, abs=1e-13), b.name
+        d = p[b.hubs[1]] - p[b.hubs[0]]
+        assert abs(d[2]) / np.linalg.norm(d) == pytest.approx(math.sin(dr.deployed_angle), abs=1e-14)
+
+
+@pytest.mark.parametrize(("units", "n"), RINGS + ((24, 24),))
+def test_numerical_mobility_is_the_stated_one(units, n):
+    """The rank of the joints' velocity constraints gives the file's mobility (1), with a clean gap (measured: the last
+    kept singular value >= 7.5e-4 of the largest, the first dropped <= 2.7e-16), and the closed form's exact
+    d/dtheta is that motion (|J V| / |V| measured <= 5.6e-16)."""
+    fam = load_data()["family"]["mobility"]
+    dr = DoubleRing(aperture=25.0, ring_units=n, units=units)
+    m = dr.mobility()
+    assert m.numerical == int(fam["module" if units == 1 else "ring"])
+    assert m.grubler < m.numerical  # the pantographs are overconstrained: Gruebler's count does not give the mobility
+    assert m.singular_values_near_gap[-3] > 1e-6 and m.singular_values_near_gap[-2] < 1e-12
+    assert m.tangent_residual < 1e-12
+
+
+def test_without_the_radial_pantographs_the_rings_move_apart():
+    """The same rank on weakened rings of 6 bays, so the count is not fixed by construction: without the radial pairs
+    the two rings are separate mechanisms (1 + 1 + the inner ring's 6 rigid motions = 8); with one radial bar per
+    corner and no scissor the inner ring's angle is free of the outer's (2). Measured gaps as above."""
+    for drop, expected in ((("RA", "RC"), 8), (("RC",), 2)):
+        data = load_data()
+        for k in drop:
+            data["bars"].pop(k)
+        assert DoubleRing(aperture=25.0, ring_units=6, data=data).mobility().numerical == expected, drop
+
+
+def test_storage_envelope_closed_form():
+    """Deployed and stowed diameter: the outer hub circle plus the tube's horizontal reach; height: the outer ring's
+    L_o sin(theta) plus the tube's vertical reach at its bars' tilt; volume ratios from the 12-gon prism."""
+    dr = DoubleRing(aperture=25.0)
+    st = dr.storage()
+    ro, lo = dr.section.outer_diameter / 2, dr.lengths["outer"]
+    for theta, h, d in ((dr.deployed_angle, st.deployed_height_m, st.deployed_diameter_m),
+                        (dr.stowed_angle, st.stowed_height_m, st.stowed_diameter_m)):
+        assert h == pytest.approx(lo * math.sin(theta) + 2 * ro * math.cos(theta), rel=1e-12)
+        assert d / 2 > lo * math.cos(theta) / (2 * math.sin(math.pi / 12))
+        assert d / 2 <= lo * math.cos(theta) / (2 * math.sin(math.pi / 12)) + ro + 1e-12
+    assert st.storage_ratio_diameter == pytest.approx(st.deployed_diameter_m / st.stowed_diameter_m, rel=1e-15)
+    assert st.storage_ratio_height < 1  # a pantograph ring grows taller as it stows
+    assert st.storage_ratio_volume == pytest.approx(st.storage_ratio_diameter**2 * st.storage_ratio_height, rel=1e-12)
+
+
+def test_mass_is_tubes_plus_hinges():
+    """Per bay: two bars of each ring and two radial bars, four hubs and three pivots."""
+    dr = DoubleRing(aperture=25.0)
+    lam = dr.material.density * dr.section.area
+    per_bay = 2 * (dr.lengths["outer"] + dr.lengths["inner"] + dr.lengths["radial"])
+    assert dr.total_mass == pytest.approx(dr.ring_units * (lam * per_bay + 7 * dr.hinge_mass), rel=1e-12)
+
+
+def test_bad_input_names_the_parameter():
+    for kw, param in (({"units": 5}, "units"), ({"ring_units": 2}, "units"), ({"aperture": -1.0}, "aperture"),
+                      ({"stowed_angle": 0.1}, "stowed-angle")):
+        with pytest.raises(InputError) as e:
+            DoubleRing(**kw)
+        assert e.value.parameter == param

@@ -76,11 +76,10 @@ def test_without_the_radial_pantographs_the_rings_move_apart():
     """The same rank on weakened rings of 6 bays, so the count is not fixed by construction: without the radial pairs
     the two rings are separate mechanisms (1 + 1 + the inner ring's 6 rigid motions = 8); with one radial bar per
     corner and no scissor the inner ring's angle is free of the outer's (2). Measured gaps as above."""
-    for drop, expected in ((("RA", "RC"), 8), (("RC",), 2)):
-        data = load_data()
-        for k in drop:
-            data["bars"].pop(k)
-        assert DoubleRing(aperture=25.0, ring_units=6, data=data).mobility().numerical == expected, drop
+    assert DoubleRing(aperture=25.0, ring_units=6, variant="without-links").mobility().numerical == 8
+    data = load_data()
+    data["bars"].pop("RC")
+    assert DoubleRing(aperture=25.0, ring_units=6, data=data).mobility().numerical == 2
 
 
 def test_storage_envelope_closed_form():
@@ -113,3 +112,29 @@ def test_bad_input_names_the_parameter():
         with pytest.raises(InputError) as e:
             DoubleRing(**kw)
         assert e.value.parameter == param
+
+
+@pytest.mark.parametrize("variant", ["with-links", "without-links"])
+def test_modal_agrees_with_the_fe_frame(variant):
+    """The module cantilevered at its base corner (four hubs clamped), hinges latched: the Drake structural model (rigid
+    finite elements, k = data/structure.json's 32) and the PyNite frame (two independent models) agree on the first four
+    modes. Measured: 0.42 % with the radial pantographs (the third mode), 0.08 % without; the k = 32 model converges as
+    O(1/k^2) (docs/modal.md), so 1 %. Mass: the Drake model's is the closed form's (measured 2e-15); PyNite's, read
+    back from its assembled mass matrix, 3.7e-9 above it."""
+    from tsdtm_drake.structure.double_ring import drake_modes, fe_modes
+
+    dr = DoubleRing(aperture=25.0, units=1, variant=variant)
+    a, b = drake_modes(dr, 4), fe_modes(dr, 4)
+    assert max(abs(x / y - 1) for x, y in zip(a.frequencies_hz, b.frequencies_hz, strict=True)) < 0.01
+    assert np.all(np.diff(a.frequencies_hz) >= 0) and a.frequencies_hz[0] > 0
+    assert a.total_mass_kg == pytest.approx(dr.total_mass, rel=1e-12)
+    assert b.total_mass_kg == pytest.approx(dr.total_mass, rel=1e-8)
+
+
+def test_the_radial_pantographs_stiffen_the_module():
+    """Without the radial pairs each ring is a cantilevered scissor bay on its own: f1 falls (measured 2.03 -> 1.31 Hz)."""
+    from tsdtm_drake.structure.double_ring import drake_modes
+
+    with_links = drake_modes(DoubleRing(aperture=25.0, units=1), 1).frequencies_hz[0]
+    without = drake_modes(DoubleRing(aperture=25.0, units=1, variant="without-links"), 1).frequencies_hz[0]
+    assert without < with_links

@@ -112,6 +112,7 @@ class DoubleRing:
     material: Material | str | None = None
     section: TubeSection | str | None = None
     hinge_mass: float | None = None
+    variant: str = "with-links"
     data: dict = field(default_factory=load_data, repr=False)
 
     def __post_init__(self) -> None:
@@ -127,6 +128,8 @@ class DoubleRing:
         if not isinstance(self.section, TubeSection):
             self.section = cat.section(d.section if self.section is None else self.section)
         self.hinge_mass = float(d.hinge_mass if self.hinge_mass is None else self.hinge_mass)
+        if self.variant not in self.data["variants"]:
+            raise InputError("variant", f"unknown variant '{self.variant}' (known: {', '.join(self.data['variants'])})")
         if not self.aperture > 0:
             raise InputError("aperture", f"must be > 0, got {self.aperture}")
         if self.ring_units < 3:
@@ -165,7 +168,10 @@ class DoubleRing:
     @cached_property
     def bars(self) -> list[Bar]:
         out = []
+        removed = set(self.data["variants"][self.variant]["remove_groups"])
         for k, b in self.data["bars"].items():
+            if b["group"] in removed:
+                continue
             for j in (self.bays if b["plane"] == "bay" else self.corners):
                 hubs = tuple(self.hub(n, j + off) for n, off in b["ends"])
                 out.append(Bar(f"{k}{j:02d}", hubs, b["plane"], j, f"{b['pivot']}{j:02d}", b["group"]))
@@ -303,8 +309,8 @@ class DoubleRing:
     def envelope(self, theta: float) -> tuple[float, float, float]:
         """(height, diameter, volume) of the ring's tubes at theta: every bar's surface, as model/envelope.py measures the
         planar families (hubs as points; the volume the N-gon prism inscribed in the diameter)."""
-        ring = self if self.units == self.ring_units else DoubleRing(self.aperture, self.ring_units, None, self.deployed_angle,
-                                                                      self.stowed_angle, self.material, self.section, self.hinge_mass, self.data)
+        ring = self if self.units == self.ring_units else DoubleRing(self.aperture, self.ring_units, None, self.deployed_angle, self.stowed_angle,
+                                                                      self.material, self.section, self.hinge_mass, self.variant, self.data)
         pos = ring.positions(theta)
         r = self.section.outer_diameter / 2
         zmin, zmax, rmax = math.inf, -math.inf, 0.0

@@ -138,3 +138,23 @@ def test_the_radial_pantographs_stiffen_the_module():
     with_links = drake_modes(DoubleRing(aperture=25.0, units=1), 1).frequencies_hz[0]
     without = drake_modes(DoubleRing(aperture=25.0, units=1, variant="without-links"), 1).frequencies_hz[0]
     assert without < with_links
+
+
+@pytest.mark.parametrize(("units", "n"), ((1, 12), (3, 3), (6, 6)))
+def test_plant_builds_closes_and_has_the_stated_mobility(units, n):
+    """The SDF (a tree from the welded base hub, the other revolutes as pairs of ball constraints) parses into a Drake plant
+    whose closures hold at the closed form's poses over the stroke (measured <= 1.9e-11 m: the SDF's 1e-12 grid on ~10 m
+    coordinates), whose mass is the closed form's, and whose closure Jacobian has the file's mobility: the same count
+    as the hand-built twist Jacobian, from Drake's kinematics."""
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
+
+    dr = DoubleRing(aperture=25.0, ring_units=n, units=units)
+    model = DoubleRingModel(dr)
+    plant = model.plant()
+    ctx = plant.CreateDefaultContext()
+    for t in _stroke(dr, 5):
+        plant.SetPositions(ctx, model.q(plant, float(t)))
+        assert model.closure_residual(plant, ctx) <= 1e-9
+    assert plant.CalcTotalMass(ctx) == pytest.approx(dr.total_mass, rel=1e-11)
+    assert model.mobility(plant) == int(load_data()["family"]["mobility"]["module" if units == 1 else "ring"])
+    assert model.sdf() == DoubleRingModel(DoubleRing(aperture=25.0, ring_units=n, units=units)).sdf()  # canonical text

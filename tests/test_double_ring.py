@@ -158,3 +158,42 @@ def test_plant_builds_closes_and_has_the_stated_mobility(units, n):
     assert plant.CalcTotalMass(ctx) == pytest.approx(dr.total_mass, rel=1e-11)
     assert model.mobility(plant) == int(load_data()["family"]["mobility"]["module" if units == 1 else "ring"])
     assert model.sdf() == DoubleRingModel(DoubleRing(aperture=25.0, ring_units=n, units=units)).sdf()  # canonical text
+
+
+def test_cli_runs_the_spatial_family(capsys, tmp_path):
+    """geometry, mobility, sdf and modal take --family double_ring; the numbers are the library's."""
+    from tests.cli_helpers import run, strict_loads
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
+
+    assert run(["geometry", "--family", "double_ring", "--units", "1", "--json"]) == 0
+    g = strict_loads(capsys.readouterr().out)
+    dr = DoubleRing(aperture=25.0, units=1)
+    assert g["max_closure_residual_m"] <= 1e-9 and g["storage_ratio_diameter"] == dr.storage().storage_ratio_diameter
+    assert run(["mobility", "--family", "double_ring", "--units", "1", "--json"]) == 0
+    m = strict_loads(capsys.readouterr().out)
+    assert m["numerical"] == m["numerical_plant"] == 1
+    out = tmp_path / "dr.sdf"
+    assert run(["sdf", "--family", "double_ring", "--units", "1", "-o", str(out)]) == 0
+    assert out.read_text() == DoubleRingModel(dr).sdf()
+    assert capsys.readouterr().out.startswith(f"wrote {out}")
+    assert run(["modal", "--family", "double_ring", "--units", "1", "--modes", "2", "--json", "-o", str(tmp_path / "modal")]) == 0
+    d = strict_loads(capsys.readouterr().out)
+    assert len(d["frequencies_hz"]) == 2 and (tmp_path / "modal" / "modes.json").is_file()
+
+
+def test_cli_other_commands_refuse_the_spatial_family(capsys, tmp_path):
+    """A command that runs only on the planar Mechanism refuses it: one line naming --family, exit 2, nothing written; the
+    scissor lattice's angles are refused for it; the help lists it only where it runs."""
+    from tests.cli_helpers import run
+
+    for argv in (["deploy", "--family", "double_ring", "--units", "1", "-o", str(tmp_path / "d")],
+                 ["animate", "--family", "double_ring", "-o", str(tmp_path / "a.html")],
+                 ["report", "--family", "double_ring", "-o", str(tmp_path / "r")],
+                 ["geometry", "--family", "double_ring", "--stowed-angle", "20"]):
+        assert run(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and ("--family" in err[0] or "--stowed-angle" in err[0]), (argv, err)
+    assert not any(tmp_path.iterdir())
+    for cmd, listed in (("geometry", True), ("modal", True), ("deploy", False)):
+        assert run([cmd, "--help"]) == 0
+        assert ("double_ring" in capsys.readouterr().out) is listed, cmd

@@ -344,6 +344,7 @@ class Catalog:
     sections: Mapping[str, TubeSection]
     topologies: Mapping[str, Topology]
     paper: Mapping[str, Any]
+    spatial: Mapping[str, Mapping[str, Any]] = field(default_factory=FrozenDict)  # data/units/spatial/NAME.json, not planar units
 
     def material(self, name: str) -> Material:
         """A database row by name, case-insensitive; an unknown name lists the close matches."""
@@ -411,8 +412,11 @@ def _read_catalog(root: Traversable) -> Catalog:
     units = root / "units"
     topos = FrozenDict({p.name.removesuffix(".json"): Topology.from_json(p.name.removesuffix(".json"), _json(p))
                         for p in units.iterdir() if p.name.endswith(".json")})
+    spatial = units / "spatial"
+    spat = FrozenDict({p.name.removesuffix(".json"): freeze(_json(p)) for p in spatial.iterdir() if p.name.endswith(".json")}
+                      if spatial.is_dir() else {})
     return Catalog(defaults=Defaults.from_json(_json(root / "defaults.json")), materials=mats, sections=secs, topologies=topos,
-                   paper=freeze(_json(root / "reference" / "paper_values.json")))
+                   paper=freeze(_json(root / "reference" / "paper_values.json")), spatial=spat)
 
 
 @cache

@@ -92,24 +92,33 @@ def _int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: '{text}'") from None
 
 
-def _family_option(p: argparse.ArgumentParser, help_extra: str = "") -> None:
-    """--family NAME: the ring family (a unit topology file with a "family" block); the help lists the data's families."""
+def _family_option(p: argparse.ArgumentParser, help_extra: str = "", spatial: bool = False) -> None:
+    """--family NAME: the ring family (a unit topology file with a "family" block); the help lists the data's families, and
+    with `spatial` (a command that runs them, cli/spatial.py) the spatial ones (data/units/spatial/NAME.json)."""
     cat = load_catalog()
+    names = " | ".join(cat.families)
+    extra = f"; spatial: {' | '.join(cat.spatial)} (tsdtm_drake/data/units/spatial/NAME.json)" if spatial and cat.spatial else ""
     p.add_argument("--family", default=cat.defaults.topology, metavar="NAME",
-                   help=f"ring family: {' | '.join(cat.families)} (tsdtm_drake/data/units/NAME.json; default %(default)s){help_extra}")
+                   help=f"ring family: {names} (tsdtm_drake/data/units/NAME.json; default %(default)s){extra}{help_extra}")
 
 
 def _family(args):
-    """The family the options name (bad input names --family)."""
-    return load_catalog().family(getattr(args, "family", None) or load_catalog().defaults.topology)
+    """The family the options name (bad input names --family; a spatial family is refused: cli/spatial.py runs it)."""
+    cat = load_catalog()
+    name = getattr(args, "family", None) or cat.defaults.topology
+    if name in cat.spatial:
+        label = cat.spatial[name]["family"]["label"]
+        raise InputError("--family", f"the {label} ({name}) is a spatial family: geometry, sdf, mobility and modal run on it, "
+                                     "this command does not (docs/double_ring.md)")
+    return cat.family(name)
 
 
 def _model_options(p: argparse.ArgumentParser, units_help: str = "number of units N (>= 3), or 1 for a single unit",
-                   family: bool = False) -> None:
+                   family: bool = False, spatial: bool = False) -> None:
     cat = load_catalog()
     d = cat.defaults
     if family:
-        _family_option(p)
+        _family_option(p, spatial=spatial)
     p.add_argument("--aperture", type=_finite_float, default=d.aperture, help="deployed ring diameter D, m (default %(default)s)")
     p.add_argument("--units", type=_int, default=d.units, help=f"{units_help} (default %(default)s)")
     p.add_argument("--variant", default=d.variant, help=f"{' | '.join(cat.topology(d.topology).variants)} (default %(default)s)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from tsdtm_drake.cli import spatial
 from tsdtm_drake.cli.contract import OUT, _check_model_size, _print_json, _spec, _warn
 from tsdtm_drake.errors import InputError
 
@@ -16,6 +17,8 @@ def cmd_modal(args) -> None:
     from tsdtm_drake.structure.modal import ModalProblem, check_mode_count
     from tsdtm_drake.structure.studies import fe_check
 
+    if (dr := spatial.spatial_ring(args)) is not None:
+        return spatial.modal(args, dr)
     spec = _spec(args)
     check_mode_count(args.modes)  # before the plant is built
     if args.hinge_stiffness is not None and not args.hinge_stiffness > 0:

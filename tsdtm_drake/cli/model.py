@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from tsdtm_drake.cli import spatial
 from tsdtm_drake.cli.contract import OUT, _check_model_size, _print_json, _spec
 from tsdtm_drake.errors import InputError
 
@@ -9,6 +10,8 @@ from tsdtm_drake.errors import InputError
 def cmd_geometry(args) -> None:
     from tsdtm_drake.model.envelope import storage
 
+    if (dr := spatial.spatial_ring(args)) is not None:
+        return spatial.geometry(args, dr)
     spec = _spec(args)
     d = storage(spec).as_dict()
     if args.json:
@@ -24,6 +27,8 @@ def cmd_sdf(args) -> None:
     from tsdtm_drake.multibody.sdf import generate_sdf
     from tsdtm_drake.outputs.io import check_output_file, write_text
 
+    if (dr := spatial.spatial_ring(args)) is not None:
+        return spatial.sdf(args, dr)
     spec = _spec(args)
     check_output_file(args.output, OUT)
     mech = Mechanism(spec)
@@ -46,6 +51,8 @@ def cmd_mobility(args) -> None:
     from tsdtm_drake.multibody.mobility import mobility
     from tsdtm_drake.multibody.plant import load_plant
 
+    if (dr := spatial.spatial_ring(args)) is not None:
+        return spatial.mobility(args, dr)
     if not 0 <= args.at <= 1:
         raise InputError("--at", f"must lie in [0, 1], got {args.at:g}")
     spec = _spec(args)

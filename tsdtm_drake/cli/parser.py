@@ -54,12 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
 
     g = sub.add_parser("geometry", help="link lengths, envelope and storage ratios (seconds)")
-    _model_options(g, family=True)
+    _model_options(g, family=True, spatial=True)
     g.add_argument("--json", action="store_true", help="one JSON object on stdout")
     g.set_defaults(func=cmd_geometry)
 
     s = sub.add_parser("sdf", help="write the SDFormat model (seconds)")
-    _model_options(s, family=True)
+    _model_options(s, family=True, spatial=True)
     s.add_argument("--closure", default="constraint", choices=["constraint", "bushing"],
                    help="loop closures as drake:ball_constraint pairs (discrete SAP) or drake:linear_bushing_rpy (continuous)")
     s.add_argument("--segments", type=_int, default=None, help="write the structural model instead: k rigid-finite-element elements per "
@@ -69,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_sdf)
 
     m = sub.add_parser("mobility", help="Gruebler count beside the numerical mobility of the plant (seconds)")
-    _model_options(m, family=True)
+    _model_options(m, family=True, spatial=True)
     m.add_argument("--at", type=_finite_float, default=cat.defaults.mobility_fraction,
                    help="deployment fraction (0 stowed, 1 deployed) to evaluate at (default %(default)s)")
     m.add_argument("--json", action="store_true", help="one JSON object on stdout")
@@ -102,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_deploy)
 
     mo = sub.add_parser("modal", help="natural frequencies and mode shapes of the deployed ring (LONG for a ring at the default k)")
-    _model_options(mo, family=True)
+    _model_options(mo, family=True, spatial=True)
     mo.add_argument("--segments", type=_int, default=None, help="rigid-finite-element elements per tube, k >= 1 "
                     "(default: tsdtm_drake/data/structure.json)")
     mo.add_argument("--modes", type=_int, default=cat.defaults.modes, help="elastic modes to compute (default %(default)s)")

@@ -186,14 +186,48 @@ def test_cli_other_commands_refuse_the_spatial_family(capsys, tmp_path):
     scissor lattice's angles are refused for it; the help lists it only where it runs."""
     from tests.cli_helpers import run
 
-    for argv in (["deploy", "--family", "double_ring", "--units", "1", "-o", str(tmp_path / "d")],
-                 ["animate", "--family", "double_ring", "-o", str(tmp_path / "a.html")],
+    for argv in (["animate", "--family", "double_ring", "-o", str(tmp_path / "a.html")],
                  ["report", "--family", "double_ring", "-o", str(tmp_path / "r")],
                  ["geometry", "--family", "double_ring", "--stowed-angle", "20"]):
         assert run(argv) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and ("--family" in err[0] or "--stowed-angle" in err[0]), (argv, err)
     assert not any(tmp_path.iterdir())
-    for cmd, listed in (("geometry", True), ("modal", True), ("deploy", False)):
+    for cmd, listed in (("geometry", True), ("modal", True), ("deploy", True), ("animate", False)):
         assert run([cmd, "--help"]) == 0
         assert ("double_ring" in capsys.readouterr().out) is listed, cmd
+
+
+@pytest.mark.slow
+def test_one_module_deploys_to_lockup(tmp_path, capsys):
+    """`tsdtm deploy --family double_ring --units 1`: the module reeled by its cable locks up (every bar at 45 deg) on a
+    taut cable, i.e. no sooner than the reel pays in the stroke (ramp included: stroke / v + ramp / 2), and passes the
+    half stroke no sooner than the reel does; the tension stays within the winch's torque limit over its reel radius
+    (2000 N; measured peak 75 N) and the closures stay closed (SAP's ball constraints; measured 9.8e-9 m, the planar
+    families' bound 1e-4 m). About a minute of CPU: 28,500 plant steps of 1 ms."""
+    import json
+
+    from tests.cli_helpers import run
+    from tsdtm_drake.config import load_deployment
+
+    assert run(["deploy", "--family", "double_ring", "--units", "1", "-o", str(tmp_path / "d")]) == 0
+    capsys.readouterr()
+    s = json.loads((tmp_path / "d" / "summary.json").read_text())
+    dep = load_deployment()
+    ramp, v = dep["simulation"]["ramp_s"], s["speed_m_s"]
+    assert s["status"] == "locked" and s["final_angle_deg"] == pytest.approx(45.0, abs=0.01)
+    assert s["deploy_time_s"] >= s["cable_stroke_m"] / v + ramp / 2
+    assert s["intermediate_time_s"] >= 0.5 * s["cable_stroke_m"] / v + ramp / 2
+    assert 0 < s["peak_tension_N"] < dep["winch"]["torque_limit_Nm"] / dep["winch"]["reel_radius_m"]
+    assert s["max_closure_residual_m"] < 1e-4
+
+
+def test_deploy_refuses_what_the_module_run_does_not_model(capsys, tmp_path):
+    from tests.cli_helpers import run
+
+    for argv, opt in ((["--units", "12"], "--units"), (["--units", "1", "--cycle"], "--cycle"), (["--units", "1", "--gravity"], "--gravity"),
+                      (["--units", "1", "--speed", "0"], "--speed")):
+        assert run(["deploy", "--family", "double_ring", *argv, "-o", str(tmp_path / "d")]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and opt in err[0], (argv, err)
+    assert not any(tmp_path.iterdir())

@@ -18,7 +18,8 @@ def cmd_compare(args) -> None:
     units = parse_units(args.units_per_family, cat.defaults.units if args.units is None else args.units)
     names = tuple(cat.families) if not args.families else tuple(dict.fromkeys(n.strip() for n in args.families.split(",") if n.strip()))
     for n in names:
-        cat.family(n)  # an unknown name fails here, naming --family
+        if n not in cat.spatial:  # a spatial family (data/units/spatial/) is compared when named
+            cat.family(n)  # an unknown name fails here, naming --family
     if not names:
         raise InputError("--families", "names no family")
     if args.speed is not None and not args.speed > 0:
@@ -28,6 +29,11 @@ def cmd_compare(args) -> None:
     case = CompareCase(aperture=args.aperture, units=units, material=args.material, section=args.section, speed=args.speed,
                        segments=args.segments, deploy=not args.no_deploy, min_mass=args.min_mass, names=names)
     for n in names:  # every design is checked (aperture, material, section, buildable) before anything runs
+        if n in cat.spatial:
+            from tsdtm_drake.model.families.double_ring import DoubleRing
+
+            DoubleRing(aperture=case.aperture, ring_units=units[n], material=case.material, section=case.section)
+            continue
         RingSpec(aperture=case.aperture, units=units[n], material=case.material, section=case.section, topology=cat.family(n).topology)
     check_output_dir(args.output, OUT)
     with progress.using(progress.Reporter()):
@@ -54,7 +60,8 @@ def add_compare_parser(sub) -> None:
     c.add_argument("--units", type=_int, default=None, help=f"units N of every family's ring (default {cat.defaults.units})")
     c.add_argument("--units-per-family", nargs="+", default=None, metavar="FAMILY=N", help="N for a named family (overrides --units)")
     c.add_argument("--families", "--family", dest="families", default=None, metavar="A,B",
-                   help=f"the families to compare: {', '.join(cat.families)} (default: all)")
+                   help=f"the families to compare: {', '.join(cat.families)} (default: all); spatial, compared when named: "
+                        f"{', '.join(cat.spatial)}")
     c.add_argument("--material", default=None, help=f"tube material (default {cat.defaults.material})")
     c.add_argument("--section", default=None, help=f"tube section (default {cat.defaults.section})")
     c.add_argument("--speed", type=_finite_float, default=None, help=f"winch reel speed, m/s (default {speed:g})")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from tsdtm_drake.cli import spatial
 from tsdtm_drake.cli.contract import OUT, _spec, _warn, load_deployment
 from tsdtm_drake.errors import InputError
 
@@ -56,6 +57,8 @@ def cmd_deploy(args) -> None:
     from tsdtm_drake.outputs.deployment import write_outputs
     from tsdtm_drake.outputs.io import check_output_dir, design_record, moved, result_dir
 
+    if not getattr(args, "replay_sample", None) and (dr := spatial.spatial_ring(args)) is not None:
+        return spatial.deploy(args, dr)
     if getattr(args, "replay_sample", None):
         from tsdtm_drake.cli.reliability import replay_sample
 

@@ -83,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     deployment = load_deployment()
     speed = deployment["simulation"]["speed_m_s"]
     d = sub.add_parser("deploy", help="rope-driven deployment simulation: SAP plant, winch, latches (LONG: a minute to several)")
-    _model_options(d, family=True)
+    _model_options(d, family=True, spatial=True)
     d.add_argument("--speed", type=_finite_float, default=None,
                    help=f"winch reel speed, m/s (default {speed:g}, tsdtm_drake/data/deployment.json)")
     d.add_argument("--cycle", action="store_true", help="also stow again after lock-up (full cycle)")

@@ -1,4 +1,5 @@
-"""`--family` for a spatial family (data/units/spatial/NAME.json: the double-ring truss): geometry, sdf, mobility, modal.
+"""`--family` for a spatial family (data/units/spatial/NAME.json: the double-ring truss): geometry, sdf, mobility, modal,
+deploy (one module).
 
 A spatial family's bars lie in several planes, so it is not a planar Mechanism: these commands run on its closed form
 (model/families/NAME.py), its Drake plant (multibody/NAME.py) and its structural models (structure/NAME.py). Its angles
@@ -43,7 +44,6 @@ def geometry(args, dr) -> None:
     d = {"family": args.family, "units": dr.units, "ring_units": dr.ring_units, "bar_lengths_m": dr.lengths,
          "deployed_angle_deg": math.degrees(dr.deployed_angle), "stowed_angle_deg": math.degrees(dr.stowed_angle),
          "max_closure_residual_m": max(dr.residual(t) for t in steps)} | dr.storage().as_dict() | {"total_mass_kg": dr.total_mass}
-    d = {k: float(v) if hasattr(v, "dtype") else v for k, v in d.items()}
     if args.json:
         _print_json(d)
         return
@@ -122,3 +122,29 @@ def modal(args, dr) -> None:
         print(f"FE (PyNite frame) max |Drake - FE| over the first {n} modes: {100 * d['max_relative_difference']:.2f} %")
     if args.output is not None:
         print(f"wrote {Path(args.output) / 'modes.json'}")
+
+
+def deploy(args, dr) -> None:
+    """One module reeled to lock-up (deployment/double_ring.py): summary.json in -o DIR, the summary on stdout."""
+    from pathlib import Path
+
+    from tsdtm_drake.deployment.double_ring import deploy_module
+    from tsdtm_drake.outputs.io import check_output_dir, result_dir, write_json
+
+    if dr.units != 1:
+        raise InputError("--units", f"the spatial {args.family} family deploys one module only (--units 1), not a ring of {dr.units}")
+    for opt, given in (("--cycle", args.cycle), ("--gravity", args.gravity), ("--cable-force", args.cable_force is not None)):
+        if given:
+            raise InputError(opt, f"not modelled for the spatial {args.family} family (deployment/double_ring.py)")
+    if args.speed is not None and not args.speed > 0:
+        raise InputError("--speed", f"must be > 0 m/s, got {args.speed:g}")
+    if args.time_step is not None and not args.time_step > 0:
+        raise InputError("--time-step", f"must be > 0 s, got {args.time_step:g}")
+    out = check_output_dir(args.output, OUT)
+    res = deploy_module(dr, args.speed, args.time_step)
+    d = {"family": args.family, "units": 1, "ring_units": dr.ring_units, "aperture_m": dr.aperture} | res.as_dict()
+    with result_dir(Path(out), OUT, owns=("summary.json",)) as tmp:
+        write_json(tmp / "summary.json", d)
+    for k, v in d.items():
+        print(f"{k:>26}: {v:.6g}" if isinstance(v, float) else f"{k:>26}: {v}")
+    print(f"wrote {Path(out) / 'summary.json'}")  # a run that did not lock is its status, as for the planar families

@@ -55,7 +55,7 @@ class CompareCase:
 
 def parse_units(items: list[str] | None, default: int) -> dict[str, int]:
     """--units-per-family FAMILY=N ... -> {family: N} for every family (default N for those not named)."""
-    fams = families()
+    fams = tuple(families()) + tuple(load_catalog().spatial)  # the spatial families (data/units/spatial/) too
     out = dict.fromkeys(fams, default)
     for item in items or []:
         name, sep, n = item.partition("=")
@@ -160,14 +160,60 @@ def family_row(case: CompareCase, family: Family) -> dict:
     return {k: row[k] for k in ROW_KEYS}
 
 
+def _source(name: str) -> dict:
+    spatial = load_catalog().spatial
+    if name in spatial:
+        return {"label": spatial[name]["family"]["label"], "geometry_source": spatial[name]["family"]["_about"]}
+    fam = families()[name]
+    return {"label": fam.label, "geometry_source": fam.about}
+
+
+def _spatial_ring(case: CompareCase, name: str, **kw: Any):
+    from tsdtm_drake.model.families.double_ring import DoubleRing
+
+    return DoubleRing(aperture=case.aperture, ring_units=case.units[name], material=case.material, section=case.section, **kw)
+
+
+def spatial_row(case: CompareCase, name: str) -> dict:
+    """The row of a spatial family (the double-ring truss: model/families/double_ring.py), the same quantities by its own
+    models: mass and envelope in closed form, f1 of the ring cantilevered at its base corner on the Drake structural
+    plant (structure/double_ring.py) with and without the radial pantographs, and one module reeled to lock-up
+    (deployment/double_ring.py; no stow again: no cycle time)."""
+    from tsdtm_drake.deployment.double_ring import deploy_module
+    from tsdtm_drake.structure.double_ring import drake_modes
+
+    fam = load_catalog().spatial[name]["family"]
+    dr = _spatial_ring(case, name)
+    st = dr.storage()
+    row: dict[str, Any] = {"family": name, "label": fam["label"], "units": dr.ring_units, "links": len(dr.bars),
+                           "links_per_unit": len(dr.bars) // dr.ring_units, "mass_kg": dr.total_mass, "deployed_height_m": st.deployed_height_m,
+                           "stowed_diameter_m": st.stowed_diameter_m, "stowed_height_m": st.stowed_height_m,
+                           "storage_ratio_diameter": st.storage_ratio_diameter, "storage_ratio_height": st.storage_ratio_height,
+                           "storage_ratio_volume": st.storage_ratio_volume}
+    row["f1_hz"] = drake_modes(dr, 1, case.segments).frequencies_hz[0]
+    row["f1_without_links_hz"] = drake_modes(_spatial_ring(case, name, variant="without-links"), 1, case.segments).frequencies_hz[0]
+    keys = ("intermediate_time_s", "deploy_time_s", "cycle_time_s", "peak_tension_N")
+    if not case.deploy:
+        row |= dict.fromkeys(keys) | {"deployment_units": None, "deployment_status": "not run (--no-deploy)"}
+    else:
+        res = deploy_module(_spatial_ring(case, name, units=1), case.speed)
+        row |= {"intermediate_time_s": res.intermediate_time_s, "deploy_time_s": res.deploy_time_s if res.status == "locked" else None,
+                "cycle_time_s": None, "peak_tension_N": res.peak_tension_N, "deployment_units": 1,
+                "deployment_status": ("locked up (one module; not stowed again)" if res.status == "locked" else f"did not lock up ({res.status})")}
+    row["min_mass_kg"], row["min_mass_reason"] = None, f"the design optimiser cannot size this family: {fam['optimizer']['why']}"
+    row["mobility"] = fam["mobility"]["statement"]
+    return {k: row[k] for k in ROW_KEYS}
+
+
 def compare_families(case: CompareCase) -> dict:
     """The comparison: shared inputs, one row per family (registry order), the quoted paper values beside."""
     fams = families()
+    spatial = load_catalog().spatial
     names = case.names or tuple(fams)
     rows = []
     with progress.current().stage("families", total=len(names), unit="family") as st:
         for name in names:
-            rows.append(family_row(case, fams[name]))
+            rows.append(spatial_row(case, name) if name in spatial else family_row(case, fams[name]))
             st.advance(note=name)
     d = load_catalog().defaults
     from tsdtm_drake.config import load_deployment
@@ -176,7 +222,7 @@ def compare_families(case: CompareCase) -> dict:
     return {"aperture_m": case.aperture, "material": case.material or d.material, "section": case.section or d.section,
             "speed_m_s": case.speed if case.speed is not None else dep["simulation"]["speed_m_s"],
             "winch": {k: v for k, v in dep["winch"].items() if isinstance(v, (int, float))}, "segments": case.segments,
-            "deployment_basis": DEPLOYMENT_BASIS, "families": {n: {"label": fams[n].label, "geometry_source": fams[n].about} for n in names},
+            "deployment_basis": DEPLOYMENT_BASIS, "families": {n: _source(n) for n in names},
             "rows": rows, "paper": quoted_paper()}
 
 
@@ -232,7 +278,17 @@ def shapes_figure(case: CompareCase, names: tuple[str, ...], path: Path) -> Path
 
     fams = families()
     fig, axes = plt.subplots(2, len(names), figsize=(3.6 * len(names), 6.4), sharex=True, sharey=True, squeeze=False)
+    spatial = load_catalog().spatial
     for j, name in enumerate(names):
+        if name in spatial:
+            dr = _spatial_ring(case, name, units=1)
+            for i, (theta, what) in enumerate(((dr.deployed_angle, "deployed"), (dr.stowed_angle, "stowed"))):
+                ax = axes[i][j]
+                _draw_spatial_module(ax, dr, theta)
+                ax.set_aspect("equal")
+                ax.set_title(f"{spatial[name]['family']['label']}, {what}", fontsize=9)
+                ax.grid(alpha=0.3)
+            continue
         mech = Mechanism(case.spec(fams[name], units=1, ring_units=case.units[name]))
         for i, (s, what) in enumerate(((1.0, "deployed"), (0.0, "stowed"))):
             ax = axes[i][j]
@@ -249,6 +305,21 @@ def shapes_figure(case: CompareCase, names: tuple[str, ...], path: Path) -> Path
     out = save_figure(fig, path)
     plt.close(fig)
     return out
+
+
+def _draw_spatial_module(ax, dr, theta: float) -> None:
+    """A spatial module's bars projected on its bay's vertical plane (x along the bay's chord from its centre, z up); the
+    radial pairs, seen edge on from outside, lie along the corners' verticals (one colour per bar group)."""
+    import numpy as np
+
+    pos = dr.positions(theta)
+    n = math.pi / dr.ring_units
+    e1 = np.array([-math.sin(n), math.cos(n), 0.0])  # bay 0's chord direction
+    centre = 0.5 * (pos[dr.hub("OT", 0)] + pos[dr.hub("OT", 1)])
+    colours = {"outer_ring": "C0", "inner_ring": "C1", "radial": "C2"}
+    for b in dr.bars:
+        p = [pos[h] - centre for h in b.hubs]
+        ax.plot([float(q @ e1) for q in p], [float(q[2]) for q in p], color=colours.get(b.group, "k"), lw=1.2)
 
 
 BARS = (("mass_kg", "ring mass (kg)"), ("stowed_diameter_m", "stowed diameter (m)"), ("stowed_height_m", "stowed height (m)"),

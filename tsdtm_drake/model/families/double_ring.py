@@ -324,7 +324,7 @@ class DoubleRing:
                 rhat = np.array([p[0], p[1], 0.0]) / rho
                 rmax = max(rmax, rho + r * math.sqrt(max(0.0, 1 - float(d @ rhat) ** 2)))
         n = self.ring_units
-        height, diameter = zmax - zmin, 2 * rmax
+        height, diameter = float(zmax - zmin), 2 * rmax
         return height, diameter, 0.5 * n * (diameter / 2) ** 2 * math.sin(2 * math.pi / n) * height
 
     def storage(self) -> DoubleRingStorage:

@@ -231,3 +231,33 @@ def test_deploy_refuses_what_the_module_run_does_not_model(capsys, tmp_path):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and opt in err[0], (argv, err)
     assert not any(tmp_path.iterdir())
+
+
+def test_compare_row_when_named(capsys, tmp_path):
+    """`tsdtm compare --families double_ring` gives its row from its own models (closed-form mass and storage, the
+    Drake structural f1 with and without the radial pantographs), the paper's quoted values beside, and the figures;
+    the default comparison (the planar registry) does not include it."""
+    import json
+
+    from tests.cli_helpers import run
+    from tsdtm_drake.structure.double_ring import drake_modes
+
+    out = tmp_path / "c"
+    assert run(["compare", "--families", "double_ring", "--units-per-family", "double_ring=6", "--no-deploy", "--json", "-o", str(out)]) == 0
+    capsys.readouterr()
+    res = json.loads((out / "compare.json").read_text())
+    (row,) = res["rows"]
+    dr = DoubleRing(aperture=25.0, ring_units=6)
+    assert row["family"] == "double_ring" and row["units"] == 6 and row["links"] == 36
+    assert row["mass_kg"] == pytest.approx(dr.total_mass, rel=1e-12)
+    assert row["storage_ratio_volume"] == pytest.approx(dr.storage().storage_ratio_volume, rel=1e-12)
+    assert row["f1_hz"] == pytest.approx(drake_modes(dr, 1).frequencies_hz[0], rel=1e-9)
+    assert row["f1_without_links_hz"] < row["f1_hz"]
+    assert row["deploy_time_s"] is None and row["deployment_status"].startswith("not run")
+    assert "quoted" in res["paper"]["label"].lower()
+    md = (out / "compare.md").read_text()
+    assert "| Double ring truss | 5 | 18 | 60 / 102 / — | — / — / — |" in md
+    assert (out / "shapes.png").stat().st_size > 0 and (out / "bars.png").stat().st_size > 0
+    from tsdtm_drake.config import families
+
+    assert "double_ring" not in families()

@@ -1,0 +1,263 @@
+"""The double-ring pantograph truss (data/units/spatial/double_ring.json, model/families/double_ring.py): closure over the
+stroke, the inner ring's proportion, numerical mobility and the storage envelope, for the module and for rings."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tsdtm_drake.errors import InputError
+from tsdtm_drake.model.families import closed_form
+from tsdtm_drake.model.families.double_ring import DoubleRing, load_data
+
+RINGS = ((1, 12), (12, 12), (1, 3), (3, 3), (6, 6))  # (units, ring bays): the module and rings
+
+
+def _stroke(dr: DoubleRing, k: int = 9) -> np.ndarray:
+    return np.linspace(dr.deployed_angle, dr.stowed_angle, k)
+
+
+def test_closed_form_hook_finds_the_module():
+    assert closed_form("double_ring").DoubleRing is DoubleRing
+    assert closed_form("tsdtm") is None
+
+
+@pytest.mark.parametrize(("units", "n"), RINGS)
+def test_closure_residual_over_the_stroke(units, n):
+    """Bar lengths, scissor pivots and hinge planes hold from deployed to stowed (the promise is 1e-9 m; measured
+    <= 2.2e-14 m on the 25 m rings, round-off of ~10 m coordinates)."""
+    dr = DoubleRing(aperture=25.0, ring_units=n, units=units)
+    assert max(dr.residual(float(t)) for t in _stroke(dr)) <= 1e-9
+
+
+def test_the_inner_ring_proportion_is_necessary():
+    """The radial bars keep their length only with L_i = L_o (1 - s) / (1 + s): 2 % off, the closure fails by
+    centimetres (measured 0.047 m at the stowed end on the 25 m / 12-bay ring)."""
+    dr = DoubleRing(aperture=25.0, units=1)
+    dr.lengths["inner"] *= 1.02
+    dr.__dict__.pop("deployed", None)
+    dr.__dict__.pop("bar_lengths", None)
+    dr.__dict__.pop("pivot_fractions", None)
+    assert dr.residual(dr.deployed_angle) <= 1e-9  # the deployed reference defines the bars
+    assert dr.residual(dr.stowed_angle) > 1e-2
+
+
+def test_dimensions():
+    """The aperture is the outer hub circle deployed; the radial bars are L_o / (1 + s) long and pivot (1 - s) / 2 from
+    their inner end; the bay scissors cross at their mid-points; every bar keeps the angle theta."""
+    dr = DoubleRing(aperture=25.0)
+    s = math.sin(math.pi / dr.ring_units)
+    p = dr.deployed
+    assert 2 * math.hypot(*p["OT00"][:2]) == pytest.approx(25.0, rel=1e-14)
+    for b in dr.bars:
+        ref = dr.lengths["radial" if b.plane == "radial" else b.group.split("_")[0]]
+        assert dr.bar_lengths[b.name] == pytest.approx(ref, rel=1e-13), b.name
+        frac = (1 - s) / 2 if b.plane == "radial" else 0.5
+        assert dr.pivot_fractions[b.name] == pytest.approx(frac, abs=1e-13), b.name
+        d = p[b.hubs[1]] - p[b.hubs[0]]
+        assert abs(d[2]) / np.linalg.norm(d) == pytest.approx(math.sin(dr.deployed_angle), abs=1e-14)
+
+
+@pytest.mark.parametrize(("units", "n"), RINGS + ((24, 24),))
+def test_numerical_mobility_is_the_stated_one(units, n):
+    """The rank of the joints' velocity constraints gives the file's mobility (1), with a clean gap (measured: the last
+    kept singular value >= 7.5e-4 of the largest, the first dropped <= 2.7e-16), and the closed form's exact
+    d/dtheta is that motion (|J V| / |V| measured <= 5.6e-16)."""
+    fam = load_data()["family"]["mobility"]
+    dr = DoubleRing(aperture=25.0, ring_units=n, units=units)
+    m = dr.mobility()
+    assert m.numerical == int(fam["module" if units == 1 else "ring"])
+    assert m.grubler < m.numerical  # the pantographs are overconstrained: Gruebler's count does not give the mobility
+    assert m.singular_values_near_gap[-3] > 1e-6 and m.singular_values_near_gap[-2] < 1e-12
+    assert m.tangent_residual < 1e-12
+
+
+def test_without_the_radial_pantographs_the_rings_move_apart():
+    """The same rank on weakened rings of 6 bays, so the count is not fixed by construction: without the radial pairs
+    the two rings are separate mechanisms (1 + 1 + the inner ring's 6 rigid motions = 8); with one radial bar per
+    corner and no scissor the inner ring's angle is free of the outer's (2). Measured gaps as above."""
+    assert DoubleRing(aperture=25.0, ring_units=6, variant="without-links").mobility().numerical == 8
+    data = load_data()
+    data["bars"].pop("RC")
+    assert DoubleRing(aperture=25.0, ring_units=6, data=data).mobility().numerical == 2
+
+
+def test_storage_envelope_closed_form():
+    """Deployed and stowed diameter: the outer hub circle plus the tube's horizontal reach; height: the outer ring's
+    L_o sin(theta) plus the tube's vertical reach at its bars' tilt; volume ratios from the 12-gon prism."""
+    dr = DoubleRing(aperture=25.0)
+    st = dr.storage()
+    ro, lo = dr.section.outer_diameter / 2, dr.lengths["outer"]
+    for theta, h, d in ((dr.deployed_angle, st.deployed_height_m, st.deployed_diameter_m),
+                        (dr.stowed_angle, st.stowed_height_m, st.stowed_diameter_m)):
+        assert h == pytest.approx(lo * math.sin(theta) + 2 * ro * math.cos(theta), rel=1e-12)
+        assert d / 2 > lo * math.cos(theta) / (2 * math.sin(math.pi / 12))
+        assert d / 2 <= lo * math.cos(theta) / (2 * math.sin(math.pi / 12)) + ro + 1e-12
+    assert st.storage_ratio_diameter == pytest.approx(st.deployed_diameter_m / st.stowed_diameter_m, rel=1e-15)
+    assert st.storage_ratio_height < 1  # a pantograph ring grows taller as it stows
+    assert st.storage_ratio_volume == pytest.approx(st.storage_ratio_diameter**2 * st.storage_ratio_height, rel=1e-12)
+
+
+def test_mass_is_tubes_plus_hinges():
+    """Per bay: two bars of each ring and two radial bars, four hubs and three pivots."""
+    dr = DoubleRing(aperture=25.0)
+    lam = dr.material.density * dr.section.area
+    per_bay = 2 * (dr.lengths["outer"] + dr.lengths["inner"] + dr.lengths["radial"])
+    assert dr.total_mass == pytest.approx(dr.ring_units * (lam * per_bay + 7 * dr.hinge_mass), rel=1e-12)
+
+
+def test_bad_input_names_the_parameter():
+    for kw, param in (({"units": 5}, "units"), ({"ring_units": 2}, "units"), ({"aperture": -1.0}, "aperture"),
+                      ({"stowed_angle": 0.1}, "stowed-angle")):
+        with pytest.raises(InputError) as e:
+            DoubleRing(**kw)
+        assert e.value.parameter == param
+
+
+@pytest.mark.parametrize("variant", ["with-links", "without-links"])
+def test_modal_agrees_with_the_fe_frame(variant):
+    """The module cantilevered at its base corner (four hubs clamped), hinges latched: the Drake structural model (rigid
+    finite elements, k = data/structure.json's 32) and the PyNite frame (two independent models) agree on the first four
+    modes. Measured: 0.42 % with the radial pantographs (the third mode), 0.08 % without; the k = 32 model converges as
+    O(1/k^2) (docs/modal.md), so 1 %. Mass: the Drake model's is the closed form's (measured 2e-15); PyNite's, read
+    back from its assembled mass matrix, 3.7e-9 above it."""
+    from tsdtm_drake.structure.double_ring import drake_modes, fe_modes
+
+    dr = DoubleRing(aperture=25.0, units=1, variant=variant)
+    a, b = drake_modes(dr, 4), fe_modes(dr, 4)
+    assert max(abs(x / y - 1) for x, y in zip(a.frequencies_hz, b.frequencies_hz, strict=True)) < 0.01
+    assert np.all(np.diff(a.frequencies_hz) >= 0) and a.frequencies_hz[0] > 0
+    assert a.total_mass_kg == pytest.approx(dr.total_mass, rel=1e-12)
+    assert b.total_mass_kg == pytest.approx(dr.total_mass, rel=1e-8)
+
+
+def test_the_radial_pantographs_stiffen_the_module():
+    """Without the radial pairs each ring is a cantilevered scissor bay on its own: f1 falls (measured 2.03 -> 1.31 Hz)."""
+    from tsdtm_drake.structure.double_ring import drake_modes
+
+    with_links = drake_modes(DoubleRing(aperture=25.0, units=1), 1).frequencies_hz[0]
+    without = drake_modes(DoubleRing(aperture=25.0, units=1, variant="without-links"), 1).frequencies_hz[0]
+    assert without < with_links
+
+
+@pytest.mark.parametrize(("units", "n"), ((1, 12), (3, 3), (6, 6)))
+def test_plant_builds_closes_and_has_the_stated_mobility(units, n):
+    """The SDF (a tree from the welded base hub, the other revolutes as pairs of ball constraints) parses into a Drake plant
+    whose closures hold at the closed form's poses over the stroke (measured <= 1.9e-11 m: the SDF's 1e-12 grid on ~10 m
+    coordinates), whose mass is the closed form's, and whose closure Jacobian has the file's mobility: the same count
+    as the hand-built twist Jacobian, from Drake's kinematics."""
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
+
+    dr = DoubleRing(aperture=25.0, ring_units=n, units=units)
+    model = DoubleRingModel(dr)
+    plant = model.plant()
+    ctx = plant.CreateDefaultContext()
+    for t in _stroke(dr, 5):
+        plant.SetPositions(ctx, model.q(plant, float(t)))
+        assert model.closure_residual(plant, ctx) <= 1e-9
+    assert plant.CalcTotalMass(ctx) == pytest.approx(dr.total_mass, rel=1e-11)
+    assert model.mobility(plant) == int(load_data()["family"]["mobility"]["module" if units == 1 else "ring"])
+    assert model.sdf() == DoubleRingModel(DoubleRing(aperture=25.0, ring_units=n, units=units)).sdf()  # canonical text
+
+
+def test_cli_runs_the_spatial_family(capsys, tmp_path):
+    """geometry, mobility, sdf and modal take --family double_ring; the numbers are the library's."""
+    from tests.cli_helpers import run, strict_loads
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
+
+    assert run(["geometry", "--family", "double_ring", "--units", "1", "--json"]) == 0
+    g = strict_loads(capsys.readouterr().out)
+    dr = DoubleRing(aperture=25.0, units=1)
+    assert g["max_closure_residual_m"] <= 1e-9 and g["storage_ratio_diameter"] == dr.storage().storage_ratio_diameter
+    assert run(["mobility", "--family", "double_ring", "--units", "1", "--json"]) == 0
+    m = strict_loads(capsys.readouterr().out)
+    assert m["numerical"] == m["numerical_plant"] == 1
+    out = tmp_path / "dr.sdf"
+    assert run(["sdf", "--family", "double_ring", "--units", "1", "-o", str(out)]) == 0
+    assert out.read_text() == DoubleRingModel(dr).sdf()
+    assert capsys.readouterr().out.startswith(f"wrote {out}")
+    assert run(["modal", "--family", "double_ring", "--units", "1", "--modes", "2", "--json", "-o", str(tmp_path / "modal")]) == 0
+    d = strict_loads(capsys.readouterr().out)
+    assert len(d["frequencies_hz"]) == 2 and (tmp_path / "modal" / "modes.json").is_file()
+
+
+def test_cli_other_commands_refuse_the_spatial_family(capsys, tmp_path):
+    """A command that runs only on the planar Mechanism refuses it: one line naming --family, exit 2, nothing written; the
+    scissor lattice's angles are refused for it; the help lists it only where it runs."""
+    from tests.cli_helpers import run
+
+    for argv in (["animate", "--family", "double_ring", "-o", str(tmp_path / "a.html")],
+                 ["report", "--family", "double_ring", "-o", str(tmp_path / "r")],
+                 ["geometry", "--family", "double_ring", "--stowed-angle", "20"]):
+        assert run(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and ("--family" in err[0] or "--stowed-angle" in err[0]), (argv, err)
+    assert not any(tmp_path.iterdir())
+    for cmd, listed in (("geometry", True), ("modal", True), ("deploy", True), ("animate", False)):
+        assert run([cmd, "--help"]) == 0
+        assert ("double_ring" in capsys.readouterr().out) is listed, cmd
+
+
+@pytest.mark.slow
+def test_one_module_deploys_to_lockup(tmp_path, capsys):
+    """`tsdtm deploy --family double_ring --units 1`: the module reeled by its cable locks up (every bar at 45 deg) on a
+    taut cable, i.e. no sooner than the reel pays in the stroke (ramp included: stroke / v + ramp / 2), and passes the
+    half stroke no sooner than the reel does; the tension stays within the winch's torque limit over its reel radius
+    (2000 N; measured peak 75 N) and the closures stay closed (SAP's ball constraints; measured 9.8e-9 m, the planar
+    families' bound 1e-4 m). About a minute of CPU: 28,500 plant steps of 1 ms."""
+    import json
+
+    from tests.cli_helpers import run
+    from tsdtm_drake.config import load_deployment
+
+    assert run(["deploy", "--family", "double_ring", "--units", "1", "-o", str(tmp_path / "d")]) == 0
+    capsys.readouterr()
+    s = json.loads((tmp_path / "d" / "summary.json").read_text())
+    dep = load_deployment()
+    ramp, v = dep["simulation"]["ramp_s"], s["speed_m_s"]
+    assert s["status"] == "locked" and s["final_angle_deg"] == pytest.approx(45.0, abs=0.01)
+    assert s["deploy_time_s"] >= s["cable_stroke_m"] / v + ramp / 2
+    assert s["intermediate_time_s"] >= 0.5 * s["cable_stroke_m"] / v + ramp / 2
+    assert 0 < s["peak_tension_N"] < dep["winch"]["torque_limit_Nm"] / dep["winch"]["reel_radius_m"]
+    assert s["max_closure_residual_m"] < 1e-4
+
+
+def test_deploy_refuses_what_the_module_run_does_not_model(capsys, tmp_path):
+    from tests.cli_helpers import run
+
+    for argv, opt in ((["--units", "12"], "--units"), (["--units", "1", "--cycle"], "--cycle"), (["--units", "1", "--gravity"], "--gravity"),
+                      (["--units", "1", "--speed", "0"], "--speed")):
+        assert run(["deploy", "--family", "double_ring", *argv, "-o", str(tmp_path / "d")]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and opt in err[0], (argv, err)
+    assert not any(tmp_path.iterdir())
+
+
+def test_compare_row_when_named(capsys, tmp_path):
+    """`tsdtm compare --families double_ring` gives its row from its own models (closed-form mass and storage, the
+    Drake structural f1 with and without the radial pantographs), the paper's quoted values beside, and the figures;
+    the default comparison (the planar registry) does not include it."""
+    import json
+
+    from tests.cli_helpers import run
+    from tsdtm_drake.structure.double_ring import drake_modes
+
+    out = tmp_path / "c"
+    assert run(["compare", "--families", "double_ring", "--units-per-family", "double_ring=6", "--no-deploy", "--json", "-o", str(out)]) == 0
+    capsys.readouterr()
+    res = json.loads((out / "compare.json").read_text())
+    (row,) = res["rows"]
+    dr = DoubleRing(aperture=25.0, ring_units=6)
+    assert row["family"] == "double_ring" and row["units"] == 6 and row["links"] == 36
+    assert row["mass_kg"] == pytest.approx(dr.total_mass, rel=1e-12)
+    assert row["storage_ratio_volume"] == pytest.approx(dr.storage().storage_ratio_volume, rel=1e-12)
+    assert row["f1_hz"] == pytest.approx(drake_modes(dr, 1).frequencies_hz[0], rel=1e-9)
+    assert row["f1_without_links_hz"] < row["f1_hz"]
+    assert row["deploy_time_s"] is None and row["deployment_status"].startswith("not run")
+    assert "quoted" in res["paper"]["label"].lower()
+    md = (out / "compare.md").read_text()
+    assert "| Double ring truss | 5 | 18 | 60 / 102 / — | — / — / — |" in md
+    assert (out / "shapes.png").stat().st_size > 0 and (out / "bars.png").stat().st_size > 0
+    from tsdtm_drake.config import families
+
+    assert "double_ring" not in families()

@@ -10,7 +10,7 @@
 import argparse
 
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import speed_profile
+from tsdtm_drake.deployment.profile import speed_profile
 from tsdtm_drake.deployment.run import build_deployment, run_deployment
 from tsdtm_drake.errors import SolveError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec

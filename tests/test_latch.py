@@ -149,13 +149,13 @@ def test_summary_reports_latch_step_cable_and_cpu(mech, compliant_run):
     """The new summary keys, and the engagement speed against the closed-loop geometry: the fold rate per metre of cable at
     the dead centre (exact tangent) times the reel speed at lock (measured 0.047 rad/s, 0.23 % apart at the 10 ms step:
     the fold's rate is read at the step the latch engaged, up to one step of closing before straight)."""
-    from tsdtm_drake.deployment.diagram import _closed_loop, _springs_along_cable
+    from tsdtm_drake.deployment.loop import closed_loop, springs_along_cable
 
     s = compliant_run.summary
     cfg = DeploymentConfig.load()
     assert s["time_step_s"] == cfg.time_step and s["cable_force"] == cfg.cable.force_model and s["latch_model"] == "compliant"
     assert 0 < s["cpu_time_s"] < 10 * s["wall_time_s"]
-    dfold = _springs_along_cable(mech, cfg, *_closed_loop(mech, 1.0))[1]
+    dfold = springs_along_cable(mech, cfg, *closed_loop(mech, 1.0))[1]
     assert s["engage_speed_rad_s"] == pytest.approx(float(np.max(np.abs(dfold))) * cfg.sequence.speed, rel=0.01)
     # the latch holds at least the hinge springs' torque at lock on its lever arm once the cable is slack
     assert s["peak_latch_load_N"] >= cfg.springs.torque_at_lock / cfg.latch.pawl_radius
@@ -326,10 +326,10 @@ def test_latch_holds_the_springs_torque_on_its_lever_arm(mech):
 def test_hinge_inertia_matches_the_kinetic_energy_along_the_path(mech, s):
     """Two methods for the inertia along a hinge off the dead centre (mobility 1): the plant's mass matrix on the closures'
     null space, 1 / (J_f M_N^-1 J_f^T), against 2 KE / fold rate^2 of the closed loop's exact tangent (Mechanism.body_velocities
-    and the bodies' spatial inertias, diagram._two_kinetic_energy). Agreement to rounding (measured 3e-15 relative; 1e-6
+    and the mechanism's bodies' mass properties, loop.two_kinetic_energy). Agreement to rounding (measured 3e-15 relative; 1e-6
     leaves room for the null space's conditioning); the dead centre is where the null space grows to two (one per hinge)."""
-    from tsdtm_drake.deployment.diagram import _two_kinetic_energy
     from tsdtm_drake.deployment.latch import hinge_inverse_inertia
+    from tsdtm_drake.deployment.loop import two_kinetic_energy
     from tsdtm_drake.multibody.hinges import fold_rates_from_geometry
 
     parts = add_deployment(DiagramBuilder(), mech, DeploymentConfig.load().with_latch("compliant"))
@@ -337,7 +337,7 @@ def test_hinge_inertia_matches_the_kinetic_energy_along_the_path(mech, s):
     ucfg = mech.unit.config(s)
     rates = mech.unit.tangent(ucfg)
     dfold = fold_rates_from_geometry(mech, mech.body_velocities(ucfg, rates), hs)
-    two_ke = _two_kinetic_energy(mech, parts.rp, parts.plant.CreateDefaultContext(), ucfg, rates)
+    two_ke = two_kinetic_energy(mech, ucfg, rates)
     plant_inertia = 1.0 / np.diag(hinge_inverse_inertia(parts.rp, hs, parts.rp.q_from_geometry(ucfg)))
     assert plant_inertia == pytest.approx(two_ke / dfold**2, rel=1e-6)
 

@@ -204,7 +204,7 @@ def test_couplers_give_one_bay_mobility_one():
 def test_cable_shortens_through_the_diagonal():
     """The cable's run in the diagonal (sleeve mouth to the rod's inner end) is the overlap plus the bearing overlap:
     2 L_half + beyond - |CA|, falling to `beyond` deployed; its exact rate matches a central difference (measured 4e-10)."""
-    from tsdtm_drake.deployment.diagram import unit_cable_length, unit_cable_rate
+    from tsdtm_drake.deployment.loop import unit_cable_length, unit_cable_rate
 
     mech = Mechanism(_spec(units=1))
     unit = mech.unit

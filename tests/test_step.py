@@ -5,15 +5,20 @@ the dead centre at the data's step deploying on the closed loop at its own."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
 
+from tsdtm_drake.config import load_trajopt
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import add_deployment, cable_response, effective_mass, explicit_step_limit
+from tsdtm_drake.deployment.diagram import add_deployment, cable_response, explicit_step_limit
+from tsdtm_drake.deployment.loop import closed_loop, mass_along_cable, unit_cable_length, unit_cable_rate
+from tsdtm_drake.deployment.path import solve_fold
+from tsdtm_drake.deployment.profile import lock_up_fold_per_length, lock_up_reel_speed, speed_profile
 from tsdtm_drake.deployment.run import build_deployment, run_deployment
-from tsdtm_drake.deployment.step import choose_step, explicit_stability_limit, lock_up_fold_rate, mass_along_cable
+from tsdtm_drake.deployment.step import choose_step, explicit_stability_limit, lock_up_fold_rate
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 
 
@@ -29,17 +34,33 @@ def _unit_of(ring: int, aperture: float, angle_deg: float) -> Mechanism:
 SMALL = (24, 10.0, 40.0)  # one unit of the 24-unit ring at 10 m, 40 deg: past the dead centre (theta 105 deg of 100) at 10 ms
 
 
+def _plant_mass_along_cable(mech: Mechanism, rp, s: float) -> float:
+    """2 KE / (dl/dt)^2 / units from the plant's spatial inertias (the check's second route): the closed loop's exact body
+    velocities on the plant's bodies at the plant's poses."""
+    ucfg, rates = closed_loop(mech, s)
+    plant = rp.plant
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, rp.q_from_geometry(ucfg))
+    two_ke = 0.0
+    for name, (w, v) in mech.body_velocities(ucfg, rates).items():
+        body = rp.body(name)
+        M = body.CalcSpatialInertiaInBodyFrame(ctx).ReExpress(plant.EvalBodyPoseInWorld(ctx, body).rotation())  # about Bo, in world
+        V = np.r_[w, v]
+        two_ke += float(V @ M.CopyToFullMatrix6() @ V)
+    return two_ke / unit_cable_rate(mech, ucfg, rates) ** 2 / mech.n_units
+
+
 @pytest.mark.parametrize("mech", [_unit_of(*SMALL), Mechanism(RingSpec(units=3, aperture=6.0))], ids=["unit-24-10m", "ring-3-6m"])
 def test_mass_along_the_cable_from_the_mechanism_is_the_plants_and_largest_omega_at_lock_up(mech, config):
-    """Two routes to 2 KE / l'^2: the mechanism's bodies (step.py, no plant) and the plant's spatial inertias
-    (diagram.effective_mass), at lock-up and mid-stroke; and the cable's omega at lock-up is the largest over the
-    implicit rope's response table (explicit_step_limit's max over the stroke). Both exact maps of the same closed loop:
-    agreement to rounding (measured 3e-14 and 1e-13)."""
+    """Two routes to 2 KE / l'^2: the mechanism's bodies (loop.mass_along_cable, no plant) and the plant's spatial
+    inertias, at lock-up and mid-stroke; and the cable's omega at lock-up is the largest over the implicit rope's
+    response table (explicit_step_limit's max over the stroke). Both exact maps of the same closed loop: agreement to
+    rounding (measured 3e-14 and 1e-13)."""
     rp = add_deployment(DiagramBuilder(), mech, config, time_step=1e-3).rp
     for s in (1.0, 0.3):
-        assert mass_along_cable(mech, s) == pytest.approx(effective_mass(mech, rp, s), rel=1e-9)
+        assert mass_along_cable(mech, s) == pytest.approx(_plant_mass_along_cable(mech, rp, s), rel=1e-9)
     c = config.cable
-    undamped = explicit_step_limit(cable_response(mech, rp, config), c.axial_stiffness, c.routing_length, mech.n_units)
+    undamped = explicit_step_limit(cable_response(mech, config), c.axial_stiffness, c.routing_length, mech.n_units)
     assert 2.0 / choose_step(mech, config).omega == pytest.approx(undamped, rel=1e-9)
 
 
@@ -88,6 +109,44 @@ def test_a_small_unit_deploys_on_the_closed_loop_at_its_own_step(config):
     assert s["kinematic_velocity_agreement"] < 0.05  # the 12-unit ring's unit at 10 ms: 0.7 %; measured 1.8 %
 
 
+def test_the_lock_up_speed_limit_is_the_minimum_time_problems(config):
+    """One bound in two files: the reel profile's lock-up approach (deployment.json) and the minimum-time problem's
+    default (trajopt.json) limit the same pawl's engagement speed."""
+    assert config.sequence.lockup_speed == load_trajopt()["limits"]["lockup_speed_rad_s"]
+
+
+@pytest.mark.parametrize("design", [(12, 6.0, 40.0), SMALL], ids=["unit-12-6m", "unit-24-10m"])
+def test_reel_profile_brings_the_chords_to_straight_at_the_lock_up_speed_limit(design, config):
+    """Where the commanded speed would close the chords faster than the limit (0.191 and 0.232 rad/s at 0.1 m/s), the
+    profile reaches the deployed length at v_lock, the limit over the closed loop's |dfold/dl| at the dead centre; that
+    rate is the secant of fold over cable length from straight to a 0.1 deg fold (first order: measured 5.1e-4 apart,
+    halving with the fold). Over the approach the profile decelerates with the ramp time as its time constant
+    (|dv/dl| <= 1 / ramp_s) and beyond it is the post cap's profile."""
+    mech = _unit_of(*design)
+    seq = config.sequence
+    lp, vp = speed_profile(mech, config, seq.speed)
+    g = lock_up_fold_per_length(mech, config)
+    l0 = unit_cable_length(mech, mech.unit.config(1.0))
+    fold = math.radians(0.1)
+    assert fold / (unit_cable_length(mech, solve_fold(mech, fold)[0]) - l0) == pytest.approx(g, rel=1e-3)
+    assert seq.speed * g > seq.lockup_speed
+    assert lp[0] == pytest.approx(l0, abs=1e-12) and vp[0] * g == pytest.approx(seq.lockup_speed, rel=1e-12)
+    v_lock = lock_up_reel_speed(mech, config)
+    approach = lp <= l0 + (seq.speed - v_lock) * seq.ramp
+    assert np.all(np.diff(vp[approach]) / np.diff(lp[approach]) <= (1 + 1e-9) / seq.ramp)
+    unbound = speed_profile(mech, replace(config, sequence=replace(seq, lockup_speed=math.inf)), seq.speed)
+    assert np.interp(lp[~approach], *unbound) == pytest.approx(vp[~approach], rel=1e-12)
+
+
+def test_the_default_ring_reaches_lock_up_at_the_commanded_speed(config):
+    """The 12-unit 25 m ring's chords close at 0.047 rad/s at 0.1 m/s, within the limit: its profile keeps the commanded
+    speed to lock-up (its figures do not move)."""
+    mech = Mechanism(RingSpec(units=12))
+    assert lock_up_fold_rate(mech, config) < config.sequence.lockup_speed
+    lp, vp = speed_profile(mech, config, config.sequence.speed)
+    assert vp[0] == config.sequence.speed and len(lp) == 81
+
+
 @pytest.fixture(scope="module")
 def small_cycle(config):
     """The full cycle of one unit of the 12-unit ring at 6 m / 40 deg (analyses/design_grid.py's smallest design), at its
@@ -106,9 +165,7 @@ def test_grid_design_cycle_is_on_the_closed_loop_within_the_post_cap_and_cross_c
     assert s["kinematic_velocity_agreement"] < 0.05
 
 
-@pytest.mark.xfail(strict=True, reason="not done: the reel profile caps the post speed, not the chords' fold rate at lock-up "
-                                       "(0.19 rad/s here against trajopt.json's 0.05 rad/s)")
-def test_grid_design_locks_up_below_the_lock_up_speed_limit(small_cycle):
-    from tsdtm_drake.config import load_trajopt
-
-    assert small_cycle["engage_speed_rad_s"] <= load_trajopt()["limits"]["lockup_speed_rad_s"]
+def test_grid_design_locks_up_below_the_lock_up_speed_limit(small_cycle, config):
+    """The same design's chords engage at most at the lock-up speed limit: the reel profile's lock-up approach slows the
+    reel to 0.0256 m/s at lock-up (0.191 rad/s at the full 0.1 m/s before)."""
+    assert small_cycle["engage_speed_rad_s"] <= config.sequence.lockup_speed

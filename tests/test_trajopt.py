@@ -253,9 +253,9 @@ def test_infeasible_limits_name_the_limit(model):
 
 def test_ring_mass_per_cable_is_the_plants_kinetic_energy():
     """A ring's reduced m(s) (J^T M J, J through the plant's joints incl. the floating posts) against the effective mass
-    per cable from the bodies' exact velocities (deployment.effective_mass, no joint map): two routes to one number.
+    per cable from the bodies' exact velocities (deployment.loop.mass_along_cable, no joint map): two routes to one number.
     Without the posts' floating joints in RingPlant.v_from_geometry the ring had 1/60 of its mass per cable."""
-    from tsdtm_drake.deployment.diagram import effective_mass
+    from tsdtm_drake.deployment.loop import mass_along_cable
     from tsdtm_drake.deployment.path import fold_and_rate, path_hinges, path_unit
 
     ring = Mechanism(RingSpec(units=3, aperture=8.0))
@@ -263,9 +263,9 @@ def test_ring_mass_per_cable_is_the_plants_kinetic_energy():
     t = red.table  # node 0 is s = 0 (stowed); the tabulated values, not the (coarse) fits
     assert t.s[0] == 0.0
     per_cable = float(t.m[0] / (ring.n_units * t.dell[0] ** 2))
-    em = effective_mass(ring, red.plant, 0.0)
+    em = mass_along_cable(ring, 0.0)
     # The routes pose the ring apart: the table's solve_fold stops within 1e-10 rad of the stowed fold (its tolerance,
-    # deployment/path.py), effective_mass takes the stowed scissor angle (brentq, xtol 1e-13). That scissor-angle offset,
+    # deployment/path.py), mass_along_cable takes the stowed scissor angle (brentq, xtol 1e-13). That scissor-angle offset,
     # 1e-10 / |dfold/dtheta|, times the mass's slope d ln m / dtheta (one-sided difference, 1e-5 of the stroke), plus the
     # rounding of the two sums over the plant's velocities (nv eps): 8e-10 here. Measured 1e-16 (both land on one pose).
     unit = ring.unit
@@ -273,6 +273,6 @@ def test_ring_mass_per_cable_is_the_plants_kinetic_energy():
     cfg0 = unit.config(0.0)
     one = path_unit(ring)
     folds, dfold = fold_and_rate(one, cfg0, unit.tangent(cfg0), path_hinges(one))
-    slope = abs(effective_mass(ring, red.plant, 1e-5) / em - 1) / (1e-5 * stroke)  # measured 11.8 per rad
+    slope = abs(mass_along_cable(ring, 1e-5) / em - 1) / (1e-5 * stroke)  # measured 11.8 per rad
     bound = slope * (1e-10 / abs(float(dfold[int(np.argmax(folds))])) + 1e-13) + red.plant.plant.num_velocities() * np.finfo(float).eps
     assert per_cable == pytest.approx(em, rel=bound)

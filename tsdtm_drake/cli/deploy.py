@@ -19,8 +19,8 @@ def _check_run_size(mech, cfg, args) -> None:
     else on --speed."""
     import numpy as np
 
-    from tsdtm_drake.deployment.diagram import speed_profile
     from tsdtm_drake.deployment.path import unit_hinges
+    from tsdtm_drake.deployment.profile import speed_profile
     from tsdtm_drake.deployment.step import choose_step
 
     if "cable" not in mech.unit.topo or "chord_hinges" not in mech.unit.topo:

@@ -98,6 +98,7 @@ class SequenceConfig:
     ramp: float  # s, S-curve duration of every speed change (the start ramp may be stretched)
     ramp_force_fraction: float
     max_post_speed: float  # m/s
+    lockup_speed: float  # rad/s, the chords' largest fold rate when their latches engage (the reel profile's lock-up approach)
     stop_dwell: float  # s, motor stopped after lock-up before the slack is paid out
     stop_ramp: float  # s, S-curve of the motor's stop at lock-up (0: at once, the limit switch)
     slack: float  # m paid out before the hold
@@ -184,7 +185,7 @@ class DeploymentConfig:
                                                              "pawl_stiffness": "pawl_stiffness_N_per_m", "pawl_radius": "pawl_radius_m"},
                            degrees=("engage_angle_deg", "compliant_engage_angle_deg", "watch_fold_deg")),
             sequence=_section(SequenceConfig, sim, "simulation", {"speed": "speed_m_s", "ramp": "ramp_s", "max_post_speed": "max_post_speed_m_s",
-                                                                  "stop_dwell": "stop_dwell_s",
+                                                                  "lockup_speed": "lockup_speed_rad_s", "stop_dwell": "stop_dwell_s",
                                                                   "stop_ramp": "stop_ramp_s", "slack": "slack_m", "hold": "hold_s",
                                                                   "stowed_tolerance": "stowed_tolerance_m", "max_time_margin": "max_time_margin_s"}),
             analysis=_section(AnalysisConfig, sim, "simulation", {"log_period": "log_period_s", "load_log_period": "load_log_period_s",

@@ -21,14 +21,15 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, LeafSystem, OutputPort
 from pydrake.systems.primitives import VectorLogSink
 
-from tsdtm_drake.deployment.cable_path import body_points, path_positions, path_rates
+from tsdtm_drake.deployment.cable_path import body_points
 from tsdtm_drake.deployment.closure import add_compliant_closures, closure_damping, set_closure_params, without_balls
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.latch import LatchLoads, hinge_inertia, latch_damping, set_latch_params
-from tsdtm_drake.deployment.path import path_hinges, solve_fold, stowed_fold, unit_hinges
+from tsdtm_drake.deployment.loop import closed_loop, mass_along_cable, require_cable, springs_along_cable, two_kinetic_energy, unit_cable_length
+from tsdtm_drake.deployment.path import solve_fold, stowed_fold, unit_hinges
+from tsdtm_drake.deployment.profile import speed_profile
 from tsdtm_drake.deployment.rope import CableParams, CableResponse, CableRoute, RopeActuator, WinchParams
 from tsdtm_drake.errors import InputError
-from tsdtm_drake.model.linkage import UnitConfig, UnitRates
 from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.multibody.couplers import add_couplers, couplings
 from tsdtm_drake.multibody.hinges import (
@@ -38,8 +39,6 @@ from tsdtm_drake.multibody.hinges import (
     add_hinge_springs,
     add_latch_springs,
     add_latch_welds,
-    fold_angles_from_geometry,
-    fold_rates_from_geometry,
 )
 from tsdtm_drake.multibody.plant import RingPlant, load_plant
 from tsdtm_drake.multibody.sdf import generate_sdf, tree_for
@@ -48,53 +47,7 @@ from tsdtm_drake.multibody.sdf import generate_sdf, tree_for
 PLANT_OUTPUTS = {"state": "get_state_output_port", "generalized_acceleration": "get_generalized_acceleration_output_port",
                  "body_poses": "get_body_poses_output_port", "body_spatial_velocities": "get_body_spatial_velocities_output_port",
                  "reaction_forces": "get_reaction_forces_output_port"}
-DEAD_CENTRE_OFFSET = 1e-10  # rad of scissor angle
 ROPE_OUTPUTS = ("tension", "cable_length", "paid_out_length", "winch_state", "motor_torque", "cable_work")
-
-
-def _require_cable(mech: Mechanism) -> None:
-    if "cable" not in mech.unit.topo or "chord_hinges" not in mech.unit.topo:
-        raise InputError("unit", f"topology '{mech.spec.topology}' defines no deployment cable or chord hinges")
-
-
-def _cable_runs(mech: Mechanism, cfg: UnitConfig) -> list[tuple[np.ndarray, np.ndarray]]:
-    pts = path_positions(mech, cfg)
-    return list(zip(pts[:-1], pts[1:], strict=True))
-
-
-def unit_cable_length(mech: Mechanism, cfg: UnitConfig) -> float:
-    """Geometric length of one unit's cable path (in the unit plane), m."""
-    return float(sum(np.linalg.norm(b - a) for a, b in _cable_runs(mech, cfg)))
-
-
-def unit_cable_rate(mech: Mechanism, cfg: UnitConfig, rates: UnitRates) -> float:
-    """d(cable length)/dtheta from the exact node and pose rates."""
-    pr = path_rates(mech, cfg, rates)
-    out = 0.0
-    for (a, b), (ra, rb) in zip(_cable_runs(mech, cfg), zip(pr[:-1], pr[1:], strict=True), strict=True):
-        u = (b - a) / np.linalg.norm(b - a)
-        out += float(u @ (rb - ra))
-    return out
-
-
-def _closed_loop(mech: Mechanism, s: float):
-    """Configuration and exact tangent at deployment fraction s (s = 1: DEAD_CENTRE_OFFSET short of the dead centre, or
-    at the topology's `cable.lock_fold_deg` for a cable whose length is stationary at the dead centre)."""
-    lock = mech.unit.topo["cable"].get("lock_fold_deg") if s >= 1 else None
-    if lock is not None:
-        return solve_fold(mech, math.radians(lock))
-    ucfg = mech.unit.config(s) if s < 1 else mech.unit.solve(mech.unit.deployed_theta - DEAD_CENTRE_OFFSET)
-    return ucfg, mech.unit.tangent(ucfg)
-
-
-def _springs_along_cable(mech: Mechanism, cfg: DeploymentConfig, ucfg: UnitConfig, rates) -> tuple[float, np.ndarray, float]:
-    """At one closed-loop pose: unit 0's spring balance along its cable, sum k (free - fold) dfold/dtheta / (dl/dtheta)
-    (N), the folds' rates per m of cable, and dl/dtheta (the exact tangent of the closure solve)."""
-    unit0 = path_hinges(mech)
-    folds = fold_angles_from_geometry(mech, mech.poses(ucfg), unit0)
-    dfold = fold_rates_from_geometry(mech, mech.body_velocities(ucfg, rates), unit0)
-    dl = unit_cable_rate(mech, ucfg, rates)
-    return float(np.sum(cfg.springs.stiffness * (cfg.springs.free_angle - folds) * dfold)) / dl, dfold / dl, dl
 
 
 def equilibrium_tension(mech: Mechanism, cfg: DeploymentConfig, s: float = 0.0) -> float:
@@ -102,8 +55,8 @@ def equilibrium_tension(mech: Mechanism, cfg: DeploymentConfig, s: float = 0.0) 
     T = -dE/dl = sum k (free - fold) dfold/dtheta / (dl/dtheta), with the exact tangent of the closure solve.
 
     At the dead centre (s = 1) both rates diverge like (theta_d - theta)^-1/2 while their ratio stays finite: it is
-    taken DEAD_CENTRE_OFFSET rad short of it, where it has converged to ~1e-5 relative."""
-    return _springs_along_cable(mech, cfg, *_closed_loop(mech, s))[0]
+    taken loop.DEAD_CENTRE_OFFSET rad short of it, where it has converged to ~1e-5 relative."""
+    return springs_along_cable(mech, cfg, *closed_loop(mech, s))[0]
 
 
 def length_at_fold(mech: Mechanism, fold: float) -> float:
@@ -114,57 +67,16 @@ def length_at_fold(mech: Mechanism, fold: float) -> float:
     return unit_cable_length(mech, solve_fold(mech, fold)[0])
 
 
-def speed_profile(mech: Mechanism, cfg: DeploymentConfig, speed: float, samples: int = 81) -> tuple[np.ndarray, np.ndarray]:
-    """Reel-speed cap along the stroke: speed, limited so no post moves faster than max_post_speed.
-
-    Sampled on a grid of the stroke (a motion profile the winch follows, piecewise linear), not a derivative."""
-    vmax = cfg.sequence.max_post_speed
-    posts = [name for name, b in mech.bodies.items() if b.kind == "post"]
-    cfgs = [mech.unit.config(x) for x in np.linspace(0.0, 1.0, samples)]
-    lengths = np.array([unit_cable_length(mech, c) for c in cfgs])
-    poses = [mech.poses(c) for c in cfgs]
-    cap = []
-    for k in range(samples):
-        a, b = (k - 1, k) if k else (0, 1)  # backward difference (forward at the stowed end)
-        dl = abs(lengths[b] - lengths[a])
-        dp = max(float(np.linalg.norm(poses[b][p].p - poses[a][p].p)) for p in posts)
-        cap.append(min(speed, vmax * dl / dp) if dp > 0 else speed)
-    order = np.argsort(lengths)
-    return lengths[order], np.array(cap)[order]
-
-
-def _two_kinetic_energy(mech: Mechanism, rp: RingPlant, ctx, ucfg: UnitConfig, rates) -> float:
-    """v^T M v of the closed-loop motion per unit theta rate, summed over the plant's bodies (exact velocities)."""
-    plant = rp.plant
-    plant.SetPositions(ctx, rp.q_from_geometry(ucfg))
-    two_ke = 0.0
-    for name, (w, v) in mech.body_velocities(ucfg, rates).items():
-        body = rp.body(name)
-        R = plant.EvalBodyPoseInWorld(ctx, body).rotation()
-        M = body.CalcSpatialInertiaInBodyFrame(ctx).ReExpress(R)  # about Bo, in world
-        V = np.r_[w, v]
-        two_ke += float(V @ M.CopyToFullMatrix6() @ V)
-    return two_ke
-
-
-def effective_mass(mech: Mechanism, rp: RingPlant, s: float = 0.0) -> float:
-    """Mass of the structure seen by one cable at deployment fraction s: 2 KE / (dl/dt)^2 / units along the motion."""
-    ucfg, rates = _closed_loop(mech, s)
-    two_ke = _two_kinetic_energy(mech, rp, rp.plant.CreateDefaultContext(), ucfg, rates)
-    return two_ke / unit_cable_rate(mech, ucfg, rates) ** 2 / mech.n_units
-
-
-def cable_response(mech: Mechanism, rp: RingPlant, cfg: DeploymentConfig, samples: int = 61) -> CableResponse:
+def cable_response(mech: Mechanism, cfg: DeploymentConfig, samples: int = 61) -> CableResponse:
     """The structure's yield to its cables along the per-unit cable length (latches open), for the implicit rope:
-    the inverse mass along l (2 KE / l'^2 from the plant's bodies), the hinge springs' force N T_eq and the hinge
+    the inverse mass along l (2 KE / l'^2 from the mechanism's bodies, loop.two_kinetic_energy), the hinge springs' force N T_eq and the hinge
     dampers' N sum c (dfold/dl)^2, on a grid of the deployment fraction that crowds towards lock-up (where the
     mass along l falls fastest)."""
-    ctx = rp.plant.CreateDefaultContext()
     rows = []
     for s in np.sin(0.5 * np.pi * np.linspace(0.0, 1.0, samples)):
-        ucfg, rates = _closed_loop(mech, float(s))
-        force, dfold, dl = _springs_along_cable(mech, cfg, ucfg, rates)
-        rows.append((unit_cable_length(mech, ucfg), dl * dl / _two_kinetic_energy(mech, rp, ctx, ucfg, rates),
+        ucfg, rates = closed_loop(mech, float(s))
+        force, dfold, dl = springs_along_cable(mech, cfg, ucfg, rates)
+        rows.append((unit_cable_length(mech, ucfg), dl * dl / two_kinetic_energy(mech, ucfg, rates),
                      mech.n_units * force, mech.n_units * float(np.sum(cfg.springs.damping * dfold**2))))
     table = np.array(sorted(rows))
     return CableResponse(*table.T)
@@ -203,12 +115,12 @@ class DeploymentPlan:
         return float(np.interp(length, *self.profile))
 
 
-def plan_deployment(mech: Mechanism, rp: RingPlant, cfg: DeploymentConfig) -> DeploymentPlan:
+def plan_deployment(mech: Mechanism, cfg: DeploymentConfig) -> DeploymentPlan:
     seq = cfg.sequence
     l_stowed, l_deployed = unit_cable_length(mech, mech.unit.config(0.0)), unit_cable_length(mech, mech.unit.config(1.0))
     profile = speed_profile(mech, cfg, seq.speed)
     t0 = equilibrium_tension(mech, cfg, 0.0)
-    m_eff = effective_mass(mech, rp, 0.0)
+    m_eff = mass_along_cable(mech, 0.0)
     v0 = float(np.interp(l_stowed, *profile))
     # S-curve peak acceleration is 1.5 v / ramp; keep m_eff * a below a fraction of the pretension
     start_ramp = max(seq.ramp, 1.5 * v0 * m_eff / (seq.ramp_force_fraction * t0))
@@ -293,7 +205,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     ``extra_forces(inner_builder, rp, hinges, rope)``: adds systems to the plant's builder and returns output ports of
     applied spatial forces, summed with the rope's into the plant (e.g. deployment.friction.add_friction).
     ``time_step`` None: the data's step (run.build_deployment chooses the design's own, deployment/step.py)."""
-    _require_cable(mech)
+    require_cable(mech)
     dt = cfg.time_step if time_step is None else float(time_step)
     if not (math.isfinite(dt) and dt >= 0):
         raise InputError("time_step", f"must be >= 0, got {dt}")
@@ -329,7 +241,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     for i in range(mech.n_units):
         pts = [(int(rp.body(body).index()), tuple(float(x) for x in p_B)) for body, p_B in body_points(mech, i)]
         routes.append(CableRoute(tuple(pts), cfg.cable.routing_length))
-    plan = plan_deployment(mech, rp, cfg)
+    plan = plan_deployment(mech, cfg)
     c, w = cfg.cable, cfg.winch
     free0 = (plan.stowed_length + c.routing_length) / (1 + plan.stowed_tension / c.axial_stiffness)
     winch = WinchParams(w.reel_radius, w.inertia, w.torque_limit, w.speed_limit, w.speed_gain)
@@ -339,7 +251,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     implicit = c.force_model == "implicit" and not gravity
     response = None
     if dt > 0 and (implicit or dt > cfg.time_step):
-        response = cable_response(mech, rp, cfg)
+        response = cable_response(mech, cfg)
     if response is not None and not implicit:
         limit = explicit_step_limit(response, c.axial_stiffness, c.routing_length, mech.n_units)
         if dt > limit:

@@ -15,8 +15,13 @@ The second limit is the dead centre: the latch engages when a chord hinge is wit
 its fold changed sign since the last step (supervisor.py). A chord that moves more than that window in one step
 crosses straight between two steps, past the closed loop's dead centre, where the closures yield (one unit of the
 24-unit ring at 40 deg, 10 m: 1.5 windows per step at 5.6 ms, 1.8 mm closure residual and 860 N joint reaction; 1.0
-at 3.8 ms: 2.8e-6 m, 119 N). The step is at most engage_angle over the fold rate at lock-up (`lock_up_fold_rate`:
-18.6 ms for the 12-unit 25 m ring, 9.4 ms for the 24-unit one, 3.8 ms for the 24-unit 10 m ring).
+at 3.8 ms: 2.8e-6 m, 119 N). The step is at most engage_angle over the fold rate at lock-up at the commanded speed
+under the post cap (`lock_up_fold_rate`: 18.6 ms for the 12-unit 25 m ring, 9.4 ms for the 24-unit one, 3.8 ms for the
+24-unit 10 m ring). The reel profile's lock-up approach (profile.py) brings the chords to straight more slowly still
+where that rate exceeds the lock-up speed limit, but the step keeps this limit: over the slower rate the explicit
+cable's limit binds instead, and at 0.95 of it those small units leave the closed loop near lock-up (one unit of the
+12-unit ring at 6 m, 40 deg, at 5.81 ms: 4.8e-4 m closure residual, 285 N peak tension against 107 N at lock; at its
+4.47 ms dead-centre step: 2.9e-6 m, 108 N). What the linear cable analysis misses there is not derived (not done).
 
 omega is largest at lock-up: the mass along the cables falls towards it (the chord links alone move the cable there)
 and the stiffness rises as the cable shortens. It is computed at lock-up from the mechanism's bodies (their mass
@@ -32,31 +37,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import _closed_loop, _require_cable, _springs_along_cable, unit_cable_length, unit_cable_rate
+from tsdtm_drake.deployment.loop import closed_loop, mass_along_cable, require_cable, unit_cable_length, unit_cable_rate
+from tsdtm_drake.deployment.profile import lock_up_fold_per_length
 from tsdtm_drake.model.mechanism import Mechanism
-
-
-def two_kinetic_energy(mech: Mechanism, s: float) -> tuple[float, float]:
-    """(v^T M v of the closed-loop motion per unit scissor-angle rate, summed over the mechanism's bodies; dl/dtheta of
-    one unit's cable) at deployment fraction s, from the bodies' mass properties (no plant). At s = 1 it is taken
-    DEAD_CENTRE_OFFSET short of the dead centre, as the plan's equilibrium tension is (both diverge there, their ratio
-    stays finite)."""
-    ucfg, rates = _closed_loop(mech, s)
-    poses, vels = mech.poses(ucfg), mech.body_velocities(ucfg, rates)
-    two_ke = 0.0
-    for name, body in mech.bodies.items():
-        R, (w, v) = poses[name].R, vels[name]
-        c = R @ body.com  # body origin to centre of mass, world
-        v_c = v + np.cross(w, c)
-        two_ke += body.mass * float(v_c @ v_c) + float(w @ (R @ body.inertia @ R.T) @ w)
-    return two_ke, unit_cable_rate(mech, ucfg, rates)
-
-
-def mass_along_cable(mech: Mechanism, s: float = 1.0) -> float:
-    """The structure's mass seen by one cable at deployment fraction s (kg): 2 KE / (dl/dt)^2 / units (all cables move
-    together)."""
-    two_ke, dl = two_kinetic_energy(mech, s)
-    return two_ke / dl**2 / mech.n_units
 
 
 def cable_frequency(mech: Mechanism, cfg: DeploymentConfig) -> tuple[float, float]:
@@ -65,7 +48,7 @@ def cable_frequency(mech: Mechanism, cfg: DeploymentConfig) -> tuple[float, floa
     rope's damping c = 2 zeta_c sqrt(k m_drum) (rope.py, m_drum the drum's reflected mass) on that mass is the ratio
     zeta = c / (2 sqrt(k m_l)) = zeta_c sqrt(m_drum / m_l)."""
     c, w = cfg.cable, cfg.winch
-    length = unit_cable_length(mech, _closed_loop(mech, 1.0)[0])
+    length = unit_cable_length(mech, closed_loop(mech, 1.0)[0])
     m_l = mass_along_cable(mech, 1.0)
     return math.sqrt(c.axial_stiffness / (length + c.routing_length) / m_l), c.damping_ratio * math.sqrt(w.inertia / w.reel_radius**2 / m_l)
 
@@ -79,16 +62,17 @@ def explicit_stability_limit(omega: float, zeta: float) -> float:
 
 
 def lock_up_fold_rate(mech: Mechanism, cfg: DeploymentConfig) -> float:
-    """The chord hinges' largest fold rate (rad/s) as the ring reaches lock-up along the reel profile: the reel speed
-    there, min(speed, max_post_speed dl/dp) (the profile's cap, speed_profile, from the exact rates), times
-    |dfold/dl| of the closed loop at the dead centre (finite there: both rates diverge like (theta_d - theta)^-1/2)."""
-    ucfg, rates = _closed_loop(mech, 1.0)
-    _, dfold, dl = _springs_along_cable(mech, cfg, ucfg, rates)
+    """The chord hinges' largest fold rate (rad/s) at lock-up at the commanded reel speed under the post cap,
+    min(speed, max_post_speed dl/dp) from the exact rates, times |dfold/dl| of the closed loop at the dead centre (finite
+    there: both rates diverge like (theta_d - theta)^-1/2). The reel profile's lock-up approach (profile.py) slows the
+    reel further where this exceeds sequence.lockup_speed; the dead-centre step limit keeps this rate (module docstring)."""
+    ucfg, rates = closed_loop(mech, 1.0)
+    dl = unit_cable_rate(mech, ucfg, rates)
     vel = mech.body_velocities(ucfg, rates)
     dp = max(float(np.linalg.norm(vel[n][1])) for n, b in mech.bodies.items() if b.kind == "post")
     seq = cfg.sequence
     speed = min(seq.speed, seq.max_post_speed * abs(dl) / dp) if dp > 0 else seq.speed
-    return speed * float(np.max(np.abs(dfold)))
+    return speed * lock_up_fold_per_length(mech, cfg)
 
 
 @dataclass(frozen=True)
@@ -111,7 +95,7 @@ def choose_step(mech: Mechanism, cfg: DeploymentConfig, explicit: bool | None = 
     """The bulk plant step for this design: the smallest of deployment.json's step, cable.explicit_step_fraction of the
     explicit cable's stability limit (explicit cable only) and the dead-centre limit. `explicit` None: the
     configuration's cable force model (a gravity run's cable is explicit whatever the model: pass True)."""
-    _require_cable(mech)  # a topology without a deployment cable is refused before its cable is measured
+    require_cable(mech)  # a topology without a deployment cable is refused before its cable is measured
     explicit = cfg.cable.force_model == "explicit" if explicit is None else explicit
     omega, zeta = cable_frequency(mech, cfg)
     limit = explicit_stability_limit(omega, zeta) if explicit else math.inf

@@ -32,7 +32,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from tsdtm_drake.config import load_deployment
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import unit_cable_length, unit_cable_rate
+from tsdtm_drake.deployment.loop import unit_cable_length, unit_cable_rate
 from tsdtm_drake.deployment.path import fold_and_rate, path_hinges, path_unit, solve_fold, stowed_fold, unit_hinges
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism

@@ -1,0 +1,63 @@
+"""The reel profile: the winch's speed cap along the stroke, a function of the per-unit cable length that the supervisor
+follows while deploying and stowing (docs/deployment.md, "Motion profile" and "The lock-up approach").
+
+Two limits, both from the closed-loop geometry and the data (deployment.json simulation):
+
+* the post-speed cap: no post (of the whole ring, relative to post 0 at the spacecraft) faster than max_post_speed_m_s;
+* the lock-up approach: the chords close at most at lockup_speed_rad_s when their latches engage. The fold rate there
+  is the reel speed times the closed loop's |dfold/dl| at the dead centre (finite: both rates diverge like
+  (theta_d - theta)^-1/2), so the reel speed at lock-up is at most v_lock = lockup_speed / |dfold/dl|. Where the
+  commanded speed is faster the profile decelerates to v_lock over the last (speed - v_lock) ramp_s of cable,
+  v <= v_lock + (l - l_lock) / ramp_s: the speed falls with the sequence's ramp time as its time constant (deceleration
+  v / ramp_s, below the 1.5 v / ramp_s peak of a ramp_s S-curve from v to rest), so the cables' tension changes by the
+  structure's mass along them times that, a fraction of a newton.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tsdtm_drake.deployment.config import DeploymentConfig
+from tsdtm_drake.deployment.loop import closed_loop, springs_along_cable, unit_cable_length
+from tsdtm_drake.model.mechanism import Mechanism
+
+APPROACH_SAMPLES = 16  # profile points over the lock-up approach (the cap is linear in l there: points only bound its interpolation)
+
+
+def lock_up_fold_per_length(mech: Mechanism, cfg: DeploymentConfig) -> float:
+    """The chords' largest |dfold/dl| at lock-up (rad per m of one unit's cable), the exact tangent DEAD_CENTRE_OFFSET short
+    of the dead centre (loop.closed_loop)."""
+    return float(np.max(np.abs(springs_along_cable(mech, cfg, *closed_loop(mech, 1.0))[1])))
+
+
+def lock_up_reel_speed(mech: Mechanism, cfg: DeploymentConfig) -> float:
+    """v_lock (m/s): the reel speed at which the chords reach straight at the lock-up speed limit (module docstring)."""
+    return cfg.sequence.lockup_speed / lock_up_fold_per_length(mech, cfg)
+
+
+def speed_profile(mech: Mechanism, cfg: DeploymentConfig, speed: float, samples: int = 81) -> tuple[np.ndarray, np.ndarray]:
+    """(per-unit cable length ascending, reel-speed cap): `speed`, limited so no post moves faster than max_post_speed and
+    the chords engage at most at the lock-up speed limit (module docstring).
+
+    The post cap is sampled on a grid of the stroke (a motion profile the winch follows, piecewise linear), not a
+    derivative; the lock-up approach adds APPROACH_SAMPLES points where it binds."""
+    vmax = cfg.sequence.max_post_speed
+    posts = [name for name, b in mech.bodies.items() if b.kind == "post"]
+    cfgs = [mech.unit.config(x) for x in np.linspace(0.0, 1.0, samples)]
+    lengths = np.array([unit_cable_length(mech, c) for c in cfgs])
+    poses = [mech.poses(c) for c in cfgs]
+    cap = []
+    for k in range(samples):
+        a, b = (k - 1, k) if k else (0, 1)  # backward difference (forward at the stowed end)
+        dl = abs(lengths[b] - lengths[a])
+        dp = max(float(np.linalg.norm(poses[b][p].p - poses[a][p].p)) for p in posts)
+        cap.append(min(speed, vmax * dl / dp) if dp > 0 else speed)
+    order = np.argsort(lengths)
+    lengths, cap = lengths[order], np.array(cap)[order]
+    v_lock = lock_up_reel_speed(mech, cfg)
+    if v_lock >= float(np.max(cap)):  # the approach never binds: the post cap's profile as it is
+        return lengths, cap
+    l_lock, ramp = float(lengths[0]), cfg.sequence.ramp
+    extra = l_lock + (float(np.max(cap)) - v_lock) * ramp * np.linspace(0.0, 1.0, APPROACH_SAMPLES + 1)[1:]
+    merged = np.union1d(lengths, extra[extra < lengths[-1]])
+    return merged, np.minimum(np.interp(merged, lengths, cap), v_lock + (merged - l_lock) / ramp)

@@ -118,7 +118,8 @@ def test_the_lock_up_speed_limit_is_the_minimum_time_problems(config):
 @pytest.mark.parametrize("design", [(12, 6.0, 40.0), SMALL], ids=["unit-12-6m", "unit-24-10m"])
 def test_reel_profile_brings_the_chords_to_straight_at_the_lock_up_speed_limit(design, config):
     """Where the commanded speed would close the chords faster than the limit (0.191 and 0.232 rad/s at 0.1 m/s), the
-    profile reaches the deployed length at v_lock, the limit over the closed loop's |dfold/dl| at the dead centre; that
+    profile reaches the deployed length at v_lock, the limit less the approach's margin over the closed loop's
+    |dfold/dl| at the dead centre; that
     rate is the secant of fold over cable length from straight to a 0.1 deg fold (first order: measured 5.1e-4 apart,
     halving with the fold). Over the approach the profile decelerates with the ramp time as its time constant
     (|dv/dl| <= 1 / ramp_s) and beyond it is the post cap's profile."""
@@ -130,7 +131,8 @@ def test_reel_profile_brings_the_chords_to_straight_at_the_lock_up_speed_limit(d
     fold = math.radians(0.1)
     assert fold / (unit_cable_length(mech, solve_fold(mech, fold)[0]) - l0) == pytest.approx(g, rel=1e-3)
     assert seq.speed * g > seq.lockup_speed
-    assert lp[0] == pytest.approx(l0, abs=1e-12) and vp[0] * g == pytest.approx(seq.lockup_speed, rel=1e-12)
+    aim = (1 - seq.lockup_approach_margin) * seq.lockup_speed
+    assert lp[0] == pytest.approx(l0, abs=1e-12) and vp[0] * g == pytest.approx(aim, rel=1e-12)
     v_lock = lock_up_reel_speed(mech, config)
     approach = lp <= l0 + (seq.speed - v_lock) * seq.ramp
     assert np.all(np.diff(vp[approach]) / np.diff(lp[approach]) <= (1 + 1e-9) / seq.ramp)
@@ -139,10 +141,11 @@ def test_reel_profile_brings_the_chords_to_straight_at_the_lock_up_speed_limit(d
 
 
 def test_the_default_ring_reaches_lock_up_at_the_commanded_speed(config):
-    """The 12-unit 25 m ring's chords close at 0.047 rad/s at 0.1 m/s, within the limit: its profile keeps the commanded
-    speed to lock-up (its figures do not move)."""
+    """The 12-unit 25 m ring's chords close at 0.047 rad/s at 0.1 m/s, within the limit less the approach's margin
+    (0.0475 rad/s): its profile keeps the commanded speed to lock-up (its figures do not move)."""
     mech = Mechanism(RingSpec(units=12))
-    assert lock_up_fold_rate(mech, config) < config.sequence.lockup_speed
+    seq = config.sequence
+    assert lock_up_fold_rate(mech, config) < (1 - seq.lockup_approach_margin) * seq.lockup_speed
     lp, vp = speed_profile(mech, config, config.sequence.speed)
     assert vp[0] == config.sequence.speed and len(lp) == 81
 
@@ -167,5 +170,5 @@ def test_grid_design_cycle_is_on_the_closed_loop_within_the_post_cap_and_cross_c
 
 def test_grid_design_locks_up_below_the_lock_up_speed_limit(small_cycle, config):
     """The same design's chords engage at most at the lock-up speed limit: the reel profile's lock-up approach slows the
-    reel to 0.0256 m/s at lock-up (0.191 rad/s at the full 0.1 m/s before)."""
+    reel to 0.0244 m/s at lock-up (0.191 rad/s at the full 0.1 m/s before)."""
     assert small_cycle["engage_speed_rad_s"] <= config.sequence.lockup_speed

@@ -99,6 +99,7 @@ class SequenceConfig:
     ramp_force_fraction: float
     max_post_speed: float  # m/s
     lockup_speed: float  # rad/s, the chords' largest fold rate when their latches engage (the reel profile's lock-up approach)
+    lockup_approach_margin: float  # the approach aims this fraction below lockup_speed (the simulation's velocity error on the geometry)
     stop_dwell: float  # s, motor stopped after lock-up before the slack is paid out
     stop_ramp: float  # s, S-curve of the motor's stop at lock-up (0: at once, the limit switch)
     slack: float  # m paid out before the hold
@@ -107,6 +108,10 @@ class SequenceConfig:
     stowed_tolerance: float  # m of cable length short of stowed that ends the cycle
     max_time_factor: float  # the run gives up after factor * profile stroke time + max_time_margin
     max_time_margin: float  # s
+
+    def __post_init__(self) -> None:
+        if not (self.lockup_speed > 0 and 0 <= self.lockup_approach_margin < 1):
+            raise InputError("deployment.json:simulation", "needs lockup_speed_rad_s > 0 and 0 <= lockup_approach_margin < 1")
 
 
 @dataclass(frozen=True)

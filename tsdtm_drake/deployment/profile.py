@@ -6,7 +6,9 @@ Two limits, both from the closed-loop geometry and the data (deployment.json sim
 * the post-speed cap: no post (of the whole ring, relative to post 0 at the spacecraft) faster than max_post_speed_m_s;
 * the lock-up approach: the chords close at most at lockup_speed_rad_s when their latches engage. The fold rate there
   is the reel speed times the closed loop's |dfold/dl| at the dead centre (finite: both rates diverge like
-  (theta_d - theta)^-1/2), so the reel speed at lock-up is at most v_lock = lockup_speed / |dfold/dl|. Where the
+  (theta_d - theta)^-1/2), so the reel speed at lock-up is at most v_lock = (1 - m) lockup_speed / |dfold/dl|, m the
+  data's lockup_approach_margin (the simulated chords follow the geometry's velocities within the velocity
+  cross-check's bound; aimed at the limit itself a chord closed 2.2 % above it). Where the
   commanded speed is faster the profile decelerates to v_lock over the last (speed - v_lock) ramp_s of cable,
   v <= v_lock + (l - l_lock) / ramp_s: the speed falls with the sequence's ramp time as its time constant (deceleration
   v / ramp_s, below the 1.5 v / ramp_s peak of a ramp_s S-curve from v to rest), so the cables' tension changes by the
@@ -31,8 +33,10 @@ def lock_up_fold_per_length(mech: Mechanism, cfg: DeploymentConfig) -> float:
 
 
 def lock_up_reel_speed(mech: Mechanism, cfg: DeploymentConfig) -> float:
-    """v_lock (m/s): the reel speed at which the chords reach straight at the lock-up speed limit (module docstring)."""
-    return cfg.sequence.lockup_speed / lock_up_fold_per_length(mech, cfg)
+    """v_lock (m/s): the reel speed at which the chords reach straight at the lock-up speed limit less the approach's
+    margin (module docstring)."""
+    seq = cfg.sequence
+    return (1.0 - seq.lockup_approach_margin) * seq.lockup_speed / lock_up_fold_per_length(mech, cfg)
 
 
 def speed_profile(mech: Mechanism, cfg: DeploymentConfig, speed: float, samples: int = 81) -> tuple[np.ndarray, np.ndarray]:

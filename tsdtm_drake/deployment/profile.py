@@ -12,7 +12,9 @@ Two limits, both from the closed-loop geometry and the data (deployment.json sim
   commanded speed is faster the profile decelerates to v_lock over the last (speed - v_lock) ramp_s of cable,
   v <= v_lock + (l - l_lock) / ramp_s: the speed falls with the sequence's ramp time as its time constant (deceleration
   v / ramp_s, below the 1.5 v / ramp_s peak of a ramp_s S-curve from v to rest), so the cables' tension changes by the
-  structure's mass along them times that, a fraction of a newton.
+  structure's mass along them times that, a fraction of a newton. Not for a topology whose cable length is stationary at
+  the dead centre (`cable.lock_fold_deg`): there the reel cannot bound the closing speed (the single ring's knees
+  latch at 0.58 rad/s, docs/single_ring.md).
 """
 
 from __future__ import annotations
@@ -58,6 +60,10 @@ def speed_profile(mech: Mechanism, cfg: DeploymentConfig, speed: float, samples:
         cap.append(min(speed, vmax * dl / dp) if dp > 0 else speed)
     order = np.argsort(lengths)
     lengths, cap = lengths[order], np.array(cap)[order]
+    if mech.unit.topo["cable"].get("lock_fold_deg") is not None:
+        # a cable whose length is stationary at the dead centre (the single ring's diagonal, docs/single_ring.md) cannot
+        # set the closing speed: the fold rate along it grows as 1/fold, the knees snap straight on the cable's stretch
+        return lengths, cap
     v_lock = lock_up_reel_speed(mech, cfg)
     if v_lock >= float(np.max(cap)):  # the approach never binds: the post cap's profile as it is
         return lengths, cap

@@ -515,16 +515,17 @@ def test_deploy_computes_the_reel_profile_once(unit, config, monkeypatch):
 
     from tsdtm_drake.cli.deploy import _check_run_size
     from tsdtm_drake.deployment import diagram, run
+    from tsdtm_drake.deployment import profile as reel
 
     calls = []
-    inner = diagram.speed_profile
+    inner = reel.speed_profile
 
     def counted(*a, **k):
         calls.append(1)
         return inner(*a, **k)
 
-    monkeypatch.setattr(diagram, "speed_profile", counted)
-    monkeypatch.setattr(run, "speed_profile", counted)
+    for module in (reel, diagram, run):
+        monkeypatch.setattr(module, "speed_profile", counted)
     profile = _check_run_size(unit, config, Namespace(cycle=False, gravity=False, time_step=None, speed=None))
     dep = build_deployment(unit, config, profile=profile)
     assert len(calls) == 1 and dep.plan.profile is profile

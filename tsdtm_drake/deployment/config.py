@@ -98,6 +98,8 @@ class SequenceConfig:
     ramp: float  # s, S-curve duration of every speed change (the start ramp may be stretched)
     ramp_force_fraction: float
     max_post_speed: float  # m/s
+    lockup_speed: float  # rad/s, the chords' largest fold rate when their latches engage (the reel profile's lock-up approach)
+    lockup_approach_margin: float  # the approach aims this fraction below lockup_speed (the simulation's velocity error on the geometry)
     stop_dwell: float  # s, motor stopped after lock-up before the slack is paid out
     stop_ramp: float  # s, S-curve of the motor's stop at lock-up (0: at once, the limit switch)
     slack: float  # m paid out before the hold
@@ -106,6 +108,10 @@ class SequenceConfig:
     stowed_tolerance: float  # m of cable length short of stowed that ends the cycle
     max_time_factor: float  # the run gives up after factor * profile stroke time + max_time_margin
     max_time_margin: float  # s
+
+    def __post_init__(self) -> None:
+        if not (self.lockup_speed > 0 and 0 <= self.lockup_approach_margin < 1):
+            raise InputError("deployment.json:simulation", "needs lockup_speed_rad_s > 0 and 0 <= lockup_approach_margin < 1")
 
 
 @dataclass(frozen=True)
@@ -184,7 +190,7 @@ class DeploymentConfig:
                                                              "pawl_stiffness": "pawl_stiffness_N_per_m", "pawl_radius": "pawl_radius_m"},
                            degrees=("engage_angle_deg", "compliant_engage_angle_deg", "watch_fold_deg")),
             sequence=_section(SequenceConfig, sim, "simulation", {"speed": "speed_m_s", "ramp": "ramp_s", "max_post_speed": "max_post_speed_m_s",
-                                                                  "stop_dwell": "stop_dwell_s",
+                                                                  "lockup_speed": "lockup_speed_rad_s", "stop_dwell": "stop_dwell_s",
                                                                   "stop_ramp": "stop_ramp_s", "slack": "slack_m", "hold": "hold_s",
                                                                   "stowed_tolerance": "stowed_tolerance_m", "max_time_margin": "max_time_margin_s"}),
             analysis=_section(AnalysisConfig, sim, "simulation", {"log_period": "log_period_s", "load_log_period": "load_log_period_s",

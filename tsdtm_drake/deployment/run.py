@@ -19,8 +19,9 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from tsdtm_drake import progress as progress_report
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers, on_steps, speed_profile
+from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers, on_steps
 from tsdtm_drake.deployment.metrics import kinematic_check, metrics
+from tsdtm_drake.deployment.profile import speed_profile
 from tsdtm_drake.deployment.result import Deployment, DeploymentResult
 from tsdtm_drake.deployment.step import choose_step
 from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, Phase, SupervisorState, SupervisorTargets, latch_monitor
@@ -38,7 +39,7 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
     With the lock-up window (`window`, None: deployment.json's window.enabled) a second Diagram is built with the fine
     step (window.py) unless the plant step already resolves the lock-up modes; the plant step is then the coarse step.
     `extra_forces` (diagram.add_deployment), `engage_angle` (per latch or one value; None: the config's) and `engages`
-    (per latch, False: never engages) go to every Diagram. `profile`: the reel's speed profile (diagram.speed_profile at
+    (per latch, False: never engages) go to every Diagram. `profile`: the reel's speed profile (profile.speed_profile at
     the run's speed) if the caller has computed it, else computed once here for every Diagram."""
     cfg = DeploymentConfig.load() if config is None else config
     if speed is not None:

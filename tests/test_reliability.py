@@ -355,3 +355,28 @@ def test_the_cli_study_and_the_replay_of_a_sample_agree(tmp_path, capsys):
     replay = json.loads((tmp_path / "replay" / "sample.json").read_text())
     assert replay["matches_samples_csv"] is True
     assert replay["row"] == read_rows((study / SAMPLES_CSV).read_text())[0]
+
+
+def test_the_windowed_plant_carries_the_cable_tension_into_the_lock_up_window(one_unit):
+    """The windowed plant's implicit cable at its 40 ms coarse step takes its tension from the response table, which
+    leaves out the friction system's forces, so its stretch is not the cable's (sample 0: -4.1 mm at 23 N, where the
+    cable's own is +2.4 mm). The handover into the fine step carries the tension (rope.take_up), so while deploying the
+    cable keeps pulling against the springs through the window's opening: it stays taut from the end of the soft start
+    to lock-up, the first fine step's tension is the last coarse step's (the first fine step moves it by k h de' at
+    most: 9.7e3 N/m x 1.1 ms x ~0.1 m/s ~ 1 N; measured 0.02 N), and the window opens once. Before the take-up the
+    tension fell to 0 N at the opening (61.52 s) and snapped back to 61 N, and the window opened twice."""
+    from tsdtm_drake.deployment.run import simulate
+    from tsdtm_drake.reliability.plant import build_sample
+
+    n_h = len(one_unit.unit.topo["chord_hinges"]["nodes"])
+    dep = build_sample(one_unit, draw_sample(1, 0, n_h, 1, scatter=True), plant="windowed")
+    sim = simulate(dep, progress=False)
+    lockup = dict(sim.final.events)["lockup"]
+    t, T = sim.log("tension")
+    fine = dep.fine.loggers["tension"].FindLog(sim.roots[1]).sample_times()
+    opens = [fine[0], *fine[1:][np.diff(fine) > 1.5 * dep.fine.parts.plant.time_step()]]
+    assert len(opens) == 1 and opens[0] < lockup
+    deploying = (t > dep.plan.start_ramp) & (t < lockup)
+    assert np.min(T[:, deploying]) > 0  # measured 8.9 N, near stowed
+    k = int(np.searchsorted(t, opens[0]))
+    assert abs(T[0, k + 1] - T[0, k - 1]) < 1.0

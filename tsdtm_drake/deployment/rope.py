@@ -207,6 +207,8 @@ def RopeActuator_(T):
             self._cmd = self.DeclareVectorInputPort("speed_command", 1)
             # 1 while a latch is engaged (the structure does not yield: explicit cable force); the latch monitor sets it
             self._locked = self.DeclareNumericParameter(BasicVector_[T]([0.0])) if response is not None else None
+            # per cable, length added to its stretch (m): 0 but where a lock-up window's handover sets it (`take_up`)
+            self._take_up = self.DeclareNumericParameter(BasicVector_[T](np.zeros(n))) if response is not None else None
             size = RopeState.size(n, self.time_step > 0)
             if self.time_step > 0:
                 self._state = self.DeclareDiscreteState(size)
@@ -245,6 +247,27 @@ def RopeActuator_(T):
             if self._locked is not None:
                 context.get_mutable_numeric_parameter(self._locked).SetAtIndex(0, 1.0 if locked else 0.0)
 
+        def take_up(self, context, tensions) -> None:
+            """Set the per-cable take-up (an implicit rope's parameter, added to the stretch) at which this rope's
+            tensions in `context` are `tensions` (N; where a target is 0 and the cable is slack, the take-up stays).
+            The implicit step's stretch is not the cable's: its tension follows the response table's yield, and where
+            other forces act on the structure (deployment/friction.py) the stretch absorbs the difference, ~ (1 + (k h
+            + c) h / m_u) times the table's error over k (6.5 mm for 1.3 N at 40 ms, against 2.4 mm of true stretch).
+            A lock-up window's handover to a finer step carries the tension, not that stretch."""
+            if self._take_up is None:
+                return
+            target = np.asarray(tensions, dtype=float)
+            param = context.get_mutable_numeric_parameter(self._take_up)
+            offset = param.get_value().copy()
+            raw, slope = self._raw_tensions(context)
+            move = (target > 0) | (raw > 0)
+            offset[move] += (target[move] - raw[move]) / slope[move]
+            param.SetFromVector(offset)
+
+        def _raw_tensions(self, context) -> tuple[np.ndarray, np.ndarray]:
+            """The unclipped tensions in `context` and their derivative in the stretch (N/m), per cable."""
+            return self._compute(context, raw=True)
+
         def rope_state(self, context) -> RopeState:
             if self.time_step > 0:
                 x = context.get_discrete_state(self._state).get_value()
@@ -259,7 +282,7 @@ def RopeActuator_(T):
         def kinematics(self, context) -> CableKinematics:
             return self._cache.Eval(context)
 
-        def _compute(self, context) -> CableKinematics:
+        def _compute(self, context, raw: bool = False):
             L = self._layout
             poses, vels = self._poses.Eval(context), self._vels.Eval(context)
             # one call per body ([R | p] and [w, v]), mapped over the bodies: a comprehension costs 2.5x as much here
@@ -281,26 +304,32 @@ def RopeActuator_(T):
             m_ref = self.winch.inertia / self.winch.reel_radius**2
             c = 2.0 * self.cable.damping_ratio * np.sqrt(stiff * m_ref)
             stretch = lengths + L.routing - free
-            if self._implicit and context.get_numeric_parameter(self._locked).GetAtIndex(0) < 0.5:
-                tensions = self._implicit_tensions(stiff, c, stretch, rate, lengths, dl)
+            if self._take_up is not None:
+                stretch = stretch + context.get_numeric_parameter(self._take_up).get_value()
+            implicit = self._implicit and context.get_numeric_parameter(self._locked).GetAtIndex(0) < 0.5
+            if implicit:
+                tensions, slope = self._implicit_tensions(stiff, c, stretch, rate, lengths, dl)
             else:
-                raw = stiff * stretch + c * rate
-                tensions = np.where(raw > 0, raw, 0.0 * raw)
+                tensions, slope = stiff * stretch + c * rate, stiff
+            if raw:
+                return tensions, slope
+            tensions = np.where(tensions > 0, tensions, 0.0 if implicit else 0.0 * tensions)
             return CableKinematics(lengths, tensions, tensions[L.run_cable][:, None] * u, -(tensions * dl).sum())
 
-        def _implicit_tensions(self, stiff, c, stretch, rate, lengths, dl) -> np.ndarray:
+        def _implicit_tensions(self, stiff, c, stretch, rate, lengths, dl) -> tuple[np.ndarray, np.ndarray]:
             """The tensions at the end of the step, cable by cable: T = k e + (k h + c) de', with de' = rate + h (a_s -
             T / m_u) and m_u the unit's share of the structure's mass along its cable. All cables together see the
             whole mass (the ring's collective motion, exact); a cable alone is taken to move its unit alone. Near the
             dead centre the units do decouple, and a single-unit yield shared over the ring (rank one) under-estimates
-            what one cable sees there by N and goes unstable; over-estimating a mode's yield stays stable."""
+            what one cable sees there by N and goes unstable; over-estimating a mode's yield stays stable. Unclipped, with
+            their derivative in the stretch."""
             h, n = self.time_step, len(lengths)
             inv_m, force, damping = self.response.at(float(np.mean(lengths)))
             inv_unit = n * inv_m  # 1 / (m_l / N)
             a_other = inv_unit * (force - damping * dl) / n  # per cable: its unit's springs and dampers
             gain = stiff * h + c
-            tensions = (stiff * stretch + gain * (rate + h * a_other)) / (1.0 + gain * h * inv_unit)
-            return np.where(tensions > 0, tensions, 0.0)
+            den = 1.0 + gain * h * inv_unit
+            return (stiff * stretch + gain * (rate + h * a_other)) / den, stiff / den
 
         def _command(self, context):
             """Commanded drum surface speed, within the motor's speed limit."""

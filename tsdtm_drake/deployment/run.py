@@ -116,8 +116,10 @@ def _handover(src: Deployment, src_root, dst: Deployment, dst_root, dst_params, 
     dst_root.SetTimeStateAndParametersFrom(src_root)
     ps, pd = src.parts.plant.GetMyContextFromRoot(src_root), dst.parts.plant.GetMyMutableContextFromRoot(dst_root)
     pd.get_mutable_parameters().SetFrom(dst_params)
-    if project:  # into the window: back on the closures (window.project_closures)
+    if project:  # into the window: back on the closures (window.project_closures), with the cables' tensions (rope.take_up)
         project_closures(dst.parts.rp, pd)
+        tensions = src.parts.rope.kinematics(src.parts.rope.GetMyContextFromRoot(src_root)).tensions
+        dst.parts.rope.take_up(dst.parts.rope.GetMyMutableContextFromRoot(dst_root), tensions)
     for a_ids, b_ids in zip(src.latch_ids, dst.latch_ids, strict=True):
         if any(src.parts.plant.GetConstraintActiveStatus(ps, a) for a in _constraint_ids(a_ids)):
             for b in _constraint_ids(b_ids):

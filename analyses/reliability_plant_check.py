@@ -1,6 +1,6 @@
 """A reliability sample on the windowed plant against the same sample at a 10 ms coarse step, and on the full plant.
 
-    python analyses/reliability_plant_check.py [--units 1] [--samples 0 1 2] [--seed 1] [--steps 0.04 0.02] [--reference 0.01]
+    python analyses/reliability_plant_check.py [--units 1] [--samples 0 1 2] [--seed 1] [--steps 0.04 0.02] [--reference 0.01|full]
                                                [--full]
 
 For each sample index (drawn with --seed, scatter on, as the study draws it) runs reliability.runner.simulate_sample on the
@@ -8,7 +8,8 @@ windowed plant (data/reliability.json plants.windowed: compliant latch, implicit
 of --steps and at the --reference coarse step, and with --full on the full plant (deployment.json's, the study's
 default), and prints per sample the outcome, the unit and hinge, the lock-up time, the peak cable tension, latch load,
 joint force and motor torque, the latch spread, the process CPU s and each figure's relative difference from the
-reference run. The windowed plant may replace the reference for a study only where every figure agrees
+reference run (--reference full: the full plant is the reference, and the windowed plant runs at --steps only). The
+windowed plant may replace the reference for a study only where every figure agrees
 (docs/reliability.md, 'The windowed plant').
 """
 
@@ -29,17 +30,20 @@ def main() -> None:
     ap.add_argument("--samples", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--steps", type=float, nargs="+", default=[0.04, 0.02])
-    ap.add_argument("--reference", type=float, default=0.01)
+    ap.add_argument("--reference", default="0.01", help="the windowed plant's coarse step (s) of the reference run, or 'full'")
     ap.add_argument("--full", action="store_true", help="also the full plant (deployment.json's)")
     a = ap.parse_args()
     mech = Mechanism(RingSpec(units=a.units))
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
-    print(f"{a.units} unit(s), seed {a.seed}; windowed plant, relative difference from its {a.reference * 1e3:g} ms coarse step")
+    full_ref = a.reference == "full"
+    ref_label = "the full plant" if full_ref else f"the windowed plant at a {float(a.reference) * 1e3:g} ms coarse step"
+    print(f"{a.units} unit(s), seed {a.seed}; relative difference from {ref_label}")
     print(f"{'sample':>6} {'run':>14} {'outcome':>8} {'unit/hinge':>10} " + " ".join(f"{f:>22}" for f in FIGURES) + f" {'CPU s':>7}")
     for i in a.samples:
         s = draw_sample(a.seed, i, n_h, mech.n_units, scatter=True)
-        runs = [(f"windowed {h * 1e3:g} ms", "windowed", h) for h in [a.reference, *a.steps]]
-        if a.full:
+        runs = [("full", "full", None)] if full_ref else []
+        runs += [(f"windowed {h * 1e3:g} ms", "windowed", h) for h in ([] if full_ref else [float(a.reference)]) + a.steps]
+        if a.full and not full_ref:
             runs.append(("full", "full", None))
         ref = None
         for label, plant, h in runs:

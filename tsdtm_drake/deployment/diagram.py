@@ -283,7 +283,8 @@ class DeploymentParts:
 
 def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConfig, time_step: float | None = None,
                    gravity: bool = False, name: str = "deployment_plant", tree: str | None = None,
-                   visual_radius: float = 0.0, hold_welds: bool = False, extra_forces=None) -> DeploymentParts:
+                   visual_radius: float = 0.0, hold_welds: bool = False, extra_forces=None,
+                   like: DeploymentParts | None = None) -> DeploymentParts:
     """Add the deployment plant (starting geometry stowed) to `builder`; its input port "winch_command" is the
     reel-in surface speed, m/s. ``time_step=0`` gives the continuous-time plant (bushing closures, no latches).
     ``tree`` picks the kinematic tree decomposition ("single" | "forest"; None = the plant's default for the closure).
@@ -292,7 +293,10 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     step of the lock-up window (window.py) to hold a rung-down latch with.
     ``extra_forces(inner_builder, rp, hinges, rope)``: adds systems to the plant's builder and returns output ports of
     applied spatial forces, summed with the rope's into the plant (e.g. deployment.friction.add_friction).
-    ``time_step`` None: the data's step (run.build_deployment chooses the design's own, deployment/step.py)."""
+    ``time_step`` None: the data's step (run.build_deployment chooses the design's own, deployment/step.py).
+    ``like``: the parts of a plant built from the same mechanism and configuration but for its step (the lock-up
+    window's other Diagram): its plan, cable response and latch damping are taken over, not recomputed (they depend on
+    the geometry and the bodies only; 60 % of a 12-unit plant's build)."""
     _require_cable(mech)
     dt = cfg.time_step if time_step is None else float(time_step)
     if not (math.isfinite(dt) and dt >= 0):
@@ -329,7 +333,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     for i in range(mech.n_units):
         pts = [(int(rp.body(body).index()), tuple(float(x) for x in p_B)) for body, p_B in body_points(mech, i)]
         routes.append(CableRoute(tuple(pts), cfg.cable.routing_length))
-    plan = plan_deployment(mech, rp, cfg)
+    plan = plan_deployment(mech, rp, cfg) if like is None else like.plan
     c, w = cfg.cable, cfg.winch
     free0 = (plan.stowed_length + c.routing_length) / (1 + plan.stowed_tension / c.axial_stiffness)
     winch = WinchParams(w.reel_radius, w.inertia, w.torque_limit, w.speed_limit, w.speed_gain)
@@ -339,7 +343,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     implicit = c.force_model == "implicit" and not gravity
     response = None
     if dt > 0 and (implicit or dt > cfg.time_step):
-        response = cable_response(mech, rp, cfg)
+        response = cable_response(mech, rp, cfg) if like is None or like.rope.response is None else like.rope.response
     if response is not None and not implicit:
         limit = explicit_step_limit(response, c.axial_stiffness, c.routing_length, mech.n_units)
         if dt > limit:
@@ -370,7 +374,10 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     springs = tuple(s for s in rp.extra if isinstance(s, LatchSpring))
     latches = tuple(s.constraints for s in springs) if springs else tuple(rp.extra)
     welds = tuple(x for x in rp.extra if not isinstance(x, LatchSpring)) if springs else ()
-    damping = latch_damping(cfg.latch.rotational_stiffness, hinge_inertia(rp, hs), cfg.latch.damping_ratio) if springs else None
+    damping = None
+    if springs:
+        damping = like.latch_damping if like is not None and like.latch_damping is not None else \
+            latch_damping(cfg.latch.rotational_stiffness, hinge_inertia(rp, hs), cfg.latch.damping_ratio)
     return DeploymentParts(mech, cfg, plan, system, rp, rope, tuple(hs), latches, body_index, FoldGauge(hs, body_index), springs, damping,
                            welds, tuple(pins), closure_damping(rp, cfg.closure) if pins else 0.0)
 

@@ -52,18 +52,19 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
     if windowed:
         h = fine_step(time_step, max(lockup_omega(dep.parts).values()), cfg.window.omega_h)
         if h < time_step:
-            dep.fine = _build(mech, cfg, gravity, h, meshcat, tree, visual_radius, welds, **hooks)
+            dep.fine = _build(mech, cfg, gravity, h, meshcat, tree, visual_radius, welds, like=dep.parts, **hooks)
             dep.hold = dep.parts.hold_welds  # outside the window a rung-down latch is held by its weld at its static fold
         elif welds:  # the step resolves the lock-up: no window, no welds
-            dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, False, **hooks)
+            dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, False, like=dep.parts, **hooks)
     return dep
 
 
 def _build(mech: Mechanism, cfg: DeploymentConfig, gravity: bool, time_step: float | None, meshcat, tree: str | None,
-           visual_radius: float, hold_welds: bool = False, extra_forces=None, engage_angle=None, engages=None) -> Deployment:
+           visual_radius: float, hold_welds: bool = False, extra_forces=None, engage_angle=None, engages=None,
+           like=None) -> Deployment:
     builder = DiagramBuilder()
     parts = add_deployment(builder, mech, cfg, time_step=time_step, gravity=gravity, tree=tree, visual_radius=visual_radius,
-                           hold_welds=hold_welds, extra_forces=extra_forces)
+                           hold_welds=hold_welds, extra_forces=extra_forces, like=like)
     plan = parts.plan
     targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length, plan.watch_length)
     period = parts.plant.time_step() or cfg.time_step

@@ -10,7 +10,7 @@ diagram.explicit_step_limit, is omega h = 2 of that mode), at omega h <= window.
 
 The window opens, deploying, once the straightest chord's fold is below window.open_fold, and in the re-tension before
 the release once a cable is taut again; it closes window.settle after lock-up (or after the release) once the cables are
-slack (HOLD) or the latches released (STOW), on a step of the coarse grid. Outside it a compliant latch that has rung
+slack (paying out the slack, or HOLD) or the latches released (STOW), on a step of the coarse grid. Outside it a compliant latch that has rung
 down is held by a weld at its static fold under the hinge spring (diagram.held_fold), which is its fold while the
 cable is slack: the coarse step does not resolve the latch's 170 rad/s, and SAP's near-rigid cap would soften it.
 """
@@ -66,14 +66,17 @@ class WindowRule:
         if st.phase == Phase.RETENSION:
             return taut
         anchor = st.event("release") if math.isfinite(st.event("release")) else st.event("lockup")
-        # a latch is held by its weld at the springs' static fold only once the cable is slack (HOLD) or released (STOW)
-        return t < anchor + self.settle or st.phase in (Phase.STOP, Phase.SLACK)
+        # a latch is held by its weld at the springs' static fold only once the cables are slack (paying out the slack,
+        # from the first step with no tension; HOLD) or released (STOW)
+        return t < anchor + self.settle or st.phase == Phase.STOP or (st.phase == Phase.SLACK and taut)
 
     def switch(self, current: int, st: SupervisorState, t: float, taut: bool) -> bool:
         """Whether the run on Diagram `current` should hand over to the other one after the step that ended at t."""
         fine = self.wants_fine(st, t, taut)
         if current == 0:
             return fine
+        if st.phase == Phase.DEPLOY:  # open until lock-up: a closure's projection at the opening may move the fold back over open_fold
+            return False
         return not fine and on_grid(t, self.coarse)
 
 

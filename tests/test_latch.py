@@ -412,3 +412,32 @@ def test_compliant_closure_rings_at_its_stiffness_on_the_plant_mass(mech):
     assert len(tz) >= 6
     measured = math.pi / float(np.mean(np.diff(tz)))
     assert measured == pytest.approx(omega * math.sqrt(1 - cfg.closure.damping_ratio**2), rel=0.05)
+
+
+def test_latch_loads_logger_gives_each_pawls_force():
+    """LatchLoads.pawl_forces (all latches in one array pass, logged every step) against `pawl_forces` latch by latch on
+    a 3-unit ring's compliant latches, off the stowed state with arbitrary velocities. The same sums in another order:
+    k (d - d0) cancels from lengths of d0 and c d' from the points' speeds, so they agree to a few eps of those
+    summands (measured 9e-14 of the largest force)."""
+    from tsdtm_drake.deployment.latch import LatchLoads, pawl_forces
+
+    mech = Mechanism(RingSpec(units=3))
+    cfg = DeploymentConfig.load().with_latch("compliant")
+    builder = DiagramBuilder()
+    parts = add_deployment(builder, mech, cfg, time_step=cfg.time_step)
+    plant, springs = parts.plant, list(parts.latch_springs)
+    loads = LatchLoads(list(parts.hinges), parts.body_index, springs, cfg.latch.rotational_stiffness, parts.latch_damping)
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, parts.rp.q_from_geometry(0.97))
+    plant.SetVelocities(ctx, np.random.default_rng(0).normal(size=plant.num_velocities()))
+    X, V = plant.get_body_poses_output_port().Eval(ctx), plant.get_body_spatial_velocities_output_port().Eval(ctx)
+    each = np.array([pawl_forces(s, k, c, X, V) for s, k, c in zip(springs, loads.k, loads.c, strict=True)])
+    def speed(b, p_B):  # of a pawl's point, m/s
+        return float(np.linalg.norm(V[b].Shift(X[b].rotation().multiply(p_B)).translational()))
+
+    # the summands' size: k d0, and c times the points' speeds whose difference is d' (the random velocities make it
+    # the larger, ~1e6 N against forces of ~4e5 N)
+    scale = max(k * s.distance + c * (speed(s.body_a, p) + speed(s.body_b, q))
+                for s, k, c in zip(springs, loads.k, loads.c, strict=True) for p, q in zip(s.p_AP, s.p_BQ, strict=True))
+    assert len(each) == len(parts.hinges) and np.max(np.abs(each)) > 0
+    np.testing.assert_allclose(loads.pawl_forces(X, V), each, rtol=0, atol=64 * np.finfo(float).eps * scale)

@@ -14,6 +14,7 @@ independently of the other to first order).
 from __future__ import annotations
 
 import math
+from operator import itemgetter
 
 import numpy as np
 import scipy.linalg
@@ -120,6 +121,17 @@ class LatchLoads(LeafSystem):
         self.k = [0.5 * stiffness / s.lever**2 for s in self.springs]  # each constraint of a pair
         self.c = [] if damping is None else [0.5 * float(c) / s.lever**2 for s, c in zip(self.springs, np.broadcast_to(damping, (len(self.springs),)),
                                                                                            strict=True)]
+        # per constraint (two per latch, in order): bodies, points, free length, k and c; the forces in one array pass
+        sp = self.springs
+        self._ca = np.array([s.body_a for s in sp for _ in s.p_AP], dtype=int)
+        self._cb = np.array([s.body_b for s in sp for _ in s.p_BQ], dtype=int)
+        self._p = np.array([p for s in sp for p in s.p_AP], dtype=float).reshape(-1, 3)
+        self._q = np.array([q for s in sp for q in s.p_BQ], dtype=float).reshape(-1, 3)
+        self._d0 = np.array([s.distance for s in sp for _ in s.p_AP])
+        self._ck = np.array([k for s, k in zip(sp, self.k, strict=True) for _ in s.p_AP])
+        self._cc = np.array([c for s, c in zip(sp, self.c, strict=True) for _ in s.p_AP]) if self.c else np.zeros(len(self._d0))
+        self._bodies, self._slot = np.unique(np.concatenate([self._ca, self._cb]), return_inverse=True)
+        self._pick = itemgetter(*(int(b) for b in self._bodies)) if len(self._bodies) > 1 else None
         n = len(hs)
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._vels = self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
@@ -135,5 +147,20 @@ class LatchLoads(LeafSystem):
         if not self.springs:
             output.SetFromVector(np.full(len(self.hs), np.nan))
             return
-        X, V = self._poses.Eval(context), self._vels.Eval(context)
-        output.SetFromVector(np.array([pawl_forces(s, k, c, X, V) for s, k, c in zip(self.springs, self.k, self.c, strict=True)]))
+        output.SetFromVector(self.pawl_forces(self._poses.Eval(context), self._vels.Eval(context)))
+
+    def pawl_forces(self, X, V) -> np.ndarray:
+        """`pawl_forces` of every latch from the body poses X and spatial velocities V, in one array pass (a latch's
+        pair summed in its order; the same sums to rounding)."""
+        bodies = self._pick(X) if self._pick is not None else (X[int(self._bodies[0])],)
+        vels = self._pick(V) if self._pick is not None else (V[int(self._bodies[0])],)
+        M = np.array([x.GetAsMatrix34() for x in bodies])[self._slot]
+        W = np.array([v.get_coeffs() for v in vels])[self._slot]
+        n = len(self._d0)
+        Ma, Mb, Wa, Wb = M[:n], M[n:], W[:n], W[n:]
+        ra, rb = (Ma[:, :, :3] @ self._p[:, :, None])[:, :, 0], (Mb[:, :, :3] @ self._q[:, :, None])[:, :, 0]
+        d_vec = (Mb[:, :, 3] + rb) - (Ma[:, :, 3] + ra)
+        v_rel = (Wb[:, 3:] + np.cross(Wb[:, :3], rb)) - (Wa[:, 3:] + np.cross(Wa[:, :3], ra))
+        d = np.sqrt((d_vec * d_vec).sum(axis=1))
+        f = self._ck * (d - self._d0) + self._cc * (d_vec * v_rel).sum(axis=1) / d
+        return f[0::2] + f[1::2]

@@ -296,7 +296,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     ``time_step`` None: the data's step (run.build_deployment chooses the design's own, deployment/step.py).
     ``like``: the parts of a plant built from the same mechanism and configuration but for its step (the lock-up
     window's other Diagram): its plan, cable response and latch damping are taken over, not recomputed (they depend on
-    the geometry and the bodies only; 60 % of a 12-unit plant's build)."""
+    the geometry and the bodies only; most of a 12-unit plant's build)."""
     _require_cable(mech)
     dt = cfg.time_step if time_step is None else float(time_step)
     if not (math.isfinite(dt) and dt >= 0):

@@ -25,7 +25,9 @@ stable only while omega h < 2, omega = sqrt(N EA / U / m_l) (166 rad/s near lock
 `diagram.explicit_step_limit`);
 the implicit one has no such limit. While a latch is engaged the structure does not yield (mobility 0): the rope's
 ``locked`` parameter (set by the latch monitor with the plant's weld constraints) switches back to the explicit
-force, which is then stable (the drum is the only compliant side, and its speed loop is implicit).
+force, which is then stable (the drum is the only compliant side, and its speed loop is implicit). The ``take_up``
+parameter (per cable, added to the stretch; 0 unless set) lets a lock-up window's handover from a coarse implicit step
+carry the tension rather than the stretch (`take_up`).
 
 All cables are evaluated together (arrays over pulley points and runs), once per context through
 one cache entry (`CableKinematics`). Scalar-convertible (double and AutoDiffXd) through TemplateSystem.

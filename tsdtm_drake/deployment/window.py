@@ -8,10 +8,10 @@ it divides the coarse step and resolves the fastest lock-up mode, the latch on t
 (latch.latch_frequency) or the cables on the structure's mass along them (the explicit cable's stability bound,
 diagram.explicit_step_limit, is omega h = 2 of that mode), at omega h <= window.omega_h.
 
-The window opens, deploying, once the straightest chord's fold is below window.open_fold, and in the re-tension before
-the release once a cable is taut again; it closes window.settle after lock-up (or after the release) once the cables are
-slack (paying out the slack, or HOLD) or the latches released (STOW), on a step of the coarse grid. Outside it a compliant latch that has rung
-down is held by a weld at its static fold under the hinge spring (diagram.held_fold), which is its fold while the
+The window opens, deploying, once the straightest chord's fold is below window.open_fold (and stays open to lock-up),
+and in the re-tension before the release once a cable is taut again; it closes window.settle after lock-up (or after the release) once the cables are
+slack (paying out the slack, or HOLD) or the latches released (STOW), on a step of the coarse grid. Outside it a
+compliant latch that has rung down is held by a weld at its static fold under the hinge spring (diagram.held_fold), which is its fold while the
 cable is slack: the coarse step does not resolve the latch's 170 rad/s, and SAP's near-rigid cap would soften it.
 """
 

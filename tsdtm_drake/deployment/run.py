@@ -56,19 +56,19 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
     if windowed:
         h = fine_step(time_step, max(lockup_omega(dep.parts).values()), cfg.window.omega_h)
         if h < time_step:
-            dep.fine = _build(mech, cfg, gravity, h, meshcat, tree, visual_radius, welds, **hooks)
+            dep.fine = _build(mech, cfg, gravity, h, meshcat, tree, visual_radius, welds, like=dep.parts, **hooks)
             dep.hold = dep.parts.hold_welds  # outside the window a rung-down latch is held by its weld at its static fold
         elif welds:  # the step resolves the lock-up: no window, no welds
-            dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, False, **hooks)
+            dep = _build(mech, cfg, gravity, time_step, meshcat, tree, visual_radius, False, like=dep.parts, **hooks)
     return dep
 
 
 def _build(mech: Mechanism, cfg: DeploymentConfig, gravity: bool, time_step: float | None, meshcat, tree: str | None,
            visual_radius: float, hold_welds: bool = False, extra_forces=None, engage_angle=None, engages=None,
-           profile=None) -> Deployment:
+           profile=None, like=None) -> Deployment:
     builder = DiagramBuilder()
     parts = add_deployment(builder, mech, cfg, time_step=time_step, gravity=gravity, tree=tree, visual_radius=visual_radius,
-                           hold_welds=hold_welds, extra_forces=extra_forces, profile=profile)
+                           hold_welds=hold_welds, extra_forces=extra_forces, profile=profile, like=like)
     plan = parts.plan
     targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length, plan.watch_length)
     period = parts.plant.time_step() or cfg.time_step
@@ -121,8 +121,10 @@ def _handover(src: Deployment, src_root, dst: Deployment, dst_root, dst_params, 
     dst_root.SetTimeStateAndParametersFrom(src_root)
     ps, pd = src.parts.plant.GetMyContextFromRoot(src_root), dst.parts.plant.GetMyMutableContextFromRoot(dst_root)
     pd.get_mutable_parameters().SetFrom(dst_params)
-    if project:  # into the window: back on the closures (window.project_closures)
+    if project:  # into the window: back on the closures (window.project_closures), with the cables' tensions (rope.take_up)
         project_closures(dst.parts.rp, pd)
+        tensions = src.parts.rope.kinematics(src.parts.rope.GetMyContextFromRoot(src_root)).tensions
+        dst.parts.rope.take_up(dst.parts.rope.GetMyMutableContextFromRoot(dst_root), tensions)
     for a_ids, b_ids in zip(src.latch_ids, dst.latch_ids, strict=True):
         if any(src.parts.plant.GetConstraintActiveStatus(ps, a) for a in _constraint_ids(a_ids)):
             for b in _constraint_ids(b_ids):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -20,6 +20,12 @@ from tsdtm_drake.config import Bound, Topology, bounded, load_topology, validate
 from tsdtm_drake.errors import InputError, SolveError
 
 CLOSURE_TOL = 1e-11  # m; well under the 1e-9 m promised to users
+# A unit with pin-position errors cannot close exactly (its loops are over-constrained, 4 redundant pin rows on the
+# TSDTM): its closure is the least-squares pose, converged when the gradient J^T r of the squared residual is below
+# LS_GRAD_TOL (m^2 per unit of z: J's entries are O(1) and O(link length), so the round-off of J^T r is ~ a few m x
+# 1e-15 m, measured 1.5e-14 at the TSDTM's minimum) or the Levenberg-Marquardt step below LS_STEP_TOL (m).
+LS_GRAD_TOL = 1e-13
+LS_STEP_TOL = 1e-14
 
 
 # Every parameter bound is declared once, on the spec whose field it is (see config.validate).
@@ -38,6 +44,9 @@ class UnitSpec:
     topology: Topology | str = "tsdtm"  # a name is looked up in the package data
     variant: str = "with-links"
     post_offset_ratio: float | None = field(default=None, metadata={"bound": POST_OFFSET_RATIO})  # None = the topology's value
+    # pin-position errors, (link, node, dx, dy): the centre of that link's bore at that node is (dx, dy) m off its nominal
+    # place in the link's frame (a pin sitting off-centre in its clearance); () is the nominal, exact geometry
+    pin_errors: tuple[tuple[str, str, float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if isinstance(self.topology, str):
@@ -48,6 +57,10 @@ class UnitSpec:
         if self.variant not in self.topology.variants:
             known = ", ".join(self.topology.variants)
             raise InputError("variant", f"unknown variant '{self.variant}' (known: {known})")
+        links = self.topology["links"]
+        for e in self.pin_errors:
+            if len(e) != 4 or e[0] not in links or e[1] not in links[e[0]]["nodes"] or not all(math.isfinite(float(x)) for x in e[2:]):
+                raise InputError("pin-errors", f"each entry is (link, node on it, dx, dy) with finite offsets, got {e!r}")
 
 
 @dataclass
@@ -185,11 +198,24 @@ class UnitLinkage:
             psi = math.atan2(*(p1 - p0)[::-1])
             rt = _rot(psi).T
             out[name] = {n: rt @ (p[n] - p0) for n in link["nodes"]}
+        for k, n, dx, dy in self.spec.pin_errors:
+            out[k][n] = out[k][n] + np.array([float(dx), float(dy)])
         return out
 
     @cached_property
     def link_lengths(self) -> dict[str, float]:
-        return {k: float(np.linalg.norm(self.local_nodes[k][v["nodes"][-1]])) for k, v in self.topo["links"].items()}
+        """Nominal first-to-last node lengths (the tubes; pin errors move the bores, not the tube, see local_nodes)."""
+        return {k: float(np.linalg.norm(self.nominal.local_nodes[k][v["nodes"][-1]])) for k, v in self.topo["links"].items()}
+
+    @cached_property
+    def nominal(self) -> UnitLinkage:
+        """The same unit without pin errors (itself when it has none)."""
+        return self if not self.spec.pin_errors else UnitLinkage(replace(self.spec, pin_errors=()))
+
+    def lugs(self, links: Mapping[str, Mapping] | None = None) -> list[tuple[str, str]]:
+        """(link, node) of every bore at a pin of the closure (a node shared by two or more links), in pin order then the
+        pin's links in topology order: the places a pin-position error can sit."""
+        return [(k, n) for n, ls in self._pins(self.closure_links if links is None else links) for k in ls]
 
     @cached_property
     def deployed_theta(self) -> float:
@@ -315,15 +341,18 @@ class UnitLinkage:
             i = 3 * idx[k]
             return zz[i : i + 2] + _rot(zz[i + 2]) @ local[k][n]
 
-        for _ in range(60):
-            r, jac = self._residual(z, theta, links)
-            if np.max(np.abs(r)) < CLOSURE_TOL:
-                break
-            step = np.linalg.lstsq(jac, -r, rcond=None)[0]
-            z = z + step
+        if self.spec.pin_errors:
+            z, r = self._least_squares(theta, links)
         else:
-            raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
-                             f"(residual {np.max(np.abs(r)):.3e} m)")
+            for _ in range(60):
+                r, jac = self._residual(z, theta, links)
+                if np.max(np.abs(r)) < CLOSURE_TOL:
+                    break
+                step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+                z = z + step
+            else:
+                raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
+                                 f"(residual {np.max(np.abs(r)):.3e} m)")
         poses = {k: z[3 * idx[k] : 3 * idx[k] + 3].copy() for k in names}
         nodes = {}
         for k in names:
@@ -339,6 +368,58 @@ class UnitLinkage:
                 for n in link["nodes"]:
                     nodes.setdefault(n, p0 + _rot(poses[k][2]) @ local[k][n])
         return UnitConfig(theta=theta, poses=poses, nodes=nodes, residual=float(resid))
+
+    def _least_squares(self, theta: float, links: Mapping[str, Mapping]) -> tuple[np.ndarray, np.ndarray]:
+        """(z, r): the least-squares closure of a unit with pin errors, by Levenberg-Marquardt from the nominal unit's
+        closed pose (the stationary point of |r|^2 nearest it; at the deployed dead centre, where the chord links' fold
+        is a null direction of J, that keeps the nominal unit's straight chords). A pose that closes to CLOSURE_TOL (zero
+        errors) is returned as it is, so zero errors give the nominal pose to the bit."""
+        nom = self.nominal
+        same = {id(self.closure_links): nom.closure_links, id(self.full_closure_links): nom.full_closure_links}
+        z = nom._pose_vector(nom.solve(theta, same.get(id(links), links)), links)
+        r, jac = self._residual(z, theta, links)
+        cost, lam = float(r @ r), 0.0
+        for _ in range(200):
+            grad = jac.T @ r
+            if np.max(np.abs(r)) < CLOSURE_TOL or np.max(np.abs(grad)) < LS_GRAD_TOL:
+                return z, r
+            while True:  # damp until the step lowers |r|^2 (lam 0: the Gauss-Newton step)
+                a = jac if lam == 0.0 else np.vstack([jac, math.sqrt(lam) * np.eye(z.size)])
+                b = -r if lam == 0.0 else np.r_[-r, np.zeros(z.size)]
+                step = np.linalg.lstsq(a, b, rcond=None)[0]
+                r1, jac1 = self._residual(z + step, theta, links)
+                c1 = float(r1 @ r1)
+                if c1 < cost or np.max(np.abs(step)) < LS_STEP_TOL:
+                    break
+                lam = max(1e-12, 10.0 * lam)
+                if lam > 1e6:
+                    return z, r  # no step lowers |r|^2 any more: a stationary point to round-off
+            z, r, jac, cost, lam = z + step, r1, jac1, c1, 0.1 * lam if lam > 1e-12 else 0.0
+            if np.max(np.abs(step)) < LS_STEP_TOL:
+                return z, r
+        raise SolveError(f"least-squares loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
+                         f"(residual {np.max(np.abs(r)):.3e} m, gradient {np.max(np.abs(jac.T @ r)):.3e})")
+
+    def error_rates(self, cfg: UnitConfig, links: Mapping[str, Mapping] | None = None) -> tuple[list[tuple[str, str]], np.ndarray]:
+        """(lugs, dz/de): the exact first-order change of the closed pose z (the links' (x, y, psi), in closure order) with
+        each lug's pin error e = (dx, dy) in its link's frame, at the nominal closure cfg (r = 0, theta fixed):
+        J_z dz = -dr/de, solved in least squares (at r = 0 the least-squares pose's derivative is exactly this; J_z has
+        full column rank off the dead centre). Columns: lug j's dx at 2 j, its dy at 2 j + 1."""
+        links = self.closure_links if links is None else links
+        _, idx, _ = self._closure(links)
+        z = self._pose_vector(cfg, links)
+        _, jac = self._residual(z, cfg.theta, links)
+        c = self._rows(links)
+        lugs = self.lugs(links)
+        col = {lug: j for j, lug in enumerate(lugs)}
+        nodes = [n for n, ls in self._pins(links) for _ in ls[1:] for _ in (0, 1)] + [self.topo["driver"]["node"]]
+        names = list(links)
+        de = np.zeros((jac.shape[0], 2 * len(lugs)))
+        for e in range(c.link.size):  # entry e is a point of a link: d(sign R(psi) (p + err))/d(err) = sign R(psi)
+            j = col.get((names[c.link[e]], nodes[e]))
+            if j is not None:
+                de[c.row[e] : c.row[e] + 2, 2 * j : 2 * j + 2] += c.sign[e] * _rot(z[3 * c.link[e] + 2])
+        return lugs, np.linalg.lstsq(jac, -de, rcond=None)[0]
 
     def _telescoping_ends(self, k: str) -> tuple[str, str]:
         """A telescoping link's origin (its first node) and the node it points at (`toward`, default its last node)."""

@@ -50,6 +50,9 @@ class RingSpec:
     pin_length: float = bounded(parameter="pin-length", lo=0.0, unit="m")  # a closing hinge's two ball constraints this far apart
     post_margin: float = bounded(parameter="post-margin", lo=0.0, unit="m")  # post length beyond the collar stroke, each end
     ring_units: int | None = None  # units of the ring a single unit is cut from (= units for a ring)
+    # pin-position errors of the unit, (link, node, dx, dy) m in the link's frame (linkage.UnitSpec.pin_errors): every unit
+    # of the ring is built with them; () is the nominal geometry
+    pin_errors: tuple[tuple[str, str, float, float], ...] = ()
     unit_spec: UnitSpec = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -71,7 +74,8 @@ class RingSpec:
         elif isinstance(self.ring_units, bool) or not isinstance(self.ring_units, int) or self.ring_units < 3:
             raise InputError("ring-units", f"must be an integer >= 3, got {self.ring_units}")
         object.__setattr__(self, "unit_spec", UnitSpec(chord=self.chord, deployed_angle=self.deployed_angle, stowed_angle=self.stowed_angle,
-                                                       topology=self.topology, variant=self.variant, post_offset_ratio=self.post_offset_ratio))
+                                                       topology=self.topology, variant=self.variant, post_offset_ratio=self.post_offset_ratio,
+                                                       pin_errors=tuple(self.pin_errors)))
 
     @classmethod
     def from_catalog(cls, catalog: Catalog, **kw) -> RingSpec:
@@ -509,7 +513,10 @@ class Mechanism:
 
     @cached_property
     def _local_points(self) -> dict[tuple[str, str], np.ndarray]:
-        """Pin point in each body's frame, fixed by the deployed reference."""
+        """Pin point in each body's frame, fixed by the deployed reference: the first body's point, where the others'
+        frames are at the reference. With pin errors (spec.pin_errors) the reference is the least-squares closure, so the
+        plant's pin frames close it exactly and carry the least-squares residual elsewhere on the stroke (a few um for a
+        clearance fit, linkage.UnitLinkage.solve) as a small violation the constraints pull closed."""
         ref = self._centred_reference
         out = {}
         for pin in self.pins:

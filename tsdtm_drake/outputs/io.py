@@ -353,6 +353,8 @@ def design_record(spec) -> dict:
         if not f.init:
             continue
         v = getattr(spec, f.name)
+        if f.name == "pin_errors" and not v:  # the nominal geometry: no entry (records are as they were before the field)
+            continue
         if is_dataclass(v):
             v = v.name if f.name == "topology" else {k: x for k, x in asdict(v).items()
                                                       if k == "name" or x is None or isinstance(x, (int, float)) and not isinstance(x, bool)}

@@ -116,29 +116,74 @@ def _draw(rng: np.random.Generator, spec: dict, n: int) -> np.ndarray:
     raise InputError("reliability.json:inputs", f"unknown distribution '{kind}'")
 
 
-def input_names(n_hinges: int, n_cables: int, data: dict | None = None) -> list[str]:
-    """The CSV's input columns, in the order they are drawn."""
-    names = []
+def lug_names(name: str) -> tuple[str, str]:
+    """The two columns of a per-lug offset input ('pin_offset_m' -> 'pin_offset_x_m', 'pin_offset_y_m')."""
+    stem, _, unit = name.rpartition("_")
+    return f"{stem}_x_{unit}", f"{stem}_y_{unit}"
+
+
+# Per-sample covariates of the pin-position errors, from the solved perturbed unit (reliability/geometry.py): the
+# deployed chord's change and the closure's least-squares residual. They follow the lug columns in samples.csv and, in
+# place of the 2 x 38 lug offsets, stand for the clearance in the sensitivity.
+LUG_COVARIATES = ("clearance_chord_m", "clearance_residual_m")
+
+
+def _draw_disc(rng: np.random.Generator, spec: dict, n: int) -> np.ndarray:
+    """(n, 2) offsets, each uniform over the disc of radius c / 2, c uniform in [clearance_low, clearance_high] (three
+    draws per lug, lug by lug)."""
+    out = np.empty((n, 2))
+    for j in range(n):
+        c, u, v = rng.uniform(spec["clearance_low_m"], spec["clearance_high_m"]), rng.random(), rng.random()
+        r, phi = 0.5 * c * math.sqrt(u), 2.0 * math.pi * v
+        out[j] = r * math.cos(phi), r * math.sin(phi)
+    return out
+
+
+def sensitivity_names(names: list[str], data: dict | None = None) -> list[str]:
+    """The input columns the sensitivity ranks: all but the per-lug offsets (their covariates stand for them)."""
+    lug = {c for name, spec in (load_reliability() if data is None else data)["inputs"].items() if spec["per"] == "lug" for c in lug_names(name)}
+    return [n for n in names if n.partition("[")[0] not in lug]
+
+
+def input_names(n_hinges: int, n_cables: int, data: dict | None = None, n_lugs: int = 0) -> list[str]:
+    """The CSV's input columns, in the order they are drawn (the per-lug offsets, with n_lugs, and their covariates
+    last)."""
+    names, lugs = [], []
     for name, spec in (load_reliability() if data is None else data)["inputs"].items():
         per = spec["per"]
+        if per == "lug":
+            x, y = lug_names(name)
+            lugs += [c for j in range(n_lugs) for c in (f"{x}[{j}]", f"{y}[{j}]")]
+            continue
         count = {"ring": 0, "hinge": n_hinges, "cable": n_cables}[per]
         name = name[:-4] + "_rad" if name.endswith("_deg") else name  # SI inside: drawn in degrees, kept in rad
         names += [name] if per == "ring" else [f"{name}[{i}]" for i in range(count)]
-    return names
+    return names + lugs + (list(LUG_COVARIATES) if lugs else [])
 
 
 def draw_sample(seed: int, index: int, n_hinges: int, n_cables: int, scatter: bool = True, faults: tuple[Fault, ...] = (),
-                case: str = "nominal", data: dict | None = None) -> Sample:
+                case: str = "nominal", data: dict | None = None, n_lugs: int = 0) -> Sample:
     """Sample `index` of the study with `seed`: every input from its distribution (scatter) or at its nominal value
-    (the mean, median or the data's `nominal`), and each fault with its probability, its target drawn uniformly."""
+    (the mean, median or the data's `nominal`), and each fault with its probability, its target drawn uniformly. The
+    per-lug pin offsets (n_lugs of them; 0: none) come from a third child stream, so they leave the other inputs as
+    they were drawn without them."""
     d = load_reliability() if data is None else data
     if case not in CASES:
         raise InputError("--case", f"must be one of {', '.join(CASES)}, got '{case}'")
-    s_inputs, s_faults = np.random.SeedSequence([int(seed), int(index)]).spawn(2)
-    rng, frng = np.random.default_rng(s_inputs), np.random.default_rng(s_faults)
+    s_inputs, s_faults, s_lugs = np.random.SeedSequence([int(seed), int(index)]).spawn(3)
+    rng, frng, lrng = np.random.default_rng(s_inputs), np.random.default_rng(s_faults), np.random.default_rng(s_lugs)
     inputs: dict[str, float] = {}
+    lug_inputs: dict[str, float] = {}
     for name, spec in d["inputs"].items():
         per = spec["per"]
+        if per == "lug":
+            if spec["distribution"] != "disc":
+                raise InputError("reliability.json:inputs", f"{name}: a per-lug input is a 'disc', got '{spec['distribution']}'")
+            off = _draw_disc(lrng, spec, n_lugs) if scatter else np.full((n_lugs, 2), float(spec["nominal"]))
+            x, y = lug_names(name)
+            for j, (a, b) in enumerate(off):
+                lug_inputs[f"{x}[{j}]"], lug_inputs[f"{y}[{j}]"] = float(a), float(b)
+            continue
         n = {"ring": 1, "hinge": n_hinges, "cable": n_cables}[per]
         vals = _draw(rng, spec, n) if scatter else np.full(n, _nominal(spec))
         if name.endswith("_deg"):
@@ -147,6 +192,7 @@ def draw_sample(seed: int, index: int, n_hinges: int, n_cables: int, scatter: bo
             inputs[name] = float(vals[0])
         else:
             inputs.update({f"{name}[{i}]": float(v) for i, v in enumerate(vals)})
+    inputs.update(lug_inputs)
     active = []
     for f in faults:
         u, t = frng.random(), frng.random()  # both drawn for every fault, so one fault's draw does not shift another's

@@ -22,6 +22,7 @@ from tsdtm_drake.deployment.result import Deployment
 from tsdtm_drake.deployment.run import build_deployment
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism
+from tsdtm_drake.reliability.geometry import sample_mechanism
 from tsdtm_drake.reliability.inputs import Sample, case_factors
 
 
@@ -99,7 +100,9 @@ def build_sample(mech: Mechanism, sample: Sample, base: DeploymentConfig | None 
                  friction: bool = True, regularisation: float = 1.0, data: dict | None = None, plant: str | None = None,
                  time_step: float | None = None) -> Deployment:
     """The Diagram of one sample, from stowed. friction False leaves the friction system out (the nominal plant).
-    `time_step` (the coarse step with the window) overrides the plant's."""
+    `time_step` (the coarse step with the window) overrides the plant's. The mechanism is rebuilt with the sample's pin
+    errors (reliability/geometry.py) where it has any."""
+    mech = sample_mechanism(mech, sample, data)
     cfg = sample_config(mech, sample, base, data, plant)
     if time_step is None:
         time_step = plant_options(plant, data).get("time_step_s")

@@ -28,6 +28,7 @@ from tsdtm_drake.deployment.result import Deployment
 from tsdtm_drake.deployment.run import Simulated, simulate
 from tsdtm_drake.deployment.supervisor import Phase
 from tsdtm_drake.model.mechanism import Mechanism
+from tsdtm_drake.reliability.geometry import clearance_covariates, has_offsets
 from tsdtm_drake.reliability.inputs import Sample
 
 OUTCOMES = ("locked", "stalled", "timed-out", "closure-failure", "error")
@@ -148,6 +149,8 @@ def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: 
         dep = build_sample(mech, sample, meshcat=meshcat, visual_radius=visual_radius, data=d, regularisation=regularisation,
                            friction=friction, plant=plant, time_step=time_step)
         parts = dep.parts
+        if has_offsets(sample, d):
+            row.update(clearance_covariates(dep.mech))  # the pin errors' covariates, from the rebuilt geometry
         sticks = sample.fault("latch-sticks")
         verdict: dict = {}
         sim = simulate(dep, cycle, progress=False, watch=_watch(None if sticks is None else sticks[1], det, verdict))

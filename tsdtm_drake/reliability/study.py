@@ -22,7 +22,7 @@ from typing import Protocol
 from tsdtm_drake import progress
 from tsdtm_drake.distributed import dask_client
 from tsdtm_drake.errors import InputError
-from tsdtm_drake.reliability.inputs import Fault, Sample, draw_sample, input_names
+from tsdtm_drake.reliability.inputs import Fault, Sample, draw_sample, input_names, sensitivity_names
 from tsdtm_drake.reliability.runner import RESULT_COLUMNS
 from tsdtm_drake.reliability.stats import clopper_pearson, summarise
 
@@ -57,7 +57,11 @@ class StudyPlan:
 
 
 def sample_of(plan: StudyPlan, index: int, n_hinges: int, n_cables: int) -> Sample:
-    return draw_sample(plan.seed, index, n_hinges, n_cables, plan.scatter, tuple(Fault.parse(f) for f in plan.faults), plan.case)
+    """Sample `index` of the plan, with a pin offset per lug of the design's unit."""
+    from tsdtm_drake.reliability.geometry import lug_count
+
+    return draw_sample(plan.seed, index, n_hinges, n_cables, plan.scatter, tuple(Fault.parse(f) for f in plan.faults), plan.case,
+                       n_lugs=lug_count(plan.spec()))
 
 
 def cell(v) -> str:
@@ -137,7 +141,9 @@ def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: s
     `on_ready()` is called once the study is checked, before the first sample runs (the CLI's warnings)."""
     spec = plan.spec()
     n_h, n_c = _dims(spec)
-    columns = [*RESULT_COLUMNS, *input_names(n_h, n_c)]
+    from tsdtm_drake.reliability.geometry import lug_count
+
+    columns = [*RESULT_COLUMNS, *input_names(n_h, n_c, n_lugs=lug_count(spec))]
     study, text, pending = store.read()
     done: dict[int, dict] = {}
     started = text is not None
@@ -198,7 +204,7 @@ def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: s
         raise
     store.clear_pending()
     rows = read_rows(store.read()[1] or "")[: plan.samples]
-    summary = summarise(rows, columns[len(RESULT_COLUMNS):])
+    summary = summarise(rows, sensitivity_names(columns[len(RESULT_COLUMNS):]))
     summary.update({"seed": plan.seed, "faults": list(plan.faults), "scatter": plan.scatter, "case": plan.case, "cycle": plan.cycle,
                     "study_design": plan.design, "design": design_record, "wall_time_s": time.perf_counter() - wall0, "cpu_time_s": cpu_total,
                     "plant": plan.plant, "samples_run_now": finished, "scheduler": scheduler or ("LocalCluster" if workers else "serial"),

@@ -178,3 +178,20 @@ def test_a_sample_rebuilds_its_perturbed_mechanism_from_values():
     # a chord change and a residual of the offsets' size (measured -1.8e-5 m and 6.7e-6 m for this sample)
     assert 1e-7 < abs(cov["clearance_chord_m"]) < 1e-4 and 1e-7 < cov["clearance_residual_m"] < 3e-5
     assert clearance_covariates(mech) == {"clearance_chord_m": 0.0, "clearance_residual_m": mech.ref.residual}
+
+
+def test_a_study_written_without_the_clearance_columns_is_not_resumed(tmp_path):
+    """A folder whose study.json lists the columns of a study without the lug offsets (one written before them) is refused
+    on --resume (its rows cannot be continued with the new columns), not appended to."""
+    from tsdtm_drake.errors import InputError
+    from tsdtm_drake.outputs.reliability import StudyFiles
+    from tsdtm_drake.reliability.runner import RESULT_COLUMNS
+    from tsdtm_drake.reliability.study import StudyPlan, run_study
+
+    plan = StudyPlan({"units": 1}, 1, 2)
+    old = [*RESULT_COLUMNS, *input_names(2, 1)]
+    store = StudyFiles(tmp_path)
+    store.start({"identity": plan.identity(), "plan": {}, "columns": old, "design": None}, ",".join(old) + "\n")
+    with pytest.raises(InputError, match="other columns"):
+        run_study(plan, store, workers=0, resume=True)
+    assert (tmp_path / "samples.csv").read_text() == ",".join(old) + "\n"

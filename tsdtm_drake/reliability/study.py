@@ -152,6 +152,8 @@ def run_study(plan: StudyPlan, store: StudyStore, workers: int = 0, scheduler: s
             raise InputError("--resume", f"no study to resume here ({STUDY_JSON} missing)")
         if study["identity"] != json.loads(json.dumps(plan.identity())):
             raise InputError("--resume", "the folder holds a different study (design, seed, faults, scatter, case or cycle differ)")
+        if study.get("columns", columns) != columns:  # e.g. a study written before the pin-clearance columns
+            raise InputError("--resume", f"the folder's {SAMPLES_CSV} has other columns than this version writes: start a new study")
         rows = read_rows(text or "")
         done = {int(r["index"]): r for r in rows}
         if sorted(done) != list(range(len(done))):

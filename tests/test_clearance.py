@@ -87,6 +87,10 @@ def test_a_perturbed_unit_closes_at_its_least_squares_floor(nominal):
             dz = 1e-7 * rng.standard_normal(z.size)
             r1, _ = unit._residual(z + dz, th, unit.closure_links)
             assert float(r1 @ r1) > cost
+    # its own stroke: the stowed fold reached at a scissor angle um-close to the nominal one (brentq's xtol 1e-13 rad)
+    st = unit.stowed_theta
+    assert st != nominal.stowed_theta and abs(st - nominal.stowed_theta) < 1e-4
+    assert unit.fold_angle(unit.solve(st, unit.full_closure_links)) == pytest.approx(math.pi - unit.spec.stowed_angle, abs=1e-11)
 
 
 def test_the_first_order_effect_on_the_chord_matches_the_closure_error_jacobian(nominal):

@@ -3,7 +3,8 @@
 A unit lives in its own vertical plane with 2D coordinates (x along the chord,
 y up) and origin at the central pivot. Every link is a rigid body with pose
 (x, y, psi); a configuration is found by Gauss-Newton on the pin equations,
-not by interpolation, to a residual below 1e-9 m.
+not by interpolation, to a residual below 1e-9 m. A unit with pin-position errors
+(UnitSpec.pin_errors) cannot close exactly; its configuration is the least-squares one.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ CLOSURE_TOL = 1e-11  # m; well under the 1e-9 m promised to users
 # LS_GRAD_TOL (m^2 per unit of z: J's entries are O(1) and O(link length), so the round-off of J^T r is ~ a few m x
 # 1e-15 m, measured 1.5e-14 at the TSDTM's minimum) or the Levenberg-Marquardt step below LS_STEP_TOL (m).
 LS_GRAD_TOL = 1e-13
+STOWED_BRACKET = 0.01  # rad about the nominal stowed scissor angle, where a unit with pin errors finds its own
 LS_STEP_TOL = 1e-14
 
 
@@ -432,7 +434,9 @@ class UnitLinkage:
         Differentiating r(z(theta), theta) = 0: J_z z' = -dr/dtheta and J_z z'' = -d2r/dz2[z', z'] (r is linear
         in theta). J_z has full column rank on the mechanism's path (mobility 1 with theta fixed), so the
         least-squares solve of the redundant (consistent) rows is exact. Singular at the dead centre only in
-        the chord hinges' fold angle, not in the poses."""
+        the chord hinges' fold angle, not in the poses. For a unit with pin errors (a least-squares pose, r != 0) these are
+        the Gauss-Newton rates: they leave out the residual's curvature term sum r_i d2r_i/dz2, a relative error of order
+        |r| / (link length), ~1e-6 for a clearance fit."""
         links = self.closure_links if links is None else links
         names, idx, _ = self._closure(links)
         z = self._pose_vector(cfg, links)
@@ -505,6 +509,13 @@ class UnitLinkage:
             return self.fold_angle(self.solve(th, full)) - target
 
         hi = self.deployed_theta
+        if self.spec.pin_errors:  # um errors move the nominal root by ~1e-5 rad: bracket it there, clear of the closed scissor
+            th = self.nominal.stowed_theta  # (theta -> 0), where J is near singular and the least-squares pose ill-posed
+            if not any(e[2] or e[3] for e in self.spec.pin_errors):
+                return th  # zero errors: the nominal geometry, whose closures the least-squares solve returns as they are
+            lo, top = max(1e-4, th - STOWED_BRACKET), min(hi - 1e-9, th + STOWED_BRACKET)
+            if f(lo) > 0 > f(top):
+                return brentq(f, lo, top, xtol=1e-13)
         lo = 1e-4
         if f(lo) < 0:
             raise InputError("stowed-angle", "too small: the chords cannot fold that far")

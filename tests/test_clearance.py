@@ -199,3 +199,21 @@ def test_a_study_written_without_the_clearance_columns_is_not_resumed(tmp_path):
     with pytest.raises(InputError, match="other columns"):
         run_study(plan, store, workers=0, resume=True)
     assert (tmp_path / "samples.csv").read_text() == ",".join(old) + "\n"
+
+
+def test_a_study_writes_the_offsets_and_ranks_their_covariates(tmp_path):
+    """One sample of a one-unit study: samples.csv carries the 76 offsets and the two covariates (those of the perturbed
+    unit the sample ran on), and the summary's sensitivity names the covariates, not the offsets."""
+    from tsdtm_drake.outputs.reliability import StudyFiles
+    from tsdtm_drake.reliability.study import SAMPLES_CSV, StudyPlan, read_rows, run_study
+
+    plan = StudyPlan({"units": 1}, 1, 5)
+    summary = run_study(plan, StudyFiles(tmp_path), workers=0)
+    (row,) = read_rows((tmp_path / SAMPLES_CSV).read_text())
+    s = draw_sample(5, 0, 2, 1, n_lugs=38)
+    assert all(float(row[f"pin_offset_{a}_m[{j}]"]) == s.inputs[f"pin_offset_{a}_m[{j}]"] for j in range(38) for a in "xy")
+    cov = clearance_covariates(sample_mechanism(Mechanism(RingSpec(units=1)), s))
+    assert {k: float(row[k]) for k in LUG_COVARIATES} == cov
+    assert row["outcome"] == "locked"
+    ranked = summary["sensitivity"]["time_s"]
+    assert set(LUG_COVARIATES) <= set(ranked) and not any(k.startswith("pin_offset_") for k in ranked)

@@ -1,7 +1,7 @@
 """The uncertain inputs of a deployment sample and the faults, drawn from data/reliability.json.
 
 One sample is a plain value (`Sample`): its index, its named scalar inputs (a per-hinge input as `name[i]`, per cable
-`name[k]`), its fault and the case. It is drawn from its own generator, seeded by (study seed, sample index) through
+`name[k]`, a per-lug offset as `name_x[j]`, `name_y[j]`), its fault and the case. It is drawn from its own generator, seeded by (study seed, sample index) through
 numpy's SeedSequence, so a sample does not depend on which process draws it, on the order samples are drawn in, or
 on how many samples the study has: serial, local and distributed runs, and a resumed run, draw the same samples.
 The inputs and the fault draw from separate child streams, so adding a fault leaves a sample's scatter unchanged.

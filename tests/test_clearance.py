@@ -13,7 +13,7 @@ import pytest
 from tsdtm_drake.config import load_reliability
 from tsdtm_drake.model.linkage import CLOSURE_TOL, LS_GRAD_TOL, UnitLinkage
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.reliability.geometry import clearance_covariates, lug_count, sample_mechanism, sample_pin_errors
+from tsdtm_drake.reliability.geometry import clearance_covariates, lug_count, sample_mechanism, sample_pin_errors, split_offsets
 from tsdtm_drake.reliability.inputs import LUG_COVARIATES, draw_sample, input_names, sensitivity_names
 
 SPEC = RingSpec()  # the 25 m, 12-unit default design
@@ -160,28 +160,55 @@ def test_the_offsets_leave_the_other_inputs_and_the_columns_name_them():
     a, b = draw_sample(7, 5, 24, 12), draw_sample(7, 5, 24, 12, n_lugs=38)
     assert all(b.inputs[k] == v for k, v in a.inputs.items()) and len(b.inputs) == len(a.inputs) + 76
     names = input_names(24, 12, n_lugs=38)
-    assert names[: len(a.inputs)] == list(a.inputs) and names[-2:] == list(LUG_COVARIATES)
-    assert names[len(a.inputs) : -2] == list(b.inputs)[len(a.inputs):]
+    n = len(LUG_COVARIATES)
+    assert names[: len(a.inputs)] == list(a.inputs) and names[-n:] == list(LUG_COVARIATES)
+    assert names[len(a.inputs) : -n] == list(b.inputs)[len(a.inputs):]
     ranked = sensitivity_names(names)
-    assert list(LUG_COVARIATES) == ranked[-2:] and not any(n.startswith("pin_offset_") for n in ranked)
+    assert list(LUG_COVARIATES) == ranked[-n:] and not any(n.startswith("pin_offset_") for n in ranked)
 
 
 def test_a_sample_rebuilds_its_perturbed_mechanism_from_values():
-    """The sample's offsets become the spec's pin_errors (a plain, picklable value) in lug order; the Mechanism rebuilt
-    from the unpickled spec has the same poses; the nominal sample keeps the mechanism."""
+    """The built part of the sample's offsets becomes the spec's pin_errors (a plain, picklable value) in lug order; the
+    Mechanism rebuilt from the unpickled spec has the same poses; the nominal sample keeps the mechanism."""
     mech = Mechanism(replace(SPEC, units=1, ring_units=12))
     s = draw_sample(3, 0, 2, 1, n_lugs=lug_count(mech.spec))
     errors = sample_pin_errors(mech.spec, s)
-    assert [e[:2] for e in errors] == mech.unit.lugs() and errors[0][2] == s.inputs["pin_offset_x_m[0]"]
+    built, play = split_offsets(mech.spec, s)
+    raw = np.column_stack([s.values("pin_offset_x_m"), s.values("pin_offset_y_m")])
+    assert [e[:2] for e in errors] == mech.unit.lugs() and np.array_equal(np.array([e[2:] for e in errors]), built)
+    assert np.max(np.abs(built + play - raw)) < 1e-20  # a split, to round-off of 1e-5 m values
     pert = sample_mechanism(mech, s)
     again = Mechanism(pickle.loads(pickle.dumps(pert.spec)))
     pa, pb = pert.poses(0.0), again.poses(0.0)
     assert all(np.array_equal(pa[k].p, pb[k].p) for k in pa)
-    assert sample_mechanism(mech, draw_sample(3, 0, 2, 1, scatter=False, n_lugs=38)) is mech
-    cov = clearance_covariates(pert)
-    # a chord change and a residual of the offsets' size (measured -1.8e-5 m and 6.7e-6 m for this sample)
-    assert 1e-7 < abs(cov["clearance_chord_m"]) < 1e-4 and 1e-7 < cov["clearance_residual_m"] < 3e-5
-    assert clearance_covariates(mech) == {"clearance_chord_m": 0.0, "clearance_residual_m": mech.ref.residual}
+    nominal = draw_sample(3, 0, 2, 1, scatter=False, n_lugs=38)
+    assert sample_mechanism(mech, nominal) is mech
+    cov = clearance_covariates(pert, s)
+    # measured for this sample: chord -2.5e-5 m, residual 1.6e-6 m (at the deployed dead centre), play 7.9e-6 m
+    assert 1e-7 < abs(cov["clearance_chord_m"]) < 1e-4 and cov["clearance_residual_m"] < 3e-5 and 1e-7 < cov["clearance_play_m"] < 1.5e-5
+    assert clearance_covariates(mech, nominal) == {"clearance_chord_m": 0.0, "clearance_residual_m": mech.ref.residual, "clearance_play_m": 0.0}
+
+
+def test_the_built_offsets_close_to_second_order_along_the_stroke(nominal):
+    """The misfit basis: 12 orthonormal combinations of the 76 offsets on the TSDTM, orthogonal to every change of link
+    frames (those close exactly). Offsets with it projected out close to second order at every stroke position off the
+    dead centre (the residual quarters when they halve), where the raw offsets leave a residual of their own size."""
+    data = load_reliability()["inputs"]["pin_offset_m"]
+    q = nominal.misfit_basis(data["play_points"], data["play_rank_tol"])
+    assert q.shape == (76, 12) and np.allclose(q.T @ q, np.eye(12), atol=1e-12)
+    lugs = nominal.lugs()
+    rng = np.random.default_rng(6)
+    frames = {k: rng.uniform(-1, 1, 2) for k in nominal.closure_links}
+    shift = np.array([frames[k] for k, _ in lugs]).ravel()
+    assert np.max(np.abs(q.T @ shift)) < 1e-12 * np.linalg.norm(shift)
+    e = _offsets(nominal, 7, 1e-5)
+    built = e - (q @ (q.T @ e.ravel())).reshape(e.shape)
+    for s in (0.0, 0.5, 0.9):
+        th = nominal.theta_at(s)
+        raw = _perturbed(nominal, e).solve(th).residual
+        full, half = (_perturbed(nominal, f * built).solve(th).residual for f in (1.0, 0.5))
+        assert raw > 1e-6 and full < 1e-3 * raw  # measured ~1e-10 m against ~6e-6 m
+        assert full / half == pytest.approx(4.0, rel=0.1)
 
 
 def test_a_study_written_without_the_clearance_columns_is_not_resumed(tmp_path):
@@ -212,7 +239,7 @@ def test_a_study_writes_the_offsets_and_ranks_their_covariates(tmp_path):
     (row,) = read_rows((tmp_path / SAMPLES_CSV).read_text())
     s = draw_sample(5, 0, 2, 1, n_lugs=38)
     assert all(float(row[f"pin_offset_{a}_m[{j}]"]) == s.inputs[f"pin_offset_{a}_m[{j}]"] for j in range(38) for a in "xy")
-    cov = clearance_covariates(sample_mechanism(Mechanism(RingSpec(units=1)), s))
+    cov = clearance_covariates(sample_mechanism(Mechanism(RingSpec(units=1)), s), s)
     assert {k: float(row[k]) for k in LUG_COVARIATES} == cov
     assert row["outcome"] == "locked"
     ranked = summary["sensitivity"]["time_s"]

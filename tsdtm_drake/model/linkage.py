@@ -402,26 +402,51 @@ class UnitLinkage:
         raise SolveError(f"least-squares loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
                          f"(residual {np.max(np.abs(r)):.3e} m, gradient {np.max(np.abs(jac.T @ r)):.3e})")
 
+    def _error_matrix(self, z: np.ndarray, links: Mapping[str, Mapping], lugs: list[tuple[str, str]]) -> np.ndarray:
+        """dr/de at pose z: lug j's (dx, dy) in its link's frame at columns 2 j, 2 j + 1."""
+        c = self._rows(links)
+        col = {lug: j for j, lug in enumerate(lugs)}
+        nodes = [n for n, ls in self._pins(links) for _ in ls[1:] for _ in (0, 1)] + [self.topo["driver"]["node"]]
+        names = list(links)
+        de = np.zeros((2 * c.n_pairs + 2 + len(c.psi), 2 * len(lugs)))
+        for e in range(c.link.size):  # entry e is a point of a link: d(sign R(psi) (p + err))/d(err) = sign R(psi)
+            j = col.get((names[c.link[e]], nodes[e]))
+            if j is not None:
+                de[c.row[e] : c.row[e] + 2, 2 * j : 2 * j + 2] += c.sign[e] * _rot(z[3 * c.link[e] + 2])
+        return de
+
     def error_rates(self, cfg: UnitConfig, links: Mapping[str, Mapping] | None = None) -> tuple[list[tuple[str, str]], np.ndarray]:
         """(lugs, dz/de): the exact first-order change of the closed pose z (the links' (x, y, psi), in closure order) with
         each lug's pin error e = (dx, dy) in its link's frame, at the nominal closure cfg (r = 0, theta fixed):
         J_z dz = -dr/de, solved in least squares (at r = 0 the least-squares pose's derivative is exactly this; J_z has
         full column rank off the dead centre). Columns: lug j's dx at 2 j, its dy at 2 j + 1."""
         links = self.closure_links if links is None else links
-        _, idx, _ = self._closure(links)
         z = self._pose_vector(cfg, links)
         _, jac = self._residual(z, cfg.theta, links)
-        c = self._rows(links)
         lugs = self.lugs(links)
-        col = {lug: j for j, lug in enumerate(lugs)}
-        nodes = [n for n, ls in self._pins(links) for _ in ls[1:] for _ in (0, 1)] + [self.topo["driver"]["node"]]
-        names = list(links)
-        de = np.zeros((jac.shape[0], 2 * len(lugs)))
-        for e in range(c.link.size):  # entry e is a point of a link: d(sign R(psi) (p + err))/d(err) = sign R(psi)
-            j = col.get((names[c.link[e]], nodes[e]))
-            if j is not None:
-                de[c.row[e] : c.row[e] + 2, 2 * j : 2 * j + 2] += c.sign[e] * _rot(z[3 * c.link[e] + 2])
-        return lugs, np.linalg.lstsq(jac, -de, rcond=None)[0]
+        return lugs, np.linalg.lstsq(jac, -self._error_matrix(z, links, lugs), rcond=None)[0]
+
+    def misfit_basis(self, points: int, rank_tol: float) -> np.ndarray:
+        """Orthonormal columns (2 n_lugs, m): the pin-error combinations the over-constrained loops cannot take rigidly.
+
+        At a closed nominal pose the first-order residual of errors e is J_z dz + (dr/de) e; a dz removes it unless
+        (dr/de) e has a part in the left null space N of J_z (the redundant closure rows). The basis spans the rows of
+        N^T dr/de stacked over `points` stroke positions s in [0, 1) (the dead centre, where J_z loses a rank of its
+        own, left out); ranks by singular values above rank_tol times the largest. Errors orthogonal to it close to
+        first order all along the stroke."""
+        nom = self.nominal
+        links = nom.closure_links
+        lugs = nom.lugs()
+        rows = []
+        for s in np.linspace(0.0, 1.0, int(points), endpoint=False):
+            cfg = nom.config(float(s))
+            z = nom._pose_vector(cfg, links)
+            _, jac = nom._residual(z, cfg.theta, links)
+            u, sv, _ = np.linalg.svd(jac)
+            null = u[:, int(np.sum(sv > rank_tol * sv[0])):]
+            rows.append(null.T @ nom._error_matrix(z, links, lugs))
+        _, sv, vt = np.linalg.svd(np.vstack(rows))
+        return vt[: int(np.sum(sv > rank_tol * sv[0]))].T
 
     def _telescoping_ends(self, k: str) -> tuple[str, str]:
         """A telescoping link's origin (its first node) and the node it points at (`toward`, default its last node)."""

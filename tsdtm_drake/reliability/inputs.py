@@ -1,10 +1,11 @@
 """The uncertain inputs of a deployment sample and the faults, drawn from data/reliability.json.
 
 One sample is a plain value (`Sample`): its index, its named scalar inputs (a per-hinge input as `name[i]`, per cable
-`name[k]`, a per-lug offset as `name_x[j]`, `name_y[j]`), its fault and the case. It is drawn from its own generator, seeded by (study seed, sample index) through
-numpy's SeedSequence, so a sample does not depend on which process draws it, on the order samples are drawn in, or
-on how many samples the study has: serial, local and distributed runs, and a resumed run, draw the same samples.
-The inputs and the fault draw from separate child streams, so adding a fault leaves a sample's scatter unchanged.
+`name[k]`, a per-lug offset as `name_x[j]`, `name_y[j]`), its fault and the case. It is drawn from its own generator,
+seeded by (study seed, sample index) through numpy's SeedSequence, so a sample does not depend on which process draws
+it, on the order samples are drawn in, or on how many samples the study has: serial, local and distributed runs, and a
+resumed run, draw the same samples. The inputs, the fault and the lug offsets draw from separate child streams, so
+adding a fault or the offsets leaves a sample's other draws unchanged.
 """
 
 from __future__ import annotations
@@ -123,9 +124,10 @@ def lug_names(name: str) -> tuple[str, str]:
 
 
 # Per-sample covariates of the pin-position errors, from the solved perturbed unit (reliability/geometry.py): the
-# deployed chord's change and the closure's least-squares residual. They follow the lug columns in samples.csv and, in
-# place of the 2 x 38 lug offsets, stand for the clearance in the sensitivity.
-LUG_COVARIATES = ("clearance_chord_m", "clearance_residual_m")
+# deployed chord's change, the closure's least-squares residual and the largest part of a lug's offset taken up in the
+# play. They follow the lug columns in samples.csv and, in place of the 2 x 38 lug offsets, stand for the clearance in
+# the sensitivity.
+LUG_COVARIATES = ("clearance_chord_m", "clearance_residual_m", "clearance_play_m")
 
 
 def _draw_disc(rng: np.random.Generator, spec: dict, n: int) -> np.ndarray:

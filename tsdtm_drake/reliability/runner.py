@@ -150,7 +150,7 @@ def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: 
                            friction=friction, plant=plant, time_step=time_step)
         parts = dep.parts
         if has_offsets(sample, d):
-            row.update(clearance_covariates(dep.mech))  # the pin errors' covariates, from the rebuilt geometry
+            row.update(clearance_covariates(dep.mech, sample, d))  # the pin errors' covariates, from the rebuilt geometry
         sticks = sample.fault("latch-sticks")
         verdict: dict = {}
         sim = simulate(dep, cycle, progress=False, watch=_watch(None if sticks is None else sticks[1], det, verdict))

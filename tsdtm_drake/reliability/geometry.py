@@ -67,7 +67,10 @@ def split_offsets(spec: RingSpec, sample: Sample, data: dict | None = None) -> t
         return None
     _, e, inp = got
     q = _misfit_basis(spec.unit_spec, int(inp["play_points"]), float(inp["play_rank_tol"]))
-    play = (q @ (q.T @ e.ravel())).reshape(e.shape)
+    # rounded to `split_grid_m` (1e-15 m): the SVD's last bits can differ between processes (BLAS threading), and a
+    # serial, local and distributed study must build the same geometry to the bit
+    grid = float(inp["split_grid_m"])
+    play = np.round((q @ (q.T @ e.ravel())).reshape(e.shape) / grid) * grid
     return e - play, play
 
 

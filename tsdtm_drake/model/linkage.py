@@ -3,14 +3,15 @@
 A unit lives in its own vertical plane with 2D coordinates (x along the chord,
 y up) and origin at the central pivot. Every link is a rigid body with pose
 (x, y, psi); a configuration is found by Gauss-Newton on the pin equations,
-not by interpolation, to a residual below 1e-9 m.
+not by interpolation, to a residual below 1e-9 m. A unit with pin-position errors
+(UnitSpec.pin_errors) cannot close exactly; its configuration is the least-squares one.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -20,6 +21,13 @@ from tsdtm_drake.config import Bound, Topology, bounded, load_topology, validate
 from tsdtm_drake.errors import InputError, SolveError
 
 CLOSURE_TOL = 1e-11  # m; well under the 1e-9 m promised to users
+# A unit with pin-position errors cannot close exactly (its loops are over-constrained, 4 redundant pin rows on the
+# TSDTM): its closure is the least-squares pose, converged when the gradient J^T r of the squared residual is below
+# LS_GRAD_TOL (m^2 per unit of z: J's entries are O(1) and O(link length), so the round-off of J^T r is ~ a few m x
+# 1e-15 m, measured 1.5e-14 at the TSDTM's minimum) or the Levenberg-Marquardt step below LS_STEP_TOL (m).
+LS_GRAD_TOL = 1e-13
+STOWED_BRACKET = 0.01  # rad about the nominal stowed scissor angle, where a unit with pin errors finds its own
+LS_STEP_TOL = 1e-14
 
 
 # Every parameter bound is declared once, on the spec whose field it is (see config.validate).
@@ -38,6 +46,9 @@ class UnitSpec:
     topology: Topology | str = "tsdtm"  # a name is looked up in the package data
     variant: str = "with-links"
     post_offset_ratio: float | None = field(default=None, metadata={"bound": POST_OFFSET_RATIO})  # None = the topology's value
+    # pin-position errors, (link, node, dx, dy): the centre of that link's bore at that node is (dx, dy) m off its nominal
+    # place in the link's frame (a pin sitting off-centre in its clearance); () is the nominal, exact geometry
+    pin_errors: tuple[tuple[str, str, float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if isinstance(self.topology, str):
@@ -48,6 +59,10 @@ class UnitSpec:
         if self.variant not in self.topology.variants:
             known = ", ".join(self.topology.variants)
             raise InputError("variant", f"unknown variant '{self.variant}' (known: {known})")
+        links = self.topology["links"]
+        for e in self.pin_errors:
+            if len(e) != 4 or e[0] not in links or e[1] not in links[e[0]]["nodes"] or not all(math.isfinite(float(x)) for x in e[2:]):
+                raise InputError("pin-errors", f"each entry is (link, node on it, dx, dy) with finite offsets, got {e!r}")
 
 
 @dataclass
@@ -185,11 +200,24 @@ class UnitLinkage:
             psi = math.atan2(*(p1 - p0)[::-1])
             rt = _rot(psi).T
             out[name] = {n: rt @ (p[n] - p0) for n in link["nodes"]}
+        for k, n, dx, dy in self.spec.pin_errors:
+            out[k][n] = out[k][n] + np.array([float(dx), float(dy)])
         return out
 
     @cached_property
     def link_lengths(self) -> dict[str, float]:
-        return {k: float(np.linalg.norm(self.local_nodes[k][v["nodes"][-1]])) for k, v in self.topo["links"].items()}
+        """Nominal first-to-last node lengths (the tubes; pin errors move the bores, not the tube, see local_nodes)."""
+        return {k: float(np.linalg.norm(self.nominal.local_nodes[k][v["nodes"][-1]])) for k, v in self.topo["links"].items()}
+
+    @cached_property
+    def nominal(self) -> UnitLinkage:
+        """The same unit without pin errors (itself when it has none)."""
+        return self if not self.spec.pin_errors else UnitLinkage(replace(self.spec, pin_errors=()))
+
+    def lugs(self, links: Mapping[str, Mapping] | None = None) -> list[tuple[str, str]]:
+        """(link, node) of every bore at a pin of the closure (a node shared by two or more links), in pin order then the
+        pin's links in topology order: the places a pin-position error can sit."""
+        return [(k, n) for n, ls in self._pins(self.closure_links if links is None else links) for k in ls]
 
     @cached_property
     def deployed_theta(self) -> float:
@@ -325,15 +353,18 @@ class UnitLinkage:
             i = 3 * idx[k]
             return zz[i : i + 2] + _rot(zz[i + 2]) @ local[k][n]
 
-        for _ in range(60):
-            r, jac = self._residual(z, theta, links)
-            if np.max(np.abs(r)) < CLOSURE_TOL:
-                break
-            step = np.linalg.lstsq(jac, -r, rcond=None)[0]
-            z = z + step
+        if self.spec.pin_errors:
+            z, r = self._least_squares(theta, links)
         else:
-            raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
-                             f"(residual {np.max(np.abs(r)):.3e} m)")
+            for _ in range(60):
+                r, jac = self._residual(z, theta, links)
+                if np.max(np.abs(r)) < CLOSURE_TOL:
+                    break
+                step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+                z = z + step
+            else:
+                raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
+                                 f"(residual {np.max(np.abs(r)):.3e} m)")
         poses = {k: z[3 * idx[k] : 3 * idx[k] + 3].copy() for k in names}
         nodes = {}
         for k in names:
@@ -350,6 +381,83 @@ class UnitLinkage:
                     nodes.setdefault(n, p0 + _rot(poses[k][2]) @ local[k][n])
         return UnitConfig(theta=theta, poses=poses, nodes=nodes, residual=float(resid))
 
+    def _least_squares(self, theta: float, links: Mapping[str, Mapping]) -> tuple[np.ndarray, np.ndarray]:
+        """(z, r): the least-squares closure of a unit with pin errors, by Levenberg-Marquardt from the nominal unit's
+        closed pose (the stationary point of |r|^2 nearest it; at the deployed dead centre, where the chord links' fold
+        is a null direction of J, that keeps the nominal unit's straight chords). A pose that closes to CLOSURE_TOL (zero
+        errors) is returned as it is, so zero errors give the nominal pose to the bit."""
+        nom = self.nominal
+        same = {id(self.closure_links): nom.closure_links, id(self.full_closure_links): nom.full_closure_links}
+        z = nom._pose_vector(nom.solve(theta, same.get(id(links), links)), links)
+        r, jac = self._residual(z, theta, links)
+        cost, lam = float(r @ r), 0.0
+        for _ in range(200):
+            grad = jac.T @ r
+            if np.max(np.abs(r)) < CLOSURE_TOL or np.max(np.abs(grad)) < LS_GRAD_TOL:
+                return z, r
+            while True:  # damp until the step lowers |r|^2 (lam 0: the Gauss-Newton step)
+                a = jac if lam == 0.0 else np.vstack([jac, math.sqrt(lam) * np.eye(z.size)])
+                b = -r if lam == 0.0 else np.r_[-r, np.zeros(z.size)]
+                step = np.linalg.lstsq(a, b, rcond=None)[0]
+                r1, jac1 = self._residual(z + step, theta, links)
+                c1 = float(r1 @ r1)
+                if c1 < cost or np.max(np.abs(step)) < LS_STEP_TOL:
+                    break
+                lam = max(1e-12, 10.0 * lam)
+                if lam > 1e6:
+                    return z, r  # no step lowers |r|^2 any more: a stationary point to round-off
+            z, r, jac, cost, lam = z + step, r1, jac1, c1, 0.1 * lam if lam > 1e-12 else 0.0
+            if np.max(np.abs(step)) < LS_STEP_TOL:
+                return z, r
+        raise SolveError(f"least-squares loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
+                         f"(residual {np.max(np.abs(r)):.3e} m, gradient {np.max(np.abs(jac.T @ r)):.3e})")
+
+    def _error_matrix(self, z: np.ndarray, links: Mapping[str, Mapping], lugs: list[tuple[str, str]]) -> np.ndarray:
+        """dr/de at pose z: lug j's (dx, dy) in its link's frame at columns 2 j, 2 j + 1."""
+        c = self._rows(links)
+        col = {lug: j for j, lug in enumerate(lugs)}
+        nodes = [n for n, ls in self._pins(links) for _ in ls[1:] for _ in (0, 1)] + [self.topo["driver"]["node"]]
+        names = list(links)
+        de = np.zeros((2 * c.n_pairs + 2 + len(c.psi), 2 * len(lugs)))
+        for e in range(c.link.size):  # entry e is a point of a link: d(sign R(psi) (p + err))/d(err) = sign R(psi)
+            j = col.get((names[c.link[e]], nodes[e]))
+            if j is not None:
+                de[c.row[e] : c.row[e] + 2, 2 * j : 2 * j + 2] += c.sign[e] * _rot(z[3 * c.link[e] + 2])
+        return de
+
+    def error_rates(self, cfg: UnitConfig, links: Mapping[str, Mapping] | None = None) -> tuple[list[tuple[str, str]], np.ndarray]:
+        """(lugs, dz/de): the exact first-order change of the closed pose z (the links' (x, y, psi), in closure order) with
+        each lug's pin error e = (dx, dy) in its link's frame, at the nominal closure cfg (r = 0, theta fixed):
+        J_z dz = -dr/de, solved in least squares (at r = 0 the least-squares pose's derivative is exactly this; J_z has
+        full column rank off the dead centre). Columns: lug j's dx at 2 j, its dy at 2 j + 1."""
+        links = self.closure_links if links is None else links
+        z = self._pose_vector(cfg, links)
+        _, jac = self._residual(z, cfg.theta, links)
+        lugs = self.lugs(links)
+        return lugs, np.linalg.lstsq(jac, -self._error_matrix(z, links, lugs), rcond=None)[0]
+
+    def misfit_basis(self, points: int, rank_tol: float) -> np.ndarray:
+        """Orthonormal columns (2 n_lugs, m): the pin-error combinations the over-constrained loops cannot take rigidly.
+
+        At a closed nominal pose the first-order residual of errors e is J_z dz + (dr/de) e; a dz removes it unless
+        (dr/de) e has a part in the left null space N of J_z (the redundant closure rows). The basis spans the rows of
+        N^T dr/de stacked over `points` stroke positions s in [0, 1) (the dead centre, where J_z loses a rank of its
+        own, left out); ranks by singular values above rank_tol times the largest. Errors orthogonal to it close to
+        first order all along the stroke."""
+        nom = self.nominal
+        links = nom.closure_links
+        lugs = nom.lugs()
+        rows = []
+        for s in np.linspace(0.0, 1.0, int(points), endpoint=False):
+            cfg = nom.config(float(s))
+            z = nom._pose_vector(cfg, links)
+            _, jac = nom._residual(z, cfg.theta, links)
+            u, sv, _ = np.linalg.svd(jac)
+            null = u[:, int(np.sum(sv > rank_tol * sv[0])):]
+            rows.append(null.T @ nom._error_matrix(z, links, lugs))
+        _, sv, vt = np.linalg.svd(np.vstack(rows))
+        return vt[: int(np.sum(sv > rank_tol * sv[0]))].T
+
     def _telescoping_ends(self, k: str) -> tuple[str, str]:
         """A telescoping link's origin (its first node) and the node it points at (`toward`, default its last node)."""
         link = self.topo["links"][k]
@@ -361,7 +469,9 @@ class UnitLinkage:
         Differentiating r(z(theta), theta) = 0: J_z z' = -dr/dtheta and J_z z'' = -d2r/dz2[z', z'] (r is linear
         in theta). J_z has full column rank on the mechanism's path (mobility 1 with theta fixed), so the
         least-squares solve of the redundant (consistent) rows is exact. Singular at the dead centre only in
-        the chord hinges' fold angle, not in the poses."""
+        the chord hinges' fold angle, not in the poses. For a unit with pin errors (a least-squares pose, r != 0) these are
+        the Gauss-Newton rates: they leave out the residual's curvature term sum r_i d2r_i/dz2, a relative error of order
+        |r| / (link length), ~1e-6 for a clearance fit."""
         links = self.closure_links if links is None else links
         names, idx, _ = self._closure(links)
         z = self._pose_vector(cfg, links)
@@ -434,6 +544,13 @@ class UnitLinkage:
             return self.fold_angle(self.solve(th, full)) - target
 
         hi = self.deployed_theta
+        if self.spec.pin_errors:  # um errors move the nominal root by ~1e-5 rad: bracket it there, clear of the closed scissor
+            th = self.nominal.stowed_theta  # (theta -> 0), where J is near singular and the least-squares pose ill-posed
+            if not any(e[2] or e[3] for e in self.spec.pin_errors):
+                return th  # zero errors: the nominal geometry, whose closures the least-squares solve returns as they are
+            lo, top = max(1e-4, th - STOWED_BRACKET), min(hi - 1e-9, th + STOWED_BRACKET)
+            if f(lo) > 0 > f(top):
+                return brentq(f, lo, top, xtol=1e-13)
         lo = 1e-4
         if f(lo) < 0:
             raise InputError("stowed-angle", "too small: the chords cannot fold that far")

@@ -29,11 +29,11 @@ from dataclasses import replace
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource
 
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers
+from tsdtm_drake.deployment.diagram import StepLogs, add_deployment, add_standard_loggers
 from tsdtm_drake.deployment.run import build_deployment, run_deployment
 from tsdtm_drake.errors import SolveError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
@@ -145,10 +145,12 @@ def driver_parts(mech: Mechanism, loggers: bool) -> Simulator:
     parts = add_deployment(builder, mech, cfg)
     src = builder.AddSystem(ConstantVectorSource([cfg.sequence.speed]))
     builder.Connect(src.get_output_port(), parts.winch_command)
-    if loggers:
-        add_standard_loggers(builder, parts)
+    logs = add_standard_loggers(builder, parts) if loggers else {}
     sim = Simulator(builder.Build())
     parts.set_stowed(sim.get_mutable_context())
+    if logs:  # the every-step loggers publish from the monitor, as in run.simulate
+        step_logs = StepLogs(logs, sim.get_context(), parts.plant.time_step())
+        sim.set_monitor(lambda context: step_logs(context.get_time()) or EventStatus.Succeeded())
     sim.Initialize()
     return sim
 

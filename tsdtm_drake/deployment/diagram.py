@@ -18,7 +18,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
-from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, LeafSystem, OutputPort
+from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, LeafSystem, OutputPort, TriggerType
 from pydrake.systems.primitives import VectorLogSink
 
 from tsdtm_drake.deployment.cable_path import body_points, path_positions, path_rates
@@ -387,9 +387,16 @@ def on_steps(period: float, step: float) -> float:
     return step * max(1, round(period / step)) if step > 0 else period
 
 
+STEP_LOGS = ("tension", "joint_force", "fold_rate", "latch_force")  # logged every plant step on a discrete plant (StepLogs)
+
+
 def add_standard_loggers(builder: DiagramBuilder, parts: DeploymentParts) -> dict[str, VectorLogSink]:
     """Loggers of the signals the metrics are computed from: state, energies and winch at the log period; tensions
-    and joint reactions (peaks, lock-up shock) every plant step (a continuous plant: at the load log period)."""
+    and joint reactions (peaks, lock-up shock) every plant step (a continuous plant: at the load log period). On a
+    discrete plant the every-step loggers (STEP_LOGS) publish when the run's monitor tells them to (`StepLogs`), after the
+    latch monitor has applied the latch decision, not on a periodic event: the reaction forces are live output ports, a
+    SAP solve from the context's state and parameters, and a periodic publish fires before the monitor, so at a step
+    where latches engage it logged the solve of a latch status that no step used (docs/deployment.md, 'The lock-up window')."""
     a = parts.config.analysis
     loggers = {}
     signals = [(n, parts.port(p), a.log_period) for n, p in (("state", "state"), ("vdot", "generalized_acceleration"),
@@ -409,10 +416,33 @@ def add_standard_loggers(builder: DiagramBuilder, parts: DeploymentParts) -> dic
             signals.append(("latch_force", loads.GetOutputPort("latch_force"), a.load_log_period))
     signals.append(("tension", parts.port("tension"), a.load_log_period))
     step = parts.plant.time_step()
-    if step > 0:  # a discrete plant's loads are logged every plant step (the peaks and the lock-up shock last a few)
-        signals = [(n, port, step if period == a.load_log_period else period) for n, port, period in signals]
     for n, port, period in signals:
-        log = builder.AddNamedSystem(f"log_{n}", VectorLogSink(port.size(), on_steps(period, step)))
+        if step > 0 and n in STEP_LOGS:  # every plant step, published by the run's monitor (StepLogs)
+            log = builder.AddNamedSystem(f"log_{n}", VectorLogSink(port.size(), {TriggerType.kForced}, 0.0))
+        else:
+            log = builder.AddNamedSystem(f"log_{n}", VectorLogSink(port.size(), on_steps(period, step)))
         builder.Connect(port, log.get_input_port())
         loggers[n] = log
     return loggers
+
+
+class StepLogs:
+    """Publishes a discrete plant's every-step loggers (STEP_LOGS) in `root`: call it from the Simulator's monitor after
+    the latch monitor, with the context's time; it logs once per plant step k (the first monitor call at a time within
+    1e-9 relative of k h; the simulator's extra steps at log times a rounding error off the grid are skipped), so each
+    sample is the state at k h and the SAP solve of the step from it, with the latch status that step uses."""
+
+    def __init__(self, loggers: dict[str, VectorLogSink], root, step: float):
+        self.step = step
+        self.logs = [(log, log.GetMyContextFromRoot(root)) for n, log in loggers.items() if n in STEP_LOGS] if step > 0 else []
+        self.last: int | None = None
+
+    def __call__(self, t: float) -> None:
+        if not self.logs:
+            return
+        k = round(t / self.step)
+        if k == self.last or abs(t - k * self.step) > 1e-9 * max(self.step, abs(t)):
+            return
+        self.last = k
+        for log, ctx in self.logs:
+            log.ForcedPublish(ctx)

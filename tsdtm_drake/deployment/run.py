@@ -19,7 +19,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from tsdtm_drake import progress as progress_report
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import add_deployment, add_standard_loggers, on_steps
+from tsdtm_drake.deployment.diagram import StepLogs, add_deployment, add_standard_loggers, on_steps
 from tsdtm_drake.deployment.metrics import kinematic_check, metrics
 from tsdtm_drake.deployment.result import Deployment, DeploymentResult
 from tsdtm_drake.deployment.step import choose_step
@@ -187,10 +187,12 @@ def simulate(dep: Deployment, cycle: bool = False, progress: bool | None = None,
         d, sim = deps[k], sims[k]
         sctx = d.supervisor.GetMyContextFromRoot(roots[k])
         latches = latch_monitor(sim, d.supervisor, d.parts.plant, list(d.latch_ids), d.parts.rope)
+        step_logs = StepLogs(d.loggers, roots[k], d.parts.plant.time_step())  # after the latches: the solve the step uses
         check = None if watch is None else watch(d, sim, roots[k])
 
         def monitor(context):
             status = latches(context)
+            step_logs(context.get_time())
             if status.severity() == EventStatus.Severity.kReachedTermination:
                 return status
             if check is not None:

@@ -21,7 +21,7 @@ from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
 from tsdtm_drake.deployment.config import DeploymentConfig
-from tsdtm_drake.deployment.diagram import DeploymentParts, add_deployment, add_standard_loggers, on_steps
+from tsdtm_drake.deployment.diagram import DeploymentParts, StepLogs, add_deployment, add_standard_loggers, on_steps
 from tsdtm_drake.deployment.run import Deployment
 from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, Phase, SupervisorTargets, latch_monitor
 from tsdtm_drake.errors import SolveError
@@ -151,12 +151,16 @@ def simulate_full(mech, command: PiecewisePolynomial | None, fold_stowed: float,
     parts.set_stowed(root)
     sctx = dep.supervisor.GetMyContextFromRoot(root)
     latches = latch_monitor(simulator, dep.supervisor, parts.plant, list(parts.latches), parts.rope)
+    step_logs = StepLogs(dep.loggers, root, parts.plant.time_step())
 
     def monitor(context) -> EventStatus:
         lock = dep.supervisor.state(sctx).event("lockup")
         if context.get_time() >= lock + after_lock:
+            step_logs(context.get_time())
             return EventStatus.ReachedTermination(dep.supervisor, "lock-up shock window done")
-        return latches(context)
+        status = latches(context)
+        step_logs(context.get_time())  # after the latches: the solve the step uses
+        return status
 
     simulator.set_monitor(monitor)
     if horizon is not None:

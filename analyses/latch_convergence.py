@@ -4,8 +4,8 @@
                                          [--cable-force implicit] [--rotational-stiffness K] [--window] [--omega-h W ...]
                                          [--closure ball|compliant] [--engage-angle-deg A] [--json out.json]
 
-Each run is `run_deployment` from stowed to lock-up and hold. Printed per latch model and step: the lock-up shock, the
-peak latch load (compliant only: the weld's constraint force is not reported by the plant), the peak joint reaction,
+Each run is `run_deployment` from stowed to lock-up and hold. Printed per latch model and step: the lock-up shock (joint reactions), the cable's,
+the peak latch load (compliant only: the weld's constraint force is not reported by the plant), the peak joint reaction,
 the engagement speed, the latch load held at the end of the hold, the largest closure residual and CPU s, and each
 load's change against the finest step of that latch model. With --window the steps are the coarse steps of the
 lock-up window (deployment/window.py: a fine step from the plant around engagement and release); --omega-h runs each
@@ -40,7 +40,7 @@ parser.add_argument("--engage-angle-deg", type=float, default=None, help="the la
 parser.add_argument("--json", default=None, help="also write the rows to this file")
 args = parser.parse_args()
 
-LOADS = {"lockup_shock_N": "shock N", "peak_latch_load_N": "latch N", "peak_joint_force_N": "joint N",
+LOADS = {"lockup_shock_N": "shock N", "lockup_cable_shock_N": "cable shock N", "peak_latch_load_N": "latch N", "peak_joint_force_N": "joint N",
          "hold_latch_load_N": "held latch N", "engage_speed_rad_s": "engage rad/s", "over_centre_deg": "over-centre deg"}
 mech = Mechanism(RingSpec(units=args.units))
 base = DeploymentConfig.load()

@@ -230,11 +230,45 @@ def test_compliant_pawl_engages_at_its_stop(mech):
         assert abs(float(force[i, k])) < 0.1 * k_theta * cfg.latch.engage_angle / r
 
 
+def test_logged_reactions_at_engagement_are_the_solve_the_step_uses(mech):
+    """The joint reactions logged at each step where latches engage are those of the SAP solve that step uses, with the
+    latches engaged: the every-step loggers publish from the run's monitor after the latch monitor (diagram.StepLogs),
+    and the reactions evaluated there (after it, in a watch) agree to rounding (the same cached solve). A periodic publish
+    fires before the monitor and logged the solve of the latch status before the engagement, which no step used: one
+    unit's weld 1.7 N off at lock-up, the 12-unit ring's compliant latches at omega h = 0.2 74 N against 22.8 N taken."""
+    from tsdtm_drake.deployment.run import build_deployment, simulate
+
+    dep = build_deployment(mech, DeploymentConfig.load().with_latch("weld"))
+    taken = {}
+
+    def watch(d, sim, root):
+        port, ctx, sup = d.parts.port("reaction_forces"), d.parts.system.GetMyContextFromRoot(root), d.supervisor
+        sctx = sup.GetMyContextFromRoot(root)
+        seen = [0]
+
+        def check(context):
+            n = sum(sup.decision(sctx).latched)
+            if n != seen[0]:  # the latch monitor engaged latches after this step
+                taken[context.get_time()] = np.array([f.translational() for f in port.Eval(ctx)]).ravel()
+                seen[0] = n
+            return None
+
+        return check
+
+    sim = simulate(dep, watch=watch)
+    t, rows = sim.log("joint_force")
+    assert taken
+    for t_on, forces in taken.items():
+        k = int(np.argmin(np.abs(t - t_on)))
+        assert abs(t[k] - t_on) < 1e-9 * t_on
+        assert rows[:, k] == pytest.approx(forces, rel=1e-9, abs=1e-9 * float(np.max(np.abs(forces))))
+
+
 def test_lockup_loads_do_not_depend_on_the_coarse_step(mech):
     """With the lock-up window (a fine step around engagement from the plant's lock-up modes, the coarse step elsewhere)
     peak latch load, lock-up shock and peak joint reaction within 3 % (issue 20's bound) between the default 10 ms coarse
     step and a 4x finer 2.5 ms one; the times within the coarse step, the deploying tension and the engagement speed within
-    0.1 %. Measured: shock 4.248 / 4.155 N (+2.2 %), latch 1114.37 / 1114.80 N (-0.04 %), joint 22.48 / 22.34 N (+0.6 %).
+    0.1 %. Measured: shock 4.312 / 4.207 N (+2.5 %), latch 1114.37 / 1114.80 N (-0.04 %), joint 22.48 / 22.34 N (+0.6 %).
     The shock's spread over coarse steps is the engagement's phase within the fine step (up to one fine step of travel past
     straight, k_theta |rate| h = 1.1 N m at 1.1 ms): 40 ms reads 4.109 N (-3.3 % against 10 ms). Without the window the
     compliant latch's loads at 40 ms are 1.5e5 N (SAP's cap)."""
@@ -271,14 +305,16 @@ def test_lockup_loads_converge_with_the_fine_step(mech):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open (issue 20): the 12-unit ring at the window's omega h = 0.2 shows an 85 N shock and a "
-                   "74 N joint reaction at lock-up (one sample, j_u00_L8) against 7.3 / 21.7 N at 0.05 (10.8 / 21.4 N at 0.0125: "
-                   "the joint reaction converges below 0.05, the shock does not: at 0.05 it is at the end of the 1 s window, during "
-                   "the slack pay-out); the latch load agrees (1112.1 / 1112.8 / 1113.3 N); "
-                   "docs/deployment.md, 'The lock-up window'")
+@pytest.mark.xfail(strict=True, reason="open (issue 20): the 12-unit ring at the window's omega h = 0.2 engages its 24 latches in "
+                   "two sets one fine step apart (all 24 in one step at 0.05); in the half-latched step the peak joint reaction is "
+                   "38.2 N (j_u00_L8, the unit next to the welded base post) against 21.7 N at 0.05, and the joint-reaction shock "
+                   "38.9 against 7.3 N (at 0.05 the slack pay-out at the 1 s window's end); the latch load (1112.1 / 1112.8 N) and the "
+                   "cable's lock-up shock (2.274 / 2.278 N) agree; docs/deployment.md, 'The lock-up window'")
 def test_ring_lockup_loads_converge_with_the_fine_step():
     """The 12-unit ring, pawls engaged at their stop: peak latch load, lock-up shock and peak joint reaction within 3 %
-    between the window's fine step at the data's omega h and a 4x finer one (10 ms coarse step; ~230 s CPU)."""
+    between the window's fine step at the data's omega h and a 4x finer one (10 ms coarse step; ~280 s CPU). Measured
+    (loads logged after the latch monitor): latch 1112.08 / 1112.84 N, shock 38.92 / 7.33 N, joint 38.17 / 21.71 N;
+    the cable's lock-up shock 2.274 / 2.278 N (-0.2 %, lockup_cable_shock_N)."""
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
 
     ring = Mechanism(RingSpec(units=12))

@@ -115,7 +115,7 @@ class AnalysisConfig:
     log_period: float  # s, state, energies, winch
     load_log_period: float  # s, tensions and joint reactions (peaks)
     recording_period: float  # s
-    lockup_window: float  # s after lock-up in which the joint-reaction change counts as lock-up shock
+    lockup_window: float  # s after lock-up: the lock-up shocks' window (the cable's ends sooner, with the stop dwell), and the release peak's
     kinematics_delay: float  # s after the start ramp before the kinematic cross-check
     kinematics_fold: float  # rad, the velocity cross-check skips folds below this (dead centre)
     kinematics_fold_acc: float  # rad, the acceleration cross-check skips folds below this

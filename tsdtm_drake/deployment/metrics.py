@@ -82,16 +82,15 @@ def metrics(dep: Deployment, root, final: SupervisorState, cycle: bool, logs: di
         "peak_tension_deploy_N": float(np.max(S["tension_load"][tl <= lock])),
         "min_tension_N": float(np.min(S["tension_load"])),
         "latch_spread_s": float(np.nanmax(final.latch_times) - np.nanmin(final.latch_times)),
+        "lockup_cable_shock_N": lockup_cable_shock(tl, S["tension_load"], final, plan.lock_tension, a.lockup_window),
     }
     if "joint_force" in S:
         f = S["joint_force"].reshape(len(tl), -1, 3)
         mag = np.linalg.norm(f, axis=2)
         S["max_joint_force"] = mag.max(axis=1)
         S["joint_force_time"] = tl
-        k_lock = int(np.argmin(np.abs(tl - lock)))  # logged at lock-up before the last latch closed
-        window = (tl > lock) & (tl < lock + a.lockup_window)
         summary["peak_joint_force_N"] = float(mag.max())
-        summary["lockup_shock_N"] = float(np.max(np.linalg.norm(f[window] - f[k_lock], axis=2))) if window.any() else 0.0
+        summary["lockup_shock_N"] = lockup_shock(tl, f, final, a.lockup_window)
     summary.update(latch_metrics(dep, S, final))
     hold = (t >= events.get("hold", math.inf)) & (t <= events.get("hold_end", -math.inf))
     if hold.any():
@@ -116,6 +115,35 @@ def metrics(dep: Deployment, root, final: SupervisorState, cycle: bool, logs: di
         "cycle": cycle,
     })
     return DeploymentResult(summary, S, events)
+
+
+def _first_engagement(final: SupervisorState) -> float:
+    times = np.array(final.latch_times, dtype=float)
+    return float(np.nanmin(times)) if np.isfinite(times).any() else math.nan
+
+
+def lockup_shock(tl: np.ndarray, f: np.ndarray, final: SupervisorState, window: float) -> float:
+    """The lock-up shock (N): the largest change of a joint reaction (f: samples x joints x 3, at the times tl) from its
+    value at the last step before the first latch engaged (the approach's load) over the steps from that engagement to
+    `window` s after lock-up. 0 if no step falls in that window."""
+    first = _first_engagement(final)
+    before = np.nonzero(tl < first - 1e-9 * max(1.0, first))[0]
+    on = (tl >= first - 1e-9 * max(1.0, first)) & (tl < dict(final.events)["lockup"] + window)
+    if not on.any() or not len(before):
+        return 0.0
+    return float(np.max(np.linalg.norm(f[on] - f[before[-1]], axis=2)))
+
+
+def lockup_cable_shock(tl: np.ndarray, tension: np.ndarray, final: SupervisorState, quasi_static: float, window: float) -> float:
+    """The lock-up shock in the cables (N): the largest rise of a cable's tension (samples x cables) over the quasi-static
+    tension at lock (`quasi_static`: the hinge springs' equilibrium by virtual work, plan.lock_tension) while the latches
+    engage and ring down with the drum stopped, from the first engagement to the end of the motor's stop dwell (the
+    "slack" event, at most `window` s after lock-up). The slack pay-out that follows moves the springs' torque from the
+    cables to the latches, a quasi-static change of the loads, not a lock-up transient. 0 if the tension stays below."""
+    events = dict(final.events)
+    first = _first_engagement(final)
+    on = (tl >= first - 1e-9 * max(1.0, first)) & (tl < min(events["lockup"] + window, events.get("slack", math.inf)))
+    return max(0.0, float(np.max(tension[on])) - quasi_static) if on.any() else 0.0
 
 
 def latch_metrics(dep: Deployment, S: dict[str, np.ndarray], final: SupervisorState) -> dict:

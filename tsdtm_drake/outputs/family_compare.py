@@ -262,14 +262,19 @@ def markdown(result: dict) -> str:
               "ours: intermediate / lock-up / cycle (s), one unit |", "|---|---:|---:|---|---|"]
     for q in p["table3"]:
         r = ours.get(q["family"])
-        mine = " / ".join(_cell(r[k], "{:.1f}") for k in ("intermediate_time_s", "deploy_time_s", "cycle_time_s")) if r else "no such family"
+        mine = " / ".join(_cell(r[k], "{:.1f}") for k in ("intermediate_time_s", "deploy_time_s", "cycle_time_s")) if r else _absent(q)
         lines.append(f"| {q['mechanism']} | {q['aperture_m']:g} | {q['units']} | "
                      f"{' / '.join(_cell(q[k], '{:g}') for k in ('intermediate_time_s', 'deploy_time_s', 'cycle_time_s'))} | {mine} |")
     lines += ["", f"| paper configuration | quoted f1 (Hz) | ours: f1 (Hz), {result['aperture_m']:g} m, N as above |", "|---|---:|---:|"]
     for q in p["frequencies_hz"]:
         r = ours.get(q["family"]) if q["family"] else None
-        lines.append(f"| {q['configuration']} | {q['f1_hz']:g} | {_cell(r['f1_hz'], '{:.4f}') if r else 'not modelled'} |")
+        lines.append(f"| {q['configuration']} | {q['f1_hz']:g} | {_cell(r['f1_hz'], '{:.4f}') if r else _absent(q)} |")
     return "\n".join(lines) + "\n"
+
+
+def _absent(quoted: dict) -> str:
+    """Our cell beside a quoted row with no computed row: no family of that kind, or one left out of this comparison."""
+    return "not modelled" if quoted["family"] is None else f"not in this comparison (--families {quoted['family']})"
 
 
 def csv_rows(result: dict) -> list[dict]:

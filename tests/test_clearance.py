@@ -186,7 +186,11 @@ def test_a_sample_rebuilds_its_perturbed_mechanism_from_values():
     cov = clearance_covariates(pert, s)
     # measured for this sample: chord -2.5e-5 m, residual 1.6e-6 m (at the deployed dead centre), play 7.9e-6 m
     assert 1e-7 < abs(cov["clearance_chord_m"]) < 1e-4 and cov["clearance_residual_m"] < 3e-5 and 1e-7 < cov["clearance_play_m"] < 1.5e-5
-    assert clearance_covariates(mech, nominal) == {"clearance_chord_m": 0.0, "clearance_residual_m": mech.ref.residual, "clearance_play_m": 0.0}
+    # the nominal sample: no chord change, no play, and the residual is the nominal closure's own at stowed and deployed
+    # (round-off of ~6 m links: ~1e-15 m, whichever end is larger depends on the BLAS kernel)
+    cov0 = clearance_covariates(mech, nominal)
+    assert (cov0["clearance_chord_m"], cov0["clearance_play_m"]) == (0.0, 0.0)
+    assert cov0["clearance_residual_m"] == max(mech.ref.residual, mech.unit.config(0.0).residual) < 1e-13
 
 
 def test_the_built_offsets_close_to_second_order_along_the_stroke(nominal):

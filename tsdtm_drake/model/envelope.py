@@ -10,6 +10,7 @@ Deployable Mechanism": its Table 5 volumes equal the inscribed 12-gon's area tim
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -65,8 +66,14 @@ def _segments(mech: Mechanism, s: float):
 
 
 def envelope(mech: Mechanism, s: float) -> Envelope:
+    return tubes_envelope(_segments(mech, s), mech.spec.ring_units)
+
+
+def tubes_envelope(segments: Iterable[tuple[np.ndarray, np.ndarray, float]], n: int) -> Envelope:
+    """Height, diameter and volume of a ring of n bays whose tubes are the (p0, p1, radius) segments about the ring
+    axis z: every tube's surface; the volume the n-gon prism inscribed in the diameter."""
     zmin, zmax, rmax = math.inf, -math.inf, 0.0
-    for p0, p1, r in _segments(mech, s):
+    for p0, p1, r in segments:
         d = (p1 - p0) / np.linalg.norm(p1 - p0)
         ez = r * math.sqrt(max(0.0, 1 - d[2] ** 2))
         zmin = min(zmin, p0[2] - ez, p1[2] - ez)
@@ -75,7 +82,6 @@ def envelope(mech: Mechanism, s: float) -> Envelope:
             rho = math.hypot(p[0], p[1])
             rhat = np.array([p[0], p[1], 0.0]) / rho if rho > 0 else np.zeros(3)
             rmax = max(rmax, rho + r * math.sqrt(max(0.0, 1 - float(d @ rhat) ** 2)))
-    n = mech.spec.ring_units
     height = zmax - zmin
     diameter = 2 * rmax
     area = 0.5 * n * (diameter / 2) ** 2 * math.sin(2 * math.pi / n)

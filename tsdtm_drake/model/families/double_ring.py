@@ -24,6 +24,7 @@ import numpy as np
 
 from tsdtm_drake.config import Material, TubeSection, data_root, load_catalog
 from tsdtm_drake.errors import InputError
+from tsdtm_drake.model.envelope import tubes_envelope
 
 DATA = ("units", "spatial", "double_ring.json")
 
@@ -311,21 +312,9 @@ class DoubleRing:
         planar families (hubs as points; the volume the N-gon prism inscribed in the diameter)."""
         ring = self if self.units == self.ring_units else DoubleRing(self.aperture, self.ring_units, None, self.deployed_angle, self.stowed_angle,
                                                                       self.material, self.section, self.hinge_mass, self.variant, self.data)
-        pos = ring.positions(theta)
-        r = self.section.outer_diameter / 2
-        zmin, zmax, rmax = math.inf, -math.inf, 0.0
-        for b in ring.bars:
-            p0, p1 = pos[b.hubs[0]], pos[b.hubs[1]]
-            d = (p1 - p0) / np.linalg.norm(p1 - p0)
-            ez = r * math.sqrt(max(0.0, 1 - d[2] ** 2))
-            zmin, zmax = min(zmin, p0[2] - ez, p1[2] - ez), max(zmax, p0[2] + ez, p1[2] + ez)
-            for p in (p0, p1):
-                rho = math.hypot(p[0], p[1])
-                rhat = np.array([p[0], p[1], 0.0]) / rho
-                rmax = max(rmax, rho + r * math.sqrt(max(0.0, 1 - float(d @ rhat) ** 2)))
-        n = self.ring_units
-        height, diameter = float(zmax - zmin), 2 * rmax
-        return height, diameter, 0.5 * n * (diameter / 2) ** 2 * math.sin(2 * math.pi / n) * height
+        pos, r = ring.positions(theta), self.section.outer_diameter / 2
+        env = tubes_envelope(((pos[b.hubs[0]], pos[b.hubs[1]], r) for b in ring.bars), self.ring_units)
+        return float(env.height), env.diameter, env.volume
 
     def storage(self) -> DoubleRingStorage:
         """Stowed and deployed envelope of the ring (a module is measured in its ring) and the deployed / stowed ratios."""

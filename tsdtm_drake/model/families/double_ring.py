@@ -308,8 +308,8 @@ class DoubleRing:
 
     # ---- envelope and mass ------------------------------------------------------------
     def envelope(self, theta: float) -> tuple[float, float, float]:
-        """(height, diameter, volume) of the ring's tubes at theta: every bar's surface, as model/envelope.py measures the
-        planar families (hubs as points; the volume the N-gon prism inscribed in the diameter)."""
+        """(height, diameter, volume) of the ring's tubes at theta: every bar's surface, by model/envelope.tubes_envelope as for
+        the planar families (hubs as points; the volume the N-gon prism inscribed in the diameter)."""
         ring = self if self.units == self.ring_units else DoubleRing(self.aperture, self.ring_units, None, self.deployed_angle, self.stowed_angle,
                                                                       self.material, self.section, self.hinge_mass, self.variant, self.data)
         pos, r = ring.positions(theta), self.section.outer_diameter / 2

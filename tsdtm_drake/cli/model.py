@@ -70,6 +70,8 @@ def cmd_animate(args) -> None:
     from tsdtm_drake.outputs.animate import record_sweep
     from tsdtm_drake.outputs.io import check_output_file
 
+    if (dr := spatial.spatial_ring(args)) is not None:
+        return spatial.animate(args, dr)
     spec = _spec(args)
     check_output_file(args.output, OUT)
     info = record_sweep(Mechanism(spec), args.output)

@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.set_defaults(func=cmd_mobility)
 
     a = sub.add_parser("animate", help="headless Meshcat kinematic sweep stowed -> deployed -> stowed, saved as HTML (seconds)")
-    _model_options(a, family=True)
+    _model_options(a, family=True, spatial=True)
     a.add_argument("-o", "--output", required=True, help="the .html file to write (one self-contained file)")
     a.set_defaults(func=cmd_animate)
 

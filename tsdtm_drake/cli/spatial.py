@@ -1,5 +1,5 @@
-"""`--family` for a spatial family (data/units/spatial/NAME.json: the double-ring truss): geometry, sdf, mobility, modal,
-deploy (one module).
+"""`--family` for a spatial family (data/units/spatial/NAME.json: the double-ring truss): geometry, sdf, mobility, animate,
+modal, deploy (one module); `report` runs its sections (outputs/report/sections/spatial.py).
 
 A spatial family's bars lie in several planes, so it is not a planar Mechanism: these commands run on its closed form
 (model/families/NAME.py), its Drake plant (multibody/NAME.py) and its structural models (structure/NAME.py). Its angles
@@ -35,8 +35,8 @@ def spatial_ring(args):
 
 
 def _stroke(dr, s: float) -> float:
-    """theta at deployment fraction s (0 stowed, 1 deployed), linear in theta as the planar families' theta_at."""
-    return dr.stowed_angle + s * (dr.deployed_angle - dr.stowed_angle)
+    """theta at deployment fraction s (0 stowed, 1 deployed): DoubleRing.theta_at."""
+    return dr.theta_at(s)
 
 
 def geometry(args, dr) -> None:
@@ -81,6 +81,16 @@ def mobility(args, dr) -> None:
         return
     for k, v in d.items():
         print(f"{k:>26}: {v}")
+
+
+def animate(args, dr) -> None:
+    """The kinematic sweep stowed -> deployed -> stowed of the module or ring, on its plant posed by its closed form (one HTML)."""
+    from tsdtm_drake.outputs.animate import record_double_ring_sweep
+    from tsdtm_drake.outputs.io import check_output_file
+
+    check_output_file(args.output, OUT)
+    info = record_double_ring_sweep(dr, args.output)
+    print(f"wrote {info['path']} ({info['bytes']} bytes, {info['frames']} frames)")
 
 
 def modal(args, dr) -> None:

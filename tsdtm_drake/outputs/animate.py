@@ -1,4 +1,5 @@
-"""Kinematic deployment sweep recorded with Drake's MeshcatVisualizer into one self-contained HTML file."""
+"""Kinematic deployment sweep recorded with Drake's MeshcatVisualizer into one self-contained HTML file: the planar families'
+Mechanism (closure solve) and the double-ring truss (closed form)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, MeshcatVisualizerParams, Rgba
 
 from tsdtm_drake.errors import InputError
+from tsdtm_drake.model.families.double_ring import DoubleRing
 from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.multibody.plant import load_plant
 from tsdtm_drake.outputs.io import write_text
@@ -97,7 +99,7 @@ def camera_pose(points: np.ndarray, margin: float = 1.1) -> tuple[np.ndarray, np
     return eye, eye + (float(np.mean(depth)) - eye_depth) * fwd
 
 
-def _set_camera(meshcat: Meshcat, mech: Mechanism, points: np.ndarray | None = None, margin: float = 1.1) -> None:
+def _set_camera(meshcat: Meshcat, mech: Mechanism | None, points: np.ndarray | None = None, margin: float = 1.1) -> None:
     """Frame `points` (world positions the recording will show; default: the tube ends at stowed, half-way and
     deployed) with camera_pose."""
     pts = points if points is not None else np.vstack([tube_ends(mech, s) for s in (0.0, 0.5, 1.0)])
@@ -112,7 +114,7 @@ def frame_camera(meshcat: Meshcat, mech: Mechanism, points: np.ndarray, margin: 
     _set_camera(meshcat, mech, np.asarray(points), margin)
 
 
-def prepare_meshcat(mech: Mechanism, points: np.ndarray | None = None, margin: float = 1.1) -> Meshcat:
+def prepare_meshcat(mech: Mechanism | None, points: np.ndarray | None = None, margin: float = 1.1) -> Meshcat:
     """The shared headless Meshcat, cleared, without grid and axes, camera framing this ring (or `points`, world positions)."""
     meshcat = _shared_meshcat()
     # The server outlives each call: clear the previous scene and animation so recordings never mix.
@@ -124,6 +126,52 @@ def prepare_meshcat(mech: Mechanism, points: np.ndarray | None = None, margin: f
     return meshcat
 
 
+def sweep_fraction(t: float, duration: float) -> float:
+    """The recordings' deployment fraction at time t: s = (1 - cos(2 pi t / duration)) / 2 (stowed at 0 and duration)."""
+    return 0.5 * (1.0 - math.cos(2.0 * math.pi * t / duration))
+
+
+def _check_sweep(frames, duration) -> None:
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 3:
+        raise InputError("frames", f"must be an integer >= 3 (stowed, deployed, stowed), got {frames}")
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise InputError("duration", f"must be a finite number > 0, got {duration}")
+
+
+def record_positions(builder, scene_graph, plant, positions, points: np.ndarray, path: str | Path, title: str, frames: int,
+                     duration: float) -> dict:
+    """The sweep recording of any plant: `positions(s)` (the plant's q at deployment fraction s) at `frames` instants evenly
+    spaced over [0, duration], s = sweep_fraction(t), recorded by a MeshcatVisualizer added to `builder` (which holds the
+    finalized `plant` and its `scene_graph`), the camera framing `points`; written as one captioned self-contained HTML."""
+    meshcat = prepare_meshcat(None, points)
+    params = MeshcatVisualizerParams(default_color=Rgba(0.7, 0.7, 0.7, 1.0))
+    # The recording's frame rate is 1 / publish_period: keyframe k shows the pose at t_k = k duration / (frames - 1).
+    period = duration / (frames - 1)
+    params.publish_period = period
+    visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+
+    # Only the animation is wanted, not live updates to a browser nobody is watching.
+    visualizer.StartRecording(set_transforms_while_recording=False)
+    for k in range(frames):
+        plant.SetPositions(plant_context, positions(sweep_fraction(k * period, duration)))
+        # The recorder files a publish under keyframe floor(time / period): at t_k itself the product rounds to k - 1 for
+        # some k (13 of the default 60), which overwrote the previous keyframe. A quarter frame later is keyframe k under
+        # floor and round alike; the keyframe's time, which the viewer plays, is k period.
+        context.SetTime((k + 0.25) * period)
+        diagram.ForcedPublish(context)
+    visualizer.StopRecording()
+    visualizer.PublishRecording()
+
+    half = duration / 2
+    text = label_recording(meshcat.StaticHtml(), title, [(0.0, half, "deploying, s: 0 -> 1"), (half, duration, "stowing, s: 1 -> 0")],
+                           duration)
+    out = write_text(path, text, "output")
+    return {"path": str(out), "frames": frames, "duration_s": float(duration), "bytes": out.stat().st_size}
+
+
 def record_sweep(mech: Mechanism, path: str | Path, frames: int = 60, duration: float = 12.0) -> dict:
     """Kinematic sweep stowed -> deployed -> stowed (no dynamics), recorded with Drake's MeshcatVisualizer and
     saved as one self-contained HTML (Meshcat.StaticHtml()).
@@ -133,39 +181,54 @@ def record_sweep(mech: Mechanism, path: str | Path, frames: int = 60, duration: 
     samples s = 1 exactly; the viewer interpolates between keyframes). The file is written atomically;
     an unwritable destination raises ``OutputError`` (CLI exit 4). Returns path, frames, duration_s, bytes.
     """
-    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 3:
-        raise InputError("frames", f"must be an integer >= 3 (stowed, deployed, stowed), got {frames}")
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise InputError("duration", f"must be a finite number > 0, got {duration}")
-
+    _check_sweep(frames, duration)
     rp = load_plant(mech, closure="constraint", with_scene_graph=True, visual_radius=visual_radius(mech))
-    ss = [0.5 * (1.0 - math.cos(2.0 * math.pi * k / (frames - 1))) for k in range(frames)]
-    meshcat = prepare_meshcat(mech, np.vstack([tube_ends(mech, x) for x in sorted(set(ss))[:: max(1, frames // 12)] + [1.0]]))
-    params = MeshcatVisualizerParams(default_color=Rgba(0.7, 0.7, 0.7, 1.0))
-    # Frame rate of the recording = frames / duration, so each ForcedPublish lands on its own keyframe.
-    params.publish_period = duration / (frames - 1)
-    visualizer = MeshcatVisualizer.AddToBuilder(rp.builder, rp.scene_graph, meshcat, params)
-    diagram = rp.builder.Build()
-    context = diagram.CreateDefaultContext()
-    plant_context = rp.plant.GetMyMutableContextFromRoot(context)
-
-    # Only the animation is wanted, not live updates to a browser nobody is watching.
-    visualizer.StartRecording(set_transforms_while_recording=False)
-    for k in range(frames):
-        t = duration * k / (frames - 1)
-        s = 0.5 * (1.0 - math.cos(2.0 * math.pi * t / duration))
-        rp.plant.SetPositions(plant_context, rp.q_from_geometry(s))
-        context.SetTime(t)
-        diagram.ForcedPublish(context)
-    visualizer.StopRecording()
-    visualizer.PublishRecording()
-
-    half = duration / 2
+    ss = [sweep_fraction(duration * k / (frames - 1), duration) for k in range(frames)]
+    points = np.vstack([tube_ends(mech, x) for x in sorted(set(ss))[:: max(1, frames // 12)] + [1.0]])
     title = f"{mech.spec.aperture:g} m / {mech.n_units} unit(s), {mech.spec.variant}: kinematic sweep (closure solve, no dynamics)"
-    text = label_recording(meshcat.StaticHtml(), title, [(0.0, half, "deploying, s: 0 -> 1"), (half, duration, "stowing, s: 1 -> 0")],
-                           duration)
-    out = write_text(path, text, "output")
-    return {"path": str(out), "frames": frames, "duration_s": float(duration), "bytes": out.stat().st_size}
+    return record_positions(rp.builder, rp.scene_graph, rp.plant, rp.q_from_geometry, points, path, title, frames, duration)
+
+
+def double_ring_visual_radius(dr: DoubleRing) -> float:
+    """visual_radius's rule for the double ring: the true tube radius or VISUAL_RADIUS_FRACTION of its span."""
+    span = dr.aperture if dr.units == dr.ring_units else dr.lengths["outer"]
+    return max(dr.section.outer_diameter / 2, VISUAL_RADIUS_FRACTION * span)
+
+
+def double_ring_hubs(dr: DoubleRing, s: float) -> dict[str, np.ndarray]:
+    """The hubs' world positions at deployment fraction s as its plant places them: the closed form (model/families/double_ring.py)
+    translated so that the base hub (welded to the world) stays at its deployed position (the closed form's hubs only translate)."""
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
+
+    base = DoubleRingModel(dr).base
+    pos = dr.positions(dr.theta_at(s))
+    shift = dr.deployed[base] - pos[base]
+    return {h: p + shift for h, p in pos.items()}
+
+
+def record_double_ring_sweep(dr: DoubleRing, path: str | Path, frames: int = 60, duration: float = 12.0) -> dict:
+    """record_sweep for the double-ring truss: its Drake plant (multibody/double_ring.py, the base hub welded) posed by its closed
+    form (DoubleRingModel.q at theta_at(s)) over the same sweep, hubs drawn as spheres. Returns what record_sweep returns."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.systems.framework import DiagramBuilder
+
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
+    from tsdtm_drake.multibody.plant import DEFAULT_TIME_STEP
+
+    _check_sweep(frames, duration)
+    model = DoubleRingModel(dr)
+    builder = DiagramBuilder()
+    # discrete SAP, as DoubleRingModel.plant(): its loop closures are ball constraints; nothing is simulated here
+    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=DEFAULT_TIME_STEP, discrete_contact_approximation="sap"), builder)
+    Parser(plant).AddModelsFromString(model.sdf(visual_radius=double_ring_visual_radius(dr)), "sdf")
+    plant.Finalize()
+    ss = sorted({sweep_fraction(duration * k / (frames - 1), duration) for k in range(frames)})
+    points = np.vstack([np.array(list(double_ring_hubs(dr, x).values())) for x in ss[:: max(1, frames // 12)] + [1.0]])
+    what = "one module" if dr.units == 1 else "the ring"
+    title = (f"{dr.aperture:g} m / {dr.ring_units}-bay double ring, {what}, {dr.variant}: "
+             "kinematic sweep (closed form, no dynamics)")
+    return record_positions(builder, scene_graph, plant, lambda s: model.q(plant, dr.theta_at(s)), points, path, title, frames, duration)
 
 
 def label_recording(static_html: str, title: str, phases: list[tuple[float, float, str]], duration: float) -> str:

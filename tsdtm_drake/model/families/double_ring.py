@@ -193,6 +193,10 @@ class DoubleRing:
         return _normal_of_bay(bar.index, self.ring_units) if bar.plane == "bay" else _tangent_at(bar.index, self.ring_units)
 
     # ---- configuration --------------------------------------------------------
+    def theta_at(self, s: float) -> float:
+        """The bars' angle at deployment fraction s (0 stowed, 1 deployed), linear in theta as the planar families' theta_at."""
+        return self.stowed_angle + s * (self.deployed_angle - self.stowed_angle)
+
     def hub_position(self, hub: str, theta: float, rate: int = 0) -> np.ndarray:
         """A hub's position at theta (rate 1: its exact d/dtheta)."""
         node, j = hub[:2], int(hub[2:])

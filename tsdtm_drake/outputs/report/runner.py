@@ -36,6 +36,7 @@ from pathlib import Path
 
 from tsdtm_drake import progress
 from tsdtm_drake.errors import InputError, OutputError, SolveError
+from tsdtm_drake.model.mechanism import RingSpec
 from tsdtm_drake.outputs.io import check_output_dir, ensure_dir, json_text, remove_dead, run_name, write_text
 from tsdtm_drake.outputs.report import cache as section_cache
 from tsdtm_drake.outputs.report.display import Display, InlineReporter, PipeReporter
@@ -300,6 +301,10 @@ def run_report(out_dir: str | Path = "out", opts: ReportOptions | None = None, o
     """Run the selected sections on opts' design and write OUT/index.html (see the module docstring for how)."""
     opts = ReportOptions() if opts is None else opts
     entries = select(only)
+    if not isinstance(opts.spec, RingSpec):  # a spatial family's design: its own sections, and the reason for the others
+        from tsdtm_drake.outputs.report.sections.spatial import spatial_entries
+
+        entries = spatial_entries(entries)
     workers = int(report_data()["workers"]) if workers is None else workers
     if workers < 1:
         raise InputError("--workers", f"must be >= 1, got {workers}")

@@ -183,17 +183,17 @@ def test_cli_runs_the_spatial_family(capsys, tmp_path):
 
 def test_cli_other_commands_refuse_the_spatial_family(capsys, tmp_path):
     """A command that runs only on the planar Mechanism refuses it: one line naming --family, exit 2, nothing written; the
-    scissor lattice's angles are refused for it; the help lists it only where it runs."""
+    scissor lattice's angles are refused for it; the help lists it only where it runs (animate and report run it:
+    tests/test_double_ring_cli.py)."""
     from tests.cli_helpers import run
 
-    for argv in (["animate", "--family", "double_ring", "-o", str(tmp_path / "a.html")],
-                 ["report", "--family", "double_ring", "-o", str(tmp_path / "r")],
+    for argv in (["optimize-design", "--family", "double_ring", "-o", str(tmp_path / "o")],
                  ["geometry", "--family", "double_ring", "--stowed-angle", "20"]):
         assert run(argv) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and ("--family" in err[0] or "--stowed-angle" in err[0]), (argv, err)
     assert not any(tmp_path.iterdir())
-    for cmd, listed in (("geometry", True), ("modal", True), ("deploy", True), ("animate", False)):
+    for cmd, listed in (("geometry", True), ("modal", True), ("deploy", True), ("animate", True)):
         assert run([cmd, "--help"]) == 0
         assert ("double_ring" in capsys.readouterr().out) is listed, cmd
 

@@ -108,8 +108,8 @@ def _family(args):
     name = getattr(args, "family", None) or cat.defaults.topology
     if name in cat.spatial:
         label = cat.spatial[name]["family"]["label"]
-        raise InputError("--family", f"the {label} ({name}) is a spatial family: geometry, sdf, mobility, modal and deploy run on it, "
-                                     "this command does not (docs/double_ring.md)")
+        raise InputError("--family", f"the {label} ({name}) is a spatial family: geometry, sdf, mobility, animate, modal, deploy and report "
+                                     "run on it, this command does not (docs/double_ring.md)")
     return cat.family(name)
 
 

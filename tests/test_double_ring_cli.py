@@ -68,6 +68,27 @@ def test_animate_records_the_closed_form_on_the_plant(tmp_path, capsys, units):
     assert np.linalg.norm(dict(keys)[59 // 2] - ends[0]) > 0.1 * span
 
 
+def test_without_the_radial_pantographs_the_plant_poses_the_floating_inner_ring(capsys):
+    """Without the radial pantographs the inner ring has no path to the welded base hub, so it floats in the plant:
+    DoubleRingModel.q poses it by the closed form too (it was left at a zero quaternion, and `tsdtm mobility` crashed), its
+    closures hold to round-off, and the plant's count is the joints' count on the closed form (16 for the module; 8 for the
+    12-bay ring: each ring's own 1 and the inner ring's 6 rigid motions)."""
+    from tests.cli_helpers import strict_loads
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
+
+    for units, n in ((1, 16), (12, 8)):
+        assert run(["mobility", "--family", "double_ring", "--units", str(units), "--variant", "without-links", "--json"]) == 0
+        m = strict_loads(capsys.readouterr().out)
+        assert m["numerical"] == m["numerical_plant"] == n, units
+    dr = DoubleRing(units=1, variant="without-links")
+    model = DoubleRingModel(dr)
+    plant = model.plant()
+    ctx = plant.CreateDefaultContext()
+    for s in (0.0, 0.37, 1.0):
+        plant.SetPositions(ctx, model.q(plant, dr.theta_at(s)))
+        assert model.closure_residual(plant, ctx) < 1e-12  # round-off on metres (measured 4.2e-15 m)
+
+
 def test_planar_recording_keeps_every_keyframe(tmp_path):
     """The planar sweep's recording (the same machinery) has 60 keyframes per body: the recorder files a publish under
     floor(t / period), and at t_k itself 13 of 60 publishes landed on the previous keyframe."""
@@ -120,7 +141,7 @@ def test_report_runs_the_double_rings_sections(tmp_path, capsys):
     assert g["total_mass_kg"] == pytest.approx(dr.total_mass, rel=1e-12) and g["max_closure_residual_m"] < 1e-9
     mob = json.loads((out / "mobility" / "mobility.json").read_text())["rows"]
     assert {(r["variant"], r["numerical"], r["numerical_plant"]) for r in mob if r["variant"] == "with-links"} == {("with-links", 1, 1)}
-    assert all(r["numerical"] > 1 and r["numerical_plant"] is None for r in mob if r["variant"] == "without-links")  # rings apart
+    assert all(r["numerical"] == r["numerical_plant"] > 1 for r in mob if r["variant"] == "without-links")  # the rings move apart
     assert (out / "models" / "double_ring_1of12.sdf").read_text() == DoubleRingModel(dr).sdf()
     m = json.loads((out / "modal" / "modes.json").read_text())
     for case in m["cases"]:

@@ -171,11 +171,35 @@ class DoubleRingModel:
         return plant
 
     def q(self, plant: MultibodyPlant, theta: float) -> np.ndarray:
-        """Plant positions of the closed form at theta: each tree revolute's angle is the child's turn less the parent's."""
+        """Plant positions of the closed form at theta: each tree revolute's angle is the child's turn less the parent's. A body
+        the tree does not reach from the base (without the radial pantographs: the inner ring) floats; its pose is the closed
+        form's, translated as the tree's bodies are, so that the base hub stays at its deployed position."""
+        from pydrake.common.eigen_geometry import AngleAxis
+        from pydrake.math import RigidTransform, RotationMatrix
+
         q = np.zeros(plant.num_positions())
         for parent, child, _ in self.tree[0]:
             joint = plant.GetJointByName(f"j_{child}")
             q[joint.position_start()] = self.turn(child, theta) - self.turn(parent, theta)
+        floating = [plant.get_body(i) for i in plant.GetFloatingBaseBodies()]
+        if floating:
+            ctx = plant.CreateDefaultContext()
+            pos = self.ring.positions(theta)
+            shift = self.ring.deployed[self.base] - pos[self.base]
+            bars = {b.name: b for b in self.ring.bars}
+            for body in floating:
+                R, _ = self.frame(body.name())
+                bar = bars.get(body.name())
+                if bar is None:
+                    X = RigidTransform(pos[body.name()] + shift)
+                else:
+                    turn = RotationMatrix(AngleAxis(self.turn(body.name(), theta), self.ring.axis(bar)))
+                    X = RigidTransform(turn @ RotationMatrix(R), pos[bar.hubs[0]] + shift)
+                plant.SetFreeBodyPose(ctx, body, X)
+            free = np.zeros(plant.num_positions(), dtype=bool)
+            for body in floating:
+                free[body.floating_positions_start(): body.floating_positions_start() + 7] = True
+            q[free] = plant.GetPositions(ctx)[free]
         return q
 
     def closure_residual(self, plant: MultibodyPlant, context) -> float:

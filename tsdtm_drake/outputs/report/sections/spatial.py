@@ -73,24 +73,21 @@ def section_mobility(out: Path, opts: ReportOptions) -> Section:
         for units, variant in cases:
             ring = _with(dr, units=units, variant=variant)
             model = DoubleRingModel(ring)
-            # without the radial pantographs the inner ring has no path to the welded base hub: in the plant it floats, and
-            # DoubleRingModel.q poses the tree only, so the plant's count is taken with the links alone
-            plant = model.plant() if variant == "with-links" else None
+            plant = model.plant()
             for s in FRACTIONS:
                 r = ring.mobility(ring.theta_at(s))
                 rows.append({"units": units, "variant": variant, "deployment_fraction": s, "bodies": r.bodies, "joints": r.joints,
-                             "grubler": r.grubler, "numerical": r.numerical,
-                             "numerical_plant": None if plant is None else model.mobility(plant, ring.theta_at(s)),
+                             "grubler": r.grubler, "numerical": r.numerical, "numerical_plant": model.mobility(plant, ring.theta_at(s)),
                              "tangent_residual": r.tangent_residual})
                 st.advance(note=f"{units} unit(s) {variant} s={s}")
     md = [f"### Mobility, {_ring_part(dr)}", "", "| units | variant | s | bodies | revolutes | Gruebler (spatial) | numerical, joints | "
           "numerical, plant |", "|---:|---|---:|---:|---:|---:|---:|---:|"]
     md += [f"| {r['units']} | {r['variant']} | {r['deployment_fraction']} | {r['bodies']} | {r['joints']} | {r['grubler']} | "
-           f"{r['numerical']} | {'—' if r['numerical_plant'] is None else r['numerical_plant']} |" for r in rows]
+           f"{r['numerical']} | {r['numerical_plant']} |" for r in rows]
     sec = Section("Mobility", "Numerical mobility two ways: the rank of the joints' twist Jacobian on the closed form (less the 6 "
                   "rigid-body motions), and nv less the rank of the Drake plant's closure Jacobian (base hub welded), both at "
-                  "tolerance 1e-9 relative. without-links is without the radial pantographs: the two rings move apart, and the inner ring, "
-                  "with no path to the welded base, floats in the plant, whose count is not taken (—). The spatial "
+                  "tolerance 1e-9 relative. without-links is without the radial pantographs: the two rings move apart (in the plant the "
+                  "inner ring, with no path to the welded base, floats). The spatial "
                   "Gruebler count 6(n - 1) - 5j is beside them (docs/double_ring.md).", design=design_label(dr))
     sec.files.append(write_json(d / "mobility.json", rows))
     sec.tables.append(write_text(d / "mobility.md", "\n".join(md) + "\n"))

@@ -59,6 +59,10 @@ def cmd_optimize_design(args) -> None:
     fam = _family(args)
     if not fam.sizable:
         raise InputError("--family", f"the design optimiser cannot size the {fam.label} ({fam.name}): {fam.sizable_why}")
+    default_family = fam.name == load_catalog().defaults.topology
+    if not default_family and (args.method != "model" or args.reliability is not None):
+        raise InputError("--family", f"the {fam.label} ({fam.name}) is sized by --method model without --reliability: the surrogate "
+                                     "and the reliability-based design are set up for the TSDTM's groups and inputs")
     cfg = load_design_config()
     # every input is checked before the optimisation, each naming its own option; nothing is written until the end
     units = sweeps.parse_units(args.units, args.units_range, cfg.defaults.units)
@@ -84,7 +88,8 @@ def cmd_optimize_design(args) -> None:
         result, rows, history, pareto, best = out["result"], out["rows"], out["history"], None, None
     elif args.problem == "pareto":
         route = Route.from_config(cfg, problem, args.refine_segments, args.verify_segments, cfg.defaults.pareto_max_corrections)
-        geometry = tuple(RingDesign(units[0], args.segments, boundary=args.boundary).baseline()[:2]) if args.fix_geometry else None
+        geometry = (tuple(RingDesign(units[0], args.segments, boundary=args.boundary, family=fam.name).baseline()[:2])
+                    if args.fix_geometry else None)
         result = {"problem": "pareto", "geometry": "fixed" if geometry else "free", "verify_segments": route.verify_segments, "points": []}
         with progress.using(progress.Reporter()), \
                 progress.current().stage("Pareto points", total=len(units) * len(f_list), unit="point") as st:
@@ -93,14 +98,14 @@ def cmd_optimize_design(args) -> None:
                 st.advance(note=f"N = {row['units']}, f_min {row['f_min_hz']:g} Hz: " +
                            (f"{row['mass_kg']:.2f} kg" if "mass_kg" in row else "infeasible"))
 
-            pareto_rows, pareto = sweeps.pareto_sweep(units, f_list, lambda n: RingDesign(n, args.segments, boundary=args.boundary),
+            pareto_rows, pareto = sweeps.pareto_sweep(units, f_list, lambda n: RingDesign(n, args.segments, boundary=args.boundary, family=fam.name),
                                                       route, geometry=geometry, on_point=on_point)
         rows, history, best = [], None, None
     else:
         from tsdtm_drake.optimize.design.paper import paper_designs, solution_row
 
         def make(n, mat):
-            return RingDesign(n, args.segments, boundary=args.boundary, material_name=mat)
+            return RingDesign(n, args.segments, boundary=args.boundary, material_name=mat, family=fam.name)
 
         route = Route.from_config(cfg, problem, args.refine_segments, args.verify_segments)
         with progress.using(progress.Reporter()):
@@ -119,7 +124,7 @@ def cmd_optimize_design(args) -> None:
         result["per_units"] = per[best.material]
         if len(mats) > 1:
             result["per_material"] = per
-        rows = paper_designs(args.segments) + [solution_row("optimum", best)]
+        rows = (paper_designs(args.segments) if default_family else []) + [solution_row("optimum", best)]
         history, pareto = best.history, None
         if reliability is not None:
             with progress.using(progress.Reporter()):
@@ -141,7 +146,8 @@ def cmd_optimize_design(args) -> None:
 
                 reliability_figure(*figure, tmp / "design_reliability.png", args.reliability)
             if best is not None:
-                write_optimum_model(tmp, RingDesign(best.units, args.segments, boundary=args.boundary, material_name=best.material),
+                write_optimum_model(tmp, RingDesign(best.units, args.segments, boundary=args.boundary, material_name=best.material,
+                                                    family=fam.name),
                                     best.v, record=not args.no_recording)
     if args.json:
         _print_json(result)

@@ -27,7 +27,7 @@ from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 ROW_KEYS = ("family", "label", "units", "links", "links_per_unit", "mass_kg", "deployed_height_m", "stowed_diameter_m", "stowed_height_m",
             "storage_ratio_diameter", "storage_ratio_height", "storage_ratio_volume", "f1_hz", "f1_without_links_hz",
             "intermediate_time_s", "deploy_time_s", "cycle_time_s", "peak_tension_N", "deployment_units", "deployment_status",
-            "min_mass_kg", "min_mass_reason", "mobility")
+            "min_mass_kg", "min_mass_status", "min_mass_reason", "mobility")
 DEPLOYMENT_BASIS = ("one unit of each family's ring (units = 1, cut from the row's ring), its cable reeled at the common speed by the "
                     "common winch, deployed to lock-up, held, and stowed again; a ring's times are longer by its motion profile "
                     "and soft start (docs/deployment.md, docs/families.md)")
@@ -111,16 +111,18 @@ def _deployment(case: CompareCase, family: Family, ring: RingSpec) -> dict:
     return {k: s.get(k) for k in keys} | {"deployment_units": 1, "deployment_status": status}
 
 
-def _min_mass(case: CompareCase, family: Family, spec: RingSpec) -> tuple[float | None, str]:
+def _min_mass(case: CompareCase, family: Family, spec: RingSpec) -> tuple[float | None, str, str]:
     """optimize-design's min-mass of the row's ring, members sized with its geometry fixed (aperture and angle), to
-    design.json's f_min with its refinement and verification; None and the reason where it is not run or finds none."""
+    design.json's f_min with its refinement and verification: (mass or None, status, reason). The status is the
+    Solution's ("optimal", "feasible", "infeasible": none meets the requirements, e.g. a stowed bundle larger than the
+    fairing), "not sizable" or "not run"."""
     if not family.sizable:
-        return None, f"the design optimiser cannot size this family: {family.sizable_why}"
+        return None, "not sizable", f"the design optimiser cannot size this family: {family.sizable_why}"
     if not case.min_mass:
-        return None, (f"not run (optimize-design min-mass takes minutes of SQP; `tsdtm compare --min-mass` or `tsdtm optimize-design "
-                      f"--problem min-mass --fix-geometry --units {spec.units}`)")
+        return None, "not run", (f"not run (optimize-design min-mass takes minutes of SQP; `tsdtm compare --min-mass` or `tsdtm "
+                                 f"optimize-design --family {family.name} --problem min-mass --fix-geometry --units {spec.units}`)")
     from tsdtm_drake.optimize.design.config import load_design_config
-    from tsdtm_drake.optimize.design.model import RingDesign
+    from tsdtm_drake.optimize.design.model import RingDesign, verification_label
     from tsdtm_drake.optimize.design.refine import Route
     from tsdtm_drake.optimize.design.sqp import Problem
 
@@ -129,10 +131,12 @@ def _min_mass(case: CompareCase, family: Family, spec: RingSpec) -> tuple[float 
     sol = Route.from_config(cfg, problem).solve(RingDesign(spec.units, spec=spec, config=cfg))
     f_min = cfg.requirements.f_min_hz
     if sol.status == "infeasible":
-        return None, (f"optimize-design found no design meeting data/design.json's requirements (f1 >= {f_min:g} Hz, the fairing, "
-                      f"buckling) at this geometry: {sol.message}")
-    return float(sol.responses.mass), (f"optimize-design min-mass ({sol.status}), f1 >= {f_min:g} Hz (design.json), members sized "
-                                       "with the row's aperture and angle fixed")
+        return None, sol.status, (f"optimize-design found no design meeting data/design.json's requirements (f1 >= {f_min:g} Hz, the "
+                                  f"fairing, buckling) at this geometry: {sol.message}")
+    ver = sol.verified or {}
+    f_ver = f", converged f1 {min(ver['frequencies_hz']):.5g} Hz ({verification_label(ver)})" if ver.get("frequencies_hz") else ""
+    return float(sol.responses.mass), sol.status, (f"optimize-design min-mass ({sol.status}), f1 >= {f_min:g} Hz (design.json){f_ver}, "
+                                                   "members sized with the row's aperture and angle fixed")
 
 
 def family_row(case: CompareCase, family: Family) -> dict:
@@ -155,7 +159,7 @@ def family_row(case: CompareCase, family: Family) -> dict:
         except SolveError:  # e.g. a variant that is a mechanism without its links: no elastic f1, a value of the row
             pass
     row |= _deployment(case, family, spec)
-    row["min_mass_kg"], row["min_mass_reason"] = _min_mass(case, family, spec)
+    row["min_mass_kg"], row["min_mass_status"], row["min_mass_reason"] = _min_mass(case, family, spec)
     row["mobility"] = family.mobility.get("statement", "")
     return {k: row[k] for k in ROW_KEYS}
 
@@ -200,7 +204,8 @@ def spatial_row(case: CompareCase, name: str) -> dict:
         row |= {"intermediate_time_s": res.intermediate_time_s, "deploy_time_s": res.deploy_time_s if res.status == "locked" else None,
                 "cycle_time_s": None, "peak_tension_N": res.peak_tension_N, "deployment_units": 1,
                 "deployment_status": ("locked up (one module; not stowed again)" if res.status == "locked" else f"did not lock up ({res.status})")}
-    row["min_mass_kg"], row["min_mass_reason"] = None, f"the design optimiser cannot size this family: {fam['optimizer']['why']}"
+    row["min_mass_kg"], row["min_mass_status"] = None, "not sizable"
+    row["min_mass_reason"] = f"the design optimiser cannot size this family: {fam['optimizer']['why']}"
     row["mobility"] = fam["mobility"]["statement"]
     return {k: row[k] for k in ROW_KEYS}
 

@@ -1,8 +1,10 @@
 """The design model of the ring: design vector, responses of one design and their exact or differenced gradients.
 
-Design vector v = [D (m), deployed angle (rad), od_1, wall_1, ..., od_5, wall_5] for the sized member groups
-(optimize/design/sizing.py: main scissors, chords, side scissors, supporting links, posts); the number of units N is
-fixed per design model. Responses of one design (`RingDesign.responses`):
+Design vector v = [D (m), deployed angle (rad), od_1, wall_1, ..., od_n, wall_n] for the member groups the ring's family
+sizes (its unit file's family.optimizer.groups, optimize/design/sizing.sized_groups: for the TSDTM main scissors, chords,
+side scissors, supporting links, posts); the number of units N is fixed per design model. The family's optimizer block
+may also narrow design.json's bounds (`bounds`) and set its own cable tension model (`tension_model`,
+`peak_cable_tension_N`: `family_config`). Responses of one design (`RingDesign.responses`):
 
 * the lowest elastic frequencies (cantilever at the spacecraft post by default, free-free on request); sizing
   derivatives exact (eigenvalue sensitivities on the affine K, M), geometry derivatives by central differences of a
@@ -30,12 +32,51 @@ from tsdtm_drake.model.envelope import envelope
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.optimize.design.config import DesignConfig, load_design_config
 from tsdtm_drake.optimize.design.loads import DeploymentLoads, design_loads
-from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS, AffineStructure, GroupSizing, affine_structure, eigen, geometry_sensitivity, tube_section
+from tsdtm_drake.optimize.design.sizing import (
+    AffineStructure,
+    GroupSizing,
+    affine_structure,
+    eigen,
+    geometry_sensitivity,
+    sized_groups,
+    tube_section,
+)
 from tsdtm_drake.structure.elements import build_structure
 
 GEOMETRY_STEP = 1e-3  # relative central-difference step of D and the deployed angle
-N_GROUPS = len(SIZED_GROUPS)
-VARIABLES = ("aperture_m", "deployed_angle_rad") + tuple(f"{g}_{p}" for g in SIZED_GROUPS for p in ("od_m", "wall_m"))
+
+
+def variables_of(groups: tuple[str, ...]) -> tuple[str, ...]:
+    """Names of the design vector's entries for these sized groups."""
+    return ("aperture_m", "deployed_angle_rad") + tuple(f"{g}_{p}" for g in groups for p in ("od_m", "wall_m"))
+
+
+def __getattr__(name: str):
+    """N_GROUPS, VARIABLES: the default family's (sizing.SIZED_GROUPS, read from its unit file when first asked for)."""
+    if name in ("N_GROUPS", "VARIABLES"):
+        from tsdtm_drake.optimize.design import sizing
+
+        groups = sizing.SIZED_GROUPS
+        return len(groups) if name == "N_GROUPS" else variables_of(groups)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def family_config(cfg: DesignConfig, topology) -> DesignConfig:
+    """design.json's config as the family's optimizer block (data/units/NAME.json family.optimizer) amends it: `bounds`
+    narrow design.json's (intersected, so applying it twice changes nothing) and `tension_model` with
+    `peak_cable_tension_N` replace the load case's cable tension (a family whose reduced tension model does not apply)."""
+    opt = topology.get("family", {}).get("optimizer", {})
+    changes: dict = {}
+    fb = {k: v for k, v in opt.get("bounds", {}).items() if not k.startswith("_")}
+    if fb:
+        changes["bounds"] = {k: (max(getattr(cfg.bounds, k)[0], float(lo)), min(getattr(cfg.bounds, k)[1], float(hi)))
+                             for k, (lo, hi) in fb.items()}
+    if "tension_model" in opt:
+        lc = {"tension_model": str(opt["tension_model"])}
+        if "peak_cable_tension_N" in opt:
+            lc["peak_cable_tension_N"] = float(opt["peak_cable_tension_N"])
+        changes["load_case"] = lc
+    return cfg.with_(**changes) if changes else cfg
 
 
 # ---- buckling -------------------------------------------------------------------------------
@@ -89,22 +130,26 @@ class RingDesign:
     """The design model of an N-unit ring: geometry cache, responses and their gradients."""
 
     def __init__(self, units: int, segments: int | None = None, boundary: str | None = None, material_name: str | None = None,
-                 config: DesignConfig | None = None, spec: RingSpec | None = None) -> None:
-        """N-unit ring; None: design.json's elements per tube (segments.optimise) and boundary, defaults.json's material; `spec`
-        (a report's design) gives the units, material and baseline geometry itself."""
-        self.config = load_design_config() if config is None else config
-        self.segments = self.config.segments.optimise if segments is None else segments
-        self.boundary = self.config.requirements.boundary if boundary is None else boundary
+                 config: DesignConfig | None = None, spec: RingSpec | None = None, family: str | None = None) -> None:
+        """N-unit ring of `family` (None: defaults.json's topology); None: design.json's elements per tube (segments.optimise)
+        and boundary, defaults.json's material; `spec` (a report's design) gives the units, family, material and baseline
+        geometry itself."""
+        config = load_design_config() if config is None else config
+        self.segments = config.segments.optimise if segments is None else segments
+        self.boundary = config.requirements.boundary if boundary is None else boundary
         self.units = units
         if spec is None:
-            spec = RingSpec(units=units) if material_name is None else RingSpec(units=units, material=material_name)
+            spec = RingSpec(units=units, topology=family, material=material_name)
         self.spec = spec
+        self.groups = sized_groups(spec.topology)
+        self.variables = variables_of(self.groups)
+        self.config = family_config(config, spec.topology)
         self.mat = self.spec.material
         self.n_modes = self.config.requirements.modes_constrained
         self._geo: dict[tuple[float, float], Geometry] = {}
         # design compression per group (N), linearised at _force_at by update_loads (value, Jacobian wrt v)
-        self.member_force = np.zeros(N_GROUPS)
-        self._force_jac = np.zeros((N_GROUPS, len(VARIABLES)))
+        self.member_force = np.zeros(len(self.groups))
+        self._force_jac = np.zeros((len(self.groups), len(self.variables)))
         self._force_at: np.ndarray | None = None
         self.evaluations = 0
         self.rebuilds = 0
@@ -116,13 +161,14 @@ class RingDesign:
     def baseline(self) -> np.ndarray:
         mech = Mechanism(self.spec)
         return np.r_[self.spec.aperture, math.radians(self.spec.deployed_angle_deg),
-                     GroupSizing.uniform(mech.sec.outer_diameter, mech.sec.wall, self.mat).x]
+                     GroupSizing.uniform(mech.sec.outer_diameter, mech.sec.wall, self.mat, len(self.groups)).x]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         b, mf = self.config.bounds, self.config.manufacturing
         dmin = max(b.aperture_m[0], self.config.requirements.aperture_min_m)
-        lo = np.r_[dmin, math.radians(b.deployed_angle_deg[0]), np.tile([b.outer_diameter_m[0], b.wall_m[0]], N_GROUPS)]
-        hi = np.r_[b.aperture_m[1], math.radians(b.deployed_angle_deg[1]), np.tile([b.outer_diameter_m[1], b.wall_m[1]], N_GROUPS)]
+        ng = len(self.groups)
+        lo = np.r_[dmin, math.radians(b.deployed_angle_deg[0]), np.tile([b.outer_diameter_m[0], b.wall_m[0]], ng)]
+        hi = np.r_[b.aperture_m[1], math.radians(b.deployed_angle_deg[1]), np.tile([b.outer_diameter_m[1], b.wall_m[1]], ng)]
         lo[3::2] = np.maximum(lo[3::2], mf.wall_min_m)
         lo[2::2] = np.maximum(lo[2::2], mf.outer_diameter_min_m)
         return lo, hi
@@ -139,7 +185,7 @@ class RingDesign:
         t0 = time.perf_counter()
         spec = replace(self.spec, aperture=float(aperture), deployed_angle=float(angle))
         mech = Mechanism(spec)
-        am = affine_structure(build_structure(mech, k, self.boundary))
+        am = affine_structure(build_structure(mech, k, self.boundary), self.groups)
         sto, dep = envelope(mech, 0.0), envelope(mech, 1.0)
         g = Geometry(float(aperture), float(angle), am, sto.diameter, sto.height, dep.height, dep.diameter, time.perf_counter() - t0)
         self.rebuilds += 1
@@ -178,7 +224,8 @@ class RingDesign:
         return out, jac
 
     def deployment_loads(self, aperture: float, angle: float) -> DeploymentLoads:
-        """The deployment loads of this ring at D = aperture, deployed angle `angle` (rad): optimize/design/loads.py."""
+        """The deployment loads of this ring at D = aperture, deployed angle `angle` (rad): optimize/design/loads.py, with the
+        load case as the family amends it (family_config)."""
         return design_loads(self.spec, aperture, angle, self.config.load_case)
 
     def _load_model(self, v: np.ndarray, geo: Geometry) -> AffineStructure:
@@ -186,7 +233,7 @@ class RingDesign:
             return geo.model
         # the load case is defined on the cantilevered ring
         spec = replace(self.spec, aperture=float(v[0]), deployed_angle=float(v[1]))
-        return affine_structure(build_structure(Mechanism(spec), geo.model.structure.segments_per_tube, "cantilever"))
+        return affine_structure(build_structure(Mechanism(spec), geo.model.structure.segments_per_tube, "cantilever"), self.groups)
 
     def _forces_on(self, am: AffineStructure, v: np.ndarray, with_grad: bool, pick: list | None = None):
         """(|inertial force| per group, the (direction, spring) taken per group, d/dv or None); `pick` fixes the members."""
@@ -203,8 +250,8 @@ class RingDesign:
             rhs.append(r * a)
             us.append(lu.solve(m @ (r * a)))
             forces.append(kvec * (am.G @ us[-1]))
-        out, chosen = np.zeros(N_GROUPS), []
-        for gi, g in enumerate(SIZED_GROUPS):
+        out, chosen = np.zeros(len(self.groups)), []
+        for gi, g in enumerate(self.groups):
             idx = am.beam_axial[g]
             if pick is not None:
                 d, s_ = pick[gi]
@@ -216,7 +263,7 @@ class RingDesign:
             out[gi] = abs(float(forces[d][s_])) if s_ >= 0 else 0.0
         if not with_grad:
             return out, chosen, None
-        jac = np.zeros((N_GROUPS, len(v)))
+        jac = np.zeros((len(self.groups), len(v)))
         gu = [am.G @ u for u in us]
         for gi, (d, s_) in enumerate(chosen):
             if s_ < 0:
@@ -243,7 +290,7 @@ class RingDesign:
     def design_forces(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The member forces the buckling margins use at v (the linearisation of update_loads) and their Jacobian."""
         if self._force_at is None:
-            return self.member_force, np.zeros((N_GROUPS, len(v)))
+            return self.member_force, np.zeros((len(self.groups), len(v)))
         f = self.member_force + self._force_jac @ (np.asarray(v, float) - self._force_at)
         return f, self._force_jac
 
@@ -275,7 +322,7 @@ class RingDesign:
         eu, sh = self._buckling(v, lengths)
         nv = len(v)
         r = Responses(v, mass, np.zeros(nv), e.frequencies_hz, np.zeros((self.n_modes, nv)), env, np.zeros((3, nv)),
-                      eu, np.zeros((N_GROUPS, nv)), sh, np.zeros((N_GROUPS, nv)), e.clusters, e)
+                      eu, np.zeros((len(self.groups), nv)), sh, np.zeros((len(self.groups), nv)), e.clusters, e)
         if not with_grad:
             return r
         r.d_mass[2:] = d_mass_s
@@ -321,7 +368,7 @@ class RingDesign:
         dg_ds = -0.901 * np.exp(-s_ / 16) / 16
         ds_drm, ds_dw = 0.5 / (s_ * wall), -0.5 * rm / (s_ * wall**2)
         drm = np.array([0.5, -0.5])  # d rm / d(od, wall)
-        for gi in range(N_GROUPS):
+        for gi in range(len(self.groups)):
             col = slice(2 + 2 * gi, 4 + 2 * gi)
             r.d_euler[gi, col] = ce[gi] * di[gi] / p[gi]
             dgam = dg_ds[gi] * (ds_drm[gi] * drm + np.array([0.0, ds_dw[gi]]))
@@ -358,7 +405,7 @@ FAIRING_CONSTRAINTS = ("stowed diameter <= fairing", "stowed height <= fairing")
 def constraint_names(design: RingDesign) -> list[str]:
     """Names of `constraint_values`' rows."""
     return ([f"f{i + 1} >= f_min" for i in range(design.n_modes)] + list(FAIRING_CONSTRAINTS)
-            + [f"Euler buckling {g}" for g in SIZED_GROUPS] + [f"shell buckling {g}" for g in SIZED_GROUPS])
+            + [f"Euler buckling {g}" for g in design.groups] + [f"shell buckling {g}" for g in design.groups])
 
 
 def constraint_values(design: RingDesign, r: Responses, f_min: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:

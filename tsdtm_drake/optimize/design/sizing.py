@@ -32,15 +32,41 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from tsdtm_drake.config import Material
+from tsdtm_drake.config import Material, Topology
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.structure.elements import Structure
 from tsdtm_drake.structure.modal import N_RIGID, solve_eigen
 
-SIZED_GROUPS = ("main_scissor", "chord_links", "side_scissor", "supporting", "post")
 K_CONSTANTS = ("EA", "EI", "GJ")
 M_CONSTANTS = ("rhoA", "rhoI")
 CLUSTER_RTOL = 1e-5  # eigenvalues closer than this (relative) are one repeated eigenvalue
+POST_GROUP = "post"  # the posts' group (structure/elements.py builds every post as it)
+
+
+def sized_groups(topology: Topology) -> tuple[str, ...]:
+    """The member groups a family sizes, in design-vector order: its unit file's family.optimizer.groups (data/units/*.json).
+
+    A link belongs to the group its `links` entry names, the posts to POST_GROUP; every group named must have members."""
+    block = topology.get("family", {}).get("optimizer", {}).get("groups")
+    if not block:
+        raise InputError("family", f"'{topology.name}': the unit file has no family.optimizer.groups block (the groups it sizes)")
+    groups = tuple(g for g in block if not g.startswith("_"))
+    known = {link["group"] for link in topology["links"].values() if not link.get("closure_only")} | {POST_GROUP}
+    unknown = [g for g in groups if g not in known]
+    if unknown or len(set(groups)) != len(groups):
+        raise InputError("family", f"'{topology.name}': family.optimizer.groups names {', '.join(unknown) or 'a group twice'}, "
+                         f"not one of its link groups or '{POST_GROUP}' ({', '.join(sorted(known))})")
+    return groups
+
+
+def __getattr__(name: str):
+    """SIZED_GROUPS: the default family's groups (defaults.json's topology), read from its unit file when first asked for."""
+    if name == "SIZED_GROUPS":
+        from tsdtm_drake.config import load_catalog
+
+        cat = load_catalog()
+        return sized_groups(cat.topology(cat.defaults.topology))
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def tube_section(od: np.ndarray, wall: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -85,7 +111,7 @@ class AffineStructure:
     group_length: np.ndarray  # total tube length per sized group (welded tubes included), m
     group_max_length: np.ndarray  # longest single member per group, m
     fixed_mass: float  # hinge nodes, collars
-    groups: tuple[str, ...] = SIZED_GROUPS
+    groups: tuple[str, ...]  # the sized groups (sized_groups), in the order of the constants
     # bodies welded to the world (no DoF, so not in M) of a sized group: name -> (group index, fixed part, per unit rho A,
     # per unit rho I) of their spatial inertia, as the free bodies' blocks of M (for `resized_structure`)
     welded_inertia: dict[str, tuple[int, np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
@@ -121,11 +147,19 @@ class AffineStructure:
         return out
 
 
-def affine_structure(st: Structure, groups: tuple[str, ...] = SIZED_GROUPS) -> AffineStructure:
-    """Decompose a built Structure (one uniform material and section) into the affine pieces of `groups`."""
+def affine_structure(st: Structure, groups: tuple[str, ...] | None = None) -> AffineStructure:
+    """Decompose a built Structure (one uniform material and section) into the affine pieces of `groups` (None: its
+    family's, sized_groups).
+
+    `group_max_length` is the longest column per group: a body's length, or for the `telescoping` links of a unit (a
+    sleeve and a rod locked at their slide) their lengths summed, the column pin to pin."""
     mat, sec = st.mat, st.sec
     if mat is None or sec is None:
         raise InputError("structure", "needs the material and section it was built with")
+    if groups is None:
+        if st.mech is None:
+            raise InputError("groups", "a structure without a mechanism needs its groups named")
+        groups = sized_groups(st.mech.unit.topo)
     free = [n for n in st.segments if n not in st.welded]
     index = {n: i for i, n in enumerate(free)}
     ea0, ei0, gj0 = mat.youngs_modulus * sec.area, mat.youngs_modulus * sec.second_moment, mat.shear_modulus * sec.polar_moment
@@ -186,7 +220,7 @@ def affine_structure(st: Structure, groups: tuple[str, ...] = SIZED_GROUPS) -> A
     sized = gidx >= 0
     onehot = np.zeros((ns, 3))
     onehot[np.arange(ns), axis] = 1.0
-    e = onehot * np.where(np.array([g.group == "post" for g in segs]), -1.0, 1.0)[:, None]  # posts run down from their hinge (add_tube)
+    e = onehot * np.where(np.array([g.group == POST_GROUP for g in segs]), -1.0, 1.0)[:, None]  # posts run down from their hinge (add_tube)
 
     def rot(d: np.ndarray) -> np.ndarray:  # R diag(d) R^T per body
         return rw @ (d[:, :, None] * np.eye(3)[None]) @ np.transpose(rw, (0, 2, 1))
@@ -203,17 +237,24 @@ def affine_structure(st: Structure, groups: tuple[str, ...] = SIZED_GROUPS) -> A
     for gi in range(ng):
         sel = free_mask & (gidx == gi)
         blocks_j += [(fidx[sel], s_a[sel]), (fidx[sel], s_i[sel])]
+    telescoped: dict[tuple[object, str], float] = {}  # (unit, group) -> summed length of its telescoping links
     for b in (st.mech.bodies.values() if st.mech is not None else []):
         if b.kind == "link":
-            g = st.mech.unit.active_links[b.link]["group"]
+            link = st.mech.unit.active_links[b.link]
+            g = link["group"]
         elif b.kind == "post":
-            g = "post"
+            link, g = {}, POST_GROUP
         else:
             continue
         if g not in groups:
             continue
         gi = groups.index(g)
-        group_max[gi] = max(group_max[gi], b.length)
+        if link.get("telescoping"):
+            key = (b.unit, g)
+            telescoped[key] = telescoped.get(key, 0.0) + b.length
+            group_max[gi] = max(group_max[gi], telescoped[key])
+        else:
+            group_max[gi] = max(group_max[gi], b.length)
     if st.mech is None:  # a lone tube: its length is its own group's
         group_max = np.where(group_length > 0, group_length, 0.0)
     total = sum(seg.mass for seg in st.segments.values() if seg.name != "spacecraft")
@@ -248,7 +289,9 @@ class GroupSizing:
             raise InputError("sizing", "need 0 < wall <= OD / 2 in every group")
 
     @classmethod
-    def uniform(cls, od: float, wall: float, material: Material, n: int = len(SIZED_GROUPS)) -> GroupSizing:
+    def uniform(cls, od: float, wall: float, material: Material, n: int | None = None) -> GroupSizing:
+        """One tube in every group: n groups (None: the default family's, SIZED_GROUPS)."""
+        n = len(__getattr__("SIZED_GROUPS")) if n is None else n
         return cls(np.full(n, od), np.full(n, wall), material)
 
     @property

@@ -28,8 +28,6 @@ from tsdtm_drake.errors import InputError, SolveError
 from tsdtm_drake.optimize.design.config import Snopt
 from tsdtm_drake.optimize.design.model import (
     FAIRING_CONSTRAINTS,
-    N_GROUPS,
-    VARIABLES,
     Responses,
     RingDesign,
     constraint_names,
@@ -39,7 +37,7 @@ from tsdtm_drake.optimize.design.model import (
     verification_label,
 )
 from tsdtm_drake.optimize.design.reliability import BRANCHES, AngleScatter, Moments, beta_of, branch_axis, branch_beta, by_axis, moments, pair_margins
-from tsdtm_drake.optimize.design.sizing import SIZED_GROUPS, eigen
+from tsdtm_drake.optimize.design.sizing import eigen
 from tsdtm_drake.optimize.snopt import solve_counted
 
 ACTIVE_TOL = 1e-3  # a constraint g >= 0 (scaled to O(1)) with g below this at the optimum is reported active
@@ -139,16 +137,32 @@ class Solution:
     worst: str = ""  # the constraint with the smallest margin at v (violated by max_violation when that is > 0)
     reliability: dict = field(default_factory=dict)  # reliability-based: target, beta and the first-order moments at v
     loads: dict = field(default_factory=dict)  # the deployment loads of v's geometry the members were sized against (loads.py)
+    groups: tuple[str, ...] = ()  # the sized groups of v (RingDesign.groups); () = the default family's
+    family: str = ""  # the ring's family (its unit file's name)
+
+    @property
+    def group_names(self) -> tuple[str, ...]:
+        from tsdtm_drake.optimize.design import sizing
+
+        return self.groups or sizing.SIZED_GROUPS
+
+    @property
+    def variables(self) -> tuple[str, ...]:
+        from tsdtm_drake.optimize.design.model import variables_of
+
+        return variables_of(self.group_names)
 
     @property
     def infeasible(self) -> bool:
         return self.status == "infeasible"
 
     def design(self) -> dict:
-        out = {name: float(x) for name, x in zip(VARIABLES, self.v, strict=True)}
+        out = {name: float(x) for name, x in zip(self.variables, self.v, strict=True)}
         out["deployed_angle_deg"] = math.degrees(out.pop("deployed_angle_rad"))
         out["units"] = self.units
         out["material"] = self.material
+        if self.family:
+            out["family"] = self.family
         return out
 
     def status_note(self) -> str:
@@ -198,8 +212,8 @@ class Solution:
                 **({"binding_requirement": self.binding, "message": self.message, "point": self.point} if self.infeasible else {}),
                 "design": self.design(), **self.frequency_keys(), "frequencies_sqp_hz": r.freq.tolist(),
                 "mass_kg": r.mass, "stowed_diameter_m": float(r.envelope[0]), "stowed_height_m": float(r.envelope[1]),
-                "deployed_height_m": float(r.envelope[2]), "euler_margin": dict(zip(SIZED_GROUPS, r.euler_margin.tolist(), strict=True)),
-                "shell_margin": dict(zip(SIZED_GROUPS, r.shell_margin.tolist(), strict=True)), "active_constraints": self.active,
+                "deployed_height_m": float(r.envelope[2]), "euler_margin": dict(zip(self.group_names, r.euler_margin.tolist(), strict=True)),
+                "shell_margin": dict(zip(self.group_names, r.shell_margin.tolist(), strict=True)), "active_constraints": self.active,
                 "solver": self.solver, "solver_status": self.solver_status, "solver_info": self.info, "iterations": self.iterations,
                 "evaluations": self.evaluations, "sqp_solves": self.sqp_solves, "load_errors": self.load_errors,
                 "loads_converged": self.loads_converged, "loads": self.loads, "solve_time_s": self.solve_time_s, "feasible": self.feasible,
@@ -288,7 +302,7 @@ def sqp_program(design: RingDesign, problem: Problem, v: np.ndarray, lo: np.ndar
     bb = prog.AddBoundingBoxConstraint(lo / scale, hi / scale, z)
     rmax = design.config.manufacturing.d_over_t_max
     linear = []
-    for gi in range(N_GROUPS):  # od - (D/t)_max wall <= 0, a linear constraint
+    for gi in range(len(design.groups)):  # od - (D/t)_max wall <= 0, a linear constraint
         i_od, i_w = 2 + 2 * gi, 3 + 2 * gi
         linear.append(prog.AddLinearConstraint(np.array([[scale[i_od], -rmax * scale[i_w]]]), [-np.inf], [0.0], [z[i_od], z[i_w]]))
     if problem.kind == "min-mass":
@@ -445,7 +459,7 @@ def solve(design: RingDesign, problem: Problem | None = None, v0: np.ndarray | N
                    sqp_solves=n_solves, material=design.mat.name, load_errors=load_errors,
                    loads_converged=bool(load_errors and load_errors[-1] < FORCE_TOL), other_violation=other_viol, other_worst=other_worst,
                    worst=names[int(np.argmin(g))], reliability=rel,
-                   loads=design.deployment_loads(v[0], v[1]).as_dict())
+                   loads=design.deployment_loads(v[0], v[1]).as_dict(), groups=design.groups, family=design.spec.topology.name)
     sol.status = outcome(sol)
     if viol > INFEASIBLE_TOL:
         worst = int(np.argmin(g))
@@ -470,7 +484,7 @@ def mark_infeasible(sol: Solution, binding: str, message: str, point: str = "lea
 def _active(design: RingDesign, problem: Problem, v: np.ndarray, g: np.ndarray, names: list[str]) -> list[str]:
     active = [n for n, x in zip(names, g, strict=True) if abs(x) < ACTIVE_TOL]
     lo_b, hi_b = design.bounds()
-    for i, name in enumerate(VARIABLES):
+    for i, name in enumerate(design.variables):
         if problem.fix_geometry and i < 2:
             continue
         if abs(v[i] - lo_b[i]) <= 1e-6 * max(abs(lo_b[i]), 1e-9):
@@ -478,7 +492,7 @@ def _active(design: RingDesign, problem: Problem, v: np.ndarray, g: np.ndarray, 
         elif abs(v[i] - hi_b[i]) <= 1e-6 * max(abs(hi_b[i]), 1e-9):
             active.append(f"{name} at upper bound")
     rmax = design.config.manufacturing.d_over_t_max
-    for gi, gname in enumerate(SIZED_GROUPS):
+    for gi, gname in enumerate(design.groups):
         if v[2 + 2 * gi] / v[3 + 2 * gi] >= rmax * (1 - 1e-6):
             active.append(f"{gname} D/t at its limit")
     return active
@@ -506,5 +520,5 @@ def _never_fits(design: RingDesign, problem: Problem, v: np.ndarray, lo: np.ndar
                f"{fits}")
     sol = Solution(problem.kind, design.units, w, r, "none", "not run: no geometry fits the fairing", -1, 0, 1, 0.0, [], [],
                    max_violation=float(-g.min()), material=design.mat.name, other_violation=float(-g.min()), other_worst=binding,
-                   loads=design.deployment_loads(w[0], w[1]).as_dict())
+                   loads=design.deployment_loads(w[0], w[1]).as_dict(), groups=design.groups, family=design.spec.topology.name)
     return mark_infeasible(sol, binding, message)

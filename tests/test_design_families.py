@@ -139,6 +139,21 @@ def test_sizing_gradients_match_central_differences(family):
             assert np.allclose(getattr(r, dkey)[:, j], fd, rtol=1e-5, atol=1e-6 * np.abs(getattr(r, dkey)).max())
 
 
+@pytest.mark.parametrize("family", NEW)
+def test_geometry_gradient_without_eigensolves_matches_eigenvalue_differences(family):
+    """The geometry columns (D, deployed angle) of the geometry-free problem: sizing.geometry_sensitivity from the models at
+    +-h against central differences of the eigenvalues, the tolerance of tests/test_design.py's TSDTM case."""
+    d = _design(family, 2)
+    v = d.baseline()
+    v[0] = 6.0
+    v[2::2] *= np.linspace(0.7, 1.3, len(d.groups))
+    fast = d.responses(v).d_freq[:, :2].copy()
+    d.geometry_method = "eigen-fd"
+    ref = d.responses(v).d_freq[:, :2]
+    assert np.abs(fast - ref).max() <= 2e-5 * np.abs(ref).max()
+    assert np.abs(ref[:, 1]).max() > 1.0  # the angle moves the frequencies
+
+
 def _kkt_residuals(d, problem, sol):
     """Stationarity, complementarity, worst g and the frequency row's multiplier at `sol`, re-solved at its optimum with
     Drake's dual solution (as tests/test_design_sqp.py), with SNOPT's own tolerance scale r_opt max(1, |pi|)."""

@@ -253,7 +253,7 @@ def test_optimize_design_family_runs_on_a_small_ring(tmp_path, monkeypatch, caps
 def test_optimize_design_refuses_the_surrogate_for_another_family(capsys, tmp_path):
     assert run(["optimize-design", "--family", "single_ring", "--method", "surrogate", "-o", str(tmp_path / "d")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--family" in err[0] and not (tmp_path / "d").exists()
+    assert len(err) == 1 and "--family" in err[0] and "surrogate" in err[0] and not (tmp_path / "d").exists()
 
 
 def test_compare_min_mass_is_an_outcome_for_every_sizable_family(capsys, tmp_path):

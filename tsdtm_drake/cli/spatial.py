@@ -1,5 +1,5 @@
 """`--family` for a spatial family (data/units/spatial/NAME.json: the double-ring truss): geometry, sdf, mobility, modal,
-deploy (one module).
+deploy (the module or the ring, --cycle).
 
 A spatial family's bars lie in several planes, so it is not a planar Mechanism: these commands run on its closed form
 (model/families/NAME.py), its Drake plant (multibody/NAME.py) and its structural models (structure/NAME.py). Its angles
@@ -125,15 +125,15 @@ def modal(args, dr) -> None:
 
 
 def deploy(args, dr) -> None:
-    """One module reeled to lock-up (deployment/double_ring.py): summary.json in -o DIR, the summary on stdout."""
+    """The module (--units 1) or the ring (--units N) reeled to lock-up, and with --cycle stowed again, through the
+    deployment Diagram (deployment/double_ring.py): summary.json in -o DIR, the summary on stdout. A run that does not
+    lock (stalled, timeout) is its status, as for the planar families."""
     from pathlib import Path
 
-    from tsdtm_drake.deployment.double_ring import deploy_module
+    from tsdtm_drake.deployment.double_ring import deploy as run_deploy
     from tsdtm_drake.outputs.io import check_output_dir, result_dir, write_json
 
-    if dr.units != 1:
-        raise InputError("--units", f"the spatial {args.family} family deploys one module only (--units 1), not a ring of {dr.units}")
-    for opt, given in (("--cycle", args.cycle), ("--gravity", args.gravity), ("--cable-force", args.cable_force is not None)):
+    for opt, given in (("--gravity", args.gravity), ("--cable-force", args.cable_force is not None)):
         if given:
             raise InputError(opt, f"not modelled for the spatial {args.family} family (deployment/double_ring.py)")
     if args.speed is not None and not args.speed > 0:
@@ -141,10 +141,10 @@ def deploy(args, dr) -> None:
     if args.time_step is not None and not args.time_step > 0:
         raise InputError("--time-step", f"must be > 0 s, got {args.time_step:g}")
     out = check_output_dir(args.output, OUT)
-    res = deploy_module(dr, args.speed, args.time_step)
-    d = {"family": args.family, "units": 1, "ring_units": dr.ring_units, "aperture_m": dr.aperture} | res.as_dict()
+    res = run_deploy(dr, args.cycle, args.speed, args.time_step, progress=None)
+    d = {"family": args.family, "units": dr.units, "ring_units": dr.ring_units, "aperture_m": dr.aperture} | res.as_dict()
     with result_dir(Path(out), OUT, owns=("summary.json",)) as tmp:
         write_json(tmp / "summary.json", d)
     for k, v in d.items():
         print(f"{k:>26}: {v:.6g}" if isinstance(v, float) else f"{k:>26}: {v}")
-    print(f"wrote {Path(out) / 'summary.json'}")  # a run that did not lock is its status, as for the planar families
+    print(f"wrote {Path(out) / 'summary.json'}")

@@ -1,134 +1,394 @@
-"""One double-ring module deployed by its cable (data/units/spatial/double_ring.json "cable") on the Drake plant of
-multibody/double_ring.py, to lock-up.
+"""The double-ring truss (model/families/double_ring.py) deployed by the project's deployment machinery: its Drake plant
+(multibody/double_ring.py, with a SAP weld latch at every scissor pivot), the RopeActuator's cables on one winch
+(deployment/rope.py), the pivot springs and dampers as a force system (multibody/double_ring.PivotSprings) and the
+DeploymentSupervisor (deployment/supervisor.py), in one Diagram simulated by run.simulate: the supervisor's events and
+the latch monitor run through the Simulator, as for the planar families.
 
-The discrete SAP plant (closing revolutes as ball-constraint pairs) starts at rest in the stowed closed form. The
-winch reels the cable in at the data's speed (deployment.json simulation.speed_m_s, reached over ramp_s, linear);
-the rope is an axial spring EA / (span + routing length) with damping 2 zeta sqrt(k m) on the module's mass,
-pulling only when taut. Its tension is computed from the state at the start of each plant step (deployment.json's
-explicit cable force) and applied at the two hubs along the span (the top hub is the base, welded). Lock-up: the
-outer ring's height reaches its deployed value (every bar at the deployed angle), where the latches would engage; the
-run then stops (the limit switch). The intermediate time is the half-stroke crossing, as for the planar families.
+Cables (data/units/spatial/double_ring.json "cable"): one per bay, on the outer vertical at the bay's first corner, from
+the top hub OT down to the bottom hub OB, all on one drum; the module (--units 1, one bay) has one. A cable's length is
+the outer ring's height L_o sin(theta), so reeling in deploys. Everything the sequence needs from the geometry
+(`drive_plan`) is exact in the closed form: the cable length and its theta-derivative, the pivots' openings and theirs,
+the structure's mass along the cables (the plant's mass matrix on the closed form's exact velocity), and from them
+the quasi-static tension (virtual work of the pivot springs), the reel profile (post-speed cap on the hubs' exact
+speeds relative to the welded base hub, and profile.with_lock_up_approach at the pivots' closing rate) and the cable
+response table (rope.CableResponse: the implicit cable and the explicit cable's step limit).
+
+Sequence (supervisor.py): reel in along the profile; each pivot's latch (a weld at its deployed opening) engages when
+its opening is within the latch window of deployed or has passed it; lock-up when all are engaged; slack, hold and, for
+a cycle, retension, release and pay out while the pivot springs fold the ring back to stowed. The outcome is a value:
+'locked' (or 'stowed' for a cycle), 'stalled' (the winch at its torque limit, its drum all but still, for `stall_s` on end) or 'timeout'.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
-from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.systems.analysis import Simulator
+from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer
+from pydrake.systems.framework import DiagramBuilder, EventStatus, TriggerType
+from pydrake.systems.primitives import VectorLogSink
+from scipy.optimize import brentq
 
 from tsdtm_drake.config import load_deployment
+from tsdtm_drake.deployment.config import DeploymentConfig
+from tsdtm_drake.deployment.diagram import DeploymentPlan, explicit_step_limit, on_steps
+from tsdtm_drake.deployment.profile import with_lock_up_approach
+from tsdtm_drake.deployment.result import Deployment
+from tsdtm_drake.deployment.rope import CableParams, CableResponse, CableRoute, RopeActuator, WinchParams
+from tsdtm_drake.deployment.run import simulate
+from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, SupervisorTargets
+from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.families.double_ring import DoubleRing
-from tsdtm_drake.multibody.double_ring import DoubleRingModel
+from tsdtm_drake.multibody.double_ring import DoubleRingModel, PivotGauge, PivotSprings
+
+PROFILE_SAMPLES = 81  # theta points of the reel profile and the response table (as profile.speed_profile's)
 
 
 @dataclass(frozen=True)
-class ModuleDeployment:
-    status: str  # locked | timeout
-    deploy_time_s: float  # lock-up (nan if not reached)
-    intermediate_time_s: float  # the cable at half its stroke
-    cable_stroke_m: float
-    speed_m_s: float
-    peak_tension_N: float
-    max_closure_residual_m: float  # the closing revolutes' ball points, over the run
-    final_angle_deg: float  # the outer bars' angle to the ring's plane when the run stopped
-    steps: int
+class Drive:
+    """The cables' layout and the closed form's numbers along the stroke (theta from deployed to stowed)."""
+
+    ends: tuple[tuple[str, str], ...]  # per cable (hub it starts on, hub it is anchored on)
+    theta: np.ndarray  # rad, deployed -> stowed
+    length: np.ndarray  # m, one cable's length (all are equal in the closed form)
+    dl: np.ndarray  # d length / d theta
+    spring_free: np.ndarray  # per pivot, the opening at which its spring is free (the stowed one), rad
+    spring_k: np.ndarray  # per pivot, N m/rad
+    damping: float  # N m s/rad per pivot
+    energy_rate: np.ndarray  # dE/dtheta of the pivot springs, J/rad
+    damping_theta: np.ndarray  # sum c (d opening / d theta)^2, N m s/rad
+    mass_theta: np.ndarray  # 2 KE / theta'^2 of the whole structure (the plant's mass matrix), kg m^2
+    hub_rate: np.ndarray  # max over hubs of |d p / d theta| relative to the base hub, m/rad
+    fold_rate: np.ndarray  # max over pivots of |d opening / d theta|
+
+    @property
+    def cables(self) -> int:
+        return len(self.ends)
+
+    def tension(self) -> np.ndarray:
+        """Quasi-static tension per cable holding the pivot springs, by virtual work: T = -dE/dl / cables."""
+        return -self.energy_rate / self.dl / self.cables
+
+    def response(self) -> CableResponse:
+        """The structure's yield along the cable length, ascending (rope.CableResponse)."""
+        order = np.argsort(self.length)
+        return CableResponse(self.length[order], (self.dl**2 / self.mass_theta)[order], (self.cables * self.tension())[order],
+                             (self.damping_theta / self.dl**2)[order])
+
+
+def cable_ends(dr: DoubleRing) -> tuple[tuple[str, str], ...]:
+    """One cable per bay j from the data's `from` hub to its `to` hub, corners offset by j (the module: its one bay)."""
+    spec = dr.data["cable"]
+    (n0, j0), (n1, j1) = spec["from"], spec["to"]
+    return tuple((dr.hub(n0, j0 + j), dr.hub(n1, j1 + j)) for j in dr.bays)
+
+
+def drive(dr: DoubleRing, model: DoubleRingModel, plant) -> Drive:
+    """The closed form's numbers the run needs (exact derivatives; the plant only for its mass matrix)."""
+    ends = cable_ends(dr)
+    springs = dr.data["cable"]["springs"]
+    free = model.opening(dr.stowed_angle)
+    k = float(springs["torque_at_lock_Nm"]) / np.abs(free)
+    c = float(springs["damping_Nms_per_rad"])
+    ctx = plant.CreateDefaultContext()
+    base = model.base
+    rows = []
+    for th in np.linspace(dr.deployed_angle, dr.stowed_angle, PROFILE_SAMPLES):
+        th = float(th)
+        a, b = ends[0]
+        d = dr.hub_position(a, th) - dr.hub_position(b, th)
+        length = float(np.linalg.norm(d))
+        dl = float(d @ (dr.hub_position(a, th, 1) - dr.hub_position(b, th, 1))) / length
+        f, df = model.opening(th), model.opening(th, 1)
+        plant.SetPositions(ctx, model.q(plant, th))
+        v = model.qdot(plant, th)
+        m = float(v @ plant.CalcMassMatrix(ctx) @ v)
+        p0 = dr.hub_position(base, th, 1)
+        hub = max(float(np.linalg.norm(dr.hub_position(h, th, 1) - p0)) for h in dr.hubs)
+        rows.append((th, length, dl, float(np.sum(k * (f - free) * df)), float(np.sum(c * df**2)), m, hub, float(np.max(np.abs(df)))))
+    t = np.array(rows).T
+    return Drive(ends, t[0], t[1], t[2], free, k, c, t[3], t[4], t[5], t[6], t[7])
+
+
+def drive_plan(dr: DoubleRing, model: DoubleRingModel, dv: Drive, cfg: DeploymentConfig) -> DeploymentPlan:
+    """The supervisor's numbers (diagram.DeploymentPlan) from the closed form: the reel profile (the hubs' post-speed cap,
+    then the lock-up approach at the pivots' closing rate), the quasi-static tensions, the stowed mass per cable, the
+    soft start and the length from which the latches are watched."""
+    seq = cfg.sequence
+    cap = np.minimum(seq.speed, seq.max_post_speed * np.abs(dv.dl) / dv.hub_rate)
+    order = np.argsort(dv.length)
+    lengths, cap = dv.length[order], cap[order]
+    v_lock = (1.0 - seq.lockup_approach_margin) * seq.lockup_speed / float(dv.fold_rate[0] / abs(dv.dl[0]))
+    profile = with_lock_up_approach(lengths, cap, v_lock, seq.ramp)
+    tension = dv.tension()
+    m_eff = float(dv.mass_theta[-1] / dv.dl[-1] ** 2 / dv.cables)
+    t0 = float(tension[-1])
+    v0 = float(np.interp(dv.length[-1], *profile))
+    # the soft start as the planar plan's (m_eff a below a fraction of the stowed pretension); springs free at stowed
+    # give no pretension to protect, and the ramp is the sequence's
+    start = seq.ramp if t0 <= 0 else max(seq.ramp, 1.5 * v0 * m_eff / (seq.ramp_force_fraction * t0))
+    watch = math.inf
+    opening = lambda th: float(np.max(np.abs(model.opening(th)))) - cfg.latch.watch_angle  # noqa: E731
+    if opening(dr.stowed_angle) > 0:
+        th = brentq(opening, dr.deployed_angle, dr.stowed_angle, xtol=1e-12)
+        a, b = dv.ends[0]
+        watch = float(np.linalg.norm(dr.hub_position(a, th) - dr.hub_position(b, th)))
+    return DeploymentPlan(float(dv.length[-1]), float(dv.length[0]), profile, t0, float(tension[0]), m_eff, start, watch)
+
+
+@dataclass
+class DoubleRingParts:
+    """Handles to the double ring's deployment Diagram (what run.simulate reads of a DeploymentParts)."""
+
+    ring: DoubleRing
+    model: DoubleRingModel
+    config: DeploymentConfig
+    plan: DeploymentPlan
+    drive: Drive
+    plant: object
+    rope: RopeActuator
+    springs: PivotSprings
+    gauge: PivotGauge
+    latches: tuple
+    system: object = None  # the Diagram (set once built)
+    ports: dict = field(default_factory=dict)
+
+    def port(self, name: str):
+        return self.ports[name]
+
+    def set_stowed(self, root) -> None:
+        """The closed form's stowed configuration at rest, every latch open."""
+        pctx = self.plant.GetMyMutableContextFromRoot(root)
+        self.plant.SetPositions(pctx, self.model.q(self.plant, self.ring.stowed_angle))
+        self.plant.SetVelocities(pctx, np.zeros(self.plant.num_velocities()))
+        for cid in self.latches:
+            self.plant.SetConstraintActiveStatus(pctx, cid, False)
+
+
+def choose_time_step(cfg: DeploymentConfig, dv: Drive) -> float:
+    """The data's plant step, or the explicit cable's stable fraction of its limit where that is smaller (step.py's
+    rule: explicit_step_fraction x diagram.explicit_step_limit on this structure's mass along the cables)."""
+    if cfg.cable.force_model == "implicit":
+        return cfg.time_step
+    limit = explicit_step_limit(dv.response(), cfg.cable.axial_stiffness, cfg.cable.routing_length, dv.cables)
+    return min(cfg.time_step, cfg.cable.explicit_step_fraction * limit)
+
+
+def build(dr: DoubleRing, cfg: DeploymentConfig, time_step: float | None = None) -> Deployment:
+    """The Diagram: plant (latch welds), rope, pivot springs, supervisor and loggers, started stowed by simulate."""
+    model = DoubleRingModel(dr)
+    probe = model.plant(cfg.time_step)
+    dv = drive(dr, model, probe)
+    h = choose_time_step(cfg, dv) if time_step is None else float(time_step)
+    if not (math.isfinite(h) and h > 0):
+        raise InputError("time_step", f"must be > 0 s, got {h:g}")
+    plan = drive_plan(dr, model, dv, cfg)
+    c, w = cfg.cable, cfg.winch
+    response = dv.response()
+    implicit = c.force_model == "implicit"
+    if not implicit:
+        limit = explicit_step_limit(response, c.axial_stiffness, c.routing_length, dv.cables)
+        if h > limit:
+            raise InputError("time_step", f"{h:g} s: the explicit cable force is stable only below {limit:.4f} s for this ring "
+                                          "(omega h < 2 on the structure's mass along the cables)")
+    builder = DiagramBuilder()
+    plant, latches = model.latched_plant(h)
+    builder.AddNamedSystem("plant", plant)
+    routes = tuple(CableRoute(tuple((int(plant.GetBodyByName(hub).index()), (0.0, 0.0, 0.0)) for hub in pair), c.routing_length)
+                   for pair in dv.ends)  # a hub's frame is the world's at its deployed position: the cable ends at its origin
+    free0 = (plan.stowed_length + c.routing_length) / (1 + plan.stowed_tension / c.axial_stiffness)
+    rope = builder.AddNamedSystem("rope", RopeActuator(routes, CableParams(c.axial_stiffness, c.damping_ratio),
+                                                        WinchParams(w.reel_radius, w.inertia, w.torque_limit, w.speed_limit, w.speed_gain),
+                                                        [free0] * len(routes), h, response if implicit else None))
+    gauge = PivotGauge(model, plant)
+    springs = builder.AddNamedSystem("pivot_springs", PivotSprings(gauge, dv.spring_k, dv.spring_free, dv.damping))
+    for sys in (rope, springs):
+        builder.Connect(plant.get_body_poses_output_port(), sys.GetInputPort("body_poses"))
+        builder.Connect(plant.get_body_spatial_velocities_output_port(), sys.GetInputPort("body_spatial_velocities"))
+    mux = builder.AddNamedSystem("applied_forces", ExternallyAppliedSpatialForceMultiplexer(2))
+    builder.Connect(rope.GetOutputPort("spatial_forces"), mux.get_input_port(0))
+    builder.Connect(springs.get_output_port(), mux.get_input_port(1))
+    builder.Connect(mux.get_output_port(), plant.get_applied_spatial_force_input_port())
+    targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length, plan.watch_length)
+    sup = builder.AddNamedSystem("supervisor", DeploymentSupervisor(cfg.sequence, targets, gauge, cfg.latch.engage_window, dv.cables, h))
+    ports = {"body_poses": plant.get_body_poses_output_port(), "state": plant.get_state_output_port(),
+             **{n: rope.GetOutputPort(n) for n in ("tension", "cable_length", "paid_out_length", "winch_state", "motor_torque")}}
+    for name in ("body_poses", "cable_length", "tension", "paid_out_length"):
+        builder.Connect(ports[name], sup.GetInputPort(name))
+    builder.Connect(sup.GetOutputPort("winch_command"), rope.GetInputPort("speed_command"))
+    loggers = {}
+    for name, size in (("state", plant.num_multibody_states()), ("cable_length", dv.cables), ("winch", 2), ("motor_torque", 1)):
+        loggers[name] = builder.AddNamedSystem(f"log_{name}", VectorLogSink(size, on_steps(cfg.analysis.log_period, h)))
+    loggers["tension"] = builder.AddNamedSystem("log_tension", VectorLogSink(dv.cables, {TriggerType.kForced}, 0.0))  # every step (StepLogs)
+    for name, log in loggers.items():
+        builder.Connect(ports["winch_state" if name == "winch" else name], log.get_input_port())
+    parts = DoubleRingParts(dr, model, cfg, plan, dv, plant, rope, springs, gauge, tuple(latches), ports=ports)
+    diagram = builder.Build()
+    parts.system = diagram
+    return Deployment(parts, diagram, sup, loggers)
+
+
+@dataclass(frozen=True)
+class RingDeployment:
+    """A double-ring deployment's outcome: status 'locked' / 'stowed' (a cycle done) / 'stalled' / 'timeout', and the
+    summary (the planar deploy's keys where they apply)."""
+
+    status: str
+    summary: dict
+
+    def __getattr__(self, name: str):
+        try:
+            return self.__dict__["summary"][name]
+        except KeyError:
+            raise AttributeError(name) from None
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        return {"status": self.status} | asdict(self)["summary"]
 
 
-def deploy_module(dr: DoubleRing | None = None, speed: float | None = None, time_step: float | None = None) -> ModuleDeployment:
-    """Reel one module (units = 1) from stowed to lock-up; a run that does not lock within the data's time limit is a
-    'timeout' outcome, not an exception."""
-    dr = DoubleRing(units=1) if dr is None else dr
-    dep = load_deployment()
-    sim, cab = dep["simulation"], dep["cable"]
-    spec = dr.data["cable"]
-    v = float(sim["speed_m_s"] if speed is None else speed)
-    h = float(spec["time_step_s"] if time_step is None else time_step)
-    model = DoubleRingModel(dr)
-    plant = model.plant(h)
+STALL_SPEED_FRACTION = 0.01  # a drum slower than this fraction of the commanded speed, at the torque limit, is stalled
+
+
+def _stall_watch(limit: float, speed: float, hold: float, fired: list):
+    """run.simulate's watch: end the run once the motor has stood at its torque limit with the drum turning slower than
+    STALL_SPEED_FRACTION of the commanded reel speed for `hold` s on end (a stall)."""
+
+    def make(d, _sim, root):
+        rope = d.parts.rope
+        rctx = rope.GetMyContextFromRoot(root)
+        since = [math.nan]
+
+        def check(context):
+            t = context.get_time()
+            tau = abs(float(rope.GetOutputPort("motor_torque").Eval(rctx)[0]))
+            w = abs(float(rope.GetOutputPort("winch_state").Eval(rctx)[1]))
+            if tau < limit * (1 - 1e-9) or w >= STALL_SPEED_FRACTION * speed:
+                since[0] = math.nan
+                return None
+            if math.isnan(since[0]):
+                since[0] = t
+            elif t - since[0] >= hold:
+                fired.append(t)
+                return EventStatus.ReachedTermination(rope, "winch stalled at its torque limit")
+            return None
+
+        return check
+
+    return make
+
+
+def _crossing(t: np.ndarray, x: np.ndarray, level: float) -> float:
+    """The first time x falls to `level` (linear between samples); nan if it does not."""
+    below = np.nonzero(x <= level)[0]
+    if not len(below):
+        return math.nan
+    k = int(below[0])
+    if k == 0:
+        return float(t[0])
+    return float(t[k - 1] + (t[k] - t[k - 1]) * (x[k - 1] - level) / (x[k - 1] - x[k]))
+
+
+def _replay(dep: Deployment, t: np.ndarray, x: np.ndarray, stride: int) -> tuple[float, float, np.ndarray]:
+    """From logged plant states (every `stride`-th sample and the last): the largest closure residual (m), the fastest hub
+    (m/s; the base hub is welded to the spacecraft) and the pivots' largest opening rate per sample (rad/s)."""
+    parts = dep.parts
+    plant, model = parts.plant, parts.model
     ctx = plant.CreateDefaultContext()
-    plant.SetPositions(ctx, model.q(plant, dr.stowed_angle))
-    top, bottom = (dr.hub(n, j) for n, j in (spec["from"], spec["to"]))
-    b_top, b_bot = plant.GetBodyByName(top), plant.GetBodyByName(bottom)
-    span = {t: float(np.linalg.norm(dr.hub_position(top, t) - dr.hub_position(bottom, t))) for t in (dr.stowed_angle, dr.deployed_angle)}
-    l0, l_dep = span[dr.stowed_angle], span[dr.deployed_angle]
-    stroke = l0 - l_dep
-    ea, routing = float(cab["axial_stiffness_EA_N"]), float(cab["routing_length_m"])
-    mass = dr.total_mass
-    ramp = float(sim["ramp_s"])
-    t_max = float(sim["max_time_factor"]) * (stroke / v + ramp) + float(sim["max_time_margin_s"])
+    hubs = [int(plant.GetBodyByName(h).index()) for h in parts.ring.hubs]
+    idx = sorted(set(range(0, len(t), stride)) | {len(t) - 1})
+    resid, speed, rate = 0.0, 0.0, np.full(len(t), math.nan)
+    for k in idx:
+        plant.SetPositionsAndVelocities(ctx, x[:, k])
+        resid = max(resid, model.closure_residual(plant, ctx))
+        vel = plant.get_body_spatial_velocities_output_port().Eval(ctx)
+        speed = max(speed, max(float(np.linalg.norm(vel[i].translational())) for i in hubs))
+        g = parts.gauge
+        n = g.rotations(plant.get_body_poses_output_port().Eval(ctx))[0][:, :, 2]
+        w = np.array([vel[i].rotational() for i in g.b]) - np.array([vel[i].rotational() for i in g.a])
+        rate[k] = float(np.max(np.abs(np.sum(w * n, axis=1))))
+    return resid, speed, rate
 
-    def reeled(t: float) -> float:  # cable reeled in by time t: linear speed ramp over `ramp`, then v
-        return 0.5 * v * t * t / ramp if t < ramp else v * (t - 0.5 * ramp)
 
-    springs = spec["springs"]
-    pivots = [(a, dr.partners[a.name]) for a in dr.bars if a.name in dr.partners and a.name < dr.partners[a.name].name]
-    phi_s = {a.name: model.turn(b.name, dr.stowed_angle) - model.turn(a.name, dr.stowed_angle) for a, b in pivots}
-    phi_d = {a.name: model.turn(b.name, dr.deployed_angle) - model.turn(a.name, dr.deployed_angle) for a, b in pivots}
-    k_pivot = {n: float(springs["torque_at_lock_Nm"]) / abs(phi_d[n] - phi_s[n]) for n in phi_s}
-    c_pivot = float(springs["damping_Nms_per_rad"])
-    ref_x = {b.name: model.frame(b.name)[0][:, 0] for b in dr.bars}
+def deploy(dr: DoubleRing, cycle: bool = False, speed: float | None = None, time_step: float | None = None,
+           torque_limit: float | None = None, stall_s: float | None = None, config: DeploymentConfig | None = None,
+           progress: bool | None = False, replay_samples: int = 400) -> RingDeployment:
+    """Reel the module (units = 1) or the ring from stowed to lock-up and hold (cycle: and stow again). `torque_limit`
+    (N m): the winch's, in place of the data's; `stall_s`: how long the motor may stand at its limit before the run
+    is a stall (None: the sequence's ramp time). Not locking (or stowing) within the sequence's time bound is
+    'timeout'. Both are outcomes, not exceptions."""
+    cfg = DeploymentConfig.load() if config is None else config
+    if speed is not None:
+        if not (math.isfinite(speed) and speed > 0):
+            raise InputError("speed", f"must be > 0 m/s, got {speed:g}")
+        cfg = cfg.with_speed(speed)
+    if torque_limit is not None:
+        if not (math.isfinite(torque_limit) and torque_limit > 0):
+            raise InputError("torque_limit", f"must be > 0 N m, got {torque_limit:g}")
+        cfg = replace(cfg, winch=replace(cfg.winch, torque_limit=float(torque_limit)))
+    dep = build(dr, cfg, time_step)
+    plan, seq = dep.parts.plan, cfg.sequence
+    h = dep.parts.plant.time_step()
+    bound = (2 if cycle else 1) * (seq.max_time_factor * plan.profile_stroke_time + seq.max_time_margin)
+    limit = int(load_deployment()["run_limits"]["max_plant_steps"])
+    if bound / h > limit:
+        raise InputError("time_step" if time_step is not None else "speed",
+                         f"the run's bound of {bound:.0f} s at {h:g} s is {bound / h:.3g} plant steps, over run_limits.max_plant_steps {limit}")
+    fired: list = []
+    sim = simulate(dep, cycle, progress, watch=_stall_watch(cfg.winch.torque_limit, seq.speed, seq.ramp if stall_s is None else stall_s, fired))
+    root, final = sim.root, sim.final
+    events = dict(final.events)
+    logs = {n: (lg.FindLog(root).sample_times(), lg.FindLog(root).data()) for n, lg in dep.loggers.items()}
+    t, lengths = logs["cable_length"]
+    tl, tens = logs["tension"]
+    lock = events.get("lockup", math.nan)
+    stowed = events.get("stowed", math.nan)
+    if fired:
+        status = "stalled"
+    elif math.isnan(lock) or (cycle and math.isnan(stowed)):
+        status = "timeout"
+    else:
+        status = "stowed" if cycle else "locked"
+    ts, xs = logs["state"]
+    resid, hub_speed, rates = _replay(dep, ts, xs, max(1, len(ts) // replay_samples))
+    before = np.nonzero((ts <= lock) & np.isfinite(rates))[0] if math.isfinite(lock) else []
+    latch_times = np.array(final.latch_times, dtype=float)
+    summary = {
+        "deploy_time_s": lock,
+        "intermediate_time_s": _crossing(t, np.mean(lengths, axis=0), 0.5 * (plan.stowed_length + plan.deployed_length)),
+        "cycle_time_s": stowed,
+        "peak_tension_N": float(np.max(tens)) if tens.size else math.nan,
+        "peak_tension_deploy_N": float(np.max(tens[:, tl <= lock])) if math.isfinite(lock) else (float(np.max(tens)) if tens.size else math.nan),
+        "min_tension_N": float(np.min(tens)) if tens.size else math.nan,
+        "latch_spread_s": float(np.nanmax(latch_times) - np.nanmin(latch_times)) if np.isfinite(latch_times).any() else math.nan,
+        "engage_speed_rad_s": float(rates[before[-1]]) if len(before) else math.nan,
+        "max_closure_residual_m": resid,
+        "peak_post_speed_m_s": hub_speed,
+        "final_angle_deg": math.degrees(_angle(dr, float(np.mean(dep.parts.port("cable_length").Eval(dep.parts.rope.GetMyContextFromRoot(root)))))),
+        "final_tension_N": float(np.mean(tens[:, -1])) if tens.size else math.nan,
+    }
+    if "release" in events:
+        after = (tl >= events["release"]) & (tl <= events["release"] + cfg.analysis.lockup_window)
+        summary["release_peak_tension_N"] = float(np.max(tens[:, after]))
+    summary |= {
+        "speed_m_s": seq.speed, "cable_stroke_m": plan.stroke, "profile_stroke_time_s": plan.profile_stroke_time,
+        "constant_speed_stroke_time_s": plan.stroke / seq.speed, "units": dr.units, "ring_units": dr.ring_units,
+        "cables": dep.parts.drive.cables, "latches": len(dep.parts.latches),
+        "equilibrium_tension_stowed_N": plan.stowed_tension, "equilibrium_tension_lock_N": plan.lock_tension,
+        "start_ramp_s": plan.start_ramp, "stowed_effective_mass_per_cable_kg": plan.stowed_effective_mass, "cycle": cycle,
+        "torque_limit_Nm": cfg.winch.torque_limit, "events": events,
+        "simulated_time_s": root.get_time(), "wall_time_s": sim.wall, "cpu_time_s": sim.cpu, "steps": sim.steps,
+        "time_step_s": h, "cable_force": dep.parts.rope.force_model,
+    }
+    return RingDeployment(status, summary)
 
-    def turn(bar) -> float:  # the bar's rotation about its hinge axis since the deployed reference, from the plant
-        x = plant.GetBodyByName(bar.name).EvalPoseInWorld(ctx).rotation().matrix()[:, 0]
-        n = dr.axis(bar)
-        return math.atan2(float(n @ np.cross(ref_x[bar.name], x)), float(ref_x[bar.name] @ x))
 
-    def spring_forces() -> list[ExternallyAppliedSpatialForce]:
-        out = []
-        for a, b in pivots:
-            n = dr.axis(a)
-            phi = turn(b) - turn(a)
-            rate = float((plant.GetBodyByName(b.name).EvalSpatialVelocityInWorld(ctx).rotational()
-                          - plant.GetBodyByName(a.name).EvalSpatialVelocityInWorld(ctx).rotational()) @ n)
-            tau = -(k_pivot[a.name] * (phi - phi_s[a.name]) + c_pivot * rate)  # on b about n: back toward stowed
-            for body, sgn in ((b, 1.0), (a, -1.0)):
-                f = ExternallyAppliedSpatialForce()
-                f.body_index = plant.GetBodyByName(body.name).index()
-                f.p_BoBq_B = np.zeros(3)
-                f.F_Bq_W = SpatialForce(sgn * tau * n, np.zeros(3))
-                out.append(f)
-        return out
+def _angle(dr: DoubleRing, length: float) -> float:
+    """The bars' angle to the ring's plane at a cable length (the outer ring's height L_o sin theta)."""
+    return math.asin(max(-1.0, min(1.0, length / dr.lengths["outer"])))
 
-    simulator = Simulator(plant, ctx)
-    port = plant.get_applied_spatial_force_input_port()
-    peak, resid, t_half, t_lock = 0.0, 0.0, math.nan, math.nan
-    steps, t = 0, 0.0
-    while t < t_max:
-        X_t, X_b = b_top.EvalPoseInWorld(ctx), b_bot.EvalPoseInWorld(ctx)
-        d = X_t.translation() - X_b.translation()  # from the anchor on the bottom hub up to the top hub
-        length = float(np.linalg.norm(d))
-        u = d / length
-        vel = b_bot.EvalSpatialVelocityInWorld(ctx).translational() - b_top.EvalSpatialVelocityInWorld(ctx).translational()
-        k = ea / (length + routing)
-        c = 2.0 * float(cab["damping_ratio"]) * math.sqrt(k * mass)
-        rate = -float(vel @ u)  # d(length)/dt
-        stretch = length - (l0 - reeled(t))
-        reel_rate = v * min(t / ramp, 1.0)
-        tension = max(0.0, k * stretch + c * (rate + reel_rate)) if stretch > 0 else 0.0
-        peak = max(peak, tension)
-        if math.isnan(t_half) and length <= l0 - 0.5 * stroke:
-            t_half = t
-        if length <= l_dep:
-            t_lock = t
-            break
-        f = ExternallyAppliedSpatialForce()
-        f.body_index = b_bot.index()
-        f.p_BoBq_B = np.zeros(3)
-        f.F_Bq_W = SpatialForce(np.zeros(3), tension * u)
-        port.FixValue(ctx, [f, *spring_forces()])
-        t = (steps + 1) * h
-        simulator.AdvanceTo(t)
-        steps += 1
-        if steps % 100 == 0:
-            resid = max(resid, model.closure_residual(plant, ctx))
-    resid = max(resid, model.closure_residual(plant, ctx))
-    H = float(X_t.translation()[2] - X_b.translation()[2])
-    angle = math.degrees(math.asin(max(-1.0, min(1.0, H / dr.lengths["outer"]))))
-    return ModuleDeployment("locked" if math.isfinite(t_lock) else "timeout", t_lock, t_half, stroke, v, peak, resid, angle, steps)
+
+def deploy_module(dr: DoubleRing | None = None, speed: float | None = None, time_step: float | None = None, **kw) -> RingDeployment:
+    """One module (units = 1) reeled to lock-up (`deploy`)."""
+    dr = DoubleRing(units=1) if dr is None else dr
+    return deploy(dr, False, speed, time_step, **kw)

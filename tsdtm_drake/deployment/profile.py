@@ -64,10 +64,15 @@ def speed_profile(mech: Mechanism, cfg: DeploymentConfig, speed: float, samples:
         # a cable whose length is stationary at the dead centre (the single ring's diagonal, docs/single_ring.md) cannot
         # set the closing speed: the fold rate along it grows as 1/fold, the knees snap straight on the cable's stretch
         return lengths, cap
-    v_lock = lock_up_reel_speed(mech, cfg)
+    return with_lock_up_approach(lengths, cap, lock_up_reel_speed(mech, cfg), cfg.sequence.ramp)
+
+
+def with_lock_up_approach(lengths: np.ndarray, cap: np.ndarray, v_lock: float, ramp: float) -> tuple[np.ndarray, np.ndarray]:
+    """A reel profile (lengths ascending from lock-up at lengths[0], cap) that decelerates to `v_lock` at lock-up:
+    v <= v_lock + (l - l_lock) / ramp, with APPROACH_SAMPLES points where that binds (module docstring)."""
     if v_lock >= float(np.max(cap)):  # the approach never binds: the post cap's profile as it is
         return lengths, cap
-    l_lock, ramp = float(lengths[0]), cfg.sequence.ramp
+    l_lock = float(lengths[0])
     extra = l_lock + (float(np.max(cap)) - v_lock) * ramp * np.linspace(0.0, 1.0, APPROACH_SAMPLES + 1)[1:]
     merged = np.union1d(lengths, extra[extra < lengths[-1]])
     return merged, np.minimum(np.interp(merged, lengths, cap), v_lock + (merged - l_lock) / ramp)

@@ -1,4 +1,5 @@
-"""The double-ring truss (model/families/double_ring.py) as SDFormat and a Drake plant, and its mobility from the plant.
+"""The double-ring truss (model/families/double_ring.py) as SDFormat and a Drake plant (with the scissor pivots' latch
+welds, their opening gauge and their springs and dampers as a force system), and its mobility from the plant.
 
 Bodies: every bar (a tube, and half its scissor pivot's hinge mass as a point mass there) and every hub (its hinge mass
 with a small sphere's inertia, so that it is a proper body): the total is DoubleRing.total_mass. The base hub (the outer
@@ -16,9 +17,13 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.plant import DiscreteContactApproximation, ExternallyAppliedSpatialForce, MultibodyPlant
+from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
+from pydrake.systems.framework import LeafSystem
 
 from tsdtm_drake.config import load_catalog
 from tsdtm_drake.model.families.double_ring import DoubleRing
@@ -158,12 +163,51 @@ class DoubleRingModel:
 
     def plant(self, time_step: float = DEFAULT_TIME_STEP) -> MultibodyPlant:
         """The SDF parsed into a finalized discrete (SAP) plant without gravity."""
+        return self.latched_plant(time_step, latches=False)[0]
+
+    def latched_plant(self, time_step: float = DEFAULT_TIME_STEP, latches: bool = True) -> tuple[MultibodyPlant, list]:
+        """The plant and, with `latches`, one SAP weld per scissor pivot (`pivots`' order) at the pair's deployed relative
+        pose: the latches (a supervisor engages them by their status in the context; deactivate them for a start)."""
         plant = MultibodyPlant(time_step)
         plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
         Parser(plant).AddModelsFromString(self.sdf(), "sdf")
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+        ids = []
+        for a, b, r in self.pivots if latches else ():
+            X_WP = RigidTransform(RotationMatrix(self.frame(a)[0]), r.point)  # the pivot, in bar a's deployed orientation
+            X_AP, X_BQ = (RigidTransform(RotationMatrix(self.frame(n)[0]), self.frame(n)[1]).inverse() @ X_WP for n in (a, b))
+            ids.append(plant.AddWeldConstraint(plant.GetBodyByName(a), X_AP, plant.GetBodyByName(b), X_BQ))
         plant.Finalize()
-        return plant
+        return plant, ids
+
+    @cached_property
+    def pivots(self) -> list[tuple[str, str, Revolute]]:
+        """The scissor pivots: (bar a, bar b, revolute), a < b by name, in the revolutes' order."""
+        bars = {b.name for b in self.ring.bars}
+        return [(r.a, r.b, r) for r in self.revolutes if r.a in bars and r.b in bars]
+
+    def turn_rate(self, body: str, theta: float) -> float:
+        """d turn / d theta of a body (a bar's rate of turn about its hinge axis, exact; 0 for a hub)."""
+        bar = next((b for b in self.ring.bars if b.name == body), None)
+        if bar is None:
+            return 0.0
+        dr = self.ring
+        d = dr.hub_position(bar.hubs[1], theta) - dr.hub_position(bar.hubs[0], theta)
+        dd = dr.hub_position(bar.hubs[1], theta, rate=1) - dr.hub_position(bar.hubs[0], theta, rate=1)
+        return float(dr.axis(bar) @ np.cross(d, dd)) / float(d @ d)
+
+    def opening(self, theta: float, rate: int = 0) -> np.ndarray:
+        """Each scissor pivot's relative turn (bar b's turn less bar a's, rad, 0 deployed) at theta, or (rate 1) its exact
+        d/dtheta, in `pivots`' order."""
+        f = self.turn_rate if rate else self.turn
+        return np.array([f(b, theta) - f(a, theta) for a, b, _ in self.pivots])
+
+    def qdot(self, plant: MultibodyPlant, theta: float) -> np.ndarray:
+        """d q / d theta of the closed form (the tree revolutes' exact rates): the plant's velocity per unit theta rate."""
+        v = np.zeros(plant.num_velocities())
+        for parent, child, _ in self.tree[0]:
+            v[plant.GetJointByName(f"j_{child}").velocity_start()] = self.turn_rate(child, theta) - self.turn_rate(parent, theta)
+        return v
 
     def q(self, plant: MultibodyPlant, theta: float) -> np.ndarray:
         """Plant positions of the closed form at theta: each tree revolute's angle is the child's turn less the parent's."""
@@ -208,3 +252,62 @@ class DoubleRingModel:
         jac = np.vstack(rows)
         sv = np.linalg.svd(jac, compute_uv=False)
         return plant.num_velocities() - int(np.sum(sv > tol * sv[0]))
+
+
+class PivotGauge:
+    """The scissor pivots' openings (rad, bar b's turn less bar a's since the deployed reference: 0 deployed) from the
+    plant's body poses, every pivot at once; `sign` is one per pivot (the supervisor's latch count)."""
+
+    def __init__(self, model: DoubleRingModel, plant: MultibodyPlant):
+        piv = model.pivots
+        self.a = [int(plant.GetBodyByName(a).index()) for a, _, _ in piv]
+        self.b = [int(plant.GetBodyByName(b).index()) for _, b, _ in piv]
+        # M = R_a^T R_b (R_b0^T R_a0) is the rotation by the opening about bar a's z (its hinge axis)
+        self.C = np.array([model.frame(b)[0].T @ model.frame(a)[0] for a, b, _ in piv])
+        self.sign = np.ones(len(piv))
+
+    def rotations(self, poses) -> tuple[np.ndarray, np.ndarray]:
+        Ra = np.array([poses[i].rotation().matrix() for i in self.a])
+        Rb = np.array([poses[i].rotation().matrix() for i in self.b])
+        return Ra, Rb
+
+    def __call__(self, poses) -> np.ndarray:
+        Ra, Rb = self.rotations(poses)
+        M = np.transpose(Ra, (0, 2, 1)) @ Rb @ self.C
+        return np.arctan2(M[:, 1, 0], M[:, 0, 0])
+
+
+class PivotSprings(LeafSystem):
+    """Torsion springs and viscous dampers at the scissor pivots, as applied spatial forces: on bar b about the pivot's
+    axis tau = -k (f - free) - c df/dt (f the opening, PivotGauge), -tau on bar a. Ports: inputs body_poses,
+    body_spatial_velocities; output spatial_forces."""
+
+    def __init__(self, gauge: PivotGauge, stiffness: np.ndarray, free: np.ndarray, damping: float):
+        super().__init__()
+        self.gauge = gauge
+        self.k, self.free, self.c = np.asarray(stiffness, float), np.asarray(free, float), float(damping)
+        self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self._vels = self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
+        self._forces = []
+        for i in (*gauge.b, *gauge.a):
+            F = ExternallyAppliedSpatialForce()
+            F.body_index = BodyIndex(i)
+            F.p_BoBq_B = np.zeros(3)
+            self._forces.append(F)
+        self.DeclareAbstractOutputPort("spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc)
+
+    def torques(self, poses, vels) -> tuple[np.ndarray, np.ndarray]:
+        """(tau on bar b per pivot, N m; the pivots' axes in the world)."""
+        g = self.gauge
+        f = g(poses)
+        n = g.rotations(poses)[0][:, :, 2]
+        w = np.array([vels[i].rotational() for i in g.b]) - np.array([vels[i].rotational() for i in g.a])
+        return -self.k * (f - self.free) - self.c * np.sum(w * n, axis=1), n
+
+    def _calc(self, context, output):
+        tau, n = self.torques(self._poses.Eval(context), self._vels.Eval(context))
+        m = len(tau)
+        for k, F in enumerate(self._forces):
+            sgn = 1.0 if k < m else -1.0
+            F.F_Bq_W = SpatialForce(sgn * tau[k % m] * n[k % m], np.zeros(3))
+        output.set_value(self._forces)

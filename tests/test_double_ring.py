@@ -198,13 +198,12 @@ def test_cli_other_commands_refuse_the_spatial_family(capsys, tmp_path):
         assert ("double_ring" in capsys.readouterr().out) is listed, cmd
 
 
-@pytest.mark.slow
 def test_one_module_deploys_to_lockup(tmp_path, capsys):
     """`tsdtm deploy --family double_ring --units 1`: the module reeled by its cable locks up (every bar at 45 deg) on a
     taut cable, i.e. no sooner than the reel pays in the stroke (ramp included: stroke / v + ramp / 2), and passes the
     half stroke no sooner than the reel does; the tension stays within the winch's torque limit over its reel radius
-    (2000 N; measured peak 75 N) and the closures stay closed (SAP's ball constraints; measured 9.8e-9 m, the planar
-    families' bound 1e-4 m). About a minute of CPU: 28,500 plant steps of 1 ms."""
+    (2000 N; measured peak 20.9 N) and the closures stay closed (SAP's ball constraints; measured 7.2e-7 m at 10 ms, the
+    planar families' bound 1e-4 m)."""
     import json
 
     from tests.cli_helpers import run
@@ -222,15 +221,137 @@ def test_one_module_deploys_to_lockup(tmp_path, capsys):
     assert s["max_closure_residual_m"] < 1e-4
 
 
-def test_deploy_refuses_what_the_module_run_does_not_model(capsys, tmp_path):
+def test_deploy_refuses_what_the_run_does_not_model(capsys, tmp_path):
     from tests.cli_helpers import run
 
-    for argv, opt in ((["--units", "12"], "--units"), (["--units", "1", "--cycle"], "--cycle"), (["--units", "1", "--gravity"], "--gravity"),
-                      (["--units", "1", "--speed", "0"], "--speed")):
+    for argv, opt in ((["--units", "2"], "--units"), (["--units", "1", "--gravity"], "--gravity"),
+                      (["--units", "1", "--cable-force", "implicit"], "--cable-force"), (["--units", "1", "--speed", "0"], "--speed")):
         assert run(["deploy", "--family", "double_ring", *argv, "-o", str(tmp_path / "d")]) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and opt in err[0], (argv, err)
     assert not any(tmp_path.iterdir())
+
+
+def _module_drive(aperture: float = 25.0):
+    from tsdtm_drake.deployment.double_ring import drive
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
+
+    dr = DoubleRing(aperture=aperture, units=1)
+    model = DoubleRingModel(dr)
+    return dr, model, drive(dr, model, model.plant())
+
+
+def test_quasi_static_tension_is_the_pivot_springs_virtual_work():
+    """Two methods: the drive's tension T = -(dE/dtheta) / (dl/dtheta) from the exact opening rates (multibody/double_ring
+    .opening(rate=1)) against central differences of the springs' energy E = sum k (f - f_free)^2 / 2 and of the cable
+    length; dl/dtheta against the closed form L_o cos(theta) (the cable is the outer vertical, l = L_o sin(theta)). The
+    differences' truncation error is O(delta^2) (delta = 1e-5 rad: ~1e-10 relative), their round-off ~1e-16 / delta."""
+    dr, model, dv = _module_drive()
+    np.testing.assert_allclose(dv.dl, dr.lengths["outer"] * np.cos(dv.theta), rtol=1e-12)
+    np.testing.assert_allclose(dv.length, dr.lengths["outer"] * np.sin(dv.theta), rtol=1e-13)
+
+    def energy(th: float) -> float:
+        return float(np.sum(0.5 * dv.spring_k * (model.opening(th) - dv.spring_free) ** 2))
+
+    a, b = dv.ends[0]
+
+    def length(th: float) -> float:
+        return float(np.linalg.norm(dr.hub_position(a, th) - dr.hub_position(b, th)))
+
+    d = 1e-5
+    for k in range(1, len(dv.theta) - 1, 8):
+        th = float(dv.theta[k])
+        fd = -(energy(th + d) - energy(th - d)) / (length(th + d) - length(th - d))
+        assert dv.tension()[k] == pytest.approx(fd, rel=1e-8, abs=1e-9)
+        df = (model.opening(th + d) - model.opening(th - d)) / (2 * d)
+        np.testing.assert_allclose(model.opening(th, rate=1), df, rtol=1e-8, atol=1e-9)
+    assert dv.tension()[-1] == 0.0 and dv.tension()[0] > 0  # the springs are free stowed and resist the opening
+
+
+def test_module_deploys_through_the_diagram_and_its_tension_is_the_springs():
+    """The module's Diagram (RopeActuator, PivotSprings, a weld latch per pivot, the DeploymentSupervisor) run by
+    run.simulate: it locks up (every latch engaged, the supervisor's lock-up event), no sooner than the reel profile's
+    stroke time and no later than that plus the soft start. While the reel runs at its full speed v the logged cable
+    tension is Lagrange's along the cable (mobility 1, the structure's mass m_l(l) along it from the plant's mass matrix):
+    T = T_eq + c_l v - m_l'(l) v^2 / 2, T_eq the pivot springs' virtual work and c_l their dampers along the cable."""
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.deployment.double_ring import build
+    from tsdtm_drake.deployment.rope import RopeActuator
+    from tsdtm_drake.deployment.run import simulate
+    from tsdtm_drake.deployment.supervisor import DeploymentSupervisor
+    from tsdtm_drake.multibody.double_ring import PivotSprings
+
+    dr = DoubleRing(aperture=25.0, units=1)
+    cfg = DeploymentConfig.load()
+    dep = build(dr, cfg)
+    kinds = {type(s) for s in dep.diagram.GetSystems()}
+    assert {PivotSprings, DeploymentSupervisor} <= kinds and any(isinstance(s, RopeActuator) for s in dep.diagram.GetSystems())
+    sim = simulate(dep, False, False)
+    ev = dict(sim.final.events)
+    plan = dep.plan
+    assert all(sim.final.latched) and len(sim.final.latched) == 4
+    assert plan.profile_stroke_time <= ev["lockup"] <= plan.profile_stroke_time + plan.start_ramp
+    t, tens = (lambda lg: (lg.sample_times(), lg.data()[0]))(dep.loggers["tension"].FindLog(sim.root))
+    tc, lengths = (lambda lg: (lg.sample_times(), lg.data()[0]))(dep.loggers["cable_length"].FindLog(sim.root))
+    dv = dep.parts.drive
+    rate = np.gradient(lengths, tc)
+    full = (np.abs(rate + cfg.sequence.speed) < 1e-3 * cfg.sequence.speed) & (tc < ev["lockup"])  # the reel at its full speed
+    assert full.sum() > 50
+    th = np.arcsin(lengths[full] / dr.lengths["outer"])
+    m_l = dv.mass_theta / dv.dl**2  # the structure's mass along the cable (one cable), kg
+    dm = np.gradient(m_l, dv.length)
+    v = -rate[full]
+    quasi = (np.interp(th, dv.theta, dv.tension()) + np.interp(th, dv.theta, dv.damping_theta / dv.dl**2) * v
+             - 0.5 * np.interp(th, dv.theta, dm) * v**2)
+    logged = np.interp(tc[full], t, tens)
+    # the cable's own mode (~0.5 s, lightly damped) rides on it by up to 7 %: over the window's ~30 periods its mean is
+    # ~7 % / 30; measured 0.05 % (without the 1/2 m_l' v^2 term 0.6 %)
+    assert abs(float(np.mean(logged - quasi))) <= 5e-3 * float(np.mean(quasi))
+
+
+def test_a_low_winch_torque_limit_stalls_where_the_springs_balance_the_line_pull():
+    """With a 0.2 N m limit (4 N of line pull on the 50 mm drum, under the 12.4 N the springs need at lock) the winch
+    stalls short of lock-up: an outcome with status 'stalled', not an exception, and not lock-up. The ring then stands
+    where the springs' quasi-static tension equals the line pull, and the cable carries it: within the dampers' force
+    at the stall's speed bound (c_l x STALL_SPEED_FRACTION x v) and 1 % for the plant's following of the closed form."""
+    from tsdtm_drake.deployment.double_ring import STALL_SPEED_FRACTION, deploy
+
+    dr, model, dv = _module_drive()
+    res = deploy(dr, torque_limit=0.2, stall_s=20.0)
+    assert res.status == "stalled" and math.isnan(res.deploy_time_s) and "lockup" not in res.summary["events"]
+    th = math.radians(res.final_angle_deg)
+    assert dr.deployed_angle < th < dr.stowed_angle
+    pull = 0.2 / 0.05
+    tol = float(np.interp(th, dv.theta, dv.damping_theta / dv.dl**2)) * STALL_SPEED_FRACTION * res.speed_m_s + 0.01 * pull
+    assert res.final_tension_N == pytest.approx(pull, abs=tol)
+    assert float(np.interp(th, dv.theta, dv.tension())) == pytest.approx(res.final_tension_N, abs=tol)
+
+
+@pytest.mark.slow
+def test_the_ring_deploys_and_stows_again(tmp_path, capsys):
+    """`tsdtm deploy --family double_ring --units 12 --cycle` (25 m, one cable per bay on one winch): every pivot's latch
+    engages at one step (mobility 1), the ring is held, released and folded back to stowed by its springs; lock-up after
+    the half stroke and the cycle after lock-up, the closures closed and the tension within the winch's line pull.
+    About two minutes of CPU (19,348 plant steps of 10 ms)."""
+    import json
+
+    from tests.cli_helpers import run
+    from tsdtm_drake.config import load_deployment
+
+    assert run(["deploy", "--family", "double_ring", "--units", "12", "--cycle", "-o", str(tmp_path / "d")]) == 0
+    capsys.readouterr()
+    s = json.loads((tmp_path / "d" / "summary.json").read_text())
+    dep = load_deployment()
+    assert s["status"] == "stowed" and s["cables"] == 12 and s["latches"] == 36 and s["latch_spread_s"] == 0.0
+    assert s["profile_stroke_time_s"] <= s["deploy_time_s"] <= s["profile_stroke_time_s"] + s["start_ramp_s"]
+    assert s["intermediate_time_s"] < s["deploy_time_s"] < s["cycle_time_s"]
+    # the supervisor ends the stow within stowed_tolerance of the stowed length, dl/dtheta = L_o cos(theta) short of it; the
+    # ring coasts on after the stop (measured 0.080 deg short, against 0.072 deg for the tolerance): twice it
+    dr = DoubleRing(aperture=25.0)
+    short = dep["simulation"]["stowed_tolerance_m"] / (dr.lengths["outer"] * math.cos(dr.stowed_angle))
+    assert 0 <= load_data()["stowed_angle_deg"] - s["final_angle_deg"] < math.degrees(2 * short)
+    assert 0 < s["peak_tension_N"] < dep["winch"]["torque_limit_Nm"] / dep["winch"]["reel_radius_m"]
+    assert s["max_closure_residual_m"] < 1e-4
 
 
 def test_compare_row_when_named(capsys, tmp_path):

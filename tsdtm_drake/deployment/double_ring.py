@@ -360,6 +360,8 @@ def deploy(dr: DoubleRing, cycle: bool = False, speed: float | None = None, time
         "peak_tension_N": float(np.max(tens)) if tens.size else math.nan,
         "peak_tension_deploy_N": float(np.max(tens[:, tl <= lock])) if math.isfinite(lock) else (float(np.max(tens)) if tens.size else math.nan),
         "min_tension_N": float(np.min(tens)) if tens.size else math.nan,
+        # the share of the deployment's steps (after the start ramp) on which every cable was slack: the ring ahead of its reel
+        "slack_fraction_deploy": _slack_share(tl, tens, plan.start_ramp, lock),
         "latch_spread_s": float(np.nanmax(latch_times) - np.nanmin(latch_times)) if np.isfinite(latch_times).any() else math.nan,
         "engage_speed_rad_s": float(rates[before[-1]]) if len(before) else math.nan,
         "max_closure_residual_m": resid,
@@ -381,6 +383,13 @@ def deploy(dr: DoubleRing, cycle: bool = False, speed: float | None = None, time
         "time_step_s": h, "cable_force": dep.parts.rope.force_model,
     }
     return RingDeployment(status, summary)
+
+
+def _slack_share(t: np.ndarray, tensions: np.ndarray, start: float, lock: float) -> float:
+    """Of the tension samples after the soft start and up to lock-up (or the end), the share with every cable slack."""
+    end = lock if math.isfinite(lock) else math.inf
+    sel = (t > start) & (t <= end)
+    return float(np.mean(np.all(tensions[:, sel] <= 0.0, axis=0))) if sel.any() else math.nan
 
 
 def _angle(dr: DoubleRing, length: float) -> float:

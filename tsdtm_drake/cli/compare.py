@@ -55,7 +55,8 @@ def add_compare_parser(sub) -> None:
                        "deployment times (a few minutes: one unit's deployment cycle per family)",
                        description=f"One row per ring family ({', '.join(cat.families)}; tsdtm_drake/data/units/) at the same aperture, "
                                    "material, tube section, winch and reel speed, with the paper's Table 3 and frequency table beside, "
-                                   "labelled as quoted. The deployment columns are one unit of each family's ring (docs/families.md).")
+                                   "labelled as quoted. The deployment columns are one unit of each planar family's ring, and the whole ring of a "
+                                   "spatial family (the double ring; docs/families.md).")
     c.add_argument("--aperture", type=_finite_float, default=cat.defaults.aperture, help="deployed ring diameter D, m (default %(default)s)")
     c.add_argument("--units", type=_int, default=None, help=f"units N of every family's ring (default {cat.defaults.units})")
     c.add_argument("--units-per-family", nargs="+", default=None, metavar="FAMILY=N", help="N for a named family (overrides --units)")

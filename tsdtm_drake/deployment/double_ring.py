@@ -68,7 +68,7 @@ class Drive:
 
     def tension(self) -> np.ndarray:
         """Quasi-static tension per cable holding the pivot springs, by virtual work: T = -dE/dl / cables."""
-        return -self.energy_rate / self.dl / self.cables
+        return -self.energy_rate / self.dl / self.cables + 0.0  # + 0.0: no negative zero where the springs are free
 
     def response(self) -> CableResponse:
         """The structure's yield along the cable length, ascending (rope.CableResponse)."""
@@ -359,7 +359,7 @@ def deploy(dr: DoubleRing, cycle: bool = False, speed: float | None = None, time
         "cycle_time_s": stowed,
         "peak_tension_N": float(np.max(tens)) if tens.size else math.nan,
         "peak_tension_deploy_N": float(np.max(tens[:, tl <= lock])) if math.isfinite(lock) else (float(np.max(tens)) if tens.size else math.nan),
-        "min_tension_N": float(np.min(tens)) if tens.size else math.nan,
+        "min_tension_N": float(np.min(tens)) + 0.0 if tens.size else math.nan,
         # the share of the deployment's steps (after the start ramp) on which every cable was slack: the ring ahead of its reel
         "slack_fraction_deploy": _slack_share(tl, tens, plan.start_ramp, lock),
         "latch_spread_s": float(np.nanmax(latch_times) - np.nanmin(latch_times)) if np.isfinite(latch_times).any() else math.nan,
@@ -367,7 +367,7 @@ def deploy(dr: DoubleRing, cycle: bool = False, speed: float | None = None, time
         "max_closure_residual_m": resid,
         "peak_post_speed_m_s": hub_speed,
         "final_angle_deg": math.degrees(_angle(dr, float(np.mean(dep.parts.port("cable_length").Eval(dep.parts.rope.GetMyContextFromRoot(root)))))),
-        "final_tension_N": float(np.mean(tens[:, -1])) if tens.size else math.nan,
+        "final_tension_N": float(np.mean(tens[:, -1])) + 0.0 if tens.size else math.nan,
     }
     if "release" in events:
         after = (tl >= events["release"]) & (tl <= events["release"] + cfg.analysis.lockup_window)

@@ -28,9 +28,10 @@ ROW_KEYS = ("family", "label", "units", "links", "links_per_unit", "mass_kg", "d
             "storage_ratio_diameter", "storage_ratio_height", "storage_ratio_volume", "f1_hz", "f1_without_links_hz",
             "intermediate_time_s", "deploy_time_s", "cycle_time_s", "peak_tension_N", "deployment_units", "deployment_status",
             "min_mass_kg", "min_mass_reason", "mobility")
-DEPLOYMENT_BASIS = ("one unit of each family's ring (units = 1, cut from the row's ring), its cable reeled at the common speed by the "
-                    "common winch, deployed to lock-up, held, and stowed again; a ring's times are longer by its motion profile "
-                    "and soft start (docs/deployment.md, docs/families.md)")
+DEPLOYMENT_BASIS = ("one unit of each planar family's ring (units = 1, cut from the row's ring), its cable reeled at the common speed by "
+                    "the common winch, deployed to lock-up, held, and stowed again; a ring's times are longer by its motion profile "
+                    "and soft start (docs/deployment.md, docs/families.md); the double-ring truss (when named): its whole ring, one "
+                    "cable per bay on the common winch, the same sequence (docs/double_ring.md); each row's deployment_units says which")
 
 
 @dataclass(frozen=True)
@@ -178,8 +179,9 @@ def spatial_row(case: CompareCase, name: str) -> dict:
     """The row of a spatial family (the double-ring truss: model/families/double_ring.py), the same quantities by its own
     models: mass and envelope in closed form, f1 of the ring cantilevered at its base corner on the Drake structural
     plant (structure/double_ring.py) with and without the radial pantographs, and one module reeled to lock-up
-    (deployment/double_ring.py; no stow again: no cycle time)."""
-    from tsdtm_drake.deployment.double_ring import deploy_module
+    (deployment/double_ring.py): its whole ring (one cable per bay on the common winch) deployed to lock-up, held and
+    stowed again; a run that stalls or times out is the row's status."""
+    from tsdtm_drake.deployment.double_ring import deploy
     from tsdtm_drake.structure.double_ring import drake_modes
 
     fam = load_catalog().spatial[name]["family"]
@@ -196,10 +198,12 @@ def spatial_row(case: CompareCase, name: str) -> dict:
     if not case.deploy:
         row |= dict.fromkeys(keys) | {"deployment_units": None, "deployment_status": "not run (--no-deploy)"}
     else:
-        res = deploy_module(_spatial_ring(case, name, units=1), case.speed)
-        row |= {"intermediate_time_s": res.intermediate_time_s, "deploy_time_s": res.deploy_time_s if res.status == "locked" else None,
-                "cycle_time_s": None, "peak_tension_N": res.peak_tension_N, "deployment_units": 1,
-                "deployment_status": ("locked up (one module; not stowed again)" if res.status == "locked" else f"did not lock up ({res.status})")}
+        res = deploy(dr, cycle=True, speed=case.speed)
+        done = {k: res.summary[k] if math.isfinite(res.summary[k]) else None for k in keys}
+        what = f"whole ring, {res.summary['cables']} cables on one winch"
+        status = {"stowed": f"locked up and stowed again ({what})",
+                  "locked": f"locked up; did not stow again ({what})"}.get(res.status, f"did not lock up: {res.status} ({what})")
+        row |= done | {"deployment_units": dr.ring_units, "deployment_status": status}
     row["min_mass_kg"], row["min_mass_reason"] = None, f"the design optimiser cannot size this family: {fam['optimizer']['why']}"
     row["mobility"] = fam["mobility"]["statement"]
     return {k: row[k] for k in ROW_KEYS}
@@ -259,10 +263,12 @@ def markdown(result: dict) -> str:
     ours = {r["family"]: r for r in result["rows"]}
     p = result["paper"]
     lines += [f"**{p['label']}** beside ours:", "", "| paper row | aperture (m) | N | quoted intermediate / lock-up / cycle (s) | "
-              "ours: intermediate / lock-up / cycle (s), one unit |", "|---|---:|---:|---|---|"]
+              "ours: intermediate / lock-up / cycle (s), one unit unless marked |", "|---|---:|---:|---|---|"]
     for q in p["table3"]:
         r = ours.get(q["family"])
         mine = " / ".join(_cell(r[k], "{:.1f}") for k in ("intermediate_time_s", "deploy_time_s", "cycle_time_s")) if r else _absent(q)
+        if r and (r["deployment_units"] or 1) > 1:
+            mine += f" (whole ring, {r['deployment_units']} units)"
         lines.append(f"| {q['mechanism']} | {q['aperture_m']:g} | {q['units']} | "
                      f"{' / '.join(_cell(q[k], '{:g}') for k in ('intermediate_time_s', 'deploy_time_s', 'cycle_time_s'))} | {mine} |")
     lines += ["", f"| paper configuration | quoted f1 (Hz) | ours: f1 (Hz), {result['aperture_m']:g} m, N as above |", "|---|---:|---:|"]

@@ -382,3 +382,28 @@ def test_compare_row_when_named(capsys, tmp_path):
     from tsdtm_drake.config import families
 
     assert "double_ring" not in families()
+
+
+def test_compare_row_deploys_the_whole_ring(monkeypatch, tmp_path):
+    """The double ring's compare row takes its deployment columns from its whole ring's cycle (deploy on the row's ring,
+    cycle=True, the common speed) and labels that basis (deployment_units = its bays; the quoted table's cell says whole
+    ring). The run itself is replaced by a recorder (its physics: the tests above)."""
+    from tsdtm_drake.deployment import double_ring as dep_dr
+    from tsdtm_drake.outputs.family_compare import CompareCase, compare_families, markdown
+
+    calls = []
+
+    def fake(dr, cycle=False, speed=None, **kw):
+        calls.append((dr.units, dr.ring_units, cycle, speed))
+        return dep_dr.RingDeployment("stowed", {"intermediate_time_s": 1.5, "deploy_time_s": 2.5, "cycle_time_s": 4.5,
+                                                "peak_tension_N": 7.0, "cables": dr.ring_units})
+
+    monkeypatch.setattr(dep_dr, "deploy", fake)
+    case = CompareCase(aperture=5.0, units={"double_ring": 6}, speed=0.05, names=("double_ring",))
+    res = compare_families(case)
+    (row,) = res["rows"]
+    assert calls == [(6, 6, True, 0.05)]
+    assert (row["intermediate_time_s"], row["deploy_time_s"], row["cycle_time_s"], row["peak_tension_N"]) == (1.5, 2.5, 4.5, 7.0)
+    assert row["deployment_units"] == 6 and "whole ring, 6 cables on one winch" in row["deployment_status"]
+    assert "| Double ring truss | 5 | 18 | 60 / 102 / — | 1.5 / 2.5 / 4.5 (whole ring, 6 units) |" in markdown(res)
+    assert "double-ring truss" in res["deployment_basis"] and "whole ring" in res["deployment_basis"]

@@ -6,8 +6,10 @@ deployment of one unit of the family's ring (its cable reeled by the same winch 
 and stowed again. The paper's Table 3 and its frequency table are shown beside, in a block labelled as quoted
 (tsdtm_drake/data/reference/family_comparison.json), never as computed.
 
-The deployment is of one unit per family (a ring's cycle takes minutes per family): one unit's stroke time is its cable
-stroke over the reel speed plus the soft start, while a ring's is longer by its motion profile (docs/deployment.md).
+The deployment is of one unit per planar family (a ring's cycle takes minutes per family): one unit's stroke time is its
+cable stroke over the reel speed plus the soft start, while a ring's is longer by its motion profile (docs/deployment.md).
+A spatial family's row (the double ring, `spatial_row`) deploys its whole ring, which has no unit that stands for it;
+each row's deployment_units, and the tables' and bar chart's labels, say which.
 """
 
 from __future__ import annotations
@@ -342,7 +344,7 @@ def _draw_spatial_module(ax, dr, theta: float) -> None:
 
 BARS = (("mass_kg", "ring mass (kg)"), ("stowed_diameter_m", "stowed diameter (m)"), ("stowed_height_m", "stowed height (m)"),
         ("storage_ratio_volume", "storage ratio (volume)"), ("f1_hz", "f1 with links (Hz)"), ("f1_without_links_hz", "f1 without links (Hz)"),
-        ("deploy_time_s", "lock-up, one unit (s)"), ("peak_tension_N", "peak cable tension (N)"))
+        ("deploy_time_s", "lock-up (s), one unit unless marked"), ("peak_tension_N", "peak cable tension (N)"))
 
 
 def bars_figure(result: dict, path: Path) -> Path:
@@ -367,7 +369,11 @@ def bars_figure(result: dict, path: Path) -> Path:
             ax.set_ylim(0, 1)
             ax.set_yticks([])
         ax.set_xlim(-0.6, len(rows) - 0.4)
-        ax.set_xticks(range(len(rows)), labels, rotation=20, ha="right", fontsize=8)
+        ticks = labels
+        if key in ("deploy_time_s", "peak_tension_N"):  # the deployment's basis where it is not one unit (the double ring's ring)
+            ticks = [f"{t}\n(whole ring, {r['deployment_units']})" if (r["deployment_units"] or 1) > 1 else t
+                     for t, r in zip(labels, rows, strict=True)]
+        ax.set_xticks(range(len(rows)), ticks, rotation=20, ha="right", fontsize=8)
         ax.set_title(title, fontsize=9)
         ax.margins(y=0.15)
     fig.suptitle(f"Ring families at {result['aperture_m']:g} m, {result['material']}, {result['section']} (computed)", fontsize=10)

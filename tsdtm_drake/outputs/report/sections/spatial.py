@@ -169,8 +169,9 @@ def section_unit_deployment(out: Path, opts: ReportOptions) -> Section:
     md += [f"| {k} | {v:.6g} |" if isinstance(v, float) else f"| {k} | {v} |" for k, v in s.items()]
     sec = Section("Rope-driven deployment of one module (deployment/double_ring.py)",
                   "One module of the ring (one bay of each ring and the radial pair at both of its corners) reeled by the cable on the "
-                  "base corner's outer vertical from stowed to lock-up (every bar at the deployed angle), on the discrete SAP plant; "
-                  "no stow again, so no cycle time. A run that does not lock is its status. The paper's Table 3 double ring truss "
+                  "base corner's outer vertical from stowed to lock-up (every scissor pivot latched at the deployed angle), through the "
+                  "deployment Diagram (the project's rope actuator and winch, the pivot springs, the supervisor); "
+                  "no stow again, so no cycle time (the families section runs the whole ring's cycle). A run that does not lock is its status. The paper's Table 3 double ring truss "
                   "(5 m / 18 units) is quoted in docs/double_ring.md, not compared here.", design=design_label(module))
     sec.files.append(write_json(d / "summary.json", s))
     sec.tables.append(write_text(d / "unit_deployment.md", "\n".join(md) + "\n"))

@@ -8,7 +8,9 @@ Two decompositions (``TREES``):
   inside the units. SAP treats each tree as a block, so a closure couples two small trees instead
   of filling a dense row over the whole ring (measured: 2.5x to 11x cheaper per step for 12 to 48
   units). Cutting at the posts and collars instead (one tree per unit) lets the units drift out of
-  step as the ring grows, so that decomposition is not offered.
+  step as the ring grows, so that decomposition is not offered. A pin that carries a synchronising gear (the
+  topology's `couplers`) is kept a tree joint: the links on it share one tree (the single ring's bay then hangs
+  from its left post and is cut at its right post's pins).
 """
 
 from __future__ import annotations
@@ -145,6 +147,27 @@ def post_distances(mech: Mechanism) -> dict[str, dict[str, int]]:
     return out
 
 
+def _keep_coupled_pins_in_one_tree(mech: Mechanism, owner: dict[str, str], dist: dict[str, dict[str, int]]) -> None:
+    """A pin named in the topology's `couplers` (a synchronising gear, multibody/couplers.py) must be a tree joint, so
+    the links on it join one tree: the tree of the member nearest its post (ties to the unit's left post). A topology
+    without couplers is untouched."""
+    nodes = {n for c in mech.unit.topo.get("couplers", []) for n in c["pins"]}
+    for pin in mech.pins:
+        if pin.node not in nodes:
+            continue
+        links = [b for b in pin.bodies if mech.bodies[b].kind == "link"]
+        if len({owner[b] for b in links}) < 2:
+            continue
+        left = f"post{mech.post_of(pin.unit, 'left'):02d}"
+
+        def rank(b: str) -> tuple[int, int]:
+            return dist[owner[b]].get(b, 10**9), owner[b] != left
+
+        best = owner[min(links, key=rank)]
+        for b in links:
+            owner[b] = best
+
+
 def spanning_forest(mech: Mechanism) -> SpanningTree:
     """One tree per post: the base post welded, the others floating; each link joins its nearest post's tree."""
     edges = _edges(mech)
@@ -161,6 +184,7 @@ def spanning_forest(mech: Mechanism) -> SpanningTree:
             right = f"post{mech.post_of(b.unit, 'right'):02d}"
             dl, dr = dist[left].get(name, 10**9), dist[right].get(name, 10**9)
             owner[name] = left if dl <= dr else right
+    _keep_coupled_pins_in_one_tree(mech, owner, dist)
     for pin in mech.pins:  # a telescoping strut's rod hangs from its sleeve's tree
         if pin.kind == "prismatic" and mech.bodies[pin.bodies[0]].kind == "link":
             owner[pin.bodies[1]] = owner[pin.bodies[0]]

@@ -26,8 +26,13 @@ def cmd_compare(args) -> None:
         raise InputError("--speed", f"must be > 0 m/s, got {args.speed:g}")
     if args.segments is not None and args.segments < 1:
         raise InputError("--segments", f"must be >= 1, got {args.segments}")
+    ring = tuple(dict.fromkeys(n.strip() for n in (args.deploy_ring or "").split(",") if n.strip()))
+    for n in ring:
+        if n not in names or n in cat.spatial:
+            planar = ", ".join(x for x in names if x not in cat.spatial)
+            raise InputError("--deploy-ring", f"'{n}' is not a planar family of this comparison ({planar})")
     case = CompareCase(aperture=args.aperture, units=units, material=args.material, section=args.section, speed=args.speed,
-                       segments=args.segments, deploy=not args.no_deploy, min_mass=args.min_mass, names=names)
+                       segments=args.segments, deploy=not args.no_deploy, min_mass=args.min_mass, names=names, ring_deploy=ring)
     for n in names:  # every design is checked (aperture, material, section, buildable) before anything runs
         if n in cat.spatial:
             from tsdtm_drake.model.families.double_ring import DoubleRing
@@ -66,6 +71,8 @@ def add_compare_parser(sub) -> None:
     c.add_argument("--section", default=None, help=f"tube section (default {cat.defaults.section})")
     c.add_argument("--speed", type=_finite_float, default=None, help=f"winch reel speed, m/s (default {speed:g})")
     c.add_argument("--segments", type=_int, default=None, help="elements per tube of the structural model (default data/structure.json)")
+    c.add_argument("--deploy-ring", default=None, metavar="A,B", help="deploy the whole ring (every unit on the one winch) of these "
+                   "planar families instead of one unit (minutes per family; docs/families.md)")
     c.add_argument("--no-deploy", action="store_true", help="skip the deployment runs (their columns null, with the reason)")
     c.add_argument("--min-mass", action="store_true", help="also size each family the optimiser can (optimize-design min-mass, "
                    "geometry fixed, f_min from data/design.json): minutes per family")

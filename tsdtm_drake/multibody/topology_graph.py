@@ -159,11 +159,7 @@ def _keep_coupled_pins_in_one_tree(mech: Mechanism, owner: dict[str, str], dist:
         if len({owner[b] for b in links}) < 2:
             continue
         left = f"post{mech.post_of(pin.unit, 'left'):02d}"
-
-        def rank(b: str) -> tuple[int, int]:
-            return dist[owner[b]].get(b, 10**9), owner[b] != left
-
-        best = owner[min(links, key=rank)]
+        best = owner[min(links, key=lambda b, left=left: (dist[owner[b]].get(b, 10**9), owner[b] != left))]
         for b in links:
             owner[b] = best
 

@@ -84,14 +84,29 @@ TORQUE_CAPTION = ("motor torque: dots = the torque the motor applied in the last
                   "line = the torque holding the cables, r x total tension")
 
 
-def history_figure(res: DeploymentResult, path: Path, drum_radius: float | None = None) -> Path:
+def figure_names(topo: dict | None) -> dict:
+    """The figures' names for a unit topology: the cable's route from its `cable.path` (the TSDTM's "E-O-F"), and the
+    topology's optional `figures` block {"cable", "fold", "kinematics_nodes", "kinematics_links"}; without one, the
+    TSDTM's (chord folds, nodes A E J P, links L1 L3 L7 L11)."""
+    topo = topo or {}
+    path = topo.get("cable", {}).get("path", ["E", "O", "F"])
+    route = "-".join(p if isinstance(p, str) else f"{p['node']}+{p.get('beyond_m', 0.0):g} m on {p['link']}" for p in path)
+    fig = topo.get("figures", {})
+    return {"cable": fig.get("cable", f"cable path length {route}"), "fold": fig.get("fold", "chord fold"),
+            "kinematics_nodes": tuple(fig.get("kinematics_nodes", ("A", "E", "J", "P"))),
+            "kinematics_links": tuple(fig.get("kinematics_links", ("L1", "L3", "L7", "L11")))}
+
+
+def history_figure(res: DeploymentResult, path: Path, drum_radius: float | None = None, names: dict | None = None) -> Path:
+    """The deployment's history; `names` (figure_names) label the cable and the folds (None: the TSDTM's)."""
+    names = figure_names(None) if names is None else names
     S, t = res.series, res.series["time"]
     fig, ax = plt.subplots(4, 1, figsize=(10, 11.5), sharex=True, layout="constrained")
-    ax[0].plot(t, np.mean(S["cable_length"], axis=1), label="cable path length E-O-F (mean over units)")
+    ax[0].plot(t, np.mean(S["cable_length"], axis=1), label=f"{names['cable']} (mean over units)")
     ax[0].set_ylabel("length [m]")
     ax0b = ax[0].twinx()
-    ax0b.plot(t, np.degrees(np.max(np.abs(S["fold"]), axis=1)), color="C3", label="largest chord fold angle (right axis)")
-    ax0b.set_ylabel("chord fold [deg]", color="C3")
+    ax0b.plot(t, np.degrees(np.max(np.abs(S["fold"]), axis=1)), color="C3", label=f"largest {names['fold']} angle (right axis)")
+    ax0b.set_ylabel(f"{names['fold']} [deg]", color="C3")
     _legend(ax[0], ax0b, loc="center right")
     ax[1].fill_between(t, np.min(S["tension"], axis=1), np.max(S["tension"], axis=1), alpha=0.3, label="min-max over cables")
     ax[1].plot(t, np.mean(S["tension"], axis=1), label="mean tension")
@@ -166,11 +181,12 @@ def _spans(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
 
 
 def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"), acc_where: np.ndarray | None = None,
-                      window: str = "") -> Path:
-    """Paper Fig. 7 cross-check: simulation (solid) over geometry (dashed) per channel, each with a residual panel
-    |sim - geo| / |sim| below, on the samples the agreement is computed on; accelerations not compared are shaded."""
+                      window: str = "", links=("L1", "L3", "L7", "L11")) -> Path:
+    """Paper Fig. 7 cross-check: simulation (solid) over geometry (dashed) per channel (the `nodes` and `links` the unit
+    has), each with a residual panel |sim - geo| / |sim| below, on the samples the agreement is computed on;
+    accelerations not compared are shaded."""
     fig, ax = plt.subplots(4, 2, figsize=(12, 11), sharex=True, layout="constrained", height_ratios=[2.2, 1, 2.2, 1])
-    links = [x for x in ("L1", "L3", "L7", "L11") if x in k.links]
+    links = [x for x in links if x in k.links]
     acc_ok = np.ones(len(k.time), bool) if acc_where is None else np.asarray(acc_where, bool)
     off = k.off_path
     for n in [x for x in nodes if x in k.nodes]:
@@ -243,14 +259,17 @@ def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, r
     out = ensure_dir(out_dir, "-o/--output")
     files: dict[str, Path] = {}
     files["timeseries"] = write_csv(out / "timeseries.csv", timeseries_rows(res))
+    names = figure_names(dep.mech.unit.topo)
     if res.kinematics is not None:
         files["kinematics"] = write_csv(out / "kinematics_unit0.csv", res.kinematics.rows())
         a, seq = dep.config.analysis, dep.config.sequence
         window = (f"compared from {seq.ramp + a.kinematics_delay:g} s (start ramp {seq.ramp:g} s + {a.kinematics_delay:g} s: the start-up "
-                  f"transient is left out) to lock-up, where unit 0's largest chord fold > {math.degrees(a.kinematics_fold):g} deg; accelerations "
+                  f"transient is left out) to lock-up, where unit 0's largest {names['fold']} > {math.degrees(a.kinematics_fold):g} deg; "
+                  "accelerations "
                   f"where it is > {math.degrees(a.kinematics_fold_acc):g} deg (shaded: not compared)")
-        files["kinematics_png"] = kinematics_figure(res.kinematics, out / "kinematics_unit0.png", acc_where=res.acc_where, window=window)
-    files["history_png"] = history_figure(res, out / "deployment_history.png", dep.config.winch.reel_radius)
+        files["kinematics_png"] = kinematics_figure(res.kinematics, out / "kinematics_unit0.png", names["kinematics_nodes"],
+                                                    res.acc_where, window, names["kinematics_links"])
+    files["history_png"] = history_figure(res, out / "deployment_history.png", dep.config.winch.reel_radius, names)
     files["energy_png"] = energy_figure(res, out / "energy.png")
     summary = dict(res.summary)
     summary["events_s"] = res.events

@@ -46,6 +46,7 @@ class CompareCase:
     deploy: bool = True
     min_mass: bool = False  # run optimize-design's min-mass for the families it can size (minutes each)
     names: tuple[str, ...] = ()  # the families, in the registry's order
+    ring_deploy: tuple[str, ...] = ()  # families whose deployment columns are the whole ring's (default: one unit's)
 
     def spec(self, family: Family, **kw: Any) -> RingSpec:
         base = {"aperture": self.aperture, "units": self.units[family.name], "material": self.material, "section": self.section,
@@ -94,21 +95,24 @@ def _deployment(case: CompareCase, family: Family, ring: RingSpec) -> dict:
     cfg = DeploymentConfig.load()
     if case.speed is not None:
         cfg = cfg.with_speed(case.speed)
-    mech = Mechanism(replace(ring, units=1, ring_units=ring.units))
+    whole = family.name in case.ring_deploy
+    n = ring.units if whole else 1
+    mech = Mechanism(ring if whole else replace(ring, units=1, ring_units=ring.units))
     if "cable" not in family.topology or "chord_hinges" not in family.topology:
         return dict.fromkeys(keys) | {"deployment_units": None,
                                       "deployment_status": "not deployable yet: its unit file defines no deployment cable or chord hinges"}
     # a run that does not lock up, or does not stow again, is an outcome of the row, not an error of the command
+    what = f"the ring of {n}: " if whole else ""  # one unit's status reads as before
     try:
         s = run_deployment(build_deployment(mech, cfg), cycle=True, progress=False, kinematics=False).summary
-        status = "locked up and stowed again"
+        status = f"{what}locked up and stowed again"
     except SolveError as e:
         try:  # the deployment alone: its lock-up times stand if only the stow failed
             s = run_deployment(build_deployment(mech, cfg), cycle=False, progress=False, kinematics=False).summary
         except SolveError as e2:
-            return dict.fromkeys(keys) | {"deployment_units": 1, "deployment_status": f"failed: {e2}"}
-        status = f"locked up; the cycle failed: {e}"
-    return {k: s.get(k) for k in keys} | {"deployment_units": 1, "deployment_status": status}
+            return dict.fromkeys(keys) | {"deployment_units": n, "deployment_status": f"{what}failed: {e2}"}
+        status = f"{what}locked up; the cycle failed: {e}"
+    return {k: s.get(k) for k in keys} | {"deployment_units": n, "deployment_status": status}
 
 
 def _min_mass(case: CompareCase, family: Family, spec: RingSpec) -> tuple[float | None, str]:
@@ -222,7 +226,9 @@ def compare_families(case: CompareCase) -> dict:
     return {"aperture_m": case.aperture, "material": case.material or d.material, "section": case.section or d.section,
             "speed_m_s": case.speed if case.speed is not None else dep["simulation"]["speed_m_s"],
             "winch": {k: v for k, v in dep["winch"].items() if isinstance(v, (int, float))}, "segments": case.segments,
-            "deployment_basis": DEPLOYMENT_BASIS, "families": {n: _source(n) for n in names},
+            "deployment_basis": DEPLOYMENT_BASIS + (f"; except the whole ring (every unit, one winch) for {', '.join(case.ring_deploy)} "
+                                                    "(--deploy-ring; each row's deployment_units says which)" if case.ring_deploy else ""),
+            "families": {n: _source(n) for n in names},
             "rows": rows, "paper": quoted_paper()}
 
 

@@ -258,3 +258,57 @@ def test_kinematics_about_the_driver_node_near_the_straight_knee():
     assert np.allclose(k.theta, thetas, rtol=0, atol=1e-9)  # the closure solve's tolerance
     assert np.allclose(k.theta_dot, theta_dot, rtol=1e-9)
     assert k.velocity_agreement() < 1e-7
+
+
+@pytest.mark.parametrize("units", [3, 12])
+def test_every_bays_gear_pins_are_tree_joints_of_the_ring(units):
+    """The deployment plant's forest keeps each synchronising gear's pins (E/F, B/C) tree joints in every bay: the
+    links on a geared pin share one tree (the bay hangs from its left post and is cut at its right post's A and D), so
+    the couplers can act on the ring. The old forest cut every knee E (LT_L to the left post, LT_R to the right)."""
+    from tsdtm_drake.multibody.couplers import add_couplers, couplings, pin_joint
+    from tsdtm_drake.multibody.topology_graph import decompose
+
+    mech = Mechanism(_spec(units=units))
+    tree = decompose(mech, "forest")
+    geared = {n for c in couplings(mech) for n in c["pins"]}
+    assert not [c for c in tree.closures if c.pin.node in geared]
+    assert {c.pin.node for c in tree.closures} == {"A", "D"}
+    rp = load_plant(mech, "constraint", time_step=1e-3)
+    for i in range(units):
+        for n in geared:
+            assert pin_joint(rp.plant, mech, i, n).num_velocities() == 1
+    # and the couplers are accepted by a plant under construction (one per bay and gear)
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.parsing import Parser
+
+    from tsdtm_drake.multibody.sdf import generate_sdf
+
+    plant = MultibodyPlant(1e-3)
+    Parser(plant).AddModelsFromString(generate_sdf(mech, "constraint"), "sdf")
+    assert len(add_couplers(plant, mech)) == 2 * units
+
+
+@pytest.mark.parametrize("units", [3, 4, 6])
+def test_coupled_ring_mobility_is_n_minus_2(units):
+    """The ring plant with every bay's knee and corner gears: mobility N - 2 (1 for 3 bays), measured at s = 0.3 and 0.6
+    on the closure Jacobian stacked with the couplers' rows. Why: with the gears each bay keeps one freedom (its fold,
+    its posts parallel), so the posts are the corners of a polygon whose angles are fixed by the posts (2 pi / N) and
+    whose N sides vary; closing it removes two. The cable (one per bay, all reeled alike) drives those freedoms; it is
+    a force, not a constraint. Singular-value gap measured: kept >= 0.06, dropped <= 7e-13 (ratio to the largest >= 1e-3
+    against <= 1e-14), so the rank cut at 1e-9 of the largest sits in a gap of ten orders."""
+    from tsdtm_drake.multibody.couplers import coupler_rows
+    from tsdtm_drake.multibody.mobility import closure_jacobian
+
+    mech = Mechanism(_spec(units=units))
+    rp = load_plant(mech, "constraint", time_step=1e-3)
+    ctx = rp.plant.CreateDefaultContext()
+    for s in (0.3, 0.6):
+        rp.plant.SetPositions(ctx, rp.q_from_geometry(s))
+        J0 = closure_jacobian(rp, ctx)
+        J = np.vstack([J0, coupler_rows(rp.plant, mech)])
+        sv = np.linalg.svd(J, compute_uv=False)
+        rank = int(np.sum(sv > 1e-9 * sv[0]))
+        assert rp.plant.num_velocities() - rank == units - 2, (s, sv[-8:])
+        assert sv[rank - 1] > 1e-5 * sv[0] and (rank == len(sv) or sv[rank] < 1e-11 * sv[0]), (s, sv[rank - 1: rank + 1])
+        sv0 = np.linalg.svd(J0, compute_uv=False)
+        assert rp.plant.num_velocities() - int(np.sum(sv0 > 1e-9 * sv0[0])) == 3 * units - 5  # without the gears, as before

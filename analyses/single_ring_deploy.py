@@ -3,7 +3,7 @@ through every diagonal on one winch, to lock-up and (``--cycle``) stowed again. 
 written as an outcome with its status: the simulated end state (largest knee fold, latched knees, the cable tensions
 and the motor torque against its limit), not an exception.
 
-    PYTHONPATH=$PWD python analyses/single_ring_deploy.py --units 12 [--aperture 25] [--cycle] -o /tmp/sr12.json
+    PYTHONPATH=$PWD python analyses/single_ring_deploy.py --units 12 [--aperture 25] [--cycle] [--time-step 0.01] -o /tmp/sr12.json
 """
 
 from __future__ import annotations
@@ -39,14 +39,28 @@ def end_state(dep, root) -> dict:
             "winch_line_pull_limit_N": dep.config.winch.torque_limit / dep.config.winch.reel_radius}
 
 
-def run(units: int, aperture: float, cycle: bool, kinematics: bool) -> dict:
-    mech = Mechanism(RingSpec(aperture=aperture, units=units, topology="single_ring"))
+def topology(knee_torque: float | None):
+    """The single ring's topology, or a copy whose knee springs give `knee_torque` N m at lock (the default 0.5 N m
+    is sized for the 25 m / 12-bay bay; the static lock tension goes as torque / bay size)."""
+    if knee_torque is None:
+        return "single_ring"
+    from tsdtm_drake.config import Topology, data_root
+
+    raw = json.loads((data_root() / "units" / "single_ring.json").read_text(encoding="utf-8"))
+    raw["chord_hinges"]["springs"]["torque_at_lock_Nm"] = float(knee_torque)
+    return Topology.from_json("single_ring", raw)
+
+
+def run(units: int, aperture: float, cycle: bool, kinematics: bool, time_step: float | None = None,
+        knee_torque: float | None = None) -> dict:
+    mech = Mechanism(RingSpec(aperture=aperture, units=units, topology=topology(knee_torque)))
     t0 = time.process_time()
-    dep = build_deployment(mech)
+    dep = build_deployment(mech, time_step=time_step)
     sim = simulate(dep, cycle, progress=True)
     final = sim.final
     events = dict(final.events)
-    out = {"units": units, "aperture_m": aperture, "cycle": cycle, "time_step_s": dep.parts.plant.time_step(),
+    out = {"units": units, "aperture_m": aperture, "cycle": cycle,
+           "knee_torque_at_lock_Nm": mech.unit.topo["chord_hinges"]["springs"]["torque_at_lock_Nm"], "time_step_s": dep.parts.plant.time_step(),
            "max_time_s": sim.max_time, "events_s": events, "end": end_state(dep, sim.root)}
     if "lockup" not in events:
         out["status"] = f"no lock-up within {sim.max_time:.0f} s (largest knee fold {out['end']['largest_fold_deg']:.3f} deg)"
@@ -73,9 +87,11 @@ def main() -> None:
     ap.add_argument("--aperture", type=float, default=25.0)
     ap.add_argument("--cycle", action="store_true")
     ap.add_argument("--kinematics", action="store_true")
+    ap.add_argument("--time-step", type=float, default=None, help="plant step, s (default: the topology's, 1 ms)")
+    ap.add_argument("--knee-torque", type=float, default=None, help="knee spring torque at lock, N m (default: the data's)")
     ap.add_argument("-o", "--output", required=True)
     a = ap.parse_args()
-    out = run(a.units, a.aperture, a.cycle, a.kinematics)
+    out = run(a.units, a.aperture, a.cycle, a.kinematics, a.time_step, a.knee_torque)
     text = json.dumps(out, indent=1, default=str)
     print(text)
     with open(a.output, "w", encoding="utf-8") as f:

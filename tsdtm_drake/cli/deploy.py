@@ -14,8 +14,9 @@ DEPLOY_FILES = ("summary.json", "timeseries.csv", "kinematics_unit0.csv", "kinem
 
 def _check_run_size(mech, cfg, args):
     """Refuse, before the plant is built, a run the machine cannot finish: the plant steps to the simulated-time bound
-    run_deployment advances to (per half cycle max_time_factor x the reel profile's stroke time + max_time_margin)
-    over data/deployment.json's run_limits.max_plant_steps; blamed on --time-step when the design's default step
+    run_deployment advances to (per half cycle max_time_factor x the reel profile's stroke time + max_time_margin; the
+    soft start that run_deployment adds is known only once the plant is built) over data/deployment.json's
+    run_limits.max_plant_steps; blamed on --time-step when the design's default step
     (deployment/step.choose_step) would do,
     else on --speed. Returns the reel's speed profile it computed (build_deployment's, computed once), None for a unit
     without a cable."""

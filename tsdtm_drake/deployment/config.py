@@ -105,6 +105,7 @@ class SequenceConfig:
     slack: float  # m paid out before the hold
     hold: float  # s
     retension_speed_fraction: float  # of speed, reeling the slack back in before the release
+    retension_winch_fraction: float  # the re-tension target's cap: this fraction of the winch's stall pull per cable
     stowed_tolerance: float  # m of cable length short of stowed that ends the cycle
     max_time_factor: float  # the run gives up after factor * profile stroke time + max_time_margin
     max_time_margin: float  # s

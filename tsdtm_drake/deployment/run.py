@@ -63,6 +63,14 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
     return dep
 
 
+def retension_target(lock_tension: float, cfg: DeploymentConfig, cables: int) -> float:
+    """The tension every cable is re-tensioned to before the latches release: the spring-equilibrium tension at lock,
+    or the winch's stall line pull shared over the cables (times `retension_winch_fraction`) when that is lower, since
+    the cables cannot carry more (deployment.json)."""
+    share = cfg.sequence.retension_winch_fraction * cfg.winch.torque_limit / cfg.winch.reel_radius / cables
+    return min(lock_tension, share)
+
+
 def _build(mech: Mechanism, cfg: DeploymentConfig, gravity: bool, time_step: float | None, meshcat, tree: str | None,
            visual_radius: float, hold_welds: bool = False, extra_forces=None, engage_angle=None, engages=None,
            profile=None, like=None) -> Deployment:
@@ -70,7 +78,8 @@ def _build(mech: Mechanism, cfg: DeploymentConfig, gravity: bool, time_step: flo
     parts = add_deployment(builder, mech, cfg, time_step=time_step, gravity=gravity, tree=tree, visual_radius=visual_radius,
                            hold_welds=hold_welds, extra_forces=extra_forces, profile=profile, like=like)
     plan = parts.plan
-    targets = SupervisorTargets(plan.profile, plan.start_ramp, plan.lock_tension, plan.stowed_length, plan.watch_length)
+    targets = SupervisorTargets(plan.profile, plan.start_ramp, retension_target(plan.lock_tension, cfg, mech.n_units), plan.stowed_length,
+                                plan.watch_length)
     period = parts.plant.time_step() or cfg.time_step
     angle = cfg.latch.engage_window if engage_angle is None else engage_angle
     sup = builder.AddNamedSystem("supervisor", DeploymentSupervisor(cfg.sequence, targets, parts.gauge, angle, mech.n_units, period,
@@ -178,7 +187,9 @@ def simulate(dep: Deployment, cycle: bool = False, progress: bool | None = None,
     parts, plan, seq = dep.parts, dep.plan, dep.config.sequence
     halves = 2 if cycle else 1
     expected = plan.profile_stroke_time
-    max_time = halves * (seq.max_time_factor * expected + seq.max_time_margin) if max_time is None else max_time
+    # the soft start (plan.start_ramp, stretched to the stowed pretension) comes on top: the single ring's 12-bay ring's is 387 s
+    bound = halves * (seq.max_time_factor * expected + seq.max_time_margin) + plan.start_ramp
+    max_time = bound if max_time is None else max_time
     deps = [dep] if dep.fine is None else [dep, dep.fine]
     sims = [Simulator(d.diagram) for d in deps]
     roots = [sim.get_mutable_context() for sim in sims]

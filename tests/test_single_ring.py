@@ -312,3 +312,21 @@ def test_coupled_ring_mobility_is_n_minus_2(units):
         assert sv[rank - 1] > 1e-5 * sv[0] and (rank == len(sv) or sv[rank] < 1e-11 * sv[0]), (s, sv[rank - 1: rank + 1])
         sv0 = np.linalg.svd(J0, compute_uv=False)
         assert rp.plant.num_velocities() - int(np.sum(sv0 > 1e-9 * sv0[0])) == 3 * units - 5  # without the gears, as before
+
+
+def test_deployment_figures_name_the_single_rings_parts():
+    """The deployment figures' names come from the topology: the single ring's cable run in its diagonals and its knee
+    folds, its Fig. 7 channels its own nodes and links (all of them in the unit); the TSDTM keeps "E-O-F", chord folds
+    and its A E J P / L1 L3 L7 L11 (its default figures' labels unchanged). The old history figure wrote "E-O-F" for
+    every family."""
+    from tsdtm_drake.config import families
+    from tsdtm_drake.outputs.deployment import figure_names
+
+    sr = figure_names(Mechanism(_spec(units=1)).unit.topo)
+    assert "E-O-F" not in sr["cable"] and "M" in sr["cable"] and sr["fold"] == "knee fold"
+    unit = Mechanism(_spec(units=1)).unit
+    assert set(sr["kinematics_nodes"]) <= set(unit.active_nodes) - {unit.topo["driver"]["node"]}
+    assert set(sr["kinematics_links"]) <= set(unit.active_links)
+    ts = figure_names(families()["tsdtm"].topology)
+    assert ts == {"cable": "cable path length E-O-F", "fold": "chord fold", "kinematics_nodes": ("A", "E", "J", "P"),
+                  "kinematics_links": ("L1", "L3", "L7", "L11")}

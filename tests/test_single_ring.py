@@ -330,3 +330,84 @@ def test_deployment_figures_name_the_single_rings_parts():
     ts = figure_names(families()["tsdtm"].topology)
     assert ts == {"cable": "cable path length E-O-F", "fold": "chord fold", "kinematics_nodes": ("A", "E", "J", "P"),
                   "kinematics_links": ("L1", "L3", "L7", "L11")}
+
+
+def _five_metre_bay(knee_torque: float | None = None) -> Mechanism:
+    """One bay of the 5 m / 12-bay ring; with `knee_torque`, its knee springs' torque at lock replaced (N m)."""
+    import json
+
+    from tsdtm_drake.config import Topology, data_root
+
+    topo = "single_ring"
+    if knee_torque is not None:
+        raw = json.loads((data_root() / "units" / "single_ring.json").read_text())
+        raw["chord_hinges"]["springs"]["torque_at_lock_Nm"] = knee_torque
+        topo = Topology.from_json("single_ring", raw)
+    return Mechanism(RingSpec(aperture=5.0, units=1, topology=topo))
+
+
+def _static_tension(mech: Mechanism, fold: float) -> float:
+    """The cable tension that holds both knees' springs at a knee fold (rad), by virtual work on the closed loop:
+    2 tau(fold) / |dL/dtheta|, with the exact tangent."""
+    from tsdtm_drake.deployment.loop import unit_cable_rate
+
+    unit = mech.unit
+    sp = unit.topo["chord_hinges"]["springs"]
+    free = math.radians(sp["free_angle_deg"])
+    cfg = unit.solve(unit.deployed_theta - fold)
+    return 2 * sp["torque_at_lock_Nm"] / free * (free - fold) / abs(unit_cable_rate(mech, cfg, unit.tangent(cfg)))
+
+
+@pytest.mark.slow
+def test_five_metre_bay_stalls_where_the_winch_holds_the_knee_springs():
+    """The 5 m bay with the data's knee springs (0.5 N m at lock, sized for the 25 m bay) does not lock up: the reel
+    stalls at the winch's torque limit (2000 N on one cable) and the knees stand still at the fold where that tension
+    holds their springs through the diagonal, whose length is stationary at straight knees. Measured: 0.1405 deg,
+    tension 1999.99999 N, static tension at that fold 2000.0006 N (3e-7 apart); the latches never engage. Bounds: the
+    speed loop's droop (1 mm/s against 0.1 m/s, 1e-2) on the tension, and the same on the balance. ~30 CPU s."""
+    from tsdtm_drake.deployment.run import build_deployment, simulate
+
+    mech = _five_metre_bay()
+    dep = build_deployment(mech)
+    sim = simulate(dep, progress=False, max_time=45.0)
+    assert "lockup" not in dict(sim.final.events)
+    parts = dep.parts
+    ctx = parts.system.GetMyContextFromRoot(sim.root)
+    fold = float(np.max(np.abs(parts.gauge(parts.port("body_poses").Eval(ctx)))))
+    tension = float(np.min(parts.port("tension").Eval(ctx)))
+    pull = dep.config.winch.torque_limit / dep.config.winch.reel_radius
+    assert tension == pytest.approx(pull, rel=1e-2)
+    assert _static_tension(mech, fold) == pytest.approx(tension, rel=1e-2)
+    assert fold > dep.config.latch.engage_window  # short of the latch
+    assert _static_tension(mech, dep.config.latch.engage_window) > 2 * pull  # the winch cannot hold the springs there
+
+
+def test_five_metre_bay_locks_up_with_knee_springs_sized_to_the_bay():
+    """Scaling the knee springs to the bay (0.1 N m = 0.5 N m x 5 m / 25 m, the same tension at the engage fold as the
+    25 m bay's 1124 N, within the winch's 2000 N) the 5 m bay locks up, both knees latched. Measured: lock-up 18.7 s
+    (intermediate 13.7 s), peak tension 1138 N, closure residual 4.8e-7 m at the topology's 1 ms step (bound 1e-5 m as
+    the 25 m bay's); ~17 CPU s."""
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    mech = _five_metre_bay(0.1)
+    dep = build_deployment(mech)
+    assert _static_tension(mech, dep.config.latch.engage_window) < dep.config.winch.torque_limit / dep.config.winch.reel_radius
+    s = run_deployment(dep, progress=False, kinematics=False).summary
+    plant = dep.parts.plant
+    ctx = plant.GetMyContextFromRoot(dep.last_root)
+    assert all(plant.GetConstraintActiveStatus(ctx, c) for c in dep.latch_ids)
+    assert s["deploy_time_s"] >= s["cable_stroke_m"] / s["speed_m_s"]
+    assert s["max_closure_residual_m"] <= 1e-5
+
+
+def test_compare_deploy_ring_names_a_planar_family_of_the_comparison(capsys, tmp_path):
+    """`compare --deploy-ring` (the whole ring's deployment columns for the named families) refuses a family that is not
+    a planar family of the comparison, in one line naming the option, nothing written."""
+    from tests.cli_helpers import run
+
+    for argv in (["--deploy-ring", "nope"], ["--families", "tsdtm", "--deploy-ring", "single_ring"],
+                 ["--families", "single_ring,double_ring", "--deploy-ring", "double_ring"]):
+        assert run(["compare", *argv, "-o", str(tmp_path / "c")]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--deploy-ring" in err[0], (argv, err)
+    assert not (tmp_path / "c").exists()

@@ -411,3 +411,43 @@ def test_compare_deploy_ring_names_a_planar_family_of_the_comparison(capsys, tmp
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "--deploy-ring" in err[0], (argv, err)
     assert not (tmp_path / "c").exists()
+
+
+def test_three_bay_ring_deploys_to_lockup():
+    """The whole 3-bay ring (7.5 m: bays 6.5 m wide, near the 25 m / 12-bay ring's 6.3 m), every bay's knee and corner
+    gears as couplers, one cable in every diagonal on the one winch, reeled to lock-up: every knee latched, the
+    closures closed (at 10 ms: the one bay's residual goes as the step squared, 5.6e-7 m at 1 ms and 5.6e-5 m at
+    10 ms; measured 5.5e-5 m here, bound 1e-4 m), no faster than the reel covers the stroke, and the Fig. 7
+    cross-check about the knee E of bay 0 within the velocity cross-check's 5 % (measured 0.11 % velocities, 0.13 %
+    accelerations, no sample off the path). Measured: lock-up 77.3 s (intermediate 60.8 s), peak tension 169 N,
+    ~12 CPU s. The old forest cut every knee, so the couplers refused the ring."""
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    mech = Mechanism(RingSpec(aperture=7.5, units=3, topology="single_ring"))
+    dep = build_deployment(mech, time_step=0.01)
+    res = run_deployment(dep, progress=False)
+    s = res.summary
+    plant = dep.parts.plant
+    ctx = plant.GetMyContextFromRoot(dep.last_root)
+    assert len(dep.latch_ids) == 6 and all(plant.GetConstraintActiveStatus(ctx, c) for c in dep.latch_ids)
+    assert s["deploy_time_s"] >= s["cable_stroke_m"] / s["speed_m_s"] and s["intermediate_time_s"] < s["deploy_time_s"]
+    assert s["max_closure_residual_m"] <= 1e-4
+    assert s["kinematic_velocity_agreement"] < 0.05 and s["kinematic_samples_off_path"] == 0
+    assert 0 < s["peak_tension_N"] <= dep.config.winch.torque_limit / dep.config.winch.reel_radius
+
+
+def test_retension_target_is_capped_by_the_winchs_share():
+    """Before the release every cable is re-tensioned to the spring-equilibrium tension at lock, unless the winch's
+    stall pull shared over the cables (x retension_winch_fraction) is lower: the single ring's 3-bay 7.5 m ring needs
+    1120 N per cable at lock against a 667 N share, so it re-tensions to 600 N (the old target was never reached and
+    the cycle waited to its time bound). One bay (1 cable, 1800 N) keeps its lock tension."""
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.deployment.run import retension_target
+
+    cfg = DeploymentConfig.load()
+    pull = cfg.winch.torque_limit / cfg.winch.reel_radius
+    f = cfg.sequence.retension_winch_fraction
+    assert 0 < f < 1
+    assert retension_target(1120.0, cfg, 3) == pytest.approx(f * pull / 3, rel=1e-15)
+    assert retension_target(1124.0, cfg, 1) == 1124.0
+    assert retension_target(26.3, cfg, 12) == 26.3  # the TSDTM's: not capped

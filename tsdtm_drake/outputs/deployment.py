@@ -16,9 +16,22 @@ from tsdtm_drake.outputs.io import ensure_dir, save_figure, write_csv, write_jso
 TABLE3_KEYS = ("intermediate_time_s", "deploy_time_s", "cycle_time_s")
 
 
-def paper_table3() -> dict[str, float]:
-    """The paper's Table 3 times for the triple scissor (quoted, from tsdtm_drake/data/reference/paper_values.json)."""
-    return {k: float(paper_values()["table3_deployment_s"][k]) for k in TABLE3_KEYS}
+def paper_table3(family: str = "tsdtm") -> dict[str, float]:
+    """The paper's Table 3 times for the triple scissor (quoted, from tsdtm_drake/data/reference/paper_values.json), or
+    for another family the quoted row of its kind (data/reference/family_comparison.json; its printed values only, none
+    if the paper has no row of that kind)."""
+    if family == "tsdtm":
+        return {k: float(paper_values()["table3_deployment_s"][k]) for k in TABLE3_KEYS}
+    return {k: float(v) for k, v in _quoted_row(family).items() if k in TABLE3_KEYS and v is not None}
+
+
+def _quoted_row(family: str) -> dict:
+    import json
+
+    from tsdtm_drake.config import data_root
+
+    rows = json.loads((data_root() / "reference" / "family_comparison.json").read_text(encoding="utf-8"))["table3"]
+    return next((r for r in rows if r["family"] == family), {})
 
 
 def timeseries_rows(res: DeploymentResult) -> list[dict]:
@@ -244,9 +257,9 @@ def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"),
     return path
 
 
-def comparison_rows(summary: dict) -> list[dict]:
+def comparison_rows(summary: dict, family: str = "tsdtm") -> list[dict]:
     out = []
-    for key, paper in paper_table3().items():
+    for key, paper in paper_table3(family).items():
         ours = summary.get(key, math.nan)
         out.append({"quantity": key, "paper_table3": paper, "ours": round(ours, 3),
                     "deviation_pct": round(100 * (ours - paper) / paper, 2) if math.isfinite(ours) else None})
@@ -273,8 +286,10 @@ def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, r
     files["energy_png"] = energy_figure(res, out / "energy.png")
     summary = dict(res.summary)
     summary["events_s"] = res.events
-    summary["paper_table3"] = {"values_quoted_not_computed": paper_values()["table3_deployment_s"]}
-    summary["comparison"] = comparison_rows(summary)
+    family = dep.mech.unit.topo.get("name", "tsdtm")
+    quoted = paper_values()["table3_deployment_s"] if family == "tsdtm" else _quoted_row(family)
+    summary["paper_table3"] = {"values_quoted_not_computed": quoted}  # the paper's row of this family's kind
+    summary["comparison"] = comparison_rows(summary, family)
     if design is not None:
         summary["design"] = design
     if recording and dep.meshcat is not None:

@@ -451,3 +451,21 @@ def test_retension_target_is_capped_by_the_winchs_share():
     assert retension_target(1120.0, cfg, 3) == pytest.approx(f * pull / 3, rel=1e-15)
     assert retension_target(1124.0, cfg, 1) == 1124.0
     assert retension_target(26.3, cfg, 12) == 26.3  # the TSDTM's: not capped
+
+
+def test_deploy_summary_compares_with_the_quoted_row_of_its_own_kind():
+    """A single-ring deployment's summary sets it beside the paper's single ring truss row (quoted, 25 m / 24 units,
+    no cycle time printed), not the triple scissor's; the TSDTM keeps its own row."""
+    import json
+
+    from tsdtm_drake.config import data_root, paper_values
+    from tsdtm_drake.outputs.deployment import comparison_rows, paper_table3
+
+    rows = json.loads((data_root() / "reference" / "family_comparison.json").read_text())["table3"]
+    quoted = next(r for r in rows if r["family"] == "single_ring")
+    assert paper_table3("single_ring") == {k: quoted[k] for k in ("intermediate_time_s", "deploy_time_s")}
+    assert paper_table3() == {k: float(v) for k, v in paper_values()["table3_deployment_s"].items()
+                              if k in ("intermediate_time_s", "deploy_time_s", "cycle_time_s")}
+    out = comparison_rows({"intermediate_time_s": 60.0, "deploy_time_s": 70.0}, "single_ring")
+    assert [r["quantity"] for r in out] == ["intermediate_time_s", "deploy_time_s"]
+    assert out[1]["paper_table3"] == quoted["deploy_time_s"] and out[1]["deviation_pct"] == pytest.approx(100 * (70 / 140 - 1))

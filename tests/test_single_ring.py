@@ -278,8 +278,8 @@ def test_every_bays_gear_pins_are_tree_joints_of_the_ring(units):
         for n in geared:
             assert pin_joint(rp.plant, mech, i, n).num_velocities() == 1
     # and the couplers are accepted by a plant under construction (one per bay and gear)
-    from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
 
     from tsdtm_drake.multibody.sdf import generate_sdf
 

@@ -258,3 +258,214 @@ def test_kinematics_about_the_driver_node_near_the_straight_knee():
     assert np.allclose(k.theta, thetas, rtol=0, atol=1e-9)  # the closure solve's tolerance
     assert np.allclose(k.theta_dot, theta_dot, rtol=1e-9)
     assert k.velocity_agreement() < 1e-7
+
+
+@pytest.mark.parametrize("units", [3, 12])
+def test_every_bays_gear_pins_are_tree_joints_of_the_ring(units):
+    """The deployment plant's forest keeps each synchronising gear's pins (E/F, B/C) tree joints in every bay: the
+    links on a geared pin share one tree (the bay hangs from its left post and is cut at its right post's A and D), so
+    the couplers can act on the ring. The old forest cut every knee E (LT_L to the left post, LT_R to the right)."""
+    from tsdtm_drake.multibody.couplers import add_couplers, couplings, pin_joint
+    from tsdtm_drake.multibody.topology_graph import decompose
+
+    mech = Mechanism(_spec(units=units))
+    tree = decompose(mech, "forest")
+    geared = {n for c in couplings(mech) for n in c["pins"]}
+    assert not [c for c in tree.closures if c.pin.node in geared]
+    assert {c.pin.node for c in tree.closures} == {"A", "D"}
+    rp = load_plant(mech, "constraint", time_step=1e-3)
+    for i in range(units):
+        for n in geared:
+            assert pin_joint(rp.plant, mech, i, n).num_velocities() == 1
+    # and the couplers are accepted by a plant under construction (one per bay and gear)
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from tsdtm_drake.multibody.sdf import generate_sdf
+
+    plant = MultibodyPlant(1e-3)
+    Parser(plant).AddModelsFromString(generate_sdf(mech, "constraint"), "sdf")
+    assert len(add_couplers(plant, mech)) == 2 * units
+
+
+@pytest.mark.parametrize("units", [3, 4, 6])
+def test_coupled_ring_mobility_is_n_minus_2(units):
+    """The ring plant with every bay's knee and corner gears: mobility N - 2 (1 for 3 bays), measured at s = 0.3 and 0.6
+    on the closure Jacobian stacked with the couplers' rows. Why: with the gears each bay keeps one freedom (its fold,
+    its posts parallel), so the posts are the corners of a polygon whose angles are fixed by the posts (2 pi / N) and
+    whose N sides vary; closing it removes two. The cable (one per bay, all reeled alike) drives those freedoms; it is
+    a force, not a constraint. Singular-value gap measured: kept >= 0.06, dropped <= 7e-13 (ratio to the largest >= 1e-3
+    against <= 1e-14), so the rank cut at 1e-9 of the largest sits in a gap of ten orders."""
+    from tsdtm_drake.multibody.couplers import coupler_rows
+    from tsdtm_drake.multibody.mobility import closure_jacobian
+
+    mech = Mechanism(_spec(units=units))
+    rp = load_plant(mech, "constraint", time_step=1e-3)
+    ctx = rp.plant.CreateDefaultContext()
+    for s in (0.3, 0.6):
+        rp.plant.SetPositions(ctx, rp.q_from_geometry(s))
+        J0 = closure_jacobian(rp, ctx)
+        J = np.vstack([J0, coupler_rows(rp.plant, mech)])
+        sv = np.linalg.svd(J, compute_uv=False)
+        rank = int(np.sum(sv > 1e-9 * sv[0]))
+        assert rp.plant.num_velocities() - rank == units - 2, (s, sv[-8:])
+        assert sv[rank - 1] > 1e-5 * sv[0] and (rank == len(sv) or sv[rank] < 1e-11 * sv[0]), (s, sv[rank - 1: rank + 1])
+        sv0 = np.linalg.svd(J0, compute_uv=False)
+        assert rp.plant.num_velocities() - int(np.sum(sv0 > 1e-9 * sv0[0])) == 3 * units - 5  # without the gears, as before
+
+
+def test_deployment_figures_name_the_single_rings_parts():
+    """The deployment figures' names come from the topology: the single ring's cable run in its diagonals and its knee
+    folds, its Fig. 7 channels its own nodes and links (all of them in the unit); the TSDTM keeps "E-O-F", chord folds
+    and its A E J P / L1 L3 L7 L11 (its default figures' labels unchanged). The old history figure wrote "E-O-F" for
+    every family."""
+    from tsdtm_drake.config import families
+    from tsdtm_drake.outputs.deployment import figure_names
+
+    sr = figure_names(Mechanism(_spec(units=1)).unit.topo)
+    assert "E-O-F" not in sr["cable"] and "M" in sr["cable"] and sr["fold"] == "knee fold"
+    unit = Mechanism(_spec(units=1)).unit
+    assert set(sr["kinematics_nodes"]) <= set(unit.active_nodes) - {unit.topo["driver"]["node"]}
+    assert set(sr["kinematics_links"]) <= set(unit.active_links)
+    ts = figure_names(families()["tsdtm"].topology)
+    assert ts == {"cable": "cable path length E-O-F", "fold": "chord fold", "kinematics_nodes": ("A", "E", "J", "P"),
+                  "kinematics_links": ("L1", "L3", "L7", "L11")}
+
+
+def _five_metre_bay(knee_torque: float | None = None) -> Mechanism:
+    """One bay of the 5 m / 12-bay ring; with `knee_torque`, its knee springs' torque at lock replaced (N m)."""
+    import json
+
+    from tsdtm_drake.config import Topology, data_root
+
+    topo = "single_ring"
+    if knee_torque is not None:
+        raw = json.loads((data_root() / "units" / "single_ring.json").read_text())
+        raw["chord_hinges"]["springs"]["torque_at_lock_Nm"] = knee_torque
+        topo = Topology.from_json("single_ring", raw)
+    return Mechanism(RingSpec(aperture=5.0, units=1, topology=topo))
+
+
+def _static_tension(mech: Mechanism, fold: float) -> float:
+    """The cable tension that holds both knees' springs at a knee fold (rad), by virtual work on the closed loop:
+    2 tau(fold) / |dL/dtheta|, with the exact tangent."""
+    from tsdtm_drake.deployment.loop import unit_cable_rate
+
+    unit = mech.unit
+    sp = unit.topo["chord_hinges"]["springs"]
+    free = math.radians(sp["free_angle_deg"])
+    cfg = unit.solve(unit.deployed_theta - fold)
+    return 2 * sp["torque_at_lock_Nm"] / free * (free - fold) / abs(unit_cable_rate(mech, cfg, unit.tangent(cfg)))
+
+
+@pytest.mark.slow
+def test_five_metre_bay_stalls_where_the_winch_holds_the_knee_springs():
+    """The 5 m bay with the data's knee springs (0.5 N m at lock, sized for the 25 m bay) does not lock up: the reel
+    stalls at the winch's torque limit (2000 N on one cable) and the knees stand still at the fold where that tension
+    holds their springs through the diagonal, whose length is stationary at straight knees. Measured: 0.1405 deg,
+    tension 1999.99999 N, static tension at that fold 2000.0006 N (3e-7 apart); the latches never engage. Bounds: the
+    speed loop's droop (1 mm/s against 0.1 m/s, 1e-2) on the tension, and the same on the balance. ~30 CPU s."""
+    from tsdtm_drake.deployment.run import build_deployment, simulate
+
+    mech = _five_metre_bay()
+    dep = build_deployment(mech)
+    sim = simulate(dep, progress=False, max_time=45.0)
+    assert "lockup" not in dict(sim.final.events)
+    parts = dep.parts
+    ctx = parts.system.GetMyContextFromRoot(sim.root)
+    fold = float(np.max(np.abs(parts.gauge(parts.port("body_poses").Eval(ctx)))))
+    tension = float(np.min(parts.port("tension").Eval(ctx)))
+    pull = dep.config.winch.torque_limit / dep.config.winch.reel_radius
+    assert tension == pytest.approx(pull, rel=1e-2)
+    assert _static_tension(mech, fold) == pytest.approx(tension, rel=1e-2)
+    assert fold > dep.config.latch.engage_window  # short of the latch
+    assert _static_tension(mech, dep.config.latch.engage_window) > 2 * pull  # the winch cannot hold the springs there
+
+
+def test_five_metre_bay_locks_up_with_knee_springs_sized_to_the_bay():
+    """Scaling the knee springs to the bay (0.1 N m = 0.5 N m x 5 m / 25 m, the same tension at the engage fold as the
+    25 m bay's 1124 N, within the winch's 2000 N) the 5 m bay locks up, both knees latched. Measured: lock-up 18.7 s
+    (intermediate 13.7 s), peak tension 1138 N, closure residual 4.8e-7 m at the topology's 1 ms step (bound 1e-5 m as
+    the 25 m bay's); ~17 CPU s."""
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    mech = _five_metre_bay(0.1)
+    dep = build_deployment(mech)
+    assert _static_tension(mech, dep.config.latch.engage_window) < dep.config.winch.torque_limit / dep.config.winch.reel_radius
+    s = run_deployment(dep, progress=False, kinematics=False).summary
+    plant = dep.parts.plant
+    ctx = plant.GetMyContextFromRoot(dep.last_root)
+    assert all(plant.GetConstraintActiveStatus(ctx, c) for c in dep.latch_ids)
+    assert s["deploy_time_s"] >= s["cable_stroke_m"] / s["speed_m_s"]
+    assert s["max_closure_residual_m"] <= 1e-5
+
+
+def test_compare_deploy_ring_names_a_planar_family_of_the_comparison(capsys, tmp_path):
+    """`compare --deploy-ring` (the whole ring's deployment columns for the named families) refuses a family that is not
+    a planar family of the comparison, in one line naming the option, nothing written."""
+    from tests.cli_helpers import run
+
+    for argv in (["--deploy-ring", "nope"], ["--families", "tsdtm", "--deploy-ring", "single_ring"],
+                 ["--families", "single_ring,double_ring", "--deploy-ring", "double_ring"]):
+        assert run(["compare", *argv, "-o", str(tmp_path / "c")]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--deploy-ring" in err[0], (argv, err)
+    assert not (tmp_path / "c").exists()
+
+
+def test_three_bay_ring_deploys_to_lockup():
+    """The whole 3-bay ring (7.5 m: bays 6.5 m wide, near the 25 m / 12-bay ring's 6.3 m), every bay's knee and corner
+    gears as couplers, one cable in every diagonal on the one winch, reeled to lock-up: every knee latched, the
+    closures closed (at 10 ms: the one bay's residual goes as the step squared, 5.6e-7 m at 1 ms and 5.6e-5 m at
+    10 ms; measured 5.5e-5 m here, bound 1e-4 m), no faster than the reel covers the stroke, and the Fig. 7
+    cross-check about the knee E of bay 0 within the velocity cross-check's 5 % (measured 0.11 % velocities, 0.13 %
+    accelerations, no sample off the path). Measured: lock-up 77.3 s (intermediate 60.8 s), peak tension 169 N,
+    ~12 CPU s. The old forest cut every knee, so the couplers refused the ring."""
+    from tsdtm_drake.deployment.run import build_deployment, run_deployment
+
+    mech = Mechanism(RingSpec(aperture=7.5, units=3, topology="single_ring"))
+    dep = build_deployment(mech, time_step=0.01)
+    res = run_deployment(dep, progress=False)
+    s = res.summary
+    plant = dep.parts.plant
+    ctx = plant.GetMyContextFromRoot(dep.last_root)
+    assert len(dep.latch_ids) == 6 and all(plant.GetConstraintActiveStatus(ctx, c) for c in dep.latch_ids)
+    assert s["deploy_time_s"] >= s["cable_stroke_m"] / s["speed_m_s"] and s["intermediate_time_s"] < s["deploy_time_s"]
+    assert s["max_closure_residual_m"] <= 1e-4
+    assert s["kinematic_velocity_agreement"] < 0.05 and s["kinematic_samples_off_path"] == 0
+    assert 0 < s["peak_tension_N"] <= dep.config.winch.torque_limit / dep.config.winch.reel_radius
+
+
+def test_retension_target_is_capped_by_the_winchs_share():
+    """Before the release every cable is re-tensioned to the spring-equilibrium tension at lock, unless the winch's
+    stall pull shared over the cables (x retension_winch_fraction) is lower: the single ring's 3-bay 7.5 m ring needs
+    1120 N per cable at lock against a 667 N share, so it re-tensions to 600 N (the old target was never reached and
+    the cycle waited to its time bound). One bay (1 cable, 1800 N) keeps its lock tension."""
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.deployment.run import retension_target
+
+    cfg = DeploymentConfig.load()
+    pull = cfg.winch.torque_limit / cfg.winch.reel_radius
+    f = cfg.sequence.retension_winch_fraction
+    assert 0 < f < 1
+    assert retension_target(1120.0, cfg, 3) == pytest.approx(f * pull / 3, rel=1e-15)
+    assert retension_target(1124.0, cfg, 1) == 1124.0
+    assert retension_target(26.3, cfg, 12) == 26.3  # the TSDTM's: not capped
+
+
+def test_deploy_summary_compares_with_the_quoted_row_of_its_own_kind():
+    """A single-ring deployment's summary sets it beside the paper's single ring truss row (quoted, 25 m / 24 units,
+    no cycle time printed), not the triple scissor's; the TSDTM keeps its own row."""
+    import json
+
+    from tsdtm_drake.config import data_root, paper_values
+    from tsdtm_drake.outputs.deployment import comparison_rows, paper_table3
+
+    rows = json.loads((data_root() / "reference" / "family_comparison.json").read_text())["table3"]
+    quoted = next(r for r in rows if r["family"] == "single_ring")
+    assert paper_table3("single_ring") == {k: quoted[k] for k in ("intermediate_time_s", "deploy_time_s")}
+    assert paper_table3() == {k: float(v) for k, v in paper_values()["table3_deployment_s"].items()
+                              if k in ("intermediate_time_s", "deploy_time_s", "cycle_time_s")}
+    out = comparison_rows({"intermediate_time_s": 60.0, "deploy_time_s": 70.0}, "single_ring")
+    assert [r["quantity"] for r in out] == ["intermediate_time_s", "deploy_time_s"]
+    assert out[1]["paper_table3"] == quoted["deploy_time_s"] and out[1]["deviation_pct"] == pytest.approx(100 * (70 / 140 - 1))

@@ -16,9 +16,22 @@ from tsdtm_drake.outputs.io import ensure_dir, save_figure, write_csv, write_jso
 TABLE3_KEYS = ("intermediate_time_s", "deploy_time_s", "cycle_time_s")
 
 
-def paper_table3() -> dict[str, float]:
-    """The paper's Table 3 times for the triple scissor (quoted, from tsdtm_drake/data/reference/paper_values.json)."""
-    return {k: float(paper_values()["table3_deployment_s"][k]) for k in TABLE3_KEYS}
+def paper_table3(family: str = "tsdtm") -> dict[str, float]:
+    """The paper's Table 3 times for the triple scissor (quoted, from tsdtm_drake/data/reference/paper_values.json), or
+    for another family the quoted row of its kind (data/reference/family_comparison.json; its printed values only, none
+    if the paper has no row of that kind)."""
+    if family == "tsdtm":
+        return {k: float(paper_values()["table3_deployment_s"][k]) for k in TABLE3_KEYS}
+    return {k: float(v) for k, v in _quoted_row(family).items() if k in TABLE3_KEYS and v is not None}
+
+
+def _quoted_row(family: str) -> dict:
+    import json
+
+    from tsdtm_drake.config import data_root
+
+    rows = json.loads((data_root() / "reference" / "family_comparison.json").read_text(encoding="utf-8"))["table3"]
+    return next((r for r in rows if r["family"] == family), {})
 
 
 def timeseries_rows(res: DeploymentResult) -> list[dict]:
@@ -84,14 +97,29 @@ TORQUE_CAPTION = ("motor torque: dots = the torque the motor applied in the last
                   "line = the torque holding the cables, r x total tension")
 
 
-def history_figure(res: DeploymentResult, path: Path, drum_radius: float | None = None) -> Path:
+def figure_names(topo: dict | None) -> dict:
+    """The figures' names for a unit topology: the cable's route from its `cable.path` (the TSDTM's "E-O-F"), and the
+    topology's optional `figures` block {"cable", "fold", "kinematics_nodes", "kinematics_links"}; without one, the
+    TSDTM's (chord folds, nodes A E J P, links L1 L3 L7 L11)."""
+    topo = topo or {}
+    path = topo.get("cable", {}).get("path", ["E", "O", "F"])
+    route = "-".join(p if isinstance(p, str) else f"{p['node']}+{p.get('beyond_m', 0.0):g} m on {p['link']}" for p in path)
+    fig = topo.get("figures", {})
+    return {"cable": fig.get("cable", f"cable path length {route}"), "fold": fig.get("fold", "chord fold"),
+            "kinematics_nodes": tuple(fig.get("kinematics_nodes", ("A", "E", "J", "P"))),
+            "kinematics_links": tuple(fig.get("kinematics_links", ("L1", "L3", "L7", "L11")))}
+
+
+def history_figure(res: DeploymentResult, path: Path, drum_radius: float | None = None, names: dict | None = None) -> Path:
+    """The deployment's history; `names` (figure_names) label the cable and the folds (None: the TSDTM's)."""
+    names = figure_names(None) if names is None else names
     S, t = res.series, res.series["time"]
     fig, ax = plt.subplots(4, 1, figsize=(10, 11.5), sharex=True, layout="constrained")
-    ax[0].plot(t, np.mean(S["cable_length"], axis=1), label="cable path length E-O-F (mean over units)")
+    ax[0].plot(t, np.mean(S["cable_length"], axis=1), label=f"{names['cable']} (mean over units)")
     ax[0].set_ylabel("length [m]")
     ax0b = ax[0].twinx()
-    ax0b.plot(t, np.degrees(np.max(np.abs(S["fold"]), axis=1)), color="C3", label="largest chord fold angle (right axis)")
-    ax0b.set_ylabel("chord fold [deg]", color="C3")
+    ax0b.plot(t, np.degrees(np.max(np.abs(S["fold"]), axis=1)), color="C3", label=f"largest {names['fold']} angle (right axis)")
+    ax0b.set_ylabel(f"{names['fold']} [deg]", color="C3")
     _legend(ax[0], ax0b, loc="center right")
     ax[1].fill_between(t, np.min(S["tension"], axis=1), np.max(S["tension"], axis=1), alpha=0.3, label="min-max over cables")
     ax[1].plot(t, np.mean(S["tension"], axis=1), label="mean tension")
@@ -166,11 +194,12 @@ def _spans(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
 
 
 def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"), acc_where: np.ndarray | None = None,
-                      window: str = "") -> Path:
-    """Paper Fig. 7 cross-check: simulation (solid) over geometry (dashed) per channel, each with a residual panel
-    |sim - geo| / |sim| below, on the samples the agreement is computed on; accelerations not compared are shaded."""
+                      window: str = "", links=("L1", "L3", "L7", "L11")) -> Path:
+    """Paper Fig. 7 cross-check: simulation (solid) over geometry (dashed) per channel (the `nodes` and `links` the unit
+    has), each with a residual panel |sim - geo| / |sim| below, on the samples the agreement is computed on;
+    accelerations not compared are shaded."""
     fig, ax = plt.subplots(4, 2, figsize=(12, 11), sharex=True, layout="constrained", height_ratios=[2.2, 1, 2.2, 1])
-    links = [x for x in ("L1", "L3", "L7", "L11") if x in k.links]
+    links = [x for x in links if x in k.links]
     acc_ok = np.ones(len(k.time), bool) if acc_where is None else np.asarray(acc_where, bool)
     off = k.off_path
     for n in [x for x in nodes if x in k.nodes]:
@@ -228,9 +257,9 @@ def kinematics_figure(k: UnitKinematics, path: Path, nodes=("A", "E", "J", "P"),
     return path
 
 
-def comparison_rows(summary: dict) -> list[dict]:
+def comparison_rows(summary: dict, family: str = "tsdtm") -> list[dict]:
     out = []
-    for key, paper in paper_table3().items():
+    for key, paper in paper_table3(family).items():
         ours = summary.get(key, math.nan)
         out.append({"quantity": key, "paper_table3": paper, "ours": round(ours, 3),
                     "deviation_pct": round(100 * (ours - paper) / paper, 2) if math.isfinite(ours) else None})
@@ -243,19 +272,24 @@ def write_outputs(dep: Deployment, res: DeploymentResult, out_dir: str | Path, r
     out = ensure_dir(out_dir, "-o/--output")
     files: dict[str, Path] = {}
     files["timeseries"] = write_csv(out / "timeseries.csv", timeseries_rows(res))
+    names = figure_names(dep.mech.unit.topo)
     if res.kinematics is not None:
         files["kinematics"] = write_csv(out / "kinematics_unit0.csv", res.kinematics.rows())
         a, seq = dep.config.analysis, dep.config.sequence
         window = (f"compared from {seq.ramp + a.kinematics_delay:g} s (start ramp {seq.ramp:g} s + {a.kinematics_delay:g} s: the start-up "
-                  f"transient is left out) to lock-up, where unit 0's largest chord fold > {math.degrees(a.kinematics_fold):g} deg; accelerations "
+                  f"transient is left out) to lock-up, where unit 0's largest {names['fold']} > {math.degrees(a.kinematics_fold):g} deg; "
+                  "accelerations "
                   f"where it is > {math.degrees(a.kinematics_fold_acc):g} deg (shaded: not compared)")
-        files["kinematics_png"] = kinematics_figure(res.kinematics, out / "kinematics_unit0.png", acc_where=res.acc_where, window=window)
-    files["history_png"] = history_figure(res, out / "deployment_history.png", dep.config.winch.reel_radius)
+        files["kinematics_png"] = kinematics_figure(res.kinematics, out / "kinematics_unit0.png", names["kinematics_nodes"],
+                                                    res.acc_where, window, names["kinematics_links"])
+    files["history_png"] = history_figure(res, out / "deployment_history.png", dep.config.winch.reel_radius, names)
     files["energy_png"] = energy_figure(res, out / "energy.png")
     summary = dict(res.summary)
     summary["events_s"] = res.events
-    summary["paper_table3"] = {"values_quoted_not_computed": paper_values()["table3_deployment_s"]}
-    summary["comparison"] = comparison_rows(summary)
+    family = dep.mech.unit.topo.get("name", "tsdtm")
+    quoted = paper_values()["table3_deployment_s"] if family == "tsdtm" else _quoted_row(family)
+    summary["paper_table3"] = {"values_quoted_not_computed": quoted}  # the paper's row of this family's kind
+    summary["comparison"] = comparison_rows(summary, family)
     if design is not None:
         summary["design"] = design
     if recording and dep.meshcat is not None:

@@ -26,7 +26,7 @@ ALLOWED = {
     # the two optimisation pipelines: each may use the shared optimize/ modules (solver layer), never the other pipeline
     "optimize.trajectory": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
     "optimize.design": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
-    "reliability": BASE | {"config", "model", "multibody", "deployment"},
+    "reliability": BASE | {"config", "model", "multibody", "deployment", "optimize.trajectory"},  # the reduced screening plant stands on its path model
     # frequency under uncertainty: the design's structural model as a function of uncertain inputs, and its propagation
     "uncertainty": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.design"},
     "outputs": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design",

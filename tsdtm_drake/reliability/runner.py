@@ -135,7 +135,7 @@ def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: 
     """(row, series): the sample's outcome and results (RESULT_COLUMNS, then its inputs), and with `series` its time
     history, on data/reliability.json's plant `plant` (None: study.plant; `time_step` overrides its coarse step). Never
     raises for a failed run: the exception is the outcome `error`."""
-    from tsdtm_drake.reliability.plant import build_sample
+    from tsdtm_drake.reliability.plant import build_sample, plant_options
 
     d = load_reliability() if data is None else data
     det = d["outcomes"]
@@ -145,6 +145,16 @@ def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: 
                  "message": ""}
     hist = None
     dep = None
+    if plant_options(plant, d).get("model") == "reduced":  # the 1-DoF screening plant (reliability/reduced.py)
+        try:
+            from tsdtm_drake.reliability.reduced import reduced_row
+
+            fields, hist = reduced_row(mech, sample, cycle, d, plant or d["study"]["plant"], series)
+            row.update(fields)
+        except Exception as e:  # noqa: BLE001 - a sample that raises is an outcome, not a crash of the study
+            row.update(outcome="error", message=f"{type(e).__name__}: {e}"[:300])
+        row.update(sample.inputs)
+        return row, hist
     try:
         dep = build_sample(mech, sample, meshcat=meshcat, visual_radius=visual_radius, data=d, regularisation=regularisation,
                            friction=friction, plant=plant, time_step=time_step)

@@ -1,0 +1,125 @@
+"""The reduced screening plant of the reliability study (reliability/reduced.py; data/reliability.json plants.reduced):
+agreement with the full plant at zero scatter, the fault outcomes, its quasi-static tension against virtual work, and
+serial against a LocalCluster."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tsdtm_drake.model.mechanism import Mechanism, RingSpec
+from tsdtm_drake.reliability.inputs import Fault, draw_sample
+
+
+@pytest.fixture(scope="module")
+def one_unit() -> Mechanism:
+    return Mechanism(RingSpec(units=1))
+
+
+@pytest.fixture(scope="module")
+def ring() -> Mechanism:
+    return Mechanism(RingSpec(units=12))
+
+
+def _run(mech, sample, **kw):
+    from tsdtm_drake.reliability.runner import simulate_sample
+
+    return simulate_sample(mech, sample, plant="reduced", **kw)
+
+
+def test_zero_scatter_on_the_reduced_plant_is_the_full_plants_lock_up(one_unit):
+    """Both plants run the same supervisor at the same step h = 10 ms, and both engage a latch at the first step at which
+    its fold is inside its window: the engagement is quantised to the step, the reduced plant snaps the ring straight over
+    the next step as the full plant's weld snaps its chord (one step each), so the lock-up times differ by at most 2 h
+    (measured: 0 on one unit and on the 12-unit ring, 61.88 s and 113.17 s). The peak tension is the quasi-static
+    spring balance near lock-up plus the approach's dynamics on either plant (no latch load on the rigid weld); 1 %: the
+    explicit cable's lag of one step there is (dT/dt) h ~ 0.3 N/s x 10 ms, 1e-4 of 26 N, and the full plant's closures
+    are near-rigid (measured 0.03 %)."""
+    from tsdtm_drake.reliability.runner import simulate_sample
+
+    s = draw_sample(1, 0, 2, 1, scatter=False)
+    full, _ = simulate_sample(one_unit, s)
+    red, _ = _run(one_unit, s)
+    h = 0.01
+    assert full["outcome"] == red["outcome"] == "locked"
+    assert abs(red["time_s"] - full["time_s"]) <= 2 * h + 1e-9, (red["time_s"], full["time_s"])
+    assert abs(red["peak_tension_N"] - full["peak_tension_N"]) < 0.01 * full["peak_tension_N"]
+    assert math.isnan(red["peak_joint_force_N"]) and math.isnan(red["peak_latch_load_N"])  # the rigid path has none
+
+
+@pytest.mark.parametrize("units", [1, 12])
+def test_a_failed_latch_never_locks_on_the_reduced_plant(units, one_unit, ring):
+    mech = one_unit if units == 1 else ring
+    n_h = 2 * units
+    s = draw_sample(3, 0, n_h, units, faults=(Fault.parse("latch-fails"),))
+    row, _ = _run(mech, s)
+    target = s.fault("latch-fails")[1]
+    assert row["outcome"] not in ("locked", "error"), row
+    assert not math.isfinite(row["time_s"])
+    from tsdtm_drake.deployment.path import unit_hinges
+
+    hs = unit_hinges(mech)
+    assert (row["unit"], row["hinge"]) == (hs[target].unit, hs[target].node)
+
+
+def _virtual_work_tension(mech, sample, fold: float) -> float:
+    """The cable tension that holds the sample's springs (per-hinge factors, relaxation, case) at the configuration
+    whose largest fold is `fold`, by virtual work on the closed-loop geometry: sum_i tau_i dfold_i/dtheta over the ring's
+    hinges / (N dl/dtheta), tau_i = k (1 + delta_i) (free - fold_i)."""
+    from tsdtm_drake.deployment.loop import unit_cable_rate
+    from tsdtm_drake.deployment.path import solve_fold, unit_hinges
+    from tsdtm_drake.multibody.hinges import fold_angles_from_geometry, fold_rates_from_geometry
+    from tsdtm_drake.reliability.plant import sample_config
+
+    cfg = sample_config(mech, sample, plant="full")
+    ucfg, rates = solve_fold(mech, fold)
+    hs = unit_hinges(mech)
+    folds = fold_angles_from_geometry(mech, mech.poses(ucfg), hs)
+    dfold = fold_rates_from_geometry(mech, mech.body_velocities(ucfg, rates), hs)
+    k = cfg.springs.stiffness * sample.values("spring_torque_factor")
+    work = float(np.sum(k * (cfg.springs.free_angle - folds) * dfold))
+    return work / (mech.n_units * unit_cable_rate(mech, ucfg, rates))
+
+
+@pytest.mark.parametrize("units", [1, 12])
+def test_a_stalled_motor_is_a_stall_held_at_the_virtual_work_tension(units, one_unit, ring):
+    """motor-stall:0.5 with the spring scatter on: the reduced plant ends `stalled` (not timed out), with the winch at
+    its torque limit, the cables at tau_max / (r N), at the configuration where the sample's springs, by virtual work on
+    the geometry (not the reduced model's tables), need that tension. At the stall the ring creeps by less than
+    stall_progress (1 mm) over stall_window (10 s), so the Coulomb and capstan terms it still sees are tanh(v / reg) of
+    their size with v < 1e-4 m/s of cable (1e-2 of v_r): < 1e-2 x (0.075 N m per hinge, mu theta ~ 0.1) of a 10-30 N
+    balance, below 1e-3 relative, and the fit of the tables is 1e-6 (ell') to 1e-13 (m, V'): 2e-3 relative."""
+    import copy
+
+    from tsdtm_drake.config import load_reliability
+
+    mech = one_unit if units == 1 else ring
+    s = draw_sample(3, 0, 2 * units, units, faults=(Fault.parse("motor-stall:0.5"),))
+    data = copy.deepcopy(load_reliability())
+    data["outcomes"]["stall_window_s"] = 120.0  # the data's 10 s ends the run in the ring's first swing back
+    row, series = _run(mech, s, series=True, data=data)
+    from tsdtm_drake.reliability.plant import sample_config
+
+    cfg = sample_config(mech, s, plant="full")
+    assert row["outcome"] == "stalled" and row["phase"] == "deploy", row
+    assert "of" in row["message"]
+    t_sat = cfg.winch.torque_limit / (cfg.winch.reel_radius * units)
+    tension = float(series["tension_N"][-1])
+    # the saturated drum: tau_max / r = N T + (J / r^2) dw/dt; its creep's inertia is a fraction of a per cent
+    assert abs(tension - t_sat) < 5e-3 * t_sat, (tension, t_sat)
+    vw = _virtual_work_tension(mech, s, float(series["fold_rad"][-1]))
+    assert abs(vw - tension) < 2e-3 * tension, (vw, tension)
+
+
+def test_the_reduced_plant_runs_the_same_samples_serial_and_on_a_local_cluster(tmp_path):
+    from tsdtm_drake.outputs.reliability import StudyFiles
+    from tsdtm_drake.reliability.study import SAMPLES_CSV, StudyPlan, run_study
+
+    plan = StudyPlan({"units": 1}, 3, 4, plant="reduced")
+    run_study(plan, StudyFiles(tmp_path / "serial"), workers=0)
+    run_study(plan, StudyFiles(tmp_path / "cluster"), workers=1)
+    a, b = ((tmp_path / d / SAMPLES_CSV).read_bytes() for d in ("serial", "cluster"))
+    assert a == b
+    assert b"reduced" not in a.split(b"\n", 1)[0]  # the plant is the study's, not a column

@@ -255,6 +255,11 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
             events["stowed"] = t
             phase = Phase.DONE
             break
+        elif phase == Phase.STOW and locked and tension == 0.0:
+            # a stuck latch holds the ring: its cable length cannot change, the paid-out cable is slack, and nothing
+            # happens until the time bound (no tension, no motor load): the run times out there
+            t = max_time
+            break
 
         # ---- the study's checks (runner._watch) ----
         if t - last_check >= float(det["check_period_s"]) - 1e-12:

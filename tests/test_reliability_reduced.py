@@ -122,4 +122,7 @@ def test_the_reduced_plant_runs_the_same_samples_serial_and_on_a_local_cluster(t
     run_study(plan, StudyFiles(tmp_path / "cluster"), workers=1)
     a, b = ((tmp_path / d / SAMPLES_CSV).read_bytes() for d in ("serial", "cluster"))
     assert a == b
+    from tsdtm_drake.reliability.study import read_rows
+
+    assert [r["outcome"] for r in read_rows(a.decode())] == ["locked"] * 3
     assert b"reduced" not in a.split(b"\n", 1)[0]  # the plant is the study's, not a column

@@ -87,10 +87,12 @@ def _virtual_work_tension(mech, sample, fold: float) -> float:
 def test_a_stalled_motor_is_a_stall_held_at_the_virtual_work_tension(units, one_unit, ring):
     """motor-stall:0.5 with the spring scatter on: the reduced plant ends `stalled` (not timed out), with the winch at
     its torque limit, the cables at tau_max / (r N), at the configuration where the sample's springs, by virtual work on
-    the geometry (not the reduced model's tables), need that tension. At the stall the ring creeps by less than
-    stall_progress (1 mm) over stall_window (10 s), so the Coulomb and capstan terms it still sees are tanh(v / reg) of
-    their size with v < 1e-4 m/s of cable (1e-2 of v_r): < 1e-2 x (0.075 N m per hinge, mu theta ~ 0.1) of a 10-30 N
-    balance, below 1e-3 relative, and the fit of the tables is 1e-6 (ell') to 1e-13 (m, V'): 2e-3 relative."""
+    the geometry (not the reduced model's tables), need that tension. The stall window is lengthened to 120 s: with
+    the data's 10 s the check fires while the ring swings back from its overshoot past X (the full plant's as well),
+    not at rest. After 120 s with less than stall_progress (1 mm) of progress the ring creeps at v < 1e-5 m/s of
+    cable (1e-3 of v_r), so the Coulomb terms it still sees are tanh(v / reg) ~ 1e-3 of their 0.075 N m per hinge
+    against a 14-28 N m balance per hinge, the capstan's is zero (the TSDTM's cable has no wrap at its pulley), and the
+    fit of the tables is 1e-6 (ell') to 1e-13 (m, V') relative: 2e-3 relative holds with margin."""
     import copy
 
     from tsdtm_drake.config import load_reliability

@@ -33,7 +33,9 @@ within one step of the first (latch_spread_s is one step); the lock-up impulse's
 the row; the full plant's weld reports no latch load either); the loop closures' compliance (no closure-failure
 outcome); the pin clearance (the tables are the nominal geometry's; a sample's pin offsets are ignored, and its
 clearance covariates are not written). Its peak tension is the reduced model's: the winch-end tension of the elastic
-cable on the rigid path, including the stretch of the snap to straight at lock-up.
+cable on the rigid path (the snap to straight at lock-up shortens the cable path and drops it); the full plant's
+lock-up adds what the hinges reaching their notches one after another through the closures' compliance pull
+(docs/reliability.md, 'The reduced plant').
 """
 
 from __future__ import annotations

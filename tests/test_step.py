@@ -18,7 +18,7 @@ from tsdtm_drake.deployment.loop import closed_loop, mass_along_cable, unit_cabl
 from tsdtm_drake.deployment.path import solve_fold
 from tsdtm_drake.deployment.profile import lock_up_fold_per_length, lock_up_reel_speed, speed_profile
 from tsdtm_drake.deployment.run import build_deployment, run_deployment
-from tsdtm_drake.deployment.step import choose_step, explicit_stability_limit, lock_up_fold_rate
+from tsdtm_drake.deployment.step import choose_step, dead_centre_window, explicit_stability_limit, lock_up_fold_rate
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 
 
@@ -107,6 +107,24 @@ def test_a_small_unit_deploys_on_the_closed_loop_at_its_own_step(config):
     assert s["peak_tension_deploy_N"] == pytest.approx(s["equilibrium_tension_lock_N"], rel=0.10)
     assert s["peak_post_speed_m_s"] <= config.sequence.max_post_speed
     assert s["kinematic_velocity_agreement"] < 0.05  # the 12-unit ring's unit at 10 ms: 0.7 %; measured 1.8 %
+
+
+def test_the_dead_centre_limit_uses_the_active_latch_models_window(config):
+    """The dead-centre step is the active latch model's engagement window over the fold rate at lock-up: the weld's
+    engage_angle; the compliant pawl's window where it has one; and where it engages at its stop (window 0, the
+    default) the pawl's deflection under the springs' torque at lock, torque / k_theta (0.075 deg), not the weld's
+    0.05 deg (the old code divided the weld's window for every model). Exact arithmetic on the same fold rate."""
+    mech = _unit_of(*SMALL)
+    rate = lock_up_fold_rate(mech, config)
+    weld, pawl = config.with_latch("weld"), config.with_latch("compliant")
+    assert pawl.latch.engage_window == 0.0
+    held = config.springs.torque_at_lock / config.latch.rotational_stiffness
+    assert choose_step(mech, weld).dead_centre_limit == pytest.approx(config.latch.engage_angle / rate, rel=1e-12)
+    assert dead_centre_window(pawl) == pytest.approx(held, rel=1e-12)
+    assert choose_step(mech, pawl).dead_centre_limit == pytest.approx(held / rate, rel=1e-12)
+    assert held != pytest.approx(config.latch.engage_angle, rel=0.1)
+    windowed = replace(pawl, latch=replace(pawl.latch, compliant_engage_angle=math.radians(0.02)))
+    assert choose_step(mech, windowed).dead_centre_limit == pytest.approx(math.radians(0.02) / rate, rel=1e-12)
 
 
 def test_the_lock_up_speed_limit_is_the_minimum_time_problems(config):

@@ -11,12 +11,17 @@ undamped 2 / omega). That mass shrinks with the unit: 0.32 kg per unit for the 1
 is the data's step (deployment.json simulation.time_step_s) or, where that is too coarse for the design,
 cable.explicit_step_fraction of the limit.
 
-The second limit is the dead centre: the latch engages when a chord hinge is within latch.engage_angle of straight or
-its fold changed sign since the last step (supervisor.py). A chord that moves more than that window in one step
-crosses straight between two steps, past the closed loop's dead centre, where the closures yield (one unit of the
-24-unit ring at 40 deg, 10 m: 1.5 windows per step at 5.6 ms, 1.8 mm closure residual and 860 N joint reaction; 1.0
-at 3.8 ms: 2.8e-6 m, 119 N). The step is at most engage_angle over the fold rate at lock-up at the commanded speed
-under the post cap (`lock_up_fold_rate`: 18.6 ms for the 12-unit 25 m ring, 9.4 ms for the 24-unit one, 3.8 ms for the
+The second limit is the dead centre: the latch engages when a chord hinge is within the active latch model's
+engagement window of straight (latch.engage_window: the weld's engage_angle) or its fold changed sign since the last
+step (supervisor.py). A chord that moves more than that window in one step crosses straight between two steps, past the
+closed loop's dead centre, where the closures yield (one unit of the 24-unit ring at 40 deg, 10 m: 1.5 windows per step
+at 5.6 ms, 1.8 mm closure residual and 860 N joint reaction; 1.0 at 3.8 ms: 2.8e-6 m, 119 N). The compliant pawl's
+window is 0 (it engages at its stop, on the sign change: latch.compliant_engage_angle), so it always engages past
+straight, by at most one step's fold; there the travel allowed per step is the pawl's own deflection under the load it
+holds, the springs' torque at lock over k_theta (0.075 deg for the default pawl), so that the engagement step's
+over-centre travel does not load the pawl beyond its held load (`dead_centre_window`). The step is at most that window
+over the fold rate at lock-up at the commanded speed under the post cap (`lock_up_fold_rate`; with the weld's window:
+18.6 ms for the 12-unit 25 m ring, 9.4 ms for the 24-unit one, 3.8 ms for the
 24-unit 10 m ring). The reel profile's lock-up approach (profile.py) brings the chords to straight more slowly still
 where that rate exceeds the lock-up speed limit, but the step keeps this limit: over the slower rate the explicit
 cable's limit binds instead, and at 0.95 of it those small units leave the closed loop near lock-up (one unit of the
@@ -75,6 +80,14 @@ def lock_up_fold_rate(mech: Mechanism, cfg: DeploymentConfig) -> float:
     return speed * lock_up_fold_per_length(mech, cfg)
 
 
+def dead_centre_window(cfg: DeploymentConfig) -> float:
+    """The fold (rad) a chord may move in one step at lock-up (module docstring): the active latch model's engagement
+    window (latch.engage_window), or, where that is 0 (the compliant pawl engaging at its stop), the pawl's deflection
+    under the springs' torque at lock, torque_at_lock / k_theta."""
+    window = cfg.latch.engage_window
+    return window if window > 0.0 else cfg.springs.torque_at_lock / cfg.latch.rotational_stiffness
+
+
 @dataclass(frozen=True)
 class StepChoice:
     """The plant step of a run and why."""
@@ -84,7 +97,7 @@ class StepChoice:
     omega: float  # rad/s, the cables on the structure's mass along them at lock-up
     zeta: float  # the rope's damping ratio on that mass
     stability_limit: float  # s, the explicit cable's (inf for the implicit one)
-    dead_centre_limit: float  # s, the latch's engagement window over the fold rate at lock-up
+    dead_centre_limit: float  # s, the latch's dead-centre window (dead_centre_window) over the fold rate at lock-up
 
     def as_dict(self) -> dict:
         return {"time_step_s": self.time_step, "binding": self.binding, "cable_omega_rad_s": self.omega, "cable_zeta": self.zeta,
@@ -99,7 +112,7 @@ def choose_step(mech: Mechanism, cfg: DeploymentConfig, explicit: bool | None = 
     explicit = cfg.cable.force_model == "explicit" if explicit is None else explicit
     omega, zeta = cable_frequency(mech, cfg)
     limit = explicit_stability_limit(omega, zeta) if explicit else math.inf
-    dead_centre = cfg.latch.engage_angle / lock_up_fold_rate(mech, cfg)
+    dead_centre = dead_centre_window(cfg) / lock_up_fold_rate(mech, cfg)
     candidates = [(cfg.time_step, "data"), (cfg.cable.explicit_step_fraction * limit, "explicit cable"), (dead_centre, "dead centre")]
     h, binding = min(candidates, key=lambda c: c[0])  # ties: the data's step, listed first
     own = mech.unit.topo["cable"].get("time_step_s")  # a topology that names its own step instead (docs/single_ring.md)

@@ -4,13 +4,15 @@ dependence on the geometry, and the SQP's use of it."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.run import build_deployment, run_deployment
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.design.loads import reduced_loads
+from tsdtm_drake.optimize.design.loads import lock_up_config, lock_up_loads, reduced_loads
 
 # (N, deployed angle deg) at 25 m. The suite runs the design optimiser's default ring; the three validated rings of
 # docs/design.md, Loads per design (N = 12 at 50 deg, 20 and 24 at 40 deg): python analyses/design_loads.py (minutes each)
@@ -59,3 +61,81 @@ def test_reduced_peak_tension_is_the_full_rings_within_5_percent(units, angle):
     # only through the 2 k v h overshoot (7 % of it), so 1e-6 here is < 1e-7 of the load against the 5 % acceptance
     assert s["time_step_s"] == pytest.approx(loads.time_step_s, rel=1e-6)
     assert loads.peak_cable_tension_N == pytest.approx(s["peak_tension_N"], rel=0.05)
+
+
+# ---- lock-up loads per design (loads.lock_up_loads: a compliant-latch run of the cut unit) ----
+
+def _lock_up(units: int, angle: float, aperture: float = 25.0):
+    return lock_up_loads(RingSpec(units=units, aperture=aperture, deployed_angle=math.radians(angle)))
+
+
+def _compliant_run(mech: Mechanism, omega_h: float) -> dict:
+    cfg = lock_up_config(DeploymentConfig.load())
+    cfg = replace(cfg, window=replace(cfg.window, omega_h=omega_h))
+    return run_deployment(build_deployment(mech, cfg), progress=False, kinematics=False).summary
+
+
+def test_lock_up_loads_are_a_finer_compliant_runs_within_the_convergence_bound():
+    """The optimiser's lock-up loads of the default ring's unit (N = 20, 40 deg; omega h 0.2, the window's default)
+    against a full compliant-latch deployment of the same unit at a 4x finer window step (omega h 0.05). One unit's
+    converged loads move by at most 1.8 % (shock), 0.16 % (latch) and 1.5 % (joint) across omega h 0.2-0.0125
+    (docs/deployment.md); the bound is 3 %, the issue's convergence acceptance, on each load the sizing takes."""
+    loads = _lock_up(20, 40.0)
+    assert loads.status == "locked"
+    s = _compliant_run(Mechanism(RingSpec(units=1, ring_units=20, deployed_angle=math.radians(40.0))), 0.05)
+    assert loads.peak_latch_load_N == pytest.approx(s["peak_latch_load_N"], rel=0.03)
+    assert loads.cable_shock_N == pytest.approx(s["lockup_cable_shock_N"], rel=0.03)
+    assert loads.joint_reaction_N == pytest.approx(s["peak_joint_force_N"], rel=0.03)
+
+
+def test_lock_up_loads_of_the_cut_unit_are_a_small_rings():
+    """The cut unit stands in for the ring (the ring's mass along each cable, tension at lock and step): against the
+    whole 3-unit 6 m ring's compliant-latch run, within the issue's 5 % on each load the sizing takes."""
+    loads = lock_up_loads(RingSpec(units=3, aperture=6.0))
+    assert loads.status == "locked"
+    s = _compliant_run(Mechanism(RingSpec(units=3, aperture=6.0)), DeploymentConfig.load().window.omega_h)
+    assert loads.peak_latch_load_N == pytest.approx(s["peak_latch_load_N"], rel=0.05)
+    assert loads.cable_shock_N == pytest.approx(s["lockup_cable_shock_N"], rel=0.05)
+    assert loads.joint_reaction_N == pytest.approx(s["peak_joint_force_N"], rel=0.05)
+
+
+def test_lock_up_loads_follow_the_springs_and_the_cable():
+    """At fixed D and angle a ring of more units has shorter chords: the same springs' torque at lock drives a larger
+    fold per metre of cable, so the tension at lock and the pins' reaction at lock-up grow with N (12, 20, 24 at 25 m,
+    40 deg), and at fixed N they fall with D (the loop is similar in D: the tension goes as 1 / D). The peak latch load
+    is the springs' torque at lock over the pawl radius (the same springs and pawl on every design) once the slack is
+    paid out, plus that pay-out's overshoot: above the held load and within 2 % of it on every design (measured
+    0.3-0.8 %)."""
+    runs = [_lock_up(n, 40.0) for n in (12, 20, 24)]
+    large = _lock_up(20, 40.0, 32.0)
+    for r in (*runs, large):
+        assert r.status == "locked"
+        assert r.held_latch_load_N <= r.peak_latch_load_N <= 1.02 * r.held_latch_load_N
+    joints = [r.joint_reaction_N for r in runs]
+    assert joints[0] < joints[1] < joints[2]
+    assert large.joint_reaction_N < runs[1].joint_reaction_N
+    tensions = [_loads(n, 40.0).lock_tension_N for n in (12, 20, 24)]
+    assert tensions[0] < tensions[1] < tensions[2]
+
+
+def test_the_sizing_carries_the_designs_lock_up_loads():
+    """optimize-design's member forces and JSON `loads`: every member carries max(peak tension + cable lock-up shock,
+    peak joint reaction) of the design's own lock-up run, not design.json's fixed shock (the old loads had no lock-up
+    run and tension + 68.1 N)."""
+    from tsdtm_drake.optimize.design.config import load_design_config
+    from tsdtm_drake.optimize.design.model import RingDesign
+    from tsdtm_drake.optimize.design.sqp import Problem, solve
+
+    cfg = load_design_config().with_(requirements={"aperture_min_m": 6.0}, bounds={"aperture_m": (6.0, 8.0)}, fairing={"height_m": 50.0})
+    design = RingDesign(3, 2, spec=RingSpec(aperture=6.0, units=3), config=cfg)
+    sol = solve(design, Problem(f_min=0.3, fix_geometry=True))
+    loads = sol.as_dict()["loads"]
+    lock = loads["lock_up"]
+    assert lock["status"] == "locked" and loads["lock_up_source"].startswith("per-design")
+    expected = max(loads["peak_cable_tension_N"] + lock["cable_shock_N"], lock["joint_reaction_N"])
+    assert loads["deployment_N"] == pytest.approx(expected, rel=1e-12)
+    assert abs(expected - (loads["peak_cable_tension_N"] + cfg.load_case.lock_up_shock_N)) > 1.0
+    fixed = RingDesign(3, 2, spec=RingSpec(aperture=6.0, units=3), config=cfg.with_(load_case={"lock_up_model": "fixed"}))
+    v = sol.v
+    delta = design.member_forces(v) - fixed.member_forces(v)
+    assert delta == pytest.approx(np.full(len(delta), expected - (loads["peak_cable_tension_N"] + cfg.load_case.lock_up_shock_N)), abs=1e-9)

@@ -56,11 +56,14 @@ class LoadCase:
     design_acceleration_m_s2: float
     tension_model: str  # "per-design": each geometry's own peak cable tension (optimize/design/loads.py) | "fixed"
     peak_cable_tension_N: float  # the "fixed" model's
-    lock_up_shock_N: float
+    lock_up_shock_N: float  # the "fixed" lock-up model's
+    lock_up_model: str  # "per-design": the design's compliant-latch lock-up run (loads.py) | "fixed"
 
     def __post_init__(self) -> None:
         if self.tension_model not in TENSION_MODELS:
             raise InputError("design.json", f"load_case.tension_model must be one of {', '.join(TENSION_MODELS)}, got {self.tension_model!r}")
+        if self.lock_up_model not in TENSION_MODELS:
+            raise InputError("design.json", f"load_case.lock_up_model must be one of {', '.join(TENSION_MODELS)}, got {self.lock_up_model!r}")
 
 
 TENSION_MODELS = ("per-design", "fixed")

@@ -26,7 +26,8 @@ args = parser.parse_args()
 
 for case in args.cases:
     tension, shock = (float(x) for x in case.split(":"))
-    cfg = load_design_config().with_(load_case={"tension_model": "fixed", "peak_cable_tension_N": tension, "lock_up_shock_N": shock})
+    cfg = load_design_config().with_(load_case={"tension_model": "fixed", "lock_up_model": "fixed", "peak_cable_tension_N": tension,
+                                                  "lock_up_shock_N": shock})
     d = RingDesign(args.units, 4, config=cfg)
     v0 = d.baseline()
     v0[0], v0[1] = args.aperture, math.radians(args.angle)

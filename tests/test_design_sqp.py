@@ -16,10 +16,11 @@ def _small_ring(segments: int = 3):
     from tsdtm_drake.optimize.design.config import load_design_config
     from tsdtm_drake.optimize.design.model import RingDesign
 
-    # the fixed tension: the SQP's own tests keep the problem they were measured on (the per-design load model moves this
-    # ring's tension from 28.5 to 35.6 N, and its sizing SQP then ends short of SNOPT's optimality test, status feasible)
+    # the fixed tension and shock: the SQP's own tests keep the problem they were measured on (the per-design load model
+    # moves this ring's tension from 28.5 to 35.6 N, and its sizing SQP then ends short of SNOPT's optimality test, status
+    # feasible)
     cfg = load_design_config().with_(requirements={"aperture_min_m": 6.0}, bounds={"aperture_m": (6.0, 8.0)}, fairing={"height_m": 50.0},
-                                     load_case={"tension_model": "fixed"})
+                                     load_case={"tension_model": "fixed", "lock_up_model": "fixed"})
     return RingDesign(3, segments, spec=RingSpec(aperture=6.0, units=3), config=cfg)
 
 

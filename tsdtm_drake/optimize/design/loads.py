@@ -39,7 +39,7 @@ from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.diagram import equilibrium_tension, unit_cable_length
 from tsdtm_drake.deployment.run import build_deployment, run_deployment
 from tsdtm_drake.deployment.step import choose_step
-from tsdtm_drake.errors import SolveError
+from tsdtm_drake.errors import InputError, SolveError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 
 LOCK_UP_MODELS = ("per-design", "fixed")
@@ -49,7 +49,7 @@ LOCK_UP_MODELS = ("per-design", "fixed")
 class LockUpLoads:
     """The lock-up loads of one geometry from a compliant-latch deployment run of its cut unit (module docstring)."""
 
-    status: str  # "locked" | "failed: <why>" (then the loads are NaN and the fixed shock is used)
+    status: str  # "locked" | "failed: <why>" (not locked, or refused: the loads are NaN and the fixed shock is used)
     peak_latch_load_N: float
     cable_shock_N: float  # lockup_cable_shock_N
     joint_reaction_N: float  # peak_joint_force_N, stowed to the end of the hold
@@ -88,7 +88,7 @@ def _lock_up(spec: RingSpec, dep: DeploymentConfig) -> LockUpLoads:
     try:
         built = build_deployment(unit, cfg)
         s = run_deployment(built, progress=False, kinematics=False).summary
-    except SolveError as err:
+    except (SolveError, InputError) as err:  # a geometry the deployment cannot run (a result of the candidate, not a bug)
         nan = math.nan
         return LockUpLoads(f"failed: {err}", nan, nan, nan, nan, nan, held, nan, nan, nan)
     return LockUpLoads("locked", float(s["peak_latch_load_N"]), float(s["lockup_cable_shock_N"]), float(s["peak_joint_force_N"]),

@@ -96,6 +96,7 @@ def test_lock_up_loads_are_a_finer_compliant_runs_within_the_convergence_bound()
     assert loads.deployment_N == pytest.approx(fine, rel=0.01)
 
 
+@pytest.mark.slow
 def test_lock_up_loads_of_the_cut_unit_are_a_small_rings():
     """The cut unit stands in for the ring (the ring's mass along each cable, tension at lock and step): against the
     whole 3-unit 6 m ring's compliant-latch run at omega h 0.05, within the issue's 5 % on each load the sizing takes

@@ -159,7 +159,7 @@ def test_both_failure_branches_of_a_separated_pair_are_its_modes_margins_with_ex
 
 @pytest.mark.slow
 def test_pair_margin_gradient_is_exact_at_the_coalesced_pair_of_the_default_optimum():
-    """At the deterministic optimum of the default ring (docs/data/design_default_optimum.json, k = 16) f1 and f2 coincide to
+    """At the deterministic optimum of the default ring with the fixed shock (docs/data/design_optimum_fixed_shock.json, k = 16) f1 and f2 coincide to
     7e-7: the minimum over the pair is a mixture (theta ~ 0.73 rad) and per-mode sigmas are undefined, but the pair margin
     is smooth. The eigenbasis swings by ~90 deg between x - h and x + h (a conical point), so only steps well above the
     eigensolver's floor resolve the derivative: at relative steps 3e-3 and 1e-2 the central differences are 6.71 and 6.69
@@ -169,7 +169,7 @@ def test_pair_margin_gradient_is_exact_at_the_coalesced_pair_of_the_default_opti
 
     from tsdtm_drake.optimize.design.model import VARIABLES, RingDesign
 
-    dd = json.loads((Path(__file__).resolve().parent.parent / "docs/data/design_default_optimum.json").read_text())["design"]
+    dd = json.loads((Path(__file__).resolve().parent.parent / "docs/data/design_optimum_fixed_shock.json").read_text())["design"]
     v = np.array([math.radians(dd["deployed_angle_deg"]) if n == "deployed_angle_rad" else dd[n] for n in VARIABLES])
     rows, exact, _ = _pair_fd_check(RingDesign(20, 16), v, (3e-3, 1e-2), [3])
     assert 0.1 < exact.theta < math.pi / 2 - 0.1

@@ -116,7 +116,7 @@ def test_lock_up_loads_follow_the_springs_and_the_cable():
     40 deg), and at fixed N they fall with D (the loop is similar in D: the tension goes as 1 / D). The peak latch load
     is the springs' torque at lock over the pawl radius (the same springs and pawl on every design) once the slack is
     paid out, plus that pay-out's overshoot: above the held load and within 2 % of it on every design (measured
-    0.3-0.8 %)."""
+    0.2-0.9 %)."""
     runs = [_lock_up(n, 40.0) for n in (12, 20, 24)]
     large = _lock_up(20, 40.0, 32.0)
     for r in (*runs, large):

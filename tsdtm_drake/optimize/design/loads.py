@@ -10,7 +10,7 @@ the full deployment run (analyses/design_loads.py, docs/design.md "Loads per des
   cable's stiffness at lock and h the design's own plant step (deployment/step.choose_step).
 * **lock-up loads** (load_case.lock_up_model "per-design"): a deployment run of the design with the compliant pawl
   (deployment.json latch.model "compliant", engaging at its stop; implicit cable; the lock-up window on at its
-  omega_h), from stowed to lock-up and the hold (`lock_up_loads`, ~5 CPU s). Of its loads, the ones that converge with
+  omega_h), from stowed to lock-up and the hold (`lock_up_loads`, 5-12 CPU s). Of its loads, the ones that converge with
   the plant step are taken (docs/design.md, Loads per design): the peak latch load (the pawl's force: the hinge
   springs' torque at lock over the pawl radius once the cable's slack is paid out, plus that pay-out's overshoot), the
   lock-up shock in the cable (`lockup_cable_shock_N`: the tension's rise over the tension at lock while the latches

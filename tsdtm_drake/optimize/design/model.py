@@ -63,18 +63,23 @@ def __getattr__(name: str):
 
 def family_config(cfg: DesignConfig, topology) -> DesignConfig:
     """design.json's config as the family's optimizer block (data/units/NAME.json family.optimizer) amends it: `bounds`
-    narrow design.json's (intersected, so applying it twice changes nothing) and `tension_model` with
-    `peak_cable_tension_N` replace the load case's cable tension (a family whose reduced tension model does not apply)."""
+    narrow design.json's (intersected, so applying it twice changes nothing), `tension_model` with
+    `peak_cable_tension_N` replace the load case's cable tension (a family whose reduced tension model does not apply)
+    and `lock_up_model` its lock-up loads (a family for which the per-design lock-up run is not validated)."""
     opt = topology.get("family", {}).get("optimizer", {})
     changes: dict = {}
     fb = {k: v for k, v in opt.get("bounds", {}).items() if not k.startswith("_")}
     if fb:
         changes["bounds"] = {k: (max(getattr(cfg.bounds, k)[0], float(lo)), min(getattr(cfg.bounds, k)[1], float(hi)))
                              for k, (lo, hi) in fb.items()}
+    lc: dict = {}
     if "tension_model" in opt:
-        lc = {"tension_model": str(opt["tension_model"])}
+        lc["tension_model"] = str(opt["tension_model"])
         if "peak_cable_tension_N" in opt:
             lc["peak_cable_tension_N"] = float(opt["peak_cable_tension_N"])
+    if "lock_up_model" in opt:
+        lc["lock_up_model"] = str(opt["lock_up_model"])
+    if lc:
         changes["load_case"] = lc
     return cfg.with_(**changes) if changes else cfg
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -227,8 +228,11 @@ def test_the_single_rings_diagonal_buckles_pin_to_pin_and_its_loads_are_its_own(
     loads = d.deployment_loads(d.spec.aperture, d.spec.deployed_angle)
     assert loads.model == "fixed" and loads.peak_cable_tension_N == opt["peak_cable_tension_N"]
     assert d.bounds()[0][1] == pytest.approx(math.radians(45.0)) and d.config.load_case.tension_model == "fixed"
-    ds = _design("double_scissor")
-    assert ds.config.load_case == _config().load_case  # a family without the hook keeps design.json's load case
+    assert opt["lock_up_model"] == "fixed" and d.config.load_case.lock_up_model == "fixed"
+    assert d.deployment_loads(d.spec.aperture, d.spec.deployed_angle).lock_up is None  # no lock-up run for this bay
+    ds = _design("double_scissor")  # its file sets only the lock-up model: the rest is design.json's load case
+    ds_opt = json.loads((UNITS / "double_scissor.json").read_text())["family"]["optimizer"]
+    assert "tension_model" not in ds_opt and ds.config.load_case == replace(_config().load_case, lock_up_model=ds_opt["lock_up_model"])
 
 
 def test_optimize_design_family_runs_on_a_small_ring(tmp_path, monkeypatch, capsys):

@@ -26,7 +26,8 @@ ALLOWED = {
     # the two optimisation pipelines: each may use the shared optimize/ modules (solver layer), never the other pipeline
     "optimize.trajectory": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
     "optimize.design": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize"},
-    "reliability": BASE | {"config", "model", "multibody", "deployment", "optimize.trajectory"},  # the reduced screening plant stands on its path model
+    # the reduced screening plant stands on the trajectory optimiser's path model
+    "reliability": BASE | {"config", "model", "multibody", "deployment", "optimize.trajectory"},
     # frequency under uncertainty: the design's structural model as a function of uncertain inputs, and its propagation
     "uncertainty": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.design"},
     "outputs": BASE | {"config", "model", "multibody", "deployment", "structure", "optimize", "optimize.trajectory", "optimize.design",

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import run, strict_loads
+from sqp_helpers import resolve_kkt
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 
@@ -158,34 +159,13 @@ def test_geometry_gradient_without_eigensolves_matches_eigenvalue_differences(fa
 def _kkt_residuals(d, problem, sol):
     """Stationarity, complementarity, worst g and the frequency row's multiplier at `sol`, re-solved at its optimum with
     Drake's dual solution (as tests/test_design_sqp.py), with SNOPT's own tolerance scale r_opt max(1, |pi|)."""
-    from tsdtm_drake.optimize.design.sqp import Evaluator, snopt_options, sqp_program
-    from tsdtm_drake.optimize.snopt import solve_counted
-
     v = sol.v
     lo, hi = d.bounds()
     lo[:2] = hi[:2] = v[:2]
-    scale = np.abs(v)
-    sp = sqp_program(d, problem, v, lo, hi, scale, Evaluator(d, scale, False), sol.responses.mass)
-    result, _ = solve_counted(sp.prog, snopt_options(d.config.snopt))
-    assert result.is_success()
-    z = result.GetSolution(sp.z)
-    assert np.abs(z * scale - v).max() <= 1e-6 * np.abs(v).max()
-    _, grad_f = sp.cost(z)
-    g, jac = sp.con(z)
-    lam, mu = result.GetDualSolution(sp.constraints), result.GetDualSolution(sp.bounds)
-    resid = grad_f - jac.T @ lam - mu
-    nus, rows = [], []
-    for b in sp.linear:
-        nu = result.GetDualSolution(b)
-        a = b.evaluator().GetDenseA()
-        idx = [sp.prog.FindDecisionVariableIndex(x) for x in b.variables()]
-        resid[idx] -= a.T @ nu
-        rows.append(float((a @ z[idx])[0]))
-        nus.append(float(nu[0]))
-    pi = max(1.0, np.abs(np.r_[lam, mu, nus]).max())
-    return {"stationarity": np.abs(resid).max(), "complementarity": max(np.abs(lam * g).max(), np.abs(np.array(nus) * rows).max()),
-            "g_min": g.min(), "lam": lam, "g": g, "scale": d.config.snopt.major_optimality_tolerance * pi, "z": z,
-            "feas": d.config.snopt.major_feasibility_tolerance * (1 + np.abs(z).max())}
+    k = resolve_kkt(d, problem, v, lo, hi, False, sol.responses.mass)
+    return {"stationarity": np.abs(k.resid).max(), "complementarity": max(np.abs(k.lam * k.g).max(), np.abs(k.nus * k.lin_rows).max()),
+            "g_min": k.g.min(), "lam": k.lam, "g": k.g, "scale": d.config.snopt.major_optimality_tolerance * k.pi, "z": k.z,
+            "feas": d.config.snopt.major_feasibility_tolerance * (1 + np.abs(k.z).max())}
 
 
 @pytest.mark.parametrize("family", NEW)

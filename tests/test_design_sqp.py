@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from sqp_helpers import resolve_kkt
 
 from tsdtm_drake.model.mechanism import RingSpec
 
@@ -40,8 +41,7 @@ def test_ring_sqp_optimum_satisfies_kkt_through_drakes_dual_solution(fix_geometr
     member forces linearised there (solve's fixed point moved them by < FORCE_TOL after its last run): SNOPT then
     stops at once. Measured: stationarity 1.4e-10 (sizing) / 1.4e-9 (geometry free), complementarity 6e-10 / 1.5e-9,
     min g -3e-8 / -9e-8, against 1.2e-6, 1.2e-6 and 2e-7."""
-    from tsdtm_drake.optimize.design.sqp import Evaluator, Problem, snopt_options, solve, sqp_program
-    from tsdtm_drake.optimize.snopt import solve_counted
+    from tsdtm_drake.optimize.design.sqp import Problem, solve
 
     d = _small_ring()
     problem = Problem(f_min=0.5, fix_geometry=fix_geometry)
@@ -52,32 +52,17 @@ def test_ring_sqp_optimum_satisfies_kkt_through_drakes_dual_solution(fix_geometr
     if fix_geometry:
         lo[:2] = hi[:2] = v[:2]
     scale = np.abs(v)
-    sp = sqp_program(d, problem, v, lo, hi, scale, Evaluator(d, scale, not fix_geometry), sol.responses.mass)
-    result, _ = solve_counted(sp.prog, snopt_options(d.config.snopt))
-    assert result.is_success()
-    z = result.GetSolution(sp.z)
-    assert np.abs(z * scale - v).max() <= 1e-6 * np.abs(v).max()  # the same optimum
-    _, grad_f = sp.cost(z)
-    g, jac = sp.con(z)
-    lam, mu = result.GetDualSolution(sp.constraints), result.GetDualSolution(sp.bounds)
-    resid = grad_f - jac.T @ lam - mu
-    lin_rows, nus = [], []
-    for b in sp.linear:
-        nu = result.GetDualSolution(b)
-        a = b.evaluator().GetDenseA()
-        idx = [sp.prog.FindDecisionVariableIndex(x) for x in b.variables()]
-        resid[idx] -= a.T @ nu
-        lin_rows.append(float((a @ z[idx])[0]))
-        nus.append(float(nu[0]))
+    k = resolve_kkt(d, problem, v, lo, hi, not fix_geometry, sol.responses.mass)
+    z, resid, g, lam, mu, nus, lin_rows = k.z, k.resid, k.g, k.lam, k.mu, k.nus, k.lin_rows
     r_opt, r_feas = d.config.snopt.major_optimality_tolerance, d.config.snopt.major_feasibility_tolerance
-    pi = max(1.0, np.abs(np.r_[lam, mu, nus]).max())
+    pi = k.pi
     assert np.abs(resid).max() <= r_opt * pi
     assert g.min() >= -r_feas * (1 + np.abs(z).max()) and max(lin_rows) <= r_feas * (1 + np.abs(z).max())
     assert lam.min() >= -r_opt * pi and max(nus) <= r_opt * pi
     at_lo, at_hi = np.isclose(z, lo / scale, rtol=1e-9), np.isclose(z, hi / scale, rtol=1e-9)
     assert np.all(mu[at_lo & ~at_hi] >= -r_opt * pi) and np.all(mu[at_hi & ~at_lo] <= r_opt * pi)
     assert np.abs(mu[~at_lo & ~at_hi]).max(initial=0.0) <= r_opt * pi
-    assert np.abs(lam * g).max() <= r_opt * pi and np.abs(np.array(nus) * np.array(lin_rows)).max() <= r_opt * pi
+    assert np.abs(lam * g).max() <= r_opt * pi and np.abs(nus * lin_rows).max() <= r_opt * pi
     # not a vacuous optimum: the frequency requirement binds with a positive multiplier, as a min-mass optimum must
     assert g[0] <= r_feas * 10 and lam[0] > 1e3 * r_opt * pi
 

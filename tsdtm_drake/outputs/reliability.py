@@ -79,6 +79,13 @@ def _floats(rows, key):
     return np.array(out)
 
 
+def _no_loads(key: str, summary: dict) -> str:
+    """Why a load panel is empty: the reduced plant models no latch or joint loads; the rigid weld has no latch load."""
+    if key in ("peak_latch_load_N", "peak_joint_force_N") and summary.get("plant") == "reduced":
+        return "not modelled\n(reduced plant)"
+    return "none recorded\n(rigid weld latch)" if key == "peak_latch_load_N" else "none"
+
+
 def figures(rows: list[dict], summary: dict, folder: str | Path, worst: tuple[dict, dict] | None = None,
             nominal: tuple[dict, dict] | None = None) -> dict[str, Path]:
     """The study's figures from its rows and summary; `worst` and `nominal`: (row, series) of two re-run samples."""
@@ -95,8 +102,7 @@ def figures(rows: list[dict], summary: dict, folder: str | Path, worst: tuple[di
         if len(x):
             ax.hist(x, bins=max(5, min(40, len(x) // 3)), color="0.4")
         else:
-            ax.text(0.5, 0.5, "none recorded\n(rigid weld latch)" if key == "peak_latch_load_N" else "none", ha="center", va="center",
-                    transform=ax.transAxes)
+            ax.text(0.5, 0.5, _no_loads(key, summary), ha="center", va="center", transform=ax.transAxes)
         ax.set_xlabel(label)
     axes[0].set_ylabel("samples")
     fig.suptitle(f"{summary['samples']} samples, {summary['lockups']} locked")

@@ -171,8 +171,9 @@ def section_unit_deployment(out: Path, opts: ReportOptions) -> Section:
                   "One module of the ring (one bay of each ring and the radial pair at both of its corners) reeled by the cable on the "
                   "base corner's outer vertical from stowed to lock-up (every scissor pivot latched at the deployed angle), through the "
                   "deployment Diagram (the project's rope actuator and winch, the pivot springs, the supervisor); "
-                  "no stow again, so no cycle time (the families section runs the whole ring's cycle). A run that does not lock is its status. The paper's Table 3 double ring truss "
-                  "(5 m / 18 units) is quoted in docs/double_ring.md, not compared here.", design=design_label(module))
+                  "no stow again, so no cycle time (the families section runs the whole ring's cycle). A run that does not lock "
+                  "is its status. The paper's Table 3 double ring truss (5 m / 18 units) is quoted in docs/double_ring.md, not "
+                  "compared here.", design=design_label(module))
     sec.files.append(write_json(d / "summary.json", s))
     sec.tables.append(write_text(d / "unit_deployment.md", "\n".join(md) + "\n"))
     return sec
@@ -181,26 +182,18 @@ def section_unit_deployment(out: Path, opts: ReportOptions) -> Section:
 def section_families(out: Path, opts: ReportOptions) -> Section:
     """The planar registry's families and the double ring at the report design's aperture, material, section, N and speed."""
     from tsdtm_drake.config import families
-    from tsdtm_drake.outputs.family_compare import CompareCase, compare_families, write_compare
+    from tsdtm_drake.outputs.family_compare import CompareCase
+    from tsdtm_drake.outputs.report.sections.families import compare_section
 
     dr = _ring(opts)
-    d = ensure_dir(out / "families")
     names = (*families(), "double_ring")
     case = CompareCase(aperture=dr.aperture, units=dict.fromkeys(names, dr.ring_units), material=name_of(dr.material),
                        section=name_of(dr.section), speed=opts.speed, segments=opts.segments, names=names)
-    result = compare_families(case)
-    files = write_compare(case, result, d)
     label = f"{dr.aperture:g} m / {dr.ring_units} units, {name_of(dr.material)}, {name_of(dr.section)}, every family and the double ring"
-    sec = Section("Ring families (tsdtm compare)",
-                  f"The ring families ({', '.join(names)}) at the same aperture, material, tube section, winch and reel speed "
-                  f"(`tsdtm compare --families {','.join(names)}`): mass and stowed envelope of the ring, f1 of the cantilevered ring "
-                  f"with and without the links, and {result['deployment_basis']}. The paper's Table 3 and frequency table are shown "
-                  "beside ours, quoted, never computed (docs/families.md).", design=label)
-    sec.tables.append(files["markdown"])
-    sec.files += [files["json"], files["csv"]]
-    sec.figure(files["shapes_png"], "One unit of each family, deployed and stowed, to one scale.", files["markdown"])
-    sec.figure(files["bars_png"], "The table's quantities, one bar per family (computed).", files["markdown"])
-    return sec
+    intro = (f"The ring families ({', '.join(names)}) at the same aperture, material, tube section, winch and reel speed "
+             f"(`tsdtm compare --families {','.join(names)}`): mass and stowed envelope of the ring, f1 of the cantilevered ring "
+             "with and without the links")
+    return compare_section(out, case, label, intro, "One unit of each family, deployed and stowed, to one scale.")
 
 
 SPATIAL = {"geometry": section_geometry, "mobility": section_mobility, "models": section_models, "recording": section_recording,

@@ -1,0 +1,46 @@
+"""The design SQP's KKT quantities at a solution, from Drake's dual solution (shared by the SQP and the families' tests)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Kkt:
+    z: np.ndarray  # the re-solved point, scaled
+    resid: np.ndarray  # stationarity residual of the Lagrangian
+    g: np.ndarray  # nonlinear constraint values (>= 0 feasible)
+    lam: np.ndarray  # their multipliers
+    mu: np.ndarray  # the bounds' multipliers
+    lin_rows: np.ndarray  # linear constraint rows (<= 0 feasible)
+    nus: np.ndarray  # their multipliers
+    pi: float  # SNOPT's multiplier scale max(1, |pi|)
+
+
+def resolve_kkt(d, problem, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, geometry: bool, mass: float) -> Kkt:
+    """Re-solve the SQP subproblem at `v` (its optimum: SNOPT stops at once, at the same point) and return its KKT terms."""
+    from tsdtm_drake.optimize.design.sqp import Evaluator, snopt_options, sqp_program
+    from tsdtm_drake.optimize.snopt import solve_counted
+
+    scale = np.abs(v)
+    sp = sqp_program(d, problem, v, lo, hi, scale, Evaluator(d, scale, geometry), mass)
+    result, _ = solve_counted(sp.prog, snopt_options(d.config.snopt))
+    assert result.is_success()
+    z = result.GetSolution(sp.z)
+    assert np.abs(z * scale - v).max() <= 1e-6 * np.abs(v).max()  # the same optimum
+    _, grad_f = sp.cost(z)
+    g, jac = sp.con(z)
+    lam, mu = result.GetDualSolution(sp.constraints), result.GetDualSolution(sp.bounds)
+    resid = grad_f - jac.T @ lam - mu
+    lin_rows, nus = [], []
+    for b in sp.linear:
+        nu = result.GetDualSolution(b)
+        a = b.evaluator().GetDenseA()
+        idx = [sp.prog.FindDecisionVariableIndex(x) for x in b.variables()]
+        resid[idx] -= a.T @ nu
+        lin_rows.append(float((a @ z[idx])[0]))
+        nus.append(float(nu[0]))
+    pi = max(1.0, float(np.abs(np.r_[lam, mu, nus]).max()))
+    return Kkt(z, resid, g, lam, mu, np.array(lin_rows), np.array(nus), pi)

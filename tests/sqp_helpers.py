@@ -1,4 +1,5 @@
-"""The design SQP's KKT quantities at a solution, from Drake's dual solution (shared by the SQP and the families' tests)."""
+"""The design SQP's KKT quantities at a solution, from Drake's dual solution, and the member forces' central differences
+(shared by the SQP, design and families' tests)."""
 
 from __future__ import annotations
 
@@ -44,3 +45,15 @@ def resolve_kkt(d, problem, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, geome
         nus.append(float(nu[0]))
     pi = max(1.0, float(np.abs(np.r_[lam, mu, nus]).max()))
     return Kkt(z, resid, g, lam, mu, np.array(lin_rows), np.array(nus), pi)
+
+
+def member_force_differences(d, v: np.ndarray, rel: float = 1e-4) -> np.ndarray:
+    """Central differences of d.member_forces in each sizing variable (v[2:]; the geometry columns left 0), step rel |v_j|."""
+    num = np.zeros((len(d.member_forces(v)), len(v)))
+    for j in range(2, len(v)):
+        h = rel * abs(v[j])
+        vp, vm = v.copy(), v.copy()
+        vp[j] += h
+        vm[j] -= h
+        num[:, j] = (d.member_forces(vp) - d.member_forces(vm)) / (2 * h)
+    return num

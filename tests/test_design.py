@@ -6,6 +6,7 @@ import re
 
 import numpy as np
 import pytest
+from sqp_helpers import member_force_differences
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.optimize.design.sizing import GroupSizing, affine_structure, eigen
@@ -464,13 +465,8 @@ def test_member_force_gradient_and_buckling_margin_gradient():
     v[2::2] *= np.linspace(0.6, 1.4, 5)
     v[3::2] *= np.linspace(1.2, 0.7, 5)
     f, jac = d.member_forces(v, with_grad=True, geometry_grad=False)
-    num = np.zeros_like(jac)
-    for j in range(2, len(v)):
-        h = 1e-4 * abs(v[j])
-        vp, vm = v.copy(), v.copy()
-        vp[j] += h
-        vm[j] -= h
-        num[:, j] = (d.member_forces(vp) - d.member_forces(vm)) / (2 * h)
+    num = member_force_differences(d, v)
+    assert num.shape == jac.shape
     assert np.abs(jac[:, 2:]).max() > 1e-3 * f.max()  # the forces do depend on the sizing
     assert np.abs(num - jac).max() <= 2e-5 * np.abs(jac).max()
     d.update_loads(v, geometry_grad=False)

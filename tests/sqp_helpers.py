@@ -57,3 +57,19 @@ def member_force_differences(d, v: np.ndarray, rel: float = 1e-4) -> np.ndarray:
         vm[j] -= h
         num[:, j] = (d.member_forces(vp) - d.member_forces(vm)) / (2 * h)
     return num
+
+
+def assert_margin_gradients(d, v: np.ndarray, columns) -> None:
+    """The buckling margins' exact Jacobian columns (d_euler, d_shell) against central differences, step 1e-5 |v_j|, with
+    the member forces linearised at v."""
+    d.update_loads(v, geometry_grad=False)
+    r = d.responses(v, geometry_grad=False)
+    for j in columns:
+        h = 1e-5 * abs(v[j])
+        vp, vm = v.copy(), v.copy()
+        vp[j] += h
+        vm[j] -= h
+        rp, rm = d.responses(vp, with_grad=False), d.responses(vm, with_grad=False)
+        for key, dkey in (("euler_margin", "d_euler"), ("shell_margin", "d_shell")):
+            fd = (getattr(rp, key) - getattr(rm, key)) / (2 * h)
+            assert np.allclose(getattr(r, dkey)[:, j], fd, rtol=1e-5, atol=1e-6 * np.abs(getattr(r, dkey)).max())

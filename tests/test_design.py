@@ -6,7 +6,7 @@ import re
 
 import numpy as np
 import pytest
-from sqp_helpers import member_force_differences
+from sqp_helpers import assert_margin_gradients, member_force_differences
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.optimize.design.sizing import GroupSizing, affine_structure, eigen
@@ -469,17 +469,7 @@ def test_member_force_gradient_and_buckling_margin_gradient():
     assert num.shape == jac.shape
     assert np.abs(jac[:, 2:]).max() > 1e-3 * f.max()  # the forces do depend on the sizing
     assert np.abs(num - jac).max() <= 2e-5 * np.abs(jac).max()
-    d.update_loads(v, geometry_grad=False)
-    r = d.responses(v, geometry_grad=False)
-    for j in (2, 3, 6):
-        h = 1e-5 * abs(v[j])
-        vp, vm = v.copy(), v.copy()
-        vp[j] += h
-        vm[j] -= h
-        rp, rm = d.responses(vp, with_grad=False), d.responses(vm, with_grad=False)
-        for key, dkey in (("euler_margin", "d_euler"), ("shell_margin", "d_shell")):
-            fd = (getattr(rp, key) - getattr(rm, key)) / (2 * h)
-            assert np.allclose(getattr(r, dkey)[:, j], fd, rtol=1e-5, atol=1e-6 * np.abs(getattr(r, dkey)).max())
+    assert_margin_gradients(d, v, (2, 3, 6))
 
 
 def test_member_force_fixed_point_converges_with_buckling_active():

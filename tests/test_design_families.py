@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import run, strict_loads
-from sqp_helpers import member_force_differences, resolve_kkt
+from sqp_helpers import assert_margin_gradients, member_force_differences, resolve_kkt
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 
@@ -128,17 +128,7 @@ def test_sizing_gradients_match_central_differences(family):
     assert np.abs(jac[:, 2:]).max() > 0
     assert np.abs(numf - jac).max() <= 2e-5 * np.abs(jac).max()
 
-    d.update_loads(v, geometry_grad=False)
-    r = d.responses(v, geometry_grad=False)
-    for j in range(2, len(v)):
-        h = 1e-5 * abs(v[j])
-        vp, vm = v.copy(), v.copy()
-        vp[j] += h
-        vm[j] -= h
-        rp, rm = d.responses(vp, with_grad=False), d.responses(vm, with_grad=False)
-        for key, dkey in (("euler_margin", "d_euler"), ("shell_margin", "d_shell")):
-            fd = (getattr(rp, key) - getattr(rm, key)) / (2 * h)
-            assert np.allclose(getattr(r, dkey)[:, j], fd, rtol=1e-5, atol=1e-6 * np.abs(getattr(r, dkey)).max())
+    assert_margin_gradients(d, v, range(2, len(v)))
 
 
 @pytest.mark.parametrize("family", NEW)

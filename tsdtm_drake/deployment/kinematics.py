@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.multibody.tree import BodyIndex
 
 from tsdtm_drake.multibody.plant import RingPlant
 
@@ -72,19 +73,18 @@ class UnitKinematics:
         return _agreement(self.a_sim, self.a_geo, self.alpha_sim, self.alpha_geo, floor, where)
 
     def rows(self) -> list[dict]:
-        out = []
-        for k, t in enumerate(self.time):
-            row = {"time_s": t, "theta_deg": np.degrees(self.theta[k]), "theta_dot_rad_s": self.theta_dot[k]}
-            for j, n in enumerate(self.nodes):
-                row[f"v_{n}_m_s"] = float(np.linalg.norm(self.v_sim[k, j]))
-                row[f"v_{n}_geom_m_s"] = float(np.linalg.norm(self.v_geo[k, j]))
-                row[f"a_{n}_m_s2"] = float(np.linalg.norm(self.a_sim[k, j]))
-            for j, link in enumerate(self.links):
-                row[f"w_{link}_rad_s"] = float(self.w_sim[k, j])
-                row[f"w_{link}_geom_rad_s"] = float(self.w_geo[k, j])
-                row[f"alpha_{link}_rad_s2"] = float(self.alpha_sim[k, j])
-            out.append(row)
-        return out
+        """A row per sample: time, theta (deg), its rate, each node's speeds and acceleration (the norms of its in-plane
+        vectors), each link's angular velocity and acceleration."""
+        cols: dict[str, np.ndarray] = {}
+        v, vg, a = (np.linalg.norm(x, axis=2) for x in (self.v_sim, self.v_geo, self.a_sim))  # each 2-vector's norm
+        for j, n in enumerate(self.nodes):
+            cols[f"v_{n}_m_s"], cols[f"v_{n}_geom_m_s"], cols[f"a_{n}_m_s2"] = v[:, j], vg[:, j], a[:, j]
+        for j, link in enumerate(self.links):
+            cols[f"w_{link}_rad_s"], cols[f"w_{link}_geom_rad_s"] = self.w_sim[:, j], self.w_geo[:, j]
+            cols[f"alpha_{link}_rad_s2"] = self.alpha_sim[:, j]
+        names, table = list(cols), np.column_stack(list(cols.values())).tolist() if cols else [[] for _ in self.time]
+        return [{"time_s": t, "theta_deg": np.degrees(th), "theta_dot_rad_s": td, **dict(zip(names, r, strict=True))}
+                for t, th, td, r in zip(self.time, self.theta, self.theta_dot, table, strict=True)]
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -136,12 +136,11 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
     a_sim = np.zeros_like(v_sim)
     alpha_sim = np.zeros_like(w_sim)
     theta_ddot = np.zeros(n_t)
-    poses_port, vels_port = plant.get_body_poses_output_port(), plant.get_body_spatial_velocities_output_port()
+    body = [plant.get_body(BodyIndex(i)) for i in bodies]  # the unit's bodies only (not the whole ring's lists)
     for k, x in enumerate(states):
         plant.SetPositionsAndVelocities(ctx, x)
-        poses, vels = poses_port.Eval(ctx), vels_port.Eval(ctx)
-        R = np.array([poses[i].rotation().matrix() for i in bodies])
-        V = np.array([vels[i].get_coeffs() for i in bodies])  # [w, v] per body
+        R = np.array([plant.EvalBodyPoseInWorld(ctx, b).rotation().matrix() for b in body])
+        V = np.array([plant.EvalBodySpatialVelocityInWorld(ctx, b).get_coeffs() for b in body])  # [w, v] per body
         r = np.einsum("pij,pj->pi", R[ps], P)  # node points from their body origins, world
         w = V[ps, :3]
         vel = V[ps, 3:] + _cross_rows(w, r)
@@ -168,17 +167,14 @@ def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: i
         theta_ddot = np.gradient(theta_dot, time)
         a_sim = np.gradient(v_sim, time, axis=0)
         alpha_sim = np.gradient(w_sim, time, axis=0)
-    prev = None  # the last sample's solution and tangent: each solve continues from it along the motion
-    for k in np.nonzero(theta <= deployed)[0]:
-        cfg = mech.unit.solve(theta[k], start=prev)
-        r = mech.unit.tangent(cfg)
-        prev = (cfg, r)
-        d1 = np.array([r.nodes[n] - r.nodes[pivot] for n in names])
-        d2 = np.array([r.nodes2[n] - r.nodes2[pivot] for n in names])
-        v_geo[k] = d1 * theta_dot[k]
-        a_geo[k] = d2 * theta_dot[k] ** 2 + d1 * theta_ddot[k]
-        p1 = np.array([r.poses[link][2] for link in links])
-        p2 = np.array([r.poses2[link][2] for link in links])
-        w_geo[k] = p1 * theta_dot[k]
-        alpha_geo[k] = p2 * theta_dot[k] ** 2 + p1 * theta_ddot[k]
+    on = np.nonzero(theta <= deployed)[0]
+    if on.size:  # each closure solve continues from the previous sample's along the motion
+        g = mech.unit.rates_along(theta[on], [pivot, *names], links)
+        d1, d2 = g.nodes[:, 1:] - g.nodes[:, :1], g.nodes2[:, 1:] - g.nodes2[:, :1]
+        td, tdd = theta_dot[on], theta_ddot[on]
+        td2 = np.array([x**2 for x in td])  # each sample's scalar square (an array's ** 2 is x * x, the scalar's pow)
+        v_geo[on] = d1 * td[:, None, None]
+        a_geo[on] = d2 * td2[:, None, None] + d1 * tdd[:, None, None]
+        w_geo[on] = g.angles * td[:, None]
+        alpha_geo[on] = g.angles2 * td2[:, None] + g.angles * tdd[:, None]
     return UnitKinematics(time, theta, theta_dot, names, links, v_sim, v_geo, a_sim, a_geo, w_sim, w_geo, alpha_sim, alpha_geo, pivot)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pydrake.multibody.tree import BodyIndex
 
 from tsdtm_drake.deployment.kinematics import unit_kinematics
 from tsdtm_drake.deployment.result import Deployment, DeploymentResult
@@ -63,17 +64,17 @@ def _replay(dep: Deployment, states: np.ndarray) -> dict[str, np.ndarray]:
     rp, parts = dep.rp, dep.parts
     plant = rp.plant
     ctx = plant.CreateDefaultContext()
-    posts = [parts.body_index[n] for n, b in dep.mech.bodies.items() if b.kind == "post"]
+    posts = [plant.get_body(BodyIndex(parts.body_index[n])) for n, b in dep.mech.bodies.items() if b.kind == "post"]
     folds, ke, residual, post_speed = [], [], [], []
-    poses_port, vels_port = plant.get_body_poses_output_port(), plant.get_body_spatial_velocities_output_port()
+    poses_port = plant.get_body_poses_output_port()
     for x in states:
         plant.SetPositionsAndVelocities(ctx, x)
         poses = poses_port.Eval(ctx)
         folds.append(parts.gauge(poses))
         ke.append(plant.CalcKineticEnergy(ctx))
         residual.append(rp.closure_residual_from_poses(poses))
-        vels = vels_port.Eval(ctx)
-        post_speed.append(float(np.max(np.linalg.norm([vels[i].translational() for i in posts], axis=1))))
+        vels = [plant.EvalBodySpatialVelocityInWorld(ctx, b).translational() for b in posts]  # the posts' only
+        post_speed.append(float(np.max(np.linalg.norm(vels, axis=1))))
     folds = np.array(folds)
     return {"fold": folds, "spring_energy": parts.spring_energy(folds), "kinetic_energy": np.array(ke),
             "closure_residual": np.array(residual), "post_speed": np.array(post_speed)}

@@ -85,6 +85,16 @@ class UnitRates:
     nodes2: dict[str, np.ndarray]
 
 
+@dataclass
+class PathRates:
+    """UnitRates of chosen nodes and links along a motion (UnitLinkage.rates_along), a row per theta."""
+
+    nodes: np.ndarray  # (theta, node, 2) d(x, y)/dtheta
+    nodes2: np.ndarray  # (theta, node, 2) d2(x, y)/dtheta2
+    angles: np.ndarray  # (theta, link) dpsi/dtheta
+    angles2: np.ndarray  # (theta, link) d2psi/dtheta2
+
+
 def node_links(links: Mapping[str, Mapping]) -> dict[str, list[str]]:
     """The node -> links incidence of a set of links (each listing its nodes)."""
     at: dict[str, list[str]] = {}
@@ -356,15 +366,7 @@ class UnitLinkage:
         if self.spec.pin_errors:
             z, r = self._least_squares(theta, links)
         else:
-            for _ in range(60):
-                r, jac = self._residual(z, theta, links)
-                if np.max(np.abs(r)) < CLOSURE_TOL:
-                    break
-                step = np.linalg.lstsq(jac, -r, rcond=None)[0]
-                z = z + step
-            else:
-                raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
-                                 f"(residual {np.max(np.abs(r)):.3e} m)")
+            z, r, _ = self._newton(z, theta, links)
         poses = {k: z[3 * idx[k] : 3 * idx[k] + 3].copy() for k in names}
         nodes = {}
         for k in names:
@@ -380,6 +382,17 @@ class UnitLinkage:
                 for n in link["nodes"]:
                     nodes.setdefault(n, p0 + _rot(poses[k][2]) @ local[k][n])
         return UnitConfig(theta=theta, poses=poses, nodes=nodes, residual=float(resid))
+
+    def _newton(self, z: np.ndarray, theta: float, links: dict[str, dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Gauss-Newton on the closure from z: (z, r, dr/dz) at the first iterate whose residual is below CLOSURE_TOL."""
+        for _ in range(60):
+            r, jac = self._residual(z, theta, links)
+            if np.max(np.abs(r)) < CLOSURE_TOL:
+                return z, r, jac
+            step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+            z = z + step
+        raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
+                         f"(residual {np.max(np.abs(r)):.3e} m)")
 
     def _least_squares(self, theta: float, links: Mapping[str, Mapping]) -> tuple[np.ndarray, np.ndarray]:
         """(z, r): the least-squares closure of a unit with pin errors, by Levenberg-Marquardt from the nominal unit's
@@ -463,6 +476,16 @@ class UnitLinkage:
         link = self.topo["links"][k]
         return link["nodes"][0], link.get("toward", link["nodes"][-1])
 
+    def _pose_rates(self, z: np.ndarray, jac: np.ndarray, links: dict[str, dict]) -> tuple[np.ndarray, np.ndarray]:
+        """(z', z''): the least-squares solves J_z z' = -dr/dtheta and J_z z'' = -d2r/dz2[z', z''] at a closed pose z
+        whose Jacobian is jac (tangent)."""
+        r_theta = np.zeros(jac.shape[0])
+        rate = self._rows(links).rate
+        r_theta[-len(rate):] = [-x for x in rate]  # the TSDTM's (0.5, -0.5)
+        dz = np.linalg.lstsq(jac, -r_theta, rcond=None)[0]
+        ddz = np.linalg.lstsq(jac, -self._curvature_rhs(z, dz, links), rcond=None)[0]
+        return dz, ddz
+
     def tangent(self, cfg: UnitConfig, links: dict[str, dict] | None = None) -> UnitRates:
         """Exact first and second derivatives of every link pose and node along the motion, d/dtheta.
 
@@ -476,11 +499,7 @@ class UnitLinkage:
         names, idx, _ = self._closure(links)
         z = self._pose_vector(cfg, links)
         _, jac = self._residual(z, cfg.theta, links)
-        r_theta = np.zeros(jac.shape[0])
-        rate = self._rows(links).rate
-        r_theta[-len(rate):] = [-x for x in rate]  # the TSDTM's (0.5, -0.5)
-        dz = np.linalg.lstsq(jac, -r_theta, rcond=None)[0]
-        ddz = np.linalg.lstsq(jac, -self._curvature_rhs(z, dz, links), rcond=None)[0]
+        dz, ddz = self._pose_rates(z, jac, links)
         local = self.local_nodes
         d_nodes, dd_nodes = {}, {}
         for k in names:
@@ -515,6 +534,51 @@ class UnitLinkage:
                         d_nodes[n] = d_nodes[a] + rp * w
                         dd_nodes[n] = dd_nodes[a] + rp * acc - (_rot(psi) @ local[k][n]) * w * w
         return out
+
+    def rates_along(self, thetas: np.ndarray, nodes: list[str], links: list[str]) -> PathRates:
+        """The closed loop's rates along a motion: d/dtheta and d2/dtheta2 of `nodes` and of `links`' angles at each
+        theta, in order, each closure solve continued from the previous theta's (solve(theta, start=previous) and tangent,
+        the same arithmetic to the bit: the loop keeps only the pose vectors and each solve's last Jacobian, which is the
+        one tangent would form again, and evaluates the node rates for all thetas at once). A unit with pin errors or
+        telescoping links, or a node or link off the closure, goes through solve and tangent themselves."""
+        thetas = np.asarray(thetas, dtype=float)
+        cl = self.closure_links
+        fast = (not self.spec.pin_errors and not self.telescoping_links and all(k in cl for k in links)
+                and all(any(n in v["nodes"] for v in cl.values()) for n in nodes))
+        if not fast or thetas.size == 0:
+            out = PathRates(np.zeros((thetas.size, len(nodes), 2)), np.zeros((thetas.size, len(nodes), 2)),
+                            np.zeros((thetas.size, len(links))), np.zeros((thetas.size, len(links))))
+            prev = None
+            for j, th in enumerate(thetas):
+                cfg = self.solve(float(th), start=prev)
+                r = self.tangent(cfg)
+                prev = (cfg, r)
+                out.nodes[j], out.nodes2[j] = [r.nodes[n] for n in nodes], [r.nodes2[n] for n in nodes]
+                out.angles[j], out.angles2[j] = [r.poses[k][2] for k in links], [r.poses2[k][2] for k in links]
+            return out
+        names, idx, _ = self._closure(cl)
+        Z, DZ, DDZ = (np.zeros((thetas.size, 3 * len(names))) for _ in range(3))
+        cfg = self.solve(float(thetas[0]))  # the first from the lattice guess, as solve without a start
+        z = self._pose_vector(cfg, cl)
+        _, jac = self._residual(z, cfg.theta, cl)
+        for j, th in enumerate(thetas):
+            if j:  # solve's first-order prediction from the previous theta's pose and tangent
+                z, _, jac = self._newton(Z[j - 1] + DZ[j - 1] * (th - thetas[j - 1]), th, cl)
+            Z[j] = z
+            DZ[j], DDZ[j] = self._pose_rates(z, jac, cl)
+        first = {}  # node -> the first link through it in closure order (tangent's)
+        for k in names:
+            for n in cl[k]["nodes"]:
+                first.setdefault(n, k)
+        i = np.array([3 * idx[first[n]] for n in nodes], dtype=int)
+        P = np.array([self.local_nodes[first[n]][n] for n in nodes], dtype=float)[:, :, None]
+        psi, w, a = Z[:, i + 2], DZ[:, i + 2][..., None], DDZ[:, i + 2][..., None]
+        rp = np.matmul(_rots(psi + math.pi / 2), P)[..., 0]  # d(R p)/dpsi, as tangent's _rot(psi + pi / 2) @ p
+        xy = np.stack([i, i + 1], axis=-1)
+        d = DZ[:, xy] + rp * w
+        dd = DDZ[:, xy] + rp * a - (np.matmul(_rots(psi), P)[..., 0] * w) * w
+        ang = np.array([3 * idx[k] + 2 for k in links], dtype=int)
+        return PathRates(d, dd, DZ[:, ang], DDZ[:, ang])
 
     # ---- deployment range -------------------------------------------------
     def fold_angle(self, cfg: UnitConfig) -> float:

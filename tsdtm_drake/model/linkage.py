@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
+from scipy.linalg import solve_triangular
 from scipy.optimize import brentq
 
 from tsdtm_drake.config import Bound, Topology, bounded, load_topology, validate
@@ -113,6 +114,24 @@ def _rots(psi: np.ndarray) -> np.ndarray:
     """_rot of each angle, stacked (n, 2, 2) (numpy's cos / sin give math's to the bit on the machines measured)."""
     c, s = np.cos(psi), np.sin(psi)
     return np.stack([np.stack([c, -s], axis=-1), np.stack([s, c], axis=-1)], axis=-2)
+
+
+QR_RANK_TOL = 1e-10  # |R_ii| below this times the largest: QR takes J_z as rank-deficient (rates_along's SVD fallback)
+
+
+def _qr(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Householder QR of a tall Jacobian (reduced), None where its R is rank-deficient to QR_RANK_TOL."""
+    q, r = np.linalg.qr(jac)
+    d = np.abs(np.diag(r))
+    return (q, r) if d.size and d.min() > QR_RANK_TOL * d.max() else None
+
+
+def _qr_solve(qr: tuple[np.ndarray, np.ndarray] | None, jac: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The least-squares solution of jac x = b from its QR (the SVD solve, np.linalg.lstsq, where there is none)."""
+    if qr is None:
+        return np.linalg.lstsq(jac, b, rcond=None)[0]
+    q, r = qr
+    return solve_triangular(r, q.T @ b, check_finite=False)
 
 
 @dataclass(frozen=True)
@@ -394,6 +413,16 @@ class UnitLinkage:
         raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
                          f"(residual {np.max(np.abs(r)):.3e} m)")
 
+    def _newton_qr(self, z: np.ndarray, theta: float, links: dict[str, dict]) -> tuple[np.ndarray, np.ndarray]:
+        """_newton with its steps solved by QR (rates_along): (z, dr/dz) at the first iterate below CLOSURE_TOL."""
+        for _ in range(60):
+            r, jac = self._residual(z, theta, links)
+            if np.max(np.abs(r)) < CLOSURE_TOL:
+                return z, jac
+            z = z + _qr_solve(_qr(jac), jac, -r)
+        raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
+                         f"(residual {np.max(np.abs(r)):.3e} m)")
+
     def _least_squares(self, theta: float, links: Mapping[str, Mapping]) -> tuple[np.ndarray, np.ndarray]:
         """(z, r): the least-squares closure of a unit with pin errors, by Levenberg-Marquardt from the nominal unit's
         closed pose (the stationary point of |r|^2 nearest it; at the deployed dead centre, where the chord links' fold
@@ -537,10 +566,13 @@ class UnitLinkage:
 
     def rates_along(self, thetas: np.ndarray, nodes: list[str], links: list[str]) -> PathRates:
         """The closed loop's rates along a motion: d/dtheta and d2/dtheta2 of `nodes` and of `links`' angles at each
-        theta, in order, each closure solve continued from the previous theta's (solve(theta, start=previous) and tangent,
-        the same arithmetic to the bit: the loop keeps only the pose vectors and each solve's last Jacobian, which is the
-        one tangent would form again, and evaluates the node rates for all thetas at once). A unit with pin errors or
-        telescoping links, or a node or link off the closure, goes through solve and tangent themselves."""
+        theta, in order, each closure solve continued from the previous theta's first-order prediction (as
+        solve(theta, start=previous) then tangent). The same equations, solved by Householder QR instead of the SVD
+        least squares (J_z has full column rank on the path, and is consistent, so both give its one solution to within
+        cond(J_z) x round-off; a Jacobian that QR finds rank-deficient, near the dead centre, falls back to the SVD
+        solve); the tangent's two solves share one factorisation, taken of the last Newton iterate's Jacobian, and the
+        node rates are evaluated for all thetas at once. A unit with pin errors or telescoping links, or a node or link
+        off the closure, goes through solve and tangent themselves."""
         thetas = np.asarray(thetas, dtype=float)
         cl = self.closure_links
         fast = (not self.spec.pin_errors and not self.telescoping_links and all(k in cl for k in links)
@@ -561,11 +593,16 @@ class UnitLinkage:
         cfg = self.solve(float(thetas[0]))  # the first from the lattice guess, as solve without a start
         z = self._pose_vector(cfg, cl)
         _, jac = self._residual(z, cfg.theta, cl)
+        r_theta = np.zeros(jac.shape[0])
+        rate = self._rows(cl).rate
+        r_theta[-len(rate):] = [-x for x in rate]
         for j, th in enumerate(thetas):
             if j:  # solve's first-order prediction from the previous theta's pose and tangent
-                z, _, jac = self._newton(Z[j - 1] + DZ[j - 1] * (th - thetas[j - 1]), th, cl)
+                z, jac = self._newton_qr(Z[j - 1] + DZ[j - 1] * (th - thetas[j - 1]), th, cl)
             Z[j] = z
-            DZ[j], DDZ[j] = self._pose_rates(z, jac, cl)
+            qr = _qr(jac)  # the tangent's two solves share one factorisation of the converged pose's Jacobian
+            DZ[j] = _qr_solve(qr, jac, -r_theta)
+            DDZ[j] = _qr_solve(qr, jac, -self._curvature_rhs(z, DZ[j], cl))
         first = {}  # node -> the first link through it in closure order (tangent's)
         for k in names:
             for n in cl[k]["nodes"]:

@@ -1,7 +1,7 @@
 """Cost per SAP step of the deployment plant, single tree against the spanning forest, and the full driver's speed.
 
     python analyses/bench_deploy.py [--units 1 12 24 48] [--steps 100] [--repeat 2] [--driver-time 10] [--accuracy]
-                                     [--implicit-steps 0.02 0.04] [--split 1 12]
+                                     [--implicit-steps 0.02 0.04] [--split 1 12] [--geometry 2000]
 
 Plant part: the deployment plant (hinge springs, latch welds off, no cable) released at 60 % deployed and
 stepped at the default step; CPU ms per step (process time, best of --repeat, the two trees interleaved in
@@ -17,7 +17,9 @@ between 12 and 48. Split part (`--split` without values skips it): what `tsdtm d
 the simulation, one full run to lock-up per design, in process CPU s: build (Mechanism, plant, plan, Diagram), the
 simulation (summary.json's cpu_time_s), metrics over the logs, the kinematic cross-check, and the files (CSV, three
 figures, summary.json) into a temporary folder. Target (issue 20): everything but the simulation < 10 CPU s for the
-12-unit ring.
+12-unit ring. Geometry part (`--geometry N`, 0 skips it): the kinematic check's closed-loop rates at N scissor angles
+along the stroke at its log spacing, UnitLinkage.rates_along (QR, one pass) against solve(start=) + tangent per angle,
+CPU s of each and their largest difference relative to each quantity's scale.
 """
 
 import argparse
@@ -50,6 +52,7 @@ parser.add_argument("--driver-time", type=float, default=10.0, help="simulated s
 parser.add_argument("--accuracy", action="store_true")
 parser.add_argument("--implicit-steps", type=float, nargs="*", default=[0.02, 0.04],
                     help="plant steps, s, at which the full driver also runs with the implicit cable (none: skip)")
+parser.add_argument("--geometry", type=int, default=0, help="scissor angles of the closed-loop rates comparison (0: skip)")
 parser.add_argument("--split", type=int, nargs="*", default=[1, 12],
                     help="units of the designs whose build / simulate / post-process split is measured (none: skip)")
 args = parser.parse_args()
@@ -224,3 +227,26 @@ if args.split:
         around = r["build"] + r["metrics"] + r["kinematics"] + r["files"]
         print(f"{units:>5} {r['build']:>7.2f} {r['simulate']:>9.2f} {r['metrics']:>8.2f} {r['kinematics']:>9.2f} {r['files']:>7.2f} "
               f"{around:>10.2f} {r['simulated'] / r['simulate']:>10.2f}x {r['simulated'] / (r['simulate'] + around):>10.2f}x")
+
+
+if args.geometry > 0:
+    unit = Mechanism(RingSpec(units=12)).unit
+    nodes, links = unit.active_nodes, list(unit.active_links)
+    lo, hi = unit.stowed_theta, unit.deployed_theta
+    thetas = np.linspace(lo + 0.05 * (hi - lo), hi - 1e-3, args.geometry)
+    c0 = time.process_time()
+    g = unit.rates_along(thetas, nodes, links)
+    c1 = time.process_time()
+    prev, worst = None, 0.0
+    for j, th in enumerate(thetas):
+        cfg = unit.solve(float(th), start=prev)
+        r = unit.tangent(cfg)
+        prev = (cfg, r)
+        for got, want in ((g.nodes[j], [r.nodes[n] for n in nodes]), (g.nodes2[j], [r.nodes2[n] for n in nodes]),
+                          (g.angles[j], [r.poses[k][2] for k in links]), (g.angles2[j], [r.poses2[k][2] for k in links])):
+            want = np.asarray(want)
+            worst = max(worst, float(np.max(np.abs(got - want)) / np.max(np.abs(want))))
+    c2 = time.process_time()
+    print(f"\nclosed-loop rates at {args.geometry} scissor angles ({(hi - lo) / args.geometry:.1e} rad apart, to 1e-3 rad short "
+          f"of the dead centre): rates_along {c1 - c0:.2f} CPU s, solve + tangent {c2 - c1:.2f} CPU s; largest difference "
+          f"{worst:.1e} of each quantity's scale")

@@ -182,18 +182,16 @@ def test_cli_runs_the_spatial_family(capsys, tmp_path):
 
 
 def test_cli_other_commands_refuse_the_spatial_family(capsys, tmp_path):
-    """A command that runs only on the planar Mechanism refuses it: one line naming --family, exit 2, nothing written; the
-    scissor lattice's angles are refused for it; the help lists it only where it runs (animate and report run it:
-    tests/test_double_ring_cli.py)."""
+    """The scissor lattice's angles are refused for it: one line naming the option, exit 2, nothing written; the help lists it
+    where it runs (animate and report: tests/test_double_ring_cli.py; optimize-design: tests/test_design_double_ring.py)."""
     from tests.cli_helpers import run
 
-    for argv in (["optimize-design", "--family", "double_ring", "-o", str(tmp_path / "o")],
-                 ["geometry", "--family", "double_ring", "--stowed-angle", "20"]):
+    for argv in (["geometry", "--family", "double_ring", "--stowed-angle", "20"],):
         assert run(argv) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and ("--family" in err[0] or "--stowed-angle" in err[0]), (argv, err)
     assert not any(tmp_path.iterdir())
-    for cmd, listed in (("geometry", True), ("modal", True), ("deploy", True), ("animate", True)):
+    for cmd, listed in (("geometry", True), ("modal", True), ("deploy", True), ("animate", True), ("optimize-design", True)):
         assert run([cmd, "--help"]) == 0
         assert ("double_ring" in capsys.readouterr().out) is listed, cmd
 

@@ -103,14 +103,13 @@ def test_planar_recording_keeps_every_keyframe(tmp_path):
 
 
 def test_refusals_stay_one_line(tmp_path, capsys):
-    """Bad input with the double ring is one line naming the option, exit 2, nothing written; optimize-design still refuses it;
-    a report section that does not apply to it, named with --only, is refused the same way."""
+    """Bad input with the double ring is one line naming the option, exit 2, nothing written; a report section that does not
+    apply to it, named with --only, is refused the same way."""
     for argv, opt in ((["animate", "--family", "double_ring", "--deployed-angle", "40", "-o", str(tmp_path / "a.html")], "--deployed-angle"),
                       (["animate", "--family", "double_ring", "--units", "2", "-o", str(tmp_path / "a.html")], "--units"),
                       (["report", "--family", "double_ring", "--stowed-angle", "20", "-o", str(tmp_path / "r")], "--stowed-angle"),
-                      (["report", "--family", "double_ring", "--only", "design", "-o", str(tmp_path / "r")], "--only"),
-                      (["report", "--family", "double_ring", "--only", "nosuch", "-o", str(tmp_path / "r")], "--only"),
-                      (["optimize-design", "--family", "double_ring", "-o", str(tmp_path / "o")], "--family")):
+                      (["report", "--family", "double_ring", "--only", "materials", "-o", str(tmp_path / "r")], "--only"),
+                      (["report", "--family", "double_ring", "--only", "nosuch", "-o", str(tmp_path / "r")], "--only")):
         assert run(argv) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and opt in err[0], (argv, err)
@@ -132,7 +131,7 @@ def test_report_runs_the_double_rings_sections(tmp_path, capsys):
     from tsdtm_drake.multibody.double_ring import DoubleRingModel
     from tsdtm_drake.outputs.report.sections.spatial import SPATIAL
 
-    names = [n for n in SPATIAL if n not in ("unit_deployment", "families")]
+    names = [n for n in SPATIAL if n not in ("unit_deployment", "families", "design")]  # design: tests/test_design_double_ring.py
     timings, md = _report(tmp_path, capsys, ",".join(names))
     assert set(timings["sections"]) == set(names) and not timings["failed"]
     out = tmp_path / "rep"

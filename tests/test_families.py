@@ -37,7 +37,7 @@ def test_an_unknown_family_names_the_option():
 
 def test_cli_unknown_family_is_one_line_exit_2(capsys, tmp_path):
     for argv in (["geometry", "--family", "nope"], ["sdf", "--family", "nope", "-o", str(tmp_path / "x.sdf")],
-                 ["optimize-design", "--family", "nope"], ["optimize-design", "--family", "double_ring"],
+                 ["optimize-design", "--family", "nope"], ["optimize-design", "--family", "double_ring", "--reliability", "0.9"],
                  ["optimize-design", "--family", "double_scissor", "--reliability", "0.9"]):
         assert run(argv) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()

@@ -51,14 +51,11 @@ def cmd_optimize_design(args) -> None:
     from tsdtm_drake import progress
     from tsdtm_drake.optimize.design import sweeps
     from tsdtm_drake.optimize.design.config import load_design_config
-    from tsdtm_drake.optimize.design.model import RingDesign
     from tsdtm_drake.optimize.design.refine import Route
     from tsdtm_drake.optimize.design.sqp import Problem
     from tsdtm_drake.outputs.io import check_output_dir, result_dir
 
-    fam = _family(args)
-    if not fam.sizable:
-        raise InputError("--family", f"the design optimiser cannot size the {fam.label} ({fam.name}): {fam.sizable_why}")
+    fam, new_design = _sized_family(args)
     default_family = fam.name == load_catalog().defaults.topology
     if not default_family and (args.method != "model" or args.reliability is not None):
         raise InputError("--family", f"the {fam.label} ({fam.name}) is sized by --method model without --reliability: the surrogate "
@@ -88,7 +85,7 @@ def cmd_optimize_design(args) -> None:
         result, rows, history, pareto, best = out["result"], out["rows"], out["history"], None, None
     elif args.problem == "pareto":
         route = Route.from_config(cfg, problem, args.refine_segments, args.verify_segments, cfg.defaults.pareto_max_corrections)
-        geometry = (tuple(RingDesign(units[0], args.segments, boundary=args.boundary, family=fam.name).baseline()[:2])
+        geometry = (tuple(new_design(units[0]).baseline()[:2])
                     if args.fix_geometry else None)
         result = {"problem": "pareto", "geometry": "fixed" if geometry else "free", "verify_segments": route.verify_segments, "points": []}
         with progress.using(progress.Reporter()), \
@@ -98,14 +95,14 @@ def cmd_optimize_design(args) -> None:
                 st.advance(note=f"N = {row['units']}, f_min {row['f_min_hz']:g} Hz: " +
                            (f"{row['mass_kg']:.2f} kg" if "mass_kg" in row else "infeasible"))
 
-            pareto_rows, pareto = sweeps.pareto_sweep(units, f_list, lambda n: RingDesign(n, args.segments, boundary=args.boundary, family=fam.name),
+            pareto_rows, pareto = sweeps.pareto_sweep(units, f_list, new_design,
                                                       route, geometry=geometry, on_point=on_point)
         rows, history, best = [], None, None
     else:
         from tsdtm_drake.optimize.design.paper import paper_designs, solution_row
 
         def make(n, mat):
-            return RingDesign(n, args.segments, boundary=args.boundary, material_name=mat, family=fam.name)
+            return new_design(n, mat)
 
         route = Route.from_config(cfg, problem, args.refine_segments, args.verify_segments)
         with progress.using(progress.Reporter()):
@@ -146,9 +143,8 @@ def cmd_optimize_design(args) -> None:
 
                 reliability_figure(*figure, tmp / "design_reliability.png", args.reliability)
             if best is not None:
-                write_optimum_model(tmp, RingDesign(best.units, args.segments, boundary=args.boundary, material_name=best.material,
-                                                    family=fam.name),
-                                    best.v, record=not args.no_recording)
+                spatial = fam.name in load_catalog().spatial  # its mode recording needs the planar Mechanism: the SDF only
+                write_optimum_model(tmp, new_design(best.units, best.material), best.v, record=not (args.no_recording or spatial))
     if args.json:
         _print_json(result)
     elif args.problem == "pareto":
@@ -162,6 +158,38 @@ def cmd_optimize_design(args) -> None:
 
         keys = ("problem", "status", "status_note", "design", "frequency_hz", "mass_kg", "solver_status", "active_constraints")
         print(json_text({k: result.get(k) for k in keys if k in result}, indent=1))
+
+
+def _sized_family(args):
+    """(the family, units -> its design model) of --family: a planar family the optimiser can size (RingDesign) or the spatial double
+    ring (optimize/design/double_ring.py); one that cannot be sized is refused naming --family."""
+    from types import SimpleNamespace
+
+    from tsdtm_drake.optimize.design.model import RingDesign
+
+    cat = load_catalog()
+    name = getattr(args, "family", None) or cat.defaults.topology
+    if name in cat.spatial:
+        from tsdtm_drake.optimize.design.double_ring import FAMILY, double_ring_design
+
+        if name != FAMILY:
+            raise InputError("--family", f"no design model for the spatial family '{name}'")
+        block = cat.spatial[name]["family"]
+        opt = block["optimizer"]
+        fam = SimpleNamespace(name=name, label=block["label"], sizable=bool(opt["sizable"]), sizable_why=opt.get("why", ""))
+        if (args.boundary or "cantilever") != "cantilever":
+            raise InputError("--boundary", f"the {fam.label}'s structural model is cantilevered at its base corner (structure/double_ring.py)")
+
+        def new_design(n: int, mat: str | None = None):
+            return double_ring_design(n, segments=args.segments, material=mat)
+    else:
+        fam = _family(args)
+
+        def new_design(n: int, mat: str | None = None):
+            return RingDesign(n, args.segments, boundary=args.boundary, material_name=mat, family=fam.name)
+    if not fam.sizable:
+        raise InputError("--family", f"the design optimiser cannot size the {fam.label} ({fam.name}): {fam.sizable_why}")
+    return fam, new_design
 
 
 def _reliability_inputs(args):
@@ -240,7 +268,7 @@ def _add_optimize_design(sub) -> None:
                        epilog=f"exit status: 0 a design, 2 bad input (one line naming the option), 3 {INFEASIBLE_LINE} (one line naming "
                               "the binding requirement; with --json the status object on stdout), 130 interrupted. Defaults: "
                               "tsdtm_drake/data/design.json.")
-    _family_option(o, help_extra="; only a family the optimiser can size")
+    _family_option(o, help_extra="; only a family the optimiser can size", spatial=True)
     o.add_argument("--problem", default="min-mass", choices=["min-mass", "max-aperture", "pareto"])
     o.add_argument("--f-min", type=_finite_float, default=None, help="required first frequency, Hz (default: tsdtm_drake/data/design.json)")
     o.add_argument("--f-sweep", default=None, help="pareto: comma-separated f_min values, Hz (default: design.json)")

@@ -123,19 +123,26 @@ def _min_mass(case: CompareCase, family: Family, spec: RingSpec) -> tuple[float 
     design.json's f_min with its refinement and verification: (mass or None, status, reason). The status is the
     Solution's ("optimal", "feasible", "infeasible": none meets the requirements, e.g. a stowed bundle larger than the
     fairing), "not sizable" or "not run"."""
-    if not family.sizable:
-        return None, "not sizable", f"the design optimiser cannot size this family: {family.sizable_why}"
+    from tsdtm_drake.optimize.design.model import RingDesign
+
+    return _sized(case, family.name, spec.units, family.sizable, family.sizable_why, lambda cfg: RingDesign(spec.units, spec=spec, config=cfg))
+
+
+def _sized(case: CompareCase, name: str, units: int, sizable: bool, why: str, make) -> tuple[float | None, str, str]:
+    """_min_mass of the family `name` with its design model make(design.json's config)."""
+    if not sizable:
+        return None, "not sizable", f"the design optimiser cannot size this family: {why}"
     if not case.min_mass:
         return None, "not run", (f"not run (optimize-design min-mass takes minutes of SQP; `tsdtm compare --min-mass` or `tsdtm "
-                                 f"optimize-design --family {family.name} --problem min-mass --fix-geometry --units {spec.units}`)")
+                                 f"optimize-design --family {name} --problem min-mass --fix-geometry --units {units}`)")
     from tsdtm_drake.optimize.design.config import load_design_config
-    from tsdtm_drake.optimize.design.model import RingDesign, verification_label
+    from tsdtm_drake.optimize.design.model import verification_label
     from tsdtm_drake.optimize.design.refine import Route
     from tsdtm_drake.optimize.design.sqp import Problem
 
     cfg = load_design_config()
     problem = Problem("min-mass", None, None, fix_geometry=True)
-    sol = Route.from_config(cfg, problem).solve(RingDesign(spec.units, spec=spec, config=cfg))
+    sol = Route.from_config(cfg, problem).solve(make(cfg))
     f_min = cfg.requirements.f_min_hz
     if sol.status == "infeasible":
         return None, sol.status, (f"optimize-design found no design meeting data/design.json's requirements (f1 >= {f_min:g} Hz, the "
@@ -190,7 +197,8 @@ def spatial_row(case: CompareCase, name: str) -> dict:
     models: mass and envelope in closed form, f1 of the ring cantilevered at its base corner on the Drake structural
     plant (structure/double_ring.py) with and without the radial pantographs, and one module reeled to lock-up
     (deployment/double_ring.py): its whole ring (one cable per bay on the common winch) deployed to lock-up, held and
-    stowed again; a run that stalls or times out is the row's status."""
+    stowed again; a run that stalls or times out is the row's status. With --min-mass its min-mass sizing at the row's
+    geometry (optimize/design/double_ring.py), as a planar row's."""
     from tsdtm_drake.deployment.double_ring import deploy
     from tsdtm_drake.structure.double_ring import drake_modes
 
@@ -214,8 +222,14 @@ def spatial_row(case: CompareCase, name: str) -> dict:
         status = {"stowed": f"locked up and stowed again ({what})",
                   "locked": f"locked up; did not stow again ({what})"}.get(res.status, f"did not lock up: {res.status} ({what})")
         row |= done | {"deployment_units": dr.ring_units, "deployment_status": status}
-    row["min_mass_kg"], row["min_mass_status"] = None, "not sizable"
-    row["min_mass_reason"] = f"the design optimiser cannot size this family: {fam['optimizer']['why']}"
+    from tsdtm_drake.optimize.design.double_ring import double_ring_design
+
+    def make(cfg):  # the row's ring: its aperture, N, material and section; the bounds widened to hold its geometry
+        return double_ring_design(dr.ring_units, case.aperture, material=case.material, section=case.section, config=cfg)
+
+    opt = fam["optimizer"]
+    row["min_mass_kg"], row["min_mass_status"], row["min_mass_reason"] = _sized(case, name, dr.ring_units, bool(opt["sizable"]),
+                                                                                str(opt.get("why", "")), make)
     row["mobility"] = fam["mobility"]["statement"]
     return {k: row[k] for k in ROW_KEYS}
 

@@ -162,6 +162,10 @@ class RingDesign:
         # eigensolves at the neighbours) or "eigen-fd" (central differences of the eigenvalues; the check)
         self.geometry_method = "pencil"
 
+    def resegmented(self, segments: int) -> RingDesign:
+        """The same ring, config and material on the model with `segments` elements per tube (a refinement's model)."""
+        return RingDesign(self.units, segments, self.boundary, self.mat.name, self.config, self.spec)
+
     # ---- variables ----
     def baseline(self) -> np.ndarray:
         mech = Mechanism(self.spec)
@@ -199,6 +203,10 @@ class RingDesign:
                 self._geo.clear()
             self._geo[key] = g
         return g
+
+    def stowed_bundle(self, units: int, aperture: float, angle: float) -> tuple[float, float]:
+        """(diameter, height) of the stowed bundle of this family's N-unit ring at D = aperture, deployed angle `angle` (rad)."""
+        return stowed_envelope(replace(self.spec, units=units, aperture=float(aperture), deployed_angle=float(angle)))
 
     # ---- loads ----
     def member_forces(self, v: np.ndarray, segments: int | None = None, with_grad: bool = False, geometry_grad: bool = True):
@@ -443,7 +451,7 @@ def smallest_fitting_units(design: RingDesign, aperture: float, angle: float) ->
     stowed diameter does not depend on N (3.37 m at 25 m / 40 deg)."""
     dia, hgt = design.config.fairing.limits()
     for n in range(3, design.config.bounds.units[1] + 1):
-        d, h = stowed_envelope(replace(design.spec, units=n, aperture=float(aperture), deployed_angle=float(angle)))
+        d, h = design.stowed_bundle(n, aperture, angle)
         if d <= dia and h <= hgt:
             return n
     return None

@@ -293,7 +293,7 @@ def solve_refined(design: RingDesign, problem: Problem | None = None, refine_seg
     sol, model, q0 = coarse, design, None
     refine = bool(refine_segments) and refine_segments != design.segments and problem.kind == "min-mass"
     if refine:
-        model = RingDesign(design.units, refine_segments, design.boundary, design.mat.name, design.config, design.spec)
+        model = design.resegmented(refine_segments)
         aim = replace(problem, fix_geometry=True)
         if verify_segments == refine_segments:
             aim = replace(aim, f_min=f_req * (1 + design.config.segments.verify_margin))

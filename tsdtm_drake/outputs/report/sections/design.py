@@ -17,23 +17,33 @@ from tsdtm_drake.outputs.report.section import Section
 
 def section_design(out: Path, opts: ReportOptions) -> Section:
     """Design optimisation of opts.spec (units, aperture, deployed angle, material): the paper's designs beside ours."""
+    from tsdtm_drake.optimize.design.model import design_for_spec
+    from tsdtm_drake.optimize.design.paper import paper_designs
+
+    spec = opts.spec
+    return sizing_section(out, design_for_spec(spec), paper_designs(None), design_label(spec), spec.units, spec.aperture,
+                          spec.deployed_angle, spec.material, lambda cfg: design_for_spec(spec, config=cfg))
+
+
+def sizing_section(out: Path, design, rows: list, label: str, units: int, aperture: float, angle: float, material,
+                   with_config) -> Section:
+    """The min-mass member sizing of `design` (a RingDesign of the report's ring; `with_config(cfg)` the same ring on another
+    DesignConfig) at its baseline geometry, on the verify-k model, as `rows` + its row, its outputs in out/design."""
     import math
 
-    from tsdtm_drake.optimize.design.model import design_for_spec, fairing_misfit, verification_label
-    from tsdtm_drake.optimize.design.paper import paper_designs, solution_row
+    from tsdtm_drake.optimize.design.model import fairing_misfit, verification_label
+    from tsdtm_drake.optimize.design.paper import solution_row
     from tsdtm_drake.optimize.design.refine import solve_refined
     from tsdtm_drake.optimize.design.sqp import Problem
     from tsdtm_drake.outputs.design import write_design_outputs, write_optimum_model
 
-    spec = opts.spec
     d = ensure_dir(out / "design")
-    rows = paper_designs(None)
-    design = design_for_spec(spec)
+    paper = bool(rows)
     cfg = design.config
     kv = cfg.segments.verify
     v0 = design.baseline()
     f_min = cfg.requirements.f_min_hz
-    where = f"N = {spec.units}, {spec.aperture:g} m, {math.degrees(spec.deployed_angle):.4g} deg, {name_of(spec.material)}"
+    where = f"N = {units}, {aperture:g} m, {math.degrees(angle):.4g} deg, {name_of(material)}"
     misfit = fairing_misfit(design, v0[0], v0[1])
     waived = ""
     if misfit:  # the envelope is the geometry's, which the sizing keeps: size the members for the rest, and say so
@@ -42,8 +52,8 @@ def section_design(out: Path, opts: ReportOptions) -> Section:
         geo = design.geometry(v0[0], v0[1])  # a fairing twice the bundle (plus margin): the requirement never binds here
         margin = cfg.fairing.stowed_margin_m
         roomy = {"diameter_m": 2.0 * geo.stowed_diameter + margin, "height_m": 2.0 * geo.stowed_height + margin}
-        design = design_for_spec(spec, config=cfg.with_(fairing=roomy))
-    sec = Section("Design optimisation", "", design=design_label(spec))
+        design = with_config(cfg.with_(fairing=roomy))
+    sec = Section("Design optimisation", "", design=label)
     sol = solve_refined(design, Problem(fix_geometry=True), kv, kv, v0=v0)
     result, history, files = sol.as_dict(), None, []
     if sol.infeasible:  # no sizing meets the requirements at this design: the section says which
@@ -61,8 +71,8 @@ def section_design(out: Path, opts: ReportOptions) -> Section:
         files = write_optimum_model(d, design, sol.v, record=False)
     title = f"SQP convergence: min-mass sizing, {where}"
     files = write_design_outputs(d, result, rows, history, f_min=f_min, title=title) + files
-    sec.summary = (summary + waived + " Paper values only beside ours (docs/design.md). The per-material minimum mass is not recomputed "
-                   "by the report: `python analyses/design_materials.py`.")
+    sec.summary = summary + waived + (" Paper values only beside ours (docs/design.md). The per-material minimum mass is not recomputed "
+                                      "by the report: `python analyses/design_materials.py`." if paper else "")
     sec.tables.append(d / "design_table.md")
     for f in files:
         if f.suffix == ".png":

@@ -196,8 +196,22 @@ def section_families(out: Path, opts: ReportOptions) -> Section:
     return compare_section(out, case, label, intro, "One unit of each family, deployed and stowed, to one scale.")
 
 
+def section_design(out: Path, opts: ReportOptions) -> Section:
+    """The min-mass member sizing of the report design's ring (its aperture, bays, deployed angle, material and section) on the
+    double ring's own design model (optimize/design/double_ring.py), the planar design section's route (sections/design.py)."""
+    from tsdtm_drake.optimize.design.double_ring import double_ring_design
+    from tsdtm_drake.outputs.report.sections.design import sizing_section
+
+    dr = _with(_ring(opts), units=None, variant="with-links")
+
+    def make(cfg=None):
+        return double_ring_design(dr.ring_units, dr.aperture, dr.deployed_angle, material=dr.material.name, section=dr.section.name, config=cfg)
+
+    return sizing_section(out, make(), [], design_label(dr), dr.ring_units, dr.aperture, dr.deployed_angle, dr.material, make)
+
+
 SPATIAL = {"geometry": section_geometry, "mobility": section_mobility, "models": section_models, "recording": section_recording,
-           "modal": section_modal, "unit_deployment": section_unit_deployment, "families": section_families}
+           "modal": section_modal, "unit_deployment": section_unit_deployment, "families": section_families, "design": section_design}
 
 NOT_APPLICABLE = {
     "figures": "the geometry figures draw the planar unit in its plane and the ring of posts; the double ring's shape over the stroke "
@@ -206,18 +220,13 @@ NOT_APPLICABLE = {
                   "module's deployment section), with no stow again",
     "materials": "the material study sizes and deploys the TSDTM's ring and unit",
     "trajopt": "the minimum-time deployment is the TSDTM unit's reduced model (one fold coordinate with its posts and collar)",
-    "design": "optimize-design does not size it (the family block's optimizer.why, data/units/spatial/double_ring.json)",
     "reliability": "the reliability study samples the TSDTM unit's deployment (latches, chords, cable path)",
     "uncertainty": "the frequency-uncertainty study is built on the TSDTM's design model",
 }
 
 
 def reason(name: str) -> str:
-    """Why the registry section `name` does not run on the double ring (the design section: in the family block's words)."""
-    if name == "design":
-        from tsdtm_drake.config import load_catalog
-
-        return f"optimize-design does not size it: {load_catalog().spatial['double_ring']['family']['optimizer']['why']}"
+    """Why the registry section `name` does not run on the double ring."""
     return NOT_APPLICABLE[name]
 
 

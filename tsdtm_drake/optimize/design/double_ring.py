@@ -27,12 +27,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from tsdtm_drake.config import Material, TubeSection, load_catalog
+from tsdtm_drake.config import Material, TubeSection
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.families.double_ring import DoubleRing
 from tsdtm_drake.optimize.design.config import DesignConfig, load_design_config
 from tsdtm_drake.optimize.design.loads import DeploymentLoads
-from tsdtm_drake.optimize.design.model import Geometry, RingDesign, family_config, variables_of
+from tsdtm_drake.optimize.design.model import Geometry, RingDesign, containing, family_config, variables_of
 from tsdtm_drake.optimize.design.sizing import AffineStructure, GroupSizing, affine_structure
 from tsdtm_drake.structure.double_ring import build_structure
 
@@ -104,14 +104,7 @@ class DoubleRingDesign(RingDesign):
         self.variables = variables_of(self.groups)
         self.config = family_config(config, self.spec.topology)
         self.mat = self.spec.material
-        self.n_modes = self.config.requirements.modes_constrained
-        self._geo: dict[tuple[float, float], Geometry] = {}
-        self.member_force = np.zeros(len(self.groups))
-        self._force_jac = np.zeros((len(self.groups), len(self.variables)))
-        self._force_at: np.ndarray | None = None
-        self.evaluations = 0
-        self.rebuilds = 0
-        self.geometry_method = "pencil"
+        self._reset()
 
     def resegmented(self, segments: int) -> DoubleRingDesign:
         return DoubleRingDesign(self.units, segments, self.boundary, None, self.config, self.spec)
@@ -125,23 +118,12 @@ class DoubleRingDesign(RingDesign):
         return DoubleRing(aperture=float(aperture), ring_units=self.units if units is None else units, deployed_angle=float(angle),
                           material=self.mat, section=self.spec.section, data=self.spec.topology.raw)
 
-    def geometry(self, aperture: float, angle: float, segments: int | None = None) -> Geometry:
-        key = (round(float(aperture), 12), round(float(angle), 12))
-        k = self.segments if segments is None else segments
-        if segments is None and key in self._geo:
-            return self._geo[key]
+    def _build_geometry(self, aperture: float, angle: float, k: int) -> Geometry:
         t0 = time.perf_counter()
         dr = self.ring(aperture, angle)
-        am = ring_model(dr, k, self.groups)
         hs, ds, _ = dr.envelope(dr.stowed_angle)
         hd, dd, _ = dr.envelope(dr.deployed_angle)
-        g = Geometry(float(aperture), float(angle), am, ds, hs, hd, dd, time.perf_counter() - t0)
-        self.rebuilds += 1
-        if segments is None:
-            if len(self._geo) > 64:
-                self._geo.clear()
-            self._geo[key] = g
-        return g
+        return Geometry(aperture, angle, ring_model(dr, k, self.groups), ds, hs, hd, dd, time.perf_counter() - t0)
 
     def stowed_bundle(self, units: int, aperture: float, angle: float) -> tuple[float, float]:
         dr = self.ring(aperture, angle, units)
@@ -179,15 +161,5 @@ def double_ring_design(units: int, aperture: float | None = None, deployed_angle
     is that geometry's."""
     cfg = load_design_config() if config is None else config
     spec = DoubleRingSpec.of(units, aperture, deployed_angle, material, section)
-    b, ang = cfg.bounds, spec.deployed_angle_deg
-    cfg = cfg.with_(bounds={"aperture_m": (min(b.aperture_m[0], spec.aperture), max(b.aperture_m[1], spec.aperture)),
-                            "deployed_angle_deg": (min(b.deployed_angle_deg[0], ang), max(b.deployed_angle_deg[1], ang))},
-                    requirements={"aperture_min_m": min(cfg.requirements.aperture_min_m, spec.aperture)})
-    return DoubleRingDesign(units, segments, config=cfg, spec=spec)
-
-
-def is_sizable() -> tuple[bool, str]:
-    """(sizable, why) of the double ring's unit file."""
-    opt = load_catalog().spatial[FAMILY]["family"]["optimizer"]
-    return bool(opt["sizable"]), str(opt.get("why", ""))
+    return DoubleRingDesign(units, segments, config=containing(cfg, spec.aperture, spec.deployed_angle_deg), spec=spec)
 

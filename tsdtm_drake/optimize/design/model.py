@@ -150,6 +150,10 @@ class RingDesign:
         self.variables = variables_of(self.groups)
         self.config = family_config(config, spec.topology)
         self.mat = self.spec.material
+        self._reset()
+
+    def _reset(self) -> None:
+        """The model's state before any evaluation: no geometry cached, no member forces linearised."""
         self.n_modes = self.config.requirements.modes_constrained
         self._geo: dict[tuple[float, float], Geometry] = {}
         # design compression per group (N), linearised at _force_at by update_loads (value, Jacobian wrt v)
@@ -191,18 +195,21 @@ class RingDesign:
         k = self.segments if segments is None else segments
         if segments is None and key in self._geo:
             return self._geo[key]
-        t0 = time.perf_counter()
-        spec = replace(self.spec, aperture=float(aperture), deployed_angle=float(angle))
-        mech = Mechanism(spec)
-        am = affine_structure(build_structure(mech, k, self.boundary), self.groups)
-        sto, dep = envelope(mech, 0.0), envelope(mech, 1.0)
-        g = Geometry(float(aperture), float(angle), am, sto.diameter, sto.height, dep.height, dep.diameter, time.perf_counter() - t0)
+        g = self._build_geometry(float(aperture), float(angle), k)
         self.rebuilds += 1
         if segments is None:
             if len(self._geo) > 64:
                 self._geo.clear()
             self._geo[key] = g
         return g
+
+    def _build_geometry(self, aperture: float, angle: float, k: int) -> Geometry:
+        """The affine structural model (k elements per tube) and the envelope of the ring at D = aperture, deployed angle `angle`."""
+        t0 = time.perf_counter()
+        mech = Mechanism(replace(self.spec, aperture=aperture, deployed_angle=angle))
+        am = affine_structure(build_structure(mech, k, self.boundary), self.groups)
+        sto, dep = envelope(mech, 0.0), envelope(mech, 1.0)
+        return Geometry(aperture, angle, am, sto.diameter, sto.height, dep.height, dep.diameter, time.perf_counter() - t0)
 
     def stowed_bundle(self, units: int, aperture: float, angle: float) -> tuple[float, float]:
         """(diameter, height) of the stowed bundle of this family's N-unit ring at D = aperture, deployed angle `angle` (rad)."""
@@ -404,11 +411,15 @@ def design_for_spec(spec: RingSpec | None = None, segments: int | None = None, c
     if spec is None:
         a_lo = max(b.aperture_m[0], cfg.requirements.aperture_min_m)
         spec = RingSpec(units=cfg.defaults.units, aperture=a_lo, deployed_angle=math.radians(b.deployed_angle_deg[0]))
-    ang = spec.deployed_angle_deg
-    cfg = cfg.with_(bounds={"aperture_m": (min(b.aperture_m[0], spec.aperture), max(b.aperture_m[1], spec.aperture)),
-                            "deployed_angle_deg": (min(b.deployed_angle_deg[0], ang), max(b.deployed_angle_deg[1], ang))},
-                    requirements={"aperture_min_m": min(cfg.requirements.aperture_min_m, spec.aperture)})
-    return RingDesign(spec.units, segments, config=cfg, spec=spec)
+    return RingDesign(spec.units, segments, config=containing(cfg, spec.aperture, spec.deployed_angle_deg), spec=spec)
+
+
+def containing(cfg: DesignConfig, aperture: float, angle_deg: float) -> DesignConfig:
+    """cfg with its aperture and angle bounds, and its aperture requirement, widened to contain this geometry."""
+    b = cfg.bounds
+    return cfg.with_(bounds={"aperture_m": (min(b.aperture_m[0], aperture), max(b.aperture_m[1], aperture)),
+                             "deployed_angle_deg": (min(b.deployed_angle_deg[0], angle_deg), max(b.deployed_angle_deg[1], angle_deg))},
+                     requirements={"aperture_min_m": min(cfg.requirements.aperture_min_m, aperture)})
 
 
 # ---- constraints -------------------------------------------------------------------------------

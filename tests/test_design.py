@@ -343,6 +343,28 @@ def test_pareto_sweep_points_meet_f_min_on_the_fine_model_and_mass_grows():
     assert curves[3] == [] and rows[0]["infeasible"].startswith("infeasible at any sizing: stowed height")
 
 
+def test_pareto_row_reports_the_lowest_modes_error_estimate():
+    """A Pareto row's f1_error_estimate_hz is the error estimate of the mode whose converged frequency is the lowest
+    (the f1 it reports), not the smallest estimate of any mode: the stand-in verification's third mode has the smallest
+    estimate and its second mode the lowest frequency."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from tsdtm_drake.optimize.design.sweeps import pareto_sweep
+
+    ver = {"segments": 16, "frequencies_hz": [0.1004, 0.1002, 0.28], "frequencies_by_k_hz": {"16": [0.1009, 0.1007, 0.281]},
+           "error_estimate_hz": [4e-6, 7e-6, 2e-6], "meets_f_min": True, "within_tolerance": True,
+           "corrections": [{"requirement_sqp_hz": 0.1001, "mass_kg": 100.0, "frequencies_verified_hz": [0.1004, 0.1002, 0.28]}]}
+    s = SimpleNamespace(infeasible=False, point="optimum", verified=ver, max_violation=0.0, load_errors=[0.0], solver_status="optimal",
+                        iterations=1, evaluations=1, solve_time_s=0.0, active=[], v=np.zeros(7),
+                        responses=SimpleNamespace(mass=100.0, freq=np.array([0.1007]), euler_margin=np.array([1.0])))
+    problem = dataclasses.make_dataclass("P", [("f_min", float, 0.1), ("fix_geometry", bool, False)])()
+    route = SimpleNamespace(problem=problem, solve=lambda d, v0, problem: s)
+    design = SimpleNamespace(baseline=lambda: np.zeros(7), segments=4)
+    rows, _ = pareto_sweep([20], [0.1], lambda n: design, route)
+    assert rows[0]["f1_converged_hz"] == 0.1002 and rows[0]["f1_error_estimate_hz"] == 7e-6
+
+
 def test_candidate_materials():
     from tsdtm_drake.config import material
     from tsdtm_drake.errors import InputError

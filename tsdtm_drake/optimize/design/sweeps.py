@@ -87,7 +87,8 @@ def pareto_sweep(units: list[int], f_list: list[float], make: Callable[[int], Ri
                 f_k = min(ver["frequencies_by_k_hz"][str(k)]) if "frequencies_by_k_hz" in ver else f_conv
                 meets = ver.get("meets_f_min", f_conv >= f * (1 - 1e-9))
                 row.update({"mass_kg": round(float(s.responses.mass), 3), "f1_converged_hz": f_conv, f"f1_k{k}_hz": f_k,
-                            "f1_error_estimate_hz": min(ver["error_estimate_hz"]) if "error_estimate_hz" in ver else None,
+                            "f1_error_estimate_hz": (ver["error_estimate_hz"][ver["frequencies_hz"].index(f_conv)]
+                                                     if "error_estimate_hz" in ver else None),  # the lowest mode's
                             "meets_f_min_verified": meets,
                             "within_tolerance": ver.get("within_tolerance"), "corrections": max(0, len(ver.get("corrections", [None])) - 1),
                             "stop": ver.get("stop"), "max_violation": s.max_violation,

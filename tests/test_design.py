@@ -221,6 +221,21 @@ def test_design_outputs_written(tmp_path):
     assert (tmp_path / "design_table.csv").read_text().splitlines()[0].startswith("design,aperture_m,paper_frequency_hz,L1_m,units")
 
 
+def test_pareto_plot_keeps_a_sized_point_the_verification_did_not_accept(tmp_path):
+    """A Pareto point that was sized but whose f1 the verification did not accept (here: not converged) is drawn off the
+    curve as its own series, not dropped; accepted points are on the curve, an infeasible f_min gives its best f1."""
+    from tsdtm_drake.outputs.design import pareto_series, write_pareto
+
+    rows = [{"units": 20, "f_min_hz": 0.15, "mass_kg": 193.4, "f1_converged_hz": 0.15015, "f1_k16_hz": 0.15088, "meets_f_min_verified": True},
+            {"units": 20, "f_min_hz": 0.2, "mass_kg": 286.6, "f1_converged_hz": 0.2002, "f1_k16_hz": 0.2013, "meets_f_min_verified": False},
+            {"units": 20, "f_min_hz": 0.3, "infeasible": "infeasible: ... (best f1 reached 0.2149 Hz on k = 16, 32 extrapolated ...)"},
+            {"units": 16, "f_min_hz": 0.1, "infeasible": "infeasible at any sizing: stowed height 7.38 m > fairing 6.7 m (25 m, 40 deg)"}]
+    ser = pareto_series(rows)
+    assert ser["curves"] == {20: [(0.15, 193.4)]} and ser["achieved"] == {20: [(0.15015, 193.4)]}
+    assert ser["unaccepted"] == {20: [(0.2, 286.6)]} and ser["limits"] == {20: 0.2149} and len(ser["notes"]) == 1
+    assert [p.name for p in write_pareto(rows, tmp_path / "p.csv", tmp_path / "p.png")] == ["p.csv", "p.png"]
+
+
 def test_geometry_gradient_without_eigensolves_matches_eigenvalue_differences():
     """The geometry columns from the models at +-h (sizing.geometry_sensitivity: G', k', M' by differences, no eigensolve)
     equal central differences of the eigenvalues (measured 2e-6 relative on this ring, 7e-4 on N = 20 at k = 4)."""

@@ -55,21 +55,29 @@ def convergence_figure(history: list[dict], path: Path, f_min: float | None = No
 
 def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limits: dict[int, float] | None = None,
                   title: str | None = None, achieved: dict[int, list[tuple[float, float]]] | None = None,
-                  notes: list[str] | None = None) -> Path:
+                  notes: list[str] | None = None, unaccepted: dict[int, list[tuple[float, float]]] | None = None) -> Path:
     """Minimum mass against f_min, one curve per N; `achieved` (f1 the design reaches, mass) as open markers,
     `limits` marks, per N, the best f1 an infeasible f_min reached (on the verification model), `notes` are printed
-    in the plot (e.g. an N that does not fit the fairing at any sizing)."""
+    in the plot (e.g. an N that does not fit the fairing at any sizing), `unaccepted` (f_min, mass) of the sized points
+    the verification did not accept (f1 short of f_min or not converged) as crosses, off the curve."""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 5))
-    for n, pts in sorted(curves.items()):
+    unaccepted = unaccepted or {}
+    for n in sorted(set(curves) | set(unaccepted)):
+        pts, color = curves.get(n, []), None
         if pts:
             line, = ax.plot([p[0] for p in pts], [p[1] for p in pts], "-o", ms=3, label=f"N = {n}")
+            color = line.get_color()
             if achieved and achieved.get(n):
-                ax.plot([p[0] for p in achieved[n]], [p[1] for p in achieved[n]], "o", mfc="none", color=line.get_color(),
+                ax.plot([p[0] for p in achieved[n]], [p[1] for p in achieved[n]], "o", mfc="none", color=color,
                         label=f"N = {n}: f1 the design reaches")
-            if limits and n in limits:
-                ax.axvline(limits[n], color=line.get_color(), ls=":", label=f"N = {n}: best f1 reached, infeasible beyond")
+        if unaccepted.get(n):
+            mark, = ax.plot([p[0] for p in unaccepted[n]], [p[1] for p in unaccepted[n]], "x", color=color,
+                            label=f"N = {n}: sized, not accepted (f1 short or not converged)")
+            color = mark.get_color()
+        if pts and limits and n in limits:
+            ax.axvline(limits[n], color=color, ls=":", label=f"N = {n}: best f1 reached, infeasible beyond")
     if notes:
         ax.text(0.02, 0.98, "\n".join(notes), transform=ax.transAxes, va="top", ha="left", fontsize=7)
     ax.set_xlabel("required f1 (Hz)")
@@ -85,17 +93,18 @@ def pareto_figure(curves: dict[int, list[tuple[float, float]]], path: Path, limi
         plt.close(fig)
 
 
-def write_pareto(rows: list[dict], csv_path: str | Path, png_path: str | Path) -> list[Path]:
-    """The Pareto points (optimize/design/sweeps.pareto_sweep rows, or the same read back from CSV) as CSV and plot. A point is on a
-    curve only when it meets f_min on the verification model (an open marker at the f1 it reaches there); an infeasible
-    f_min gives, per N, the best f1 reached on the verification model (a dotted line); an N whose fixed geometry does not
-    fit the fairing is named in the plot."""
+def pareto_series(rows: list[dict]) -> dict:
+    """What the Pareto plot draws from the rows (pareto_sweep's, or read back from CSV), per N: `curves` (f_min, mass)
+    of the points that meet f_min on the verification model, `achieved` (f1 reached there, mass) of the same,
+    `unaccepted` (f_min, mass) of the sized points it did not accept, `limits` the best f1 of an infeasible f_min,
+    `notes` an N whose fixed geometry fits the fairing at no sizing; `ks` the k of the rows' f1_k<k>_hz columns."""
     import re
 
     keys = list(dict.fromkeys(k for r in rows for k in r))
     ks = sorted({k[len("f1_k"):-len("_hz")] for k in keys if re.fullmatch(r"f1_k\d+_hz", k)})
     curves: dict[int, list[tuple[float, float]]] = {}
     achieved: dict[int, list[tuple[float, float]]] = {}
+    unaccepted: dict[int, list[tuple[float, float]]] = {}
     limits: dict[int, float] = {}
     notes: dict[int, str] = {}
     for r in rows:
@@ -109,6 +118,20 @@ def write_pareto(rows: list[dict], csv_path: str | Path, png_path: str | Path) -
             limits[n] = max(limits.get(n, 0.0), float(m.group(1)))
         elif m := re.search(r"infeasible at any sizing: (.*?) \(", str(r.get("infeasible", ""))):
             notes[n] = f"N = {n}: {m.group(1)}, infeasible at any f_min"
+        elif r.get("mass_kg") not in (None, ""):
+            unaccepted.setdefault(n, []).append((f, float(r["mass_kg"])))
+    return {"curves": curves, "achieved": achieved, "unaccepted": unaccepted, "limits": limits,
+            "notes": [notes[n] for n in sorted(notes)], "ks": ks}
+
+
+def write_pareto(rows: list[dict], csv_path: str | Path, png_path: str | Path) -> list[Path]:
+    """The Pareto points (optimize/design/sweeps.pareto_sweep rows, or the same read back from CSV) as CSV and plot. A point is on a
+    curve only when it meets f_min on the verification model (an open marker at the f1 it reaches there); a sized point
+    the verification did not accept is a cross off the curve; an infeasible f_min gives, per N, the best f1 reached on
+    the verification model (a dotted line); an N whose fixed geometry does not fit the fairing is named in the plot."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    ser = pareto_series(rows)
+    ks = ser["ks"]
     geo = sorted({(float(r["aperture_m"]), float(r["deployed_angle_deg"])) for r in rows if r.get("aperture_m") not in (None, "")})
     fixed = all("fix" in str(r.get("geometry", "fixed")) for r in rows)
     title = ("; ".join(f"D = {a:g} m, angle {b:g} deg fixed" for a, b in geo) if fixed and geo else "geometry free per point")
@@ -116,7 +139,7 @@ def write_pareto(rows: list[dict], csv_path: str | Path, png_path: str | Path) -
     title += (f", each point verified on f1 converged from k = {', '.join(ks)} up" if conv else f", each point verified on k = {', '.join(ks)}"
               ) if ks else ""
     return [write_csv(csv_path, [{k: r.get(k) for k in keys} for r in rows]),
-            pareto_figure(curves, Path(png_path), limits, title, achieved, [notes[n] for n in sorted(notes)])]
+            pareto_figure(ser["curves"], Path(png_path), ser["limits"], title, ser["achieved"], ser["notes"], ser["unaccepted"])]
 
 
 def write_design_outputs(out_dir: str | Path, result: dict, rows: list[dict], history: list[dict] | None = None,

@@ -221,6 +221,21 @@ def test_design_outputs_written(tmp_path):
     assert (tmp_path / "design_table.csv").read_text().splitlines()[0].startswith("design,aperture_m,paper_frequency_hz,L1_m,units")
 
 
+def test_pareto_plot_keeps_a_sized_point_the_verification_did_not_accept(tmp_path):
+    """A Pareto point that was sized but whose f1 the verification did not accept (here: not converged) is drawn off the
+    curve as its own series, not dropped; accepted points are on the curve, an infeasible f_min gives its best f1."""
+    from tsdtm_drake.outputs.design import pareto_series, write_pareto
+
+    rows = [{"units": 20, "f_min_hz": 0.15, "mass_kg": 193.4, "f1_converged_hz": 0.15015, "f1_k16_hz": 0.15088, "meets_f_min_verified": True},
+            {"units": 20, "f_min_hz": 0.2, "mass_kg": 286.6, "f1_converged_hz": 0.2002, "f1_k16_hz": 0.2013, "meets_f_min_verified": False},
+            {"units": 20, "f_min_hz": 0.3, "infeasible": "infeasible: ... (best f1 reached 0.2149 Hz on k = 16, 32 extrapolated ...)"},
+            {"units": 16, "f_min_hz": 0.1, "infeasible": "infeasible at any sizing: stowed height 7.38 m > fairing 6.7 m (25 m, 40 deg)"}]
+    ser = pareto_series(rows)
+    assert ser["curves"] == {20: [(0.15, 193.4)]} and ser["achieved"] == {20: [(0.15015, 193.4)]}
+    assert ser["unaccepted"] == {20: [(0.2, 286.6)]} and ser["limits"] == {20: 0.2149} and len(ser["notes"]) == 1
+    assert [p.name for p in write_pareto(rows, tmp_path / "p.csv", tmp_path / "p.png")] == ["p.csv", "p.png"]
+
+
 def test_geometry_gradient_without_eigensolves_matches_eigenvalue_differences():
     """The geometry columns from the models at +-h (sizing.geometry_sensitivity: G', k', M' by differences, no eigensolve)
     equal central differences of the eigenvalues (measured 2e-6 relative on this ring, 7e-4 on N = 20 at k = 4)."""
@@ -341,6 +356,28 @@ def test_pareto_sweep_points_meet_f_min_on_the_fine_model_and_mass_grows():
     d = _small_ring_design(3, fairing={"height_m": 1.0})
     rows, curves = pareto_sweep([3], [0.3], lambda n: d, route, geometry=(6.0, math.radians(50.0)))
     assert curves[3] == [] and rows[0]["infeasible"].startswith("infeasible at any sizing: stowed height")
+
+
+def test_pareto_row_reports_the_lowest_modes_error_estimate():
+    """A Pareto row's f1_error_estimate_hz is the error estimate of the mode whose converged frequency is the lowest
+    (the f1 it reports), not the smallest estimate of any mode: the stand-in verification's third mode has the smallest
+    estimate and its second mode the lowest frequency."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from tsdtm_drake.optimize.design.sweeps import pareto_sweep
+
+    ver = {"segments": 16, "frequencies_hz": [0.1004, 0.1002, 0.28], "frequencies_by_k_hz": {"16": [0.1009, 0.1007, 0.281]},
+           "error_estimate_hz": [4e-6, 7e-6, 2e-6], "meets_f_min": True, "within_tolerance": True,
+           "corrections": [{"requirement_sqp_hz": 0.1001, "mass_kg": 100.0, "frequencies_verified_hz": [0.1004, 0.1002, 0.28]}]}
+    s = SimpleNamespace(infeasible=False, point="optimum", verified=ver, max_violation=0.0, load_errors=[0.0], solver_status="optimal",
+                        iterations=1, evaluations=1, solve_time_s=0.0, active=[], v=np.zeros(7),
+                        responses=SimpleNamespace(mass=100.0, freq=np.array([0.1007]), euler_margin=np.array([1.0])))
+    problem = dataclasses.make_dataclass("P", [("f_min", float, 0.1), ("fix_geometry", bool, False)])()
+    route = SimpleNamespace(problem=problem, solve=lambda d, v0, problem: s)
+    design = SimpleNamespace(baseline=lambda: np.zeros(7), segments=4)
+    rows, _ = pareto_sweep([20], [0.1], lambda n: design, route)
+    assert rows[0]["f1_converged_hz"] == 0.1002 and rows[0]["f1_error_estimate_hz"] == 7e-6
 
 
 def test_candidate_materials():

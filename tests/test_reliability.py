@@ -115,8 +115,8 @@ def test_a_broken_spring_error_cancels_the_hinge_bushing_exactly(one_unit):
 def test_the_friction_forces_are_the_coulomb_and_capstan_forces_to_the_bit(one_unit):
     """DeploymentFriction's forces (made once, set per step, scalar cross products: deployment/friction.py) equal the
     same forces computed the plain way (np.cross, np.linalg.norm, a new record per force) bit for bit, at a random
-    state (stowed, the cable at its pretension, random velocities) with Coulomb friction, spring errors and pulley friction:
-    the study's samples stay the same."""
+    state (stowed, the cable at its pretension, random velocities) with Coulomb friction, spring errors, pulley friction and
+    the routing's capstan (deployment/routing.py): the study's samples stay the same."""
     from pydrake.multibody.math import SpatialForce
 
     from tsdtm_drake.deployment.config import DeploymentConfig
@@ -144,12 +144,21 @@ def test_the_friction_forces_are_the_coulomb_and_capstan_forces_to_the_bit(one_u
     want = []
     for t, a, ia, ib in zip(tau, fric.axis, fric.ia, fric.ib, strict=True):
         want += [(int(ia), np.zeros(3), SpatialForce(t * a, np.zeros(3))), (int(ib), np.zeros(3), SpatialForce(-t * a, np.zeros(3)))]
+    assert p.routing and np.all(p.guide_mu > 0)  # the routing's capstan is on
     for k, route in enumerate(fric.routes):
         pts = [poses[b].translation() + poses[b].rotation().multiply(np.asarray(q)) for b, q in route.points]
         pv = [vels[b].translational() + np.cross(vels[b].rotational(), poses[b].rotation().multiply(np.asarray(q))) for b, q in route.points]
         units = [(pts[i + 1] - pts[i]) / np.linalg.norm(pts[i + 1] - pts[i]) for i in range(len(pts) - 1)]
         rates = [float(u @ (pv[i + 1] - pv[i])) for i, u in enumerate(units)]
         T = float(tensions[k])
+        r = p.routing[k]  # the routing: its post guides' turns, then the exit guide's from the last run
+        exit_turn = math.acos(max(-1.0, min(1.0, float(units[-1] @ np.asarray(r.exit_direction)))))
+        mu_theta = sum(p.guide_mu[g] * t for g, t in zip(r.guides[1:], r.turns[1:], strict=True)) + p.guide_mu[r.guides[0]] * exit_turn
+        T = T * math.exp(-mu_theta * math.tanh(-sum(rates) / p.slip_reg))
+        (ba, qa), (bb, qb) = route.points[-2], route.points[-1]
+        d = poses[bb].multiply(np.asarray(qb)) - poses[ba].multiply(np.asarray(qa))
+        u, dT = d / np.linalg.norm(d), T - float(tensions[k])
+        want += [(ba, np.asarray(qa), SpatialForce(np.zeros(3), dT * u)), (bb, np.asarray(qb), SpatialForce(np.zeros(3), -dT * u))]
         for j in range(len(units) - 1, 0, -1):
             wrap = math.acos(max(-1.0, min(1.0, float(units[j - 1] @ units[j]))))
             T = T * math.exp(-p.pulley_mu[k, j - 1] * wrap * math.tanh(-sum(rates[:j]) / p.slip_reg))

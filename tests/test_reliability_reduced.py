@@ -5,6 +5,7 @@ serial against a LocalCluster."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -33,19 +34,31 @@ def test_zero_scatter_on_the_reduced_plant_is_the_full_plants_lock_up(one_unit):
     """Both plants run the same supervisor at the same step h = 10 ms, and both engage a latch at the first step at which
     its fold is inside its window: the engagement is quantised to the step, the reduced plant snaps the ring straight over
     the next step as the full plant's weld snaps its chord (one step each), so the lock-up times differ by at most 2 h
-    (measured: 0 on one unit and on the 12-unit ring, 61.88 s and 113.17 s). The peak tension is the quasi-static
-    spring balance near lock-up plus the approach's dynamics on either plant (no latch load on the rigid weld); 1 %: the
-    explicit cable's lag of one step there is (dT/dt) h ~ 0.3 N/s x 10 ms, 1e-4 of 26 N, and the full plant's closures
-    are near-rigid (measured 0.03 %)."""
+    (measured: 0 s on one unit without the routing's friction, 61.88 s; 0.01 s with it). Up to the full plant's lock-up
+    step its tension is the quasi-static spring balance near lock-up, through the routing's capstan e^{mu theta}, plus
+    the approach's dynamics on either plant (no latch load on the rigid weld); 1 %: the explicit cable's lag of one step
+    there is (dT/dt) h ~ 0.3 N/s x 10 ms, 1e-4 of 27 N, and the full plant's closures are near-rigid (measured 0.03 %).
+    In its lock-up step the full plant's chord can cross straight (its fold changes sign: the engagement's phase within
+    the step), and the drum reels into a chord that stops: that step's tension rises by at most k v h (k = EA / U the
+    cable's stiffness, v the reel speed at lock-up), which the rigid path, snapped straight at its engagement, does not
+    have (measured: 0.63 N, where k v h = 8.8 N)."""
+    from tsdtm_drake.reliability.plant import build_sample
     from tsdtm_drake.reliability.runner import simulate_sample
 
     s = draw_sample(1, 0, 2, 1, scatter=False)
-    full, _ = simulate_sample(one_unit, s)
+    full, hist = simulate_sample(one_unit, s, series=True)
     red, _ = _run(one_unit, s)
     h = 0.01
     assert full["outcome"] == red["outcome"] == "locked"
     assert abs(red["time_s"] - full["time_s"]) <= 2 * h + 1e-9, (red["time_s"], full["time_s"])
-    assert abs(red["peak_tension_N"] - full["peak_tension_N"]) < 0.01 * full["peak_tension_N"]
+    t, T = hist["tension_time"], hist["tension_N"]
+    before = float(T[t < full["time_s"] - 0.5 * h].max())
+    assert abs(red["peak_tension_N"] - before) < 0.01 * before, (red["peak_tension_N"], before)
+    dep = build_sample(one_unit, s)
+    c, plan = dep.config, dep.plan
+    k = c.cable.axial_stiffness / (plan.deployed_length + c.cable.routing_length)  # the shortest free length: k's largest
+    v_lock = min(c.sequence.speed, float(plan.profile[1][0]))  # the reel's speed cap at the deployed end
+    assert 0.0 <= full["peak_tension_N"] - before <= k * v_lock * h, (full["peak_tension_N"], before, k * v_lock * h)
     assert math.isnan(red["peak_joint_force_N"]) and math.isnan(red["peak_latch_load_N"])  # the rigid path has none
 
 
@@ -91,14 +104,17 @@ def test_a_stalled_motor_is_a_stall_held_at_the_virtual_work_tension(units, one_
     the data's 10 s the check fires while the ring swings back from its overshoot past X (the full plant's as well),
     not at rest. After 120 s with less than stall_progress (1 mm) of progress the ring creeps at v < 1e-5 m/s of
     cable (1e-3 of v_r), so the Coulomb terms it still sees are tanh(v / reg) ~ 1e-3 of their 0.075 N m per hinge
-    against a 14-28 N m balance per hinge, the capstan's is zero (the TSDTM's cable has no wrap at its pulley), and the
-    fit of the tables is 1e-6 (ell') to 1e-13 (m, V') relative: 2e-3 relative holds with margin."""
+    against a 14-28 N m balance per hinge, and the fit of the tables is 1e-6 (ell') to 1e-13 (m, V') relative: 2e-3
+    relative holds. The routing's guides are frictionless here: at creep speeds its regularised capstan is a damper
+    mu theta T / v_r along the cable (~100 N s/m) against the springs' small stiffness along it, which keeps the ring
+    creeping by more than the 1 mm in 120 s (the study's own 10 s window still ends such a sample stalled)."""
     import copy
 
     from tsdtm_drake.config import load_reliability
 
     mech = one_unit if units == 1 else ring
     s = draw_sample(3, 0, 2 * units, units, faults=(Fault.parse("motor-stall:0.5"),))
+    s = replace(s, inputs={k: (0.0 if k.startswith("guide_mu[") else v) for k, v in s.inputs.items()})
     data = copy.deepcopy(load_reliability())
     data["outcomes"]["stall_window_s"] = 120.0  # the data's 10 s ends the run in the ring's first swing back
     row, series = _run(mech, s, series=True, data=data)

@@ -5,11 +5,16 @@
   omega_r is stated in data/reliability.json; tests/test_reliability.py shows the results converged in it.
 - Hinge-spring torque error: delta_i k (free - fold_i) about hinge i (delta = factor - 1: a spring's scatter about the
   nominal bushing, -1 for a broken spring), so every hinge keeps the nominal bushing and only the error is added here.
-- Capstan friction at the cable's pulleys on the structure: the rope (rope.py) carries one tension per cable, the one
-  at its winch end (the route's last point). Over pulley j with wrap angle theta_j (the angle between the runs) the
-  run on the anchor side carries T e^{-mu_j theta_j s}, s = tanh(v_j / v_r) and v_j the cable's slip towards the winch
-  (reeling in: the anchor side loses tension; paying out it gains). Only the difference from the rope's uniform
-  tension is applied here, at the ends of each run on the anchor side of a pulley.
+- Capstan friction along each cable, from the winch to its anchor: the rope (rope.py) carries one tension per cable, the
+  one at its winch end. Over the guides of its routing (deployment/routing.py; with `routing` given) the cable's slip
+  is the whole structural path's shortening v = -dl/dt, and the cable leaves the structure (its last run) with
+  T e^{-(sum_g mu_g theta_g) s}, s = tanh(v / v_r), theta_g the turn at guide g (the exit guide's the angle between the
+  last run and its exit direction, at every step; a post guide's fixed). Then over pulley j on the structure with wrap
+  angle theta_j (the angle between the runs) the run on its anchor side carries the tension of its winch side times
+  e^{-mu_j theta_j s}, s = tanh(v_j / v_r) and v_j the cable's slip there towards the winch (reeling in: the anchor
+  side loses tension; paying out it gains). Only the difference from the rope's uniform tension is applied here, at
+  the ends of each run whose tension differs (the last run with a routing, and each run on the anchor side of a
+  pulley). The rope's stretch law stays the one tension's (the winch end's, from the cable's whole stretch).
 
 A fold torque tau acts as +tau sign axis on link A and -tau sign axis on link B (its power is tau times the fold rate,
 sign axis . (w_A - w_B)). The forces are explicit in the plant step; the regularisations keep their gains
@@ -20,7 +25,7 @@ resolves while the motion is slow (docs/reliability.md).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -31,13 +36,15 @@ from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
 
 from tsdtm_drake.deployment.rope import CableRoute
+from tsdtm_drake.deployment.routing import CableRouting, exit_turn
 from tsdtm_drake.multibody.hinges import FoldGauge, Hinge
 
 
 @dataclass(frozen=True)
 class FrictionParams:
     """Per hinge: Coulomb torque (N m) and spring-torque error delta (factor - 1); per cable and pulley (interior route
-    point): friction coefficient; the two regularisations; the hinge springs' stiffness and free angle (rad)."""
+    point): friction coefficient; the two regularisations; the hinge springs' stiffness and free angle (rad); per
+    routing guide its friction coefficient, and each cable's routing (none: no routing friction)."""
 
     coulomb: np.ndarray  # (hinges,) N m
     spring_delta: np.ndarray  # (hinges,)
@@ -46,8 +53,12 @@ class FrictionParams:
     slip_reg: float  # m/s
     spring_stiffness: float  # N m/rad
     free_angle: float  # rad
+    guide_mu: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (guides,)
+    routing: tuple[CableRouting, ...] = ()  # per cable, or () for none
 
     def __post_init__(self) -> None:
+        if self.routing and max(g for r in self.routing for g in r.guides) >= len(self.guide_mu):
+            raise ValueError(f"guide_mu: {len(self.guide_mu)} guides, the routing names more")
         if not (self.omega_reg > 0 and self.slip_reg > 0 and math.isfinite(self.omega_reg) and math.isfinite(self.slip_reg)):
             raise ValueError("friction regularisations must be finite and > 0")
 
@@ -76,13 +87,21 @@ class DeploymentFriction(LeafSystem):
         if params.pulley_mu.shape != (len(self.routes), n_p):
             raise ValueError(f"pulley_mu: shape {params.pulley_mu.shape}, routes need {(len(self.routes), n_p)}")
         self._points = [[(int(b), np.asarray(p_B, dtype=float)) for b, p_B in r.points] for r in self.routes]
-        self._pulleys = bool(self.routes and params.pulley_mu.size and np.any(params.pulley_mu))
+        if params.routing and len(params.routing) != len(self.routes):
+            raise ValueError(f"routing: {len(params.routing)} cables, the rope has {len(self.routes)}")
+        self._routing = bool(params.routing and np.any(params.guide_mu))
+        self._pulleys = bool(self.routes and params.pulley_mu.size and np.any(params.pulley_mu)) or self._routing
+        # per cable: the routing's post guides' sum mu theta (fixed), the exit guide's mu and its exit direction
+        self._fixed_wrap = [r.fixed_wrap(params.guide_mu) for r in params.routing] if self._routing else []
+        self._exit = ([(float(params.guide_mu[r.guides[0]]), np.asarray(r.exit_direction, dtype=float)) for r in params.routing]
+                      if self._routing else [])
         zero = np.zeros(3)
         self._zero = zero
         self._hinge_bodies = sorted(set(self.ia.tolist()) | set(self.ib.tolist()))
         self._hinge_forces = [_force(int(body), zero) for ia, ib in zip(self.ia, self.ib, strict=True) for body in (ia, ib)]
         # per cable, per run on the anchor side of a pulley (in run_tension_changes' order): the forces at its two ends
-        self._run_forces = [[(_force(pts[j - 1][0], pts[j - 1][1]), _force(pts[j][0], pts[j][1])) for j in range(len(pts) - 2, 0, -1)]
+        first = len(self._points[0]) - 1 if self._routing else len(self._points[0]) - 2 if self._points else 0
+        self._run_forces = [[(_force(pts[j - 1][0], pts[j - 1][1]), _force(pts[j][0], pts[j][1])) for j in range(first, 0, -1)]
                             for pts in self._points] if self._pulleys else []
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._vels = self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
@@ -98,8 +117,17 @@ class DeploymentFriction(LeafSystem):
         return -p.coulomb * np.tanh(rate / p.omega_reg) + p.spring_delta * p.spring_stiffness * (p.free_angle - fold)
 
     def run_tension_changes(self, poses, vels, tensions) -> list[list[tuple[int, float]]]:
-        """Per cable: (run index, tension of that run minus the rope's) for each run on the anchor side of a pulley."""
+        """Per cable: (run index, tension of that run minus the rope's) for the last run (with a routing) and each run on
+        the anchor side of a pulley, from the winch end towards the anchor."""
         return self._tension_changes(poses, vels, tensions)[0]
+
+    def routing_factors(self, poses, vels) -> np.ndarray:
+        """Per cable: the routing's capstan factor, the tension leaving the structure over the winch's (1 without a
+        routing)."""
+        if not self._routing:
+            return np.ones(len(self.routes))
+        changes = self._tension_changes(poses, vels, np.ones(len(self.routes)))[0]
+        return np.array([1.0 + c[0][1] for c in changes])
 
     def _tension_changes(self, poses, vels, tensions) -> tuple[list[list[tuple[int, float]]], list[list[np.ndarray]]]:
         """run_tension_changes and, per cable, the unit vector of each run (from its route point towards the next)."""
@@ -118,6 +146,11 @@ class DeploymentFriction(LeafSystem):
             rates = [float(u @ (pv[i + 1] - pv[i])) for i, u in enumerate(units)]
             T0 = float(tensions[k])
             T, changes = T0, []
+            if self._routing:
+                mu_exit, exit_dir = self._exit[k]
+                wrap = self._fixed_wrap[k] + mu_exit * exit_turn(units[-1], exit_dir)
+                T = T0 * math.exp(-wrap * math.tanh(-sum(rates) / reg))
+                changes.append((len(runs) - 1, T - T0))
             for j in range(len(runs) - 1, 0, -1):  # pulley between run j-1 (anchor side) and run j (winch side)
                 wrap = math.acos(max(-1.0, min(1.0, float(units[j - 1] @ units[j]))))
                 slip = -sum(rates[:j])  # the cable on the anchor side shortens as it slides towards the winch

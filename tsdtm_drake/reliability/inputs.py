@@ -1,11 +1,12 @@
 """The uncertain inputs of a deployment sample and the faults, drawn from data/reliability.json.
 
 One sample is a plain value (`Sample`): its index, its named scalar inputs (a per-hinge input as `name[i]`, per cable
-`name[k]`, a per-lug offset as `name_x[j]`, `name_y[j]`), its fault and the case. It is drawn from its own generator,
-seeded by (study seed, sample index) through numpy's SeedSequence, so a sample does not depend on which process draws
-it, on the order samples are drawn in, or on how many samples the study has: serial, local and distributed runs, and a
-resumed run, draw the same samples. The inputs, the fault and the lug offsets draw from separate child streams, so
-adding a fault or the offsets leaves a sample's other draws unchanged.
+`name[k]`, per routing guide `name[g]` (deployment/routing.py's guide order), a per-lug offset as `name_x[j]`,
+`name_y[j]`), its fault and the case. It is drawn from its own generator, seeded by (study seed, sample index) through
+numpy's SeedSequence, so a sample does not depend on which process draws it, on the order samples are drawn in, or on
+how many samples the study has: serial, local and distributed runs, and a resumed run, draw the same samples. The
+inputs, the fault and the lug offsets draw from separate child streams, so adding a fault or the offsets leaves a
+sample's other draws unchanged.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tsdtm_drake.config import load_reliability
+from tsdtm_drake.deployment.routing import ring_guides
 from tsdtm_drake.errors import InputError
 
 FAULTS = ("latch-fails", "latch-sticks", "spring-broken", "motor-stall", "pulley-snag")
@@ -70,7 +72,7 @@ class Sample:
     index: int
     inputs: dict[str, float]  # name (name[i] per hinge or cable) -> value, SI (latch window in rad)
     case: str = "nominal"
-    faults: tuple[tuple[str, float | None, int], ...] = ()  # active faults: (name, arg, target hinge or cable index)
+    faults: tuple[tuple[str, float | None, int], ...] = ()  # active faults: (name, arg, target hinge, or guide for pulley-snag)
     meta: dict = field(default_factory=dict)
 
     def values(self, name: str) -> np.ndarray:
@@ -150,17 +152,23 @@ def sensitivity_names(names: list[str], data: dict | None = None) -> list[str]:
 def input_names(n_hinges: int, n_cables: int, data: dict | None = None, n_lugs: int = 0) -> list[str]:
     """The CSV's input columns, in the order they are drawn (the per-lug offsets, with n_lugs, and their covariates
     last)."""
+    d = load_reliability() if data is None else data
     names, lugs = [], []
-    for name, spec in (load_reliability() if data is None else data)["inputs"].items():
+    for name, spec in d["inputs"].items():
         per = spec["per"]
         if per == "lug":
             x, y = lug_names(name)
             lugs += [c for j in range(n_lugs) for c in (f"{x}[{j}]", f"{y}[{j}]")]
             continue
-        count = {"ring": 0, "hinge": n_hinges, "cable": n_cables}[per]
+        count = {"ring": 0, "hinge": n_hinges, "cable": n_cables, "guide": n_guides(n_cables, d)}[per]
         name = name[:-4] + "_rad" if name.endswith("_deg") else name  # SI inside: drawn in degrees, kept in rad
         names += [name] if per == "ring" else [f"{name}[{i}]" for i in range(count)]
     return names + lugs + (list(LUG_COVARIATES) if lugs else [])
+
+
+def n_guides(n_cables: int, data: dict | None = None) -> int:
+    """The number of guides of the cable routing of a ring with n_cables units (data/reliability.json `routing`)."""
+    return len(ring_guides(n_cables, (load_reliability() if data is None else data)["routing"]))
 
 
 def draw_sample(seed: int, index: int, n_hinges: int, n_cables: int, scatter: bool = True, faults: tuple[Fault, ...] = (),
@@ -186,7 +194,7 @@ def draw_sample(seed: int, index: int, n_hinges: int, n_cables: int, scatter: bo
             for j, (a, b) in enumerate(off):
                 lug_inputs[f"{x}[{j}]"], lug_inputs[f"{y}[{j}]"] = float(a), float(b)
             continue
-        n = {"ring": 1, "hinge": n_hinges, "cable": n_cables}[per]
+        n = {"ring": 1, "hinge": n_hinges, "cable": n_cables, "guide": n_guides(n_cables, d)}[per]
         vals = _draw(rng, spec, n) if scatter else np.full(n, _nominal(spec))
         if name.endswith("_deg"):
             name, vals = name[:-4] + "_rad", np.radians(vals)
@@ -199,7 +207,7 @@ def draw_sample(seed: int, index: int, n_hinges: int, n_cables: int, scatter: bo
     for f in faults:
         u, t = frng.random(), frng.random()  # both drawn for every fault, so one fault's draw does not shift another's
         if u < f.probability:
-            n = n_cables if f.name == "pulley-snag" else n_hinges
+            n = n_guides(n_cables, d) if f.name == "pulley-snag" else n_hinges
             active.append((f.name, f.arg, min(int(t * n), n - 1)))
     return Sample(int(index), inputs, case, tuple(active))
 

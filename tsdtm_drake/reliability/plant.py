@@ -2,7 +2,8 @@
 
 The sample's global inputs change the DeploymentConfig (spring torque and its relaxation, viscous friction, cable EA,
 motor torque, pawl stiffness, the thermal case); its per-hinge and per-cable inputs and the faults go into the
-friction system (deployment/friction.py: Coulomb pin friction, the spring-torque error, capstan loss at the pulleys)
+friction system (deployment/friction.py: Coulomb pin friction, the spring-torque error, capstan loss at the pulleys
+and along the cables' routing to the winch, deployment/routing.py)
 and the supervisor (each latch's engagement window; a latch that never engages), through
 deployment.run.build_deployment's hooks. The plant itself is data/reliability.json's `plants` entry (`plant_options`):
 deployment.json's plant ('full'), or one with the latch model, cable model, coarse step and lock-up window it names.
@@ -19,6 +20,7 @@ from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.diagram import equilibrium_tension, unit_cable_length
 from tsdtm_drake.deployment.friction import FrictionParams, add_friction
 from tsdtm_drake.deployment.result import Deployment
+from tsdtm_drake.deployment.routing import CableRouting, ring_routing
 from tsdtm_drake.deployment.run import build_deployment
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism
@@ -80,10 +82,17 @@ def latch_windows(sample: Sample, latch, n_hinges: int) -> np.ndarray:
     return np.broadcast_to(sample.values("latch_window_rad") * scale, (n_hinges,))
 
 
+def cable_routing(mech: Mechanism, data: dict | None = None) -> tuple[CableRouting, ...]:
+    """Each unit's cable routing to the winch (deployment/routing.py, data/reliability.json `routing`)."""
+    d = load_reliability() if data is None else data
+    return ring_routing([mech.unit_frame(i, mech.spec.chord)[0] for i in range(mech.n_units)], d["routing"])[1]
+
+
 def friction_params(sample: Sample, cfg: DeploymentConfig, n_hinges: int, n_cables: int, pulleys: int,
-                    data: dict | None = None, regularisation: float = 1.0) -> FrictionParams:
+                    data: dict | None = None, regularisation: float = 1.0, routing: tuple[CableRouting, ...] = ()) -> FrictionParams:
     """The friction system's parameters of a sample (regularisation: a factor on both regularisations, for convergence
-    checks)."""
+    checks; routing: the cables' routing, `cable_routing`, whose guides carry the sample's guide_mu and the pulley-snag
+    fault; none: no routing friction)."""
     d = load_reliability() if data is None else data
     f = case_factors(sample.case, d)
     coulomb = sample.values("pin_coulomb_Nm") * f["coulomb"]
@@ -92,13 +101,14 @@ def friction_params(sample: Sample, cfg: DeploymentConfig, n_hinges: int, n_cabl
     if broken is not None:
         delta[broken[1]] = -1.0
     mu = np.repeat(sample.values("pulley_mu")[:, None], pulleys, axis=1)
+    guide_mu = sample.values("guide_mu").copy()
     snag = sample.fault("pulley-snag")
     if snag is not None:
-        mu[snag[1]] *= snag[0]
+        guide_mu[snag[1]] *= snag[0]  # the snagged guide, for every cable passing it
     reg = d["regularisation"]
     return FrictionParams(np.broadcast_to(coulomb, (n_hinges,)).copy(), np.broadcast_to(delta, (n_hinges,)).copy(), mu,
                           regularisation * float(reg["omega_reg_rad_s"]), regularisation * float(reg["slip_reg_m_s"]),
-                          cfg.springs.stiffness, cfg.springs.free_angle)
+                          cfg.springs.stiffness, cfg.springs.free_angle, guide_mu, tuple(routing))
 
 
 def build_sample(mech: Mechanism, sample: Sample, base: DeploymentConfig | None = None, meshcat=None, visual_radius: float = 0.0,
@@ -113,7 +123,8 @@ def build_sample(mech: Mechanism, sample: Sample, base: DeploymentConfig | None 
         time_step = plant_options(plant, data).get("time_step_s")
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
     pulleys = len(mech.unit.topo["cable"]["path"]) - 2
-    hook = add_friction(friction_params(sample, cfg, n_h, mech.n_units, pulleys, data, regularisation)) if friction else None
+    fp = friction_params(sample, cfg, n_h, mech.n_units, pulleys, data, regularisation, cable_routing(mech, data)) if friction else None
+    hook = add_friction(fp) if friction else None
     engages = np.ones(n_h, dtype=bool)
     failed = sample.fault("latch-fails")
     if failed is not None:

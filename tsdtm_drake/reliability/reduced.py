@@ -54,18 +54,20 @@ from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.diagram import plan_deployment
 from tsdtm_drake.deployment.path import fold_and_rate, path_hinges, path_unit, solve_fold, unit_hinges
 from tsdtm_drake.deployment.profile import speed_profile
+from tsdtm_drake.deployment.routing import exit_turn
 from tsdtm_drake.deployment.supervisor import Phase, Ramp
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.optimize.trajectory.reduced import ReducedModel, reduced_model
 from tsdtm_drake.reliability.inputs import Sample
-from tsdtm_drake.reliability.plant import friction_params, latch_windows, plant_options, sample_config
+from tsdtm_drake.reliability.plant import cable_routing, friction_params, latch_windows, plant_options, sample_config
 
 
 @dataclass(frozen=True)
 class PathExtras:
     """Chebyshev coefficient rows on the reduced model's [0, s_end], evaluated together (`values`): per unit hinge h its
-    fold and dfold/ds, per cable run r its dl_r/ds, per pulley j its wrap angle; `hinge_type[i]`: the unit hinge of
-    ring hinge i (unit_hinges order)."""
+    fold and dfold/ds, per cable run r its dl_r/ds, per pulley j its wrap angle, the routing's exit turn for a cable
+    leaving down and up the ring (deployment/routing.py); `hinge_type[i]`: the unit hinge of ring hinge i (unit_hinges
+    order)."""
 
     coef: np.ndarray  # (rows, degree + 1)
     s_end: float
@@ -98,7 +100,8 @@ def _path_extras(model: ReducedModel, mech: Mechanism) -> PathExtras:
             units.append(u)
             dls.append(float(u @ (rb - ra)) * dth)
         wraps = [math.acos(max(-1.0, min(1.0, float(units[j - 1] @ units[j])))) for j in range(1, len(units))]
-        rows.append([*folds, *(dfold * dth), *dls, *wraps])
+        exits = [exit_turn(units[-1], np.array([sign, 0.0])) for sign in (-1.0, 1.0)]  # the exit guide's turn, down / up
+        rows.append([*folds, *(dfold * dth), *dls, *wraps, *exits])
     y = np.array(rows)
     coef = np.array([C.chebfit(2 * t.s / model.s_end - 1.0, y[:, k], model.degree) for k in range(y.shape[1])])
     # the model's own series (same interval and mapping) as the last rows: m, m', V', c, ell, ell'
@@ -137,6 +140,7 @@ class ReducedRun:
     motor_torque_limit: float
     stall_torque: float | None
     series: dict
+    lag_fold: np.ndarray  # per ring hinge: its fold behind the common path from its unit's cable lag, at the last moving step
 
 
 def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data: dict | None = None, plant: str = "reduced",
@@ -151,7 +155,8 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
     hs = unit_hinges(mech)
     n_h, N = len(hs), mech.n_units
     pulleys = extras.n_runs - 1
-    fp = friction_params(sample, cfg, n_h, N, pulleys, d, regularisation)
+    routing = cable_routing(mech, d)
+    fp = friction_params(sample, cfg, n_h, N, pulleys, d, regularisation, routing)
     windows = np.asarray(latch_windows(sample, cfg.latch, n_h), dtype=float)
     engages = np.ones(n_h, dtype=bool)
     failed = sample.fault("latch-fails")
@@ -169,13 +174,20 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
     H = extras.n_hinge_types
     delta_sum = np.array([fp.spring_delta[types == k].sum() for k in range(H)])
     coulomb_sum = np.array([fp.coulomb[types == k].sum() for k in range(H)])
-    window_max = np.array([windows[(types == k) & engages].max() if np.any((types == k) & engages) else -math.inf for k in range(H)])
     k_spring, free_angle = fp.spring_stiffness, fp.free_angle
     spring_scale = cfg.springs.stiffness / nominal.springs.stiffness
     damping_scale = cfg.springs.damping / nominal.springs.damping if nominal.springs.damping else 0.0
     mu = fp.pulley_mu  # (cables, pulleys)
-    ones = np.ones(mu.shape[0])
     n_runs = extras.n_runs
+    # the routing per cable (deployment/friction.py's law): sum mu theta over its post guides, its exit guide's mu, its
+    # way (the row of its exit turn)
+    route_fixed = np.array([r.fixed_wrap(fp.guide_mu) for r in routing])
+    route_exit_mu = np.array([fp.guide_mu[r.guides[0]] for r in routing])
+    route_up = np.array([r.way == "up" for r in routing])
+    exit_row = 2 * H + n_runs + pulleys
+    unit_of = np.array([hh.unit for hh in hs])  # each ring hinge's unit
+    units_needed = np.unique(unit_of[engages])  # the units whose latches engage (all but a failed latch's alone)
+    window_top = float(windows[engages].max()) if engages.any() else -math.inf
     spring_weight = delta_sum * k_spring
     omega_r, v_r = fp.omega_reg, fp.slip_reg
 
@@ -204,6 +216,8 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
     outcome, stall_tau = None, None
     series_t, series_s, series_l, series_T = [], [], [], []
     snap = False
+    lag_fold = np.zeros(n_h)  # each hinge's fold behind the common path, from its unit's cable lag (last step's)
+    tension_max = tension  # the largest cable's winch-end tension
 
     def command(length: float) -> float:
         goal = ramp.v_to
@@ -219,13 +233,21 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
         ex = extras.values(min(s, model.s_end))
         length = ell_of(s, ex)
         folds = ex[:H] if not locked else np.zeros(H)
-        if phase == Phase.DEPLOY and (locked or s >= model.s_end or any(folds[k] < window_max[k] for k in range(H))):
-            new = engages & ~latched & ((folds[types] < windows) | locked | (s >= model.s_end))
+        if phase == Phase.DEPLOY and (locked or s >= model.s_end or latched.any()
+                                      or float(folds.min()) < window_top + float(np.abs(lag_fold).max())):
+            # a unit's first latch engages at its own fold (the common path's plus its cable's lag); its weld snaps that
+            # unit's chords straight, so its other latches engage at the next check; once every unit holds, the ring
+            # is snapped straight (the units are held) and every remaining latch engages at the next check
+            held = np.zeros(N, dtype=bool)
+            held[unit_of[latched]] = True
+            shifted = folds[types] + (0.0 if locked else lag_fold)
+            new = engages & ~latched & ((shifted < windows) | held[unit_of] | locked | (s >= model.s_end))
             if new.any():
                 latched |= new
                 latch_times[new] = t
-                if not locked:
-                    snap = True  # the weld snaps the ring straight over this step
+                held[unit_of[latched]] = True
+                if not locked and held[units_needed].all():
+                    snap = True  # the welds snap the ring straight over this step
                 if latched[engages].all() and engages.all():
                     events["lockup"] = t
                     phase = Phase.STOP
@@ -280,7 +302,7 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
                 series_t.append(t)
                 series_s.append(s)
                 series_l.append(length)
-                series_T.append(tension)
+                series_T.append(tension_max)
 
         # ---- one step: structure, cable and drum at the step's end (semi-implicit) ----
         cmd = max(-v_cmd_max, min(v_cmd_max, command(length)))
@@ -304,13 +326,23 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
             q_spring = float(spring_weight @ ((free_angle - fold) * dfold))
             q_coulomb = -float(coulomb_sum @ (np.tanh(dfold * (v / omega_r)) * dfold))
             # capstan: each cable's runs' tension factors from the winch end towards the anchor (friction.py's order),
-            # all cables at once: f_k of run j-1 is the product of e^{-mu_k theta tanh(slip / v_r)} over the pulleys after it
+            # all cables at once: the last run's f_k is its routing's, and run j-1's that times the product of
+            # e^{-mu_k theta tanh(slip / v_r)} over the pulleys after it
+            # The routing's factor f_k: cable k leaves the structure with f_k times its winch-end tension T_k. Near the
+            # dead centre the units decouple (the full plant: each cable then carries its own unit's need, T_k = tau /
+            # f_k with tau the same structure-side tension on every unit), and the cables' mean winch-end tension is the
+            # common stretch's T: tau = share T, share = N / sum(1 / f_k), each cable's T_k = share T / f_k.
+            slip_all = -sum(runs) * v  # the cable's slip through its routing: the whole path's shortening
+            exits = np.where(route_up, ex[exit_row + 1], ex[exit_row])
+            route_f = np.exp(-(route_fixed + route_exit_mu * exits) * math.tanh(slip_all / v_r))
+            share = N / float(np.sum(1.0 / route_f))
+            f = np.ones(N)
             lsum = N * runs[-1]
-            f = ones
             for j in range(n_runs - 1, 0, -1):
                 slip = -sum(runs[:j]) * v
                 f = f * np.exp(mu[:, j - 1] * (-wraps[j - 1] * math.tanh(slip / v_r)))
                 lsum += runs[j - 1] * float(f.sum())
+            lsum *= share
             F0 = -0.5 * dm * v * v - dV + q_spring + q_coulomb
             a_v = (m * v + h * F0) / (m + h * c_v)
             b_v = h * lsum / (m + h * c_v)  # v1 = a_v - b_v T
@@ -331,6 +363,14 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
             w1 = a_w - b_w * T1
         v1 = a_v - b_v * T1
         if locked or snap:
+            tension_max = T1  # no slip: no capstan
+        else:
+            unit_T = (share * T1) / route_f
+            tension_max = float(unit_T.max())
+            # each unit's cable longer than the common one by (T_k - T) / k (its stretch), so its folds lag by that
+            # over d ell / ds (ell falls as s grows: a longer cable, a less closed unit)
+            lag_fold = dfold[types] * ((unit_T[unit_of] - T1) / k_c) / dl if dl != 0.0 else np.zeros(n_h)
+        if locked or snap:
             s, v = s1_target, 0.0
             if snap:
                 locked, snap = True, False
@@ -340,7 +380,7 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
         w = w1
         tension = T1
         t += h
-        peak_T = max(peak_T, T1)
+        peak_T = max(peak_T, tension_max)
         if abs(t - log_period * round(t / log_period)) <= 1e-9 * max(1.0, t):  # the full plant logs the torque at its log period
             peak_tau = max(peak_tau, abs(tau))
     if outcome is None:
@@ -349,7 +389,7 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
     if series:
         hist = {"time": np.array(series_t), "fold_rad": model.fold_stowed - np.array(series_s), "cable_length_m": np.array(series_l),
                 "tension_time": np.array(series_t), "tension_N": np.array(series_T)}
-    return ReducedRun(outcome, phase.name.lower(), t, events, latch_times, latched, peak_T, peak_tau, tau_max, stall_tau, hist)
+    return ReducedRun(outcome, phase.name.lower(), t, events, latch_times, latched, peak_T, peak_tau, tau_max, stall_tau, hist, lag_fold)
 
 
 def reduced_row(mech: Mechanism, sample: Sample, cycle: bool, data: dict, plant: str, series: bool) -> tuple[dict, dict | None]:
@@ -364,11 +404,11 @@ def reduced_row(mech: Mechanism, sample: Sample, cycle: bool, data: dict, plant:
         row["latch_spread_s"] = float(np.nanmax(times) - np.nanmin(times))
     windows = np.asarray(latch_windows(sample, sample_config(mech, sample, None, data, "full").latch, len(hs)), dtype=float)
     if run.outcome == "locked":
-        # every latch engages within a step of the first: the last to engage is the one with the narrowest window
-        # (the last the fold would have reached), the lowest index on a tie
+        # of the latches that engaged last, the one its fold would have reached last: the narrowest window net of
+        # its unit's lag, the lowest index on a tie
         last = max(times[np.isfinite(times)])
         cands = [i for i in range(len(hs)) if times[i] == last]
-        k = min(cands, key=lambda i: (windows[i], i))
+        k = min(cands, key=lambda i: (windows[i] - run.lag_fold[i], i))
     else:
         open_ = [i for i in range(len(hs)) if not run.latched[i]] or list(range(len(hs)))
         k = open_[0]  # every open hinge has the same fold on the path: the lowest index

@@ -265,7 +265,47 @@ def test_quasi_static_tension_is_the_pivot_springs_virtual_work():
         assert dv.tension()[k] == pytest.approx(fd, rel=1e-8, abs=1e-9)
         df = (model.opening(th + d) - model.opening(th - d)) / (2 * d)
         np.testing.assert_allclose(model.opening(th, rate=1), df, rtol=1e-8, atol=1e-9)
-    assert dv.tension()[-1] == 0.0 and dv.tension()[0] > 0  # the springs are free stowed and resist the opening
+    assert dv.tension()[-1] > 0 and dv.tension()[0] > 0  # the springs are preloaded stowed and resist the opening
+    # the linear spring through the sized torques: |k (f - free)| is the torque at lock deployed (f = 0), the preload stowed
+    np.testing.assert_allclose(np.abs(dv.spring_k * dv.spring_free), dv.torque_at_lock, rtol=1e-12)
+    np.testing.assert_allclose(np.abs(dv.spring_k * (model.opening(dr.stowed_angle) - dv.spring_free)), dv.torque_stowed, rtol=1e-9)
+
+
+@pytest.mark.parametrize("aperture, ring_units, units", [(25.0, 12, 1), (25.0, 12, 12), (5.0, 18, 18)])
+def test_pivot_springs_are_sized_so_the_tension_covers_the_reels_inertial_force(aperture, ring_units, units):
+    """The family's rule (deployment/double_ring.spring_torques): on the reel profile, the springs' quasi-static tension
+    is at least tension_margin x m_l v |dv/dl| everywhere (m_l the structure's mass along one cable, from the plant's mass
+    matrix), with equality where the preload binds (the least preload); checked against the tension recomputed from
+    the springs' k and free opening by central differences of their energy (truncation ~1e-10 relative at 1e-5 rad)."""
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.deployment.double_ring import drive, reel_profile
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
+
+    dr = DoubleRing(aperture=aperture, ring_units=ring_units, units=units)
+    model = DoubleRingModel(dr)
+    dv = drive(dr, model, model.plant())
+    margin = float(dr.data["cable"]["springs"]["tension_margin"])
+    lengths, speeds = reel_profile(dv, DeploymentConfig.load())
+    order = np.argsort(dv.length)
+    length = dv.length[order]
+    m_l = (dv.mass_theta / dv.dl**2 / dv.cables)[order]
+    v = np.interp(length, lengths, speeds)
+    need = margin * m_l * v * np.abs(np.gradient(v, length))
+    a, b = dv.ends[0]
+
+    def energy(th: float) -> float:
+        return float(np.sum(0.5 * dv.spring_k * (model.opening(th) - dv.spring_free) ** 2))
+
+    def cable(th: float) -> float:
+        return float(np.linalg.norm(dr.hub_position(a, th) - dr.hub_position(b, th)))
+
+    d = 1e-5
+    fd = np.array([-(energy(th + d) - energy(th - d)) / (cable(th + d) - cable(th - d)) / dv.cables for th in dv.theta[1:-1]])
+    np.testing.assert_allclose(dv.tension()[1:-1], fd, rtol=1e-7)
+    tension = dv.tension()[order]
+    assert np.all(tension >= need * (1 - 1e-9))
+    assert 0 < dv.torque_stowed < dv.torque_at_lock == float(dr.data["cable"]["springs"]["torque_at_lock_Nm"])
+    assert float(np.min(tension - need)) == pytest.approx(0.0, abs=1e-9 * float(np.max(tension)))
 
 
 def test_module_deploys_through_the_diagram_and_its_tension_is_the_springs():
@@ -313,10 +353,18 @@ def test_a_low_winch_torque_limit_stalls_where_the_springs_balance_the_line_pull
     """With a 0.2 N m limit (4 N of line pull on the 50 mm drum, under the 12.4 N the springs need at lock) the winch
     stalls short of lock-up: an outcome with status 'stalled', not an exception, and not lock-up. The ring then stands
     where the springs' quasi-static tension equals the line pull, and the cable carries it: within the dampers' force
-    at the stall's speed bound (c_l x STALL_SPEED_FRACTION x v) and 1 % for the plant's following of the closed form."""
-    from tsdtm_drake.deployment.double_ring import STALL_SPEED_FRACTION, deploy
+    at the stall's speed bound (c_l x STALL_SPEED_FRACTION x v) and 1 % for the plant's following of the closed form.
+    The springs are the unpreloaded ones (tension_margin 0): the sized preload needs 17.6 N stowed, so 4 N would not
+    lift the ring off stowed at all."""
+    from tsdtm_drake.deployment.double_ring import STALL_SPEED_FRACTION, deploy, drive
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
 
-    dr, model, dv = _module_drive()
+    data = load_data()
+    data["cable"]["springs"]["tension_margin"] = 0.0  # no preload: springs free stowed, so the ring can leave stowed
+    dr = DoubleRing(aperture=25.0, units=1, data=data)
+    model = DoubleRingModel(dr)
+    dv = drive(dr, model, model.plant())
+    assert dv.torque_stowed == 0.0
     res = deploy(dr, torque_limit=0.2, stall_s=20.0)
     assert res.status == "stalled" and math.isnan(res.deploy_time_s) and "lockup" not in res.summary["events"]
     th = math.radians(res.final_angle_deg)
@@ -421,3 +469,51 @@ def test_compare_row_deploys_the_whole_ring(monkeypatch, tmp_path):
     assert row["deployment_units"] == 6 and "whole ring, 6 cables on one winch" in row["deployment_status"]
     assert "| Double ring truss | 5 | 18 | 60 / 102 / — | 1.5 / 2.5 / 4.5 (whole ring, 6 units) |" in markdown(res)
     assert "double-ring truss" in res["deployment_basis"] and "whole ring" in res["deployment_basis"]
+
+
+def test_a_ring_deploys_under_the_hub_speed_cap_on_taut_cables():
+    """The 3-bay ring at 25 m (21.6 m bars; each cable sees 2,160 kg of the ring stowed) reeled to lock-up with the
+    family's winch (tension fed forward: no droop) and its sized springs: every cable carries tension on every plant
+    step of the deployment, and no hub outruns the post-speed cap by more than the numerics allow. The quasi-static hub
+    speed is the reel profile's speed times the closed form's hub rate over the cable's, which the profile caps at its
+    81 samples; the allowance is its largest value on 2001 points (between samples the ratio is not linear in the
+    length), times 1 + soft_start_residual (what the soft start may leave ringing on the structure's mode on its
+    cables, `s_curve_residual`), plus the largest stretch rate of the cables (T (l + routing) / EA, logged every step)
+    times the largest hub ratio. On the proportional loop alone with the unpreloaded springs this ring bounced on
+    slack cable through most of its deployment (docs/double_ring.md). About 20 CPU s."""
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.deployment.double_ring import build, reel_profile
+    from tsdtm_drake.deployment.run import simulate
+
+    dr = DoubleRing(aperture=25.0, ring_units=3, units=3)
+    cfg = DeploymentConfig.load()
+    dep = build(dr, cfg)
+    assert dep.parts.rope.winch.tension_feedforward == 1.0 and dep.parts.drive.torque_stowed > 0
+    sim = simulate(dep, False, False)
+    ev = dict(sim.final.events)
+    assert all(sim.final.latched) and "lockup" in ev
+    lock = ev["lockup"]
+    tl, tens = (lambda lg: (lg.sample_times(), lg.data()))(dep.loggers["tension"].FindLog(sim.root))
+    deploying = tl <= lock
+    assert float(np.min(tens[:, deploying])) > 0.0  # every cable, every step, from stowed to lock-up
+    ts, xs = (lambda lg: (lg.sample_times(), lg.data()))(dep.loggers["state"].FindLog(sim.root))
+    plant = dep.parts.plant
+    ctx = plant.CreateDefaultContext()
+    hubs = [int(plant.GetBodyByName(h).index()) for h in dr.hubs]
+    peak = 0.0
+    for k in np.nonzero(ts <= lock)[0]:
+        plant.SetPositionsAndVelocities(ctx, xs[:, k])
+        vel = plant.get_body_spatial_velocities_output_port().Eval(ctx)
+        peak = max(peak, max(float(np.linalg.norm(vel[i].translational())) for i in hubs))
+    base, lo = dep.parts.model.base, dr.lengths["outer"]
+    th = np.linspace(dr.deployed_angle, dr.stowed_angle, 2001)
+    ratio = np.array([max(float(np.linalg.norm(dr.hub_position(h, x, 1) - dr.hub_position(base, x, 1))) for h in dr.hubs)
+                      / abs(lo * math.cos(x)) for x in th])
+    quasi = float(np.max(np.interp(lo * np.sin(th), *reel_profile(dep.parts.drive, cfg)) * ratio))
+    tc, lengths = (lambda lg: (lg.sample_times(), lg.data()))(dep.loggers["cable_length"].FindLog(sim.root))
+    free = np.interp(tl, tc, np.mean(lengths, axis=0)) + cfg.cable.routing_length
+    stretch = tens[:, deploying] * free[deploying] / cfg.cable.axial_stiffness
+    stretch_rate = float(np.max(np.abs(np.diff(stretch, axis=1)) / np.diff(tl[deploying])))
+    allowance = quasi * (1 + float(dr.data["cable"]["soft_start_residual"])) + stretch_rate * float(ratio.max())
+    assert cfg.sequence.max_post_speed <= quasi < 1.01 * cfg.sequence.max_post_speed
+    assert peak <= allowance

@@ -46,6 +46,11 @@ class WinchConfig:
     torque_limit: float  # N m
     speed_limit: float  # rad/s
     speed_gain: float  # N m s
+    tension_feedforward: float  # share of the cables' torque on the drum fed into the motor's (0 to 1)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.tension_feedforward <= 1.0:
+            raise InputError("deployment.json:winch.tension_feedforward", f"must be in [0, 1], got {self.tension_feedforward!r}")
 
 
 @dataclass(frozen=True)

@@ -250,7 +250,7 @@ def add_deployment(builder: DiagramBuilder, mech: Mechanism, cfg: DeploymentConf
     plan = plan_deployment(mech, cfg, profile) if like is None else like.plan
     c, w = cfg.cable, cfg.winch
     free0 = (plan.stowed_length + c.routing_length) / (1 + plan.stowed_tension / c.axial_stiffness)
-    winch = WinchParams(w.reel_radius, w.inertia, w.torque_limit, w.speed_limit, w.speed_gain)
+    winch = WinchParams(w.reel_radius, w.inertia, w.torque_limit, w.speed_limit, w.speed_gain, w.tension_feedforward)
     # the implicit tension needs the structure's yield along the cables, tabulated without gravity (whose force
     # along the cables the table does not carry): with gravity the force stays explicit. An explicit force beyond the
     # data's (known stable) step is checked against its stability limit, which needs the same table.

@@ -61,6 +61,8 @@ class Drive:
     mass_theta: np.ndarray  # 2 KE / theta'^2 of the whole structure (the plant's mass matrix), kg m^2
     hub_rate: np.ndarray  # max over hubs of |d p / d theta| relative to the base hub, m/rad
     fold_rate: np.ndarray  # max over pivots of |d opening / d theta|
+    torque_at_lock: float = math.nan  # N m per pivot, the springs' (spring_torques)
+    torque_stowed: float = math.nan  # N m per pivot, their preload stowed
 
     @property
     def cables(self) -> int:
@@ -84,16 +86,16 @@ def cable_ends(dr: DoubleRing) -> tuple[tuple[str, str], ...]:
     return tuple((dr.hub(n0, j0 + j), dr.hub(n1, j1 + j)) for j in dr.bays)
 
 
-def drive(dr: DoubleRing, model: DoubleRingModel, plant) -> Drive:
-    """The closed form's numbers the run needs (exact derivatives; the plant only for its mass matrix)."""
+def drive(dr: DoubleRing, model: DoubleRingModel, plant, sizing: DeploymentConfig | None = None) -> Drive:
+    """The closed form's numbers the run needs (exact derivatives; the plant only for its mass matrix), with the pivot
+    springs sized for this design (`spring_torques`) on the reel profile of `sizing` (None: deployment.json's)."""
     ends = cable_ends(dr)
     springs = dr.data["cable"]["springs"]
     free = model.opening(dr.stowed_angle)
-    k = float(springs["torque_at_lock_Nm"]) / np.abs(free)
     c = float(springs["damping_Nms_per_rad"])
     ctx = plant.CreateDefaultContext()
     base = model.base
-    rows = []
+    rows, df_rows = [], []
     for th in np.linspace(dr.deployed_angle, dr.stowed_angle, PROFILE_SAMPLES):
         th = float(th)
         a, b = ends[0]
@@ -106,9 +108,70 @@ def drive(dr: DoubleRing, model: DoubleRingModel, plant) -> Drive:
         m = float(v @ plant.CalcMassMatrix(ctx) @ v)
         p0 = dr.hub_position(base, th, 1)
         hub = max(float(np.linalg.norm(dr.hub_position(h, th, 1) - p0)) for h in dr.hubs)
-        rows.append((th, length, dl, float(np.sum(k * (f - free) * df)), float(np.sum(c * df**2)), m, hub, float(np.max(np.abs(df)))))
+        rows.append((th, length, dl, float(np.sum(c * df**2)), m, hub, float(np.max(np.abs(df)))))
+        df_rows.append((f, df))
     t = np.array(rows).T
-    return Drive(ends, t[0], t[1], t[2], free, k, c, t[3], t[4], t[5], t[6], t[7])
+    share = np.array([f / free for f, _ in df_rows])  # per theta and pivot: the opening's share of the stroke, 0 deployed, 1 stowed
+    rate = np.array([df for _, df in df_rows])
+    # dE/dtheta per N m of torque, with the torque magnitude |tau| = tau_lock (1 - share) + tau_stowed share opposing the opening
+    unit = np.sign(free)
+    per_lock, per_stowed = -np.sum(unit * (1.0 - share) * rate, axis=1), -np.sum(unit * share * rate, axis=1)
+    kin = Drive(ends, t[0], t[1], t[2], free, np.zeros_like(free), c, np.zeros_like(t[0]), t[3], t[4], t[5], t[6])
+    tau_lock, tau_stowed = spring_torques(dr, kin, per_lock, per_stowed, DeploymentConfig.load() if sizing is None else sizing)
+    # the linear spring through both torques: k (f_free - f) sign(f) with k = (tau_lock - tau_stowed) / |f_stowed|
+    k = (tau_lock - tau_stowed) / np.abs(free)
+    spring_free = free * tau_lock / (tau_lock - tau_stowed)
+    return replace(kin, spring_free=spring_free, spring_k=k, energy_rate=tau_lock * per_lock + tau_stowed * per_stowed,
+                   torque_at_lock=tau_lock, torque_stowed=tau_stowed)
+
+
+def spring_torques(dr: DoubleRing, kin: Drive, per_lock: np.ndarray, per_stowed: np.ndarray, cfg: DeploymentConfig) -> tuple[float, float]:
+    """The pivot springs' torque at lock and stowed (N m, per pivot), by the family's rule (data "cable"."springs"): the
+    data's torque at lock, and the least stowed torque (preload) with which the quasi-static tension at every point of the
+    reel profile is `tension_margin` times the force the reel's acceleration there takes from the structure's mass along
+    each cable, m_l v |dv/dl| (the tension the cable loses where the ring does not follow the reel at once: its slow mode
+    on the cable, ~8 s stowed on the 25 m / 12-bay ring, is lightly damped). Capped at the torque at lock (a spring that
+    stiffens towards stowed is not built): where the rule asks more, both are that torque."""
+    sp = dr.data["cable"]["springs"]
+    tau_lock, margin = float(sp["torque_at_lock_Nm"]), float(sp["tension_margin"])
+    lengths, speeds = reel_profile(kin, cfg)
+    order = np.argsort(kin.length)
+    length = kin.length[order]
+    m_l = (kin.mass_theta / kin.dl**2 / kin.cables)[order]
+    v = np.interp(length, lengths, speeds)
+    need = margin * m_l * v * np.abs(np.gradient(v, length))  # N per cable
+    per_n_m = -1.0 / kin.dl[order] / kin.cables  # tension per unit dE/dtheta
+    a, b = per_n_m * per_stowed[order], per_n_m * per_lock[order]  # tension per N m stowed / at lock
+    ok = a > 0
+    tau_stowed = max(0.0, float(np.max(np.where(ok, (need - tau_lock * b) / np.where(ok, a, 1.0), 0.0))))
+    if tau_stowed >= tau_lock:
+        return (t := float(np.max(need / (a + b)))), t
+    return tau_lock, tau_stowed
+
+
+def reel_profile(dv: Drive, cfg: DeploymentConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The reel speed along the cable length (ascending): the hubs' post-speed cap, then the lock-up approach."""
+    seq = cfg.sequence
+    cap = np.minimum(seq.speed, seq.max_post_speed * np.abs(dv.dl) / dv.hub_rate)
+    order = np.argsort(dv.length)
+    lengths, cap = dv.length[order], cap[order]
+    v_lock = (1.0 - seq.lockup_approach_margin) * seq.lockup_speed / float(dv.fold_rate[0] / abs(dv.dl[0]))
+    return with_lock_up_approach(lengths, cap, v_lock, seq.ramp)
+
+
+def s_curve_residual(a: float) -> float:
+    """An upper bound on the residual velocity oscillation, as a fraction of the final speed, that the S-curve speed
+    ramp v0 (3x^2 - 2x^3), x = t / T, leaves on an undamped oscillator of frequency omega, a = omega T: the ramp's
+    acceleration transform |F(a)| = |int_0^1 6x(1 - x) e^(-iax) dx| = |-6 (1 + e^(-ia)) / a^2 - 12i (1 - e^(-ia)) / a^3|
+    (by parts) <= 12 / a^2 + 24 / a^3."""
+    return 12.0 / a**2 + 24.0 / a**3
+
+
+def soft_start_time(omega: float, residual: float) -> float:
+    """The shortest S-curve soft start (s) whose residual bound (`s_curve_residual`) on a mode of omega (rad/s) is
+    `residual` (the bound falls monotonically in a)."""
+    a = brentq(lambda x: s_curve_residual(x) - residual, 1e-3, 1e6, xtol=1e-12)
+    return a / omega
 
 
 def drive_plan(dr: DoubleRing, model: DoubleRingModel, dv: Drive, cfg: DeploymentConfig) -> DeploymentPlan:
@@ -116,18 +179,17 @@ def drive_plan(dr: DoubleRing, model: DoubleRingModel, dv: Drive, cfg: Deploymen
     then the lock-up approach at the pivots' closing rate), the quasi-static tensions, the stowed mass per cable, the
     soft start and the length from which the latches are watched."""
     seq = cfg.sequence
-    cap = np.minimum(seq.speed, seq.max_post_speed * np.abs(dv.dl) / dv.hub_rate)
-    order = np.argsort(dv.length)
-    lengths, cap = dv.length[order], cap[order]
-    v_lock = (1.0 - seq.lockup_approach_margin) * seq.lockup_speed / float(dv.fold_rate[0] / abs(dv.dl[0]))
-    profile = with_lock_up_approach(lengths, cap, v_lock, seq.ramp)
+    profile = reel_profile(dv, cfg)
     tension = dv.tension()
     m_eff = float(dv.mass_theta[-1] / dv.dl[-1] ** 2 / dv.cables)
     t0 = float(tension[-1])
     v0 = float(np.interp(dv.length[-1], *profile))
-    # the soft start as the planar plan's (m_eff a below a fraction of the stowed pretension); springs free at stowed
-    # give no pretension to protect, and the ramp is the sequence's
+    # the soft start as the planar plan's (m_eff a below a fraction of the stowed pretension; springs free at stowed
+    # give no pretension to protect), and long enough that it leaves the structure's mode on its cables stowed ringing by
+    # at most the family's soft_start_residual of the reel speed (`soft_start_time`)
     start = seq.ramp if t0 <= 0 else max(seq.ramp, 1.5 * v0 * m_eff / (seq.ramp_force_fraction * t0))
+    omega = math.sqrt(cfg.cable.axial_stiffness / (float(dv.length[-1]) + cfg.cable.routing_length) / m_eff)
+    start = max(start, soft_start_time(omega, float(dr.data["cable"]["soft_start_residual"])))
     watch = math.inf
     opening = lambda th: float(np.max(np.abs(model.opening(th)))) - cfg.latch.watch_angle  # noqa: E731
     if opening(dr.stowed_angle) > 0:
@@ -175,8 +237,16 @@ def choose_time_step(cfg: DeploymentConfig, dv: Drive) -> float:
     return min(cfg.time_step, cfg.cable.explicit_step_fraction * limit)
 
 
+def family_config(dr: DoubleRing, cfg: DeploymentConfig) -> DeploymentConfig:
+    """`cfg` with the family's winch settings (data "winch": the deployment.json winch keys it names) in place."""
+    own = {k: v for k, v in dr.data.get("winch", {}).items() if not k.endswith("about")}
+    return replace(cfg, winch=replace(cfg.winch, **own))
+
+
 def build(dr: DoubleRing, cfg: DeploymentConfig, time_step: float | None = None) -> Deployment:
-    """The Diagram: plant (latch welds), rope, pivot springs, supervisor and loggers, started stowed by simulate."""
+    """The Diagram: plant (latch welds), rope, pivot springs, supervisor and loggers, started stowed by simulate. The
+    family's winch settings (`family_config`) apply."""
+    cfg = family_config(dr, cfg)
     model = DoubleRingModel(dr)
     probe = model.plant(cfg.time_step)
     dv = drive(dr, model, probe)
@@ -198,8 +268,8 @@ def build(dr: DoubleRing, cfg: DeploymentConfig, time_step: float | None = None)
     routes = tuple(CableRoute(tuple((int(plant.GetBodyByName(hub).index()), (0.0, 0.0, 0.0)) for hub in pair), c.routing_length)
                    for pair in dv.ends)  # a hub's frame is the world's at its deployed position: the cable ends at its origin
     free0 = (plan.stowed_length + c.routing_length) / (1 + plan.stowed_tension / c.axial_stiffness)
-    rope = builder.AddNamedSystem("rope", RopeActuator(routes, CableParams(c.axial_stiffness, c.damping_ratio),
-                                                        WinchParams(w.reel_radius, w.inertia, w.torque_limit, w.speed_limit, w.speed_gain),
+    winch = WinchParams(w.reel_radius, w.inertia, w.torque_limit, w.speed_limit, w.speed_gain, w.tension_feedforward)
+    rope = builder.AddNamedSystem("rope", RopeActuator(routes, CableParams(c.axial_stiffness, c.damping_ratio), winch,
                                                         [free0] * len(routes), h, response if implicit else None))
     gauge = PivotGauge(model, plant)
     springs = builder.AddNamedSystem("pivot_springs", PivotSprings(gauge, dv.spring_k, dv.spring_free, dv.damping))
@@ -378,7 +448,9 @@ def deploy(dr: DoubleRing, cycle: bool = False, speed: float | None = None, time
         "cables": dep.parts.drive.cables, "latches": len(dep.parts.latches),
         "equilibrium_tension_stowed_N": plan.stowed_tension, "equilibrium_tension_lock_N": plan.lock_tension,
         "start_ramp_s": plan.start_ramp, "stowed_effective_mass_per_cable_kg": plan.stowed_effective_mass, "cycle": cycle,
-        "torque_limit_Nm": cfg.winch.torque_limit, "events": events,
+        "torque_limit_Nm": cfg.winch.torque_limit, "tension_feedforward": dep.parts.config.winch.tension_feedforward,
+        "spring_torque_at_lock_Nm": dep.parts.drive.torque_at_lock, "spring_torque_stowed_Nm": dep.parts.drive.torque_stowed,
+        "events": events,
         "simulated_time_s": root.get_time(), "wall_time_s": sim.wall, "cpu_time_s": sim.cpu, "steps": sim.steps,
         "time_step_s": h, "cable_force": dep.parts.rope.force_model,
     }

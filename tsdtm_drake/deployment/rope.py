@@ -8,8 +8,11 @@ stretch e_k = l_k + routing - U_k and its tension T_k = max(0, EA/U_k e_k + c_k 
 a cable only pulls. Forces are equal and opposite at the ends of each run (a frictionless
 pulley receives the sum of its two runs).
 
-The winch is speed-commanded: tau = clip(K (w_cmd - w)/r, +-tau_max) with
-w_cmd limited to +-r omega_max, and (J / r^2) dw/dt = tau / r - sum_k T_k.
+The winch is speed-commanded: tau = clip(K (w_cmd - w)/r + f r sum_k T_k, +-tau_max) with
+w_cmd limited to +-r omega_max, and (J / r^2) dw/dt = tau / r - sum_k T_k. The second term is the cables' torque on
+the drum fed forward (f = ``tension_feedforward``, 0 to 1; the rope knows its tensions, as a winch's load cell does):
+with f = 0 the proportional loop droops behind its command by (1 - f) sum_k T_k r^2 / K at steady state, with f = 1
+not at all (the drum then lags a ramp of the command only by its acceleration, (J / r^2) dw_cmd/dt r^2 / K).
 With ``time_step = 0`` the winch state is continuous (for Linearize and
 DirectCollocation); otherwise it is updated semi-implicitly at that period. A third state
 integrates the power -sum_k T_k dl_k/dt the cables put into the structure (for energy checks).
@@ -63,6 +66,7 @@ class WinchParams:
     torque_limit: float  # N m
     speed_limit: float  # rad/s
     speed_gain: float  # N m s (speed loop)
+    tension_feedforward: float = 0.0  # share of the cables' torque on the drum added to the motor's (0: none, 1: all)
 
 
 @dataclass(frozen=True)
@@ -338,8 +342,10 @@ def RopeActuator_(T):
             v = self.winch.reel_radius * self.winch.speed_limit
             return _clip(self._cmd.Eval(context)[0], -v, v)
 
-        def _torque(self, context, w):
-            tau = self.winch.speed_gain * (self._command(context) - w) / self.winch.reel_radius
+        def _torque(self, context, w, total):
+            """The motor torque at drum speed w under a total cable tension `total` (speed loop plus feed-forward)."""
+            r = self.winch.reel_radius
+            tau = self.winch.speed_gain * (self._command(context) - w) / r + self.winch.tension_feedforward * r * total
             return _clip(tau, -self.winch.torque_limit, self.winch.torque_limit)
 
         # ---- dynamics ------------------------------------------------------
@@ -347,7 +353,8 @@ def RopeActuator_(T):
             st = self.rope_state(context)
             k = self.kinematics(context)
             r, J = self.winch.reel_radius, self.winch.inertia
-            wdot = (self._torque(context, st.drum_speed) / r - np.sum(k.tensions)) * r**2 / J
+            total = np.sum(k.tensions)
+            wdot = (self._torque(context, st.drum_speed, total) / r - total) * r**2 / J
             derivatives.get_mutable_vector().SetFromVector(np.array([st.drum_speed, wdot, k.power]))
 
         def _update(self, context, discrete_state):
@@ -358,10 +365,11 @@ def RopeActuator_(T):
             m = J / r**2
             cmd = self._command(context)
             total = np.sum(k.tensions)
-            # speed loop treated implicitly (it is the stiff part); saturation checked on the result
-            gain = self.winch.speed_gain / r**2
-            w_new = (m * st.drum_speed + h * (gain * cmd - total)) / (m + h * gain)
-            tau = self.winch.speed_gain * (cmd - w_new) / r
+            # speed loop treated implicitly (it is the stiff part), the feed-forward with the load it cancels (both the
+            # tensions at the step's start); saturation checked on the result
+            gain, ff = self.winch.speed_gain / r**2, self.winch.tension_feedforward
+            w_new = (m * st.drum_speed + h * (gain * cmd - (1.0 - ff) * total)) / (m + h * gain)
+            tau = self.winch.speed_gain * (cmd - w_new) / r + ff * r * total
             if tau > self.winch.torque_limit or tau < -self.winch.torque_limit:
                 tau = _clip(tau, -self.winch.torque_limit, self.winch.torque_limit)
                 w_new = st.drum_speed + h * (tau / r - total) / m
@@ -394,7 +402,7 @@ def RopeActuator_(T):
             st = self.rope_state(context)
             # discrete: the torque of the last step (the command the loop saw then, the drum speed it reached);
             # re-evaluating the loop between steps mixes a newer command with an older speed (10 N m per mm/s)
-            tau = st.last_torque if self.time_step > 0 else self._torque(context, st.drum_speed)
+            tau = st.last_torque if self.time_step > 0 else self._torque(context, st.drum_speed, np.sum(self.kinematics(context).tensions))
             output.SetFromVector(np.array([tau]))
 
         def _calc_work(self, context, output):

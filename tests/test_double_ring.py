@@ -391,21 +391,11 @@ def test_the_ring_deploys_and_stows_again(tmp_path, capsys):
     s = json.loads((tmp_path / "d" / "summary.json").read_text())
     dep = load_deployment()
     assert s["status"] == "stowed" and s["cables"] == 12 and s["latches"] == 36 and s["latch_spread_s"] == 0.0
-    # the ring lags its reel profile by the winch's droop: the proportional speed loop runs the drum behind the command
-    # by tau r / K = (sum T) r^2 / K (measured 92.52 s against the profile and ramp's 92.49 s); over the run that is at
-    # most cables x peak tension x r^2 / K x the lock-up time of cable, made up at the profile's speed at lock-up at worst
-    from tsdtm_drake.deployment.config import DeploymentConfig
-    from tsdtm_drake.deployment.double_ring import drive, drive_plan
-    from tsdtm_drake.multibody.double_ring import DoubleRingModel
-
-    ring = DoubleRing(aperture=25.0)
-    model = DoubleRingModel(ring)
-    cfg = DeploymentConfig.load()
-    plan = drive_plan(ring, model, drive(ring, model, model.plant()), cfg)
-    w = dep["winch"]
-    lag = s["cables"] * s["peak_tension_N"] * w["reel_radius_m"] ** 2 / w["speed_loop_gain_Nms"] * s["deploy_time_s"]
-    assert s["profile_stroke_time_s"] <= s["deploy_time_s"] <= (s["profile_stroke_time_s"] + s["start_ramp_s"]
-                                                                + lag / plan.speed_cap(plan.deployed_length))
+    # the winch does not droop (the family's tension feed-forward): lock-up is the reel profile's time plus what the
+    # S-curve soft start loses (half of it) and the cables' stretch at lock over the last reel speed, within the start
+    assert s["tension_feedforward"] == 1.0
+    assert s["profile_stroke_time_s"] <= s["deploy_time_s"] <= s["profile_stroke_time_s"] + s["start_ramp_s"]
+    assert s["slack_fraction_deploy"] == 0.0  # the sized springs keep the cables taut (0.094 unpreloaded, on the old loop)
     assert s["intermediate_time_s"] < s["deploy_time_s"] < s["cycle_time_s"]
     # the supervisor ends the stow within stowed_tolerance of the stowed length, dl/dtheta = L_o cos(theta) short of it; the
     # ring coasts on after the stop (measured 0.068 deg short, against 0.072 deg for the tolerance): twice it

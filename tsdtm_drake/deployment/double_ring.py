@@ -13,6 +13,11 @@ the quasi-static tension (virtual work of the pivot springs), the reel profile (
 speeds relative to the welded base hub, and profile.with_lock_up_approach at the pivots' closing rate) and the cable
 response table (rope.CableResponse: the implicit cable and the explicit cable's step limit).
 
+Sized for the design, from the family's data: the pivot springs' preload stowed (`spring_torques`: the quasi-static
+tension covers tension_margin x the reel's acceleration force on the mass along each cable), the soft start
+(`soft_start_time`: the S-curve's residual on the structure's mode on its cables within soft_start_residual), and the
+winch's tension feed-forward (`family_config`: the family's "winch" keys over deployment.json's).
+
 Sequence (supervisor.py): reel in along the profile; each pivot's latch (a weld at its deployed opening) engages when
 its opening is within the latch window of deployed or has passed it; lock-up when all are engaged; slack, hold and, for
 a cycle, retension, release and pay out while the pivot springs fold the ring back to stowed. The outcome is a value:

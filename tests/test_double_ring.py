@@ -380,7 +380,7 @@ def test_the_ring_deploys_and_stows_again(tmp_path, capsys):
     """`tsdtm deploy --family double_ring --units 12 --cycle` (25 m, one cable per bay on one winch): every pivot's latch
     engages at one step (mobility 1), the ring is held, released and folded back to stowed by its springs; lock-up after
     the half stroke and the cycle after lock-up, the closures closed and the tension within the winch's line pull.
-    About two minutes of CPU (19,348 plant steps of 10 ms)."""
+    About two minutes of CPU (20,803 plant steps of 10 ms)."""
     import json
 
     from tests.cli_helpers import run

@@ -507,3 +507,24 @@ def test_a_ring_deploys_under_the_hub_speed_cap_on_taut_cables():
     allowance = quasi * (1 + float(dr.data["cable"]["soft_start_residual"])) + stretch_rate * float(ratio.max())
     assert cfg.sequence.max_post_speed <= quasi < 1.01 * cfg.sequence.max_post_speed
     assert peak <= allowance
+
+
+def test_a_preload_above_the_torque_at_lock_raises_the_torque_at_lock():
+    """Where the rule asks a preload above the data's torque at lock (here tension_margin 20 on the 25 m module: 10 x
+    the 1.75 N m it needs at 2), the springs are not built stiffening towards stowed: the torque at lock is raised to
+    twice the constant torque that would just do, and the preload, below it, still covers the margin everywhere."""
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.deployment.double_ring import drive, reel_profile
+    from tsdtm_drake.multibody.double_ring import DoubleRingModel
+
+    data = load_data()
+    data["cable"]["springs"]["tension_margin"] = 20.0
+    dr = DoubleRing(aperture=25.0, units=1, data=data)
+    model = DoubleRingModel(dr)
+    dv = drive(dr, model, model.plant())
+    assert dv.torque_at_lock > float(data["cable"]["springs"]["torque_at_lock_Nm"]) and 0 < dv.torque_stowed < dv.torque_at_lock
+    lengths, speeds = reel_profile(dv, DeploymentConfig.load())
+    order = np.argsort(dv.length)
+    v = np.interp(dv.length[order], lengths, speeds)
+    need = 20.0 * (dv.mass_theta / dv.dl**2 / dv.cables)[order] * v * np.abs(np.gradient(v, dv.length[order]))
+    assert np.all(dv.tension()[order] >= need * (1 - 1e-9))

@@ -135,8 +135,9 @@ def spring_torques(dr: DoubleRing, kin: Drive, per_lock: np.ndarray, per_stowed:
     data's torque at lock, and the least stowed torque (preload) with which the quasi-static tension at every point of the
     reel profile is `tension_margin` times the force the reel's acceleration there takes from the structure's mass along
     each cable, m_l v |dv/dl| (the tension the cable loses where the ring does not follow the reel at once: its slow mode
-    on the cable, ~8 s stowed on the 25 m / 12-bay ring, is lightly damped). Capped at the torque at lock (a spring that
-    stiffens towards stowed is not built): where the rule asks more, both are that torque."""
+    on the cable, ~8 s stowed on the 25 m / 12-bay ring, is lightly damped). At most the torque at lock (a spring that
+    stiffens towards stowed is not built): where the rule asks more, the torque at lock is raised to twice the constant
+    torque that would just do, and the preload taken for it (below it, since at that torque a constant spring suffices)."""
     sp = dr.data["cable"]["springs"]
     tau_lock, margin = float(sp["torque_at_lock_Nm"]), float(sp["tension_margin"])
     lengths, speeds = reel_profile(kin, cfg)
@@ -148,9 +149,14 @@ def spring_torques(dr: DoubleRing, kin: Drive, per_lock: np.ndarray, per_stowed:
     per_n_m = -1.0 / kin.dl[order] / kin.cables  # tension per unit dE/dtheta
     a, b = per_n_m * per_stowed[order], per_n_m * per_lock[order]  # tension per N m stowed / at lock
     ok = a > 0
-    tau_stowed = max(0.0, float(np.max(np.where(ok, (need - tau_lock * b) / np.where(ok, a, 1.0), 0.0))))
-    if tau_stowed >= tau_lock:
-        return (t := float(np.max(need / (a + b)))), t
+
+    def preload(lock: float) -> float:
+        return max(0.0, float(np.max(np.where(ok, (need - lock * b) / np.where(ok, a, 1.0), 0.0))))
+
+    tau_stowed = preload(tau_lock)
+    if tau_stowed >= tau_lock:  # twice the constant torque that would just do: then the preload is below it
+        tau_lock = 2.0 * float(np.max(need / (a + b)))
+        tau_stowed = preload(tau_lock)
     return tau_lock, tau_stowed
 
 

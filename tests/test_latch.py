@@ -305,16 +305,17 @@ def test_lockup_loads_converge_with_the_fine_step(mech):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open (issue 20): the 12-unit ring at the window's omega h = 0.2 engages its 24 latches in "
-                   "two sets one fine step apart (all 24 in one step at 0.05); in the half-latched step the peak joint reaction is "
-                   "38.2 N (j_u00_L8, the unit next to the welded base post) against 21.7 N at 0.05, and the joint-reaction shock "
-                   "38.9 against 7.3 N (at 0.05 the slack pay-out at the 1 s window's end); the latch load (1112.1 / 1112.8 N) and the "
-                   "cable's lock-up shock (2.274 / 2.278 N) agree; docs/deployment.md, 'The lock-up window'")
+@pytest.mark.xfail(strict=True, reason="open (issue 20): at the window's omega h = 0.2 the 12-unit ring engages its 24 latches in "
+                   "two sets one fine step apart: the two chord hinges of every unit pass straight about 50 us apart (2 N of pawl "
+                   "travel against 43 N per 1.1 ms step), and the step boundary falls between them, so the half-latched state lasts "
+                   "a whole fine step; there the peak joint reaction is 38.5 N and the joint-reaction shock 39.3 N; "
+                   "docs/deployment.md, 'The 12-unit ring, engaged at the stop'")
 def test_ring_lockup_loads_converge_with_the_fine_step():
     """The 12-unit ring, pawls engaged at their stop: peak latch load, lock-up shock and peak joint reaction within 3 %
-    between the window's fine step at the data's omega h and a 4x finer one (10 ms coarse step; ~280 s CPU). Measured
-    (loads logged after the latch monitor): latch 1112.08 / 1112.84 N, shock 38.92 / 7.33 N, joint 38.17 / 21.71 N;
-    the cable's lock-up shock 2.274 / 2.278 N (-0.2 %, lockup_cable_shock_N)."""
+    between the window's fine step at the data's omega h and a 4x finer one (10 ms coarse step). Measured at this commit
+    at omega h 0.2: latch 1106.39 N, shock 39.28 N, joint 38.53 N, cable shock 2.283 N (105-115 CPU s); at 0.05
+    (all 24 latches in one step): latch 1112.85 N, shock 7.356 N (3.91 N within the stop dwell; the rest is the slack
+    pay-out at the 1 s window's end), joint 21.74 N, cable shock 2.288 N (140 CPU s)."""
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
 
     ring = Mechanism(RingSpec(units=12))
@@ -325,6 +326,44 @@ def test_ring_lockup_loads_converge_with_the_fine_step():
         runs.append(run_deployment(build_deployment(ring, cfg), progress=False, kinematics=False).summary)
     for key in ("peak_latch_load_N", "lockup_shock_N", "peak_joint_force_N"):
         assert runs[0][key] == pytest.approx(runs[1][key], rel=0.03), key
+
+
+@pytest.mark.slow
+def test_ring_down_frequency_matches_the_rings_plant_inertia():
+    """The 12-unit ring's latched hinges ring at sqrt(k_theta / I_eff) sqrt(1 - zeta^2), I_eff from the ring's plant,
+    released with the cable slack as in test_ring_down_frequency_matches_plant_inertia: every one of the 24 hinges within
+    5 % (the issue's bound; measured 169.59-169.60 rad/s against 169.99, 0.24 %; 17 CPU s). Not from the deployment
+    runs: there the drum is stopped on a taut cable and the latch rings with the cable mode (236 rad/s measured on a
+    3-unit ring of the same bay), not at sqrt(k_theta / I_eff)."""
+    ring = Mechanism(RingSpec(units=12))
+    parts, cfg, omega, h, logs = _ring_down(ring, 4.0, 0.047, RESOLVE)
+    inertia = hinge_inertia(parts.rp, list(parts.hinges))
+    expect = np.sqrt(cfg.latch.rotational_stiffness / inertia) * math.sqrt(1 - cfg.latch.damping_ratio**2)
+    t, rate = logs["rate"]
+    assert rate.shape[1] == 24
+    for i in range(rate.shape[1]):
+        r = rate[:, i]
+        k = np.nonzero(np.sign(r[1:]) != np.sign(r[:-1]))[0]
+        tz = t[k] - r[k] * (t[k + 1] - t[k]) / (r[k + 1] - r[k])
+        assert len(tz) >= 6, i
+        assert math.pi / float(np.mean(np.diff(tz))) == pytest.approx(expect[i], rel=0.05), i
+
+
+@pytest.mark.slow
+def test_ring_lockup_energy_is_dissipated_or_left():
+    """The 12-unit ring's latched hinges released as in test_lockup_energy_is_dissipated_or_left (every fold at the
+    engagement speed, cable slack, RESOLVE_ENERGY): the energy at the start equals what the latch and hinge dampers
+    dissipated plus what is left, within 2 % of the energy exchanged through the latches. Measured: 1.28 % of the
+    1.468 J exchanged (0.019 J kinetic at the start, the rest the springs' work into the 24 latches' static deflection), the
+    dampers took 29 %; 69 CPU s. Not from the deployment runs: there the drum's work and the taut cable take part."""
+    ring = Mechanism(RingSpec(units=12))
+    parts, cfg, omega, h, logs = _ring_down(ring, 6.0, -0.047, RESOLVE_ENERGY)
+    t, ke, es, el, power = _energies(parts, cfg, logs)
+    dissipated = np.concatenate([[0.0], np.cumsum(h * power[1:])])
+    total = ke + es + el + dissipated
+    exchanged = float(np.max(ke + el))
+    assert dissipated[-1] > 0.2 * exchanged
+    assert float(np.max(np.abs(total - total[0]))) < 0.02 * exchanged
 
 
 def test_latch_holds_the_springs_torque_on_its_lever_arm(mech):

@@ -312,7 +312,7 @@ def test_lockup_loads_converge_with_the_fine_step(mech):
                    "docs/deployment.md, 'The 12-unit ring, engaged at the stop'")
 def test_ring_lockup_loads_converge_with_the_fine_step():
     """The 12-unit ring, pawls engaged at their stop: peak latch load, lock-up shock and peak joint reaction within 3 %
-    between the window's fine step at the data's omega h and a 4x finer one (10 ms coarse step). Measured at this commit
+    between the window's fine step at the data's omega h and a 4x finer one (10 ms coarse step). Measured at 1df8d4d
     at omega h 0.2: latch 1106.39 N, shock 39.28 N, joint 38.53 N, cable shock 2.283 N (105-115 CPU s); at 0.05
     (all 24 latches in one step): latch 1112.85 N, shock 7.356 N (3.91 N within the stop dwell; the rest is the slack
     pay-out at the 1 s window's end), joint 21.74 N, cable shock 2.288 N (140 CPU s)."""

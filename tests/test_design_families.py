@@ -242,3 +242,14 @@ def test_compare_min_mass_is_an_outcome_for_every_sizable_family(capsys, tmp_pat
         r = rows[fam]
         assert r["min_mass_kg"] is None and r["min_mass_status"] == "infeasible"
         assert f"'{what}' cannot be met with N = 12" in r["min_mass_reason"] and "fairing" in r["min_mass_reason"]
+
+
+def test_compare_min_mass_sizes_the_row_at_its_own_aperture(capsys, tmp_path):
+    """A row below design.json's aperture bounds (25 m) is sized at its own aperture, not at the bound the SQP would clip its
+    start to: the 22 m / 12-unit double scissor's bundle (bars ~ D / N) is still taller than the fairing, and the infeasible
+    outcome names the fixed geometry it was checked at, 22 m."""
+    assert run(["compare", "--families", "double_scissor", "--aperture", "22", "--units", "12", "--no-deploy",
+                "--segments", "2", "--min-mass", "--json", "-o", str(tmp_path / "c")]) == 0
+    row = strict_loads(capsys.readouterr().out)["rows"][0]
+    assert row["min_mass_status"] == "infeasible" and "fairing" in row["min_mass_reason"]
+    assert "at the fixed geometry 22 m" in row["min_mass_reason"], row["min_mass_reason"]

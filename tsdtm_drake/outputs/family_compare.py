@@ -123,9 +123,10 @@ def _min_mass(case: CompareCase, family: Family, spec: RingSpec) -> tuple[float 
     design.json's f_min with its refinement and verification: (mass or None, status, reason). The status is the
     Solution's ("optimal", "feasible", "infeasible": none meets the requirements, e.g. a stowed bundle larger than the
     fairing), "not sizable" or "not run"."""
-    from tsdtm_drake.optimize.design.model import RingDesign
+    from tsdtm_drake.optimize.design.model import design_for_spec
 
-    return _sized(case, family.name, spec.units, family.sizable, family.sizable_why, lambda cfg: RingDesign(spec.units, spec=spec, config=cfg))
+    # the bounds widened to hold the row's geometry: the SQP clips its start to them (a 5 m row would be sized at 25 m)
+    return _sized(case, family.name, spec.units, family.sizable, family.sizable_why, lambda cfg: design_for_spec(spec, config=cfg))
 
 
 def _sized(case: CompareCase, name: str, units: int, sizable: bool, why: str, make) -> tuple[float | None, str, str]:

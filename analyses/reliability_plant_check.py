@@ -1,18 +1,23 @@
 """A reliability sample on a screening plant (windowed or reduced) against the same sample on a reference plant.
 
     python analyses/reliability_plant_check.py [--units 1] [--samples 0 1 2] [--seed 1] [--plants windowed|reduced ...]
-                                               [--steps 0.04 0.02] [--reference 0.01|full] [--full]
+                                               [--steps 0.04 0.02] [--reference 0.01|full|compliant] [--full]
                                                [--fault NAME[:ARG]] [--case nominal|cold|hot] [--cache FILE]
 
 For each sample index (drawn with --seed, scatter on, without the pin offsets, with --fault and --case as the study draws
 them) runs reliability.runner.simulate_sample on each plant of --plants (the windowed plant at each coarse step of
 --steps; the reduced plant at its own step) and on the reference (--reference full: the full plant, deployment.json's;
-a number: the windowed plant at that coarse step), and prints per sample the outcome, the unit and hinge, the lock-up
+--reference compliant: the compliant-latch lock-up plant, i.e. the windowed plant at the design's own plant step, as
+optimize/design/loads.lock_up_loads runs it, the reference of the reduced plant's latch and joint loads; a number: the
+windowed plant at that coarse step), and prints per sample the outcome, the unit and hinge, the lock-up
 time, the peak cable tension, latch load, joint force and motor torque, the latch spread, the process CPU s and each
 figure's relative difference from the reference run. With --cache FILE the reference rows are read from (and new ones
-appended to) FILE as JSON lines keyed by (units, seed, sample, fault, case), so a costly full-plant sample runs once.
-After the table: the misclassification count (outcome differs from the reference) with its Clopper-Pearson 95 % upper
-bound, and the largest lock-up-time and peak-tension differences (docs/reliability.md, 'The reduced plant').
+appended to) FILE as JSON lines keyed by (units, seed, sample, fault, case, reference), so a costly reference sample runs
+once. After the table: the misclassification count (outcome differs from the reference) with its Clopper-Pearson 95 %
+upper bound, the largest lock-up-time difference, and each peak load's relative difference (range and largest |.|)
+over the samples both runs locked (docs/reliability.md, 'The reduced plant' and 'Loads on the reduced plant').
+--from-cache FILE...: no new reference runs; every cached row is compared with the reduced plant, with the error
+statistics per reference plant and (case, fault) group.
 """
 
 import argparse
@@ -51,6 +56,50 @@ def _float(v) -> float:
         return math.nan
 
 
+def _from_cache(paths: list[Path]) -> None:
+    """Every cached reference row of `paths` against the reduced plant, in one process (the load model calibrates once per
+    design): per row the figures and relative differences, then per reference and group (case, fault) and over all locked
+    rows the misclassification count and each load's error statistics (mean, sd, range, mean +- 3 sd)."""
+    import statistics
+
+    mechs: dict[int, Mechanism] = {}
+    groups: dict[tuple[str, str], list[tuple[dict, dict]]] = {}
+    for path in paths:
+        for key, d in _cached(path).items():
+            units, seed, index, fault, case = key.split("/")[:5]
+            ref_name = "compliant" if key.endswith("/compliant") else "full"
+            scatter = "/scatter0" not in key
+            mech = mechs.setdefault(int(units), Mechanism(RingSpec(units=int(units))))
+            n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
+            s = draw_sample(int(seed), int(index), n_h, mech.n_units, scatter=scatter, faults=(Fault.parse(fault),) if fault else (), case=case)
+            row, _ = simulate_sample(mech, s, plant="reduced")
+            ref = {k: (math.nan if v is None else v) for k, v in d["row"].items()}
+            groups.setdefault((ref_name, f"{units} unit(s), {case}, {fault or 'no fault'}"), []).append((ref, row))
+            cells = []
+            for f in FIGURES:
+                v, r = _float(row[f]), _float(ref[f])
+                rel = f" ({100 * (v - r) / abs(r):+.2f} %)" if math.isfinite(v) and math.isfinite(r) and r else ""
+                cells.append(f"{r:.5g} -> {v:.5g}{rel}")
+            print(f"{key:>28} {ref['outcome']:>15} -> {row['outcome']:<15} " + " | ".join(cells), flush=True)
+    every: dict[str, list[tuple[dict, dict]]] = {}
+    for (ref_name, _group), pairs in sorted(groups.items()):
+        every.setdefault(ref_name, []).extend(pairs)
+    for (ref_name, group), pairs in [*sorted(groups.items()), *(((k, "all"), v) for k, v in every.items())]:
+        wrong = sum(1 for r, x in pairs if (r["outcome"] == "locked") != (x["outcome"] == "locked"))
+        names = sum(1 for r, x in pairs if r["outcome"] != x["outcome"])
+        _, hi = clopper_pearson(wrong, len(pairs))
+        print(f"[{ref_name}] {group}: {len(pairs)} samples, lock-up misclassified {wrong} (95 % upper bound {hi:.3f}), outcome name "
+              f"differs {names}")
+        both = [(r, x) for r, x in pairs if r["outcome"] == x["outcome"] == "locked"]
+        for f in ("peak_tension_N", "peak_latch_load_N", "peak_joint_force_N"):
+            rel = [(_float(x[f]) - _float(r[f])) / _float(r[f]) for r, x in both]
+            rel = [v for v in rel if math.isfinite(v)]
+            if len(rel) >= 2:
+                m, sd = statistics.fmean(rel), statistics.stdev(rel)
+                print(f"    {f}: n {len(rel)}, mean {100 * m:+.2f} %, sd {100 * sd:.2f} %, range {100 * min(rel):+.2f} to {100 * max(rel):+.2f} %, "
+                      f"mean +- 3 sd [{100 * (m - 3 * sd):+.2f}, {100 * (m + 3 * sd):+.2f}] %, within 5 % on {sum(abs(v) <= 0.05 for v in rel)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--units", type=int, default=1)
@@ -58,7 +107,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--plants", nargs="+", default=["windowed"], help="the screening plants (windowed, reduced)")
     ap.add_argument("--steps", type=float, nargs="+", default=[0.04, 0.02], help="the windowed plant's coarse steps (s)")
-    ap.add_argument("--reference", default="0.01", help="the windowed plant's coarse step (s) of the reference run, or 'full'")
+    ap.add_argument("--reference", default="0.01", help="the windowed plant's coarse step (s) of the reference run, 'full' or 'compliant'")
     ap.add_argument("--full", action="store_true", help="also the full plant (deployment.json's)")
     ap.add_argument("--fault", default="", help="a fault every sample has (NAME[:ARG])")
     ap.add_argument("--case", default="nominal")
@@ -66,19 +115,34 @@ def main() -> None:
     ap.add_argument("--scatter", type=int, choices=[0, 1], default=1)
     ap.add_argument("--cache", type=Path, default=None, help="JSON lines of reference rows (read, and appended to)")
     ap.add_argument("--reference-only", action="store_true", help="run (and cache) the reference rows only")
+    ap.add_argument("--from-cache", type=Path, nargs="+", default=None,
+                    help="compare every cached reference row of these files with the reduced plant, then the error statistics")
     a = ap.parse_args()
+    if a.from_cache:
+        _from_cache(a.from_cache)
+        return
     mech = Mechanism(RingSpec(units=a.units))
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
     faults = (Fault.parse(a.fault),) if a.fault else ()
-    full_ref = a.reference == "full"
+    full_ref = a.reference in ("full", "compliant")  # a cached reference run
+    ref_plant, ref_step, suffix = "full", None, ""
+    if a.reference == "compliant":
+        from tsdtm_drake.deployment.config import DeploymentConfig
+        from tsdtm_drake.deployment.step import choose_step
+        from tsdtm_drake.reliability.plant import sample_config
+
+        s0 = draw_sample(a.seed, 0, n_h, mech.n_units, scatter=False)
+        ref_plant, suffix = "windowed", "/compliant"
+        ref_step = choose_step(mech, sample_config(mech, s0, DeploymentConfig.load(), None, "windowed")).time_step
     cache = _cached(a.cache) if full_ref else {}
-    ref_label = "the full plant" if full_ref else f"the windowed plant at a {float(a.reference) * 1e3:g} ms coarse step"
+    ref_label = ("the full plant" if a.reference == "full" else f"the compliant-latch plant at {ref_step * 1e3:g} ms" if full_ref
+                 else f"the windowed plant at a {float(a.reference) * 1e3:g} ms coarse step")
     print(f"{a.units} unit(s), seed {a.seed}, fault {a.fault or 'none'}, case {a.case}; relative difference from {ref_label}")
     print(f"{'sample':>6} {'run':>14} {'outcome':>15} {'unit/hinge':>10} " + " ".join(f"{f:>22}" for f in FIGURES) + f" {'CPU s':>7}")
     compared: list[tuple[dict, dict]] = []
     for i in a.samples:
         s = draw_sample(a.seed, i, n_h, mech.n_units, scatter=bool(a.scatter), faults=faults, case=a.case)
-        runs = [("full", "full", None)] if full_ref else []
+        runs = [(a.reference, ref_plant, ref_step)] if full_ref else []
         if not a.reference_only:
             for plant in a.plants:
                 if plant == "windowed":
@@ -89,14 +153,15 @@ def main() -> None:
             runs.append(("full", "full", None))
         ref = None
         for label, plant, h in runs:
-            key = _key(a.units, a.seed, i, a.fault, a.case) + ("/cycle" if a.cycle else "") + ("" if a.scatter else "/scatter0")
-            if label == "full" and full_ref and key in cache:
+            key = _key(a.units, a.seed, i, a.fault, a.case) + ("/cycle" if a.cycle else "") + ("" if a.scatter else "/scatter0") + suffix
+            is_ref = full_ref and label == a.reference
+            if is_ref and key in cache:
                 row, cpu = cache[key]["row"], cache[key]["cpu_s"]
             else:
                 c0 = time.process_time()
                 row, _ = simulate_sample(mech, s, cycle=a.cycle, plant=plant, time_step=h)
                 cpu = time.process_time() - c0
-                if label == "full" and full_ref and a.cache is not None:
+                if is_ref and a.cache is not None:
                     with a.cache.open("a", encoding="utf-8") as f:
                         f.write(json.dumps({"key": key, "row": {k: (v if not isinstance(v, float) or math.isfinite(v) else None)
                                                                 for k, v in row.items()}, "cpu_s": cpu}) + "\n")
@@ -122,6 +187,14 @@ def main() -> None:
             print(f"lock-up time difference: {min(dt):+.4f} to {max(dt):+.4f} s")
         if dT:
             print(f"peak tension difference: {100 * min(dT):+.2f} to {100 * max(dT):+.2f} %")
+        both = [(r, x) for r, x in compared if r["outcome"] == x["outcome"] == "locked"]
+        for f in ("peak_tension_N", "peak_latch_load_N", "peak_joint_force_N"):
+            rel = [(_float(x[f]) - _float(r[f])) / _float(r[f]) for r, x in both]
+            rel = [v for v in rel if math.isfinite(v)]
+            if rel:
+                big = max(rel, key=abs)
+                print(f"{f} on {len(rel)} locked samples: {100 * min(rel):+.2f} to {100 * max(rel):+.2f} %, largest |.| {100 * abs(big):.2f} %, "
+                      f"within 5 % on {sum(abs(v) <= 0.05 for v in rel)} of {len(rel)}")
 
 
 if __name__ == "__main__":

@@ -34,7 +34,8 @@ def test_zero_scatter_on_the_reduced_plant_is_the_full_plants_lock_up(one_unit):
     its fold is inside its window: the engagement is quantised to the step, the reduced plant snaps the ring straight over
     the next step as the full plant's weld snaps its chord (one step each), so the lock-up times differ by at most 2 h
     (measured: 0 on one unit and on the 12-unit ring, 61.88 s and 113.17 s). The peak tension is the quasi-static
-    spring balance near lock-up plus the approach's dynamics on either plant (no latch load on the rigid weld); 1 %: the
+    spring balance near lock-up plus the approach's dynamics on either plant (the reduced one's with the load model's nominal
+lock-up difference, which its calibration measured on this sample); 1 %: the
     explicit cable's lag of one step there is (dT/dt) h ~ 0.3 N/s x 10 ms, 1e-4 of 26 N, and the full plant's closures
     are near-rigid (measured 0.03 %)."""
     from tsdtm_drake.reliability.runner import simulate_sample
@@ -46,7 +47,11 @@ def test_zero_scatter_on_the_reduced_plant_is_the_full_plants_lock_up(one_unit):
     assert full["outcome"] == red["outcome"] == "locked"
     assert abs(red["time_s"] - full["time_s"]) <= 2 * h + 1e-9, (red["time_s"], full["time_s"])
     assert abs(red["peak_tension_N"] - full["peak_tension_N"]) < 0.01 * full["peak_tension_N"]
-    assert math.isnan(red["peak_joint_force_N"]) and math.isnan(red["peak_latch_load_N"])  # the rigid path has none
+    # the load model (reliability/loads.py) at zero imbalance: the nominal unit's joint reaction, measured on the full plant
+    from tsdtm_drake.reliability.loads import load_gains
+
+    assert red["peak_joint_force_N"] == pytest.approx(load_gains(one_unit.spec).joint_base_N, rel=1e-12)
+    assert math.isfinite(red["peak_latch_load_N"])
 
 
 @pytest.mark.parametrize("units", [1, 12])

@@ -111,6 +111,7 @@ def replay_sample(args, target: str) -> None:
     from tsdtm_drake.model.mechanism import Mechanism
     from tsdtm_drake.outputs.animate import prepare_meshcat, visual_radius
     from tsdtm_drake.outputs.io import check_output_dir, result_dir, write_json, write_text
+    from tsdtm_drake.reliability.plant import plant_options
     from tsdtm_drake.reliability.runner import simulate_sample
     from tsdtm_drake.reliability.study import StudyPlan, cell, read_rows, sample_of
 
@@ -131,16 +132,29 @@ def replay_sample(args, target: str) -> None:
     check_output_dir(args.output, OUT)
     mech = Mechanism(plan.spec())
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
-    meshcat = None if args.no_recording else prepare_meshcat(mech)
-    row, _ = simulate_sample(mech, sample_of(plan, i, n_h, mech.n_units), plan.cycle, meshcat=meshcat,
-                             visual_radius=0.0 if meshcat is None else visual_radius(mech), plant=plan.plant)
+    reduced = plant_options(plan.plant).get("model") == "reduced"
+    sample = sample_of(plan, i, n_h, mech.n_units)
+    html = None
+    if reduced:  # the study's own plant: the 1-DoF path (its loads from reliability/loads.py), recorded posed along the path
+        row, hist = simulate_sample(mech, sample, plan.cycle, plant=plan.plant, series=not args.no_recording)
+        if hist is not None:
+            from tsdtm_drake.outputs.reliability import path_recording
+
+            html = path_recording(mech, hist, f"reliability sample {i} of {folder}, reduced plant: {row['outcome']}")
+        how = f"the study's plant '{plan.plant}' (the ring's 1-DoF closed-loop path; loads from its load model)"
+    else:
+        meshcat = None if args.no_recording else prepare_meshcat(mech)
+        row, _ = simulate_sample(mech, sample, plan.cycle, meshcat=meshcat, visual_radius=0.0 if meshcat is None else visual_radius(mech),
+                                 plant=plan.plant)
+        html = None if meshcat is None else meshcat.StaticHtml()
+        how = f"the study's plant '{plan.plant}' (multibody)"
     same = all(cell(row.get(c)) == rows[i][c] for c in study["columns"])
     with result_dir(args.output, OUT, owns=("sample.json", "deployment.html")) as tmp:
-        write_json(tmp / "sample.json", {"study": folder, "index": i, "row": {c: cell(row.get(c)) for c in study["columns"]},
-                                         "matches_samples_csv": same})
-        if meshcat is not None:
-            write_text(tmp / "deployment.html", meshcat.StaticHtml())
+        write_json(tmp / "sample.json", {"study": folder, "index": i, "plant": plan.plant, "replayed_on": how,
+                                         "row": {c: cell(row.get(c)) for c in study["columns"]}, "matches_samples_csv": same})
+        if html is not None:
+            write_text(tmp / "deployment.html", html)
     t = row["time_s"]
     print(f"sample {i}: {row['outcome']}" + (f" at {t:.2f} s" if isinstance(t, float) and math.isfinite(t) else "")
-          + f" (unit {row['unit']}, hinge {row['hinge']}); " + ("the same row as samples.csv" if same else "DIFFERS from samples.csv")
-          + f"; wrote {args.output}/sample.json" + ("" if meshcat is None else ", deployment.html"))
+          + f" (unit {row['unit']}, hinge {row['hinge']}) on {how}; " + ("the same row as samples.csv" if same else "DIFFERS from samples.csv")
+          + f"; wrote {args.output}/sample.json" + ("" if html is None else ", deployment.html"))

@@ -80,9 +80,10 @@ def _floats(rows, key):
 
 
 def _no_loads(key: str, summary: dict) -> str:
-    """Why a load panel is empty: the reduced plant models no latch or joint loads; the rigid weld has no latch load."""
+    """Why a load panel is empty: the reduced plant's load model gives no loads for a sample that did not lock; the rigid
+    weld has no latch load."""
     if key in ("peak_latch_load_N", "peak_joint_force_N") and summary.get("plant") == "reduced":
-        return "not modelled\n(reduced plant)"
+        return "none: no sample locked\n(reduced plant's load model)"
     return "none recorded\n(rigid weld latch)" if key == "peak_latch_load_N" else "none"
 
 
@@ -152,3 +153,42 @@ def figures(rows: list[dict], summary: dict, folder: str | Path, worst: tuple[di
         files["worst_vs_nominal"] = save_figure(fig, folder / "worst_vs_nominal.png")
         plt.close(fig)
     return files
+
+
+def path_recording(mech, series: dict, title: str, frames: int = 121) -> str:
+    """A reduced-plant sample's Meshcat recording (self-contained HTML): the ring posed along its closed-loop path at the
+    sample's fold history (series 'time', 'fold_rad' of reliability/reduced.py), `frames` keyframes evenly spaced over the
+    run; each pose is the closure solve at that fold (deployment/path.solve_fold), so the units move alike, as on the path."""
+    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba
+
+    from tsdtm_drake.deployment.path import solve_fold
+    from tsdtm_drake.multibody.plant import load_plant
+    from tsdtm_drake.outputs.animate import label_recording, prepare_meshcat, tube_ends, visual_radius
+
+    t, fold = np.asarray(series["time"], dtype=float), np.asarray(series["fold_rad"], dtype=float)
+    rp = load_plant(mech, closure="constraint", with_scene_graph=True, visual_radius=visual_radius(mech))
+    meshcat = prepare_meshcat(None, np.vstack([tube_ends(mech, 0.0), tube_ends(mech, 1.0)]))
+    times = np.linspace(t[0], t[-1], frames)
+    period = (times[-1] - times[0]) / (frames - 1)
+    params = MeshcatVisualizerParams(default_color=Rgba(0.7, 0.7, 0.7, 1.0))
+    params.publish_period = period
+    visualizer = MeshcatVisualizer.AddToBuilder(rp.builder, rp.scene_graph, meshcat, params)
+    diagram = rp.builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = rp.plant.GetMyMutableContextFromRoot(context)
+    visualizer.StartRecording(set_transforms_while_recording=False)
+    guess = None
+    for k, tk in enumerate(times):
+        f = float(np.interp(tk, t, fold))
+        if f <= 1e-9:  # straight: the deployed pose
+            cfg = mech.unit.config(1.0)
+        else:
+            cfg, _ = solve_fold(mech, f, guess)
+            guess = cfg.theta
+        rp.plant.SetPositions(plant_context, rp.q_from_geometry(cfg))
+        context.SetTime((k + 0.25) * period)  # keyframe k (animate.record_positions: a quarter frame past t_k)
+        diagram.ForcedPublish(context)
+    visualizer.StopRecording()
+    visualizer.PublishRecording()
+    duration = float(times[-1] - times[0])
+    return label_recording(meshcat.StaticHtml(), title, [(0.0, duration, "reduced plant: posed along the closed-loop path")], duration)

@@ -150,6 +150,14 @@ def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: 
             from tsdtm_drake.reliability.reduced import reduced_row
 
             fields, hist = reduced_row(mech, sample, cycle, d, plant or d["study"]["plant"], series)
+            if fields["outcome"] == "locked":  # the load model (reliability/loads.py): the path has no internal loads
+                from tsdtm_drake.reliability.loads import design_gains, sample_loads
+
+                gains = design_gains(mech.spec)
+                if gains is None:
+                    fields["message"] = "no loads: the load model's calibration runs of the design's unit did not lock"
+                else:
+                    fields.update(sample_loads(mech, sample, fields["peak_tension_N"], gains, d))
             row.update(fields)
         except Exception as e:  # noqa: BLE001 - a sample that raises is an outcome, not a crash of the study
             row.update(outcome="error", message=f"{type(e).__name__}: {e}"[:300])

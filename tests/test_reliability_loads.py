@@ -1,0 +1,92 @@
+"""The reduced plant's load model (reliability/loads.py): each locked reduced sample's peak latch load, joint reaction and
+tension against the multibody plant on one-unit samples outside the validation set, within the validated error bounds of
+data/reliability.json plants.reduced.load_model (docs/reliability.md, 'Loads on the reduced plant'); and the replay of a
+reduced-plant study on its own plant."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from tsdtm_drake.config import load_reliability
+from tsdtm_drake.model.mechanism import Mechanism, RingSpec
+from tsdtm_drake.reliability.inputs import draw_sample
+
+
+@pytest.fixture(scope="module")
+def one_unit() -> Mechanism:
+    return Mechanism(RingSpec(units=1))
+
+
+def _bounds() -> dict:
+    return {k: float(v) for k, v in load_reliability()["plants"]["reduced"]["load_model"]["error_bound"].items() if not k.startswith("_")}
+
+
+def test_the_latch_load_is_the_held_spring_torque_plus_the_pay_out_overshoot(one_unit):
+    """Physics of the model, independent of any validation: the largest spring torque at lock over the pawl radius bounds
+    the latch load from below, and the pay-out overshoot (measured by the plant on the nominal unit) is a small positive
+    fraction of it; zero imbalance leaves the nominal joint reaction and no lock-up tension rise."""
+    from tsdtm_drake.reliability.loads import hinge_torques, load_gains, sample_loads
+
+    g = load_gains(one_unit.spec)
+    assert 0.0 < g.latch_overshoot_N < 0.05 * g.torque_at_lock_N_m / g.pawl_radius_m
+    s = draw_sample(5, 0, 2, 1)
+    tau = hinge_torques(one_unit, s)
+    loads = sample_loads(one_unit, s, 25.0, g)
+    assert loads["peak_latch_load_N"] > tau.max() / g.pawl_radius_m
+    nominal = draw_sample(5, 0, 2, 1, scatter=False)
+    flat = sample_loads(one_unit, nominal, 25.0, g)
+    assert flat["peak_joint_force_N"] == pytest.approx(g.joint_base_N, rel=1e-12)
+    assert flat["peak_tension_N"] == pytest.approx(25.0 + g.tension_base_N, rel=1e-12)
+
+
+@pytest.mark.parametrize("index", [0, 1])
+def test_the_reduced_plants_loads_are_the_multibody_plants_within_the_validated_bounds(one_unit, index):
+    """Seed 2 (the validation used seed 1): the reduced sample's tension and joint reaction against the full plant, its
+    latch load against the compliant-latch lock-up plant (the full plant's weld reports none), each within its bound.
+    On the old code the reduced plant's loads are NaN and every comparison fails."""
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.deployment.step import choose_step
+    from tsdtm_drake.reliability.plant import sample_config
+    from tsdtm_drake.reliability.runner import simulate_sample
+
+    s = draw_sample(2, index, 2, 1)
+    red, _ = simulate_sample(one_unit, s, plant="reduced")
+    full, _ = simulate_sample(one_unit, s, plant="full")
+    step = choose_step(one_unit, sample_config(one_unit, s, DeploymentConfig.load(), None, "windowed")).time_step
+    comp, _ = simulate_sample(one_unit, s, plant="windowed", time_step=step)
+    assert red["outcome"] == full["outcome"] == comp["outcome"] == "locked"
+    b = _bounds()
+    for key, ref in (("peak_tension_N", full), ("peak_joint_force_N", full), ("peak_latch_load_N", comp)):
+        err = (red[key] - ref[key]) / ref[key]
+        assert math.isfinite(err) and abs(err) <= b[key], (key, red[key], ref[key], b[key])
+
+
+def test_a_reduced_study_replays_on_the_reduced_plant(tmp_path, capsys):
+    """`tsdtm deploy --replay-sample` on a reduced-plant study re-runs the sample on that plant (its row to the byte,
+    loads included) and says so; its recording is the ring posed along the path."""
+    from cli_helpers import run
+
+    study = tmp_path / "study"
+    assert run(["reliability", "--units", "1", "--samples", "1", "--seed", "9", "--workers", "0", "--plant", "reduced", "--no-figures",
+                "-o", str(study)]) == 0
+    capsys.readouterr()
+    assert run(["deploy", "--replay-sample", f"{study}:0", "--no-recording", "-o", str(tmp_path / "replay")]) == 0
+    out = capsys.readouterr().out
+    assert "reduced" in out and "the same row" in out
+    replay = json.loads((tmp_path / "replay" / "sample.json").read_text())
+    assert replay["plant"] == "reduced" and replay["matches_samples_csv"] is True
+    assert float(replay["row"]["peak_latch_load_N"]) > 0 and float(replay["row"]["peak_joint_force_N"]) > 0
+
+
+def test_the_path_recording_poses_the_ring_along_the_path(one_unit, tmp_path):
+    """The recording of a reduced sample: one keyframe per frame, from the stowed fold to straight."""
+    from tsdtm_drake.outputs.reliability import path_recording
+    from tsdtm_drake.reliability.runner import simulate_sample
+
+    row, hist = simulate_sample(one_unit, draw_sample(9, 0, 2, 1), plant="reduced", series=True)
+    assert hist["fold_rad"][0] > 1.0 and abs(hist["fold_rad"][-1]) < 1e-9
+    html = path_recording(one_unit, hist, "test", frames=5)
+    assert html.lstrip().startswith("<") and "reduced plant" in html

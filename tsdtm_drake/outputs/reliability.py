@@ -141,11 +141,20 @@ def figures(rows: list[dict], summary: dict, folder: str | Path, worst: tuple[di
 
     if worst is not None and nominal is not None:
         fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-        for (_row, s), style, what in ((nominal, "k-", "nominal"), (worst, "r-", f"sample {worst[0]['index']} ({worst[0]['outcome']})")):
+        reduced = summary.get("plant") == "reduced"
+        notes = []
+        for (row, s), style, what in ((nominal, "k-", "nominal"), (worst, "r-", f"sample {worst[0]['index']} ({worst[0]['outcome']})")):
             if s is None:
                 continue
             axes[0].plot(s["time"], np.degrees(s["fold_rad"]), style, label=what)
             axes[1].plot(s["tension_time"], s["tension_N"], style, lw=0.8)
+            loads = [_floats([row], k)[0] for k in LOADS]
+            if reduced and np.isfinite(loads[0]):  # the path's series; the load model's peaks (reliability/loads.py) beside it
+                axes[1].axhline(loads[0], color=style[0], ls="--", lw=0.8)
+                notes.append(f"{what}: peak tension {loads[0]:.1f} N, latch {loads[1]:.0f} N, joint {loads[2]:.0f} N")
+        if notes:
+            axes[1].text(0.02, 0.9, "load model (dashed: its peak tension)\n" + "\n".join(notes), transform=axes[1].transAxes,
+                         va="top", fontsize=7)
         axes[0].set_ylabel("largest chord fold (deg)")
         axes[1].set_ylabel("largest cable tension (N)")
         axes[1].set_xlabel("time (s)")

@@ -36,7 +36,8 @@ def test_zero_scatter_on_the_reduced_plant_is_the_full_plants_lock_up(one_unit):
     the next step as the full plant's weld snaps its chord (one step each), so the lock-up times differ by at most 2 h
     (measured: 0 s on one unit without the routing's friction, 61.88 s; 0.01 s with it). Up to the full plant's lock-up
     step its tension is the quasi-static spring balance near lock-up, through the routing's capstan e^{mu theta}, plus
-    the approach's dynamics on either plant (no latch load on the rigid weld); 1 %: the explicit cable's lag of one step
+    the approach's dynamics on either plant (the reduced one's with the load model's nominal lock-up difference, which
+    its calibration measured on this unit); 1 %: the explicit cable's lag of one step
     there is (dT/dt) h ~ 0.3 N/s x 10 ms, 1e-4 of 27 N, and the full plant's closures are near-rigid (measured 0.03 %).
     In its lock-up step the full plant's chord can cross straight (its fold changes sign: the engagement's phase within
     the step), and the drum reels into a chord that stops: that step's tension rises by at most k v h (k = EA / U the
@@ -59,7 +60,11 @@ def test_zero_scatter_on_the_reduced_plant_is_the_full_plants_lock_up(one_unit):
     k = c.cable.axial_stiffness / (plan.deployed_length + c.cable.routing_length)  # the shortest free length: k's largest
     v_lock = min(c.sequence.speed, float(plan.profile[1][0]))  # the reel's speed cap at the deployed end
     assert 0.0 <= full["peak_tension_N"] - before <= k * v_lock * h, (full["peak_tension_N"], before, k * v_lock * h)
-    assert math.isnan(red["peak_joint_force_N"]) and math.isnan(red["peak_latch_load_N"])  # the rigid path has none
+    # the load model (reliability/loads.py) at zero imbalance: the nominal unit's joint reaction, measured on the full plant
+    from tsdtm_drake.reliability.loads import load_gains
+
+    assert red["peak_joint_force_N"] == pytest.approx(load_gains(one_unit.spec).joint_base_N, rel=1e-12)
+    assert math.isfinite(red["peak_latch_load_N"])
 
 
 @pytest.mark.parametrize("units", [1, 12])

@@ -36,14 +36,14 @@ def test_zero_scatter_on_the_reduced_plant_is_the_full_plants_lock_up(one_unit):
     the next step as the full plant's weld snaps its chord (one step each), so the lock-up times differ by at most 2 h
     (measured: 0 s on one unit without the routing's friction, 61.88 s; 0.01 s with it). Up to the full plant's lock-up
     step its tension is the quasi-static spring balance near lock-up, through the routing's capstan e^{mu theta}, plus
-    the approach's dynamics on either plant (the reduced one's with the load model's nominal lock-up difference, which
-    its calibration measured on this unit); 1 %: the explicit cable's lag of one step
+    the approach's dynamics on either plant (the path's own tension, before the load model); 1 %: the explicit cable's lag of one step
     there is (dT/dt) h ~ 0.3 N/s x 10 ms, 1e-4 of 27 N, and the full plant's closures are near-rigid (measured 0.03 %).
     In its lock-up step the full plant's chord can cross straight (its fold changes sign: the engagement's phase within
     the step), and the drum reels into a chord that stops: that step's tension rises by at most k v h (k = EA / U the
     cable's stiffness, v the reel speed at lock-up), which the rigid path, snapped straight at its engagement, does not
     have (measured: 0.63 N, where k v h = 8.8 N)."""
     from tsdtm_drake.reliability.plant import build_sample
+    from tsdtm_drake.reliability.reduced import simulate_reduced
     from tsdtm_drake.reliability.runner import simulate_sample
 
     s = draw_sample(1, 0, 2, 1, scatter=False)
@@ -54,12 +54,15 @@ def test_zero_scatter_on_the_reduced_plant_is_the_full_plants_lock_up(one_unit):
     assert abs(red["time_s"] - full["time_s"]) <= 2 * h + 1e-9, (red["time_s"], full["time_s"])
     t, T = hist["tension_time"], hist["tension_N"]
     before = float(T[t < full["time_s"] - 0.5 * h].max())
-    assert abs(red["peak_tension_N"] - before) < 0.01 * before, (red["peak_tension_N"], before)
+    path = simulate_reduced(one_unit, s).peak_tension  # the path's own tension, before the load model
+    assert abs(path - before) < 0.01 * before, (path, before)
     dep = build_sample(one_unit, s)
     c, plan = dep.config, dep.plan
     k = c.cable.axial_stiffness / (plan.deployed_length + c.cable.routing_length)  # the shortest free length: k's largest
     v_lock = min(c.sequence.speed, float(plan.profile[1][0]))  # the reel's speed cap at the deployed end
     assert 0.0 <= full["peak_tension_N"] - before <= k * v_lock * h, (full["peak_tension_N"], before, k * v_lock * h)
+    # the load model's lock-up rise on the path's tension is the same one-step rise, calibrated on this nominal unit
+    assert 0.0 <= red["peak_tension_N"] - path <= k * v_lock * h, (red["peak_tension_N"], path, k * v_lock * h)
     # the load model (reliability/loads.py) at zero imbalance: the nominal unit's joint reaction, measured on the full plant
     from tsdtm_drake.reliability.loads import load_gains
 

@@ -54,6 +54,7 @@ def cmd_deploy(args) -> None:
     from tsdtm_drake import progress
     from tsdtm_drake.deployment.config import DeploymentConfig
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
+    from tsdtm_drake.deployment.sizing import for_design
     from tsdtm_drake.model.mechanism import Mechanism
     from tsdtm_drake.outputs.animate import prepare_meshcat, visual_radius
     from tsdtm_drake.outputs.deployment import write_outputs
@@ -78,7 +79,7 @@ def cmd_deploy(args) -> None:
         cfg = cfg.with_speed(args.speed)
     if args.time_step is not None and not 0 < args.time_step <= 0.1:
         raise InputError("--time-step", f"must be > 0 and <= 0.1 s, got {args.time_step:g}")
-    profile = _check_run_size(mech, cfg, args)
+    profile = _check_run_size(mech, for_design(mech, cfg), args)  # the design's springs and winch, as build_deployment's
     meshcat = None if args.no_recording else prepare_meshcat(mech)
     dep = build_deployment(mech, cfg, gravity=args.gravity, meshcat=meshcat, time_step=args.time_step,
                            visual_radius=0.0 if meshcat is None else visual_radius(mech), profile=profile)

@@ -23,6 +23,7 @@ from tsdtm_drake.deployment.diagram import StepLogs, add_deployment, add_standar
 from tsdtm_drake.deployment.metrics import kinematic_check, metrics
 from tsdtm_drake.deployment.profile import speed_profile
 from tsdtm_drake.deployment.result import Deployment, DeploymentResult
+from tsdtm_drake.deployment.sizing import for_design
 from tsdtm_drake.deployment.step import choose_step
 from tsdtm_drake.deployment.supervisor import DeploymentSupervisor, Phase, SupervisorState, SupervisorTargets, latch_monitor
 from tsdtm_drake.deployment.window import WindowRule, fine_step, lockup_omega, merge_logs, project_closures
@@ -44,7 +45,7 @@ def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, sp
     cfg = DeploymentConfig.load() if config is None else config
     if speed is not None:
         cfg = cfg.with_speed(speed)
-    cfg = cfg.for_unit(mech.unit.topo).with_damping(cable_damping, hinge_damping)  # the unit's own hinge springs, if it has them
+    cfg = for_design(mech, cfg).with_damping(cable_damping, hinge_damping)  # the unit's own hinge springs, sized if it says so
     if time_step is None:  # the step this design needs (deployment/step.py)
         time_step = choose_step(mech, cfg, cfg.cable.force_model == "explicit" or gravity).time_step
     windowed = (cfg.window.enabled if window is None else window) and time_step > 0

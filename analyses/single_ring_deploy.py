@@ -21,7 +21,8 @@ from tsdtm_drake.deployment.supervisor import Phase
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 
 KEYS = ("intermediate_time_s", "deploy_time_s", "cycle_time_s", "peak_tension_N", "peak_tension_deploy_N",
-        "max_closure_residual_m", "equilibrium_tension_lock_N", "equilibrium_tension_stowed_N", "cable_stroke_m")
+        "max_closure_residual_m", "equilibrium_tension_lock_N", "equilibrium_tension_stowed_N", "cable_stroke_m",
+        "engage_speed_rad_s")
 
 
 def end_state(dep, root) -> dict:
@@ -40,14 +41,15 @@ def end_state(dep, root) -> dict:
 
 
 def topology(knee_torque: float | None):
-    """The single ring's topology, or a copy whose knee springs give `knee_torque` N m at lock (the default 0.5 N m
-    is sized for the 25 m / 12-bay bay; the static lock tension goes as torque / bay size)."""
+    """The single ring's topology, or a copy whose knee springs give `knee_torque` N m at lock in place of the data's
+    sizing rule (chord_hinges.spring_sizing, which sizes them to the bay; the winch stays sized to the cables)."""
     if knee_torque is None:
         return "single_ring"
     from tsdtm_drake.config import Topology, data_root
 
     raw = json.loads((data_root() / "units" / "single_ring.json").read_text(encoding="utf-8"))
     raw["chord_hinges"]["springs"]["torque_at_lock_Nm"] = float(knee_torque)
+    raw["chord_hinges"].pop("spring_sizing", None)
     return Topology.from_json("single_ring", raw)
 
 
@@ -60,7 +62,8 @@ def run(units: int, aperture: float, cycle: bool, kinematics: bool, time_step: f
     final = sim.final
     events = dict(final.events)
     out = {"units": units, "aperture_m": aperture, "cycle": cycle,
-           "knee_torque_at_lock_Nm": mech.unit.topo["chord_hinges"]["springs"]["torque_at_lock_Nm"], "time_step_s": dep.parts.plant.time_step(),
+           "knee_torque_at_lock_Nm": dep.config.springs.torque_at_lock, "time_step_s": dep.parts.plant.time_step(),
+           "winch_torque_limit_Nm": dep.config.winch.torque_limit, "soft_start_s": dep.parts.plan.start_ramp,
            "max_time_s": sim.max_time, "events_s": events, "end": end_state(dep, sim.root)}
     if "lockup" not in events:
         out["status"] = f"no lock-up within {sim.max_time:.0f} s (largest knee fold {out['end']['largest_fold_deg']:.3f} deg)"
@@ -88,7 +91,7 @@ def main() -> None:
     ap.add_argument("--cycle", action="store_true")
     ap.add_argument("--kinematics", action="store_true")
     ap.add_argument("--time-step", type=float, default=None, help="plant step, s (default: the topology's, 1 ms)")
-    ap.add_argument("--knee-torque", type=float, default=None, help="knee spring torque at lock, N m (default: the data's)")
+    ap.add_argument("--knee-torque", type=float, default=None, help="knee spring torque at lock, N m (default: the data's, sized to the bay)")
     ap.add_argument("-o", "--output", required=True)
     a = ap.parse_args()
     out = run(a.units, a.aperture, a.cycle, a.kinematics, a.time_step, a.knee_torque)

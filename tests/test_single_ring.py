@@ -164,8 +164,11 @@ def test_modal_against_fe():
 def test_one_bay_deploys_to_lockup():
     """One bay reeled in by the cable in its diagonal (knee and corner gears as couplers, the knees' springs folding
     towards stowed) locks up with both knees latched, the closures closed (SAP's compliant constraints at the topology's
-    1 ms step: 5.6e-7 m measured, bound 1e-5 m; 5.6e-5 m at the data's 10 ms) and the cable in tension; no faster than
-    the reel covers the stroke (measured: lock-up 72.5 s, peak tension 168 N; ~25 s of CPU)."""
+    10 ms step: the residual goes as the step squared, 9.2e-7 m at 2.5 ms and 1.5e-5 m at 10 ms over this bay's cycle,
+    4.7e-6 m to lock-up; bound 1e-4 m, the 3-bay ring's), the cable in tension, no faster than the reel covers the stroke,
+    and the knees latched under the lock-up speed limit: the reel's stationary approach (deployment/profile.py) holds
+    their quasi-static closing speed through the cable's stretch; without it they latched at 0.58 rad/s (measured now
+    0.024 rad/s; lock-up 77.7 s, peak tension 358 N; ~8 CPU s)."""
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
 
     dep = build_deployment(Mechanism(_spec(units=1)))
@@ -175,8 +178,9 @@ def test_one_bay_deploys_to_lockup():
     assert len(dep.latch_ids) == 2 and all(plant.GetConstraintActiveStatus(ctx, c) for c in dep.latch_ids)
     assert math.isfinite(s["deploy_time_s"]) and s["deploy_time_s"] >= s["cable_stroke_m"] / s["speed_m_s"]
     assert s["intermediate_time_s"] < s["deploy_time_s"]
-    assert s["max_closure_residual_m"] <= 1e-5
+    assert s["max_closure_residual_m"] <= 1e-4
     assert s["peak_tension_N"] > 0 and s["equilibrium_tension_stowed_N"] > 0
+    assert s["engage_speed_rad_s"] <= dep.config.sequence.lockup_speed
 
 
 def test_couplers_give_one_bay_mobility_one():
@@ -332,44 +336,70 @@ def test_deployment_figures_name_the_single_rings_parts():
                   "kinematics_links": ("L1", "L3", "L7", "L11")}
 
 
-def _five_metre_bay(knee_torque: float | None = None) -> Mechanism:
-    """One bay of the 5 m / 12-bay ring; with `knee_torque`, its knee springs' torque at lock replaced (N m)."""
+def _five_metre_bay(winch_fraction: float | None = None) -> Mechanism:
+    """One bay of the 5 m / 12-bay ring; with `winch_fraction`, its winch sized to that fraction of the cable's share
+    in place of the data's `winch_sizing.lock_tension_fraction` (above 1: a winch too weak for the springs)."""
     import json
 
     from tsdtm_drake.config import Topology, data_root
 
     topo = "single_ring"
-    if knee_torque is not None:
+    if winch_fraction is not None:
         raw = json.loads((data_root() / "units" / "single_ring.json").read_text())
-        raw["chord_hinges"]["springs"]["torque_at_lock_Nm"] = knee_torque
+        raw["winch_sizing"]["lock_tension_fraction"] = winch_fraction
         topo = Topology.from_json("single_ring", raw)
     return Mechanism(RingSpec(aperture=5.0, units=1, topology=topo))
 
 
-def _static_tension(mech: Mechanism, fold: float) -> float:
-    """The cable tension that holds both knees' springs at a knee fold (rad), by virtual work on the closed loop:
-    2 tau(fold) / |dL/dtheta|, with the exact tangent."""
+def _static_tension(mech: Mechanism, fold: float, springs) -> float:
+    """The cable tension that holds both knees' springs (`springs`, a SpringConfig) at a knee fold (rad), by virtual
+    work on the closed loop: 2 tau(fold) / |dL/dtheta|, with the exact tangent (theta = pi - fold at both knees)."""
     from tsdtm_drake.deployment.loop import unit_cable_rate
 
     unit = mech.unit
-    sp = unit.topo["chord_hinges"]["springs"]
-    free = math.radians(sp["free_angle_deg"])
     cfg = unit.solve(unit.deployed_theta - fold)
-    return 2 * sp["torque_at_lock_Nm"] / free * (free - fold) / abs(unit_cable_rate(mech, cfg, unit.tangent(cfg)))
+    return 2 * springs.stiffness * (springs.free_angle - fold) / abs(unit_cable_rate(mech, cfg, unit.tangent(cfg)))
+
+
+@pytest.mark.parametrize(("aperture", "units"), [(25.0, 1), (5.0, 1), (7.5, 3), (25.0, 3), (25.0, 12), (25.0, 24)])
+def test_knee_springs_and_winch_are_sized_to_the_design(aperture, units):
+    """The topology's sizing rules (deployment/sizing.py): the knee springs' torque at lock gives the data's lock tension
+    T* at the latch's engage fold in every design, and the winch's stall pull shared over the cables is T* over the
+    data's fraction. Checked by the test's own virtual work on the closed loop (both knees, exact tangent); the solve
+    holds the fold to 1e-10 rad of the 8.7e-4 rad engage fold and T goes as 1/fold, so 1e-6 relative. Without the rules
+    the 24-bay ring's 0.5 N m springs need 2229 N there against the 2000 N winch's 83.3 N per cable, and it stalled."""
+    import json
+
+    from tsdtm_drake.config import data_root
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.deployment.sizing import for_design
+
+    raw = json.loads((data_root() / "units" / "single_ring.json").read_text())
+    target, fraction = raw["chord_hinges"]["spring_sizing"]["lock_tension_N"], raw["winch_sizing"]["lock_tension_fraction"]
+    mech = Mechanism(RingSpec(aperture=aperture, units=units, topology="single_ring"))
+    cfg = for_design(mech, DeploymentConfig.load())
+    engage = math.radians(raw["cable"]["lock_fold_deg"])
+    assert engage == pytest.approx(cfg.latch.engage_window, rel=1e-15)
+    assert _static_tension(mech, engage, cfg.springs) == pytest.approx(target, rel=1e-6)
+    share = cfg.winch.torque_limit / cfg.winch.reel_radius / mech.n_units
+    assert share == pytest.approx(target / fraction, rel=1e-6)
+    assert for_design(mech, cfg) == cfg  # idempotent: the springs come from the topology each time
+    unsized = DeploymentConfig.load().for_unit(mech.unit.topo)
+    assert cfg.springs.free_angle == unsized.springs.free_angle and cfg.springs.damping == unsized.springs.damping
 
 
 @pytest.mark.slow
-def test_five_metre_bay_stalls_where_the_winch_holds_the_knee_springs():
-    """The 5 m bay with the data's knee springs (0.5 N m at lock, sized for the 25 m bay) does not lock up: the reel
-    stalls at the winch's torque limit (2000 N on one cable) and the knees stand still at the fold where that tension
-    holds their springs through the diagonal, whose length is stationary at straight knees. Measured: 0.1405 deg,
-    tension 1999.99999 N, static tension at that fold 2000.0006 N (3e-7 apart); the latches never engage. Bounds: the
-    speed loop's droop (1 mm/s against 0.1 m/s, 1e-2) on the tension, and the same on the balance. ~30 CPU s."""
+def test_a_winch_too_weak_for_the_springs_stalls_where_it_holds_them():
+    """The 5 m bay, springs sized to the bay (1124.3 N at the engage fold) but a winch whose stall pull is half that
+    (`lock_tension_fraction` 2): the run does not lock up, an outcome, not an error. The reel stalls at the winch's
+    torque limit and the knees stand still at the fold where that tension holds their springs through the diagonal,
+    whose length is stationary at straight knees (~0.1 deg: T goes as 1/fold). Bounds: the speed loop's droop (1 mm/s
+    against 0.1 m/s, 1e-2) on the tension, and the same on the balance. ~30 CPU s."""
     from tsdtm_drake.deployment.run import build_deployment, simulate
 
-    mech = _five_metre_bay()
+    mech = _five_metre_bay(2.0)
     dep = build_deployment(mech)
-    sim = simulate(dep, progress=False, max_time=45.0)
+    sim = simulate(dep, progress=False, max_time=60.0)
     assert "lockup" not in dict(sim.final.events)
     parts = dep.parts
     ctx = parts.system.GetMyContextFromRoot(sim.root)
@@ -377,27 +407,30 @@ def test_five_metre_bay_stalls_where_the_winch_holds_the_knee_springs():
     tension = float(np.min(parts.port("tension").Eval(ctx)))
     pull = dep.config.winch.torque_limit / dep.config.winch.reel_radius
     assert tension == pytest.approx(pull, rel=1e-2)
-    assert _static_tension(mech, fold) == pytest.approx(tension, rel=1e-2)
+    assert _static_tension(mech, fold, dep.config.springs) == pytest.approx(tension, rel=1e-2)
     assert fold > dep.config.latch.engage_window  # short of the latch
-    assert _static_tension(mech, dep.config.latch.engage_window) > 2 * pull  # the winch cannot hold the springs there
+    assert _static_tension(mech, dep.config.latch.engage_window, dep.config.springs) == pytest.approx(2 * pull, rel=1e-6)
 
 
 def test_five_metre_bay_locks_up_with_knee_springs_sized_to_the_bay():
-    """Scaling the knee springs to the bay (0.1 N m = 0.5 N m x 5 m / 25 m, the same tension at the engage fold as the
-    25 m bay's 1124 N, within the winch's 2000 N) the 5 m bay locks up, both knees latched. Measured: lock-up 18.7 s
-    (intermediate 13.7 s), peak tension 1138 N, closure residual 4.8e-7 m at the topology's 1 ms step (bound 1e-5 m as
-    the 25 m bay's); ~17 CPU s."""
+    """With the data's sizing rules the 5 m bay's knee springs are 0.1 N m at lock (1124.3 N at the engage fold; the
+    25 m bay's 0.5 N m needed 5621 N there and stalled against the 2000 N winch), and it locks up, both knees latched,
+    the closures closed (bound 1e-4 m at the topology's 10 ms step, as the 25 m bay's), the knees engaging under the
+    lock-up speed limit (the stationary diagonal's approach, deployment/profile.py). Measured: lock-up 27.1 s, the knees
+    latched at 0.043 rad/s, residual 4.2e-5 m, peak tension 998 N (docs/single_ring.md); ~15 CPU s."""
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
 
-    mech = _five_metre_bay(0.1)
+    mech = _five_metre_bay()
     dep = build_deployment(mech)
-    assert _static_tension(mech, dep.config.latch.engage_window) < dep.config.winch.torque_limit / dep.config.winch.reel_radius
+    pull = dep.config.winch.torque_limit / dep.config.winch.reel_radius
+    assert _static_tension(mech, dep.config.latch.engage_window, dep.config.springs) < pull
     s = run_deployment(dep, progress=False, kinematics=False).summary
     plant = dep.parts.plant
     ctx = plant.GetMyContextFromRoot(dep.last_root)
     assert all(plant.GetConstraintActiveStatus(ctx, c) for c in dep.latch_ids)
     assert s["deploy_time_s"] >= s["cable_stroke_m"] / s["speed_m_s"]
-    assert s["max_closure_residual_m"] <= 1e-5
+    assert s["max_closure_residual_m"] <= 1e-4
+    assert s["engage_speed_rad_s"] <= dep.config.sequence.lockup_speed
 
 
 def test_compare_deploy_ring_names_a_planar_family_of_the_comparison(capsys, tmp_path):
@@ -415,12 +448,13 @@ def test_compare_deploy_ring_names_a_planar_family_of_the_comparison(capsys, tmp
 
 def test_three_bay_ring_deploys_to_lockup():
     """The whole 3-bay ring (7.5 m: bays 6.5 m wide, near the 25 m / 12-bay ring's 6.3 m), every bay's knee and corner
-    gears as couplers, one cable in every diagonal on the one winch, reeled to lock-up: every knee latched, the
-    closures closed (at 10 ms: the one bay's residual goes as the step squared, 5.6e-7 m at 1 ms and 5.6e-5 m at
-    10 ms; measured 5.5e-5 m here, bound 1e-4 m), no faster than the reel covers the stroke, and the Fig. 7
-    cross-check about the knee E of bay 0 within the velocity cross-check's 5 % (measured 0.11 % velocities, 0.13 %
-    accelerations, no sample off the path). Measured: lock-up 77.3 s (intermediate 60.8 s), peak tension 169 N,
-    ~12 CPU s. The old forest cut every knee, so the couplers refused the ring."""
+    gears as couplers, one cable in every diagonal on the one winch (sized for its 3 cables, the springs to the bays),
+    reeled to lock-up: every knee latched under the lock-up speed limit (the stationary diagonal's approach), the
+    closures closed (at 10 ms; measured 4.0e-5 m over the cycle and under 1e-5 m to lock-up, bound 1e-4 m), no faster
+    than the reel covers the stroke, no cable above its share of the winch, and the Fig. 7 cross-check about the knee E
+    of bay 0 within the velocity cross-check's 5 % (measured 0.14 % velocities, 0.25 % accelerations, no sample off
+    the path). Measured: lock-up 82.6 s (intermediate 60.7 s), knees latched at 0.024 rad/s, peak tension 353 N,
+    ~15 CPU s. Before the approach the knees latched at 0.58 rad/s."""
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
 
     mech = Mechanism(RingSpec(aperture=7.5, units=3, topology="single_ring"))
@@ -433,14 +467,16 @@ def test_three_bay_ring_deploys_to_lockup():
     assert s["deploy_time_s"] >= s["cable_stroke_m"] / s["speed_m_s"] and s["intermediate_time_s"] < s["deploy_time_s"]
     assert s["max_closure_residual_m"] <= 1e-4
     assert s["kinematic_velocity_agreement"] < 0.05 and s["kinematic_samples_off_path"] == 0
-    assert 0 < s["peak_tension_N"] <= dep.config.winch.torque_limit / dep.config.winch.reel_radius
+    assert s["engage_speed_rad_s"] <= dep.config.sequence.lockup_speed
+    assert 0 < s["peak_tension_N"] <= dep.config.winch.torque_limit / dep.config.winch.reel_radius / 3
 
 
 def test_retension_target_is_capped_by_the_winchs_share():
     """Before the release every cable is re-tensioned to the spring-equilibrium tension at lock, unless the winch's
-    stall pull shared over the cables (x retension_winch_fraction) is lower: the single ring's 3-bay 7.5 m ring needs
-    1120 N per cable at lock against a 667 N share, so it re-tensions to 600 N (the old target was never reached and
-    the cycle waited to its time bound). One bay (1 cable, 1800 N) keeps its lock tension."""
+    stall pull shared over the cables (x retension_winch_fraction) is lower: 1120 N per cable at lock on 3 cables of
+    deployment.json's 2000 N winch (a 667 N share) re-tensions to 600 N (the old target was never reached and the cycle
+    waited to its time bound). One bay (1 cable, 1800 N) keeps its lock tension. The single ring's own winch is sized
+    for its cables (winch_sizing), so its cap does not bind."""
     from tsdtm_drake.deployment.config import DeploymentConfig
     from tsdtm_drake.deployment.run import retension_target
 

@@ -383,6 +383,8 @@ def test_knee_springs_and_winch_are_sized_to_the_design(aperture, units):
     assert _static_tension(mech, engage, cfg.springs) == pytest.approx(target, rel=1e-6)
     share = cfg.winch.torque_limit / cfg.winch.reel_radius / mech.n_units
     assert share == pytest.approx(target / fraction, rel=1e-6)
+    base = DeploymentConfig.load().winch  # the speed loop scaled with the torque: the same droop at the same load fraction
+    assert cfg.winch.speed_gain / base.speed_gain == pytest.approx(cfg.winch.torque_limit / base.torque_limit, rel=1e-12)
     assert for_design(mech, cfg) == cfg  # idempotent: the springs come from the topology each time
     unsized = DeploymentConfig.load().for_unit(mech.unit.topo)
     assert cfg.springs.free_angle == unsized.springs.free_angle and cfg.springs.damping == unsized.springs.damping

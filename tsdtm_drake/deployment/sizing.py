@@ -8,7 +8,10 @@ centre). That tension is linear in the springs' torque at lock (k = torque_at_lo
 * `chord_hinges.spring_sizing.lock_tension_N` T*: the torque at lock is scaled until the tension at lock is T*
   (tau = tau_data T* / T(tau_data));
 * `winch_sizing.lock_tension_fraction` f: the winch's stall line pull (torque_limit / reel_radius) is the cables' count
-  times the tension at lock over f, so each cable's share of the stall pull is T_lock / f.
+  times the tension at lock over f, so each cable's share of the stall pull is T_lock / f; its speed loop's gain is
+  scaled with its torque, so it droops as the data's winch does at the same fraction of its stall torque (a
+  proportional loop of the data's gain, 500 N m s, stood still under the 12 cables' 416 N m at the 42 mm/s the
+  12-bay ring's profile commands at lock-up).
 
 A topology without them (the TSDTM's) keeps the data's springs and winch."""
 
@@ -50,5 +53,8 @@ def for_design(mech: Mechanism, cfg: DeploymentConfig) -> DeploymentConfig:
     if rule is not None:
         fraction = _positive(topo, "winch_sizing", rule, "lock_tension_fraction")
         pull = mech.n_units * lock_tension(mech, cfg) / fraction
-        cfg = replace(cfg, winch=replace(cfg.winch, torque_limit=pull * cfg.winch.reel_radius))
+        scale = pull * cfg.winch.reel_radius / cfg.winch.torque_limit
+        # the speed loop with it: the same droop at the same fraction of the stall torque as the data's winch
+        cfg = replace(cfg, winch=replace(cfg.winch, torque_limit=cfg.winch.torque_limit * scale,
+                                         speed_gain=cfg.winch.speed_gain * scale))
     return cfg

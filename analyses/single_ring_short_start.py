@@ -15,6 +15,7 @@ from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.run import build_deployment, simulate
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 
+
 def main() -> None:
     sys.path.insert(0, "analyses")
     from single_ring_deploy import end_state

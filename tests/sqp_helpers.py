@@ -73,3 +73,22 @@ def assert_margin_gradients(d, v: np.ndarray, columns) -> None:
         for key, dkey in (("euler_margin", "d_euler"), ("shell_margin", "d_shell")):
             fd = (getattr(rp, key) - getattr(rm, key)) / (2 * h)
             assert np.allclose(getattr(r, dkey)[:, j], fd, rtol=1e-5, atol=1e-6 * np.abs(getattr(r, dkey)).max())
+
+
+def assert_eigen_gradients(d, v: np.ndarray, modes: int = 3, rel: float = 1e-3, tol: float = 1e-4) -> None:
+    """The sizing's eigenvalue gradients (phi^T (dK - lambda dM) phi on the optimiser's affine model) against central
+    differences of the eigenvalues in each sizing variable, step `rel` of the variable: agreement to `tol` of the
+    largest gradient (the differences' truncation error ~ rel^2)."""
+    from tsdtm_drake.optimize.design.sizing import eigen
+
+    am = d.geometry(v[0], v[1]).model
+    sz = d.sizing(v)
+    e = eigen(am, sz, modes)
+    x, num = sz.x, np.zeros_like(e.grad)
+    for j in range(len(x)):
+        h = rel * x[j]
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        num[:, j] = (eigen(am, sz.with_x(xp), modes).lam - eigen(am, sz.with_x(xm), modes).lam) / (2 * h)
+    assert np.abs(num - e.grad).max() / np.abs(e.grad).max() < tol

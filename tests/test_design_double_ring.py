@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import run, strict_loads
-from sqp_helpers import assert_margin_gradients, member_force_differences, resolve_kkt
+from sqp_helpers import assert_eigen_gradients, assert_margin_gradients, member_force_differences, resolve_kkt
 
 from tsdtm_drake.model.families.double_ring import DoubleRing
 
@@ -80,21 +80,9 @@ def test_the_affine_model_is_the_drake_plants_and_the_closed_forms_mass():
 def test_sizing_gradients_match_central_differences():
     """Frequencies (phi^T (dK - lambda dM) phi on the optimiser's affine model), mass, member forces (adjoint) and buckling margins
     in every sizing variable, against central differences; steps as tests/test_design_families.py's."""
-    from tsdtm_drake.optimize.design.sizing import eigen
-
     d = _design(2)
     v = _unequal(d)
-    am = d.geometry(v[0], v[1]).model
-    sz = d.sizing(v)
-    e = eigen(am, sz, 3)
-    x, num = sz.x, np.zeros_like(e.grad)
-    for j in range(len(x)):
-        h = 1e-3 * x[j]
-        xp, xm = x.copy(), x.copy()
-        xp[j] += h
-        xm[j] -= h
-        num[:, j] = (eigen(am, sz.with_x(xp), 3).lam - eigen(am, sz.with_x(xm), 3).lam) / (2 * h)
-    assert np.abs(num - e.grad).max() / np.abs(e.grad).max() < 1e-4
+    assert_eigen_gradients(d, v)
     r = d.responses(v, geometry_grad=False)
     assert np.all(np.abs(r.d_freq[0, 2:]) > 0)  # every group moves f1
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import run, strict_loads
-from sqp_helpers import assert_margin_gradients, member_force_differences, resolve_kkt
+from sqp_helpers import assert_eigen_gradients, assert_margin_gradients, member_force_differences, resolve_kkt
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 
@@ -95,25 +95,13 @@ def test_sizing_gradients_match_central_differences(family):
     """Frequencies (exact eigenvalue sensitivities), mass, member forces (adjoint) and buckling margins in every sizing
     variable, on the 3-unit ring with unequal tubes, against central differences. Steps as tests/test_design.py: 1e-3 x for
     the eigenvalues (their round-off ~1e-9 with the stiff joints), 1e-4 x for the forces, 1e-5 x for the margins."""
-    from tsdtm_drake.optimize.design.sizing import eigen
-
     d = _design(family, 2)
     v = d.baseline()
     v[0] = 6.0
     ng = len(d.groups)
     v[2::2] *= np.linspace(0.7, 1.3, ng)
     v[3::2] *= np.linspace(1.2, 0.8, ng)
-    am = d.geometry(v[0], v[1]).model
-    sz = d.sizing(v)
-    e = eigen(am, sz, 3)
-    x, num = sz.x, np.zeros_like(e.grad)
-    for j in range(len(x)):
-        h = 1e-3 * x[j]
-        xp, xm = x.copy(), x.copy()
-        xp[j] += h
-        xm[j] -= h
-        num[:, j] = (eigen(am, sz.with_x(xp), 3).lam - eigen(am, sz.with_x(xm), 3).lam) / (2 * h)
-    assert np.abs(num - e.grad).max() / np.abs(e.grad).max() < 1e-4
+    assert_eigen_gradients(d, v)
 
     f, jac = d.member_forces(v, with_grad=True, geometry_grad=False)
     numf = member_force_differences(d, v)

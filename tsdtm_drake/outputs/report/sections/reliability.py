@@ -58,7 +58,7 @@ def section_reliability(out: Path, opts: ReportOptions) -> Section:
     table = write_text(d / "reliability.md", "\n".join(md) + "\n")
     sec = Section(f"Deployment reliability (small study: {n} samples, {spec.units} unit)",
                   f"A small Monte Carlo by default ({n} samples of a {spec.units}-unit ring, seed {plan.seed}; data/reliability.json "
-                  "`study`): pin and pulley friction, spring, latch, cable and motor scatter (no fault). The interval is wide at this "
+                  "`study`): pin, pulley and routing-guide friction, spring, latch, cable and motor scatter (no fault). The interval is wide at this "
                   "sample count; `tsdtm reliability --units 12 --samples 200` is the study itself (docs/reliability.md).",
                   design=design_label(spec))
     sec.tables.append(table)

@@ -92,3 +92,18 @@ def assert_eigen_gradients(d, v: np.ndarray, modes: int = 3, rel: float = 1e-3, 
         xm[j] -= h
         num[:, j] = (eigen(am, sz.with_x(xp), modes).lam - eigen(am, sz.with_x(xm), modes).lam) / (2 * h)
     assert np.abs(num - e.grad).max() / np.abs(e.grad).max() < tol
+
+
+def assert_mass_gradients(d, v: np.ndarray, rel: float = 1e-4) -> None:
+    """The mass's gradient in each sizing variable against central differences, step `rel` of the variable (the mass is
+    affine in rho A, so the differences are exact to round-off: 1e-7)."""
+    import pytest
+
+    d_mass = d.responses(v, geometry_grad=False).d_mass
+    for j in range(2, len(v)):
+        h = rel * abs(v[j])
+        vp, vm = v.copy(), v.copy()
+        vp[j] += h
+        vm[j] -= h
+        dm = (d.responses(vp, with_grad=False).mass - d.responses(vm, with_grad=False).mass) / (2 * h)
+        assert dm == pytest.approx(d_mass[j], rel=1e-7)

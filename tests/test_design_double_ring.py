@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import run, strict_loads
-from sqp_helpers import assert_eigen_gradients, assert_margin_gradients, member_force_differences, resolve_kkt
+from sqp_helpers import assert_eigen_gradients, assert_margin_gradients, assert_mass_gradients, member_force_differences, resolve_kkt
 
 from tsdtm_drake.model.families.double_ring import DoubleRing
 
@@ -90,13 +90,7 @@ def test_sizing_gradients_match_central_differences():
     assert np.all(f > d.deployment_loads(v[0], v[1]).deployment_N)  # the inertial load on top of the fixed case
     numf = member_force_differences(d, v)
     assert np.abs(jac[:, 2:]).max() > 0 and np.abs(numf - jac).max() <= 2e-5 * np.abs(jac).max()
-    for j in range(2, len(v)):
-        h = 1e-4 * abs(v[j])
-        vp, vm = v.copy(), v.copy()
-        vp[j] += h
-        vm[j] -= h
-        dm = (d.responses(vp, with_grad=False).mass - d.responses(vm, with_grad=False).mass) / (2 * h)
-        assert dm == pytest.approx(r.d_mass[j], rel=1e-7)
+    assert_mass_gradients(d, v)
     assert_margin_gradients(d, v, range(2, len(v)))
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_helpers import run, strict_loads
-from sqp_helpers import assert_eigen_gradients, assert_margin_gradients, member_force_differences, resolve_kkt
+from sqp_helpers import assert_eigen_gradients, assert_margin_gradients, assert_mass_gradients, member_force_differences, resolve_kkt
 
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 
@@ -106,13 +106,7 @@ def test_sizing_gradients_match_central_differences(family):
     f, jac = d.member_forces(v, with_grad=True, geometry_grad=False)
     numf = member_force_differences(d, v)
     assert numf.shape == jac.shape
-    for j in range(2, len(v)):
-        h = 1e-4 * abs(v[j])
-        vp, vm = v.copy(), v.copy()
-        vp[j] += h
-        vm[j] -= h
-        dm = (d.responses(vp, with_grad=False).mass - d.responses(vm, with_grad=False).mass) / (2 * h)
-        assert dm == pytest.approx(d.responses(v, geometry_grad=False).d_mass[j], rel=1e-7)  # mass is affine in rho A
+    assert_mass_gradients(d, v)
     assert np.abs(jac[:, 2:]).max() > 0
     assert np.abs(numf - jac).max() <= 2e-5 * np.abs(jac).max()
 

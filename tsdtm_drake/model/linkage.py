@@ -402,24 +402,14 @@ class UnitLinkage:
                     nodes.setdefault(n, p0 + _rot(poses[k][2]) @ local[k][n])
         return UnitConfig(theta=theta, poses=poses, nodes=nodes, residual=float(resid))
 
-    def _newton(self, z: np.ndarray, theta: float, links: dict[str, dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Gauss-Newton on the closure from z: (z, r, dr/dz) at the first iterate whose residual is below CLOSURE_TOL."""
+    def _newton(self, z: np.ndarray, theta: float, links: dict[str, dict], qr: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Gauss-Newton on the closure from z: (z, r, dr/dz) at the first iterate whose residual is below CLOSURE_TOL; its
+        steps by the SVD solve (np.linalg.lstsq), or with `qr` by Householder QR (rates_along)."""
         for _ in range(60):
             r, jac = self._residual(z, theta, links)
             if np.max(np.abs(r)) < CLOSURE_TOL:
                 return z, r, jac
-            step = np.linalg.lstsq(jac, -r, rcond=None)[0]
-            z = z + step
-        raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
-                         f"(residual {np.max(np.abs(r)):.3e} m)")
-
-    def _newton_qr(self, z: np.ndarray, theta: float, links: dict[str, dict]) -> tuple[np.ndarray, np.ndarray]:
-        """_newton with its steps solved by QR (rates_along): (z, dr/dz) at the first iterate below CLOSURE_TOL."""
-        for _ in range(60):
-            r, jac = self._residual(z, theta, links)
-            if np.max(np.abs(r)) < CLOSURE_TOL:
-                return z, jac
-            z = z + _qr_solve(_qr(jac), jac, -r)
+            z = z + (_qr_solve(_qr(jac), jac, -r) if qr else np.linalg.lstsq(jac, -r, rcond=None)[0])
         raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
                          f"(residual {np.max(np.abs(r)):.3e} m)")
 
@@ -598,7 +588,7 @@ class UnitLinkage:
         r_theta[-len(rate):] = [-x for x in rate]
         for j, th in enumerate(thetas):
             if j:  # solve's first-order prediction from the previous theta's pose and tangent
-                z, jac = self._newton_qr(Z[j - 1] + DZ[j - 1] * (th - thetas[j - 1]), th, cl)
+                z, _, jac = self._newton(Z[j - 1] + DZ[j - 1] * (th - thetas[j - 1]), th, cl, qr=True)
             Z[j] = z
             qr = _qr(jac)  # the tangent's two solves share one factorisation of the converged pose's Jacobian
             DZ[j] = _qr_solve(qr, jac, -r_theta)

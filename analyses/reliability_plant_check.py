@@ -16,8 +16,14 @@ appended to) FILE as JSON lines keyed by (units, seed, sample, fault, case, refe
 once. After the table: the misclassification count (outcome differs from the reference) with its Clopper-Pearson 95 %
 upper bound, the largest lock-up-time difference, and each peak load's relative difference (range and largest |.|)
 over the samples both runs locked (docs/reliability.md, 'The reduced plant' and 'Loads on the reduced plant').
---from-cache FILE...: no new reference runs; every cached row is compared with the reduced plant, with the error
-statistics per reference plant and (case, fault) group.
+--from-cache FILE... [--calibration FILE]: no new reference runs; every cached row is compared with the reduced plant, with
+the error statistics per reference plant and (case, fault) group (the load model on the calibration rows of FILE, else
+calibrated in the process).
+--calibration-convergence [--units N]: the load model's calibration runs (reliability/loads.calibration_runs: the design's
+unit nominal and with one spring one and two sd strong, on the compliant-latch lock-up plant) at the design's plant step,
+then the probe one sd strong at a quarter of that coarse step and with the window's fine step a quarter (omega h / 4), each
+load's relative difference from the design step's run; the design step's rows go to out/calibration.json (for --from-cache
+--calibration).
 """
 
 import argparse
@@ -56,12 +62,35 @@ def _float(v) -> float:
         return math.nan
 
 
-def _from_cache(paths: list[Path]) -> None:
+def _reduced(mech: Mechanism, s, gains) -> dict:
+    """The reduced plant's row of sample `s`, its loads on `gains` (None: the design's own calibration, load_gains)."""
+    if gains is None:
+        return simulate_sample(mech, s, plant="reduced")[0]
+    from tsdtm_drake.config import load_reliability
+    from tsdtm_drake.reliability.loads import sample_loads
+    from tsdtm_drake.reliability.reduced import reduced_row
+
+    d = load_reliability()
+    row, _ = reduced_row(mech, s, False, d, "reduced", False)
+    if row["outcome"] == "locked":
+        row.update(sample_loads(mech, s, row["peak_tension_N"], gains, d))
+    return row
+
+
+def _from_cache(paths: list[Path], calibration: Path | None = None) -> None:
     """Every cached reference row of `paths` against the reduced plant, in one process (the load model calibrates once per
-    design): per row the figures and relative differences, then per reference and group (case, fault) and over all locked
+    design; with `calibration`, a JSON {"step_s", "rows"} of reliability/loads.calibration_runs' rows, on those for every
+    design instead): per row the figures and relative differences, then per reference and group (case, fault) and over all locked
     rows the misclassification count and each load's error statistics (mean, sd, range, mean +- 3 sd)."""
     import statistics
 
+    gains = None
+    if calibration is not None:
+        from tsdtm_drake.reliability.loads import gains_from_runs
+
+        cal = json.loads(calibration.read_text(encoding="utf-8"))
+        gains = gains_from_runs(cal["rows"], float(cal["step_s"]))
+        print(f"load gains from {calibration}: {gains.as_dict()}")
     mechs: dict[int, Mechanism] = {}
     groups: dict[tuple[str, str], list[tuple[dict, dict]]] = {}
     for path in paths:
@@ -72,7 +101,7 @@ def _from_cache(paths: list[Path]) -> None:
             mech = mechs.setdefault(int(units), Mechanism(RingSpec(units=int(units))))
             n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
             s = draw_sample(int(seed), int(index), n_h, mech.n_units, scatter=scatter, faults=(Fault.parse(fault),) if fault else (), case=case)
-            row, _ = simulate_sample(mech, s, plant="reduced")
+            row = _reduced(mech, s, gains)
             ref = {k: (math.nan if v is None else v) for k, v in d["row"].items()}
             groups.setdefault((ref_name, f"{units} unit(s), {case}, {fault or 'no fault'}"), []).append((ref, row))
             cells = []
@@ -100,6 +129,38 @@ def _from_cache(paths: list[Path]) -> None:
                       f"mean +- 3 sd [{100 * (m - 3 * sd):+.2f}, {100 * (m + 3 * sd):+.2f}] %, within 5 % on {sum(abs(v) <= 0.05 for v in rel)}")
 
 
+def _calibration_convergence(units: int) -> None:
+    """The calibration runs at the design's step, then the probe with spring imbalance (probe 1) at a quarter of its coarse
+    step and at a quarter of the window's fine step, each printed as it ends."""
+    from dataclasses import replace
+
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.reliability.loads import CALIBRATION, calibration_runs
+
+    spec = RingSpec(units=units)
+    base = DeploymentConfig.load()
+    fine = replace(base, window=replace(base.window, omega_h=base.window.omega_h / 4))
+    ref: dict = {}
+    step = None
+    runs = [(name, None, base) for name in CALIBRATION] + [("probe 1", 0.25, base), ("probe 1", 1.0, fine)]
+    for name, factor, b in runs:
+        c0 = time.process_time()
+        rows, h = calibration_runs(spec, time_step=None if factor is None else factor * step, base=b, names=(name,))
+        step = h if step is None else step
+        r = rows[name]
+        cells = []
+        for f in ("time_s", "peak_tension_N", "path_tension_N", "peak_latch_load_N", "peak_joint_force_N"):
+            rel = "" if factor is None else f" ({100 * (r[f] - ref[name][f]) / ref[name][f]:+.2f} %)"
+            cells.append(f"{f} {r[f]:.6g}{rel}")
+        if factor is None:
+            ref[name] = r
+            if len(ref) == len(CALIBRATION):
+                Path("out").mkdir(exist_ok=True)
+                Path("out/calibration.json").write_text(json.dumps({"step_s": step, "rows": ref}, indent=1), encoding="utf-8")
+        print(f"{name:>8}, coarse {h * 1e3:g} ms, omega h {b.window.omega_h:g}: " + ", ".join(cells)
+              + f" ({time.process_time() - c0:.1f} CPU s)", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--units", type=int, default=1)
@@ -117,9 +178,16 @@ def main() -> None:
     ap.add_argument("--reference-only", action="store_true", help="run (and cache) the reference rows only")
     ap.add_argument("--from-cache", type=Path, nargs="+", default=None,
                     help="compare every cached reference row of these files with the reduced plant, then the error statistics")
+    ap.add_argument("--calibration", type=Path, default=None,
+                    help="with --from-cache: the load model's calibration rows (JSON {step_s, rows}, as --calibration-convergence writes)")
+    ap.add_argument("--calibration-convergence", action="store_true",
+                    help="the load model's calibration runs at the design's step and at a quarter of its coarse and fine steps")
     a = ap.parse_args()
+    if a.calibration_convergence:
+        _calibration_convergence(a.units)
+        return
     if a.from_cache:
-        _from_cache(a.from_cache)
+        _from_cache(a.from_cache, a.calibration)
         return
     mech = Mechanism(RingSpec(units=a.units))
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units

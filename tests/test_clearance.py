@@ -248,3 +248,19 @@ def test_a_study_writes_the_offsets_and_ranks_their_covariates(tmp_path):
     assert row["outcome"] == "locked"
     ranked = summary["sensitivity"]["time_s"]
     assert set(LUG_COVARIATES) <= set(ranked) and not any(k.startswith("pin_offset_") for k in ranked)
+
+
+def test_a_perturbed_unit_closes_at_its_least_squares_floor_at_the_dead_centre():
+    """The 12-unit ring's reliability sample 100 of seed 1: at the deployed dead centre (theta = 80 deg) the chords' fold
+    is a near-null direction of J and Levenberg-Marquardt creeps along it (~800 iterations; the old cap of 200 raised a
+    SolveError, an 'error' sample of the study). Its deployed pose is the least-squares one: gradient below LS_GRAD_TOL,
+    a residual of the offsets' size."""
+    ring = Mechanism(RingSpec(units=12))
+    n_h = len(ring.unit.topo["chord_hinges"]["nodes"]) * ring.n_units
+    perturbed = sample_mechanism(ring, draw_sample(1, 100, n_h, ring.n_units, n_lugs=lug_count(ring.spec)))
+    unit = perturbed.unit
+    th = unit.theta_at(1.0)
+    z = unit._pose_vector(perturbed.ref, unit.closure_links)
+    r, jac = unit._residual(z, th, unit.closure_links)
+    assert np.max(np.abs(jac.T @ r)) < LS_GRAD_TOL
+    assert 1e-7 < perturbed.ref.residual < 3e-5  # measured 2.4e-6 m

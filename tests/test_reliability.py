@@ -264,6 +264,29 @@ def test_a_stalled_motor_is_a_stall_not_a_timeout(one_unit):
     assert abs(reeled - 0.5) < 0.05, reeled
 
 
+def test_the_stall_rule_tells_a_creep_below_the_slip_regularisation_from_progress():
+    """At the torque limit through the window, a cable shortening slower than the slip regularisation v_r (where the
+    guides' regularised capstan carries under tanh(1) of its Coulomb friction) is a stall, one faster is progress; off
+    the limit at one check of the window, neither is; with v_r -> 0 the rule is the data's 1 mm in 10 s."""
+    from tsdtm_drake.config import load_reliability
+    from tsdtm_drake.reliability.stall import StallRule
+
+    det = load_reliability()["outcomes"]
+    period, window, limit, v_r = float(det["check_period_s"]), float(det["stall_window_s"]), 8.0, 0.01
+    checks = round(window / period) + 1  # the first check at which the window is full
+
+    def verdicts(speed: float, slip_reg: float, dip: int | None = None) -> list[bool]:
+        rule = StallRule(det, limit, slip_reg)
+        return [rule.update(k * period, 8.0 - speed * k * period, 0.5 * limit if k == dip else limit) for k in range(checks + 5)]
+
+    for speed, stalled in ((0.9 * v_r, True), (1.1 * v_r, False)):
+        out = verdicts(speed, v_r)
+        assert not any(out[:checks - 1]) and all(x == stalled for x in out[checks - 1:]), (speed, out)
+    assert not any(verdicts(0.5 * v_r, v_r, dip=checks // 2)[:checks + checks // 2 - 1])  # the dip stays in the window
+    progress = float(det["stall_progress_m"]) / window  # the data's bound on its own
+    assert verdicts(0.9 * progress, 0.0)[-1] and not verdicts(1.1 * progress, 0.0)[-1]
+
+
 def test_friction_regularisation_is_converged(one_unit):
     """Halving both regularisations (hinge fold rate, pulley slip) of a sample with 4x the median friction moves its lock-up
     by less than one plant step and its peak tension by less than 1 %."""

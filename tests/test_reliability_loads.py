@@ -20,6 +20,9 @@ def one_unit() -> Mechanism:
     return Mechanism(RingSpec(units=1))
 
 
+LOCKUP_REL = 0.03  # tests/test_latch.py's lock-up convergence bound
+
+
 def _bounds() -> dict:
     return {k: float(v) for k, v in load_reliability()["plants"]["reduced"]["load_model"]["error_bound"].items() if not k.startswith("_")}
 
@@ -42,11 +45,41 @@ def test_the_latch_load_is_the_held_spring_torque_plus_the_pay_out_overshoot(one
     assert flat["peak_tension_N"] == pytest.approx(25.0 + g.tension_base_N, rel=1e-12)
 
 
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="open (issues 20, 21): at the window's omega h 0.2 the probe's lock-up loads are not converged; "
+                   "at omega h 0.05 and 0.0125 (10 ms coarse) probe 1 reads 613.9 and 3525.1 N of joint reaction against 312.3 N, 29.47 N of "
+                   "tension against 33.96 N (-13 %) and 1147.8 N of latch load against 1166.2 N (-1.6 %); at a 2.5 ms coarse step "
+                   "360.2 N of joint reaction (+15 %); docs/reliability.md, "
+                   "'Loads on the reduced plant'")
+def test_the_calibration_probes_loads_are_converged_in_the_step(one_unit):
+    """The calibration's probe with spring imbalance (one hinge's spring one sd strong), where the full plant's weld is not
+    converged, on the compliant-latch lock-up plant: its peak tension, latch load and joint reaction at the design's step
+    within LOCKUP_REL of the run at a quarter of its coarse step and of the run with a quarter of the window's fine step
+    (omega h / 4). LOCKUP_REL is test_latch's lock-up convergence bound (3 %: the window's first-order step at omega h 0.2
+    has a numerical damping ratio ~0.1; the nominal unit's loads move 0.04-2.5 % under these refinements). The weld (the
+    old calibration's plant) is not converged: the nominal unit's peak joint reaction reads 18.2 N at 10 ms and 33.4 N at
+    2.5 ms (docs/deployment.md, 'Convergence with the step'), and the old gains have no such runs."""
+    from dataclasses import replace
+
+    from tsdtm_drake.deployment.config import DeploymentConfig
+    from tsdtm_drake.reliability.loads import calibration_runs, load_gains
+
+    g = load_gains(one_unit.spec)
+    ref = g.runs["probe 1"]
+    base = DeploymentConfig.load()
+    fine = replace(base, window=replace(base.window, omega_h=base.window.omega_h / 4))
+    for h, b in ((g.compliant_step_s / 4, base), (g.compliant_step_s, fine)):
+        run = calibration_runs(one_unit.spec, time_step=h, base=b, names=("probe 1",))[0]["probe 1"]
+        for key in ("peak_tension_N", "peak_latch_load_N", "peak_joint_force_N"):
+            assert run[key] == pytest.approx(ref[key], rel=LOCKUP_REL), (h, b.window.omega_h, key)
+
+
 @pytest.mark.parametrize("index", [0, 1])
 def test_the_reduced_plants_loads_are_the_multibody_plants_within_the_validated_bounds(one_unit, index):
-    """Seed 2 (the validation used seed 1): the reduced sample's tension and joint reaction against the full plant, its
-    latch load against the compliant-latch lock-up plant (the full plant's weld reports none), each within its bound.
-    On the old code the reduced plant's loads are NaN and every comparison fails."""
+    """Seed 2 (the validation used seed 1): the reduced sample's tension, latch load and joint reaction against the
+    compliant-latch lock-up plant the model is calibrated on (the windowed plant at the design's step), each within its
+    bound. On the code before the load model the reduced plant's loads are NaN; on the model calibrated on the full
+    plant's weld the joint reaction is ~2.5x too small, outside its bound."""
     from tsdtm_drake.deployment.config import DeploymentConfig
     from tsdtm_drake.deployment.step import choose_step
     from tsdtm_drake.reliability.plant import sample_config
@@ -54,14 +87,14 @@ def test_the_reduced_plants_loads_are_the_multibody_plants_within_the_validated_
 
     s = draw_sample(2, index, 2, 1)
     red, _ = simulate_sample(one_unit, s, plant="reduced")
-    full, _ = simulate_sample(one_unit, s, plant="full")
     step = choose_step(one_unit, sample_config(one_unit, s, DeploymentConfig.load(), None, "windowed")).time_step
     comp, _ = simulate_sample(one_unit, s, plant="windowed", time_step=step)
-    assert red["outcome"] == full["outcome"] == comp["outcome"] == "locked"
+    assert red["outcome"] == comp["outcome"] == "locked"
     b = _bounds()
-    for key, ref in (("peak_tension_N", full), ("peak_joint_force_N", full), ("peak_latch_load_N", comp)):
-        err = (red[key] - ref[key]) / ref[key]
-        assert math.isfinite(err) and abs(err) <= b[key], (key, red[key], ref[key], b[key])
+    for key in ("peak_tension_N", "peak_joint_force_N", "peak_latch_load_N"):
+        err = (red[key] - comp[key]) / comp[key]
+        print(f"seed 2 sample {index} {key}: reduced {red[key]:.6g}, compliant plant {comp[key]:.6g}, error {100 * err:+.2f} %")
+        assert math.isfinite(err) and abs(err) <= b[key], (key, red[key], comp[key], b[key])
 
 
 def test_a_reduced_study_replays_on_the_reduced_plant(tmp_path, capsys):

@@ -44,15 +44,18 @@ def fold_and_rate(mech: Mechanism, cfg: UnitConfig, rates: UnitRates, hs: list[H
     return fold_angles_from_geometry(mech, mech.poses(cfg), hs), fold_rates_from_geometry(mech, mech.body_velocities(cfg, rates), hs)
 
 
-def solve_fold(mech: Mechanism, delta: float, guess: float | None = None) -> tuple[UnitConfig, UnitRates]:
+def solve_fold(mech: Mechanism, delta: float, guess: float | None = None, first_order: bool = False,
+               stowed_theta: float | None = None) -> tuple[UnitConfig, UnitRates]:
     """Configuration (and its rates) at which the largest chord-hinge fold is delta: Newton on delta^2 (linear in
-    theta at the toggle, where delta ~ sqrt(theta_d - theta)) with the exact d delta/d theta, inside a bracket."""
+    theta at the toggle, where delta ~ sqrt(theta_d - theta)) with the exact d delta/d theta, inside a bracket.
+    `first_order`: on the unit's closure to first order in its pin errors (UnitLinkage.first_order); `stowed_theta`:
+    the bracket's stowed end in place of the unit's."""
     unit, one = mech.unit, path_unit(mech)
     hs = path_hinges(one)
-    a, b = unit.stowed_theta, unit.deployed_theta  # fold above delta at a, zero at b
+    a, b = unit.stowed_theta if stowed_theta is None else stowed_theta, unit.deployed_theta  # fold above delta at a, zero at b
     th = guess if guess is not None and a <= guess < b else 0.5 * (a + b)
     for _ in range(60):
-        cfg = unit.solve(th)
+        cfg = unit.first_order(th) if first_order else unit.solve(th)
         rates = unit.tangent(cfg)
         f, r = fold_and_rate(one, cfg, rates, hs)
         k = int(np.argmax(f))

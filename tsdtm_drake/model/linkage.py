@@ -29,6 +29,10 @@ CLOSURE_TOL = 1e-11  # m; well under the 1e-9 m promised to users
 LS_GRAD_TOL = 1e-13
 STOWED_BRACKET = 0.01  # rad about the nominal stowed scissor angle, where a unit with pin errors finds its own
 LS_STEP_TOL = 1e-14
+# Levenberg-Marquardt's iteration cap: at the deployed dead centre the chords' fold is a near-null direction of J and
+# the damped steps creep along it (the 12-unit ring's reliability sample 100 of seed 1 at theta = 80 deg: the gradient
+# stalls at ~8.7e-8 for ~800 iterations with the damping bouncing at 1e-7, then drops below LS_GRAD_TOL; 200 was too few)
+LS_MAX_ITERATIONS = 2000
 
 
 # Every parameter bound is declared once, on the spec whose field it is (see config.validate).
@@ -370,22 +374,41 @@ class UnitLinkage:
         (continuation along a motion: a step or two instead of the lattice guess's five or six)."""
         links = self.closure_links if links is None else links
         names, idx, _ = self._closure(links)
-        local = self.local_nodes
-
         if start is not None:
             cfg0, rates0 = start
             z = self._pose_vector(cfg0, links) + np.concatenate([rates0.poses[k] for k in links]) * (theta - cfg0.theta)
         else:
             z = self._lattice_guess(theta, links, names, idx)
+        if self.spec.pin_errors:
+            z, r = self._least_squares(theta, links)
+        else:
+            z, r, _ = self._newton(z, theta, links)
+        return self._assemble(z, r, theta, links)
+
+    def first_order(self, theta: float, links: dict[str, dict] | None = None) -> UnitConfig:
+        """The least-squares closure at theta to first order in the pin errors: one Gauss-Newton step from the nominal
+        unit's closed pose z0. The residual is linear in the errors at fixed poses (r(z0) = dr/de e), so the step
+        J_z dz = -r(z0) is the implicit-function theorem's dz/de e (error_rates) and the pose is the solved one's to
+        O(e^2) off the dead centre (at it J_z loses a rank and the pose is not smooth in e). The nominal pose itself
+        without errors."""
+        links = self.closure_links if links is None else links
+        z = self._nominal_pose(theta, links)
+        if self.spec.pin_errors:
+            r, jac = self._residual(z, theta, links)
+            z = z + np.linalg.lstsq(jac, -r, rcond=None)[0]
+        r, _ = self._residual(z, theta, links)
+        return self._assemble(z, r, theta, links)
+
+    def _assemble(self, z: np.ndarray, r: np.ndarray, theta: float, links: Mapping[str, Mapping]) -> UnitConfig:
+        """The UnitConfig of the closure pose z (residual r): the links' poses, every node on the first link listing it,
+        the telescoping links from their end nodes."""
+        names, idx, _ = self._closure(links)
+        local = self.local_nodes
 
         def point(zz, k, n):
             i = 3 * idx[k]
             return zz[i : i + 2] + _rot(zz[i + 2]) @ local[k][n]
 
-        if self.spec.pin_errors:
-            z, r = self._least_squares(theta, links)
-        else:
-            z, r, _ = self._newton(z, theta, links)
         poses = {k: z[3 * idx[k] : 3 * idx[k] + 3].copy() for k in names}
         nodes = {}
         for k in names:
@@ -413,17 +436,22 @@ class UnitLinkage:
         raise SolveError(f"loop closure did not converge at theta = {math.degrees(theta):.4f} deg "
                          f"(residual {np.max(np.abs(r)):.3e} m)")
 
+    def _nominal_pose(self, theta: float, links: Mapping[str, Mapping]) -> np.ndarray:
+        """The nominal unit's closed pose at theta as this unit's pose vector over `links` (the start of the least-squares
+        closure and of the first-order one)."""
+        nom = self.nominal
+        same = {id(self.closure_links): nom.closure_links, id(self.full_closure_links): nom.full_closure_links}
+        return nom._pose_vector(nom.solve(theta, same.get(id(links), links)), links)
+
     def _least_squares(self, theta: float, links: Mapping[str, Mapping]) -> tuple[np.ndarray, np.ndarray]:
         """(z, r): the least-squares closure of a unit with pin errors, by Levenberg-Marquardt from the nominal unit's
         closed pose (the stationary point of |r|^2 nearest it; at the deployed dead centre, where the chord links' fold
         is a null direction of J, that keeps the nominal unit's straight chords). A pose that closes to CLOSURE_TOL (zero
         errors) is returned as it is, so zero errors give the nominal pose to the bit."""
-        nom = self.nominal
-        same = {id(self.closure_links): nom.closure_links, id(self.full_closure_links): nom.full_closure_links}
-        z = nom._pose_vector(nom.solve(theta, same.get(id(links), links)), links)
+        z = self._nominal_pose(theta, links)
         r, jac = self._residual(z, theta, links)
         cost, lam = float(r @ r), 0.0
-        for _ in range(200):
+        for _ in range(LS_MAX_ITERATIONS):
             grad = jac.T @ r
             if np.max(np.abs(r)) < CLOSURE_TOL or np.max(np.abs(grad)) < LS_GRAD_TOL:
                 return z, r
@@ -636,16 +664,25 @@ class UnitLinkage:
 
         hi = self.deployed_theta
         if self.spec.pin_errors:  # um errors move the nominal root by ~1e-5 rad: bracket it there, clear of the closed scissor
-            th = self.nominal.stowed_theta  # (theta -> 0), where J is near singular and the least-squares pose ill-posed
-            if not any(e[2] or e[3] for e in self.spec.pin_errors):
-                return th  # zero errors: the nominal geometry, whose closures the least-squares solve returns as they are
-            lo, top = max(1e-4, th - STOWED_BRACKET), min(hi - 1e-9, th + STOWED_BRACKET)
+            if not any(e[2] or e[3] for e in self.spec.pin_errors):  # (theta -> 0, where J is near singular and the
+                return self.nominal.stowed_theta  # least-squares pose ill-posed); zero errors: the nominal geometry
+            lo, top = self._stowed_bracket()
             if f(lo) > 0 > f(top):
                 return brentq(f, lo, top, xtol=1e-13)
         lo = 1e-4
         if f(lo) < 0:
             raise InputError("stowed-angle", "too small: the chords cannot fold that far")
         return brentq(f, lo, hi - 1e-9, xtol=1e-13)
+
+    def _stowed_bracket(self) -> tuple[float, float]:
+        """The bracket about the nominal stowed scissor angle where a unit with pin errors finds its own."""
+        th = self.nominal.stowed_theta
+        return max(1e-4, th - STOWED_BRACKET), min(self.deployed_theta - 1e-9, th + STOWED_BRACKET)
+
+    def first_order_stowed_theta(self) -> float:
+        """stowed_theta's root on the closure to first order in the pin errors (first_order), in the same bracket."""
+        full, target = self.full_closure_links, math.pi - self.spec.stowed_angle
+        return float(brentq(lambda th: self.fold_angle(self.first_order(th, full)) - target, *self._stowed_bracket(), xtol=1e-13))
 
     def theta_at(self, s: float) -> float:
         """Scissor angle at deployment fraction s (0 = stowed, 1 = deployed), linear in theta."""

@@ -7,6 +7,7 @@ other files are written atomically (outputs.io)."""
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
@@ -77,6 +78,11 @@ def _floats(rows, key):
         except (KeyError, TypeError, ValueError):
             out.append(np.nan)
     return np.array(out)
+
+
+def _load(x: float, fmt: str) -> str:
+    """A load in newtons for a figure's note; a dash where the sample has none (NaN: it did not lock)."""
+    return f"{x:{fmt}} N" if math.isfinite(x) else "—"
 
 
 def _no_loads(key: str, summary: dict) -> str:
@@ -151,7 +157,7 @@ def figures(rows: list[dict], summary: dict, folder: str | Path, worst: tuple[di
             loads = [_floats([row], k)[0] for k in LOADS]
             if reduced and np.isfinite(loads[0]):  # the path's series; the load model's peaks (reliability/loads.py) beside it
                 axes[1].axhline(loads[0], color=style[0], ls="--", lw=0.8)
-                notes.append(f"{what}: peak tension {loads[0]:.1f} N, latch {loads[1]:.0f} N, joint {loads[2]:.0f} N")
+                notes.append(f"{what}: peak tension {_load(loads[0], '.1f')}, latch {_load(loads[1], '.0f')}, joint {_load(loads[2], '.0f')}")
         if notes:
             axes[1].text(0.02, 0.9, "load model (dashed: its peak tension)\n" + "\n".join(notes), transform=axes[1].transAxes,
                          va="top", fontsize=7)

@@ -4,30 +4,33 @@ spring torques, on gains the plant gives once per design (docs/reliability.md, '
 The rigid path (reliability/reduced.py) has no internal loads: every hinge of the ring reaches straight at the same s.
 The multibody plant's lock-up loads come from what it has and the path has not, the closures' compliance under the
 springs' torques, each with a gain measured on the design's unit (the unit cut from the ring, as
-optimize/design/loads.lock_up_loads does) by the plant itself; tau_i is hinge i's spring torque at lock in the sample
-(data/deployment.json's, with the sample's relaxation, case and spring_torque_factor; 0 for a broken spring):
+optimize/design/loads.lock_up_loads does) by the plant itself. That plant is the compliant-latch lock-up plant (the
+windowed plant at the design's plant step: the compliant pawl engaging at its stop, the implicit cable, the lock-up window,
+as lock_up_loads runs it), whose lock-up loads converge in the step at zero imbalance, where the full plant's weld snaps a
+chord straight in one 10 ms step. Under a spring imbalance its latch load and tension converge but its joint reaction does
+not: it grows as the fine step shrinks (docs/reliability.md, 'Loads on the reduced plant'), so the joint gain G_J is the
+data's omega h's, not a converged figure. tau_i is hinge i's spring torque
+at lock in the sample (data/deployment.json's, with the sample's relaxation, case and spring_torque_factor; 0 for a broken
+spring); d1 = sd tau_nom, the probes' imbalance:
 
-- **latch load** (the compliant pawl's; the full plant's rigid weld reports none): a latched chord's pawl holds that
-  hinge's spring torque once the cable's slack is paid out, tau_i / r_p (r_p the pawl radius); the pay-out adds a small
-  overshoot o, measured on the compliant-latch lock-up run of the nominal unit (lock_up_loads' run: the compliant pawl
-  engaging at its stop, the implicit cable, the lock-up window, the design's plant step) and scaled with the held torque.
-  Peak latch load = max_i tau_i (1 / r_p + o / tau_nom).
-- **joint reaction** (the full plant's): the nominal unit's peak J0 scaled with the springs' mean torque, and what a
-  torque imbalance between the chord hinges of one unit forces through the closures: the stronger-sprung chord reaches
-  its notch first and the cable pulls the other straight against it. The two act in different directions, so they add in
-  quadrature; the imbalance's gain G_J (N per N m) is the plant's, sqrt(J1^2 - J0^2) / d1 from a run of the unit with one
-  hinge's spring one standard deviation strong (d1 = sd tau_nom). Peak joint reaction = hypot(J0 tau_mean / tau_nom,
-  G_J max_u d_tau_u), d_tau_u the largest difference of two spring torques within unit u.
-- **peak tension** (the full plant's): the rigid path's tension plus the rise the full plant adds at lock-up while the
-  winch reels against a ring held by its first latch until the last engages. The plant gives that rise dT (full minus
-  path) at d_tau = 0, d1 and 2 d1; it is a power law between them, dT = dT0 + (dT1 - dT0) (d_tau / d1)^gamma with
-  gamma = log2((dT2 - dT0) / (dT1 - dT0)) (measured 0.12 on the 25 m unit: the rise saturates once a unit is
-  imbalanced). Peak tension = T_path + that, at max_u d_tau_u.
+- **latch load**: a latched chord's pawl holds that hinge's spring torque once the cable's slack is paid out, tau_i / r_p
+  (r_p the pawl radius); the pay-out adds a small overshoot o, measured on the nominal run and scaled with the held
+  torque. Peak latch load = max_i tau_i (1 / r_p + o / tau_nom).
+- **joint reaction**: the nominal unit's peak J0 scaled with the springs' mean torque, and what a torque imbalance between
+  the chord hinges of one unit forces through the closures: the stronger-sprung chord reaches its stop first and the cable
+  pulls the other straight against it. The two act in different directions, so they add in quadrature; the imbalance's
+  gain G_J (N per N m) is sqrt(J1^2 - J0^2) / d1 from the run with one hinge's spring one sd strong (the run two sd strong
+  checks the linearity). Peak joint reaction = hypot(J0 tau_mean / tau_nom, G_J max_u d_tau_u), d_tau_u the largest
+  difference of two spring torques within unit u.
+- **peak tension**: the rigid path's tension plus the rise the plant adds at lock-up while the winch reels against a ring
+  held by its first latch until the last engages. The runs give that rise dT (plant minus path) at d_tau = 0, d1 and 2 d1;
+  it is a power law between them, dT = dT0 + (dT1 - dT0) (d_tau / d1)^gamma with gamma = log2((dT2 - dT0) / (dT1 - dT0)).
+  Peak tension = T_path + that, at max_u d_tau_u.
 
-A calibration is four plant runs of one unit (about 40 CPU s), once per design and process (lru_cache); a sample then
+A calibration is three plant runs of one unit (calibration_runs), once per design and process (lru_cache); a sample then
 costs arithmetic. The model applies to locked samples; a failed sample's latch and joint loads stay NaN and its tension
-is the path's (a stall's tension is the winch's limit, which the path has). Its errors against the plants are measured,
-not bounded, by analyses/reliability_plant_check.py (data/reliability.json plants.reduced.load_model).
+is the path's (a stall's tension is the winch's limit, which the path has). Its errors against the compliant-latch plant
+are measured, not bounded, by analyses/reliability_plant_check.py (data/reliability.json plants.reduced.load_model).
 """
 
 from __future__ import annotations
@@ -56,10 +59,10 @@ class LoadGains:
     torque_at_lock_N_m: float  # tau_nom: data/deployment.json's spring torque at lock
     pawl_radius_m: float
     probe_imbalance_N_m: float  # d1: the first probe's d_tau, one hinge's spring + one sd of spring_torque_factor (the second: 2 d1)
-    latch_overshoot_N: float  # o: the compliant-latch run's nominal peak latch load - tau_nom / r_p
-    joint_base_N: float  # J0: the full plant's nominal peak joint reaction
+    latch_overshoot_N: float  # o: the nominal run's peak latch load - tau_nom / r_p
+    joint_base_N: float  # J0: the nominal run's peak joint reaction
     joint_gain_per_m: float  # G_J: sqrt(J1^2 - J0^2) / d1
-    tension_base_N: float  # dT0: the full plant's nominal peak tension - the path's
+    tension_base_N: float  # dT0: the nominal run's peak tension - the path's
     tension_probe_N: float  # dT1: the same at the first probe
     tension_exponent: float  # gamma = log2((dT2 - dT0) / (dT1 - dT0))
     compliant_step_s: float
@@ -75,38 +78,58 @@ def _unit_of(spec: RingSpec) -> Mechanism:
     return Mechanism(spec) if spec.units == 1 else Mechanism(replace(spec, units=1, ring_units=spec.units))
 
 
-@lru_cache(maxsize=8)
-def load_gains(spec: RingSpec) -> LoadGains:
-    """The design's load gains (module docstring): its unit's nominal run on the compliant-latch lock-up plant, its nominal
-    and two probe runs (one hinge's spring one and two sd strong) on the full plant, and the rigid path of each; cached per
-    design and process."""
+CALIBRATION = ("nominal", "probe 1", "probe 2")  # the calibration runs: the nominal unit, one hinge's spring one and two sd strong
+
+
+def calibration_runs(spec: RingSpec, time_step: float | None = None, base: DeploymentConfig | None = None,
+                     names: tuple[str, ...] = CALIBRATION) -> tuple[dict, float]:
+    """(rows, step): the load model's calibration runs `names` of the design's unit (of CALIBRATION), each on the compliant-latch
+    lock-up plant (the windowed plant: the compliant pawl engaging at its stop, the implicit cable, the lock-up window) at
+    `time_step` (None: the design's plant step, choose_step) on `base` (None: data/deployment.json's), with each run's
+    peak loads and its rigid path's peak tension. Raises RuntimeError where a run does not lock."""
     from tsdtm_drake.reliability.reduced import simulate_reduced
     from tsdtm_drake.reliability.runner import simulate_sample
 
-    cpu0 = time.process_time()
     d = load_reliability()
     unit = _unit_of(spec)
     n_h = len(unit_hinges(unit))
-    base = DeploymentConfig.load()
+    base = DeploymentConfig.load() if base is None else base
     sd = float(d["inputs"]["spring_torque_factor"]["sd"])
     nominal = draw_sample(0, 0, n_h, 1, scatter=False)
-    probes = [dataclasses.replace(nominal, inputs={**nominal.inputs, "spring_torque_factor[0]": 1.0 + k * sd}) for k in (1, 2)]
-    tau_nom = base.springs.torque_at_lock
-    step = choose_step(unit, sample_config(unit, nominal, base, d, "windowed")).time_step
+    samples = [nominal] + [dataclasses.replace(nominal, inputs={**nominal.inputs, "spring_torque_factor[0]": 1.0 + k * sd}) for k in (1, 2)]
+    step = choose_step(unit, sample_config(unit, nominal, base, d, "windowed")).time_step if time_step is None else time_step
     rows: dict = {}
-    for name, s, plant, h in (("compliant nominal", nominal, "windowed", step), ("full nominal", nominal, "full", None),
-                              ("full probe 1", probes[0], "full", None), ("full probe 2", probes[1], "full", None)):
-        row, _ = simulate_sample(unit, s, plant=plant, time_step=h, data=d)
+    for name, s in zip(CALIBRATION, samples, strict=True):
+        if name not in names:
+            continue
+        row, _ = simulate_sample(unit, s, plant="windowed", time_step=step, data=d, base=base)
         if row["outcome"] != "locked":
             raise RuntimeError(f"the load model's calibration run '{name}' did not lock ({row['outcome']}: {row['message']})")
         rows[name] = {k: row[k] for k in ("time_s", "peak_tension_N", "peak_latch_load_N", "peak_joint_force_N")}
         rows[name]["path_tension_N"] = simulate_reduced(unit, s, data=d).peak_tension
-    d1 = sd * tau_nom
-    dT = [rows[n]["peak_tension_N"] - rows[n]["path_tension_N"] for n in ("full nominal", "full probe 1", "full probe 2")]
-    J0, J1 = rows["full nominal"]["peak_joint_force_N"], rows["full probe 1"]["peak_joint_force_N"]
-    return LoadGains(tau_nom, base.latch.pawl_radius, d1, rows["compliant nominal"]["peak_latch_load_N"] - tau_nom / base.latch.pawl_radius,
+    return rows, step
+
+
+def gains_from_runs(rows: dict, step: float, base: DeploymentConfig | None = None, cpu_time_s: float = math.nan) -> LoadGains:
+    """The load gains (module docstring) from calibration_runs' rows at step `step` on `base` (None: data/deployment.json's)."""
+    base = DeploymentConfig.load() if base is None else base
+    tau_nom = base.springs.torque_at_lock
+    d1 = float(load_reliability()["inputs"]["spring_torque_factor"]["sd"]) * tau_nom
+    dT = [rows[n]["peak_tension_N"] - rows[n]["path_tension_N"] for n in CALIBRATION]
+    J0, J1 = rows["nominal"]["peak_joint_force_N"], rows["probe 1"]["peak_joint_force_N"]
+    return LoadGains(tau_nom, base.latch.pawl_radius, d1, rows["nominal"]["peak_latch_load_N"] - tau_nom / base.latch.pawl_radius,
                      J0, math.sqrt(max(J1 * J1 - J0 * J0, 0.0)) / d1, dT[0], dT[1], math.log2((dT[2] - dT[0]) / (dT[1] - dT[0])), step,
-                     rows, time.process_time() - cpu0)
+                     rows, cpu_time_s)
+
+
+@lru_cache(maxsize=8)
+def load_gains(spec: RingSpec) -> LoadGains:
+    """The design's load gains (module docstring) from calibration_runs at the design's plant step; cached per design and
+    process."""
+    cpu0 = time.process_time()
+    base = DeploymentConfig.load()
+    rows, step = calibration_runs(spec, base=base)
+    return gains_from_runs(rows, step, base, time.process_time() - cpu0)
 
 
 @lru_cache(maxsize=8)

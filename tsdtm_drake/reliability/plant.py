@@ -19,9 +19,11 @@ from tsdtm_drake.config import load_reliability
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.diagram import equilibrium_tension, unit_cable_length
 from tsdtm_drake.deployment.friction import FrictionParams, add_friction
+from tsdtm_drake.deployment.profile import speed_profile
 from tsdtm_drake.deployment.result import Deployment
 from tsdtm_drake.deployment.routing import CableRouting, ring_routing
 from tsdtm_drake.deployment.run import build_deployment
+from tsdtm_drake.deployment.sizing import for_design
 from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.reliability.geometry import sample_mechanism
@@ -116,9 +118,14 @@ def build_sample(mech: Mechanism, sample: Sample, base: DeploymentConfig | None 
                  time_step: float | None = None) -> Deployment:
     """The Diagram of one sample, from stowed. friction False leaves the friction system out (the nominal plant).
     `time_step` (the coarse step with the window) overrides the plant's. The mechanism is rebuilt with the sample's pin
-    errors (reliability/geometry.py) where it has any."""
+    errors (reliability/geometry.py) where it has any; the reel follows the design's speed profile (the winch's program
+    is the design's: it does not know a sample's offsets, and the lock-up approach's fold rate at the dead centre is
+    not smooth in them)."""
+    nominal = mech
     mech = sample_mechanism(mech, sample, data)
     cfg = sample_config(mech, sample, base, data, plant)
+    design_cfg = for_design(nominal, cfg)
+    profile = speed_profile(nominal, design_cfg, design_cfg.sequence.speed)
     if time_step is None:
         time_step = plant_options(plant, data).get("time_step_s")
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
@@ -131,4 +138,4 @@ def build_sample(mech: Mechanism, sample: Sample, base: DeploymentConfig | None 
         engages[failed[1]] = False
     window = latch_windows(sample, cfg.latch, n_h)
     return build_deployment(mech, cfg, meshcat=meshcat, visual_radius=visual_radius, extra_forces=hook, engage_angle=window,
-                            engages=engages, time_step=time_step)
+                            engages=engages, time_step=time_step, profile=profile)

@@ -31,8 +31,11 @@ What it cannot represent: anything off the rigid path. The units move identicall
 motion from the scatter; the first latch and the lock-up time are the ring's, not one unit's), so every latch engages
 within one step of the first (latch_spread_s is one step); the lock-up impulse's joint reactions and latch loads (NaN in
 the row; the full plant's weld reports no latch load either); the loop closures' compliance (no closure-failure
-outcome); the pin clearance (the tables are the nominal geometry's; a sample's pin offsets are ignored, and its
-clearance covariates are not written). Its peak tension is the reduced model's: the winch-end tension of the elastic
+outcome); of the pin clearance only its rigid geometry: a sample with pin offsets runs on its perturbed geometry's
+tables (sample_tables: its closure to first order in the offsets above data clearance_fold_min_deg, continued smoothly
+to straight folds at the dead centre below), not the internal loads the full plant's rigid closures take through the
+perturbed dead centre (docs/reliability.md, 'Pin clearance on the reduced plant'); its clearance covariates are not
+written. Its peak tension is the reduced model's: the winch-end tension of the elastic
 cable on the rigid path (the snap to straight at lock-up shortens the cable path and drops it); the full plant's
 lock-up adds what the hinges reaching their notches one after another through the closures' compliance pull
 (docs/reliability.md, 'The reduced plant').
@@ -42,7 +45,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -52,14 +55,17 @@ from tsdtm_drake.config import load_deployment, load_reliability
 from tsdtm_drake.deployment.cable_path import path_positions, path_rates
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.diagram import plan_deployment
+from tsdtm_drake.deployment.loop import unit_cable_length, unit_cable_rate
 from tsdtm_drake.deployment.path import fold_and_rate, path_hinges, path_unit, solve_fold, unit_hinges
 from tsdtm_drake.deployment.profile import speed_profile
 from tsdtm_drake.deployment.routing import exit_turn
 from tsdtm_drake.deployment.supervisor import Phase, Ramp
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
-from tsdtm_drake.optimize.trajectory.reduced import ReducedModel, reduced_model
+from tsdtm_drake.optimize.trajectory.reduced import PathTable, ReducedModel, reduced_model
+from tsdtm_drake.reliability.geometry import sample_mechanism
 from tsdtm_drake.reliability.inputs import Sample
 from tsdtm_drake.reliability.plant import cable_routing, friction_params, latch_windows, plant_options, sample_config
+from tsdtm_drake.reliability.stall import StallRule
 
 
 @dataclass(frozen=True)
@@ -84,33 +90,123 @@ class PathExtras:
         return self.coef @ np.array(T[:n])
 
 
-def _path_extras(model: ReducedModel, mech: Mechanism) -> PathExtras:
+def _extras_row(mech: Mechanism, one: Mechanism, hs: list, cfg, rates) -> tuple[list[float], float]:
+    """One node's PathExtras row (folds, dfold/ds, dl_r/ds, wraps, exit turns) at a closed configuration, and its
+    d theta / ds."""
+    folds, dfold = fold_and_rate(one, cfg, rates, hs)
+    dth = -1.0 / float(dfold[int(np.argmax(folds))])
+    pts, prs = path_positions(mech, cfg), path_rates(mech, cfg, rates)
+    units, dls = [], []
+    for a, b, ra, rb in zip(pts[:-1], pts[1:], prs[:-1], prs[1:], strict=True):
+        u = (b - a) / np.linalg.norm(b - a)
+        units.append(u)
+        dls.append(float(u @ (rb - ra)) * dth)
+    wraps = [math.acos(max(-1.0, min(1.0, float(units[j - 1] @ units[j])))) for j in range(1, len(units))]
+    exits = [exit_turn(units[-1], np.array([sign, 0.0])) for sign in (-1.0, 1.0)]  # the exit guide's turn, down / up
+    return [*folds, *(dfold * dth), *dls, *wraps, *exits], dth
+
+
+def _fit_extras(model: ReducedModel, mech: Mechanism, y: np.ndarray) -> PathExtras:
+    """The PathExtras of rows y (one per node of model.table.s), with the model's own series as its last rows."""
     one = path_unit(mech)
     hs = path_hinges(one)
-    t = model.table
-    rows: list[list[float]] = []
-    for si, th in zip(t.s, t.theta, strict=True):
-        cfg, rates = solve_fold(mech, model.fold_stowed - si, th)
-        folds, dfold = fold_and_rate(one, cfg, rates, hs)
-        dth = -1.0 / float(dfold[int(np.argmax(folds))])
-        pts, prs = path_positions(mech, cfg), path_rates(mech, cfg, rates)
-        units, dls = [], []
-        for a, b, ra, rb in zip(pts[:-1], pts[1:], prs[:-1], prs[1:], strict=True):
-            u = (b - a) / np.linalg.norm(b - a)
-            units.append(u)
-            dls.append(float(u @ (rb - ra)) * dth)
-        wraps = [math.acos(max(-1.0, min(1.0, float(units[j - 1] @ units[j])))) for j in range(1, len(units))]
-        exits = [exit_turn(units[-1], np.array([sign, 0.0])) for sign in (-1.0, 1.0)]  # the exit guide's turn, down / up
-        rows.append([*folds, *(dfold * dth), *dls, *wraps, *exits])
-    y = np.array(rows)
-    coef = np.array([C.chebfit(2 * t.s / model.s_end - 1.0, y[:, k], model.degree) for k in range(y.shape[1])])
+    coef = np.array([C.chebfit(2 * model.table.s / model.s_end - 1.0, y[:, k], model.degree) for k in range(y.shape[1])])
     # the model's own series (same interval and mapping) as the last rows: m, m', V', c, ell, ell'
     own = [model.m, model.dm, model.dV, model.c, model.ell, model.dell]
     width = coef.shape[1]
     coef = np.vstack([coef, *(np.pad(f.coef, (0, width - f.coef.size))[None, :width] for f in own)])
     nodes = [h.node for h in hs]
     types = tuple(nodes.index(h.node) for h in unit_hinges(mech))
-    return PathExtras(coef, model.s_end, len(hs), len(pts) - 1, types)
+    return PathExtras(coef, model.s_end, len(hs), len(mech.unit.topo["cable"]["path"]) - 1, types)
+
+
+def _path_extras(model: ReducedModel, mech: Mechanism) -> PathExtras:
+    one = path_unit(mech)
+    hs = path_hinges(one)
+    t = model.table
+    rows = [_extras_row(mech, one, hs, *solve_fold(mech, model.fold_stowed - si, th))[0] for si, th in zip(t.s, t.theta, strict=True)]
+    return _fit_extras(model, mech, np.array(rows))
+
+
+def _clearance_tables(model: ReducedModel, extras: PathExtras, mech: Mechanism, spring: tuple[float, float],
+                      fold_min: float) -> tuple[ReducedModel, PathExtras]:
+    """The reduced model and path extras of a sample's perturbed geometry `mech` (its pin errors built in), from its
+    closure to first order in the errors (UnitLinkage.first_order: the implicit-function theorem's step, O(e^2) off the
+    dead centre), on the nominal `model` / `extras`:
+
+    - its own coordinate s = f0 - its largest fold (f0 its first-order stowed fold), on twice the nominal's
+      Chebyshev-Lobatto nodes (and degree) on its [0, f0 - end fold]; at each node with a largest fold >= fold_min, its folds, their rates, the
+      cable's runs, wraps, exit turns, length and its rate from that closure with the exact rates (its tangent);
+    - below fold_min, towards the dead centre, where the closure is not smooth in the errors (docs/reliability.md, 'Pin
+      clearance': a chord's slack goes into a fold of order sqrt(slack / L)) and the fit's degree could not follow its
+      1 / fold growth: the nominal rows plus a change continued C1 (value and slope) from the last node above fold_min
+      by a quadratic in s: to zero change of the folds at the dead centre (all straight at lock, as the full plant's
+      welds hold them), and for the cable length with its slope falling linearly to zero there (not to the rigid
+      deployed least-squares pose's length, whose chords fold through their dead centre: -5.7 mm on sample 0 of seed
+      3, which the full plant's straightened chords do not see), the quadratic's slope in the folds' and the length's
+      rates; the runs', wraps' and exit turns' change fades linearly;
+    - m and c the nominal's at the same s (the errors change them in the ratio offset / link length, ~1e-5), V' the
+      nominal's plus the change of the hinge springs' k (fold - free) dfold/ds (spring = (k, free)) over the ring."""
+    one = path_unit(mech)
+    hs = path_hinges(one)
+    H = extras.n_hinge_types
+    theta_stowed = mech.unit.first_order_stowed_theta()
+    cfg0 = mech.unit.first_order(theta_stowed)
+    f0 = float(np.max(fold_and_rate(one, cfg0, mech.unit.tangent(cfg0), hs)[0]))
+    end_fold = model.fold_stowed - model.s_end
+    s_end = f0 - end_fold
+    n = 2 * model.table.s.size - 1  # twice the nominal's resolution: the change's rise towards the dead centre
+    x = 0.5 * s_end * (1 - np.cos(np.pi * np.arange(n) / (n - 1)))  # Chebyshev-Lobatto nodes, as tabulate's
+    theta_n = np.interp(x, model.table.s, model.table.theta)
+    rows, theta, ell, dell = [], [], [], []
+    last = None  # the last node above fold_min: its s, its row and length less the nominal's, and their slopes
+    for si, th in zip(x, theta_n, strict=True):
+        if f0 - si >= fold_min:
+            cfg, rates = solve_fold(mech, f0 - si, th, first_order=True, stowed_theta=theta_stowed)
+            row, dth = _extras_row(mech, one, hs, cfg, rates)
+            rows.append(row)
+            theta.append(cfg.theta)
+            ell.append(unit_cable_length(mech, cfg))
+            dell.append(unit_cable_rate(mech, cfg, rates) * dth)
+            last = (si, np.array(row) - extras.values(si)[:-6], ell[-1] - float(model.ell(si)), dell[-1] - float(model.dell(si)))
+            continue
+        # towards the dead centre: C1 from the last first-order node to the dead centre (u 0 to 1 over L), where the
+        # folds' change is zero (straight at lock) and the cable length's slope of change has fallen to zero
+        s_c, d_row, d_ell, d_dell = last
+        L = f0 - s_c
+        u = (si - s_c) / L
+        nominal = extras.values(si)[:-6]
+        row = nominal + (1.0 - u) * d_row  # runs, wraps and exit turns: the change fades linearly
+        dfold = d_row[H:2 * H]
+        c2 = -d_row[:H] - dfold * L  # the quadratic's u^2 coefficient, to zero change at u = 1
+        row[:H] = nominal[:H] + d_row[:H] + dfold * L * u + c2 * u * u
+        row[H:2 * H] = nominal[H:2 * H] + dfold + 2.0 * c2 * u / L
+        rows.append(row.tolist())
+        theta.append(float(th))
+        ell.append(float(model.ell(si)) + d_ell + d_dell * L * (u - 0.5 * u * u))
+        dell.append(float(model.dell(si)) + d_dell * (1.0 - u))
+    y = np.array(rows)
+    k, free = spring
+    ex_n = np.array([extras.values(si) for si in x])
+    springs = lambda f, df: mech.n_units * k * np.sum((f - free) * df, axis=1)  # noqa: E731 - the ring's spring V'
+    dV = model.dV(x) + springs(y[:, :H], y[:, H:2 * H]) - springs(ex_n[:, :H], ex_n[:, H:2 * H])
+    t0 = model.table
+    table = PathTable(x, np.array(theta), model.m(x), dV, model.c(x), np.array(ell), np.array(dell), model.post(x), t0.J, t0.q)
+    pm = ReducedModel(mech, table, model.cables, s_end, f0, model.hardware, n - 1)
+    return pm, _fit_extras(pm, mech, y)
+
+
+def sample_tables(mech: Mechanism, sample: Sample, model: ReducedModel, extras: PathExtras, base: DeploymentConfig, data: dict,
+                  fold_min_deg: float) -> tuple[Mechanism, ReducedModel, PathExtras]:
+    """The sample's mechanism (its pin errors built in, reliability/geometry.sample_mechanism), reduced model and path
+    extras: the design's (`model`, `extras`) without pin offsets, else its first-order perturbed tables
+    (_clearance_tables, exact to first order above the fold fold_min_deg)."""
+    perturbed = sample_mechanism(mech, sample, data)
+    if perturbed is mech:
+        return mech, model, extras
+    springs = base.for_unit(mech.unit.topo).springs
+    pm, pe = _clearance_tables(model, extras, perturbed, (springs.stiffness, springs.free_angle), math.radians(fold_min_deg))
+    return perturbed, pm, pe
 
 
 @lru_cache(maxsize=4)
@@ -144,12 +240,21 @@ class ReducedRun:
 
 
 def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data: dict | None = None, plant: str = "reduced",
-                     series: bool = False, time_step: float | None = None, regularisation: float = 1.0) -> ReducedRun:
-    """Run one sample on the reduced plant from stowed to the end of its sequence (or its outcome)."""
+                     series: bool = False, time_step: float | None = None, regularisation: float = 1.0,
+                     tables: tuple[Mechanism, ReducedModel, PathExtras] | None = None) -> ReducedRun:
+    """Run one sample on the reduced plant from stowed to the end of its sequence (or its outcome), on the tables of its
+    geometry (sample_tables; `tables`: the mechanism, reduced model and path extras to run on instead, as
+    analyses/clearance_tables.py runs a sample on tables rebuilt from its solved perturbed closure), with the design's
+    reel profile whatever its pin offsets: the winch runs the program of the design, which does not know a sample's
+    offsets (as reliability.plant.build_sample)."""
     d = load_reliability() if data is None else data
     opts = plant_options(plant, d)
     model, extras, profile = _design_tables(mech.spec, float(opts["path_end_fold_deg"]))
     base = DeploymentConfig.load()
+    if tables is None:  # the sample's pin clearance: its perturbed geometry's tables (the design's without offsets)
+        tables = sample_tables(mech, sample, model, extras, base, d, float(opts["clearance_fold_min_deg"]))
+    nominal_ell0 = float(model.ell(0.0))
+    perturbed, model, extras = tables
     cfg = sample_config(mech, sample, base, d, "full").for_unit(mech.unit.topo)
     nominal = base.for_unit(mech.unit.topo)
     hs = unit_hinges(mech)
@@ -164,6 +269,8 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
         engages[failed[1]] = False
     sticks = sample.fault("latch-sticks")
     plan = plan_deployment(mech, cfg, profile)
+    if perturbed is not mech:  # the stowed cable path of the sample's geometry (the rest of the plan: the design's springs')
+        plan = replace(plan, stowed_length=plan.stowed_length + float(model.ell(0.0)) - nominal_ell0)
     seq, win, cab = cfg.sequence, cfg.winch, cfg.cable
     h = float(opts.get("time_step_s", base.time_step)) if time_step is None else float(time_step)
     det = d["outcomes"]
@@ -211,7 +318,7 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
     locked = False  # the ring held by an engaged latch
     tension, tau = plan.stowed_tension, 0.0
     peak_T, peak_tau = tension, 0.0
-    history: list[tuple[float, float]] = []
+    stall = StallRule(det, tau_max, v_r)
     last_check = -math.inf
     outcome, stall_tau = None, None
     series_t, series_s, series_l, series_T = [], [], [], []
@@ -289,15 +396,11 @@ def simulate_reduced(mech: Mechanism, sample: Sample, cycle: bool = False, data:
         if t - last_check >= float(det["check_period_s"]) - 1e-12:
             last_check = t
             if phase == Phase.DEPLOY:
-                history.append((t, length))
-                while history and history[0][0] < t - float(det["stall_window_s"]) - 1e-9:
-                    history.pop(0)
-                if (history[-1][0] - history[0][0] >= float(det["stall_window_s"]) - 1e-9
-                        and history[0][1] - length < float(det["stall_progress_m"]) and abs(tau) >= float(det["torque_limit_fraction"]) * tau_max):
+                if stall.update(t, length, tau):
                     outcome, stall_tau = "stalled", abs(tau)
                     break
             else:
-                history.clear()
+                stall.clear()
             if series:
                 series_t.append(t)
                 series_s.append(s)

@@ -5,8 +5,9 @@ monitor, the lock-up window if on, the supervisor's sequence to lock-up and the 
 Its `watch` checks the run every `check_period` simulated seconds (data/reliability.json `outcomes`) and ends it
 early on:
 
-- stalled: deploying, the shortest cable shortened by less than `stall_progress` over the last `stall_window` and the
-  motor torque is within `torque_limit_fraction` of its limit (the winch can pull no harder);
+- stalled: deploying, over the last `stall_window` the motor torque stayed within `torque_limit_fraction` of its limit
+  (the winch can pull no harder) and the shortest cable shortened by less than `stall_progress` or by less than the
+  slip regularisation v_r times the window, the creep of a ring its guides would hold (reliability/stall.py);
 - closure-failure: a loop-closure pin is open by more than `closure_residual`.
 
 Otherwise the run ends locked (the sequence done; with `cycle`, stowed again) or timed-out (the deployment's time
@@ -18,12 +19,12 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 
 import numpy as np
 from pydrake.systems.framework import EventStatus
 
 from tsdtm_drake.config import load_reliability
+from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.metrics import joint_force_magnitudes, peak_latch_load
 from tsdtm_drake.deployment.result import Deployment
 from tsdtm_drake.deployment.run import Simulated, simulate
@@ -31,17 +32,18 @@ from tsdtm_drake.deployment.supervisor import Phase
 from tsdtm_drake.model.mechanism import Mechanism
 from tsdtm_drake.reliability.geometry import clearance_covariates, has_offsets
 from tsdtm_drake.reliability.inputs import Sample
+from tsdtm_drake.reliability.stall import StallRule
 
 OUTCOMES = ("locked", "stalled", "timed-out", "closure-failure", "error")
 RESULT_COLUMNS = ("index", "case", "faults", "outcome", "unit", "hinge", "phase", "time_s", "end_time_s", "cycle_time_s", "peak_tension_N",
                   "peak_latch_load_N", "peak_joint_force_N", "peak_motor_torque_Nm", "latch_spread_s", "message")
 
 
-def _watch(stuck: int | None, det: dict, verdict: dict):
+def _watch(stuck: int | None, det: dict, verdict: dict, slip_reg: float):
     """The study's checks, as deployment.run.simulate's `watch`: one check per Diagram of the run, sharing the stall
-    history across a lock-up window's handovers."""
-    period, window = float(det["check_period_s"]), float(det["stall_window_s"])
-    history: deque = deque()
+    history across a lock-up window's handovers; slip_reg the run's slip regularisation (m/s, the stall rule's creep)."""
+    period = float(det["check_period_s"])
+    rule: list[StallRule] = []  # one rule for the run, made with the first Diagram's winch
     last = [-math.inf]
 
     def watch(dep: Deployment, simulator, root):
@@ -50,7 +52,9 @@ def _watch(stuck: int | None, det: dict, verdict: dict):
         pctx = parts.plant.GetMyMutableContextFromRoot(root)
         sys_ctx = parts.system.GetMyContextFromRoot(root)
         length_port, torque_port, poses_port = parts.port("cable_length"), parts.port("motor_torque"), parts.port("body_poses")
-        limit = dep.config.winch.torque_limit
+        if not rule:
+            rule.append(StallRule(det, dep.config.winch.torque_limit, slip_reg))
+        stall = rule[0]
 
         def check(context) -> EventStatus | None:
             if stuck is not None:  # latch-sticks: the stuck pawl stays in once the supervisor released the latches
@@ -68,18 +72,13 @@ def _watch(stuck: int | None, det: dict, verdict: dict):
                 verdict["outcome"] = "closure-failure"
                 return EventStatus.ReachedTermination(sup, "closure failure")
             if sup.state(sctx).phase != Phase.DEPLOY:
-                history.clear()
+                stall.clear()
                 return None
             shortest = float(np.min(length_port.Eval(sys_ctx)))
-            history.append((t, shortest))
-            while history and history[0][0] < t - window - 1e-9:
-                history.popleft()
-            if history[-1][0] - history[0][0] >= window - 1e-9 and history[0][1] - shortest < det["stall_progress_m"]:
-                tau = abs(float(torque_port.Eval(sys_ctx)[0]))
-                if tau >= det["torque_limit_fraction"] * limit:
-                    verdict["outcome"] = "stalled"
-                    verdict["motor_torque_Nm"] = tau
-                    return EventStatus.ReachedTermination(sup, "stalled at the winch's torque limit")
+            if stall.update(t, shortest, float(torque_port.Eval(sys_ctx)[0])):
+                verdict["outcome"] = "stalled"
+                verdict["motor_torque_Nm"] = stall.torque
+                return EventStatus.ReachedTermination(sup, "stalled at the winch's torque limit")
             return None
 
         return check
@@ -131,10 +130,11 @@ def error_row(sample: Sample, message: str) -> dict:
 
 def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: dict | None = None, meshcat=None, visual_radius: float = 0.0,
                     series: bool = False, regularisation: float = 1.0, friction: bool = True, plant: str | None = None,
-                    time_step: float | None = None) -> tuple[dict, dict | None]:
+                    time_step: float | None = None, base: DeploymentConfig | None = None) -> tuple[dict, dict | None]:
     """(row, series): the sample's outcome and results (RESULT_COLUMNS, then its inputs), and with `series` its time
-    history, on data/reliability.json's plant `plant` (None: study.plant; `time_step` overrides its coarse step). Never
-    raises for a failed run: the exception is the outcome `error`."""
+    history, on data/reliability.json's plant `plant` (None: study.plant; `time_step` overrides its coarse step; `base` the
+    deployment configuration the sample's is built on, None: data/deployment.json's). Never raises for a failed run: the
+    exception is the outcome `error`."""
     from tsdtm_drake.reliability.plant import build_sample, plant_options
 
     d = load_reliability() if data is None else data
@@ -164,14 +164,15 @@ def simulate_sample(mech: Mechanism, sample: Sample, cycle: bool = False, data: 
         row.update(sample.inputs)
         return row, hist
     try:
-        dep = build_sample(mech, sample, meshcat=meshcat, visual_radius=visual_radius, data=d, regularisation=regularisation,
+        dep = build_sample(mech, sample, base, meshcat=meshcat, visual_radius=visual_radius, data=d, regularisation=regularisation,
                            friction=friction, plant=plant, time_step=time_step)
         parts = dep.parts
         if has_offsets(sample, d):
             row.update(clearance_covariates(dep.mech, sample, d))  # the pin errors' covariates, from the rebuilt geometry
         sticks = sample.fault("latch-sticks")
         verdict: dict = {}
-        sim = simulate(dep, cycle, progress=False, watch=_watch(None if sticks is None else sticks[1], det, verdict))
+        sim = simulate(dep, cycle, progress=False, watch=_watch(None if sticks is None else sticks[1], det, verdict,
+                                                                  regularisation * float(d["regularisation"]["slip_reg_m_s"])))
         root, final = sim.root, sim.final
         events = dict(final.events)
         done = final.phase == Phase.DONE

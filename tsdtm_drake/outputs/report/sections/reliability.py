@@ -59,7 +59,10 @@ def section_reliability(out: Path, opts: ReportOptions) -> Section:
     sec = Section(f"Deployment reliability (small study: {n} samples, {spec.units} unit)",
                   f"A small Monte Carlo by default ({n} samples of a {spec.units}-unit ring, seed {plan.seed}; data/reliability.json "
                   "`study`): pin, pulley and routing-guide friction, spring, latch, cable and motor scatter (no fault). The interval is wide at this "
-                  "sample count; `tsdtm reliability --units 12 --samples 200` is the study itself (docs/reliability.md).",
+                  "sample count; `tsdtm reliability --units 12 --samples 200` is the study itself (docs/reliability.md). The pin "
+                  "clearance (pin offsets, solved into each sample's geometry) and a spring imbalance raise the peak joint force, which "
+                  "is not converged in the plant step: it grows as the step shrinks (docs/reliability.md, 'Loads on the reduced plant' "
+                  "and 'Pin clearance on the reduced plant'), so read it as this plant's, not as a sizing load.",
                   design=design_label(spec))
     sec.tables.append(table)
     sec.figure(files["histograms"], "Histograms of the lock-up time and the peak loads over the samples.", table)

@@ -1,7 +1,7 @@
 """Cost per SAP step of the deployment plant, single tree against the spanning forest, and the full driver's speed.
 
     python analyses/bench_deploy.py [--units 1 12 24 48] [--steps 100] [--repeat 2] [--driver-time 10] [--accuracy]
-                                     [--implicit-steps 0.02 0.04] [--split 1 12] [--geometry 2000]
+                                     [--implicit-steps 0.02 0.04] [--candidate] [--split 1 12] [--geometry 2000]
 
 Plant part: the deployment plant (hinge springs, latch welds off, no cable) released at 60 % deployed and
 stepped at the default step; CPU ms per step (process time, best of --repeat, the two trees interleaved in
@@ -14,12 +14,17 @@ latch monitor, loggers): CPU ms per step and the full driver's real-time factor 
 --implicit-steps adds the full driver with the implicit cable at larger plant steps (docs/deployment.md: the times hold,
 the lock-up transients do not). Targets (issue 12): 12-unit driver >= 3x real time, one unit >= 50x, growth <= N^2
 between 12 and 48. Split part (`--split` without values skips it): what `tsdtm deploy --no-recording` spends around
-the simulation, one full run to lock-up per design, in process CPU s: build (Mechanism, plant, plan, Diagram), the
+the simulation, one full run to lock-up per design, in process CPU s: the run-size check (the design sized, its step
+and the reel's profile, passed to the build as the command does), build (Mechanism, plant, plan, Diagram), the
 simulation (summary.json's cpu_time_s), metrics over the logs, the kinematic cross-check, and the files (CSV, three
 figures, summary.json) into a temporary folder. Target (issue 20): everything but the simulation < 10 CPU s for the
 12-unit ring. Geometry part (`--geometry N`, 0 skips it): the kinematic check's closed-loop rates at N scissor angles
 along the stroke at its log spacing, UnitLinkage.rates_along (QR, one pass) against solve(start=) + tangent per angle,
 CPU s of each and their largest difference relative to each quantity's scale.
+
+--candidate: the --implicit-steps runs also with the compliant pawl and the lock-up window (the candidate default,
+docs/deployment.md "Choosing the default step"). The window opens only near lock-up, so over the first 10 s it is not
+in the figure: analyses/default_step_study.py times whole runs.
 """
 
 import argparse
@@ -52,6 +57,8 @@ parser.add_argument("--driver-time", type=float, default=10.0, help="simulated s
 parser.add_argument("--accuracy", action="store_true")
 parser.add_argument("--implicit-steps", type=float, nargs="*", default=[0.02, 0.04],
                     help="plant steps, s, at which the full driver also runs with the implicit cable (none: skip)")
+parser.add_argument("--candidate", action="store_true",
+                    help="the --implicit-steps runs with the candidate default: compliant pawl and lock-up window too")
 parser.add_argument("--geometry", type=int, default=0, help="scissor angles of the closed-loop rates comparison (0: skip)")
 parser.add_argument("--split", type=int, nargs="*", default=[1, 12],
                     help="units of the designs whose build / simulate / post-process split is measured (none: skip)")
@@ -165,9 +172,13 @@ def cpu_per_step(sim: Simulator, window: float) -> float:
     return (time.process_time() - c0) * dt / window
 
 
-def full_driver(mech: Mechanism, window: float, step: float | None = None, force_model: str | None = None) -> float:
-    """CPU s per simulated s of run_deployment over the window (default step and cable force unless given)."""
+def full_driver(mech: Mechanism, window: float, step: float | None = None, force_model: str | None = None,
+                candidate: bool = False) -> float:
+    """CPU s per simulated s of run_deployment over the window (default step and cable force unless given; `candidate`:
+    with the compliant pawl and the lock-up window as well)."""
     config = cfg if force_model is None else replace(cfg, cable=replace(cfg.cable, force_model=force_model))
+    if candidate:
+        config = config.with_latch("compliant").with_window(True)
     dep = build_deployment(mech, config, time_step=step)
     c0 = time.process_time()
     with contextlib.suppress(SolveError):  # not deployed after the window: expected, only timed
@@ -188,23 +199,31 @@ if args.driver_time > 0:
             best["full"] = min(best["full"], full_driver(mech, w) * dt)
             for step in args.implicit_steps:
                 key = f"implicit {step * 1e3:g} ms"
-                best[key] = min(best.get(key, math.inf), full_driver(mech, w, step, "implicit"))
+                best[key] = min(best.get(key, math.inf), full_driver(mech, w, step, "implicit", args.candidate))
         print(f"{units:>5} {best['rope'] * 1e3:>10.3f} {best['logs'] * 1e3:>9.3f} {best['full'] * 1e3:>11.3f} "
               f"{(best['full'] - best['rope']) * 1e3:>19.3f} {dt / best['full']:>15.2f}x")
         for step in args.implicit_steps:
             cost = best[f"implicit {step * 1e3:g} ms"]
-            print(f"{'':>5} full driver, implicit cable at {step * 1e3:g} ms: {cost * step * 1e3:.3f} ms per step, "
+            what = "compliant pawl, window and implicit cable" if args.candidate else "implicit cable"
+            print(f"{'':>5} full driver, {what} at {step * 1e3:g} ms: {cost * step * 1e3:.3f} ms per step, "
                   f"{1 / cost:.2f}x real time")
 
 
 def split(units: int) -> dict[str, float]:
     """CPU s of each part of one deployment to lock-up, as `tsdtm deploy --no-recording` runs it."""
+    from argparse import Namespace
+
+    from tsdtm_drake.cli.deploy import _check_run_size
     from tsdtm_drake.deployment.metrics import kinematic_check
+    from tsdtm_drake.deployment.sizing import for_design
     from tsdtm_drake.outputs.deployment import write_outputs
 
     c0 = time.process_time()
     mech = Mechanism(RingSpec(units=units))
-    dep = build_deployment(mech)
+    sized = for_design(mech, cfg)  # as the command: sized once, the run-size check's profile and step are the build's
+    profile, step = _check_run_size(mech, sized, Namespace(cycle=False, gravity=False, time_step=None, speed=None))
+    c_check = time.process_time()
+    dep = build_deployment(mech, sized, time_step=step, profile=profile, sized=True)
     c1 = time.process_time()
     res = run_deployment(dep, progress=False, kinematics=False)
     c2 = time.process_time()
@@ -214,19 +233,19 @@ def split(units: int) -> dict[str, float]:
         write_outputs(dep, res, tmp, recording=False)
     c4 = time.process_time()
     sim = res.summary["cpu_time_s"]
-    return {"build": c1 - c0, "simulate": sim, "metrics": c2 - c1 - sim, "kinematics": c3 - c2, "files": c4 - c3,
+    return {"check": c_check - c0, "build": c1 - c_check, "simulate": sim, "metrics": c2 - c1 - sim, "kinematics": c3 - c2, "files": c4 - c3,
             "simulated": res.summary["simulated_time_s"]}
 
 
 if args.split:
-    print("\nsplit of one run to lock-up (process CPU s): build / simulate / metrics / kinematic check / files")
-    print(f"{'units':>5} {'build':>7} {'simulate':>9} {'metrics':>8} {'kinematic':>9} {'files':>7} {'around sim':>10} "
+    print("\nsplit of one run to lock-up (process CPU s): run-size check / build / simulate / metrics / kinematic check / files")
+    print(f"{'units':>5} {'check':>6} {'build':>7} {'simulate':>9} {'metrics':>8} {'kinematic':>9} {'files':>7} {'around sim':>10} "
           f"{'sim/CPU sim':>11} {'sim/CPU all':>11}")
     for units in args.split:
         r = split(units)
-        around = r["build"] + r["metrics"] + r["kinematics"] + r["files"]
-        print(f"{units:>5} {r['build']:>7.2f} {r['simulate']:>9.2f} {r['metrics']:>8.2f} {r['kinematics']:>9.2f} {r['files']:>7.2f} "
-              f"{around:>10.2f} {r['simulated'] / r['simulate']:>10.2f}x {r['simulated'] / (r['simulate'] + around):>10.2f}x")
+        around = r["check"] + r["build"] + r["metrics"] + r["kinematics"] + r["files"]
+        print(f"{units:>5} {r['check']:>6.2f} {r['build']:>7.2f} {r['simulate']:>9.2f} {r['metrics']:>8.2f} {r['kinematics']:>9.2f} "
+              f"{r['files']:>7.2f} {around:>10.2f} {r['simulated'] / r['simulate']:>10.2f}x {r['simulated'] / (r['simulate'] + around):>10.2f}x")
 
 
 if args.geometry > 0:

@@ -318,6 +318,21 @@ def test_the_handlers_are_restored_after_main(capsys):
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
 
 
+def test_the_program_freezes_what_is_left_for_the_shutdown_and_in_process_use_does_not():
+    """Run as the program (argv None), main ends by gc.freeze(): the interpreter's shutdown then does not traverse the
+    objects a run leaves (~0.4 CPU s after `tsdtm deploy`, docs/deployment.md). Called with an argv (the tests, a
+    caller's process) nothing is frozen, so a caller's garbage is still collected."""
+    import gc
+
+    code = ("import gc, sys; sys.argv = ['tsdtm', 'geometry', '--help']; from tsdtm_drake.cli import main; rc = main(); "
+            "print(rc, gc.get_freeze_count() > 0)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=120)
+    assert p.stdout.strip().splitlines()[-1] == "0 True", p.stderr
+    frozen = gc.get_freeze_count()
+    assert main(["geometry", "--help"]) == 0
+    assert gc.get_freeze_count() == frozen
+
+
 def test_an_interrupt_while_loading_is_caught_in_process(monkeypatch, capsys):
     """A KeyboardInterrupt from the first thing main does (building the parser reads the package data) is the one line."""
     import tsdtm_drake.cli as cli  # main's module: the name it calls build_parser by

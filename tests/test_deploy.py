@@ -30,7 +30,7 @@ def config():
 @pytest.fixture(scope="module")
 def run(unit):
     """The full cycle: deploy, lock, hold, re-tension, release, stow; the kinematic cross-check on every 4th sample
-    (the CLI and report use all: measured 0.70 % / 0.36 %)."""
+    (the CLI and report use all: measured 0.071 % / 0.33 %)."""
     dep = build_deployment(unit)
     res = run_deployment(dep, cycle=True, progress=False, kinematics=False)
     kinematic_check(dep, res, stride=4)
@@ -209,10 +209,14 @@ def _scissor_angle(dep, q) -> float:
 def test_kinematic_cross_check(run, unit):
     """Velocities and accelerations from the plant against the exact tangent and curvature of the closed loop.
 
-    What differs is the plant's time stepping (SAP is first order), so the disagreement vanishes with the step: at half
-    the step (deployment only, the same check) the velocity agreement's observed order rounds to 1 (measured 0.70 % ->
-    0.33 %, order 1.07), which also says the h -> 0 limit is ~0 (a model difference would leave a floor: order -> 0); the
-    accelerations converge at least as fast (measured 0.36 % -> 0.057 %)."""
+    What differs is the plant's time stepping, so the disagreement vanishes with the step. SAP's update
+    q_n+1 = q_n + h N(q_n) v_n+1 makes the logged velocity the secant over the step: at the step's midpoint, where the
+    check reads each sample (kinematics.step_midpoints), it is the motion's rate to O(h^2) (the midpoint rule), so at
+    half the step (deployment only, the same check) the velocity agreement's observed order rounds to 2 (measured
+    0.0709 % -> 0.0181 %, order 1.97; read at the step's end, as the old check did, it is the secant's O(h) lag behind
+    the tangent there: 0.700 % -> 0.334 %, order 1.07). An order near 2 also says the h -> 0 limit is ~0 (a model
+    difference would leave a floor: order -> 0). The logged vdot is first order at the midpoint; it converges at
+    least as fast (measured 0.333 % -> 0.080 %)."""
     dep, res = run
     assert len(res.kinematics.time) > 200
     h = dep.rp.plant.time_step()
@@ -221,7 +225,7 @@ def test_kinematic_cross_check(run, unit):
     kinematic_check(fine, half, stride=4)
     for key in ("kinematic_velocity_agreement", "kinematic_acceleration_agreement"):
         order = math.log(res.summary[key] / half.summary[key]) / math.log(2.0)
-        assert round(order) == 1 if key == "kinematic_velocity_agreement" else round(order) >= 1, (key, order)
+        assert round(order) == 2 if key == "kinematic_velocity_agreement" else round(order) >= 1, (key, order)
 
 
 def test_outputs_only_write(run, tmp_path):
@@ -480,6 +484,17 @@ def test_kinematics_past_the_dead_centre_is_off_path_not_a_failed_solve(unit_mec
     assert k.velocity_agreement() < 1e-7  # two exact velocity maps on the closed loop; measured 6.2e-13
 
 
+def _logged_state(rp, q_mid, v_mid, h: float) -> np.ndarray:
+    """The state [q_n+1, v_n+1] a SAP step of `h` logs when its midpoint state is (q_mid, v_mid): q_n+1 - q_n = h q_dot,
+    q_dot = N(q_mid) v_mid, q_n+1 = q_mid + h q_dot / 2, and v_n+1 from q_dot = N(q_n) v_n+1."""
+    plant = rp.plant
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, q_mid)
+    qdot = plant.MapVelocityToQDot(ctx, v_mid)
+    plant.SetPositions(ctx, q_mid - 0.5 * h * qdot)
+    return np.concatenate([q_mid + 0.5 * h * qdot, plant.MapQDotToVelocity(ctx, qdot)])
+
+
 def test_kinematic_window_uses_the_checked_units_own_fold():
     """The dead-centre window is the checked unit's: samples where unit 0 is near straight are left out even while
     another unit is still folded (the old rule, the largest fold over all units, kept them)."""
@@ -492,9 +507,10 @@ def test_kinematic_window_uses_the_checked_units_own_fold():
     times = t0 + np.arange(1.0, 7.0)
     fracs = np.linspace(0.3, 0.8, len(times))
     states = []
-    for s in fracs:
+    for s in fracs:  # the discrete plant's logged states whose steps have their midpoints on the closed loop
         c = mech.unit.config(s)
-        states.append(np.concatenate([rp.q_from_geometry(c), rp.v_from_geometry(mech.body_velocities(c)) * 0.02]))
+        states.append(_logged_state(rp, rp.q_from_geometry(c), rp.v_from_geometry(mech.body_velocities(c)) * 0.02,
+                                    rp.plant.time_step()))
     units = np.array([h.unit for h in dep.parts.hinges])
     fold = np.full((len(times), len(units)), 2 * cfg.analysis.kinematics_fold_acc)
     near = np.array([False, True, False, True, False, False])  # unit 0 within the dead-centre band, the others folded
@@ -503,29 +519,46 @@ def test_kinematic_window_uses_the_checked_units_own_fold():
     series = {"time": times, "state": np.array(states), "vdot": vdot, "fold": fold}
     res = DeploymentResult({}, series, {"lockup": times[-1] + 1.0})
     kinematic_check(dep, res)
-    assert np.array_equal(res.kinematics.time, times[~near])
+    assert np.array_equal(res.kinematics.time, times[~near] - 0.5 * rp.plant.time_step())  # read at the steps' midpoints
     assert res.summary["kinematic_samples_off_path"] == 0
     assert res.summary["kinematic_velocity_agreement"] < 1e-7  # geometry states: exact agreement (measured 7e-13)
 
 
-def test_deploy_computes_the_reel_profile_once(unit, config, monkeypatch):
-    """`tsdtm deploy`'s run-size check computes the reel's speed profile and build_deployment plans the run with that
-    one: one speed_profile for the command (the old command computed it in the check and again in the plan)."""
-    from argparse import Namespace
-
-    from tsdtm_drake.cli.deploy import _check_run_size
-    from tsdtm_drake.deployment import diagram, run
+def test_deploy_computes_the_reel_profile_sizing_and_step_once(monkeypatch, tmp_path):
+    """`tsdtm deploy` sizes the design (sizing.for_design), chooses its plant step (step.choose_step) and computes the
+    reel's speed profile once each: the run-size check's are the build's (the old command sized and chose the step in
+    the check and again in build_deployment). The command is stopped where the simulation would start."""
+    from tsdtm_drake.cli.deploy import cmd_deploy
+    from tsdtm_drake.cli.parser import build_parser
+    from tsdtm_drake.deployment import diagram, run, sizing, step
     from tsdtm_drake.deployment import profile as reel
 
-    calls = []
-    inner = reel.speed_profile
+    calls: dict[str, int] = {}
+    built = []
 
-    def counted(*a, **k):
-        calls.append(1)
-        return inner(*a, **k)
+    def counted(name, inner):
+        def f(*a, **k):
+            calls[name] = calls.get(name, 0) + 1
+            return inner(*a, **k)
+        return f
 
-    for module in (reel, diagram, run):
-        monkeypatch.setattr(module, "speed_profile", counted)
-    profile = _check_run_size(unit, config, Namespace(cycle=False, gravity=False, time_step=None, speed=None))
-    dep = build_deployment(unit, config, profile=profile)
-    assert len(calls) == 1 and dep.plan.profile is profile
+    for name, modules in (("speed_profile", (reel, diagram, run)), ("for_design", (sizing, run)), ("choose_step", (step, run))):
+        wrapped = counted(name, getattr(modules[0], name))
+        for module in modules:
+            monkeypatch.setattr(module, name, wrapped)
+
+    class Stop(Exception):
+        pass
+
+    def stop(dep, **_):
+        built.append(dep)
+        raise Stop
+
+    monkeypatch.setattr(run, "run_deployment", stop)
+    args = build_parser().parse_args(["deploy", "--units", "1", "--no-recording", "-o", str(tmp_path / "out")])
+    with pytest.raises(Stop):
+        cmd_deploy(args)
+    assert calls == {"speed_profile": 1, "for_design": 1, "choose_step": 1}
+    dep = built[0]
+    assert dep.parts.plant.time_step() == step.choose_step(dep.mech, dep.config, True).time_step
+    assert dep.config == sizing.for_design(dep.mech, DeploymentConfig.load())  # the sized config, as build_deployment sizes it

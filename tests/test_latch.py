@@ -230,6 +230,28 @@ def test_compliant_pawl_engages_at_its_stop(mech):
         assert abs(float(force[i, k])) < 0.1 * k_theta * cfg.latch.engage_angle / r
 
 
+def test_latches_less_than_a_step_apart_engage_in_one_step():
+    """The compliant pawls' group rule (supervisor.group_engagement): in a step where a pawl passes its stop (its fold
+    changed sign), every open pawl that the next step would carry past its own stop at the last step's travel engages
+    with it, so two hinges passing straight less than a step apart engage together whatever the grid's phase (the
+    12-unit ring's u*_L3/L4 and u*_L5/L6, ~50 us apart: a 1.1 ms step split them into two sets). A pawl more than a
+    step of travel short, one that never engages and a step with no pawl at its stop are left as they are."""
+    from tsdtm_drake.deployment.supervisor import group_engagement
+
+    travel = 1e-4  # rad per step (the ring's 0.046 rad/s over 2 ms)
+    prev = (0.4 * travel, 1.2 * travel, 2.5 * travel, 3.0 * travel, 1.1 * travel)
+    folds = tuple(p - travel for p in prev)  # the first passed its stop in this step; the second and fifth are within a step
+    was = (False,) * 5
+    now = (True, False, False, False, False)  # the stop rule: the sign change of the first
+    engages = (True, True, True, True, False)
+    grouped = group_engagement(was, now, folds, prev, engages)
+    assert grouped == (True, True, False, False, False)
+    for f, p, on in zip(folds, prev, grouped, strict=True):  # each engaged pawl within one step of travel of its stop
+        assert not on or abs(f) <= abs(f - p) * (1 + 1e-12)
+    assert group_engagement(was, was, folds, prev, engages) == was  # no pawl at its stop: nothing engages early
+    assert group_engagement(now, now, folds, prev, engages) == now  # engaged before this step: the group was formed then
+
+
 def test_logged_reactions_at_engagement_are_the_solve_the_step_uses(mech):
     """The joint reactions logged at each step where latches engage are those of the SAP solve that step uses, with the
     latches engaged: the every-step loggers publish from the run's monitor after the latch monitor (diagram.StepLogs),
@@ -304,28 +326,44 @@ def test_lockup_loads_converge_with_the_fine_step(mech):
         assert runs[0][key] == pytest.approx(runs[1][key], rel=0.03), key
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open (issue 20): at the window's omega h = 0.2 the 12-unit ring engages its 24 latches in "
-                   "two sets one fine step apart: the two chord hinges of every unit pass straight about 50 us apart (2 N of pawl "
-                   "travel against 43 N per 1.1 ms step), and the step boundary falls between them, so the half-latched state lasts "
-                   "a whole fine step; there the peak joint reaction is 38.5 N and the joint-reaction shock 39.3 N; "
-                   "docs/deployment.md, 'The 12-unit ring, engaged at the stop'")
-def test_ring_lockup_loads_converge_with_the_fine_step():
-    """The 12-unit ring, pawls engaged at their stop: peak latch load, lock-up shock and peak joint reaction within 3 %
-    between the window's fine step at the data's omega h and a 4x finer one (10 ms coarse step). Measured at 1df8d4d
-    at omega h 0.2: latch 1106.39 N, shock 39.28 N, joint 38.53 N, cable shock 2.283 N (105-115 CPU s); at 0.05
-    (all 24 latches in one step): latch 1112.85 N, shock 7.356 N (3.91 N within the stop dwell; the rest is the slack
-    pay-out at the 1 s window's end), joint 21.74 N, cable shock 2.288 N (140 CPU s)."""
+@pytest.fixture(scope="module")
+def ring_fine_steps() -> list[dict]:
+    """The 12-unit ring to lock-up and hold (compliant pawl grouped, latch.group_engagement; window on, implicit cable,
+    10 ms coarse step) at the window's omega h and a 4x finer one: the two runs' summaries."""
     from tsdtm_drake.deployment.run import build_deployment, run_deployment
 
     ring = Mechanism(RingSpec(units=12))
     runs = []
     for factor in (1.0, 0.25):
         cfg = _windowed(0.01)
-        cfg = replace(cfg, window=replace(cfg.window, omega_h=factor * cfg.window.omega_h))
+        cfg = replace(cfg, window=replace(cfg.window, omega_h=factor * cfg.window.omega_h), latch=replace(cfg.latch, group_engagement=True))
         runs.append(run_deployment(build_deployment(ring, cfg), progress=False, kinematics=False).summary)
-    for key in ("peak_latch_load_N", "lockup_shock_N", "peak_joint_force_N"):
-        assert runs[0][key] == pytest.approx(runs[1][key], rel=0.03), key
+    return runs
+
+
+@pytest.mark.slow
+def test_ring_lockup_loads_converge_with_the_fine_step(ring_fine_steps):
+    """The 12-unit ring, pawls engaged at their stop and grouped (latch.group_engagement on): all 24 latches engage in
+    one step at both fine steps (the two chord hinges of a unit pass straight ~50 us apart, less than either step), and
+    the peak latch load and peak joint reaction agree within 3 % between the window's omega h and a 4x finer one.
+    Measured at omega h 0.2 / 0.05: latch 1101.57 / 1112.85 N (-1.0 %), joint 21.673 / 21.745 N (-0.3 %); 115 / 156 CPU s.
+    Engaged only at its own stop the ring split its latches into two sets a 1.1 ms step apart at omega h 0.2 (the grid's
+    phase against the 50 us gap): latch 1106.39 N, joint 38.53 N."""
+    for run in ring_fine_steps:
+        assert run["latch_spread_s"] < 0.5 * run["fine_step_s"]
+    for key in ("peak_latch_load_N", "peak_joint_force_N"):
+        assert ring_fine_steps[0][key] == pytest.approx(ring_fine_steps[1][key], rel=0.03), key
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="open (issue 20): the 12-unit ring's lock-up shock (the largest change of a joint reaction "
+                   "within lockup_window_s = 1 s of lock-up; at omega h 0.05 it is the slack pay-out at the window's end) reads "
+                   "6.762 N at omega h 0.2 against 7.356 N at 0.05 (-8.1 %), the cable's lock-up shock 1.771 / 2.288 N; "
+                   "docs/deployment.md, 'The 12-unit ring, engaged at the stop'")
+def test_ring_lockup_shock_converges_with_the_fine_step(ring_fine_steps):
+    """The same runs: the lock-up shock within 3 % between the two fine steps (measured 6.762 / 7.356 N; with the pawls
+    engaged only at their own stop 39.28 / 7.356 N)."""
+    assert ring_fine_steps[0]["lockup_shock_N"] == pytest.approx(ring_fine_steps[1]["lockup_shock_N"], rel=0.03)
 
 
 @pytest.mark.slow

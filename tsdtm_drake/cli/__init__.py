@@ -18,6 +18,7 @@ error types), so that an interrupt while the package loads is handled too.
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -93,3 +94,5 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(s, signal.SIG_IGN if argv is None and s != signal.SIGALRM else h)
         _handler_pid.pop()
         _deferred_since.clear()
+        if argv is None:  # the program ends here: the interpreter's shutdown then does not traverse every object left
+            gc.freeze()  # (a collection over the plant, the figures' objects: ~0.4 CPU s after a deployment run)

@@ -18,8 +18,8 @@ def _check_run_size(mech, cfg, args):
     soft start that run_deployment adds is known only once the plant is built) over data/deployment.json's
     run_limits.max_plant_steps; blamed on --time-step when the design's default step
     (deployment/step.choose_step) would do,
-    else on --speed. Returns the reel's speed profile it computed (build_deployment's, computed once), None for a unit
-    without a cable."""
+    else on --speed. Returns the reel's speed profile and the design's default step it computed (build_deployment's,
+    computed once), (None, None) for a unit without a cable."""
     import numpy as np
 
     from tsdtm_drake.deployment.path import unit_hinges
@@ -27,7 +27,7 @@ def _check_run_size(mech, cfg, args):
     from tsdtm_drake.deployment.step import choose_step
 
     if "cable" not in mech.unit.topo or "chord_hinges" not in mech.unit.topo:
-        return None  # no cable to reel: build_deployment says so
+        return None, None  # no cable to reel: build_deployment says so
     unit_hinges(mech)  # a variant the chord cable cannot deploy: refused here as build_deployment would, naming --variant
     seq = cfg.sequence
     limit = float(load_deployment()["run_limits"]["max_plant_steps"])
@@ -39,7 +39,7 @@ def _check_run_size(mech, cfg, args):
     dt = default_dt if args.time_step is None else args.time_step
     steps = bound / dt
     if math.isfinite(steps) and steps <= limit:
-        return lp, vp
+        return (lp, vp), default_dt
     default_steps = bound / default_dt
     if args.time_step is not None and (args.speed is None or (math.isfinite(default_steps) and default_steps <= limit)):
         raise InputError("--time-step", f"{dt:g} s makes {steps:.3g} plant steps to the run's {bound:.4g} s bound of simulated time, more "
@@ -79,10 +79,12 @@ def cmd_deploy(args) -> None:
         cfg = cfg.with_speed(args.speed)
     if args.time_step is not None and not 0 < args.time_step <= 0.1:
         raise InputError("--time-step", f"must be > 0 and <= 0.1 s, got {args.time_step:g}")
-    profile = _check_run_size(mech, for_design(mech, cfg), args)  # the design's springs and winch, as build_deployment's
+    cfg = for_design(mech, cfg)  # the design's springs and winch, sized once for the check and the build
+    profile, default_dt = _check_run_size(mech, cfg, args)
     meshcat = None if args.no_recording else prepare_meshcat(mech)
-    dep = build_deployment(mech, cfg, gravity=args.gravity, meshcat=meshcat, time_step=args.time_step,
-                           visual_radius=0.0 if meshcat is None else visual_radius(mech), profile=profile)
+    dep = build_deployment(mech, cfg, gravity=args.gravity, meshcat=meshcat,
+                           time_step=default_dt if args.time_step is None else args.time_step,
+                           visual_radius=0.0 if meshcat is None else visual_radius(mech), profile=profile, sized=True)
     _warn(args)
     with progress.using(progress.Reporter()):
         res = run_deployment(dep, cycle=args.cycle)

@@ -77,6 +77,7 @@ class LatchConfig:
     pawl_stiffness: float  # N/m, the pawl's linear stiffness at its contact (compliant)
     pawl_radius: float  # m, the pawl contact's lever arm about the hinge axis: rotational stiffness pawl_stiffness * radius^2
     damping_ratio: float  # of the latched hinge's mode (compliant; the damping follows from the plant's inertia along the hinge)
+    group_engagement: bool = False  # compliant: pawls within a step of travel of their stop engage with one that passes it
 
     def __post_init__(self) -> None:
         if self.model not in LATCH_MODELS:

@@ -100,15 +100,46 @@ def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[:, _NEXT] * b[:, _PREV] - a[:, _PREV] * b[:, _NEXT]
 
 
+def step_midpoints(plant, states: np.ndarray, step: float) -> np.ndarray:
+    """The states [q_m, v_m] at the midpoints of the discrete steps that ended in `states` (rows of [q_n+1, v_n+1]).
+
+    SAP's update is q_n+1 = q_n + h N(q_n) v_n+1: the logged velocity is the secant over the step, which is the
+    motion's rate at the step's midpoint to O(h^2) and at its end only to O(h). q_n is recovered from the update by
+    fixed-point passes q_n <- q_n+1 - h N(q_n) v_n+1 (exact where N = I, as for revolute and prismatic joints; otherwise
+    each pass shrinks the error by ~h |dN/dq| |v|, 1e-4 or less for a deployment's rotation rates), q_m = (q_n + q_n+1)
+    / 2, and v_m is the velocity whose q-rate at q_m is the secant (q_n+1 - q_n) / h."""
+    ctx = plant.CreateDefaultContext()
+    nq = plant.num_positions()
+    out = np.empty_like(states)
+    for k, x in enumerate(states):
+        q, v = x[:nq], x[nq:]
+        q0 = q
+        for _ in range(3):
+            plant.SetPositions(ctx, q0)
+            q0 = q - step * plant.MapVelocityToQDot(ctx, v)  # q_n+1 - h N(q_n) v_n+1
+        qm = 0.5 * (q + q0)
+        plant.SetPositions(ctx, qm)
+        out[k, :nq], out[k, nq:] = qm, plant.MapQDotToVelocity(ctx, (q - q0) / step)
+    return out
+
+
 def unit_kinematics(rp: RingPlant, time: np.ndarray, states: np.ndarray, unit: int = 0,
-                    vdots: np.ndarray | None = None) -> UnitKinematics:
+                    vdots: np.ndarray | None = None, step: float | None = None) -> UnitKinematics:
     """Kinematics of `unit` along logged plant states (rows of [q, v]).
 
     With the plant's logged generalized accelerations `vdots`, accelerations come from the plant
     (body spatial accelerations from vdot) and theta_ddot from the same; otherwise by differencing. Samples past the
-    dead centre get NaN geometry (UnitKinematics.off_path).
+    dead centre get NaN geometry (UnitKinematics.off_path). With the plant `step` the states are those a discrete plant
+    logged at the end of its steps and each is read at its step's midpoint, at time - step / 2 (`step_midpoints`): there
+    the logged velocity is the motion's rate to O(h^2), so the velocity agreement falls as h^2 (read at the step's end
+    it is the step's O(h) lag between the secant and the tangent there). The logged vdot, (v_n+1 - v_n) / h, is the
+    rate at q_n to O(h^2): at the midpoint the accelerations stay first order (half the lag of the step's end).
+    Without `step` the states are read as they are (exact states of the closed loop, a continuous plant).
     """
     mech, plant = rp.mech, rp.plant
+    if step is not None:
+        states = step_midpoints(plant, np.asarray(states), step)
+        time = np.asarray(time) - 0.5 * step
     ctx = plant.CreateDefaultContext()
     R_U, _ = mech.unit_frame(unit, mech.spec.chord)
     e1, e3 = R_U[:, 0], R_U[:, 2]

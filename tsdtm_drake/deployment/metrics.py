@@ -191,8 +191,11 @@ def kinematic_check(dep: Deployment, res: DeploymentResult, stride: int = 1, uni
     node: kinematics.py) into the result:
     from the start ramp + kinematics_delay to lock-up, away from the dead centre (the unit's own largest chord fold
     above kinematics_fold: the singularity is the unit's, and another unit may still be folded when it has latched),
-    on every stride-th log sample. kinematic_samples_off_path counts the samples past the dead centre, where the
-    simulated unit has left the closed loop (no geometry to compare: see kinematics.py); 0 on a sound run."""
+    on every stride-th log sample, each read at the midpoint of the plant step that ended at it (kinematics.py:
+    the logged velocity is the step's secant; the window's fine step opens below window.open_fold, within the dead-centre
+    band left out here, so every sample compared is the coarse step's). kinematic_samples_off_path counts the samples
+    past the dead centre, where the simulated unit has left the closed loop (no geometry to compare: see kinematics.py);
+    0 on a sound run."""
     S, t, a = res.series, res.series["time"], dep.config.analysis
     own = [k for k, h in enumerate(dep.parts.hinges) if h.unit == unit]
     fold = np.max(np.abs(S["fold"][:, own]), axis=1)
@@ -201,7 +204,8 @@ def kinematic_check(dep: Deployment, res: DeploymentResult, stride: int = 1, uni
         keep = np.zeros_like(mask)
         keep[np.nonzero(mask)[0][::stride]] = True
         mask = keep
-    kin = unit_kinematics(dep.rp, t[mask], S["state"][mask], unit=unit, vdots=S["vdot"][mask])
+    kin = unit_kinematics(dep.rp, t[mask], S["state"][mask], unit=unit, vdots=S["vdot"][mask],
+                          step=dep.rp.plant.time_step() or None)
     # second derivatives diverge like (theta_d - theta)^-3/2 at the dead centre: accelerations are compared further from it
     res.acc_where = fold[mask] > a.kinematics_fold_acc
     res.kinematics = kin

@@ -34,18 +34,22 @@ from tsdtm_drake.model.mechanism import Mechanism
 def build_deployment(mech: Mechanism, config: DeploymentConfig | None = None, speed: float | None = None,
                      gravity: bool = False, time_step: float | None = None, meshcat=None, cable_damping: float | None = None,
                      hinge_damping: float | None = None, tree: str | None = None, visual_radius: float = 0.0,
-                     window: bool | None = None, extra_forces=None, engage_angle=None, engages=None, profile=None) -> Deployment:
+                     window: bool | None = None, extra_forces=None, engage_angle=None, engages=None, profile=None,
+                     sized: bool = False) -> Deployment:
     """Assemble plant, supervisor and loggers for a run from stowed; with a Meshcat, a visualizer records to it
     (tubes drawn at least `visual_radius` thick). `time_step` None: the step chosen for this design (deployment/step.py).
     With the lock-up window (`window`, None: deployment.json's window.enabled) a second Diagram is built with the fine
     step (window.py) unless the plant step already resolves the lock-up modes; the plant step is then the coarse step.
     `extra_forces` (diagram.add_deployment), `engage_angle` (per latch or one value; None: the config's) and `engages`
     (per latch, False: never engages) go to every Diagram. `profile`: the reel's speed profile (profile.speed_profile at
-    the run's speed) if the caller has computed it, else computed once here for every Diagram."""
+    the run's speed) if the caller has computed it, else computed once here for every Diagram. `sized`: `config` is
+    already sizing.for_design's for this design (the caller sized it), not sized again."""
     cfg = DeploymentConfig.load() if config is None else config
     if speed is not None:
         cfg = cfg.with_speed(speed)
-    cfg = for_design(mech, cfg).with_damping(cable_damping, hinge_damping)  # the unit's own hinge springs, sized if it says so
+    if not sized:
+        cfg = for_design(mech, cfg)  # the unit's own hinge springs, sized if it says so
+    cfg = cfg.with_damping(cable_damping, hinge_damping)
     if time_step is None:  # the step this design needs (deployment/step.py)
         time_step = choose_step(mech, cfg, cfg.cable.force_model == "explicit" or gravity).time_step
     windowed = (cfg.window.enabled if window is None else window) and time_step > 0
@@ -84,7 +88,8 @@ def _build(mech: Mechanism, cfg: DeploymentConfig, gravity: bool, time_step: flo
     period = parts.plant.time_step() or cfg.time_step
     angle = cfg.latch.engage_window if engage_angle is None else engage_angle
     sup = builder.AddNamedSystem("supervisor", DeploymentSupervisor(cfg.sequence, targets, parts.gauge, angle, mech.n_units, period,
-                                                                    engages=engages))
+                                                                    engages=engages,
+                                                                    group=cfg.latch.model == "compliant" and cfg.latch.group_engagement))
     for port in ("body_poses", "cable_length", "tension", "paid_out_length"):
         builder.Connect(parts.port(port), sup.GetInputPort(port))
     builder.Connect(sup.GetOutputPort("winch_command"), parts.winch_command)

@@ -91,15 +91,17 @@ class DeploymentSupervisor(LeafSystem):
     m/s), latch (1 where the latch is engaged) and phase."""
 
     def __init__(self, seq: SequenceConfig, targets: SupervisorTargets, gauge: FoldGauge, engage_angle,
-                 n_cables: int, period: float, engages=None):
+                 n_cables: int, period: float, engages=None, group: bool = False):
         """`engage_angle`: rad, one for every latch or one per latch; `engages`: per latch, False where its pawl never engages
-        (a failed latch; default all engage)."""
+        (a failed latch; default all engage). `group` (the compliant pawl, engaged at its stop): in a step where some
+        latch engages, every open latch within one step of travel of its stop engages with it (`group_engagement`)."""
         super().__init__()
         self.seq, self.targets, self.gauge = seq, targets, gauge
         n_latch = len(gauge.sign)
         self.engage_angle = float(engage_angle) if np.ndim(engage_angle) == 0 else np.asarray(engage_angle, dtype=float)
         self._windows = tuple(np.broadcast_to(np.asarray(engage_angle, dtype=float), (n_latch,)).tolist())
         self._engages = (True,) * n_latch if engages is None else tuple(bool(e) for e in engages)
+        self.group = bool(group)
         if len(self._engages) != n_latch:
             raise ValueError(f"engages: {len(self._engages)} flags for {n_latch} latches")
         self._cycle = self.DeclareNumericParameter(BasicVector([0.0]))  # 1: stow again after the hold
@@ -163,6 +165,8 @@ class DeploymentSupervisor(LeafSystem):
             prev = st.folds or (math.nan,) * len(folds)
             latched = tuple(bool(a or (e and (abs(f) < w or f * p < 0.0)))
                             for a, f, p, w, e in zip(st.latched, folds, prev, self._windows, self._engages, strict=True))
+            if self.group:
+                latched = group_engagement(st.latched, latched, folds, prev, self._engages)
             if latched == st.latched:
                 return replace(st, folds=tuple(folds.tolist()))
             times = tuple(t if on and not was else old for on, was, old in zip(latched, st.latched, st.latch_times, strict=True))
@@ -199,6 +203,19 @@ class DeploymentSupervisor(LeafSystem):
 
     def _calc_phase(self, context, output):
         output.SetAtIndex(0, float(self.state(context).phase))
+
+
+def group_engagement(was: tuple[bool, ...], now: tuple[bool, ...], folds, prev, engages) -> tuple[bool, ...]:
+    """The latches engaged after a step: `now` (each at its own stop) plus, if some latch engages in this step, every
+    open latch that the next step would carry past its stop at the last step's travel, |f| <= |f - f_prev|. A step cannot
+    order crossings less than a step apart: engaged one step apart they would leave the first pawls alone against the
+    still-closing chords for a whole step, however short the gap (the 12-unit ring's two chord hinges, ~50 us apart,
+    split by the fine grid's phase: docs/deployment.md, 'The 12-unit ring, engaged at the stop'). With the group each
+    latch engages within one step of travel of its stop, before or past it, whatever the grid's phase."""
+    if now == was:
+        return now
+    return tuple(bool(n or (e and math.isfinite(p) and abs(f) <= abs(f - p)))
+                 for n, f, p, e in zip(now, folds, prev, engages, strict=True))
 
 
 def latch_monitor(simulator: Simulator, supervisor: DeploymentSupervisor, plant, latches: list, rope=None):

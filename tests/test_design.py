@@ -590,8 +590,13 @@ def test_verification_rejects_a_design_that_meets_f_min_only_on_the_verification
 
     d = _small_ring_design(3, **TALL_FAIRING)
     sol = solve(d, Problem(f_min=0.5, fix_geometry=True))
-    f16, f32 = (float(eigen(d.geometry(sol.v[0], sol.v[1], k).model, d.sizing(sol.v), 1).frequencies_hz[0]) for k in (16, 32))
-    f_conv = f32 + (f32 - f16) / 3  # Richardson, order 2
+    from tsdtm_drake.optimize.design.model import shear_rigid_eigenvalues
+
+    models = {k: d.geometry(sol.v[0], sol.v[1], k).model for k in (16, 32)}
+    es = {k: eigen(m, d.sizing(sol.v), 3) for k, m in models.items()}
+    f16 = float(es[16].frequencies_hz[0])
+    r16, r32 = (math.sqrt(shear_rigid_eigenvalues(models[k], es[k].lam, es[k].phi)[0]) / (2 * math.pi) for k in (16, 32))
+    f_conv = r32 + (r32 - r16) / 3  # Richardson, order 2, of the shear-rigid f1 (design.json segments.shear_rigid)
     assert f16 > f_conv * (1 + 1e-5)  # measured 7.9e-4 apart
     f_min = math.sqrt(f16 * f_conv)
     out = correct_to_verified(d, sol, Problem(f_min=f_min, fix_geometry=True), 16, max_corrections=0)

@@ -85,6 +85,7 @@ class Segments:
     richardson_order: int  # the rigid-finite-element discretisation's order in 1 / k
     converged_rtol: float  # the verified f1's relative error estimate must be below this
     verify_max: int  # the finest k the verification may refine to
+    shear_rigid: bool  # the verification's frequencies with the beam couplings' shear springs made rigid (model.shear_rigid_eigenvalues)
 
 
 @dataclass(frozen=True)

@@ -468,12 +468,38 @@ def smallest_fitting_units(design: RingDesign, aperture: float, angle: float) ->
     return None
 
 
+SHEAR_DIRECTIONS = (4, 5)  # a beam coupling's bushing-frame translations across the tube (3 is along it: EA / l)
+
+
+def shear_rigid_eigenvalues(model: AffineStructure, lam: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """The eigenvalues `lam` (mass-normalised shapes `phi`) with the beam couplings' shear springs made rigid, to first
+    order in their compliance.
+
+    Those springs enter K as K_s = G_sᵀ diag(s) G_s with one stiffness s per spring (no group constant: B's rows are 0).
+    In the compliance 1/s, λ(s) = λ∞ − C / s + O(s⁻²), so λ∞ = λ + s dλ/ds + O(s⁻²), and s dλ/ds = φᵀ K_s φ exactly
+    (the eigenvalue derivative). Over the computed modes that is the eigenvalues of diag(λ) + Φᵀ K_s Φ (a near-degenerate
+    pair's shapes mix: its 2 x 2 block is not diagonal). Ascending."""
+    kinds = np.array([c.kind for c in model.structure.couplings])[model.spring_coupling]
+    shear = (kinds == "beam") & np.isin(model.spring_direction, SHEAR_DIRECTIONS)
+    g = model.G[np.flatnonzero(shear)] @ phi
+    a = np.diag(lam) + g.T @ (model.k0[shear][:, None] * g)
+    return np.linalg.eigvalsh(0.5 * (a + a.T))
+
+
 def frequencies_on(design: RingDesign, v: np.ndarray, segments: int) -> tuple[np.ndarray, int, float]:
     """(f1.. in Hz, DoF, mass in kg) of design v on a rebuilt model with `segments` elements per tube."""
+    f, _, dof, mass = _level(design, v, segments)
+    return f, dof, mass
+
+
+def _level(design: RingDesign, v: np.ndarray, segments: int) -> tuple[np.ndarray, np.ndarray, int, float]:
+    """(f1.. Hz, f1.. Hz with the beam couplings' shear springs made rigid (`shear_rigid_eigenvalues`), DoF, mass kg) of
+    design v on a rebuilt model with `segments` elements per tube: one eigensolve."""
     geo = design.geometry(v[0], v[1], segments)
     sz = design.sizing(v)
     e = eigen(geo.model, sz, design.n_modes)
-    return e.frequencies_hz, geo.model.n_dof, geo.model.total_mass(sz.constants()[1][0::2])
+    rigid = np.sqrt(np.maximum(shear_rigid_eigenvalues(geo.model, e.lam, e.phi), 0.0)) / (2 * math.pi)
+    return e.frequencies_hz, rigid, geo.model.n_dof, geo.model.total_mass(sz.constants()[1][0::2])
 
 
 def richardson(f_k: np.ndarray, f_2k: np.ndarray, order: float) -> np.ndarray:
@@ -491,19 +517,28 @@ def observed_order(f_k: np.ndarray, f_2k: np.ndarray, f_4k: np.ndarray) -> np.nd
 def verify(design: RingDesign, v: np.ndarray, segments: int) -> dict:
     """f1.. of design v converged in the elements per tube: the acceptance value of the verification.
 
-    Solved at k = segments, 2 k and 4 k; `frequencies_hz` is Richardson's extrapolation of k and 2 k with the
+    Solved at k = segments, 2 k and 4 k (with segments.shear_rigid, each k's frequencies with the beam couplings' shear
+    springs made rigid: `shear_rigid_eigenvalues`, as their per-coupling compliance grows with k and leaves the model no
+    limit); `frequencies_hz` is Richardson's extrapolation of k and 2 k with the
     discretisation's known order (design.json segments.richardson_order), `error_estimate_hz` its distance to the
     extrapolation of 2 k and 4 k. When the lowest mode's relative estimate exceeds segments.converged_rtol the ladder
     moves up one k (8 k, ...: extrapolated from 2 k and 4 k) while k <= segments.verify_max; `converged` says whether it
     ended below. `model_segments` is the finer k of the pair extrapolated (the model design_optimum.sdf is written on);
-    `frequencies_by_k_hz` holds every k solved, `observed_order` the order the three k of the last step show."""
+    `frequencies_by_k_hz` holds every k's model frequencies, `frequencies_shear_rigid_by_k_hz` the same shear-rigid,
+    `observed_order` the order the three k of the last step show (of the values extrapolated)."""
     t0 = time.perf_counter()
     sg = design.config.segments
     p, tol = sg.richardson_order, sg.converged_rtol
     ks = [segments, 2 * segments, 4 * segments]
-    f, dof = {}, {}
+    f, raw, rigid, dof = {}, {}, {}, {}
+
+    def solve_at(k: int) -> float:
+        raw[k], rigid[k], dof[k], mass = _level(design, v, k)
+        f[k] = rigid[k] if sg.shear_rigid else raw[k]
+        return mass
+
     for k in ks:
-        f[k], dof[k], mass = frequencies_on(design, v, k)
+        mass = solve_at(k)
     while True:
         a, b, c = ks[-3:]
         ext, nxt = richardson(f[a], f[b], p), richardson(f[b], f[c], p)
@@ -513,12 +548,13 @@ def verify(design: RingDesign, v: np.ndarray, segments: int) -> dict:
         if rel <= tol or 2 * c > sg.verify_max:
             break
         ks.append(2 * c)
-        f[2 * c], dof[2 * c], mass = frequencies_on(design, v, 2 * c)
+        mass = solve_at(2 * c)
     return {"segments": segments, "extrapolated_from": [a, b], "model_segments": b, "error_check_segments": c,
-            "frequencies_hz": ext.tolist(), "frequencies_by_k_hz": {str(k): f[k].tolist() for k in ks},
+            "frequencies_hz": ext.tolist(), "frequencies_by_k_hz": {str(k): raw[k].tolist() for k in ks},
+            "frequencies_shear_rigid_by_k_hz": {str(k): rigid[k].tolist() for k in ks},
             "error_estimate_hz": err.tolist(), "relative_error_estimate": rel, "converged": rel <= tol, "converged_rtol": tol,
-            "richardson_order": p, "observed_order": observed_order(f[a], f[b], f[c]).tolist(), "n_dof": dof[b], "mass_kg": mass,
-            "time_s": time.perf_counter() - t0}
+            "richardson_order": p, "shear_rigid": sg.shear_rigid, "observed_order": observed_order(f[a], f[b], f[c]).tolist(),
+            "n_dof": dof[b], "mass_kg": mass, "time_s": time.perf_counter() - t0}
 
 
 def verification_label(ver: dict) -> str:

@@ -3,7 +3,7 @@ hinge's spring one sd strong, on the compliant-latch lock-up plant) logged every
 window omega h (docs/reliability.md, 'Loads on the reduced plant', 'What carries the probe's peak').
 
     python analyses/joint_peak_probe.py [--omega-h 0.2 0.05 0.0125] [--units 1] [--coarse 0.01] [--span 0.5]
-                                        [--probe 1] [--closure ball|compliant] [-o out/joint_peak]
+                                        [--probe 1] [--closure ball compliant] [-o out/joint_peak]
 
 Each run is reliability/loads.calibration_runs' (reliability.plant.build_sample of that sample on the "windowed" plant
 at the --coarse step, deployment.json's window with omega_h replaced), simulated by deployment.run.simulate with a
@@ -187,6 +187,12 @@ def analyse(res: dict, a: dict, impulse_window: float) -> dict:
     prev, nxt = max(k - 1, 0), min(k + 1, len(t) - 1)
     slack = res["final"].event("slack")  # the reaction the locked unit settles to, the step before the slack's pay-out starts
     ks = int(np.searchsorted(t, slack)) - 1 if math.isfinite(slack) else len(t) - 1
+    first = float(np.nanmin(res["final"].latch_times))  # the rigid toggle before any pawl: |F| f0 over 0.2-0.5 deg of fold 0
+    pre = t < first
+    f0 = np.abs(a["fold"][:, 0])
+    band = pre & (f0 > math.radians(0.2)) & (f0 < math.radians(0.5))
+    toggle = float(np.median(Fm[band].max(axis=1) * f0[band])) if band.any() else math.nan
+    kp = int(np.argmax(np.where(pre, Fm.max(axis=1), -1.0)))
     return {"omega_h": res["omega_h"], "fine_step_ms": 1e3 * res["fine_h"], "peak_N": peak, "joint": res["names"][j], "joint_index": int(j),
             "t_peak_s": float(t[k]), "diagram": int(a["diagram"][k]), "nearest_event": near[0], "dt_event_ms": 1e3 * (t[k] - near[1]),
             "steps_above_half": hi - lo + 1, "duration_above_half_ms": 1e3 * float(np.sum(h[lo:hi + 1])),
@@ -195,6 +201,7 @@ def analyse(res: dict, a: dict, impulse_window: float) -> dict:
             "ke_before_J": float(a["ke"][prev]), "ke_at_J": float(a["ke"][k]), "ke_after_J": float(a["ke"][nxt]),
             "pawl_at_N": a["pawl"][k].tolist(), "pawl_on_at": a["pawl_on"][k].tolist(), "hold_on_at": a["hold_on"][k].tolist(),
             "tension_at_N": float(a["tension"][k].max()), "gap_at_m": a["gap"][k].tolist(), "fold_at_deg": np.degrees(a["fold"][k]).tolist(),
+            "toggle_N_rad": toggle, "pre_peak_N": float(Fm[kp].max()), "pre_peak_fold_deg": np.degrees(a["fold"][kp]).tolist(),
             "settled_N": float(Fm[ks].max()), "settled_joint": res["names"][int(np.argmax(Fm[ks]))], "t_settled_s": float(t[ks]),
             "fold_settled_deg": np.degrees(a["fold"][ks]).tolist(), "pawl_settled_N": a["pawl"][ks].tolist(),
             "k": int(k), "events": ev}
@@ -226,24 +233,30 @@ def main() -> None:
     ap.add_argument("--probe", type=int, default=1, help="hinge 0's spring this many sd strong (0: the nominal run)")
     ap.add_argument("--span", type=float, default=0.5, help="s either side of the peak written to the steps CSV")
     ap.add_argument("--impulse-window", type=float, default=0.01, help="s either side of the peak for the fixed-window impulse")
-    ap.add_argument("--closure", choices=["ball", "compliant"], default=None,
-                    help="the loop closures (deployment.json closure.model; default its 'ball'). compliant: a measurement only, the "
-                         "pins at their pin-lug stiffness with the fine step still from the latch and the cable (module docstring)")
+    ap.add_argument("--closure", choices=["ball", "compliant"], nargs="+", default=[None],
+                    help="the loop closures, each run at every --omega-h (deployment.json closure.model; default its 'ball'). "
+                         "compliant: a measurement only, the pins at their pin-lug stiffness with the fine step still from the latch "
+                         "and the cable (module docstring)")
     ap.add_argument("-o", "--out", type=Path, default=Path("out/joint_peak"))
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     d = load_reliability()
     unit = _unit_of(RingSpec(units=args.units))
     results = []
-    for oh in args.omega_h:
-        res = run(unit, oh, args.coarse, args.probe, d, args.closure)
+    default = DeploymentConfig.load().closure.model
+    for closure, oh in [(c, oh) for c in args.closure for oh in args.omega_h]:
+        res = run(unit, oh, args.coarse, args.probe, d, closure)
+        res["closure"] = closure or default
         a = arrays(res)
         s = analyse(res, a, args.impulse_window)
         res.update(a=a, s=s, phases=phase_peaks(res, a))
         results.append(res)
-        print(f"\n=== probe {args.probe}, omega h {oh:g}: fine step {s['fine_step_ms']:.4g} ms, coarse {1e3 * args.coarse:g} ms, "
+        print(f"\n=== probe {args.probe}, {res['closure']} closures, omega h {oh:g}: fine step {s['fine_step_ms']:.4g} ms, "
+              f"coarse {1e3 * args.coarse:g} ms, "
               f"{res['cpu']:.1f} CPU s ({res['wall']:.1f} s wall); the run's _peaks: "
               + ", ".join(f"{kk} {v:.6g}" for kk, v in res["peaks"].items()), flush=True)
+        print(f"  toggle before the first pawl: median |F| f0 over 0.2 < f0 < 0.5 deg {s['toggle_N_rad']:.4g} N rad; "
+              f"largest reaction before it {s['pre_peak_N']:.2f} N at f0 {s['pre_peak_fold_deg'][0]:.5f}, f1 {s['pre_peak_fold_deg'][1]:.5f} deg")
         print("  events: " + "; ".join(f"{n} {tt:.6f}" for n, tt in s["events"]))
         print(f"  peak joint reaction {s['peak_N']:.2f} N at joint {s['joint']} (index {s['joint_index']}), t {s['t_peak_s']:.6f} s "
               f"({'fine' if s['diagram'] else 'coarse'} step), {s['dt_event_ms']:+.3f} ms from '{s['nearest_event']}'")
@@ -287,7 +300,7 @@ def _write(results: list, args) -> None:
     with steps.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         n_l = results[0]["a"]["pawl"].shape[1]
-        w.writerow(["omega_h", "t_s", "diagram", "step_s", "phase"] + [f"F_{n}_N" for n in names]
+        w.writerow(["closure", "omega_h", "t_s", "diagram", "step_s", "phase"] + [f"F_{n}_N" for n in names]
                    + [f"pawl{i}_N" for i in range(n_l)] + [f"pawl{i}_on" for i in range(n_l)] + [f"hold{i}_on" for i in range(n_l)]
                    + ["tension_N"] + [f"fold{i}_rad" for i in range(n_l)] + [f"rate{i}_rad_s" for i in range(n_l)] + ["ke_J"]
                    + [f"gap_{p}_m" for p in results[0]["pins"]])
@@ -295,45 +308,56 @@ def _write(results: list, args) -> None:
             a, s = res["a"], res["s"]
             m = np.abs(a["t"] - s["t_peak_s"]) <= args.span
             for i in np.nonzero(m)[0]:
-                w.writerow([res["omega_h"], f"{a['t'][i]:.9f}", a["diagram"][i], f"{a['h'][i]:.6g}", a["phase"][i]]
+                w.writerow([res["closure"], res["omega_h"], f"{a['t'][i]:.9f}", a["diagram"][i], f"{a['h'][i]:.6g}", a["phase"][i]]
                            + [f"{x:.6g}" for x in a["Fmag"][i]] + [f"{x:.6g}" for x in a["pawl"][i]]
                            + [int(x) for x in a["pawl_on"][i]] + [int(x) for x in a["hold_on"][i]] + [f"{a['tension'][i].max():.6g}"]
                            + [f"{x:.9g}" for x in a["fold"][i]] + [f"{x:.6g}" for x in a["rate"][i]] + [f"{a['ke'][i]:.6g}"]
                            + [f"{x:.4g}" for x in a["gap"][i]])
     summary = args.out / "joint_peak_summary.csv"
-    keys = ["omega_h", "fine_step_ms", "peak_N", "joint", "t_peak_s", "diagram", "nearest_event", "dt_event_ms", "steps_above_half",
+    keys = ["closure", "omega_h", "fine_step_ms", "peak_N", "joint", "t_peak_s", "diagram", "nearest_event", "dt_event_ms", "steps_above_half",
             "duration_above_half_ms", "impulse_above_half_Ns", "impulse_window_Ns", "impulse_window_vector_Ns", "ke_before_J", "ke_at_J",
-            "ke_after_J", "tension_at_N", "settled_N", "settled_joint"]
+            "ke_after_J", "tension_at_N", "settled_N", "settled_joint", "toggle_N_rad", "pre_peak_N"]
     with summary.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(keys + ["cpu_s", "wall_s"])
         for res in results:
-            w.writerow([res["s"][k] for k in keys] + [f"{res['cpu']:.1f}", f"{res['wall']:.1f}"])
-    fig, axes = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
-    for res in results:
+            w.writerow([res["closure"]] + [res["s"][k] for k in keys[1:]] + [f"{res['cpu']:.1f}", f"{res['wall']:.1f}"])
+    fig, axes = plt.subplots(5, 1, figsize=(9, 14))
+    styles = {"ball": "-", "compliant": "--"}
+    for n, res in enumerate(results):
         a, s = res["a"], res["s"]
-        t0 = res["final"].latch_times
-        ref = float(np.nanmax(t0))  # the second pawl's engagement
-        m = np.abs(a["t"] - s["t_peak_s"]) <= args.span
+        ref = float(np.nanmax(res["final"].latch_times))  # the second pawl's engagement
+        m = np.abs(a["t"] - ref) <= args.span
         x = 1e3 * (a["t"][m] - ref)
-        lab = f"omega h {res['omega_h']:g} (h {s['fine_step_ms']:.3g} ms)"
-        axes[0].semilogy(x, np.maximum(a["Fmag"][m, s["joint_index"]], 1e-3), ".-", ms=2, lw=0.8, label=f"{lab}: {s['joint']}")
-        n_l = a["pawl"].shape[1]
-        axes[1].plot(x, np.where(a["pawl_on"][m], a["pawl"][m], np.nan), ".-", ms=2, lw=0.8, label=[f"{lab}: pawl {i}" for i in range(n_l)])
-        axes[2].plot(x, np.degrees(a["fold"][m]), ".-", ms=2, lw=0.8, label=[f"{lab}: fold {i}" for i in range(a["fold"].shape[1])])
-        axes[3].plot(x, a["tension"][m].max(axis=1), ".-", ms=2, lw=0.8, label=lab)
-    axes[0].set_ylabel("carrier joint |F| (N)")
-    axes[1].set_ylabel("pawl force, engaged (N)")
-    axes[2].set_ylabel("chord fold (deg)")
-    axes[3].set_ylabel("cable tension (N)")
-    axes[3].set_xlabel("time from the second pawl's engagement (ms)")
+        ls, col = styles.get(res["closure"], "-"), f"C{args.omega_h.index(res['omega_h']) % 10}"
+        lab = f"{res['closure']}, omega h {res['omega_h']:g} (h {s['fine_step_ms']:.3g} ms)"
+        F = a["Fmag"].max(axis=1)
+        axes[0].semilogy(x, np.maximum(F[m], 1e-3), ls, color=col, lw=0.9, label=f"{lab}: peak {s['peak_N']:.0f} N at {s['joint']}")
+        pre = (a["t"] < float(np.nanmin(res["final"].latch_times))) & (a["fold"][:, 0] > 0)
+        axes[1].loglog(np.degrees(a["fold"][pre, 0]), F[pre], ls, color=col, lw=0.9, label=lab)
+        for i in range(a["pawl"].shape[1]):
+            axes[2].plot(x, np.where(a["pawl_on"][m, i], a["pawl"][m, i], np.nan), ls, color=col, lw=0.9, label=lab if i == 0 else None)
+            axes[3].plot(x, np.degrees(a["fold"][m, i]), ls, color=col, lw=0.9, label=lab if i == 0 else None)
+        axes[4].plot(x, a["tension"][m].max(axis=1), ls, color=col, lw=0.9, label=lab)
+        if n == 0:
+            f = np.logspace(-2.5, 0.3, 20)
+            axes[1].loglog(f, s["toggle_N_rad"] / np.radians(f), ":", color="k", lw=1, label=f"{s['toggle_N_rad']:.2f} N rad / fold")
+    axes[0].set_ylabel("largest joint reaction |F| (N)")
+    axes[1].set_ylabel("|F| before the first pawl (N)")
+    axes[1].set_xlabel("fold of hinge 0, the strong spring's (deg)")
+    axes[2].set_ylabel("pawl force, engaged (N)")
+    axes[3].set_ylabel("chord folds (deg)")
+    axes[4].set_ylabel("cable tension (N)")
+    for ax in (axes[0], axes[2], axes[3], axes[4]):
+        ax.set_xlim(-1e3 * args.span, 1e3 * args.span)
+        ax.set_xlabel("time from the second pawl's engagement (ms)")
+    axes[3].set_ylim(-0.1, 0.5)
     for ax in axes:
-        ax.grid(True, alpha=0.3)
+        ax.grid(True, alpha=0.3, which="both")
         ax.legend(fontsize=6)
-    closure = DeploymentConfig.load().closure.model if args.closure is None else args.closure
-    fig.suptitle(f"probe {args.probe} (one spring +{args.probe} sd), compliant-latch plant, {closure} closures, coarse {1e3 * args.coarse:g} ms")
+    fig.suptitle(f"probe {args.probe} (hinge 0's spring +{args.probe} sd), compliant-latch plant, coarse {1e3 * args.coarse:g} ms")
     fig.tight_layout()
-    fig.savefig(args.out / "joint_peak.png", dpi=120)
+    fig.savefig(args.out / "joint_peak.png", dpi=110)
     print(f"\nwrote {steps}, {summary}, {args.out / 'joint_peak.png'}")
 
 

@@ -16,12 +16,12 @@ spring); d1 = sd tau_nom, the probes' imbalance:
 - **latch load**: a latched chord's pawl holds that hinge's spring torque once the cable's slack is paid out, tau_i / r_p
   (r_p the pawl radius); the pay-out adds a small overshoot o, measured on the nominal run and scaled with the held
   torque. Peak latch load = max_i tau_i (1 / r_p + o / tau_nom).
-- **joint reaction**: the nominal unit's peak J0 scaled with the springs' mean torque, and what a torque imbalance between
-  the chord hinges of one unit forces through the closures: the stronger-sprung chord reaches its stop first and the cable
-  pulls the other straight against it. The two act in different directions, so they add in quadrature; the imbalance's
-  gain G_J (N per N m) is sqrt(J1^2 - J0^2) / d1 from the run with one hinge's spring one sd strong (the run two sd strong
-  checks the linearity). Peak joint reaction = hypot(J0 tau_mean / tau_nom, G_J max_u d_tau_u), d_tau_u the largest
-  difference of two spring torques within unit u.
+- **joint reaction**: the nominal unit's peak J0 scaled with the springs' mean torque, and what a torque imbalance
+  between the chord hinges of one unit forces through the closures: the chords carry it as a toggle force that grows as
+  they near straight, the stronger-sprung one lagging (docs/reliability.md, 'What carries the probe's peak'). The two
+  act in different directions, so they add in quadrature; the imbalance's gain G_J (N per N m) is sqrt(J1^2 - J0^2) / d1
+  from the run with one hinge's spring one sd strong (the run two sd strong checks the linearity). Peak joint reaction =
+  hypot(J0 tau_mean / tau_nom, G_J max_u d_tau_u), d_tau_u the largest difference of two spring torques within unit u.
 - **peak tension**: the rigid path's tension plus the rise the plant adds at lock-up while the winch reels against a ring
   held by its first latch until the last engages. The runs give that rise dT (plant minus path) at d_tau = 0, d1 and 2 d1;
   it is a power law between them, dT = dT0 + (dT1 - dT0) (d_tau / d1)^gamma with gamma = log2((dT2 - dT0) / (dT1 - dT0)).

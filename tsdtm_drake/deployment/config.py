@@ -142,6 +142,7 @@ class WindowConfig:
     omega_h: float  # the fine step resolves the fastest lock-up mode (latch, cable on the structure) at omega h = this
     open_fold: float  # rad: the window opens when the straightest chord's fold falls below this (deploying)
     settle: float  # s after lock-up (and after the release) the fine step is kept
+    resolve_closures: bool  # with compliant loop closures, the fine step resolves their stiffest mode too (window.lockup_omega)
 
     def __post_init__(self) -> None:
         if not (self.omega_h > 0 and self.open_fold > 0 and self.settle >= 0):
@@ -206,7 +207,8 @@ class DeploymentConfig:
                                                                   "kinematics_fold_acc": "kinematics_fold_acc_deg"},
                               degrees=("kinematics_fold_deg", "kinematics_fold_acc_deg")),
             time_step=float(sim["time_step_s"]),
-            window=_section(WindowConfig, raw["window"], "window", {"omega_h": "omega_h", "open_fold": "open_fold_deg", "settle": "settle_s"},
+            window=_section(WindowConfig, raw["window"], "window", {"omega_h": "omega_h", "open_fold": "open_fold_deg", "settle": "settle_s",
+                                                                   "resolve_closures": "resolve_closures"},
                             degrees=("open_fold_deg",)),
             closure=_section(ClosureConfig, raw["closure"], "closure", {"stiffness": "pin_stiffness_N_per_m", "offset": "offset_m"}),
         )

@@ -30,13 +30,14 @@ from tsdtm_drake.deployment.supervisor import Phase, SupervisorState
 def lockup_omega(parts: DeploymentParts) -> dict[str, float]:
     """Angular frequencies (rad/s) of the lock-up modes from the plant: the compliant latch's (none for the weld), the
     cables' on the structure's mass along them at its smallest (near lock-up) and, with compliant loop closures
-    (closure.model), their stiffest mode (closure.closure_frequency; none for SAP's ball constraints)."""
+    (closure.model) where window.resolve_closures, their stiffest mode (closure.closure_frequency; none for SAP's ball
+    constraints)."""
     cfg = parts.config
     response = parts.rope.response if parts.rope.response is not None else cable_response(parts.mech, cfg)
     out = {"cable": 2.0 / explicit_step_limit(response, cfg.cable.axial_stiffness, cfg.cable.routing_length, parts.mech.n_units)}
     if parts.latch_springs:
         out["latch"] = float(latch_frequency(cfg.latch.rotational_stiffness, parts.rp, list(parts.hinges)).max())
-    if parts.closures:
+    if parts.closures and cfg.window.resolve_closures:
         out["closure"] = closure_frequency(parts.rp, cfg.closure)
     return out
 

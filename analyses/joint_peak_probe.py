@@ -17,8 +17,8 @@ the steps where it exceeds half its peak, and over a fixed +-`--impulse-window` 
 kinetic energy across that step, and the largest reaction in each phase (before the first pawl, between the pawls, in
 the window after lock-up, on the coarse step after the window). --closure compliant (a measurement only, not the
 plant's default): the loop closures at their pin-lug stiffness (deployment.json closure, deployment/closure.py) with
-the fine step still chosen from the latch and the cable (window.lockup_omega without its closure mode, patched in the
-run's builder). That leaves the pins' 5.6e4 rad/s mode unresolved (omega h 62 / 16 / 4 on the pins at window omega h
+the fine step still chosen from the latch and the cable (deployment.json window.resolve_closures false, as the load
+model's calibration plant runs). That leaves the pins' 5.6e4 rad/s mode unresolved (omega h 62 / 16 / 4 on the pins at window omega h
 0.2 / 0.05 / 0.0125), at or below SAP's near-rigid cap (omega h ~ 2 pi / beta = 63, beta = 0.1), so their static
 stiffness is the data's. Writes -o/joint_peak_steps.csv (every recorded step of every run within --span s of the
 peak), -o/joint_peak_summary.csv (a row per run) and -o/joint_peak.png.
@@ -32,17 +32,15 @@ import dataclasses
 import math
 import time
 from pathlib import Path
-from unittest import mock
 
 import numpy as np
 from pydrake.multibody.tree import BodyIndex, JointIndex
 
 from tsdtm_drake.config import load_reliability
-from tsdtm_drake.deployment import run as run_module
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.path import unit_hinges
 from tsdtm_drake.deployment.run import simulate
-from tsdtm_drake.deployment.window import lockup_omega, on_grid
+from tsdtm_drake.deployment.window import on_grid
 from tsdtm_drake.model.mechanism import RingSpec
 from tsdtm_drake.reliability.inputs import draw_sample
 from tsdtm_drake.reliability.loads import _unit_of
@@ -122,15 +120,10 @@ def run(unit, omega_h: float, coarse: float, probe: int, d: dict, closure: str |
     if closure is not None:
         base = base.with_closure(closure)
     base = dataclasses.replace(base, window=dataclasses.replace(base.window, omega_h=omega_h))
-    s = probe_sample(unit, probe, d)
     if base.closure.model == "compliant":  # the fine step from the latch and the cable only, as with the balls (module docstring)
-        def omega(parts):
-            return {k: v for k, v in lockup_omega(parts).items() if k != "closure"}
-
-        with mock.patch.object(run_module, "lockup_omega", omega):
-            dep = build_sample(unit, s, base, data=d, plant="windowed", time_step=coarse)
-    else:
-        dep = build_sample(unit, s, base, data=d, plant="windowed", time_step=coarse)
+        base = dataclasses.replace(base, window=dataclasses.replace(base.window, resolve_closures=False))
+    s = probe_sample(unit, probe, d)
+    dep = build_sample(unit, s, base, data=d, plant="windowed", time_step=coarse)
     records: list = []
     verdict: dict = {}
     det = d["outcomes"]

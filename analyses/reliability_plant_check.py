@@ -7,8 +7,9 @@
 For each sample index (drawn with --seed, scatter on, without the pin offsets, with --fault and --case as the study draws
 them) runs reliability.runner.simulate_sample on each plant of --plants (the windowed plant at each coarse step of
 --steps; the reduced plant at its own step) and on the reference (--reference full: the full plant, deployment.json's;
---reference compliant: the compliant-latch lock-up plant, i.e. the windowed plant at the design's own plant step, as
-optimize/design/loads.lock_up_loads runs it, the reference of the reduced plant's latch and joint loads; a number: the
+--reference compliant: the load model's calibration plant, i.e. the windowed plant at the design's own plant step with
+the calibration plant's closures (reliability/loads.calibration_config), the reference of the reduced plant's latch and
+joint loads; a number: the
 windowed plant at that coarse step), and prints per sample the outcome, the unit and hinge, the lock-up
 time, the peak cable tension, latch load, joint force and motor torque, the latch spread, the process CPU s and each
 figure's relative difference from the reference run. With --cache FILE the reference rows are read from (and new ones
@@ -20,7 +21,7 @@ over the samples both runs locked (docs/reliability.md, 'The reduced plant' and 
 the error statistics per reference plant and (case, fault) group (the load model on the calibration rows of FILE, else
 calibrated in the process).
 --calibration-convergence [--units N]: the load model's calibration runs (reliability/loads.calibration_runs: the design's
-unit nominal and with one spring one and two sd strong, on the compliant-latch lock-up plant) at the design's plant step,
+unit nominal and with one spring one and two sd strong, on the calibration plant) at the design's plant step,
 then the probe one sd strong at a quarter of that coarse step and with the window's fine step a quarter (omega h / 4), each
 load's relative difference from the design step's run; the design step's rows go to out/calibration.json (for --from-cache
 --calibration).
@@ -96,7 +97,7 @@ def _from_cache(paths: list[Path], calibration: Path | None = None) -> None:
     for path in paths:
         for key, d in _cached(path).items():
             units, seed, index, fault, case = key.split("/")[:5]
-            ref_name = "compliant" if key.endswith("/compliant") else "full"
+            ref_name = key[key.index("/compliant") + 1:] if "/compliant" in key else "full"
             scatter = "/scatter0" not in key
             mech = mechs.setdefault(int(units), Mechanism(RingSpec(units=int(units))))
             n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
@@ -193,17 +194,21 @@ def main() -> None:
     n_h = len(mech.unit.topo["chord_hinges"]["nodes"]) * mech.n_units
     faults = (Fault.parse(a.fault),) if a.fault else ()
     full_ref = a.reference in ("full", "compliant")  # a cached reference run
-    ref_plant, ref_step, suffix = "full", None, ""
+    ref_plant, ref_step, suffix, ref_base = "full", None, "", None
     if a.reference == "compliant":
+        from tsdtm_drake.config import load_reliability
         from tsdtm_drake.deployment.config import DeploymentConfig
         from tsdtm_drake.deployment.step import choose_step
+        from tsdtm_drake.reliability.loads import calibration_config
         from tsdtm_drake.reliability.plant import sample_config
 
         s0 = draw_sample(a.seed, 0, n_h, mech.n_units, scatter=False)
-        ref_plant, suffix = "windowed", "/compliant"
-        ref_step = choose_step(mech, sample_config(mech, s0, DeploymentConfig.load(), None, "windowed")).time_step
+        ref_base = calibration_config(DeploymentConfig.load())
+        closure = load_reliability()["plants"]["reduced"]["load_model"]["calibration_plant"]["closure_model"]
+        ref_plant, suffix = "windowed", "/compliant" + ("" if closure == "ball" else f"/{closure}-closures")
+        ref_step = choose_step(mech, sample_config(mech, s0, ref_base, None, "windowed")).time_step
     cache = _cached(a.cache) if full_ref else {}
-    ref_label = ("the full plant" if a.reference == "full" else f"the compliant-latch plant at {ref_step * 1e3:g} ms" if full_ref
+    ref_label = ("the full plant" if a.reference == "full" else f"the calibration plant ({suffix[1:]}) at {ref_step * 1e3:g} ms" if full_ref
                  else f"the windowed plant at a {float(a.reference) * 1e3:g} ms coarse step")
     print(f"{a.units} unit(s), seed {a.seed}, fault {a.fault or 'none'}, case {a.case}; relative difference from {ref_label}")
     print(f"{'sample':>6} {'run':>14} {'outcome':>15} {'unit/hinge':>10} " + " ".join(f"{f:>22}" for f in FIGURES) + f" {'CPU s':>7}")
@@ -227,7 +232,7 @@ def main() -> None:
                 row, cpu = cache[key]["row"], cache[key]["cpu_s"]
             else:
                 c0 = time.process_time()
-                row, _ = simulate_sample(mech, s, cycle=a.cycle, plant=plant, time_step=h)
+                row, _ = simulate_sample(mech, s, cycle=a.cycle, plant=plant, time_step=h, base=ref_base if is_ref else None)
                 cpu = time.process_time() - c0
                 if is_ref and a.cache is not None:
                     with a.cache.open("a", encoding="utf-8") as f:

@@ -46,19 +46,15 @@ def test_the_latch_load_is_the_held_spring_torque_plus_the_pay_out_overshoot(one
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open (issues 20, 21): at the window's omega h 0.2 the probe's lock-up loads are not converged; "
-                   "at omega h 0.05 and 0.0125 (10 ms coarse) probe 1 reads 613.9 and 3525.1 N of joint reaction against 312.3 N, 29.47 N of "
-                   "tension against 33.96 N (-13 %) and 1147.8 N of latch load against 1166.2 N (-1.6 %); at a 2.5 ms coarse step "
-                   "360.2 N of joint reaction (+15 %); docs/reliability.md, "
-                   "'Loads on the reduced plant'")
 def test_the_calibration_probes_loads_are_converged_in_the_step(one_unit):
-    """The calibration's probe with spring imbalance (one hinge's spring one sd strong), where the full plant's weld is not
-    converged, on the compliant-latch lock-up plant: its peak tension, latch load and joint reaction at the design's step
-    within LOCKUP_REL of the run at a quarter of its coarse step and of the run with a quarter of the window's fine step
-    (omega h / 4). LOCKUP_REL is test_latch's lock-up convergence bound (3 %: the window's first-order step at omega h 0.2
-    has a numerical damping ratio ~0.1; the nominal unit's loads move 0.04-2.5 % under these refinements). The weld (the
-    old calibration's plant) is not converged: the nominal unit's peak joint reaction reads 18.2 N at 10 ms and 33.4 N at
-    2.5 ms (docs/deployment.md, 'Convergence with the step'), and the old gains have no such runs."""
+    """The calibration's probe with spring imbalance (one hinge's spring one sd strong) on the calibration plant (the
+    compliant-latch lock-up plant with the pins at their pin-lug stiffness, loads.calibration_config): its peak tension,
+    latch load and joint reaction at the design's step within LOCKUP_REL of the run at a quarter of its coarse step and of
+    the run with a quarter of the window's fine step (omega h / 4). LOCKUP_REL is test_latch's lock-up convergence bound
+    (3 %: the window's first-order step at omega h 0.2 has a numerical damping ratio ~0.1; the nominal unit's loads move
+    0.04-2.5 % under these refinements). On SAP's ball closures (calibration_plant closure_model 'ball') it fails: probe 1's
+    joint reaction reads 312, 614 and 360 N at the design's step, omega h / 4 and a quarter of the coarse step, the chords'
+    toggle force held by the balls' regularisation (docs/reliability.md, 'What carries the probe's peak')."""
     from dataclasses import replace
 
     from tsdtm_drake.deployment.config import DeploymentConfig
@@ -77,23 +73,26 @@ def test_the_calibration_probes_loads_are_converged_in_the_step(one_unit):
 @pytest.mark.parametrize("index", [0, 1])
 def test_the_reduced_plants_loads_are_the_multibody_plants_within_the_validated_bounds(one_unit, index):
     """Seed 2 (the validation used seed 1): the reduced sample's tension, latch load and joint reaction against the
-    compliant-latch lock-up plant the model is calibrated on (the windowed plant at the design's step), each within its
-    bound. On the code before the load model the reduced plant's loads are NaN; on the model calibrated on the full
-    plant's weld the joint reaction is ~2.5x too small, outside its bound."""
+    calibration plant the model is calibrated on (the windowed plant at the design's step with the calibration plant's
+    closures, loads.calibration_config), each within its bound. On the code before the load model the reduced plant's
+    loads are NaN; on the model calibrated on the full plant's weld (G_J 82.4 N per N m) the joint reaction reads
+    ~0.6x, on the balls' plant (G_J 226.5) ~1.5x the calibration plant's (G_J 147.5), outside its bound."""
     from tsdtm_drake.deployment.config import DeploymentConfig
     from tsdtm_drake.deployment.step import choose_step
+    from tsdtm_drake.reliability.loads import calibration_config
     from tsdtm_drake.reliability.plant import sample_config
     from tsdtm_drake.reliability.runner import simulate_sample
 
     s = draw_sample(2, index, 2, 1)
     red, _ = simulate_sample(one_unit, s, plant="reduced")
-    step = choose_step(one_unit, sample_config(one_unit, s, DeploymentConfig.load(), None, "windowed")).time_step
-    comp, _ = simulate_sample(one_unit, s, plant="windowed", time_step=step)
+    base = calibration_config(DeploymentConfig.load())
+    step = choose_step(one_unit, sample_config(one_unit, s, base, None, "windowed")).time_step
+    comp, _ = simulate_sample(one_unit, s, plant="windowed", time_step=step, base=base)
     assert red["outcome"] == comp["outcome"] == "locked"
     b = _bounds()
     for key in ("peak_tension_N", "peak_joint_force_N", "peak_latch_load_N"):
         err = (red[key] - comp[key]) / comp[key]
-        print(f"seed 2 sample {index} {key}: reduced {red[key]:.6g}, compliant plant {comp[key]:.6g}, error {100 * err:+.2f} %")
+        print(f"seed 2 sample {index} {key}: reduced {red[key]:.6g}, calibration plant {comp[key]:.6g}, error {100 * err:+.2f} %")
         assert math.isfinite(err) and abs(err) <= b[key], (key, red[key], comp[key], b[key])
 
 

@@ -5,11 +5,12 @@ The rigid path (reliability/reduced.py) has no internal loads: every hinge of th
 The multibody plant's lock-up loads come from what it has and the path has not, the closures' compliance under the
 springs' torques, each with a gain measured on the design's unit (the unit cut from the ring, as
 optimize/design/loads.lock_up_loads does) by the plant itself. That plant is the compliant-latch lock-up plant (the
-windowed plant at the design's plant step: the compliant pawl engaging at its stop, the implicit cable, the lock-up window,
-as lock_up_loads runs it), whose lock-up loads converge in the step at zero imbalance, where the full plant's weld snaps a
-chord straight in one 10 ms step. Under a spring imbalance its latch load and tension converge but its joint reaction does
-not: it grows as the fine step shrinks (docs/reliability.md, 'Loads on the reduced plant'), so the joint gain G_J is the
-data's omega h's, not a converged figure. tau_i is hinge i's spring torque
+windowed plant at the design's plant step: the compliant pawl engaging at its stop, the implicit cable, the lock-up window)
+with the loop closures of data/reliability.json plants.reduced.load_model.calibration_plant (calibration_config): the pins
+at their pin-lug stiffness, the window's fine step from the latch and the cables. Its lock-up loads converge in the step,
+where the full plant's weld snaps a chord straight in one 10 ms step; and under a spring imbalance, which the chords carry
+as a toggle force at the loop's dead centre, its joint reaction converges too, where on SAP's near-rigid ball closures it
+grows as the fine step shrinks (docs/reliability.md, 'Loads on the reduced plant'). tau_i is hinge i's spring torque
 at lock in the sample (data/deployment.json's, with the sample's relaxation, case and spring_torque_factor; 0 for a broken
 spring); d1 = sd tau_nom, the probes' imbalance:
 
@@ -29,7 +30,7 @@ spring); d1 = sd tau_nom, the probes' imbalance:
 
 A calibration is three plant runs of one unit (calibration_runs), once per design and process (lru_cache); a sample then
 costs arithmetic. The model applies to locked samples; a failed sample's latch and joint loads stay NaN and its tension
-is the path's (a stall's tension is the winch's limit, which the path has). Its errors against the compliant-latch plant
+is the path's (a stall's tension is the winch's limit, which the path has). Its errors against the calibration plant
 are measured, not bounded, by analyses/reliability_plant_check.py (data/reliability.json plants.reduced.load_model).
 """
 
@@ -78,22 +79,31 @@ def _unit_of(spec: RingSpec) -> Mechanism:
     return Mechanism(spec) if spec.units == 1 else Mechanism(replace(spec, units=1, ring_units=spec.units))
 
 
+def calibration_config(base: DeploymentConfig, data: dict | None = None) -> DeploymentConfig:
+    """`base` with the calibration plant's loop closures (data/reliability.json plants.reduced.load_model.calibration_plant:
+    closure.model and window.resolve_closures); the plant's latch, cable and window follow from the windowed plant."""
+    d = load_reliability() if data is None else data
+    c = d["plants"]["reduced"]["load_model"]["calibration_plant"]
+    return replace(base.with_closure(str(c["closure_model"])), window=replace(base.window, resolve_closures=bool(c["resolve_closures"])))
+
+
 CALIBRATION = ("nominal", "probe 1", "probe 2")  # the calibration runs: the nominal unit, one hinge's spring one and two sd strong
 
 
 def calibration_runs(spec: RingSpec, time_step: float | None = None, base: DeploymentConfig | None = None,
                      names: tuple[str, ...] = CALIBRATION) -> tuple[dict, float]:
     """(rows, step): the load model's calibration runs `names` of the design's unit (of CALIBRATION), each on the compliant-latch
-    lock-up plant (the windowed plant: the compliant pawl engaging at its stop, the implicit cable, the lock-up window) at
-    `time_step` (None: the design's plant step, choose_step) on `base` (None: data/deployment.json's), with each run's
-    peak loads and its rigid path's peak tension. Raises RuntimeError where a run does not lock."""
+    lock-up plant (the windowed plant: the compliant pawl engaging at its stop, the implicit cable, the lock-up window) with
+    the calibration plant's closures (calibration_config) at `time_step` (None: the design's plant step, choose_step) on
+    `base` (None: data/deployment.json's), with each run's peak loads and its rigid path's peak tension. Raises
+    RuntimeError where a run does not lock."""
     from tsdtm_drake.reliability.reduced import simulate_reduced
     from tsdtm_drake.reliability.runner import simulate_sample
 
     d = load_reliability()
     unit = _unit_of(spec)
     n_h = len(unit_hinges(unit))
-    base = DeploymentConfig.load() if base is None else base
+    base = calibration_config(DeploymentConfig.load() if base is None else base, d)
     sd = float(d["inputs"]["spring_torque_factor"]["sd"])
     nominal = draw_sample(0, 0, n_h, 1, scatter=False)
     samples = [nominal] + [dataclasses.replace(nominal, inputs={**nominal.inputs, "spring_torque_factor[0]": 1.0 + k * sd}) for k in (1, 2)]

@@ -185,6 +185,26 @@ def test_fine_step_divides_the_coarse_step_and_resolves_the_lockup_modes(mech):
         assert w * h <= cfg.window.omega_h * (1 + 1e-12) < w * coarse / (n - 1)
 
 
+def test_the_window_resolves_compliant_closures_only_where_asked(mech):
+    """With compliant pins the lock-up modes include the closures' stiffest (closure.closure_frequency, two orders above
+    the latch's), so the fine step resolves it; with window.resolve_closures false (the load model's calibration plant)
+    the fine step is the balls' plant's, from the latch and the cables only."""
+    from tsdtm_drake.deployment.closure import closure_frequency
+    from tsdtm_drake.deployment.window import lockup_omega
+
+    balls = lockup_omega(add_deployment(DiagramBuilder(), mech, _windowed(0.01)))
+    cfg = _windowed(0.01).with_closure("compliant")
+    pins = add_deployment(DiagramBuilder(), mech, cfg)
+    resolved = lockup_omega(pins)
+    assert resolved["closure"] == pytest.approx(closure_frequency(pins.rp, cfg.closure), rel=1e-12)
+    assert resolved["closure"] > 100 * max(balls.values())
+    cfg = replace(cfg, window=replace(cfg.window, resolve_closures=False))
+    left = lockup_omega(add_deployment(DiagramBuilder(), mech, cfg))
+    assert set(left) == set(balls) == {"latch", "cable"}
+    for key, w in balls.items():
+        assert left[key] == pytest.approx(w, rel=1e-9), key
+
+
 def test_handover_to_an_identical_diagram_changes_nothing(mech):
     """The window's handover (run._handover: state and parameters across, each plant's own constraint ids, closures
     projected on entry) between two Diagrams built with the same step gives the run without a handover: times to the

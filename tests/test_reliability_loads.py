@@ -76,7 +76,7 @@ def test_the_reduced_plants_loads_are_the_multibody_plants_within_the_validated_
     calibration plant the model is calibrated on (the windowed plant at the design's step with the calibration plant's
     closures, loads.calibration_config), each within its bound. On the code before the load model the reduced plant's
     loads are NaN; on the model calibrated on the full plant's weld (G_J 82.4 N per N m) the joint reaction reads
-    ~0.6x, on the balls' plant (G_J 226.5) ~1.5x the calibration plant's (G_J 147.5), outside its bound."""
+    ~0.6x, on the balls' plant (G_J 226.5) ~1.6x the calibration plant's (G_J 147.5), outside its bound."""
     from tsdtm_drake.deployment.config import DeploymentConfig
     from tsdtm_drake.deployment.step import choose_step
     from tsdtm_drake.reliability.loads import calibration_config

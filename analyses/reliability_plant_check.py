@@ -196,17 +196,11 @@ def main() -> None:
     full_ref = a.reference in ("full", "compliant")  # a cached reference run
     ref_plant, ref_step, suffix, ref_base = "full", None, "", None
     if a.reference == "compliant":
-        from tsdtm_drake.config import load_reliability
-        from tsdtm_drake.deployment.config import DeploymentConfig
-        from tsdtm_drake.deployment.step import choose_step
-        from tsdtm_drake.reliability.loads import calibration_config
-        from tsdtm_drake.reliability.plant import sample_config
+        from tsdtm_drake.reliability.loads import calibration_plant
 
-        s0 = draw_sample(a.seed, 0, n_h, mech.n_units, scatter=False)
-        ref_base = calibration_config(DeploymentConfig.load())
-        closure = load_reliability()["plants"]["reduced"]["load_model"]["calibration_plant"]["closure_model"]
+        ref_base, ref_step = calibration_plant(mech)
+        closure = ref_base.closure.model
         ref_plant, suffix = "windowed", "/compliant" + ("" if closure == "ball" else f"/{closure}-closures")
-        ref_step = choose_step(mech, sample_config(mech, s0, ref_base, None, "windowed")).time_step
     cache = _cached(a.cache) if full_ref else {}
     ref_label = ("the full plant" if a.reference == "full" else f"the calibration plant ({suffix[1:]}) at {ref_step * 1e3:g} ms" if full_ref
                  else f"the windowed plant at a {float(a.reference) * 1e3:g} ms coarse step")

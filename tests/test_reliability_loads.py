@@ -77,16 +77,12 @@ def test_the_reduced_plants_loads_are_the_multibody_plants_within_the_validated_
     closures, loads.calibration_config), each within its bound. On the code before the load model the reduced plant's
     loads are NaN; on the model calibrated on the full plant's weld (G_J 82.4 N per N m) the joint reaction reads
     ~0.6x, on the balls' plant (G_J 226.5) ~1.6x the calibration plant's (G_J 147.5), outside its bound."""
-    from tsdtm_drake.deployment.config import DeploymentConfig
-    from tsdtm_drake.deployment.step import choose_step
-    from tsdtm_drake.reliability.loads import calibration_config
-    from tsdtm_drake.reliability.plant import sample_config
+    from tsdtm_drake.reliability.loads import calibration_plant
     from tsdtm_drake.reliability.runner import simulate_sample
 
     s = draw_sample(2, index, 2, 1)
     red, _ = simulate_sample(one_unit, s, plant="reduced")
-    base = calibration_config(DeploymentConfig.load())
-    step = choose_step(one_unit, sample_config(one_unit, s, base, None, "windowed")).time_step
+    base, step = calibration_plant(one_unit)
     comp, _ = simulate_sample(one_unit, s, plant="windowed", time_step=step, base=base)
     assert red["outcome"] == comp["outcome"] == "locked"
     b = _bounds()

@@ -373,16 +373,16 @@ class UnitLinkage:
         wanted branch and its tangent (from the same `links`), whose first-order prediction at theta Newton starts from
         (continuation along a motion: a step or two instead of the lattice guess's five or six)."""
         links = self.closure_links if links is None else links
-        names, idx, _ = self._closure(links)
+        if self.spec.pin_errors:  # Levenberg-Marquardt from the nominal unit's closed pose, whatever the start
+            z, r = self._least_squares(theta, links)
+            return self._assemble(z, r, theta, links)
         if start is not None:
             cfg0, rates0 = start
             z = self._pose_vector(cfg0, links) + np.concatenate([rates0.poses[k] for k in links]) * (theta - cfg0.theta)
         else:
+            names, idx, _ = self._closure(links)
             z = self._lattice_guess(theta, links, names, idx)
-        if self.spec.pin_errors:
-            z, r = self._least_squares(theta, links)
-        else:
-            z, r, _ = self._newton(z, theta, links)
+        z, r, _ = self._newton(z, theta, links)
         return self._assemble(z, r, theta, links)
 
     def first_order(self, theta: float, links: dict[str, dict] | None = None) -> UnitConfig:

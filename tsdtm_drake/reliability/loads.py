@@ -87,6 +87,16 @@ def calibration_config(base: DeploymentConfig, data: dict | None = None) -> Depl
     return replace(base.with_closure(str(c["closure_model"])), window=replace(base.window, resolve_closures=bool(c["resolve_closures"])))
 
 
+def calibration_plant(mech: Mechanism, base: DeploymentConfig | None = None, data: dict | None = None) -> tuple[DeploymentConfig, float]:
+    """(config, step): the calibration plant of `mech` as reliability.runner.simulate_sample's `base` (calibration_config
+    of `base`, None: data/deployment.json's) and its coarse step, the design's plant step on the windowed plant
+    (choose_step, at the nominal sample)."""
+    d = load_reliability() if data is None else data
+    cfg = calibration_config(DeploymentConfig.load() if base is None else base, d)
+    nominal = draw_sample(0, 0, len(unit_hinges(mech)), mech.n_units, scatter=False)
+    return cfg, choose_step(mech, sample_config(mech, nominal, cfg, d, "windowed")).time_step
+
+
 CALIBRATION = ("nominal", "probe 1", "probe 2")  # the calibration runs: the nominal unit, one hinge's spring one and two sd strong
 
 
@@ -103,11 +113,11 @@ def calibration_runs(spec: RingSpec, time_step: float | None = None, base: Deplo
     d = load_reliability()
     unit = _unit_of(spec)
     n_h = len(unit_hinges(unit))
-    base = calibration_config(DeploymentConfig.load() if base is None else base, d)
+    base, step = calibration_plant(unit, base, d)
+    step = step if time_step is None else time_step
     sd = float(d["inputs"]["spring_torque_factor"]["sd"])
     nominal = draw_sample(0, 0, n_h, 1, scatter=False)
     samples = [nominal] + [dataclasses.replace(nominal, inputs={**nominal.inputs, "spring_torque_factor[0]": 1.0 + k * sd}) for k in (1, 2)]
-    step = choose_step(unit, sample_config(unit, nominal, base, d, "windowed")).time_step if time_step is None else time_step
     rows: dict = {}
     for name, s in zip(CALIBRATION, samples, strict=True):
         if name not in names:

@@ -136,14 +136,15 @@ def _calibration_convergence(units: int) -> None:
     from dataclasses import replace
 
     from tsdtm_drake.deployment.config import DeploymentConfig
-    from tsdtm_drake.reliability.loads import CALIBRATION, calibration_runs
+    from tsdtm_drake.reliability.loads import calibration_names, calibration_runs
 
     spec = RingSpec(units=units)
     base = DeploymentConfig.load()
     fine = replace(base, window=replace(base.window, omega_h=base.window.omega_h / 4))
     ref: dict = {}
     step = None
-    runs = [(name, None, base) for name in CALIBRATION] + [("probe 1", 0.25, base), ("probe 1", 1.0, fine)]
+    names = calibration_names()
+    runs = [(name, None, base) for name in names] + [("probe 1", 0.25, base), ("probe 1", 1.0, fine)]
     for name, factor, b in runs:
         c0 = time.process_time()
         rows, h = calibration_runs(spec, time_step=None if factor is None else factor * step, base=b, names=(name,))
@@ -155,7 +156,7 @@ def _calibration_convergence(units: int) -> None:
             cells.append(f"{f} {r[f]:.6g}{rel}")
         if factor is None:
             ref[name] = r
-            if len(ref) == len(CALIBRATION):
+            if len(ref) == len(names):
                 Path("out").mkdir(exist_ok=True)
                 Path("out/calibration.json").write_text(json.dumps({"step_s": step, "rows": ref}, indent=1), encoding="utf-8")
         print(f"{name:>8}, coarse {h * 1e3:g} ms, omega h {b.window.omega_h:g}: " + ", ".join(cells)

@@ -70,6 +70,26 @@ def test_the_calibration_probes_loads_are_converged_in_the_step(one_unit):
             assert run[key] == pytest.approx(ref[key], rel=LOCKUP_REL), (h, b.window.omega_h, key)
 
 
+def test_the_tension_rise_below_the_first_probe_is_the_plants(one_unit):
+    """Two methods at an imbalance below every calibration probe (hinge 0's spring 1/16 sd strong, where the rise is
+    steepest): the reduced sample's peak tension against the calibration plant's, within the validated tension bound.
+    The model interpolates the rise between the probes (data/reliability.json load_model.probes_sd); a power law through 0,
+    1 and 2 sd reads the rise 5.6x the plant's here (3.74 against 0.66 N above the nominal unit's), +11 %
+    on the tension, outside the bound."""
+    from tsdtm_drake.deployment.path import unit_hinges
+    from tsdtm_drake.reliability.loads import calibration_plant, probe_sample
+    from tsdtm_drake.reliability.runner import simulate_sample
+
+    s = probe_sample(len(unit_hinges(one_unit)), 1.0 / 16.0)
+    red, _ = simulate_sample(one_unit, s, plant="reduced")
+    base, step = calibration_plant(one_unit)
+    comp, _ = simulate_sample(one_unit, s, plant="windowed", time_step=step, base=base)
+    assert red["outcome"] == comp["outcome"] == "locked"
+    err = (red["peak_tension_N"] - comp["peak_tension_N"]) / comp["peak_tension_N"]
+    print(f"1/16 sd probe: reduced {red['peak_tension_N']:.6g} N, calibration plant {comp['peak_tension_N']:.6g} N, {100 * err:+.2f} %")
+    assert abs(err) <= _bounds()["peak_tension_N"]
+
+
 @pytest.mark.parametrize("index", [0, 1])
 def test_the_reduced_plants_loads_are_the_multibody_plants_within_the_validated_bounds(one_unit, index):
     """Seed 2 (the validation used seed 1): the reduced sample's tension, latch load and joint reaction against the

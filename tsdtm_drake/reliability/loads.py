@@ -20,15 +20,19 @@ spring); d1 = sd tau_nom, the probes' imbalance:
 - **joint reaction**: the nominal unit's peak J0 scaled with the springs' mean torque, and what a torque imbalance
   between the chord hinges of one unit forces through the closures: the chords carry it as a toggle force that grows as
   they near straight, the stronger-sprung one lagging (docs/reliability.md, 'What carries the probe's peak'). The two
-  act in different directions, so they add in quadrature; the imbalance's gain G_J (N per N m) is sqrt(J1^2 - J0^2) / d1
-  from the run with one hinge's spring one sd strong (the run two sd strong checks the linearity). Peak joint reaction =
+  act in different directions, so they add in quadrature; the imbalance's part E = sqrt(J^2 - J0^2) is near linear in
+  the imbalance on the probes (one hinge's spring k sd strong, d_tau = k d1, k = load_model.probes_sd: within 20 % of
+  linear from k = 1/8 to 2), and the gain G_J (N per N m) is E / d1 from the probe at one sd. Peak joint reaction =
   hypot(J0 tau_mean / tau_nom, G_J max_u d_tau_u), d_tau_u the largest difference of two spring torques within unit u.
+  (E interpolated between the probes validates worse: the samples' joint reactions near zero imbalance lie below the
+  one-hinge probes', docs/reliability.md.)
 - **peak tension**: the rigid path's tension plus the rise the plant adds at lock-up while the winch reels against a ring
-  held by its first latch until the last engages. The runs give that rise dT (plant minus path) at d_tau = 0, d1 and 2 d1;
-  it is a power law between them, dT = dT0 + (dT1 - dT0) (d_tau / d1)^gamma with gamma = log2((dT2 - dT0) / (dT1 - dT0)).
-  Peak tension = T_path + that, at max_u d_tau_u.
+  held by its first latch until the last engages. The runs give that rise dT (plant minus path) at d_tau = 0 and at each
+  probe; it is interpolated piecewise linearly in d_tau between them (beyond the last probe, along its last segment): it
+  is close to linear up to a quarter sd and levels off above one (docs/reliability.md). Peak tension = T_path + dT at
+  max_u d_tau_u.
 
-A calibration is three plant runs of one unit (calibration_runs), once per design and process (lru_cache); a sample then
+A calibration is one plant run of one unit per probe and the nominal one (calibration_runs), once per design and process (lru_cache); a sample then
 costs arithmetic. The model applies to locked samples; a failed sample's latch and joint loads stay NaN and its tension
 is the path's (a stall's tension is the winch's limit, which the path has). Its errors against the calibration plant
 are measured, not bounded, by analyses/reliability_plant_check.py (data/reliability.json plants.reduced.load_model).
@@ -59,13 +63,14 @@ class LoadGains:
 
     torque_at_lock_N_m: float  # tau_nom: data/deployment.json's spring torque at lock
     pawl_radius_m: float
-    probe_imbalance_N_m: float  # d1: the first probe's d_tau, one hinge's spring + one sd of spring_torque_factor (the second: 2 d1)
+    probe_imbalance_N_m: float  # d1: one sd of spring_torque_factor times tau_nom (the probe at k sd has d_tau = k d1)
     latch_overshoot_N: float  # o: the nominal run's peak latch load - tau_nom / r_p
     joint_base_N: float  # J0: the nominal run's peak joint reaction
-    joint_gain_per_m: float  # G_J: sqrt(J1^2 - J0^2) / d1
+    joint_gain_per_m: float  # G_J: E / d1 at the probe one sd strong, E = sqrt(J^2 - J0^2)
     tension_base_N: float  # dT0: the nominal run's peak tension - the path's
-    tension_probe_N: float  # dT1: the same at the first probe
-    tension_exponent: float  # gamma = log2((dT2 - dT0) / (dT1 - dT0))
+    probe_imbalances_N_m: tuple[float, ...]  # d_tau of the probes, ascending
+    joint_excess_N: tuple[float, ...]  # E = sqrt(J^2 - J0^2) at each probe (for the record)
+    tension_rise_N: tuple[float, ...]  # dT at each probe
     compliant_step_s: float
     runs: dict  # the calibration runs' peak loads, for the record
     cpu_time_s: float
@@ -97,12 +102,41 @@ def calibration_plant(mech: Mechanism, base: DeploymentConfig | None = None, dat
     return cfg, choose_step(mech, sample_config(mech, nominal, cfg, d, "windowed")).time_step
 
 
-CALIBRATION = ("nominal", "probe 1", "probe 2")  # the calibration runs: the nominal unit, one hinge's spring one and two sd strong
+def probe_name(k: float) -> str:
+    """The calibration run with hinge 0's spring k sd strong."""
+    return f"probe {k:g}"
+
+
+def calibration_names(data: dict | None = None) -> tuple[str, ...]:
+    """The calibration runs: the nominal unit, then one per probe of data/reliability.json load_model.probes_sd."""
+    d = load_reliability() if data is None else data
+    return ("nominal",) + tuple(probe_name(float(k)) for k in _probes_sd(d))
+
+
+def _probes_sd(d: dict) -> list[float]:
+    return sorted(float(k) for k in d["plants"]["reduced"]["load_model"]["probes_sd"])
+
+
+def probe_sample(n_hinges: int, k: float, data: dict | None = None) -> Sample:
+    """The nominal one-unit sample with hinge 0's spring k sd of spring_torque_factor strong (k = 0: the nominal sample)."""
+    d = load_reliability() if data is None else data
+    nominal = draw_sample(0, 0, n_hinges, 1, scatter=False)
+    if k == 0.0:
+        return nominal
+    sd = float(d["inputs"]["spring_torque_factor"]["sd"])
+    return dataclasses.replace(nominal, inputs={**nominal.inputs, "spring_torque_factor[0]": 1.0 + k * sd})
+
+
+def _interp(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
+    """Piecewise linear through (xs, ys) (ascending xs), extended along the last segment beyond xs[-1]."""
+    if x <= xs[-1]:
+        return float(np.interp(x, xs, ys))
+    return float(ys[-1] + (ys[-1] - ys[-2]) * (x - xs[-1]) / (xs[-1] - xs[-2]))
 
 
 def calibration_runs(spec: RingSpec, time_step: float | None = None, base: DeploymentConfig | None = None,
-                     names: tuple[str, ...] = CALIBRATION) -> tuple[dict, float]:
-    """(rows, step): the load model's calibration runs `names` of the design's unit (of CALIBRATION), each on the compliant-latch
+                     names: tuple[str, ...] | None = None) -> tuple[dict, float]:
+    """(rows, step): the load model's calibration runs `names` of the design's unit (of calibration_names, None: all), each on the compliant-latch
     lock-up plant (the windowed plant: the compliant pawl engaging at its stop, the implicit cable, the lock-up window) with
     the calibration plant's closures (calibration_config) at `time_step` (None: the design's plant step, choose_step) on
     `base` (None: data/deployment.json's), with each run's peak loads and its rigid path's peak tension. Raises
@@ -115,11 +149,10 @@ def calibration_runs(spec: RingSpec, time_step: float | None = None, base: Deplo
     n_h = len(unit_hinges(unit))
     base, step = calibration_plant(unit, base, d)
     step = step if time_step is None else time_step
-    sd = float(d["inputs"]["spring_torque_factor"]["sd"])
-    nominal = draw_sample(0, 0, n_h, 1, scatter=False)
-    samples = [nominal] + [dataclasses.replace(nominal, inputs={**nominal.inputs, "spring_torque_factor[0]": 1.0 + k * sd}) for k in (1, 2)]
+    samples = [probe_sample(n_h, k, d) for k in [0.0] + _probes_sd(d)]
+    names = calibration_names(d) if names is None else names
     rows: dict = {}
-    for name, s in zip(CALIBRATION, samples, strict=True):
+    for name, s in zip(calibration_names(d), samples, strict=True):
         if name not in names:
             continue
         row, _ = simulate_sample(unit, s, plant="windowed", time_step=step, data=d, base=base)
@@ -130,15 +163,24 @@ def calibration_runs(spec: RingSpec, time_step: float | None = None, base: Deplo
     return rows, step
 
 
-def gains_from_runs(rows: dict, step: float, base: DeploymentConfig | None = None, cpu_time_s: float = math.nan) -> LoadGains:
+def gains_from_runs(rows: dict, step: float, base: DeploymentConfig | None = None, cpu_time_s: float = math.nan,
+                    data: dict | None = None) -> LoadGains:
     """The load gains (module docstring) from calibration_runs' rows at step `step` on `base` (None: data/deployment.json's)."""
     base = DeploymentConfig.load() if base is None else base
+    d = load_reliability() if data is None else data
     tau_nom = base.springs.torque_at_lock
-    d1 = float(load_reliability()["inputs"]["spring_torque_factor"]["sd"]) * tau_nom
-    dT = [rows[n]["peak_tension_N"] - rows[n]["path_tension_N"] for n in CALIBRATION]
-    J0, J1 = rows["nominal"]["peak_joint_force_N"], rows["probe 1"]["peak_joint_force_N"]
-    return LoadGains(tau_nom, base.latch.pawl_radius, d1, rows["nominal"]["peak_latch_load_N"] - tau_nom / base.latch.pawl_radius,
-                     J0, math.sqrt(max(J1 * J1 - J0 * J0, 0.0)) / d1, dT[0], dT[1], math.log2((dT[2] - dT[0]) / (dT[1] - dT[0])), step,
+    d1 = float(d["inputs"]["spring_torque_factor"]["sd"]) * tau_nom
+    probes = _probes_sd(d)
+    rise = [rows[probe_name(k)]["peak_tension_N"] - rows[probe_name(k)]["path_tension_N"] for k in probes]
+    J0 = rows["nominal"]["peak_joint_force_N"]
+    excess = [math.sqrt(max(rows[probe_name(k)]["peak_joint_force_N"] ** 2 - J0 * J0, 0.0)) for k in probes]
+    nominal = rows["nominal"]
+    d_tau = tuple(k * d1 for k in probes)
+    if 1.0 not in probes:
+        raise ValueError("data/reliability.json load_model.probes_sd: needs the probe at 1 sd (the joint reaction's gain)")
+    gain = excess[probes.index(1.0)] / d1
+    return LoadGains(tau_nom, base.latch.pawl_radius, d1, nominal["peak_latch_load_N"] - tau_nom / base.latch.pawl_radius,
+                     J0, gain, nominal["peak_tension_N"] - nominal["path_tension_N"], d_tau, tuple(excess), tuple(rise), step,
                      rows, cpu_time_s)
 
 
@@ -183,7 +225,8 @@ def sample_loads(mech: Mechanism, sample: Sample, path_tension: float, gains: Lo
     g = gains
     tau_max = float(tau.max())
     joint_base = g.joint_base_N * float(tau.mean()) / g.torque_at_lock_N_m
-    rise = (g.tension_probe_N - g.tension_base_N) * (d_tau / g.probe_imbalance_N_m) ** g.tension_exponent
+    x = np.array((0.0,) + g.probe_imbalances_N_m)
+    rise = _interp(d_tau, x, np.array((g.tension_base_N,) + g.tension_rise_N))
     return {"peak_latch_load_N": tau_max / g.pawl_radius_m + g.latch_overshoot_N * tau_max / g.torque_at_lock_N_m,
             "peak_joint_force_N": math.hypot(joint_base, g.joint_gain_per_m * d_tau),
-            "peak_tension_N": path_tension + g.tension_base_N + rise}
+            "peak_tension_N": path_tension + rise}

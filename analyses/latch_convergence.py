@@ -2,7 +2,8 @@
 
     python analyses/latch_convergence.py [--units 1] [--steps 0.04 0.02 0.01 0.005 0.0025] [--latches weld compliant]
                                          [--cable-force implicit] [--rotational-stiffness K] [--window] [--omega-h W ...]
-                                         [--closure ball|compliant] [--engage-angle-deg A] [--json out.json]
+                                         [--closure ball|compliant] [--resolve-closures 0|1] [--group]
+                                         [--engage-angle-deg A] [--json out.json]
 
 Each run is `run_deployment` from stowed to lock-up and hold. Printed per latch model and step: the lock-up shock (joint reactions), the cable's,
 the peak latch load (compliant only: the weld's constraint force is not reported by the plant), the peak joint reaction,
@@ -10,7 +11,9 @@ the engagement speed, the latch load held at the end of the hold, the largest cl
 load's change against the finest step of that latch model. With --window the steps are the coarse steps of the
 lock-up window (deployment/window.py: a fine step from the plant around engagement and release); --omega-h runs each
 step at each of these fine-step resolutions (window.omega_h), the finest last. --closure picks the loop closures
-(deployment.json closure.model); --engage-angle-deg overrides the latch's engagement window (default: the model's,
+(deployment.json closure.model), --resolve-closures 0 leaves compliant pins' mode out of the window's fine step
+(window.resolve_closures), --group engages together the compliant pawls one step cannot order (latch.group_engagement);
+--engage-angle-deg overrides the latch's engagement window (default: the model's,
 latch.engage_window: the weld's 0.05 deg, the compliant pawl's 0, at its stop).
 """
 
@@ -36,6 +39,9 @@ parser.add_argument("--rotational-stiffness", type=float, default=None,
 parser.add_argument("--window", action="store_true", help="the multi-rate lock-up window on (the steps are its coarse steps)")
 parser.add_argument("--omega-h", type=float, nargs="+", default=None, help="the window's fine-step resolutions (default: the data's)")
 parser.add_argument("--closure", default=None, choices=["ball", "compliant"], help="loop closures (default: deployment.json's)")
+parser.add_argument("--resolve-closures", type=int, default=None, choices=[0, 1],
+                    help="window.resolve_closures (default: deployment.json's)")
+parser.add_argument("--group", action="store_true", help="latch.group_engagement on (the compliant pawl)")
 parser.add_argument("--engage-angle-deg", type=float, default=None, help="the latches' engagement window (default: the model's)")
 parser.add_argument("--json", default=None, help="also write the rows to this file")
 args = parser.parse_args()
@@ -49,6 +55,10 @@ if args.rotational_stiffness is not None:
     base = replace(base, latch=replace(base.latch, pawl_stiffness=args.rotational_stiffness / base.latch.pawl_radius**2))
 if args.closure is not None:
     base = base.with_closure(args.closure)
+if args.resolve_closures is not None:
+    base = replace(base, window=replace(base.window, resolve_closures=bool(args.resolve_closures)))
+if args.group:
+    base = replace(base, latch=replace(base.latch, group_engagement=True))
 engage = None if args.engage_angle_deg is None else math.radians(args.engage_angle_deg)
 resolutions = sorted(args.omega_h or [base.window.omega_h], reverse=True)
 rows = []

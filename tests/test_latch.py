@@ -376,8 +376,9 @@ def test_ring_lockup_loads_converge_with_the_fine_step(ring_fine_steps):
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="open (issue 20): the 12-unit ring's lock-up shock (the largest change of a joint reaction "
                    "within lockup_window_s = 1 s of lock-up; at omega h 0.05 it is the slack pay-out at the window's end) reads "
-                   "6.762 N at omega h 0.2 against 7.356 N at 0.05 (-8.1 %), the cable's lock-up shock 1.771 / 2.288 N; "
-                   "docs/deployment.md, 'The 12-unit ring, engaged at the stop'")
+                   "6.762 N at omega h 0.2 against 7.356 N at 0.05 (-8.1 %), the cable's lock-up shock 1.771 / 2.288 N; at 0.0125 "
+                   "11.88 N and 2.451 N: the balls' regularisation and the step's first-order damping, docs/deployment.md, "
+                   "'The 12-unit ring, engaged at the stop'")
 def test_ring_lockup_shock_converges_with_the_fine_step(ring_fine_steps):
     """The same runs: the lock-up shock within 3 % between the two fine steps (measured 6.762 / 7.356 N; with the pawls
     engaged only at their own stop 39.28 / 7.356 N)."""

@@ -70,6 +70,21 @@ def test_the_calibration_probes_loads_are_converged_in_the_step(one_unit):
             assert run[key] == pytest.approx(ref[key], rel=LOCKUP_REL), (h, b.window.omega_h, key)
 
 
+@pytest.mark.parametrize("probes", [[0.5, 2.0], [0.0, 1.0], [1.0, 1.0, 2.0]])
+def test_the_probes_without_a_distinct_positive_one_sd_probe_are_refused(probes):
+    """load_model.probes_sd is data: without the 1 sd probe (the joint reaction's gain), with k = 0 (the nominal run) or a
+    repeated k, the calibration refuses it naming the key, before any run."""
+    import copy
+
+    from tsdtm_drake.errors import InputError
+    from tsdtm_drake.reliability.loads import calibration_names
+
+    d = copy.deepcopy(load_reliability())
+    d["plants"]["reduced"]["load_model"]["probes_sd"] = probes
+    with pytest.raises(InputError, match="load_model.probes_sd"):
+        calibration_names(d)
+
+
 def test_the_tension_rise_below_the_first_probe_is_the_plants(one_unit):
     """Two methods at an imbalance below every calibration probe (hinge 0's spring 1/16 sd strong, where the rise is
     steepest): the reduced sample's peak tension against the calibration plant's, within the validated tension bound.

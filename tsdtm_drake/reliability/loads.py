@@ -52,6 +52,7 @@ from tsdtm_drake.config import load_reliability
 from tsdtm_drake.deployment.config import DeploymentConfig
 from tsdtm_drake.deployment.path import unit_hinges
 from tsdtm_drake.deployment.step import choose_step
+from tsdtm_drake.errors import InputError
 from tsdtm_drake.model.mechanism import Mechanism, RingSpec
 from tsdtm_drake.reliability.inputs import Sample, draw_sample
 from tsdtm_drake.reliability.plant import friction_params, sample_config
@@ -114,7 +115,11 @@ def calibration_names(data: dict | None = None) -> tuple[str, ...]:
 
 
 def _probes_sd(d: dict) -> list[float]:
-    return sorted(float(k) for k in d["plants"]["reduced"]["load_model"]["probes_sd"])
+    """The probes' k, ascending: distinct, positive, the 1 sd probe among them (the joint reaction's gain)."""
+    k = sorted(float(x) for x in d["plants"]["reduced"]["load_model"]["probes_sd"])
+    if len(set(k)) != len(k) or k[0] <= 0.0 or 1.0 not in k:
+        raise InputError("reliability.json:plants.reduced.load_model.probes_sd", f"needs distinct k > 0 with 1 among them, got {k}")
+    return k
 
 
 def probe_sample(n_hinges: int, k: float, data: dict | None = None) -> Sample:
@@ -176,8 +181,6 @@ def gains_from_runs(rows: dict, step: float, base: DeploymentConfig | None = Non
     excess = [math.sqrt(max(rows[probe_name(k)]["peak_joint_force_N"] ** 2 - J0 * J0, 0.0)) for k in probes]
     nominal = rows["nominal"]
     d_tau = tuple(k * d1 for k in probes)
-    if 1.0 not in probes:
-        raise ValueError("data/reliability.json load_model.probes_sd: needs the probe at 1 sd (the joint reaction's gain)")
     gain = excess[probes.index(1.0)] / d1
     return LoadGains(tau_nom, base.latch.pawl_radius, d1, nominal["peak_latch_load_N"] - tau_nom / base.latch.pawl_radius,
                      J0, gain, nominal["peak_tension_N"] - nominal["path_tension_N"], d_tau, tuple(excess), tuple(rise), step,

@@ -154,12 +154,13 @@ def calibration_runs(spec: RingSpec, time_step: float | None = None, base: Deplo
     n_h = len(unit_hinges(unit))
     base, step = calibration_plant(unit, base, d)
     step = step if time_step is None else time_step
-    samples = [probe_sample(n_h, k, d) for k in [0.0] + _probes_sd(d)]
-    names = calibration_names(d) if names is None else names
+    every = calibration_names(d)
+    names = every if names is None else names
     rows: dict = {}
-    for name, s in zip(calibration_names(d), samples, strict=True):
+    for name, k_sd in zip(every, [0.0] + _probes_sd(d), strict=True):
         if name not in names:
             continue
+        s = probe_sample(n_h, k_sd, d)
         row, _ = simulate_sample(unit, s, plant="windowed", time_step=step, data=d, base=base)
         if row["outcome"] != "locked":
             raise RuntimeError(f"the load model's calibration run '{name}' did not lock ({row['outcome']}: {row['message']})")
@@ -176,10 +177,10 @@ def gains_from_runs(rows: dict, step: float, base: DeploymentConfig | None = Non
     tau_nom = base.springs.torque_at_lock
     d1 = float(d["inputs"]["spring_torque_factor"]["sd"]) * tau_nom
     probes = _probes_sd(d)
-    rise = [rows[probe_name(k)]["peak_tension_N"] - rows[probe_name(k)]["path_tension_N"] for k in probes]
-    J0 = rows["nominal"]["peak_joint_force_N"]
-    excess = [math.sqrt(max(rows[probe_name(k)]["peak_joint_force_N"] ** 2 - J0 * J0, 0.0)) for k in probes]
-    nominal = rows["nominal"]
+    nominal, runs = rows["nominal"], [rows[probe_name(k)] for k in probes]
+    rise = [r["peak_tension_N"] - r["path_tension_N"] for r in runs]
+    J0 = nominal["peak_joint_force_N"]
+    excess = [math.sqrt(max(r["peak_joint_force_N"] ** 2 - J0 * J0, 0.0)) for r in runs]
     d_tau = tuple(k * d1 for k in probes)
     gain = excess[probes.index(1.0)] / d1
     return LoadGains(tau_nom, base.latch.pawl_radius, d1, nominal["peak_latch_load_N"] - tau_nom / base.latch.pawl_radius,
